@@ -42,11 +42,12 @@ _SCAN_FILTER = pymunk.ShapeFilter(mask=_CAT_HAND | _CAT_WALL)  # rays see hands 
 class ClockParams:
     """Every physical constant of the world, in SI units. Frozen: one world, fixed before any learning.
 
-    The design rule behind the friction values is the paper's "law of the lever" (Section II): the fingertip's steady
-    pushing force F (the action force) times the long hand's length exceeds the hand's static friction torque, while F
-    times half the length does not. So a steady push at the outer end starts a hand, the same push at the middle does
-    not (an impact with momentum still can). Kinetic friction is lower than static friction, so a hand that was set
-    turning coasts on for a while by its own inertia and then stops.
+    The design rule behind the friction values is the paper's "law of the lever" (Section II): each hand sits in a
+    friction clutch with a break-away (static) torque of 0.8 x F x L, F the fingertip's action force and L the hand's
+    length. A push by the fingertip (its force plus the small impact of arriving) starts a hand when applied on the
+    outer ~40 % of its length, and not at its middle (measured in notebook 01 and tested). Once turning, the hand runs
+    on a smooth bearing (kinetic torque ~10x lower), so a hand that was set turning coasts on for about a second by
+    its own inertia and then stops.
     """
 
     # --- the table: the operating area the fingertip may move in --------------------------------------------------
@@ -61,9 +62,9 @@ class ClockParams:
     long_hand_mass: float = 0.020  # kg (a plastic hand)
     short_hand_mass: float = 0.015  # kg
     # friction clutch of each hand against the face, as a torque about the pivot (N m). Static > kinetic.
-    long_hand_static_friction: float = 1.8e-3  # N m = 0.6 x (fingertip force x long-hand length)
+    long_hand_static_friction: float = 2.4e-3  # N m = 0.8 x (fingertip force x long-hand length): break-away
     long_hand_kinetic_friction: float = 0.25e-3  # N m; a brisk push at the outer end coasts ~1 s
-    short_hand_static_friction: float = 1.2e-3  # N m = 0.6 x (fingertip force x short-hand length)
+    short_hand_static_friction: float = 1.6e-3  # N m = 0.8 x (fingertip force x short-hand length)
     short_hand_kinetic_friction: float = 0.15e-3  # N m
     stick_speed: float = 0.05  # rad/s; below this angular speed a hand is held by static, above by kinetic friction
 
@@ -71,7 +72,7 @@ class ClockParams:
     fingertip_radius: float = 0.012  # m; a 2.4 cm robot fingertip
     fingertip_mass: float = 0.05  # kg; effective mass of the finger as it slides
     fingertip_force: float = 0.025  # N; force of one acceleration action (0.5 m/s^2 on the fingertip)
-    fingertip_drag_time: float = 0.5  # s; sliding friction as linear drag, v' = F/m - v/tau: top speed 0.25 m/s
+    fingertip_drag_time: float = 0.5  # s; sliding friction as linear drag, v' = F/m - v/tau: top speed ~0.25 m/s
     contact_friction: float = 0.4  # Coulomb coefficient between fingertip and hand surfaces
     contact_elasticity: float = 0.1  # restitution of fingertip-hand and fingertip-wall impacts
 
@@ -161,6 +162,7 @@ class _Hand:
     static_friction: float
     kinetic_friction: float
     length: float
+    stuck: bool = True  # whether the clutch currently holds with static friction
 
 
 class ClockWorld:
@@ -179,7 +181,8 @@ class ClockWorld:
         self.fingertip: pymunk.Body
         self.hands: list[_Hand] = []
         self.time = 0.0
-        self._drag = self.params.fingertip_mass / self.params.fingertip_drag_time  # kg/s
+        self._dirs_cache: dict[int, list[tuple[float, float]]] = {}
+        self._drag = math.exp(-self.params.step_duration / self.params.fingertip_drag_time)
         self.reset((self.params.area_width * 0.25, self.params.area_height * 0.25), (0.0, math.pi / 2))
 
     # ------------------------------------------------------------------------------------------------ building
@@ -212,12 +215,14 @@ class ClockWorld:
 
         self.hands = []
         for i, angle in enumerate((a_long, a_short)):
-            body = pymunk.Body()
+            # A pinned rigid body's motion depends on its moment about the pin only, so the body's origin and
+            # centre of gravity are put at the pin with I_pin = m L^2 / 3: it turns about its own centre and the
+            # pin needs no centripetal correction (no drift of the pinned end at any speed).
+            body = pymunk.Body(p.hand_mass(i), p.hand_moment(i))
             body.position = p.centre
             body.angle = angle
             length = p.hand_length(i)
             shape = pymunk.Segment(body, (0, 0), (length, 0), p.hand_radius)
-            shape.mass = p.hand_mass(i)  # pymunk derives centre of gravity (mid-hand) and moment from the shape
             shape.friction = p.contact_friction
             shape.elasticity = p.contact_elasticity
             shape.filter = pymunk.ShapeFilter(group=_HAND_GROUP, categories=_CAT_HAND)
@@ -245,16 +250,19 @@ class ClockWorld:
     def advance(self, force: tuple[float, float]) -> PhysicsStep:
         """Apply ``force`` (N, world frame) to the fingertip for one time-step of ``params.step_duration`` seconds."""
         p = self.params
-        fx, fy = force
+        fx, fy = force = (float(force[0]), float(force[1]))
         finger, space, drag, dt = self.fingertip, self.space, self._drag, p.dt
         hands = self.hands
         start = [hd.body.angle for hd in hands]
+        vx, vy = finger.velocity
+        finger.velocity = (vx * drag, vy * drag)  # sliding friction as linear drag over the step: v *= exp(-T/tau)
         for _ in range(p.substeps):
             for hd in hands:  # static friction while (nearly) at rest, kinetic friction while turning
                 stuck = abs(hd.body.angular_velocity) < p.stick_speed
-                hd.clutch.max_force = hd.static_friction if stuck else hd.kinetic_friction
-            vx, vy = finger.velocity  # sliding friction of the table as linear drag, F_drag = -m v / tau
-            finger.force = (fx - drag * vx, fy - drag * vy)
+                if stuck != hd.stuck:
+                    hd.clutch.max_force = hd.static_friction if stuck else hd.kinetic_friction
+                    hd.stuck = stuck
+            finger.force = force
             space.step(dt)
         self.time += p.step_duration
         rotation = (hands[0].body.angle - start[0], hands[1].body.angle - start[1])
@@ -272,6 +280,19 @@ class ClockWorld:
             or (y <= reach and fy < 0)
             or (y >= p.area_height - reach and fy > 0)
         )
+
+    def spin_hand(self, hand: int, angular_velocity: float) -> None:
+        """Set a hand turning about its pin at ``angular_velocity`` (rad/s), as right after a push."""
+        self.hands[hand].body.angular_velocity = angular_velocity
+
+    def strike_hand(self, hand: int, impulse: float, distance: float) -> None:
+        """An instantaneous push of ``impulse`` (N s), perpendicular to a hand (counter-clockwise) at ``distance`` (m)
+        from its pin. A pinned rigid body answers with d(omega) = impulse x distance / I_pin; the clutch then resists
+        from the next physics step on."""
+        if not 0.0 <= distance <= self.hands[hand].length:
+            raise ValueError(f"distance must lie on the hand, in [0, {self.hands[hand].length}] m, got {distance}")
+        omega = self.hands[hand].body.angular_velocity + impulse * distance / self.params.hand_moment(hand)
+        self.spin_hand(hand, omega)
 
     # ------------------------------------------------------------------------------------------------ queries
     @property
@@ -328,25 +349,72 @@ class ClockWorld:
         """Whether the fingertip touches a hand (surface gap within ``contact_tolerance``)."""
         return self.surface_distance_to_hand(hand) <= self.params.contact_tolerance
 
-    def scan(self, n_rays: int, max_range: float | None = None) -> np.ndarray:
+    def scan(self, n_rays: int) -> np.ndarray:
         """Star-shaped distance scan: ``n_rays`` rays from the fingertip's centre at angles 2 pi k / n_rays.
 
         Each entry is the distance (m) from the fingertip's rim to the first hand or boundary along the ray, so contact
         reads 0. Shape ``(n_rays,)``, float32. Rays never see the fingertip itself and always hit the boundary.
+
+        Computed analytically against the scene's few shapes (the boundary's inner faces and the two capsule-shaped
+        hands), which is ~2x faster than pymunk's ``segment_query_first`` and agrees with it to 1e-9 m
+        (:meth:`scan_pymunk`, tested).
         """
-        if not isinstance(n_rays, (int, np.integer)) or isinstance(n_rays, bool) or n_rays < 1:
-            raise ValueError(f"n_rays must be an integer >= 1, got {n_rays!r}")
+        dirs = self._ray_directions(n_rays)
         p = self.params
-        reach = max_range if max_range is not None else math.hypot(p.area_width, p.area_height)
+        x, y = self.fingertip.position
+        lo, hi_x, hi_y = p.wall_radius, p.area_width - p.wall_radius, p.area_height - p.wall_radius
+        dist = []
+        for c, s in dirs:  # the boundary: the first inner face the ray meets
+            tx = (hi_x - x) / c if c > 1e-12 else ((lo - x) / c if c < -1e-12 else math.inf)
+            ty = (hi_y - y) / s if s > 1e-12 else ((lo - y) / s if s < -1e-12 else math.inf)
+            dist.append(tx if tx < ty else ty)
+        r = p.hand_radius
+        step = 2 * math.pi / n_rays
+        for hd in self.hands:
+            length = hd.length
+            cx, cy = hd.body.position  # the pinned end (the pin holds it at the centre to ~1e-5 m)
+            ux, uy = math.cos(hd.body.angle), math.sin(hd.body.angle)
+            qx, qy = x - cx, y - cy
+            along, perp = qx * ux + qy * uy, qy * ux - qx * uy  # the fingertip's centre in the hand's frame
+            # only rays within the angular extent of the hand's bounding disc can hit it
+            mx, my = cx + 0.5 * length * ux - x, cy + 0.5 * length * uy - y
+            reach = 0.5 * length + r
+            d_mid = math.hypot(mx, my)
+            if d_mid <= reach:
+                candidates = range(n_rays)
+            else:
+                phi, half = math.atan2(my, mx), math.asin(reach / d_mid)
+                first, last = math.ceil((phi - half) / step), math.floor((phi + half) / step)
+                candidates = [k % n_rays for k in range(first, last + 1)]
+            for k in candidates:
+                c, s = dirs[k]
+                t = _ray_capsule(along, perp, c * ux + s * uy, s * ux - c * uy, length, r)
+                if t < dist[k]:
+                    dist[k] = t
+        out = np.array(dist, dtype=np.float64) - p.fingertip_radius
+        return np.maximum(out, 0.0).astype(np.float32)
+
+    def scan_pymunk(self, n_rays: int) -> np.ndarray:
+        """The same scan as :meth:`scan` through pymunk's ray queries (the reference the analytic scan is tested on)."""
+        dirs = self._ray_directions(n_rays)
+        p = self.params
+        reach = math.hypot(p.area_width, p.area_height)
         x, y = self.fingertip.position
         out = np.empty(n_rays, dtype=np.float32)
-        query = self.space.segment_query_first
-        for k in range(n_rays):
-            a = 2 * math.pi * k / n_rays
-            hit = query((x, y), (x + reach * math.cos(a), y + reach * math.sin(a)), 0.0, _SCAN_FILTER)
+        for k, (c, s) in enumerate(dirs):
+            hit = self.space.segment_query_first((x, y), (x + reach * c, y + reach * s), 0.0, _SCAN_FILTER)
             d = reach if hit is None else hit.alpha * reach
             out[k] = max(d - p.fingertip_radius, 0.0)
         return out
+
+    def _ray_directions(self, n_rays: int) -> list[tuple[float, float]]:
+        dirs = self._dirs_cache.get(n_rays)
+        if dirs is None:
+            if not isinstance(n_rays, (int, np.integer)) or isinstance(n_rays, bool) or n_rays < 1:
+                raise ValueError(f"n_rays must be an integer >= 1, got {n_rays!r}")
+            angles = [2 * math.pi * k / n_rays for k in range(n_rays)]
+            dirs = self._dirs_cache[int(n_rays)] = [(math.cos(a), math.sin(a)) for a in angles]
+        return dirs
 
     def state(self) -> dict[str, object]:
         """The full physical state as plain numbers (for scripted policies, plots and tests)."""
@@ -358,3 +426,27 @@ class ClockWorld:
             "hand_angular_velocities": self.hand_angular_velocities,
         }
 
+
+
+def _ray_capsule(ox: float, oy: float, dx: float, dy: float, length: float, r: float) -> float:
+    """Distance along a unit ray from (ox, oy) in direction (dx, dy) to a capsule around the segment (0,0)-(length,0)
+    of radius r; 0 if the origin lies inside it, inf if the ray misses."""
+    along = min(max(ox, 0.0), length)
+    if (ox - along) ** 2 + oy * oy <= r * r:
+        return 0.0
+    if abs(oy) > r and oy * dy < 0:  # heading for a flat side
+        t = (abs(oy) - r) / abs(dy)
+        if 0.0 <= ox + t * dx <= length:
+            return t
+    best = math.inf
+    for ex in (0.0, length):  # the round ends
+        px = ox - ex
+        b = px * dx + oy * dy
+        if b >= 0:
+            continue
+        disc = b * b - (px * px + oy * oy - r * r)
+        if disc >= 0:
+            t = -b - math.sqrt(disc)
+            if 0 <= t < best:
+                best = t
+    return best

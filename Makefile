@@ -1,0 +1,89 @@
+# famula: build, run and test. `make help` lists the targets.
+#
+#   make reproduce [PROFILE=full|quick|smoke] [ONLY=03]   execute the notebooks into notebooks/executed/
+#   make test                                           pytest tests/, then nbval over every notebook (smoke profile)
+#   make lab                                            JupyterLab on notebooks/ (the .py sources open as notebooks)
+
+SHELL := /bin/bash
+.SHELLFLAGS := -euo pipefail -c
+.DEFAULT_GOAL := help
+
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.stamp
+LOCK := environment.lock
+PROFILE ?= full
+TEST_PROFILE ?= smoke
+ONLY ?=
+BUILD := build
+
+# The kernels (papermill, nbval) and the tests inherit these: a repo-local torch.compile cache, one OpenMP thread per
+# process, a repo-local IPython dir (no startup files from the user's home change a result).
+export TORCHINDUCTOR_CACHE_DIR := $(CURDIR)/$(BUILD)/inductor-cache
+export OMP_NUM_THREADS := 1
+export IPYTHONDIR := $(CURDIR)/$(BUILD)/ipython
+export JUPYTER_PREFER_ENV_PATH := 1
+export PYDEVD_DISABLE_FILE_VALIDATION := 1
+
+# `make lab` only: jupyter configuration (jupytext as the default viewer of .py files, lab workspaces) in build/, not
+# in the user's home.
+LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
+
+.PHONY: help setup lock reproduce test lab bench clean lint
+
+help:
+	@echo "make setup       .venv from $(LOCK) (re-run when the lock changes)"
+	@echo "make reproduce   execute every notebook (PROFILE=$(PROFILE); ONLY=NN for one) into notebooks/executed/"
+	@echo "make test        pytest tests/, then nbval over every notebook with PROFILE=$(TEST_PROFILE)"
+	@echo "make lab         JupyterLab on notebooks/"
+	@echo "make bench       run bench/*.py"
+	@echo "make lint        ruff check"
+	@echo "make lock        recompile $(LOCK) from requirements.in (uv)"
+	@echo "make clean       remove build/ and .venv/"
+
+setup: $(STAMP)
+
+# Stale = the lock (or pyproject.toml, which names the package) is newer than the stamp. An existing venv is updated
+# in place (so a running kernel keeps working); `make clean setup` rebuilds it from nothing.
+$(STAMP): $(LOCK) pyproject.toml
+	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
+	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
+	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
+	$(PY) -m pip install --quiet --require-hashes -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e . 2> >(grep -v "is ignored: it is neither a file" >&2)
+	@if $(PY) -m pip list --format=freeze 2>/dev/null | grep -i nvidia; then \
+	  echo "error: NVIDIA packages were installed into $(VENV) (above): the lock must pin the CPU build of torch" >&2; \
+	  exit 1; fi
+	@$(PY) -c 'import famula_lib.pipeline' || { echo "error: famula_lib does not import from $(VENV)" >&2; exit 1; }
+	@touch $(STAMP)
+	@echo "$(VENV) is up to date with $(LOCK)"
+
+lock:
+	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)
+
+reproduce: setup
+	$(PY) -m famula_lib.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
+
+test: setup
+	$(PY) -m pytest -p no:cacheprovider tests/
+	$(PY) -m famula_lib.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
+	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \
+	  echo "$(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env $(BUILD)/nbval"; \
+	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env $(BUILD)/nbval; \
+	else echo "no notebooks/NN_*.py yet: nbval skipped"; fi
+
+lab: setup
+	@mkdir -p $(LAB_CONFIG)
+	@JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupytext-config set-default-viewer python > /dev/null
+	JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupyter lab --allow-root --no-browser --ip=127.0.0.1 notebooks/
+
+bench: setup
+	@if ! compgen -G "bench/*.py" > /dev/null; then echo "no bench/*.py"; exit 0; fi; \
+	for script in bench/*.py; do echo "== $$script"; $(PY) $$script; done
+
+lint: setup
+	$(VENV)/bin/ruff check famula_lib tests bench
+
+clean:
+	rm -rf $(BUILD) $(VENV)

@@ -1,0 +1,496 @@
+"""The learner of Sections III-IV: Double DQN with a target network, experience replay, Adam, L1 / L2 / dropout.
+
+One :class:`DoubleDQN` object trains R independent runs in lock-step. Each run has its own seed, weights, target
+weights, replay buffer, Adam moments and random streams; they share only the tensors they are stored in, so run r's
+trajectory is the same whether it is trained alone or inside a batch of R (tested). Per update:
+
+1. each run draws its own 32 replay indices (uniformly, :mod:`famula_lib.replay`);
+2. targets, eq. 5 (Double DQN): ``Y = r + gamma * Q(s', argmax_a Q(s', a; theta); theta^-)`` -- the online network
+   selects the next action, the target network evaluates it (eq. 4, plain DQN, ``Y = r + gamma max_a Q(s', a;
+   theta^-)``, is the ``target="dqn"`` option); both are pure functions here, :func:`double_dqn_target` and
+   :func:`dqn_target`;
+3. loss of run r: the mean over its batch of Huber(Q(s, a; theta) - Y) (or squared error), plus its regulariser;
+4. one Adam step on the stacked parameters for the *sum* of the R losses. Adam is elementwise, so this is exactly R
+   separate Adam steps, each on its own loss (a mean over runs would scale every gradient by 1/R, and Adam's epsilon
+   would then make the runs depend on R);
+5. every ``tau`` environment steps the target network becomes a copy of the online one (weights and normalisation
+   statistics).
+
+**The L1 term.** Section V-C: "The regularization strength (lambda = 0.1) was optimized by grid search", over
+"weights and biases". Read as ``0.1 * sum |theta|`` over the 38,886 parameters, the penalty's gradient (0.1 per
+parameter) dwarfs the TD-error's: in a pilot every weight was ~1e-4 within one episode, Q-values became uniform and
+behaviour random. We use ``lambda * mean |theta|`` (i.e. the sum divided by the parameter count), which keeps the
+paper's lambda = 0.1 and lets learning happen; a test checks that the default does not collapse the network. L2 is
+the same form, ``lambda_2 * mean theta^2``.
+
+**Random streams.** Every run's streams derive from its seed alone (``numpy.random.SeedSequence(seed)``):
+initial weights (a ``torch.Generator``), dropout masks (another ``torch.Generator``), replay indices and exploration
+draws (two counter-based splitmix64 streams, :class:`CounterStreams`: the k-th number of a stream is a hash of the
+stream's key and k, computed for all runs at once in numpy, so there is no Python loop over runs and a checkpoint
+needs only the counters).
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import asdict, dataclass, fields
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from famula_lib.exploration import EXPLORATIONS, Exploration, q_entropy, sample_actions
+from famula_lib.network import ACTIVATIONS, StackedQNetwork
+from famula_lib.replay import BatchedReplay
+
+__all__ = [
+    "DQNConfig",
+    "DoubleDQN",
+    "CounterStreams",
+    "LOSSES",
+    "REGULARISATIONS",
+    "TARGETS",
+    "dqn_target",
+    "double_dqn_target",
+    "td_loss",
+    "regularisation_penalty",
+]
+
+LOSSES: tuple[str, ...] = ("huber", "mse")
+REGULARISATIONS: tuple[str, ...] = ("none", "l1", "l2", "dropout")
+TARGETS: tuple[str, ...] = ("double", "dqn")
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Every hyperparameter of the learner. The paper's value is the default where it gives one ("paper:"); every other
+    default is an open choice of ours ("open:"), named as such.
+
+    Attributes:
+        gamma: discount per time-step, eq. 1. Open: 0.99 (0.95 made no visible difference in a pilot).
+        learning_rate: Adam's step size. Open: 1e-3 (Adam's default; the paper names Adam, not its settings).
+        adam_betas, adam_eps: Adam's moment decays and epsilon. Open: the defaults of Kingma & Ba, (0.9, 0.999), 1e-8.
+        batch_size: paper: "batches of 32 examples".
+        replay_capacity: paper: "transitions from the last 1500 time-steps". A pilot learned far better with 100,000.
+        tau: period of the target-network copy, in environment steps (paper: "every tau time-steps", no value).
+            Open: 1000 (500 made no visible difference in a pilot).
+        train_frequency: one gradient update every this many environment steps. Open: 1.
+        learning_starts: environment steps (per run) before the first update. Open: 100; the first batches repeat
+            transitions often, which uniform sampling with replacement allows.
+        loss: ``"huber"`` (open choice; the DQN of [6] clips the TD error, which is the Huber loss) or ``"mse"``.
+        huber_delta: where the Huber loss turns from quadratic to linear. Open: 1.0.
+        target: ``"double"`` (paper: eq. 5) or ``"dqn"`` (eq. 4), for comparison.
+        exploration: ``"boltzmann"`` (paper's best, Table I) or ``"epsilon_greedy"``.
+        epsilon_start, epsilon_end: paper: "initially set to 1 and linearly decays to 0.01".
+        temperature_start, temperature_end: Boltzmann's T0 and T_end. Open: 1.0 and 0.01, mirroring epsilon's end
+            points (the paper gives no temperatures). Q-values here are of order 1-10; T = 1 is then already fairly
+            greedy where the values differ, and near-uniform where they do not -- the adaptivity of Section V-B.
+        anneal_episodes: paper: epsilon and T decay "within the first 10 episodes".
+        regularisation: ``"none"``, ``"l1"`` (paper's best, Table I), ``"l2"`` or ``"dropout"``.
+        l1_lambda: paper: lambda = 0.1, applied to the *mean* |theta| over weights and biases (module docstring).
+        l2_lambda: open: 0.1 on the mean theta^2 (the paper gives no strength for L2).
+        dropout_rate: paper: rho = 0.5, on the hidden layers' outputs, during training.
+        activation: ``"elu"`` (paper, eq. 6) or ``"relu"`` (eq. 7).
+        hidden, layers: paper (Fig. 3): 5 hidden layers of 96 units.
+        bn_momentum, bn_eps: input normalisation's running statistics; see :mod:`famula_lib.network`.
+    """
+
+    gamma: float = 0.99
+    learning_rate: float = 1e-3
+    adam_betas: tuple[float, float] = (0.9, 0.999)
+    adam_eps: float = 1e-8
+    batch_size: int = 32
+    replay_capacity: int = 1500
+    tau: int = 1000
+    train_frequency: int = 1
+    learning_starts: int = 100
+    loss: str = "huber"
+    huber_delta: float = 1.0
+    target: str = "double"
+    exploration: str = "boltzmann"
+    epsilon_start: float = 1.0
+    epsilon_end: float = 0.01
+    temperature_start: float = 1.0
+    temperature_end: float = 0.01
+    anneal_episodes: float = 10.0
+    regularisation: str = "l1"
+    l1_lambda: float = 0.1
+    l2_lambda: float = 0.1
+    dropout_rate: float = 0.5
+    activation: str = "elu"
+    hidden: int = 96
+    layers: int = 5
+    bn_momentum: float = 0.01
+    bn_eps: float = 1e-3
+
+    def __post_init__(self) -> None:
+        for name, valid in (("loss", LOSSES), ("target", TARGETS), ("exploration", EXPLORATIONS),
+                            ("regularisation", REGULARISATIONS), ("activation", ACTIVATIONS)):
+            if getattr(self, name) not in valid:
+                raise ValueError(f"DQNConfig.{name}: unknown value {getattr(self, name)!r}; valid: {valid}")
+        for name in ("batch_size", "replay_capacity", "tau", "train_frequency", "hidden", "layers"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"DQNConfig.{name} must be an integer >= 1, got {v!r}")
+        v = self.learning_starts
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 0:
+            raise ValueError(f"DQNConfig.learning_starts must be an integer >= 0, got {v!r}")
+        for name in ("learning_rate", "adam_eps", "huber_delta", "bn_eps"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"DQNConfig.{name} must be a positive finite number, got {v!r}")
+        for name in ("temperature_start", "temperature_end", "anneal_episodes", "l1_lambda", "l2_lambda"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+                raise ValueError(f"DQNConfig.{name} must be a finite number >= 0, got {v!r}")
+        for name in ("gamma", "epsilon_start", "epsilon_end"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and 0 <= v <= 1):
+                raise ValueError(f"DQNConfig.{name} must lie in [0, 1], got {v!r}")
+        if not (isinstance(self.dropout_rate, (int, float)) and 0 <= self.dropout_rate < 1):
+            raise ValueError(f"DQNConfig.dropout_rate must lie in [0, 1), got {self.dropout_rate!r}")
+        if not (isinstance(self.bn_momentum, (int, float)) and 0 < self.bn_momentum <= 1):
+            raise ValueError(f"DQNConfig.bn_momentum must lie in (0, 1], got {self.bn_momentum!r}")
+        b = tuple(self.adam_betas)
+        if len(b) != 2 or not all(0 <= x < 1 for x in b):
+            raise ValueError(f"DQNConfig.adam_betas must be two numbers in [0, 1), got {self.adam_betas!r}")
+
+    def replace(self, **changes) -> DQNConfig:
+        """A copy with some fields changed (unknown names are an error that lists the valid ones)."""
+        names = {f.name for f in fields(self)}
+        unknown = sorted(set(changes) - names)
+        if unknown:
+            raise ValueError(f"unknown DQNConfig field(s) {unknown}; valid: {sorted(names)}")
+        return DQNConfig(**{**asdict(self), **changes})
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+# --------------------------------------------------------------------------------------------------- pure maths
+def dqn_target(rewards: Tensor, next_q_target: Tensor, gamma: float, terminated: Tensor | None = None) -> Tensor:
+    """Eq. 4: ``Y = r + gamma * max_a Q(s', a; theta^-)``; ``next_q_target`` ``(..., A)``, ``rewards`` ``(...)``."""
+    bootstrap = next_q_target.amax(dim=-1)
+    if terminated is not None:
+        bootstrap = bootstrap * (1 - terminated)
+    return rewards + gamma * bootstrap
+
+
+def double_dqn_target(
+    rewards: Tensor, next_q_online: Tensor, next_q_target: Tensor, gamma: float, terminated: Tensor | None = None
+) -> Tensor:
+    """Eq. 5: ``Y = r + gamma * Q(s', argmax_a Q(s', a; theta); theta^-)``: the online network's Q-values
+    ``next_q_online`` select the next action, the target network's ``next_q_target`` evaluate it."""
+    a_star = next_q_online.argmax(dim=-1, keepdim=True)
+    bootstrap = next_q_target.gather(-1, a_star).squeeze(-1)
+    if terminated is not None:
+        bootstrap = bootstrap * (1 - terminated)
+    return rewards + gamma * bootstrap
+
+
+def td_loss(q_taken: Tensor, targets: Tensor, loss: str = "huber", delta: float = 1.0) -> Tensor:
+    """Per-run loss ``(R,)``: the mean over the batch axis (last) of Huber(q - Y) or (q - Y)^2.
+
+    Huber: ``0.5 e^2`` for ``|e| <= delta``, ``delta (|e| - 0.5 delta)`` beyond; MSE: ``e^2``.
+    """
+    if loss == "huber":
+        return torch.nn.functional.huber_loss(q_taken, targets, reduction="none", delta=delta).mean(dim=-1)
+    if loss == "mse":
+        return ((q_taken - targets) ** 2).mean(dim=-1)
+    raise ValueError(f"unknown loss {loss!r}; valid: {LOSSES}")
+
+
+def regularisation_penalty(network: StackedQNetwork, kind: str, l1_lambda: float, l2_lambda: float) -> Tensor:
+    """Per-network penalty ``(R,)``: ``l1_lambda * mean|theta|`` or ``l2_lambda * mean theta^2`` over all weights and
+    biases of each network (zeros for ``"none"`` and ``"dropout"``)."""
+    if kind not in REGULARISATIONS:
+        raise ValueError(f"unknown regularisation {kind!r}; valid: {REGULARISATIONS}")
+    n = network.parameter_count()
+    if kind == "l1":
+        total = sum(p.abs().sum(dim=(1, 2)) for p in network.parameters())
+        return l1_lambda * total / n
+    if kind == "l2":
+        total = sum((p * p).sum(dim=(1, 2)) for p in network.parameters())
+        return l2_lambda * total / n
+    return torch.zeros(network.n_nets)
+
+
+# --------------------------------------------------------------------------------------------------- random streams
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _mix64(z: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser on uint64 arrays (wrapping arithmetic)."""
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+class CounterStreams:
+    """R counter-based random streams: number k of run r's stream is ``splitmix64(key_r + (k + 1) * golden)``,
+    53 bits of it as a double in [0, 1). All runs draw together (same counter), without a loop over runs; the state is
+    the counter alone.
+    """
+
+    def __init__(self, keys: Sequence[int]) -> None:
+        self.keys = np.asarray([int(k) & 0xFFFFFFFFFFFFFFFF for k in keys], dtype=np.uint64)
+        self.counter = 0
+
+    def uniforms(self, n: int) -> np.ndarray:
+        """The next ``n`` numbers of every stream, ``(R, n)`` float64 in [0, 1)."""
+        k = np.arange(self.counter + 1, self.counter + 1 + n, dtype=np.uint64)
+        self.counter += n
+        with np.errstate(over="ignore"):
+            x = _mix64(self.keys[:, None] + k[None, :] * _GOLDEN)
+        return (x >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+
+
+def run_stream_seeds(seed: int) -> dict[str, int]:
+    """The independent seeds of one run's streams, derived from the run's seed alone."""
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"a run's seed must be an integer >= 0, got {seed!r}")
+    words = np.random.SeedSequence(int(seed)).generate_state(4, dtype=np.uint64)
+    return {
+        "init": int(words[0]) & 0x7FFFFFFFFFFFFFFF,
+        "dropout": int(words[1]) & 0x7FFFFFFFFFFFFFFF,
+        "replay": int(words[2]),
+        "explore": int(words[3]),
+    }
+
+
+# --------------------------------------------------------------------------------------------------- the agent
+class DoubleDQN:
+    """R independent Double DQN learners advancing in lock-step.
+
+    Args:
+        config: the hyperparameters.
+        n_runs: R >= 1.
+        obs_dim: state length (2 x n rays).
+        n_actions: number of actions (6).
+        seeds: one non-negative integer seed per run; default ``range(n_runs)``. Run r's whole trajectory is a function
+            of ``seeds[r]`` (and of what its environment returns), not of the other runs.
+
+    The loop, per environment step: ``actions, probs = agent.act(obs, progress)``; step the R environments;
+    ``agent.observe(obs, actions, rewards, next_obs)``; ``agent.learn()``.
+    """
+
+    def __init__(
+        self,
+        config: DQNConfig,
+        n_runs: int,
+        obs_dim: int,
+        n_actions: int = 6,
+        seeds: Sequence[int] | None = None,
+    ) -> None:
+        if not isinstance(config, DQNConfig):
+            raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
+        if not isinstance(n_runs, (int, np.integer)) or isinstance(n_runs, bool) or n_runs < 1:
+            raise ValueError(f"the number of runs R must be an integer >= 1, got {n_runs!r}")
+        for name, value in (("obs_dim", obs_dim), ("n_actions", n_actions)):
+            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        n_runs, obs_dim, n_actions = int(n_runs), int(obs_dim), int(n_actions)
+        seeds = list(range(n_runs)) if seeds is None else [int(s) for s in seeds]
+        if len(seeds) != n_runs:
+            raise ValueError(f"need one seed per run: R = {n_runs}, got {len(seeds)} seeds")
+        self.config, self.n_runs, self.obs_dim, self.n_actions = config, n_runs, obs_dim, n_actions
+        self.seeds = seeds
+        streams = [run_stream_seeds(s) for s in seeds]
+        init_gens = [torch.Generator().manual_seed(st["init"]) for st in streams]
+        self._dropout_gens = [torch.Generator().manual_seed(st["dropout"]) for st in streams]
+        self._replay_rng = CounterStreams([st["replay"] for st in streams])
+        self._explore_rng = CounterStreams([st["explore"] for st in streams])
+        net_kw = dict(n_actions=n_actions, hidden=config.hidden, layers=config.layers, activation=config.activation,
+                      bn_eps=config.bn_eps, bn_momentum=config.bn_momentum)
+        self.online = StackedQNetwork(n_runs, obs_dim, generators=init_gens, **net_kw)
+        self.target = StackedQNetwork(n_runs, obs_dim, **net_kw)
+        self.target.copy_from(self.online)
+        for p in self.target.parameters():
+            p.requires_grad_(False)
+        self.optimizer = torch.optim.Adam(
+            self.online.parameters(), lr=config.learning_rate, betas=tuple(config.adam_betas), eps=config.adam_eps,
+            **_adam_impl(),
+        )
+        self.replay = BatchedReplay(n_runs, config.replay_capacity, obs_dim)
+        self.exploration = Exploration(
+            config.exploration,
+            config.epsilon_start if config.exploration == "epsilon_greedy" else config.temperature_start,
+            config.epsilon_end if config.exploration == "epsilon_greedy" else config.temperature_end,
+            config.anneal_episodes,
+        )
+        self.steps = 0  # environment steps observed (per run)
+        self.updates = 0  # gradient updates made
+        self.target_copies = 0
+        self.last_penalty: np.ndarray | None = None  # regularisation term of the last update, per run
+
+    # ------------------------------------------------------------------------------------------------ helpers
+    def _states(self, obs, name: str = "obs") -> Tensor:
+        t = torch.as_tensor(np.asarray(obs), dtype=torch.float32)
+        if t.dim() != 2 or t.shape != (self.n_runs, self.obs_dim):
+            raise ValueError(
+                f"{name} must have shape (R={self.n_runs}, obs_dim={self.obs_dim}), got {tuple(t.shape)}"
+            )
+        if not torch.isfinite(t).all():
+            raise ValueError(f"{name} contains non-finite values")
+        return t
+
+    @torch.no_grad()
+    def q_values(self, obs, target: bool = False) -> np.ndarray:
+        """Q-values of the online (or target) networks, normalised with running statistics, without dropout.
+
+        ``obs``: ``(R, obs_dim)`` (one state per run; returns ``(R, A)``) or ``(R, B, obs_dim)`` (returns
+        ``(R, B, A)``).
+        """
+        t = torch.as_tensor(np.asarray(obs), dtype=torch.float32)
+        if t.dim() == 2:
+            return self.q_values(t[:, None, :], target)[:, 0, :]
+        if t.dim() != 3 or t.shape[0] != self.n_runs or t.shape[2] != self.obs_dim:
+            raise ValueError(
+                f"states must have shape (R={self.n_runs}, obs_dim={self.obs_dim}) or (R, B, obs_dim), "
+                f"got {tuple(t.shape)}"
+            )
+        net = self.target if target else self.online
+        return net(t, mode="running").numpy()
+
+    @torch.no_grad()
+    def act(self, obs, episode_progress: float) -> tuple[np.ndarray, np.ndarray]:
+        """Draw one action per run from the exploration policy at ``episode_progress`` (episodes of training so far,
+        fractional). Returns ``actions`` ``(R,)`` int64 and the probabilities ``(R, A)`` they were drawn from."""
+        s = self._states(obs)
+        q = self.online(s[:, None, :], mode="running")[:, 0, :]
+        probs = self.exploration.probs(q, episode_progress)
+        u = torch.from_numpy(self._explore_rng.uniforms(1)[:, 0])
+        actions = sample_actions(probs, u)
+        return actions.numpy(), probs.numpy()
+
+    @torch.no_grad()
+    def greedy(self, obs) -> np.ndarray:
+        """The greedy action ``argmax_a Q(s, a)`` (eq. 9) per run; draws no random numbers."""
+        s = self._states(obs)
+        return self.online(s[:, None, :], mode="running")[:, 0, :].argmax(dim=-1).numpy()
+
+    @torch.no_grad()
+    def q_entropy(self, obs) -> np.ndarray:
+        """Eq. 11 per run for states ``(R, obs_dim)`` or ``(R, B, obs_dim)``."""
+        return q_entropy(torch.from_numpy(self.q_values(obs))).numpy()
+
+    def observe(self, obs, actions, rewards, next_obs, terminated=None) -> None:
+        """Store one transition per run; copies the target network when ``steps`` reaches a multiple of tau."""
+        s, s2 = self._states(obs, "obs"), self._states(next_obs, "next_obs")
+        a = np.asarray(actions)
+        if a.shape != (self.n_runs,) or not np.issubdtype(a.dtype, np.integer):
+            raise ValueError(f"actions must be integers of shape (R={self.n_runs},), got {a.dtype} {a.shape}")
+        if a.min() < 0 or a.max() >= self.n_actions:
+            raise ValueError(f"actions must lie in [0, {self.n_actions}), got {a}")
+        self.replay.add(s, a, rewards, s2, terminated)
+        self.steps += 1
+        if self.steps % self.config.tau == 0:
+            self.update_target()
+
+    def update_target(self) -> None:
+        """theta^- <- theta, with the normalisation statistics."""
+        self.target.copy_from(self.online)
+        self.target_copies += 1
+
+    def ready(self) -> bool:
+        """Whether :meth:`learn` would update now."""
+        c = self.config
+        return (self.steps >= max(c.learning_starts, 1) and self.steps % c.train_frequency == 0
+                and len(self.replay) > 0)
+
+    # ------------------------------------------------------------------------------------------------ learning
+    def _dropout_masks(self, batch: int) -> list[Tensor] | None:
+        c = self.config
+        if c.regularisation != "dropout" or c.dropout_rate == 0:
+            return None
+        u = torch.empty(self.n_runs, c.layers, batch, c.hidden)
+        for r, g in enumerate(self._dropout_gens):
+            torch.rand(c.layers, batch, c.hidden, generator=g, out=u[r])
+        keep = (u >= c.dropout_rate).to(torch.float32) * (1.0 / (1.0 - c.dropout_rate))
+        return [keep[:, i] for i in range(c.layers)]
+
+    def sample_batch(self):
+        """The next replay batch of every run (draws from the runs' replay streams)."""
+        u = torch.from_numpy(self._replay_rng.uniforms(self.config.batch_size))
+        return self.replay.sample(u)
+
+    @torch.no_grad()
+    def targets(self, batch) -> Tensor:
+        """Eq. 5 (or eq. 4) targets ``(R, B)`` for a replay batch; next states use the running statistics."""
+        c = self.config
+        q2_target = self.target(batch.next_states, mode="running")
+        if c.target == "dqn":
+            return dqn_target(batch.rewards, q2_target, c.gamma, batch.terminated)
+        q2_online = self.online(batch.next_states, mode="running")
+        return double_dqn_target(batch.rewards, q2_online, q2_target, c.gamma, batch.terminated)
+
+    def learn(self) -> np.ndarray | None:
+        """One gradient update of every run, if due (see :meth:`ready`). Returns the loss per run ``(R,)`` (TD loss
+        plus regulariser; the regulariser alone is ``last_penalty``) or ``None`` when no update was due."""
+        if not self.ready():
+            return None
+        c = self.config
+        batch = self.sample_batch()
+        y = self.targets(batch)
+        masks = self._dropout_masks(c.batch_size)
+        q = self.online(batch.states, mode="batch", update_stats=True, dropout_masks=masks)
+        q_taken = q.gather(-1, batch.actions[..., None]).squeeze(-1)
+        per_run = td_loss(q_taken, y, c.loss, c.huber_delta)
+        penalty = regularisation_penalty(self.online, c.regularisation, c.l1_lambda, c.l2_lambda)
+        total = per_run + penalty
+        self.optimizer.zero_grad(set_to_none=True)
+        total.sum().backward()
+        self.optimizer.step()
+        self.updates += 1
+        self.last_penalty = penalty.detach().numpy()
+        return total.detach().numpy()
+
+    # ------------------------------------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        """Everything needed to continue bit-identically: weights, target, normalisation statistics, Adam moments,
+        replay contents, every random stream's state and the counters (deep copies)."""
+        return copy.deepcopy({
+            "config": self.config.to_dict(),
+            "n_runs": self.n_runs, "obs_dim": self.obs_dim, "n_actions": self.n_actions, "seeds": list(self.seeds),
+            "online": self.online.state_dict(), "target": self.target.state_dict(),
+            "optimizer": self.optimizer.state_dict(), "replay": self.replay.state_dict(),
+            "replay_counter": self._replay_rng.counter, "explore_counter": self._explore_rng.counter,
+            "dropout_generators": [g.get_state() for g in self._dropout_gens],
+            "steps": self.steps, "updates": self.updates, "target_copies": self.target_copies,
+        })
+
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s output; the configuration, R, sizes and seeds must match."""
+        mine = {"config": self.config.to_dict(), "n_runs": self.n_runs, "obs_dim": self.obs_dim,
+                "n_actions": self.n_actions, "seeds": list(self.seeds)}
+        for key, value in mine.items():
+            theirs = state.get(key)
+            if key == "config" and theirs is not None:
+                theirs = {**theirs, "adam_betas": tuple(theirs["adam_betas"])}
+            if theirs != value:
+                raise ValueError(f"agent state does not match this agent: {key} is {theirs!r}, expected {value!r}")
+        self.online.load_state_dict(state["online"])
+        self.target.load_state_dict(state["target"])
+        self.optimizer.load_state_dict(copy.deepcopy(state["optimizer"]))
+        self.replay.load_state_dict(state["replay"])
+        self._replay_rng.counter = int(state["replay_counter"])
+        self._explore_rng.counter = int(state["explore_counter"])
+        for g, st in zip(self._dropout_gens, state["dropout_generators"]):
+            g.set_state(st)
+        self.steps, self.updates = int(state["steps"]), int(state["updates"])
+        self.target_copies = int(state["target_copies"])
+
+
+def _adam_impl() -> dict:
+    """Fused Adam where this torch build has it for CPU tensors, else the foreach implementation."""
+    try:
+        p = torch.nn.Parameter(torch.zeros(1))
+        p.grad = torch.zeros(1)
+        torch.optim.Adam([p], fused=True).step()
+        return {"fused": True}
+    except (RuntimeError, TypeError, ValueError):
+        return {"foreach": True}
