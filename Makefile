@@ -17,6 +17,11 @@ PROFILE ?= full
 TEST_PROFILE ?= smoke
 ONLY ?=
 BUILD := build
+# TORCH=cpu: torch comes from the lock (torch==2.13.0+cpu). TORCH=preinstalled: you installed torch 2.13.0 for your
+# CUDA into .venv yourself (see README, Dependencies); setup installs the lock without its torch entry and allows the
+# nvidia-* packages that a CUDA build brings.
+TORCH ?= cpu
+LOCK_NO_TORCH := $(BUILD)/environment-without-torch.lock
 
 # The kernels (papermill, nbval) and the tests inherit these: a repo-local torch.compile cache, one OpenMP thread per
 # process, a repo-local IPython dir (no startup files from the user's home change a result).
@@ -25,12 +30,15 @@ export OMP_NUM_THREADS := 1
 export IPYTHONDIR := $(CURDIR)/$(BUILD)/ipython
 export JUPYTER_PREFER_ENV_PATH := 1
 export PYDEVD_DISABLE_FILE_VALIDATION := 1
+# Kernel connection files and the server's cookie secret go to build/ too, not to ~/.local/share/jupyter (so
+# `jupyter server list` run outside make does not see the `make lab` server).
+export JUPYTER_RUNTIME_DIR := $(CURDIR)/$(BUILD)/jupyter-runtime
 
 # `make lab` only: jupyter configuration (jupytext as the default viewer of .py files, lab workspaces) in build/, not
 # in the user's home.
 LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
 
-.PHONY: help setup lock reproduce test lab bench clean lint
+.PHONY: help setup lock lock-without-torch reproduce test lab bench clean lint
 
 help:
 	@echo "make setup       .venv from $(LOCK) (re-run when the lock changes)"
@@ -50,14 +58,30 @@ $(STAMP): $(LOCK) pyproject.toml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
 	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
 	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
+ifeq ($(TORCH),cpu)
 	$(PY) -m pip install --quiet --require-hashes -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
+else ifeq ($(TORCH),preinstalled)
+	@$(PY) -c 'import torch; assert torch.__version__.split("+")[0] == "2.13.0", torch.__version__' || { \
+	  echo "error: TORCH=preinstalled needs torch 2.13.0 installed in $(VENV) first (README, Dependencies)" >&2; exit 1; }
+	@mkdir -p $(BUILD)
+	awk '/^[^ #]/ {skip = ($$0 ~ /^torch==/)} !skip' $(LOCK) > $(LOCK_NO_TORCH)
+	$(PY) -m pip install --quiet --require-hashes -r $(LOCK_NO_TORCH) 2> >(grep -v "is ignored: it is neither a file" >&2)
+else
+	$(error TORCH must be cpu or preinstalled, not '$(TORCH)')
+endif
 	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e . 2> >(grep -v "is ignored: it is neither a file" >&2)
-	@if $(PY) -m pip list --format=freeze 2>/dev/null | grep -i nvidia; then \
+	@if [ "$(TORCH)" = cpu ] && $(PY) -m pip list --format=freeze 2>/dev/null | grep -i nvidia; then \
 	  echo "error: NVIDIA packages were installed into $(VENV) (above): the lock must pin the CPU build of torch" >&2; \
 	  exit 1; fi
 	@$(PY) -c 'import famula_lib.pipeline' || { echo "error: famula_lib does not import from $(VENV)" >&2; exit 1; }
 	@touch $(STAMP)
 	@echo "$(VENV) is up to date with $(LOCK)"
+
+# The lock without its torch entry (which spans several lines: name, hashes, comments), for a CUDA build of torch.
+lock-without-torch:
+	@mkdir -p $(BUILD)
+	awk '/^[^ #]/ {skip = ($$0 ~ /^torch==/)} !skip' $(LOCK) > $(LOCK_NO_TORCH)
+	@echo "wrote $(LOCK_NO_TORCH)"
 
 lock:
 	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)

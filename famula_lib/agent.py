@@ -42,7 +42,7 @@ import torch
 from torch import Tensor
 
 from famula_lib.exploration import EXPLORATIONS, Exploration, q_entropy, sample_actions
-from famula_lib.network import ACTIVATIONS, StackedQNetwork
+from famula_lib.network import ACTIVATIONS, StackedQNetwork, mlp_backward, mlp_forward, mlp_train_forward
 from famula_lib.replay import BatchedReplay
 
 __all__ = [
@@ -311,9 +311,9 @@ class DoubleDQN:
         self.target.copy_from(self.online)
         for p in self.target.parameters():
             p.requires_grad_(False)
-        self.optimizer = torch.optim.Adam(
-            self.online.parameters(), lr=config.learning_rate, betas=tuple(config.adam_betas), eps=config.adam_eps,
-            **_adam_impl(),
+        self.optimizer = StackedAdam(
+            list(self.online.parameters()), lr=config.learning_rate, betas=tuple(config.adam_betas),
+            eps=config.adam_eps,
         )
         self.replay = BatchedReplay(n_runs, config.replay_capacity, obs_dim)
         self.exploration = Exploration(
@@ -429,8 +429,31 @@ class DoubleDQN:
         return double_dqn_target(batch.rewards, q2_online, q2_target, c.gamma, batch.terminated)
 
     def learn(self) -> np.ndarray | None:
-        """One gradient update of every run, if due (see :meth:`ready`). Returns the loss per run ``(R,)`` (TD loss
-        plus regulariser; the regulariser alone is ``last_penalty``) or ``None`` when no update was due."""
+        """One gradient update of every run, if due (see :meth:`ready`). Returns the TD loss per run ``(R,)`` (without
+        the regulariser, which :meth:`penalty` gives), or ``None`` when no update was due."""
+        if not self.ready():
+            return None
+        c = self.config
+        batch = self.sample_batch()
+        masks = self._dropout_masks(c.batch_size)
+        on, tg = self.online, self.target
+        with torch.no_grad():
+            ws, bs = list(on.weights), list(on.biases)
+            grads, td, mean, var = _update_gradients(
+                ws, bs, list(tg.weights), list(tg.biases), on.running_mean, on.running_var, tg.running_mean,
+                tg.running_var, batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, masks,
+                gamma=c.gamma, bn_eps=c.bn_eps, activation=c.activation, loss=c.loss, delta=c.huber_delta,
+                double=c.target == "double", regularisation=c.regularisation,
+                lam=(c.l1_lambda if c.regularisation == "l1" else c.l2_lambda) / on.parameter_count(),
+            )
+            on.update_running_stats(mean, var, c.batch_size)
+            self.optimizer.step(grads)
+        self.updates += 1
+        return td.numpy()
+
+    def learn_autograd(self) -> np.ndarray | None:
+        """:meth:`learn` through autograd and the module's forward: the reference the hand-written gradients are tested
+        against (same random draws, same result to float precision). Returns TD loss + penalty per run."""
         if not self.ready():
             return None
         c = self.config
@@ -442,12 +465,18 @@ class DoubleDQN:
         per_run = td_loss(q_taken, y, c.loss, c.huber_delta)
         penalty = regularisation_penalty(self.online, c.regularisation, c.l1_lambda, c.l2_lambda)
         total = per_run + penalty
-        self.optimizer.zero_grad(set_to_none=True)
-        total.sum().backward()
-        self.optimizer.step()
+        params = list(self.online.parameters())
+        grads = torch.autograd.grad(total.sum(), params)
+        with torch.no_grad():
+            self.optimizer.step(list(grads))
         self.updates += 1
-        self.last_penalty = penalty.detach().numpy()
         return total.detach().numpy()
+
+    def penalty(self) -> np.ndarray:
+        """The regularisation term of every run's loss now, ``(R,)``."""
+        c = self.config
+        with torch.no_grad():
+            return regularisation_penalty(self.online, c.regularisation, c.l1_lambda, c.l2_lambda).numpy()
 
     # ------------------------------------------------------------------------------------------------ state
     def state_dict(self) -> dict:
@@ -485,12 +514,110 @@ class DoubleDQN:
         self.target_copies = int(state["target_copies"])
 
 
-def _adam_impl() -> dict:
-    """Fused Adam where this torch build has it for CPU tensors, else the foreach implementation."""
+class StackedAdam:
+    """Adam (Kingma & Ba) on the stacked parameters, given the gradients explicitly.
+
+    The same update as ``torch.optim.Adam`` (tested), without its per-step Python overhead (~0.4 ms here): one call of
+    torch's fused CPU kernel where this build has it, else the same formula with ``torch._foreach`` ops. Elementwise,
+    so on stacked parameters it is R independent Adams (the loss must be the *sum* over runs).
+    """
+
+    def __init__(self, params: list[Tensor], lr: float, betas: tuple[float, float] = (0.9, 0.999),
+                 eps: float = 1e-8) -> None:
+        self.params = params
+        self.lr, self.betas, self.eps = float(lr), (float(betas[0]), float(betas[1])), float(eps)
+        self.exp_avg = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
+        self.exp_avg_sq = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
+        self.state_steps = [torch.zeros((), dtype=torch.float32) for _ in params]
+        self.fused = _HAS_FUSED_ADAM
+
+    @property
+    def step_count(self) -> int:
+        return int(self.state_steps[0]) if self.state_steps else 0
+
+    @torch.no_grad()
+    def step(self, grads: list[Tensor]) -> None:
+        b1, b2 = self.betas
+        torch._foreach_add_(self.state_steps, 1)
+        if self.fused:
+            torch._fused_adam_(
+                self.params, grads, self.exp_avg, self.exp_avg_sq, [], self.state_steps, lr=self.lr, beta1=b1,
+                beta2=b2, weight_decay=0.0, eps=self.eps, amsgrad=False, maximize=False,
+            )
+            return
+        t = float(self.state_steps[0])
+        torch._foreach_lerp_(self.exp_avg, grads, 1 - b1)
+        torch._foreach_mul_(self.exp_avg_sq, b2)
+        torch._foreach_addcmul_(self.exp_avg_sq, grads, grads, 1 - b2)
+        bc1, bc2 = 1 - b1**t, 1 - b2**t
+        denom = torch._foreach_sqrt(self.exp_avg_sq)
+        torch._foreach_div_(denom, math.sqrt(bc2))
+        torch._foreach_add_(denom, self.eps)
+        torch._foreach_addcdiv_(self.params, self.exp_avg, denom, -self.lr / bc1)
+
+    def state_dict(self) -> dict:
+        return {"exp_avg": [t.clone() for t in self.exp_avg], "exp_avg_sq": [t.clone() for t in self.exp_avg_sq],
+                "state_steps": [t.clone() for t in self.state_steps]}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in ("exp_avg", "exp_avg_sq", "state_steps"):
+            for dst, src in zip(getattr(self, name), state[name], strict=True):
+                dst.copy_(src)
+
+
+def _has_fused_adam() -> bool:
     try:
-        p = torch.nn.Parameter(torch.zeros(1))
-        p.grad = torch.zeros(1)
-        torch.optim.Adam([p], fused=True).step()
-        return {"fused": True}
-    except (RuntimeError, TypeError, ValueError):
-        return {"foreach": True}
+        p = torch.zeros(2)
+        st = [torch.zeros(())]
+        torch._foreach_add_(st, 1)
+        torch._fused_adam_([p], [torch.ones(2)], [torch.zeros(2)], [torch.zeros(2)], [], st, lr=1e-3, beta1=0.9,
+                           beta2=0.999, weight_decay=0.0, eps=1e-8, amsgrad=False, maximize=False)
+        return True
+    except (AttributeError, RuntimeError, TypeError, NotImplementedError):
+        return False
+
+
+_HAS_FUSED_ADAM = _has_fused_adam()
+
+
+def _update_gradients(
+    ws, bs, wt, bt, rm, rv, rmt, rvt, s, a, r, s2, term, masks, *, gamma: float, bn_eps: float, activation: str,
+    loss: str, delta: float, double: bool, regularisation: str, lam: float,
+):
+    """The whole update but Adam, by hand, for all R runs: eq. 5 (or 4) targets from the running-statistics
+    normalisation, the batch-normalised forward pass, the loss's gradient, the backward pass and the regulariser's
+    gradient. Returns ``(grads (weights then biases), td_loss (R,), batch mean, batch var)``.
+
+    ``lam`` is the regularisation strength divided by the parameter count (the mean-|theta| form).
+    """
+    batch = s.shape[1]
+    # targets: next states through the target network (and the online one for eq. 5's selection), running stats
+    q2_t = mlp_forward(wt, bt, (s2 - rmt) * torch.rsqrt(rvt + bn_eps), activation)
+    if double:
+        q2_o = mlp_forward(ws, bs, (s2 - rm) * torch.rsqrt(rv + bn_eps), activation)
+        y = double_dqn_target(r, q2_o, q2_t, gamma, term)
+    else:
+        y = dqn_target(r, q2_t, gamma, term)
+    # online forward on the replayed states, normalised with the batch's own statistics
+    var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
+    x = (s - mean) * torch.rsqrt(var + bn_eps)
+    q, inputs, gates = mlp_train_forward(ws, bs, x, activation, masks)
+    idx = a[..., None]
+    err = q.gather(-1, idx).squeeze(-1) - y
+    if loss == "huber":
+        absn = err.abs()
+        td = torch.where(absn <= delta, 0.5 * err * err, delta * (absn - 0.5 * delta)).mean(dim=-1)
+        d_err = err.clamp(-delta, delta) / batch
+    else:
+        td = (err * err).mean(dim=-1)
+        d_err = err * (2.0 / batch)
+    grad_q = torch.zeros_like(q).scatter_(-1, idx, d_err[..., None])
+    params = list(ws) + list(bs)
+    if regularisation == "l1":
+        decay, scale = [p.sign() for p in params], lam
+    elif regularisation == "l2":
+        decay, scale = params, 2.0 * lam
+    else:
+        decay, scale = None, 0.0
+    gw, gb = mlp_backward(ws, inputs, gates, grad_q, decay, scale)
+    return gw + gb, td, mean, var

@@ -59,6 +59,10 @@ __all__ = [
     "StackedQNetwork",
     "QNetwork",
     "elu",
+    "activation_grad",
+    "mlp_forward",
+    "mlp_train_forward",
+    "mlp_backward",
     "parameter_count",
     "dead_unit_fraction",
 ]
@@ -78,11 +82,20 @@ def parameter_count(obs_dim: int, n_actions: int = 6, hidden: int = 96, layers: 
 def elu(x: Tensor) -> Tensor:
     """ELU of eq. 6 with alpha = 1, ``x if x > 0 else exp(x) - 1``.
 
-    Written with ``exp`` rather than ``torch.nn.functional.elu``: on this CPU build torch's ELU goes through a scalar
-    ``expm1`` that is ~8x slower than the vectorised ``exp``. For x near 0 from below, ``exp(x) - 1`` loses relative
-    (not absolute, ~1e-7) precision, which does not matter here. Its gradient is 1 for x > 0 and exp(x) otherwise.
+    Written as ``exp(min(x, 0)) - 1 + max(x, 0)`` rather than ``torch.nn.functional.elu`` or ``torch.where``: on this
+    CPU build torch's ELU goes through a scalar ``expm1`` (~8x slower than the vectorised ``exp``) and ``where`` through
+    a slow path. For x > 0 the result is exactly x; for x near 0 from below, ``exp(x) - 1`` loses relative (not
+    absolute, ~1e-7) precision, which does not matter here. Its derivative is 1 for x > 0 and exp(x) = 1 + elu(x)
+    otherwise, i.e. ``min(1 + elu(x), 1)`` (:func:`activation_grad`).
     """
-    return torch.where(x > 0, x, torch.exp(torch.clamp(x, max=0.0)) - 1.0)
+    return torch.exp(torch.clamp(x, max=0.0)) - 1.0 + torch.clamp(x, min=0.0)
+
+
+def activation_grad(h: Tensor, activation: str) -> Tensor:
+    """The activation's derivative, written in terms of its *output* h: ELU ``min(1 + h, 1)``, ReLU ``[h > 0]``."""
+    if activation == "elu":
+        return torch.clamp(h + 1.0, max=1.0)
+    return (h > 0).to(h.dtype)
 
 
 def _check_activation(activation: str) -> None:
@@ -98,6 +111,82 @@ def _check_architecture(obs_dim: int, n_actions: int, hidden: int, layers: int) 
 
 def _activate(z: Tensor, activation: str) -> Tensor:
     return elu(z) if activation == "elu" else torch.relu(z)
+
+
+# ------------------------------------------------------------------------------------------- the maths, by hand
+# The training update does not use autograd: for this small MLP the hand-written backward pass (below) is ~5x faster
+# on the CPU than autograd's (which takes slow paths for transposed batched matmuls and ``where``). Tests check it
+# against autograd.
+def mlp_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor, activation: str) -> Tensor:
+    """Q-values ``(R, B, A)`` of already normalised inputs ``x`` ``(R, B, D)``; no dropout, no graph."""
+    h = x
+    last = len(weights) - 1
+    for i, (w, b) in enumerate(zip(weights, biases)):
+        h = torch.baddbmm(b, h, w)
+        if i < last:
+            h = _activate(h, activation)
+    return h
+
+
+def mlp_train_forward(
+    weights: Sequence[Tensor],
+    biases: Sequence[Tensor],
+    x: Tensor,
+    activation: str,
+    dropout_masks: Sequence[Tensor] | None = None,
+) -> tuple[Tensor, list[Tensor], list[Tensor]]:
+    """Forward pass that keeps what the backward pass needs.
+
+    Returns ``q`` ``(R, B, A)``, ``inputs`` (the input of every layer: ``x`` and each hidden layer's masked output)
+    and ``gates`` (per hidden layer, d(masked output)/d(pre-activation): the activation's derivative times the mask).
+    """
+    inputs = [x]
+    gates = []
+    h = x
+    last = len(weights) - 1
+    for i, (w, b) in enumerate(zip(weights, biases)):
+        z = torch.baddbmm(b, h, w)
+        if i == last:
+            return z, inputs, gates
+        h = _activate(z, activation)
+        d = activation_grad(h, activation)
+        if dropout_masks is not None:
+            h = h * dropout_masks[i]
+            d = d * dropout_masks[i]
+        inputs.append(h)
+        gates.append(d)
+    raise AssertionError("unreachable")
+
+
+def mlp_backward(
+    weights: Sequence[Tensor],
+    inputs: Sequence[Tensor],
+    gates: Sequence[Tensor],
+    grad_q: Tensor,
+    decay: Sequence[Tensor] | None = None,
+    decay_scale: float = 0.0,
+) -> tuple[list[Tensor], list[Tensor]]:
+    """Gradients of a loss w.r.t. every weight and bias, given dLoss/dQ ``grad_q`` ``(R, B, A)``.
+
+    ``decay``: optional tensors ``D_l`` (one per weight and per bias, weights first) whose multiple
+    ``decay_scale * D_l`` is added to the gradients (the L1 or L2 term's gradient), fused into the matmul.
+    Returns ``(grad_weights, grad_biases)``.
+    """
+    n = len(weights)
+    gw: list[Tensor] = [None] * n  # type: ignore[list-item]
+    gb: list[Tensor] = [None] * n  # type: ignore[list-item]
+    g = grad_q
+    for i in range(n - 1, -1, -1):
+        h_t = inputs[i].transpose(1, 2)
+        if decay is None:
+            gw[i] = torch.bmm(h_t, g)
+            gb[i] = g.sum(dim=1, keepdim=True)
+        else:
+            gw[i] = torch.baddbmm(decay[i], h_t, g, beta=decay_scale)
+            gb[i] = torch.add(g.sum(dim=1, keepdim=True), decay[n + i], alpha=decay_scale)
+        if i > 0:
+            g = torch.bmm(g, weights[i].transpose(1, 2)).mul_(gates[i - 1])
+    return gw, gb
 
 
 class StackedQNetwork(nn.Module):

@@ -11,7 +11,10 @@ import math
 
 from famula_lib.clock import ClockParams, ClockWorld
 
-__all__ = ["starts_after_impulse", "impulse_threshold", "starts_under_push", "push_force_threshold", "coast_down_steps"]
+__all__ = [
+    "starts_after_impulse", "impulse_threshold", "starts_under_push", "push_force_threshold", "coast_down_steps",
+    "coast_trace",
+]
 
 _FAR = (0.03, 0.03)  # a fingertip parking position well away from the clock
 
@@ -76,3 +79,17 @@ def coast_down_steps(angular_velocity: float, hand: int = 0, params: ClockParams
         if not w.advance((0.0, 0.0)).hand_moving[hand]:
             return step
     return max_steps
+
+
+def coast_trace(angular_velocity: float, steps: int, hand: int = 0, params: ClockParams | None = None):
+    """Angular speed (rad/s) of a hand at the end of each of ``steps`` time-steps after being set turning."""
+    import numpy as np
+
+    w = _world(params, hand)
+    w.spin_hand(hand, angular_velocity)
+    out = np.empty(steps + 1)
+    out[0] = angular_velocity
+    for t in range(steps):
+        w.advance((0.0, 0.0))
+        out[t + 1] = abs(w.hand_angular_velocities[hand])
+    return out

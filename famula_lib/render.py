@@ -29,7 +29,7 @@ def render_scene(world: ClockWorld, scan: np.ndarray | None = None, pixels_per_m
     xs = (np.arange(w_px) + 0.5) / pixels_per_metre
     ys = (h_px - np.arange(h_px) - 0.5) / pixels_per_metre  # row 0 is the top of the table
     gx, gy = np.meshgrid(xs, ys)
-    edge = 2 * p.wall_radius
+    edge = p.wall_radius  # the inner face of the boundary
     img[(gx < edge) | (gx > p.area_width - edge) | (gy < edge) | (gy > p.area_height - edge)] = _BOUNDARY
 
     fx, fy = world.fingertip_position

@@ -1,0 +1,55 @@
+# %% [markdown]
+# # 00 · Overview: what the paper asks, what it claims, how to run this artifact
+#
+# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization* (CITEC, Bielefeld; FAMULA
+# project). A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep a toy clock's two
+# hands moving: a model of the infant's "propensity to systematically explore the connection between own actions and
+# their perceptual consequences". The robot sees only star-shaped distance scans, acts with 6 discrete pushes, and
+# is rewarded for *inducing change*.
+#
+# **The question.** Which reward structure, exploration strategy and regularisation let a Double DQN learn to keep the
+# clock moving, measured as the percentage of time-steps in which a clock hand moves?
+#
+# ## The paper's claims, one per line, and where this artifact tests each
+#
+# | # | claim (section) | tested in |
+# |---|---|---|
+# | C1 | The clock's hands are easier to move at their outer end (static friction, the law of the lever) and keep turning by inertia (II) | [01_scenario](01_scenario.py) |
+# | C2 | ELU instead of ReLU because up to 1/4 of a ReLU network's units became constantly negative (IV) | [03_q_network](03_q_network.py) |
+# | C3 | Double DQN limits the overestimation of action values (IV) | [03_q_network](03_q_network.py) |
+# | C4 | Goal-derived reward alone is insufficient to learn a good policy: 47 / 38 % (V-A, Table I) | [04_reward_structure](04_reward_structure.py) |
+# | C5 | Adding tutoring rewards improves performance significantly and gives the highest maximum score, 69 % (V-A) | [04_reward_structure](04_reward_structure.py) |
+# | C6 | All three reward signals combined give the best average score, 59 % (V-A) | [04_reward_structure](04_reward_structure.py) |
+# | C7 | Boltzmann exploration clearly outperforms epsilon-greedy, 59 vs 39 % (V-B) | [05_exploration](05_exploration.py) |
+# | C8 | Epsilon-greedy explores only a limited area of the operating space (V-B) | [05_exploration](05_exploration.py) |
+# | C9 | L1 regularisation improves the differentiation of Q-values in opportunistic states (V-C) | [06_regularization](06_regularization.py) |
+# | C10 | L1 beats no regularisation, 59 vs 53 %; L2 is minimally worse than L1 (V-C) | [06_regularization](06_regularization.py) |
+# | C11 | Dropout (rho = 0.5) lowers performance drastically, to 5 % (V-C) | [06_regularization](06_regularization.py) |
+# | C12 | Table I and Figure 4 as a whole | [07_table_i_figure_4](07_table_i_figure_4.py) |
+#
+# Notebooks that do not exist yet in this checkout are the work of later issues; `paper_results.md` gives the verdict
+# on each claim once the experiments have run.
+#
+# ## How to run
+#
+# ```
+# make reproduce                 # every notebook, headless (papermill), PROFILE=full: the paper's protocol
+# make reproduce PROFILE=quick   # the same in minutes
+# make test                      # pytest over tests/ and nbval over every notebook (PROFILE=smoke)
+# make lab                       # JupyterLab; the notebooks' .py sources open as notebooks
+# ```
+#
+# Each notebook has one `parameters` cell; `profile` picks the size of everything it runs.
+
+# %% tags=["parameters"]
+profile = "quick"  # smoke | quick | full
+
+# %%
+from famula_lib.experiment import PROFILES
+from famula_lib.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str)
+for name, protocol in PROFILES.items():
+    marker = "  <- this run" if name == profile else ""
+    print(f"{name:6s} runs={protocol.runs:3d} episodes={protocol.episodes:4d} steps={protocol.steps_per_episode:5d}"
+          f" calibration episodes={protocol.calibration_episodes:3d}{marker}")

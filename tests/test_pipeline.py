@@ -1,0 +1,158 @@
+"""famula_lib.pipeline: parameter checks before execution, headless execution, nbval preparation."""
+
+import json
+import sys
+import textwrap
+
+import nbformat
+import pytest
+
+from famula_lib import pipeline
+from famula_lib.pipeline import NotebookError, ParameterError, ParameterTypeError
+
+SOURCE = textwrap.dedent(
+    """\
+    # %% [markdown]
+    # # A throwaway notebook
+
+    # %%
+    import sys
+
+    from famula_lib.notebook import check_parameters
+
+    # %% tags=["parameters"]
+    profile = "quick"  # the protocol's size
+    seed = 0
+    rate = 0.5
+
+    # %%
+    params = check_parameters(globals(), profile=str, seed=int, rate=float)
+    print(f"profile={profile} seed={seed} rate={rate}")
+    print(sys.executable)
+    """
+)
+
+
+@pytest.fixture
+def notebooks(tmp_path):
+    directory = tmp_path / "notebooks"
+    directory.mkdir()
+    (directory / "01_first.py").write_text(SOURCE)
+    (directory / "02_second.py").write_text(SOURCE.replace("A throwaway", "Another"))
+    (directory / "helper.py").write_text("x = 1\n")  # not NN_name.py: not a notebook
+    return directory
+
+
+def run(notebooks, tmp_path, **kwargs):
+    return pipeline.run(notebooks_dir=notebooks, build_dir=tmp_path / "build", progress_bar=False, **kwargs)
+
+
+def test_discovery_is_numeric_and_only_selects(notebooks):
+    (notebooks / "10_last.py").write_text(SOURCE)
+    assert [p.name for p in pipeline.discover_notebooks(notebooks)] == ["01_first.py", "02_second.py", "10_last.py"]
+    assert [p.name for p in pipeline.discover_notebooks(notebooks, ["02"])] == ["02_second.py"]
+    assert [p.name for p in pipeline.discover_notebooks(notebooks, ["01_first"])] == ["01_first.py"]
+    with pytest.raises(NotebookError, match="'07'.*01_first, 02_second, 10_last"):
+        pipeline.discover_notebooks(notebooks, ["07"])
+
+
+def test_declared_parameters_and_their_types(notebooks, tmp_path):
+    ipynb = pipeline.convert(notebooks / "01_first.py", tmp_path / "01_first.ipynb")
+    declared = pipeline.declared_parameters(ipynb)
+    assert {name: d.type_name for name, d in declared.items()} == {"profile": "str", "seed": "int", "rate": "float"}
+    assert declared["profile"].default == '"quick"'
+
+
+def test_unknown_parameter_is_refused_before_anything_runs(notebooks, tmp_path):
+    with pytest.raises(ParameterError, match=r"unknown parameter 'sed'.*profile: str.*seed: int.*rate: float"):
+        run(notebooks, tmp_path, profile="smoke", parameters={"sed": 3})
+    assert not (notebooks / "executed").exists()
+    assert not list((tmp_path / "build" / "papermill").glob("*.executed.ipynb"))
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("seed", True, "'seed' must be int.*got bool True"),
+        ("seed", 1.5, "'seed' must be int.*got float"),
+        ("rate", "fast", "'rate' must be float.*got str"),
+        ("profile", 3, "profile must be a str"),
+    ],
+)
+def test_ill_typed_parameter_is_refused(notebooks, tmp_path, name, value, message):
+    kwargs = {"profile": value} if name == "profile" else {"parameters": {name: value}}
+    with pytest.raises(ParameterTypeError, match=message):
+        run(notebooks, tmp_path, **kwargs)
+    assert not (notebooks / "executed").exists()
+
+
+def test_a_notebook_without_the_parameter_stops_all_of_them(notebooks, tmp_path):
+    (notebooks / "03_third.py").write_text(SOURCE.replace("seed = 0\n", ""))
+    with pytest.raises(ParameterError, match="03_third.py: unknown parameter 'seed'"):
+        run(notebooks, tmp_path, parameters={"seed": 1})
+    assert not (notebooks / "executed").exists()
+
+
+def test_parse_value():
+    assert pipeline.parse_value("3") == 3
+    assert pipeline.parse_value("0.5") == 0.5
+    assert pipeline.parse_value("True") is True
+    assert pipeline.parse_value("smoke") == "smoke"
+
+
+def test_run_executes_into_executed_and_leaves_the_source_alone(notebooks, tmp_path):
+    before = (notebooks / "01_first.py").read_bytes()
+    done = run(notebooks, tmp_path, profile="smoke", parameters={"seed": 7, "rate": 2}, only=["01"])
+    assert done == [notebooks / "executed" / "01_first.ipynb"]
+    assert (notebooks / "01_first.py").read_bytes() == before
+    assert sorted(p.name for p in notebooks.iterdir()) == ["01_first.py", "02_second.py", "executed", "helper.py"]
+
+    nb = nbformat.read(done[0], as_version=4)
+    text = "".join(out.get("text", "") for cell in nb.cells if cell.cell_type == "code" for out in cell.outputs)
+    assert "profile=smoke seed=7 rate=2" in text
+    assert sys.executable in text  # the python3 kernel is this environment's python
+    assert nb.metadata.papermill.parameters == {"profile": "smoke", "seed": 7, "rate": 2}
+    assert "jupytext" not in nb.metadata
+
+
+def test_failed_notebook_keeps_the_previous_executed_copy(notebooks, tmp_path):
+    executed = notebooks / "executed"
+    executed.mkdir()
+    (executed / "01_first.ipynb").write_text("previous")
+    (notebooks / "01_first.py").write_text(SOURCE + '\n# %%\nraise RuntimeError("boom")\n')
+    with pytest.raises(NotebookError, match="(?s)01_first.py failed.*boom"):
+        run(notebooks, tmp_path, only=["01"])
+    assert (executed / "01_first.ipynb").read_text() == "previous"
+    assert (tmp_path / "build" / "papermill" / "01_first.executed.ipynb").exists()
+
+
+def test_nbval_prepare_sets_the_profile_literal(notebooks, tmp_path):
+    out = tmp_path / "nbval"
+    out.mkdir()
+    (out / "99_stale.ipynb").write_text("{}")
+    before = (notebooks / "01_first.py").read_bytes()
+    paths = pipeline.nbval_prepare("smoke", notebooks_dir=notebooks, out_dir=out)
+    assert [p.name for p in paths] == ["01_first.ipynb", "02_second.ipynb"]
+    assert sorted(p.name for p in out.iterdir()) == ["01_first.ipynb", "02_second.ipynb"]
+    assert (notebooks / "01_first.py").read_bytes() == before
+
+    nb = json.loads(paths[0].read_text())
+    cell = next(c for c in nb["cells"] if "parameters" in c["metadata"].get("tags", []))
+    assert "".join(cell["source"]) == "profile = 'smoke'  # the protocol's size\nseed = 0\nrate = 0.5"
+    assert pipeline.declared_parameters(paths[0])["profile"].default == "'smoke'"
+
+
+def test_nbval_prepare_refuses_a_bad_parameter(notebooks, tmp_path):
+    with pytest.raises(ParameterError, match="does not assign 'sed'; it declares: profile, seed, rate"):
+        pipeline.nbval_prepare("smoke", {"sed": 1}, notebooks_dir=notebooks, out_dir=tmp_path / "nbval")
+    with pytest.raises(ParameterTypeError, match="'seed' must be int"):
+        pipeline.nbval_prepare("smoke", {"seed": "x"}, notebooks_dir=notebooks, out_dir=tmp_path / "nbval")
+    assert not (tmp_path / "nbval").exists()
+
+
+def test_command_line_refuses_with_exit_status_2(notebooks, tmp_path, capsys):
+    status = pipeline.main(
+        ["run", "--notebooks-dir", str(notebooks), "--build-dir", str(tmp_path / "b"), "-p", "sed", "1"]
+    )
+    assert status == 2
+    assert "unknown parameter 'sed'" in capsys.readouterr().err
