@@ -87,9 +87,11 @@ lock:
 	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)
 
 reproduce: setup
+	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
 	$(PY) -m famula_lib.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup
+	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
 	$(PY) -m pytest -p no:cacheprovider tests/
 	$(PY) -m famula_lib.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
 	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \

@@ -226,6 +226,7 @@ def kernel_environment(build_dir: Path = BUILD_DIR):
     added = [name for name in wanted if name not in os.environ]
     for name in added:
         os.environ[name] = wanted[name]
+    Path(os.environ["IPYTHONDIR"]).mkdir(parents=True, exist_ok=True)
     try:
         yield
     finally:

@@ -39,8 +39,10 @@ class ScriptedPolicy:
     velocity change it wants, or does nothing when it is close enough.
     """
 
-    def __init__(self, grip: float = 0.85, push_speed: float = 0.12, gain: float = 4.0) -> None:
+    def __init__(self, grip: float = 0.92, push_speed: float = 0.12, gain: float = 4.0) -> None:
         self.grip, self.push_speed, self.gain = grip, push_speed, gain
+        self._still = 0  # consecutive steps without fingertip or hand motion
+        self._escape = 0  # steps left of backing away from the clock after getting stuck
 
     def __call__(self, env: ClockTableEnv, obs: np.ndarray) -> int:
         world, p = env.world, env.params
@@ -54,13 +56,24 @@ class ScriptedPolicy:
         pos = np.array(world.fingertip_position)
         vel = np.array(world.fingertip_velocity)
         offset = target - pos
-        if np.hypot(*offset) < 0.5 * behind:  # in position: push along the circle, holding the radius
-            rel = pos - np.array([cx, cy])
+        rel = pos - np.array([cx, cy])
+        turning = abs(world.hand_angular_velocities[0]) > p.moving_threshold
+        self._still = self._still + 1 if (np.hypot(*vel) < 0.01 and not turning) else 0
+        if self._still >= 3:  # blocked (e.g. pushing at the pin): back away from the centre for a while
+            self._escape, self._still = 8, 0
+        if self._escape > 0:
+            self._escape -= 1
+            desired = 0.15 * rel / max(float(np.hypot(*rel)), 1e-9)
+        elif np.hypot(*offset) < 0.5 * behind:  # in position: push along the circle, holding the radius
             radius_error = rho - float(rel @ radial)
             desired = self.push_speed * tangent + self.gain * radius_error * radial
-        else:  # approach the push point; circle wide around the hand when on its far side
-            ahead = float((pos - np.array([cx, cy])) @ tangent) > 0
-            waypoint = target - (3 * behind) * tangent if ahead else target
+        else:  # approach the push point; from the hand's far side, go round its outer end first
+            ahead = float(rel @ tangent) > 0
+            inside = float(np.hypot(*rel)) < p.long_hand_length + 2 * p.fingertip_radius
+            if ahead and inside:
+                waypoint = np.array([cx, cy]) + (p.long_hand_length + 2.5 * p.fingertip_radius) * radial
+            else:
+                waypoint = target
             desired = self.gain * (waypoint - pos)
             speed = np.hypot(*desired)
             if speed > 0.2:

@@ -45,10 +45,13 @@
 profile = "quick"  # smoke | quick | full
 
 # %%
-from famula_lib.experiment import PROFILES
 from famula_lib.notebook import check_parameters
 
-params = check_parameters(globals(), profile=str)
+params = check_parameters(globals(), profile=str)  # stops on an unknown or ill-typed parameter
+
+# %%
+from famula_lib.experiment import PROFILES
+
 for name, protocol in PROFILES.items():
     marker = "  <- this run" if name == profile else ""
     print(f"{name:6s} runs={protocol.runs:3d} episodes={protocol.episodes:4d} steps={protocol.steps_per_episode:5d}"

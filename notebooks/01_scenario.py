@@ -14,6 +14,11 @@ profile = "quick"  # smoke | quick | full: how many calibration episodes (see fa
 seed = 0  # first seed of the calibration episodes
 
 # %%
+from famula_lib.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str, seed=int)  # stops on an unknown or ill-typed parameter
+
+# %%
 import dataclasses
 import time
 
@@ -23,12 +28,10 @@ import numpy as np
 from famula_lib.clock import ClockParams, ClockWorld
 from famula_lib.env import ClockTableEnv
 from famula_lib.experiment import get_protocol
-from famula_lib.notebook import check_parameters
 from famula_lib.plots import coast_figure, figure_path, lever_figure, save_rollout_gif, scene_figure, scores_figure
 from famula_lib.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 from famula_lib.properties import coast_down_steps, coast_trace, impulse_threshold, push_force_threshold
 
-params = check_parameters(globals(), profile=str, seed=int)
 protocol = get_protocol(profile)
 P = ClockParams()
 print(protocol)

@@ -88,9 +88,10 @@ def test_a_shadowed_builtin_is_a_parameter_not_a_builtin():
         check_parameters(kernel_namespace(max=3))
 
 
-def test_in_a_real_kernel_namespace():
-    """The names ipykernel itself puts into globals() are not taken for parameters."""
+def test_in_a_real_kernel_namespace(tmp_path, monkeypatch):
+    """The names IPython itself puts into globals() are not taken for parameters."""
     pytest.importorskip("IPython")
+    monkeypatch.setenv("IPYTHONDIR", str(tmp_path / "ipython"))  # its history database goes there
     from IPython.core.interactiveshell import InteractiveShell
 
     shell = InteractiveShell.instance()

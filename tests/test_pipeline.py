@@ -33,6 +33,12 @@ SOURCE = textwrap.dedent(
 )
 
 
+@pytest.fixture(autouse=True)
+def no_profile_registry(monkeypatch):
+    """These tests are about the pipeline, not about famula_lib.experiment's profiles."""
+    monkeypatch.setattr(pipeline, "known_profiles", lambda: None)
+
+
 @pytest.fixture
 def notebooks(tmp_path):
     directory = tmp_path / "notebooks"
@@ -91,6 +97,14 @@ def test_a_notebook_without_the_parameter_stops_all_of_them(notebooks, tmp_path)
     with pytest.raises(ParameterError, match="03_third.py: unknown parameter 'seed'"):
         run(notebooks, tmp_path, parameters={"seed": 1})
     assert not (notebooks / "executed").exists()
+
+
+def test_unknown_profile_is_refused(notebooks, tmp_path, monkeypatch):
+    monkeypatch.setattr(pipeline, "known_profiles", lambda: ("smoke", "quick", "full"))
+    with pytest.raises(ParameterError, match="unknown profile 'fast'; valid profiles: smoke, quick, full"):
+        run(notebooks, tmp_path, profile="fast")
+    with pytest.raises(ParameterError, match="unknown profile 'fast'"):
+        pipeline.nbval_prepare("fast", notebooks_dir=notebooks, out_dir=tmp_path / "nbval")
 
 
 def test_parse_value():
