@@ -7,7 +7,7 @@ from gymnasium.envs.registration import register, registry
 
 from famula_lib.env import ENV_ID, ClockTableEnv, episode_score
 
-__all__ = ["ClockTableEnv", "episode_score", "ENV_ID"]
+__all__ = ["ENV_ID", "ClockTableEnv", "episode_score"]
 __version__ = "0.1.0"
 
 if ENV_ID not in registry:

@@ -34,8 +34,9 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import asdict, dataclass, fields
+import warnings
 from collections.abc import Sequence
+from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 import torch
@@ -46,16 +47,16 @@ from famula_lib.network import ACTIVATIONS, StackedQNetwork, mlp_backward, mlp_f
 from famula_lib.replay import BatchedReplay
 
 __all__ = [
-    "DQNConfig",
-    "DoubleDQN",
-    "CounterStreams",
     "LOSSES",
     "REGULARISATIONS",
     "TARGETS",
-    "dqn_target",
+    "CounterStreams",
+    "DQNConfig",
+    "DoubleDQN",
     "double_dqn_target",
-    "td_loss",
+    "dqn_target",
     "regularisation_penalty",
+    "td_loss",
 ]
 
 LOSSES: tuple[str, ...] = ("huber", "mse")
@@ -273,6 +274,9 @@ class DoubleDQN:
         n_actions: number of actions (6).
         seeds: one non-negative integer seed per run; default ``range(n_runs)``. Run r's whole trajectory is a function
             of ``seeds[r]`` (and of what its environment returns), not of the other runs.
+        compile: ``torch.compile`` the update step (~2x faster on a CPU; ~30 s to compile the first time, a few
+            seconds with a warm cache). Falls back to eager, with a warning, where compiling is unavailable or fails.
+            Compiled and eager updates agree to float precision, not bit for bit.
 
     The loop, per environment step: ``actions, probs = agent.act(obs, progress)``; step the R environments;
     ``agent.observe(obs, actions, rewards, next_obs)``; ``agent.learn()``.
@@ -285,6 +289,7 @@ class DoubleDQN:
         obs_dim: int,
         n_actions: int = 6,
         seeds: Sequence[int] | None = None,
+        compile: bool = False,
     ) -> None:
         if not isinstance(config, DQNConfig):
             raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
@@ -304,8 +309,8 @@ class DoubleDQN:
         self._dropout_gens = [torch.Generator().manual_seed(st["dropout"]) for st in streams]
         self._replay_rng = CounterStreams([st["replay"] for st in streams])
         self._explore_rng = CounterStreams([st["explore"] for st in streams])
-        net_kw = dict(n_actions=n_actions, hidden=config.hidden, layers=config.layers, activation=config.activation,
-                      bn_eps=config.bn_eps, bn_momentum=config.bn_momentum)
+        net_kw = {"n_actions": n_actions, "hidden": config.hidden, "layers": config.layers, "activation": config.activation,
+                      "bn_eps": config.bn_eps, "bn_momentum": config.bn_momentum}
         self.online = StackedQNetwork(n_runs, obs_dim, generators=init_gens, **net_kw)
         self.target = StackedQNetwork(n_runs, obs_dim, **net_kw)
         self.target.copy_from(self.online)
@@ -325,7 +330,10 @@ class DoubleDQN:
         self.steps = 0  # environment steps observed (per run)
         self.updates = 0  # gradient updates made
         self.target_copies = 0
-        self.last_penalty: np.ndarray | None = None  # regularisation term of the last update, per run
+        self._eager_step = _make_update_step(config, self.online.parameter_count())
+        self.compiled = bool(compile) and compile_available()
+        self._compiled_step = (torch.compile(self._eager_step, dynamic=False, fullgraph=False)
+                               if self.compiled else None)
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _states(self, obs, name: str = "obs") -> Tensor:
@@ -403,15 +411,15 @@ class DoubleDQN:
                 and len(self.replay) > 0)
 
     # ------------------------------------------------------------------------------------------------ learning
-    def _dropout_masks(self, batch: int) -> list[Tensor] | None:
+    def _dropout_masks(self, batch: int) -> Tensor | None:
+        """Scaled keep-masks ``(R, layers, B, hidden)`` (0 or 1 / (1 - rho)), each run's from its own generator."""
         c = self.config
         if c.regularisation != "dropout" or c.dropout_rate == 0:
             return None
         u = torch.empty(self.n_runs, c.layers, batch, c.hidden)
         for r, g in enumerate(self._dropout_gens):
             torch.rand(c.layers, batch, c.hidden, generator=g, out=u[r])
-        keep = (u >= c.dropout_rate).to(torch.float32) * (1.0 / (1.0 - c.dropout_rate))
-        return [keep[:, i] for i in range(c.layers)]
+        return (u >= c.dropout_rate).to(torch.float32) * (1.0 / (1.0 - c.dropout_rate))
 
     def sample_batch(self):
         """The next replay batch of every run (draws from the runs' replay streams)."""
@@ -429,46 +437,62 @@ class DoubleDQN:
         return double_dqn_target(batch.rewards, q2_online, q2_target, c.gamma, batch.terminated)
 
     def learn(self) -> np.ndarray | None:
-        """One gradient update of every run, if due (see :meth:`ready`). Returns the TD loss per run ``(R,)`` (without
-        the regulariser, which :meth:`penalty` gives), or ``None`` when no update was due."""
+        """One update of every run, if due (see :meth:`ready`): targets, loss, hand-written gradients, the
+        regulariser's gradient and Adam, in one function (``torch.compile``d when the agent was built with
+        ``compile=True``). Returns the TD loss per run ``(R,)`` (without the regulariser, which :meth:`penalty`
+        gives), or ``None`` when no update was due."""
         if not self.ready():
             return None
         c = self.config
         batch = self.sample_batch()
         masks = self._dropout_masks(c.batch_size)
-        on, tg = self.online, self.target
+        on, tg, opt = self.online, self.target, self.optimizer
+        step_size, bc2_sqrt = opt.next_step_scalars()
+        momentum = torch.tensor(1.0 if int(on.stat_updates) == 0 else c.bn_momentum)
+        args = (
+            [w.detach() for w in on.weights], [b.detach() for b in on.biases], list(tg.weights), list(tg.biases),
+            opt.exp_avg, opt.exp_avg_sq, on.running_mean, on.running_var, tg.running_mean, tg.running_var,
+            batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, masks, momentum,
+            step_size, bc2_sqrt,
+        )
         with torch.no_grad():
-            ws, bs = list(on.weights), list(on.biases)
-            grads, td, mean, var = _update_gradients(
-                ws, bs, list(tg.weights), list(tg.biases), on.running_mean, on.running_var, tg.running_mean,
-                tg.running_var, batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, masks,
-                gamma=c.gamma, bn_eps=c.bn_eps, activation=c.activation, loss=c.loss, delta=c.huber_delta,
-                double=c.target == "double", regularisation=c.regularisation,
-                lam=(c.l1_lambda if c.regularisation == "l1" else c.l2_lambda) / on.parameter_count(),
-            )
-            on.update_running_stats(mean, var, c.batch_size)
-            self.optimizer.step(grads)
+            td = self._run_step(args)
+        on.stat_updates += 1
         self.updates += 1
         return td.numpy()
 
+    def _run_step(self, args):
+        if self._compiled_step is not None:
+            try:
+                return self._compiled_step(*args)
+            except Exception as exc:  # noqa: BLE001 -- any compiler failure: fall back to the same maths, eager
+                warnings.warn(f"torch.compile of the update failed ({type(exc).__name__}: {exc}); running eagerly",
+                              RuntimeWarning, stacklevel=3)
+                self._compiled_step = None
+                self.compiled = False
+        return self._eager_step(*args)
+
     def learn_autograd(self) -> np.ndarray | None:
-        """:meth:`learn` through autograd and the module's forward: the reference the hand-written gradients are tested
-        against (same random draws, same result to float precision). Returns TD loss + penalty per run."""
+        """:meth:`learn` through autograd and the module's forward pass: the reference the hand-written gradients are
+        tested against (same random draws; the same result to float precision). Returns TD loss + penalty per run."""
         if not self.ready():
             return None
         c = self.config
         batch = self.sample_batch()
         y = self.targets(batch)
         masks = self._dropout_masks(c.batch_size)
-        q = self.online(batch.states, mode="batch", update_stats=True, dropout_masks=masks)
+        q = self.online(batch.states, mode="batch", update_stats=True,
+                        dropout_masks=None if masks is None else [masks[:, i] for i in range(c.layers)])
         q_taken = q.gather(-1, batch.actions[..., None]).squeeze(-1)
         per_run = td_loss(q_taken, y, c.loss, c.huber_delta)
         penalty = regularisation_penalty(self.online, c.regularisation, c.l1_lambda, c.l2_lambda)
         total = per_run + penalty
         params = list(self.online.parameters())
         grads = torch.autograd.grad(total.sum(), params)
+        step_size, bc2_sqrt = self.optimizer.next_step_scalars()
         with torch.no_grad():
-            self.optimizer.step(list(grads))
+            _adam_([p.detach() for p in params], list(grads), self.optimizer.exp_avg, self.optimizer.exp_avg_sq,
+                   step_size, bc2_sqrt, *self.optimizer.betas, self.optimizer.eps)
         self.updates += 1
         return total.detach().numpy()
 
@@ -515,109 +539,111 @@ class DoubleDQN:
 
 
 class StackedAdam:
-    """Adam (Kingma & Ba) on the stacked parameters, given the gradients explicitly.
+    """Adam's state for the stacked parameters: first and second moments and the step count.
 
-    The same update as ``torch.optim.Adam`` (tested), without its per-step Python overhead (~0.4 ms here): one call of
-    torch's fused CPU kernel where this build has it, else the same formula with ``torch._foreach`` ops. Elementwise,
-    so on stacked parameters it is R independent Adams (the loss must be the *sum* over runs).
+    The update itself is :func:`_adam_`, the formula of ``torch.optim.Adam`` (tested against it), applied inside the
+    fused update step so that the regulariser's gradient, the moments and the parameters are updated in one pass.
+    Adam is elementwise, so on stacked parameters it is R independent Adams, given the *sum* of the R losses.
     """
 
     def __init__(self, params: list[Tensor], lr: float, betas: tuple[float, float] = (0.9, 0.999),
                  eps: float = 1e-8) -> None:
-        self.params = params
         self.lr, self.betas, self.eps = float(lr), (float(betas[0]), float(betas[1])), float(eps)
-        self.exp_avg = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
-        self.exp_avg_sq = [torch.zeros_like(p, memory_format=torch.preserve_format) for p in params]
-        self.state_steps = [torch.zeros((), dtype=torch.float32) for _ in params]
-        self.fused = _HAS_FUSED_ADAM
+        self.exp_avg = [torch.zeros_like(p).detach() for p in params]
+        self.exp_avg_sq = [torch.zeros_like(p).detach() for p in params]
+        self.step_count = 0
 
-    @property
-    def step_count(self) -> int:
-        return int(self.state_steps[0]) if self.state_steps else 0
-
-    @torch.no_grad()
-    def step(self, grads: list[Tensor]) -> None:
+    def next_step_scalars(self) -> tuple[Tensor, Tensor]:
+        """Advance the step count; return this step's ``lr / (1 - beta1^t)`` and ``sqrt(1 - beta2^t)`` (0-d
+        tensors, so a compiled step does not recompile as t changes)."""
+        self.step_count += 1
+        t = self.step_count
         b1, b2 = self.betas
-        torch._foreach_add_(self.state_steps, 1)
-        if self.fused:
-            torch._fused_adam_(
-                self.params, grads, self.exp_avg, self.exp_avg_sq, [], self.state_steps, lr=self.lr, beta1=b1,
-                beta2=b2, weight_decay=0.0, eps=self.eps, amsgrad=False, maximize=False,
-            )
-            return
-        t = float(self.state_steps[0])
-        torch._foreach_lerp_(self.exp_avg, grads, 1 - b1)
-        torch._foreach_mul_(self.exp_avg_sq, b2)
-        torch._foreach_addcmul_(self.exp_avg_sq, grads, grads, 1 - b2)
-        bc1, bc2 = 1 - b1**t, 1 - b2**t
-        denom = torch._foreach_sqrt(self.exp_avg_sq)
-        torch._foreach_div_(denom, math.sqrt(bc2))
-        torch._foreach_add_(denom, self.eps)
-        torch._foreach_addcdiv_(self.params, self.exp_avg, denom, -self.lr / bc1)
+        return (torch.tensor(self.lr / (1 - b1**t), dtype=torch.float32),
+                torch.tensor(math.sqrt(1 - b2**t), dtype=torch.float32))
 
     def state_dict(self) -> dict:
         return {"exp_avg": [t.clone() for t in self.exp_avg], "exp_avg_sq": [t.clone() for t in self.exp_avg_sq],
-                "state_steps": [t.clone() for t in self.state_steps]}
+                "step_count": self.step_count}
 
     def load_state_dict(self, state: dict) -> None:
-        for name in ("exp_avg", "exp_avg_sq", "state_steps"):
+        for name in ("exp_avg", "exp_avg_sq"):
             for dst, src in zip(getattr(self, name), state[name], strict=True):
                 dst.copy_(src)
+        self.step_count = int(state["step_count"])
 
 
-def _has_fused_adam() -> bool:
-    try:
-        p = torch.zeros(2)
-        st = [torch.zeros(())]
-        torch._foreach_add_(st, 1)
-        torch._fused_adam_([p], [torch.ones(2)], [torch.zeros(2)], [torch.zeros(2)], [], st, lr=1e-3, beta1=0.9,
-                           beta2=0.999, weight_decay=0.0, eps=1e-8, amsgrad=False, maximize=False)
-        return True
-    except (AttributeError, RuntimeError, TypeError, NotImplementedError):
-        return False
+def _adam_(params, grads, exp_avg, exp_avg_sq, step_size: Tensor, bc2_sqrt: Tensor, beta1: float, beta2: float,
+           eps: float) -> None:
+    """Adam, in place, as ``torch.optim.Adam`` computes it:
+    ``m <- b1 m + (1 - b1) g``; ``v <- b2 v + (1 - b2) g^2``; ``p <- p - lr/(1 - b1^t) * m / (sqrt(v)/sqrt(1 - b2^t)
+    + eps)``."""
+    for p, g, m, v in zip(params, grads, exp_avg, exp_avg_sq):
+        m.mul_(beta1).add_(g, alpha=1 - beta1)
+        v.mul_(beta2).addcmul_(g, g, value=1 - beta2)
+        p.sub_(step_size * m / (v.sqrt() / bc2_sqrt + eps))
 
 
-_HAS_FUSED_ADAM = _has_fused_adam()
+def _make_update_step(config: DQNConfig, n_params: int):
+    """The whole update for all R runs as one function of tensors, with the configuration's constants baked in:
 
+    1. targets, eq. 5 (or 4), from the next states normalised with the *running* statistics (of the target network
+       for evaluation, of the online one for eq. 5's selection);
+    2. the online forward pass on the replayed states, normalised with the batch's own statistics;
+    3. the loss's gradient by hand (Huber: the clipped error; MSE: twice the error; each over the batch mean), the
+       backward pass by hand (:func:`~famula_lib.network.mlp_backward`);
+    4. the regulariser's gradient: ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters
+       per network;
+    5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
 
-def _update_gradients(
-    ws, bs, wt, bt, rm, rv, rmt, rvt, s, a, r, s2, term, masks, *, gamma: float, bn_eps: float, activation: str,
-    loss: str, delta: float, double: bool, regularisation: str, lam: float,
-):
-    """The whole update but Adam, by hand, for all R runs: eq. 5 (or 4) targets from the running-statistics
-    normalisation, the batch-normalised forward pass, the loss's gradient, the backward pass and the regulariser's
-    gradient. Returns ``(grads (weights then biases), td_loss (R,), batch mean, batch var)``.
-
-    ``lam`` is the regularisation strength divided by the parameter count (the mean-|theta| form).
+    Mutates parameters, moments and running statistics in place; returns the TD loss per run.
     """
-    batch = s.shape[1]
-    # targets: next states through the target network (and the online one for eq. 5's selection), running stats
-    q2_t = mlp_forward(wt, bt, (s2 - rmt) * torch.rsqrt(rvt + bn_eps), activation)
-    if double:
-        q2_o = mlp_forward(ws, bs, (s2 - rm) * torch.rsqrt(rv + bn_eps), activation)
-        y = double_dqn_target(r, q2_o, q2_t, gamma, term)
-    else:
-        y = dqn_target(r, q2_t, gamma, term)
-    # online forward on the replayed states, normalised with the batch's own statistics
-    var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
-    x = (s - mean) * torch.rsqrt(var + bn_eps)
-    q, inputs, gates = mlp_train_forward(ws, bs, x, activation, masks)
-    idx = a[..., None]
-    err = q.gather(-1, idx).squeeze(-1) - y
-    if loss == "huber":
-        absn = err.abs()
-        td = torch.where(absn <= delta, 0.5 * err * err, delta * (absn - 0.5 * delta)).mean(dim=-1)
-        d_err = err.clamp(-delta, delta) / batch
-    else:
-        td = (err * err).mean(dim=-1)
-        d_err = err * (2.0 / batch)
-    grad_q = torch.zeros_like(q).scatter_(-1, idx, d_err[..., None])
-    params = list(ws) + list(bs)
-    if regularisation == "l1":
-        decay, scale = [p.sign() for p in params], lam
-    elif regularisation == "l2":
-        decay, scale = params, 2.0 * lam
-    else:
-        decay, scale = None, 0.0
-    gw, gb = mlp_backward(ws, inputs, gates, grad_q, decay, scale)
-    return gw + gb, td, mean, var
+    gamma, bn_eps, activation, loss = config.gamma, config.bn_eps, config.activation, config.loss
+    delta, double, reg = config.huber_delta, config.target == "double", config.regularisation
+    lam = (config.l1_lambda if reg == "l1" else config.l2_lambda) / n_params
+    beta1, beta2 = config.adam_betas
+    adam_eps = config.adam_eps
+
+    def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, masks,
+                    momentum, step_size, bc2_sqrt):
+        batch = s.shape[1]
+        q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+        if double:
+            q2_o = mlp_forward(ws, bs, (s2 - run_mean) * torch.rsqrt(run_var + bn_eps), activation)
+            y = double_dqn_target(r, q2_o, q2_t, gamma, term)
+        else:
+            y = dqn_target(r, q2_t, gamma, term)
+        var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
+        x = (s - mean) * torch.rsqrt(var + bn_eps)
+        mask_list = None if masks is None else [masks[:, i] for i in range(masks.shape[1])]
+        q, inputs, gates = mlp_train_forward(ws, bs, x, activation, mask_list)
+        idx = a[..., None]
+        err = q.gather(-1, idx).squeeze(-1) - y
+        if loss == "huber":
+            absn = err.abs()
+            td = torch.where(absn <= delta, 0.5 * err * err, delta * (absn - 0.5 * delta)).mean(dim=-1)
+            d_err = err.clamp(-delta, delta) / batch
+        else:
+            td = (err * err).mean(dim=-1)
+            d_err = err * (2.0 / batch)
+        grad_q = torch.zeros_like(q).scatter_(-1, idx, d_err[..., None])
+        gw, gb = mlp_backward(ws, inputs, gates, grad_q)
+        params, grads = list(ws) + list(bs), gw + gb
+        if reg == "l1":
+            grads = [g + lam * p.sign() for g, p in zip(grads, params)]
+        elif reg == "l2":
+            grads = [g + (2.0 * lam) * p for g, p in zip(grads, params)]
+        _adam_(params, grads, exp_avg, exp_avg_sq, step_size, bc2_sqrt, beta1, beta2, adam_eps)
+        unbiased = var * (batch / (batch - 1))
+        run_mean.copy_(run_mean * (1 - momentum) + mean * momentum)
+        run_var.copy_(run_var * (1 - momentum) + unbiased * momentum)
+        return td
+
+    return update_step
+
+
+def compile_available() -> bool:
+    """Whether ``torch.compile`` can be tried here (the inductor backend needs a C++ compiler)."""
+    import shutil
+
+    return hasattr(torch, "compile") and any(shutil.which(cc) for cc in ("g++", "c++", "clang++"))

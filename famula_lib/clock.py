@@ -27,7 +27,7 @@ from typing import NamedTuple
 import numpy as np
 import pymunk
 
-__all__ = ["ClockParams", "ClockWorld", "PhysicsStep", "HAND_NAMES"]
+__all__ = ["HAND_NAMES", "ClockParams", "ClockWorld", "PhysicsStep"]
 
 HAND_NAMES: tuple[str, str] = ("long", "short")
 
@@ -367,7 +367,7 @@ class ClockWorld:
         for c, s in dirs:  # the boundary: the first inner face the ray meets
             tx = (hi_x - x) / c if c > 1e-12 else ((lo - x) / c if c < -1e-12 else math.inf)
             ty = (hi_y - y) / s if s > 1e-12 else ((lo - y) / s if s < -1e-12 else math.inf)
-            dist.append(tx if tx < ty else ty)
+            dist.append(min(ty, tx))
         r = p.hand_radius
         step = 2 * math.pi / n_rays
         for hd in self.hands:
@@ -389,8 +389,7 @@ class ClockWorld:
             for k in candidates:
                 c, s = dirs[k]
                 t = _ray_capsule(along, perp, c * ux + s * uy, s * ux - c * uy, length, r)
-                if t < dist[k]:
-                    dist[k] = t
+                dist[k] = min(dist[k], t)
         out = np.array(dist, dtype=np.float64) - p.fingertip_radius
         return np.maximum(out, 0.0).astype(np.float32)
 

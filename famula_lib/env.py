@@ -24,7 +24,7 @@ from gymnasium import spaces
 from famula_lib.clock import ClockParams, ClockWorld
 from famula_lib.rewards import REWARD_TERMS, RewardEvents, RewardParams, normalise_terms, reward_from_events
 
-__all__ = ["ClockTableEnv", "ACTION_ANGLES_DEG", "NOTHING", "N_ACTIONS", "episode_score", "ENV_ID"]
+__all__ = ["ACTION_ANGLES_DEG", "ENV_ID", "NOTHING", "N_ACTIONS", "ClockTableEnv", "episode_score"]
 
 ENV_ID = "famula/ClockTable-v0"
 ACTION_ANGLES_DEG: tuple[int, ...] = (0, 72, 144, 216, 288)  # Section II-A, "5 equally partitioned directions"
@@ -54,7 +54,7 @@ class ClockTableEnv(gym.Env):
         render_mode: ``None`` or ``"rgb_array"`` (the scene with the scan rays drawn).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012 (Gymnasium's convention)
 
     def __init__(
         self,

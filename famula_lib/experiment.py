@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["Protocol", "PROFILES", "get_protocol"]
+__all__ = ["PROFILES", "Protocol", "get_protocol"]
 
 
 @dataclass(frozen=True)

@@ -29,13 +29,13 @@ from torch import Tensor
 
 __all__ = [
     "EXPLORATIONS",
-    "linear_anneal",
-    "epsilon_greedy_probs",
-    "boltzmann_probs",
-    "greedy_probs",
-    "sample_actions",
-    "q_entropy",
     "Exploration",
+    "boltzmann_probs",
+    "epsilon_greedy_probs",
+    "greedy_probs",
+    "linear_anneal",
+    "q_entropy",
+    "sample_actions",
 ]
 
 EXPLORATIONS: tuple[str, ...] = ("boltzmann", "epsilon_greedy")

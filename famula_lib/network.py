@@ -45,6 +45,7 @@ zero biases).
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 
@@ -53,18 +54,18 @@ from torch import Tensor, nn
 
 __all__ = [
     "ACTIVATIONS",
-    "NORMALISATIONS",
     "BN_EPS",
     "BN_MOMENTUM",
-    "StackedQNetwork",
+    "NORMALISATIONS",
     "QNetwork",
-    "elu",
+    "StackedQNetwork",
     "activation_grad",
+    "dead_unit_fraction",
+    "elu",
+    "mlp_backward",
     "mlp_forward",
     "mlp_train_forward",
-    "mlp_backward",
     "parameter_count",
-    "dead_unit_fraction",
 ]
 
 ACTIVATIONS: tuple[str, ...] = ("elu", "relu")
@@ -76,7 +77,7 @@ BN_MOMENTUM = 0.01  # weight of a new batch in the running statistics (Keras mom
 def parameter_count(obs_dim: int, n_actions: int = 6, hidden: int = 96, layers: int = 5) -> int:
     """Weights and biases of one network of Fig. 3: 38,886 for 10 inputs, 5 x 96 hidden units and 6 actions."""
     sizes = [obs_dim] + [hidden] * layers + [n_actions]
-    return sum(i * o + o for i, o in zip(sizes[:-1], sizes[1:]))
+    return sum(i * o + o for i, o in itertools.pairwise(sizes))
 
 
 def elu(x: Tensor) -> Tensor:
@@ -122,7 +123,7 @@ def mlp_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor, 
     h = x
     last = len(weights) - 1
     for i, (w, b) in enumerate(zip(weights, biases)):
-        h = torch.baddbmm(b, h, w)
+        h = torch.bmm(h, w) + b
         if i < last:
             h = _activate(h, activation)
     return h
@@ -145,7 +146,7 @@ def mlp_train_forward(
     h = x
     last = len(weights) - 1
     for i, (w, b) in enumerate(zip(weights, biases)):
-        z = torch.baddbmm(b, h, w)
+        z = torch.bmm(h, w) + b  # not baddbmm: under torch.compile the bias add fuses into the activation
         if i == last:
             return z, inputs, gates
         h = _activate(z, activation)
@@ -159,33 +160,19 @@ def mlp_train_forward(
 
 
 def mlp_backward(
-    weights: Sequence[Tensor],
-    inputs: Sequence[Tensor],
-    gates: Sequence[Tensor],
-    grad_q: Tensor,
-    decay: Sequence[Tensor] | None = None,
-    decay_scale: float = 0.0,
+    weights: Sequence[Tensor], inputs: Sequence[Tensor], gates: Sequence[Tensor], grad_q: Tensor
 ) -> tuple[list[Tensor], list[Tensor]]:
-    """Gradients of a loss w.r.t. every weight and bias, given dLoss/dQ ``grad_q`` ``(R, B, A)``.
-
-    ``decay``: optional tensors ``D_l`` (one per weight and per bias, weights first) whose multiple
-    ``decay_scale * D_l`` is added to the gradients (the L1 or L2 term's gradient), fused into the matmul.
-    Returns ``(grad_weights, grad_biases)``.
-    """
+    """Gradients of a loss w.r.t. every weight and bias, given dLoss/dQ ``grad_q`` ``(R, B, A)`` and what
+    :func:`mlp_train_forward` kept. Returns ``(grad_weights, grad_biases)`` in the parameters' shapes."""
     n = len(weights)
     gw: list[Tensor] = [None] * n  # type: ignore[list-item]
     gb: list[Tensor] = [None] * n  # type: ignore[list-item]
     g = grad_q
     for i in range(n - 1, -1, -1):
-        h_t = inputs[i].transpose(1, 2)
-        if decay is None:
-            gw[i] = torch.bmm(h_t, g)
-            gb[i] = g.sum(dim=1, keepdim=True)
-        else:
-            gw[i] = torch.baddbmm(decay[i], h_t, g, beta=decay_scale)
-            gb[i] = torch.add(g.sum(dim=1, keepdim=True), decay[n + i], alpha=decay_scale)
+        gw[i] = torch.bmm(inputs[i].transpose(1, 2), g)
+        gb[i] = g.sum(dim=1, keepdim=True)
         if i > 0:
-            g = torch.bmm(g, weights[i].transpose(1, 2)).mul_(gates[i - 1])
+            g = torch.bmm(g, weights[i].transpose(1, 2)) * gates[i - 1]
     return gw, gb
 
 
@@ -234,7 +221,7 @@ class StackedQNetwork(nn.Module):
         self.sizes = tuple(sizes)
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
-        for fan_in, fan_out in zip(sizes[:-1], sizes[1:]):
+        for fan_in, fan_out in itertools.pairwise(sizes):
             bound = 1.0 / math.sqrt(fan_in)
             w = torch.empty(n_nets, fan_in, fan_out)
             b = torch.empty(n_nets, 1, fan_out)
@@ -382,7 +369,7 @@ class QNetwork(nn.Module):
         self.activation, self.dropout_rate = activation, dropout_rate
         self.bn_eps, self.bn_momentum = bn_eps, bn_momentum
         sizes = [obs_dim] + [hidden] * layers + [n_actions]
-        self.linears = nn.ModuleList(nn.Linear(i, o) for i, o in zip(sizes[:-1], sizes[1:]))
+        self.linears = nn.ModuleList(nn.Linear(i, o) for i, o in itertools.pairwise(sizes))
         self.dropout = nn.Dropout(dropout_rate)
         self.register_buffer("running_mean", torch.zeros(obs_dim))
         self.register_buffer("running_var", torch.ones(obs_dim))

@@ -19,7 +19,7 @@ from famula_lib.clock import ClockWorld
 from famula_lib.env import ACTION_ANGLES_DEG, ClockTableEnv
 from famula_lib.render import render_scene
 
-__all__ = ["REPO_ROOT", "figure_path", "scene_figure", "lever_figure", "coast_figure", "scores_figure", "save_rollout_gif"]
+__all__ = ["REPO_ROOT", "coast_figure", "figure_path", "lever_figure", "save_rollout_gif", "scene_figure", "scores_figure"]
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 

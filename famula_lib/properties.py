@@ -12,8 +12,12 @@ import math
 from famula_lib.clock import ClockParams, ClockWorld
 
 __all__ = [
-    "starts_after_impulse", "impulse_threshold", "starts_under_push", "push_force_threshold", "coast_down_steps",
+    "coast_down_steps",
     "coast_trace",
+    "impulse_threshold",
+    "push_force_threshold",
+    "starts_after_impulse",
+    "starts_under_push",
 ]
 
 _FAR = (0.03, 0.03)  # a fingertip parking position well away from the clock

@@ -23,7 +23,7 @@ def render_scene(world: ClockWorld, scan: np.ndarray | None = None, pixels_per_m
     Returns an array of shape (H, W, 3), dtype uint8, H = W = area size x ``pixels_per_metre``.
     """
     p = world.params
-    w_px, h_px = int(round(p.area_width * pixels_per_metre)), int(round(p.area_height * pixels_per_metre))
+    w_px, h_px = round(p.area_width * pixels_per_metre), round(p.area_height * pixels_per_metre)
     img = np.empty((h_px, w_px, 3), dtype=np.uint8)
     img[:] = _TABLE
     xs = (np.arange(w_px) + 0.5) / pixels_per_metre

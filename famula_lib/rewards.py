@@ -22,7 +22,7 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 
-__all__ = ["REWARD_TERMS", "RewardParams", "RewardEvents", "normalise_terms", "reward_from_events"]
+__all__ = ["REWARD_TERMS", "RewardEvents", "RewardParams", "normalise_terms", "reward_from_events"]
 
 REWARD_TERMS: tuple[str, ...] = ("goal", "tutoring", "penalty")
 """Names of the switchable reward signals, in the paper's order (Table I's first three rows add them up)."""

@@ -38,7 +38,7 @@ def test_spaces_and_episode_length_through_gymnasium_make(n_rays):
     assert info == {"moving": False, "active": False}
     previous = obs
     for t in range(1500):
-        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        obs, _reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert env.observation_space.contains(obs)
         np.testing.assert_array_equal(obs[:n_rays], previous[n_rays:])  # s_t = o_{t-1} (+) o_t
         previous = obs
@@ -52,7 +52,7 @@ def rollout(env, seed, actions):
     obs, _ = env.reset(seed=seed)
     out = [obs]
     for a in actions:
-        obs, r, term, trunc, info = env.step(int(a))
+        obs, r, _term, _trunc, info = env.step(int(a))
         out.append((obs.copy(), r, info))
     return out
 
