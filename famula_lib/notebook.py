@@ -14,7 +14,11 @@ from __future__ import annotations
 
 import builtins
 import inspect
+import subprocess
+import time
 from collections.abc import Mapping
+from datetime import UTC, datetime
+from pathlib import Path
 from typing import Any
 
 # Names that IPython / ipykernel put into a kernel's user namespace. Anything else that is a plain value and was not
@@ -111,3 +115,29 @@ def check_parameters(namespace: Mapping[str, Any], **declared_types: type | tupl
             value = float(value)
         result[name] = value
     return result
+
+
+_STARTED = time.perf_counter()
+
+
+def code_version(repo: Path | None = None) -> str:
+    """The git commit of the code that runs (short hash), with ``+dirty`` when famula_lib or the notebooks differ
+    from it; ``unknown`` outside a git checkout."""
+    root = repo if repo is not None else Path(__file__).resolve().parents[1]
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                                check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "famula_lib", "notebooks/*.py"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
+
+
+def provenance(profile: str) -> str:
+    """One line for the end of a notebook: the profile, commit, date and wall time (since famula_lib.notebook was
+    imported, i.e. the notebook's start) that produced its outputs."""
+    line = (f"profile {profile} | code {code_version()} | {datetime.now(UTC):%Y-%m-%d %H:%M} UTC | "
+            f"wall time {time.perf_counter() - _STARTED:.1f} s")
+    print(line)
+    return line

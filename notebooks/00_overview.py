@@ -56,3 +56,11 @@ for name, protocol in PROFILES.items():
     marker = "  <- this run" if name == profile else ""
     print(f"{name:6s} runs={protocol.runs:3d} episodes={protocol.episodes:4d} steps={protocol.steps_per_episode:5d}"
           f" calibration episodes={protocol.calibration_episodes:3d}{marker}")
+
+# %% [markdown]
+# ## Provenance
+
+# %%
+from famula_lib.notebook import provenance
+
+provenance(profile)

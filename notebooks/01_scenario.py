@@ -151,3 +151,11 @@ print(f"scripted policy: {scripted_scores.mean():5.1f} +- {scripted_scores.std()
 gif = save_rollout_gif(ClockTableEnv(n_rays=5), ScriptedPolicy(), figure_path("scripted_rollout.gif", profile),
                        steps=150 if profile != "smoke" else 10, seed=seed)
 print("saved", gif.relative_to(gif.parents[2]) if profile != "full" else gif.name)
+
+# %% [markdown]
+# ## Provenance
+
+# %%
+from famula_lib.notebook import provenance
+
+provenance(profile)

@@ -100,3 +100,11 @@ def test_in_a_real_kernel_namespace(tmp_path, monkeypatch):
         assert check_parameters(shell.user_ns, profile=str) == {"profile": "smoke"}
     finally:
         InteractiveShell.clear_instance()
+
+
+def test_provenance_names_profile_commit_and_wall_time(capsys):
+    from famula_lib.notebook import code_version, provenance
+
+    line = provenance("smoke")
+    assert line.startswith("profile smoke | code ") and "wall time" in line
+    assert code_version() in line and capsys.readouterr().out.strip() == line
