@@ -68,8 +68,9 @@ class BatchedReplay:
     def __len__(self) -> int:
         return self.size
 
-    def add(self, states, actions, rewards, next_states, terminated=None) -> None:
-        """Store one transition per run. ``states``, ``next_states``: ``(R, obs_dim)``; the others ``(R,)``."""
+    def add(self, states, actions, rewards, next_states, terminated=None) -> int:
+        """Store one transition per run. ``states``, ``next_states``: ``(R, obs_dim)``; the others ``(R,)``.
+        Returns the slot written (the same in every run)."""
         s = torch.as_tensor(np.asarray(states), dtype=torch.float32)
         s2 = torch.as_tensor(np.asarray(next_states), dtype=torch.float32)
         for name, t in (("states", s), ("next_states", s2)):
@@ -87,6 +88,7 @@ class BatchedReplay:
         self.terminated[:, i] = d
         self.position = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+        return i
 
     def indices(self, uniforms: Tensor) -> Tensor:
         """Slot indices ``(R, B)`` from uniforms in [0, 1): ``floor(u * size)``, uniform over the stored transitions.
@@ -105,12 +107,22 @@ class BatchedReplay:
             raise ValueError(f"uniforms must have shape (R={self.n_runs}, B), got {tuple(u.shape)}")
         return self.gather(self.indices(u))
 
+    def flat_indices(self, idx: Tensor) -> Tensor:
+        """Slots ``idx`` ``(R, B)`` as indices into the buffers flattened over (run, slot), ``(R * B,)``."""
+        return (idx + self._runs * self.capacity).reshape(-1)
+
     def gather(self, idx: Tensor) -> ReplayBatch:
-        """The transitions in slots ``idx`` ``(R, B)`` of each run."""
-        runs = self._runs
+        """The transitions in slots ``idx`` ``(R, B)`` of each run (``index_select`` on flattened buffers: a few
+        times faster than advanced indexing at these sizes)."""
+        flat = self.flat_indices(idx)
+        shape = tuple(idx.shape)
+        rows = self.n_runs * self.capacity
         return ReplayBatch(
-            self.states[runs, idx], self.actions[runs, idx], self.rewards[runs, idx], self.next_states[runs, idx],
-            self.terminated[runs, idx],
+            self.states.view(rows, self.obs_dim).index_select(0, flat).view(*shape, self.obs_dim),
+            self.actions.view(-1).take(flat).view(shape),
+            self.rewards.view(-1).take(flat).view(shape),
+            self.next_states.view(rows, self.obs_dim).index_select(0, flat).view(*shape, self.obs_dim),
+            self.terminated.view(-1).take(flat).view(shape),
         )
 
     # ------------------------------------------------------------------------------------------------ state

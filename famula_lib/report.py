@@ -1,0 +1,146 @@
+"""Table I, claim verdicts and ``paper_results.md`` from the per-run records of the experiments (Section V).
+
+Table I gives, per setting, ``score_max`` ("the best model among the 25 runs"), ``score_avg`` ("averaged over all of
+the 25 experiment runs") and ``sigma_avg`` ("the standard deviation over all 25 runs"). The paper does not say which
+episodes a run's score covers, nor whether it is measured on the training episodes (with exploration) or by a
+separate greedy evaluation. Our choice, a parameter of :func:`run_scores`: a run's score is the mean over its **last
+10 episodes**, computed twice, on the training episodes and on the greedy evaluation episode that follows each
+training episode; Table I shows both column groups.
+
+A claim "A beats B" is judged by the difference of the two settings' score_avg with a 95 % bootstrap confidence
+interval (``scipy.stats.bootstrap``, runs resampled within each setting) and the probability of improvement
+P(score_A > score_B) of a random run of A over one of B:
+
+* **reproduced**: the difference has the paper's sign and its interval excludes 0;
+* **not reproduced**: the interval excludes 0 with the opposite sign, or it excludes the paper's own difference
+  (our runs rule out an effect as large as the paper's);
+* **inconclusive**: otherwise (the interval holds both 0 and the paper's difference).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+__all__ = [
+    "PAPER_TABLE_I",
+    "TableRow",
+    "run_scores",
+    "table_row",
+    "Comparison",
+    "compare",
+    "verdict",
+    "markdown_table",
+]
+
+# Table I of the paper: method -> (score_max, score_avg, sigma_avg). The three bold rows are one configuration.
+PAPER_TABLE_I: dict[str, tuple[float, float, float]] = {
+    "Goal derived reward": (47, 38, 4.0),
+    "Goal derived + tutoring": (69, 53, 6.8),
+    "Goal derived + tutoring + penalty": (65, 59, 3.16),
+    "epsilon-greedy exploration": (46, 39, 3.5),
+    "Boltzmann exploration": (65, 59, 3.16),
+    "No regularization": (60, 53, 7.4),
+    "L1 regularization": (65, 59, 3.16),
+    "Dropout (rho = .5)": (10, 5, 1.8),
+}
+
+
+def run_scores(episode_scores: np.ndarray, last: int = 10) -> np.ndarray:
+    """A run's score: the mean of its last ``last`` episode scores. ``episode_scores`` has shape (runs, episodes)."""
+    s = np.asarray(episode_scores, dtype=float)
+    if s.ndim != 2 or s.shape[0] < 1 or s.shape[1] < 1:
+        raise ValueError(f"episode scores must have shape (runs, episodes), got {s.shape}")
+    if last < 1:
+        raise ValueError(f"last must be >= 1, got {last}")
+    return s[:, -min(last, s.shape[1]):].mean(axis=1)
+
+
+@dataclass(frozen=True)
+class TableRow:
+    """One row of Table I for one measurement (training or greedy evaluation)."""
+
+    score_max: float
+    score_avg: float
+    sigma_avg: float
+    ci_low: float  # 95 % bootstrap confidence interval of score_avg
+    ci_high: float
+    runs: int
+
+
+def _bootstrap_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
+    if len(values) < 2 or np.ptp(values) == 0:
+        m = float(np.mean(values))
+        return m, m
+    res = stats.bootstrap((values,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile",
+                          random_state=np.random.default_rng(seed))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def table_row(scores: np.ndarray, seed: int = 0) -> TableRow:
+    """score_max, score_avg, sigma_avg (population std over runs, as "the standard deviation over all 25 runs") and
+    the 95 % bootstrap interval of score_avg, from one score per run."""
+    s = np.asarray(scores, dtype=float)
+    if s.ndim != 1 or s.size == 0:
+        raise ValueError(f"need one score per run, got shape {s.shape}")
+    low, high = _bootstrap_ci(s, seed)
+    return TableRow(float(s.max()), float(s.mean()), float(s.std()), low, high, int(s.size))
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Setting A against setting B."""
+
+    difference: float  # score_avg(A) - score_avg(B)
+    ci_low: float
+    ci_high: float
+    p_improvement: float  # P(a random run of A scores above a random run of B), ties counted half
+
+
+def compare(a: np.ndarray, b: np.ndarray, seed: int = 0) -> Comparison:
+    """Difference of means with a 95 % bootstrap interval (independent resampling of both), and P(A > B)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.size < 1 or b.size < 1:
+        raise ValueError("both settings need at least one run")
+    diff = float(a.mean() - b.mean())
+    if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
+        low = high = diff
+    else:
+        res = stats.bootstrap((a, b), lambda x, y, axis=-1: np.mean(x, axis=axis) - np.mean(y, axis=axis),
+                              confidence_level=0.95, n_resamples=9999, method="percentile", vectorized=True,
+                              random_state=np.random.default_rng(seed))
+        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    greater = (a[:, None] > b[None, :]).mean() + 0.5 * (a[:, None] == b[None, :]).mean()
+    return Comparison(diff, low, high, float(greater))
+
+
+def verdict(comparison: Comparison, paper_difference: float) -> str:
+    """``reproduced`` / ``not reproduced`` / ``inconclusive`` for a claimed difference (see the module docstring)."""
+    c = comparison
+    sign = np.sign(paper_difference)
+    if sign == 0:
+        raise ValueError("a claim needs a non-zero claimed difference")
+    excludes_zero = c.ci_low > 0 or c.ci_high < 0
+    if excludes_zero and np.sign(c.difference) == sign:
+        return "reproduced"
+    if excludes_zero or not (c.ci_low <= paper_difference <= c.ci_high):
+        return "not reproduced"
+    return "inconclusive"
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
+    """A GitHub markdown table; floats with one decimal."""
+    def cell(v: object) -> str:
+        return f"{v:.1f}" if isinstance(v, float) else str(v)
+
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def rows_by_method(table: Mapping[str, TableRow]) -> list[list[object]]:
+    """Rows [method, max, avg, sigma, CI] for :func:`markdown_table`."""
+    return [[m, r.score_max, r.score_avg, r.sigma_avg, f"[{r.ci_low:.1f}, {r.ci_high:.1f}]"] for m, r in table.items()]

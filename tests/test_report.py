@@ -1,0 +1,41 @@
+"""Table I statistics and claim verdicts on constructed records."""
+
+import numpy as np
+import pytest
+
+from famula_lib.report import Comparison, compare, markdown_table, run_scores, table_row, verdict
+
+
+def test_run_scores_average_the_last_episodes():
+    s = np.array([[0, 0, 10, 20], [5, 5, 5, 5]], dtype=float)
+    np.testing.assert_allclose(run_scores(s, last=2), [15.0, 5.0])
+    np.testing.assert_allclose(run_scores(s, last=10), [7.5, 5.0])  # fewer episodes than asked: all of them
+    with pytest.raises(ValueError, match="shape"):
+        run_scores(np.zeros(3))
+
+
+def test_table_row_follows_the_papers_definitions():
+    scores = np.array([40.0, 50.0, 60.0, 70.0])
+    row = table_row(scores)
+    assert (row.score_max, row.score_avg, row.runs) == (70.0, 55.0, 4)
+    assert row.sigma_avg == pytest.approx(np.std(scores))
+    assert row.ci_low < 55.0 < row.ci_high and row.ci_low >= 40.0 and row.ci_high <= 70.0
+
+
+def test_compare_and_verdicts():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(60, 3, 25), rng.normal(40, 3, 25)
+    c = compare(a, b)
+    assert c.difference == pytest.approx(a.mean() - b.mean())
+    assert c.ci_low < c.difference < c.ci_high and c.p_improvement > 0.99
+    assert verdict(c, paper_difference=20.0) == "reproduced"
+    assert verdict(compare(b, a), paper_difference=20.0) == "not reproduced"  # opposite sign
+    same = compare(rng.normal(50, 10, 25), rng.normal(50, 10, 25))
+    assert verdict(same, paper_difference=2.0) == "inconclusive"
+    assert verdict(same, paper_difference=40.0) == "not reproduced"  # rules out the paper's effect size
+    assert verdict(Comparison(1.0, 0.5, 1.5, 0.9), paper_difference=-3.0) == "not reproduced"
+
+
+def test_markdown_table():
+    text = markdown_table(["a", "b"], [["x", 1.25], ["y", 2]])
+    assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 1.2 |", "| y | 2 |"]
