@@ -33,6 +33,7 @@ needs only the counters).
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import warnings
 from collections.abc import Sequence
@@ -277,6 +278,11 @@ class DoubleDQN:
         compile: ``torch.compile`` the update step (~2x faster on a CPU; ~30 s to compile the first time, a few
             seconds with a warm cache). Falls back to eager, with a warning, where compiling is unavailable or fails.
             Compiled and eager updates agree to float precision, not bit for bit.
+        target_cache: keep the target network's Q-values of every stored next state (the target network is a fixed
+            function between two copies), so an update needs no target forward pass; refreshed for all slots after
+            each copy and for each new transition. Pays when the replay is small against tau x batch (the paper's
+            1500 against 1000 x 32), not with a replay of 100,000. ``None`` decides by that cost; the choice changes
+            results only in float round-off.
 
     The loop, per environment step: ``actions, probs = agent.act(obs, progress)``; step the R environments;
     ``agent.observe(obs, actions, rewards, next_obs)``; ``agent.learn()``.
@@ -290,6 +296,7 @@ class DoubleDQN:
         n_actions: int = 6,
         seeds: Sequence[int] | None = None,
         compile: bool = False,
+        target_cache: bool | None = None,
     ) -> None:
         if not isinstance(config, DQNConfig):
             raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
@@ -309,8 +316,8 @@ class DoubleDQN:
         self._dropout_gens = [torch.Generator().manual_seed(st["dropout"]) for st in streams]
         self._replay_rng = CounterStreams([st["replay"] for st in streams])
         self._explore_rng = CounterStreams([st["explore"] for st in streams])
-        net_kw = {"n_actions": n_actions, "hidden": config.hidden, "layers": config.layers, "activation": config.activation,
-                      "bn_eps": config.bn_eps, "bn_momentum": config.bn_momentum}
+        net_kw = {"n_actions": n_actions, "hidden": config.hidden, "layers": config.layers,
+                  "activation": config.activation, "bn_eps": config.bn_eps, "bn_momentum": config.bn_momentum}
         self.online = StackedQNetwork(n_runs, obs_dim, generators=init_gens, **net_kw)
         self.target = StackedQNetwork(n_runs, obs_dim, **net_kw)
         self.target.copy_from(self.online)
@@ -330,10 +337,18 @@ class DoubleDQN:
         self.steps = 0  # environment steps observed (per run)
         self.updates = 0  # gradient updates made
         self.target_copies = 0
+        if target_cache is None:
+            target_cache = 2 * config.replay_capacity < config.tau * config.batch_size / config.train_frequency
+        self.target_cache = bool(target_cache)
+        self._tq = torch.zeros(n_runs, config.replay_capacity, n_actions) if self.target_cache else None
+        self._tq_stale = np.ones(config.replay_capacity, dtype=bool)
         self._eager_step = _make_update_step(config, self.online.parameter_count())
+        self._eager_q = functools.partial(_running_q, bn_eps=config.bn_eps, activation=config.activation)
         self.compiled = bool(compile) and compile_available()
-        self._compiled_step = (torch.compile(self._eager_step, dynamic=False, fullgraph=False)
-                               if self.compiled else None)
+        self._compiled_step = self._compiled_q = None
+        if self.compiled:
+            self._compiled_step = torch.compile(self._eager_step, dynamic=False)
+            self._compiled_q = torch.compile(self._eager_q, dynamic=False)
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _states(self, obs, name: str = "obs") -> Tensor:
@@ -368,8 +383,7 @@ class DoubleDQN:
     def act(self, obs, episode_progress: float) -> tuple[np.ndarray, np.ndarray]:
         """Draw one action per run from the exploration policy at ``episode_progress`` (episodes of training so far,
         fractional). Returns ``actions`` ``(R,)`` int64 and the probabilities ``(R, A)`` they were drawn from."""
-        s = self._states(obs)
-        q = self.online(s[:, None, :], mode="running")[:, 0, :]
+        q = self._q1(self._states(obs))
         probs = self.exploration.probs(q, episode_progress)
         u = torch.from_numpy(self._explore_rng.uniforms(1)[:, 0])
         actions = sample_actions(probs, u)
@@ -378,8 +392,25 @@ class DoubleDQN:
     @torch.no_grad()
     def greedy(self, obs) -> np.ndarray:
         """The greedy action ``argmax_a Q(s, a)`` (eq. 9) per run; draws no random numbers."""
-        s = self._states(obs)
-        return self.online(s[:, None, :], mode="running")[:, 0, :].argmax(dim=-1).numpy()
+        return self._q1(self._states(obs)).argmax(dim=-1).numpy()
+
+    def _q1(self, s: Tensor) -> Tensor:
+        """Online Q-values ``(R, A)`` of one state per run ``(R, obs_dim)``, running statistics, no dropout."""
+        on = self.online
+        args = ([w.detach() for w in on.weights], [b.detach() for b in on.biases], on.running_mean, on.running_var,
+                s[:, None, :])
+        if self._compiled_q is not None:
+            try:
+                return self._compiled_q(*args)[:, 0, :]
+            except Exception as exc:  # noqa: BLE001 -- any compiler failure: the same maths, eager
+                self._compile_failed(exc)
+        return self._eager_q(*args)[:, 0, :]
+
+    def _compile_failed(self, exc: Exception) -> None:
+        warnings.warn(f"torch.compile failed ({type(exc).__name__}: {exc}); running eagerly", RuntimeWarning,
+                      stacklevel=3)
+        self._compiled_step = self._compiled_q = None
+        self.compiled = False
 
     @torch.no_grad()
     def q_entropy(self, obs) -> np.ndarray:
@@ -394,7 +425,8 @@ class DoubleDQN:
             raise ValueError(f"actions must be integers of shape (R={self.n_runs},), got {a.dtype} {a.shape}")
         if a.min() < 0 or a.max() >= self.n_actions:
             raise ValueError(f"actions must lie in [0, {self.n_actions}), got {a}")
-        self.replay.add(s, a, rewards, s2, terminated)
+        slot = self.replay.add(s, a, rewards, s2, terminated)
+        self._tq_stale[slot] = True
         self.steps += 1
         if self.steps % self.config.tau == 0:
             self.update_target()
@@ -403,6 +435,7 @@ class DoubleDQN:
         """theta^- <- theta, with the normalisation statistics."""
         self.target.copy_from(self.online)
         self.target_copies += 1
+        self._tq_stale[:] = True
 
     def ready(self) -> bool:
         """Whether :meth:`learn` would update now."""
@@ -444,16 +477,23 @@ class DoubleDQN:
         if not self.ready():
             return None
         c = self.config
-        batch = self.sample_batch()
-        masks = self._dropout_masks(c.batch_size)
         on, tg, opt = self.online, self.target, self.optimizer
+        if self.target_cache:
+            self._refresh_target_cache()
+        idx = self.replay.indices(torch.from_numpy(self._replay_rng.uniforms(c.batch_size)))
+        batch = self.replay.gather(idx)
+        q2_target = None
+        if self.target_cache:
+            flat = self.replay.flat_indices(idx)
+            q2_target = self._tq.view(-1, self.n_actions).index_select(0, flat).view(*idx.shape, self.n_actions)
+        masks = self._dropout_masks(c.batch_size)
         step_size, bc2_sqrt = opt.next_step_scalars()
         momentum = torch.tensor(1.0 if int(on.stat_updates) == 0 else c.bn_momentum)
         args = (
             [w.detach() for w in on.weights], [b.detach() for b in on.biases], list(tg.weights), list(tg.biases),
             opt.exp_avg, opt.exp_avg_sq, on.running_mean, on.running_var, tg.running_mean, tg.running_var,
-            batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, masks, momentum,
-            step_size, bc2_sqrt,
+            batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, q2_target, masks,
+            momentum, step_size, bc2_sqrt,
         )
         with torch.no_grad():
             td = self._run_step(args)
@@ -465,12 +505,22 @@ class DoubleDQN:
         if self._compiled_step is not None:
             try:
                 return self._compiled_step(*args)
-            except Exception as exc:  # noqa: BLE001 -- any compiler failure: fall back to the same maths, eager
-                warnings.warn(f"torch.compile of the update failed ({type(exc).__name__}: {exc}); running eagerly",
-                              RuntimeWarning, stacklevel=3)
-                self._compiled_step = None
-                self.compiled = False
+            except Exception as exc:  # noqa: BLE001 -- any compiler failure: the same maths, eager
+                self._compile_failed(exc)
         return self._eager_step(*args)
+
+    @torch.no_grad()
+    def _refresh_target_cache(self) -> None:
+        """Target Q-values of the stored next states written since the last refresh (all of them after a copy)."""
+        stale = np.flatnonzero(self._tq_stale[: len(self.replay)])
+        if stale.size == 0:
+            return
+        tg = self.target
+        idx = torch.from_numpy(stale)
+        s2 = self.replay.next_states.index_select(1, idx)
+        q = self._eager_q(list(tg.weights), list(tg.biases), tg.running_mean, tg.running_var, s2)
+        self._tq.index_copy_(1, idx, q)
+        self._tq_stale[stale] = False
 
     def learn_autograd(self) -> np.ndarray | None:
         """:meth:`learn` through autograd and the module's forward pass: the reference the hand-written gradients are
@@ -514,6 +564,7 @@ class DoubleDQN:
             "replay_counter": self._replay_rng.counter, "explore_counter": self._explore_rng.counter,
             "dropout_generators": [g.get_state() for g in self._dropout_gens],
             "steps": self.steps, "updates": self.updates, "target_copies": self.target_copies,
+            "target_cache": None if self._tq is None else self._tq.clone(), "target_cache_stale": self._tq_stale.copy(),
         })
 
     def load_state_dict(self, state: dict) -> None:
@@ -536,6 +587,11 @@ class DoubleDQN:
             g.set_state(st)
         self.steps, self.updates = int(state["steps"]), int(state["updates"])
         self.target_copies = int(state["target_copies"])
+        if self._tq is not None and state.get("target_cache") is not None:
+            self._tq.copy_(state["target_cache"])
+            self._tq_stale[:] = state["target_cache_stale"]
+        else:  # a state saved without the cache (or a cache-less agent): recompute it at the next update
+            self._tq_stale[:] = True
 
 
 class StackedAdam:
@@ -588,7 +644,8 @@ def _make_update_step(config: DQNConfig, n_params: int):
     """The whole update for all R runs as one function of tensors, with the configuration's constants baked in:
 
     1. targets, eq. 5 (or 4), from the next states normalised with the *running* statistics (of the target network
-       for evaluation, of the online one for eq. 5's selection);
+       for evaluation, of the online one for eq. 5's selection); ``q2_t``, the target network's values of the next
+       states, may be given (the agent's cache) instead of computed;
     2. the online forward pass on the replayed states, normalised with the batch's own statistics;
     3. the loss's gradient by hand (Huber: the clipped error; MSE: twice the error; each over the batch mean), the
        backward pass by hand (:func:`~famula_lib.network.mlp_backward`);
@@ -604,10 +661,11 @@ def _make_update_step(config: DQNConfig, n_params: int):
     beta1, beta2 = config.adam_betas
     adam_eps = config.adam_eps
 
-    def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, masks,
-                    momentum, step_size, bc2_sqrt):
+    def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, q2_t,
+                    masks, momentum, step_size, bc2_sqrt):
         batch = s.shape[1]
-        q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+        if q2_t is None:
+            q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
         if double:
             q2_o = mlp_forward(ws, bs, (s2 - run_mean) * torch.rsqrt(run_var + bn_eps), activation)
             y = double_dqn_target(r, q2_o, q2_t, gamma, term)
@@ -640,6 +698,11 @@ def _make_update_step(config: DQNConfig, n_params: int):
         return td
 
     return update_step
+
+
+def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str) -> Tensor:
+    """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var``; no dropout."""
+    return mlp_forward(ws, bs, (x - mean) * torch.rsqrt(var + bn_eps), activation)
 
 
 def compile_available() -> bool:

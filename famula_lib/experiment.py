@@ -10,9 +10,11 @@ name and reads its sizes from :data:`PROFILES`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import hashlib
+import json
+from dataclasses import asdict, dataclass
 
-__all__ = ["PROFILES", "Protocol", "get_protocol"]
+__all__ = ["BEST", "PROFILES", "SETTINGS", "Protocol", "Setting", "get_protocol", "get_setting"]
 
 
 @dataclass(frozen=True)
@@ -45,3 +47,66 @@ def get_protocol(profile: str) -> Protocol:
         return PROFILES[profile]
     except KeyError:
         raise ValueError(f"unknown profile {profile!r}; valid profiles are {sorted(PROFILES)}") from None
+
+
+@dataclass(frozen=True)
+class Setting:
+    """What to train: the reward signals, and the learner's hyperparameters as changes to ``DQNConfig()``.
+
+    ``learner=False`` is the uniformly random policy, the baseline that learns nothing.
+    """
+
+    name: str
+    label: str  # the method's name in Table I
+    rewards: tuple[str, ...] = ("goal", "tutoring", "penalty")
+    dqn: tuple[tuple[str, object], ...] = ()  # (field, value) pairs applied to DQNConfig()
+    n_rays: int = 5
+    learner: bool = True
+    paper: tuple[float, float, float] | None = None  # Table I: (score_max, score_avg, sigma_avg)
+
+    def config(self, **overrides):
+        """The DQNConfig of this setting (``overrides`` first applied, then the setting's own changes win)."""
+        from famula_lib.agent import DQNConfig
+
+        return DQNConfig().replace(**{**overrides, **dict(self.dqn)})
+
+    def with_dqn(self, name: str | None = None, **changes) -> Setting:
+        """A variant with more DQNConfig changes (used by the sensitivity study and the hyperparameter search)."""
+        merged = {**dict(self.dqn), **changes}
+        return Setting(name or self.name, self.label, self.rewards, tuple(sorted(merged.items())), self.n_rays,
+                       self.learner, self.paper)
+
+    def fingerprint(self) -> str:
+        """A short hash of everything that defines the setting (records made under another one are never mixed in)."""
+        blob = json.dumps({k: v for k, v in asdict(self).items() if k not in ("label", "paper")}, sort_keys=True,
+                          default=str)
+        return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+_ALL = ("goal", "tutoring", "penalty")
+BEST = "goal_tutoring_penalty"
+"""The paper's best configuration (the bold rows of Table I): all rewards, Boltzmann exploration, L1."""
+
+SETTINGS: dict[str, Setting] = {
+    s.name: s
+    for s in (
+        Setting("goal", "Goal derived reward", ("goal",), paper=(47, 38, 4.0)),
+        Setting("goal_tutoring", "Goal derived + tutoring", ("goal", "tutoring"), paper=(69, 53, 6.8)),
+        Setting(BEST, "Goal derived + tutoring + penalty (Boltzmann, L1)", _ALL, paper=(65, 59, 3.16)),
+        Setting("epsilon_greedy", "epsilon-greedy exploration", _ALL, (("exploration", "epsilon_greedy"),),
+                paper=(46, 39, 3.5)),
+        Setting("no_regularization", "No regularization", _ALL, (("regularisation", "none"),), paper=(60, 53, 7.4)),
+        Setting("l2", "L2 regularization", _ALL, (("regularisation", "l2"),)),
+        Setting("dropout", "Dropout (rho = .5)", _ALL, (("regularisation", "dropout"),), paper=(10, 5, 1.8)),
+        Setting("random", "Random policy (no learning)", _ALL, learner=False),
+    )
+}
+"""The paper's settings under stable names. Each differs from the best configuration in one respect only."""
+
+
+def get_setting(name: str) -> Setting:
+    """The registered setting of a name; an unknown name lists the valid ones."""
+    try:
+        return SETTINGS[name]
+    except KeyError:
+        raise ValueError(f"unknown setting {name!r}; valid settings are {sorted(SETTINGS)}") from None
