@@ -337,29 +337,29 @@ class DoubleDQN:
         self.steps = 0  # environment steps observed (per run)
         self.updates = 0  # gradient updates made
         self.target_copies = 0
+        self.last_q: Tensor | None = None  # the online Q-values (R, A) of the last act()
         if target_cache is None:
             target_cache = 2 * config.replay_capacity < config.tau * config.batch_size / config.train_frequency
         self.target_cache = bool(target_cache)
         self._tq = torch.zeros(n_runs, config.replay_capacity, n_actions) if self.target_cache else None
         self._tq_stale = np.ones(config.replay_capacity, dtype=bool)
-        self._eager_step = _make_update_step(config, self.online.parameter_count())
+        self._eager_step = _make_update_step(config, self.online.parameter_count(), fused_adam=_HAS_FUSED_ADAM)
+        self._inline_step = _make_update_step(config, self.online.parameter_count(), fused_adam=False)
         self._eager_q = functools.partial(_running_q, bn_eps=config.bn_eps, activation=config.activation)
         self.compiled = bool(compile) and compile_available()
         self._compiled_step = self._compiled_q = None
         if self.compiled:
-            self._compiled_step = torch.compile(self._eager_step, dynamic=False)
+            self._compiled_step = torch.compile(self._inline_step, dynamic=False)
             self._compiled_q = torch.compile(self._eager_q, dynamic=False)
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _states(self, obs, name: str = "obs") -> Tensor:
-        t = torch.as_tensor(np.asarray(obs), dtype=torch.float32)
-        if t.dim() != 2 or t.shape != (self.n_runs, self.obs_dim):
-            raise ValueError(
-                f"{name} must have shape (R={self.n_runs}, obs_dim={self.obs_dim}), got {tuple(t.shape)}"
-            )
-        if not torch.isfinite(t).all():
+        arr = np.ascontiguousarray(obs.numpy() if isinstance(obs, Tensor) else obs, dtype=np.float32)
+        if arr.shape != (self.n_runs, self.obs_dim):
+            raise ValueError(f"{name} must have shape (R={self.n_runs}, obs_dim={self.obs_dim}), got {arr.shape}")
+        if not np.isfinite(arr).all():
             raise ValueError(f"{name} contains non-finite values")
-        return t
+        return torch.from_numpy(arr)
 
     @torch.no_grad()
     def q_values(self, obs, target: bool = False) -> np.ndarray:
@@ -384,6 +384,7 @@ class DoubleDQN:
         """Draw one action per run from the exploration policy at ``episode_progress`` (episodes of training so far,
         fractional). Returns ``actions`` ``(R,)`` int64 and the probabilities ``(R, A)`` they were drawn from."""
         q = self._q1(self._states(obs))
+        self.last_q = q
         probs = self.exploration.probs(q, episode_progress)
         u = torch.from_numpy(self._explore_rng.uniforms(1)[:, 0])
         actions = sample_actions(probs, u)
@@ -478,22 +479,23 @@ class DoubleDQN:
             return None
         c = self.config
         on, tg, opt = self.online, self.target, self.optimizer
-        if self.target_cache:
-            self._refresh_target_cache()
-        idx = self.replay.indices(torch.from_numpy(self._replay_rng.uniforms(c.batch_size)))
+        idx_np = self.replay.indices_np(self._replay_rng.uniforms(c.batch_size))
+        idx = torch.from_numpy(idx_np)
         batch = self.replay.gather(idx)
         q2_target = None
         if self.target_cache:
+            if self._tq_stale[idx_np].any():  # a sampled slot's cached value is out of date: refresh all that are
+                self._refresh_target_cache()
             flat = self.replay.flat_indices(idx)
             q2_target = self._tq.view(-1, self.n_actions).index_select(0, flat).view(*idx.shape, self.n_actions)
         masks = self._dropout_masks(c.batch_size)
-        step_size, bc2_sqrt = opt.next_step_scalars()
+        step_t, step_size, bc2_sqrt = opt.next_step_scalars()
         momentum = torch.tensor(1.0 if int(on.stat_updates) == 0 else c.bn_momentum)
         args = (
             [w.detach() for w in on.weights], [b.detach() for b in on.biases], list(tg.weights), list(tg.biases),
             opt.exp_avg, opt.exp_avg_sq, on.running_mean, on.running_var, tg.running_mean, tg.running_var,
             batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, q2_target, masks,
-            momentum, step_size, bc2_sqrt,
+            momentum, step_t, step_size, bc2_sqrt,
         )
         with torch.no_grad():
             td = self._run_step(args)
@@ -511,7 +513,10 @@ class DoubleDQN:
 
     @torch.no_grad()
     def _refresh_target_cache(self) -> None:
-        """Target Q-values of the stored next states written since the last refresh (all of them after a copy)."""
+        """Target Q-values of the stored next states written since the last refresh (all of them after a copy).
+
+        Called only when a sampled slot is out of date, so the new transitions of ~10 steps share one forward pass
+        (each pass streams the target network's weights, which on a CPU costs as much as the arithmetic)."""
         stale = np.flatnonzero(self._tq_stale[: len(self.replay)])
         if stale.size == 0:
             return
@@ -539,7 +544,7 @@ class DoubleDQN:
         total = per_run + penalty
         params = list(self.online.parameters())
         grads = torch.autograd.grad(total.sum(), params)
-        step_size, bc2_sqrt = self.optimizer.next_step_scalars()
+        _, step_size, bc2_sqrt = self.optimizer.next_step_scalars()
         with torch.no_grad():
             _adam_([p.detach() for p in params], list(grads), self.optimizer.exp_avg, self.optimizer.exp_avg_sq,
                    step_size, bc2_sqrt, *self.optimizer.betas, self.optimizer.eps)
@@ -609,13 +614,13 @@ class StackedAdam:
         self.exp_avg_sq = [torch.zeros_like(p).detach() for p in params]
         self.step_count = 0
 
-    def next_step_scalars(self) -> tuple[Tensor, Tensor]:
-        """Advance the step count; return this step's ``lr / (1 - beta1^t)`` and ``sqrt(1 - beta2^t)`` (0-d
-        tensors, so a compiled step does not recompile as t changes)."""
+    def next_step_scalars(self) -> tuple[Tensor, Tensor, Tensor]:
+        """Advance the step count; return this step's t, ``lr / (1 - beta1^t)`` and ``sqrt(1 - beta2^t)`` (0-d
+        float32 tensors, computed in double, so a compiled step does not recompile as t changes)."""
         self.step_count += 1
         t = self.step_count
         b1, b2 = self.betas
-        return (torch.tensor(self.lr / (1 - b1**t), dtype=torch.float32),
+        return (torch.tensor(float(t)), torch.tensor(self.lr / (1 - b1**t), dtype=torch.float32),
                 torch.tensor(math.sqrt(1 - b2**t), dtype=torch.float32))
 
     def state_dict(self) -> dict:
@@ -640,7 +645,15 @@ def _adam_(params, grads, exp_avg, exp_avg_sq, step_size: Tensor, bc2_sqrt: Tens
         p.sub_(step_size * m / (v.sqrt() / bc2_sqrt + eps))
 
 
-def _make_update_step(config: DQNConfig, n_params: int):
+def _fused_adam_step(params, grads, exp_avg, exp_avg_sq, step_t: Tensor, lr: float, beta1: float, beta2: float,
+                     eps: float) -> None:
+    """:func:`_adam_` through torch's fused CPU kernel (one pass per tensor), at step ``step_t`` (0-d tensor)."""
+    steps = [step_t.clone() for _ in params]
+    torch._fused_adam_(params, grads, exp_avg, exp_avg_sq, [], steps, lr=lr, beta1=beta1, beta2=beta2,
+                       weight_decay=0.0, eps=eps, amsgrad=False, maximize=False)
+
+
+def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False):
     """The whole update for all R runs as one function of tensors, with the configuration's constants baked in:
 
     1. targets, eq. 5 (or 4), from the next states normalised with the *running* statistics (of the target network
@@ -654,27 +667,33 @@ def _make_update_step(config: DQNConfig, n_params: int):
     5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
 
     Mutates parameters, moments and running statistics in place; returns the TD loss per run.
+
+    ``fused_adam``: apply steps 4-5 with torch's fused Adam kernel and ``torch._foreach`` ops (the fastest eager
+    form), instead of the same formulas written out (which ``torch.compile`` fuses with the regulariser into one pass
+    per tensor). The two agree to float round-off.
     """
     gamma, bn_eps, activation, loss = config.gamma, config.bn_eps, config.activation, config.loss
     delta, double, reg = config.huber_delta, config.target == "double", config.regularisation
     lam = (config.l1_lambda if reg == "l1" else config.l2_lambda) / n_params
     beta1, beta2 = config.adam_betas
-    adam_eps = config.adam_eps
+    adam_eps, lr = config.adam_eps, config.learning_rate
 
     def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, q2_t,
-                    masks, momentum, step_size, bc2_sqrt):
+                    masks, momentum, step_t, step_size, bc2_sqrt):
         batch = s.shape[1]
         if q2_t is None:
             q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
-        if double:
-            q2_o = mlp_forward(ws, bs, (s2 - run_mean) * torch.rsqrt(run_var + bn_eps), activation)
-            y = double_dqn_target(r, q2_o, q2_t, gamma, term)
-        else:
-            y = dqn_target(r, q2_t, gamma, term)
         var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
         x = (s - mean) * torch.rsqrt(var + bn_eps)
         mask_list = None if masks is None else [masks[:, i] for i in range(masks.shape[1])]
-        q, inputs, gates = mlp_train_forward(ws, bs, x, activation, mask_list)
+        if double:  # the online network's pass over the replayed states also evaluates the next states (eq. 5)
+            x2 = (s2 - run_mean) * torch.rsqrt(run_var + bn_eps)
+            q_all, inputs, gates = mlp_train_forward(ws, bs, torch.cat([x, x2], dim=1), activation, mask_list, batch)
+            q, q2_o = q_all[:, :batch], q_all[:, batch:]
+            y = double_dqn_target(r, q2_o, q2_t, gamma, term)
+        else:
+            q, inputs, gates = mlp_train_forward(ws, bs, x, activation, mask_list)
+            y = dqn_target(r, q2_t, gamma, term)
         idx = a[..., None]
         err = q.gather(-1, idx).squeeze(-1) - y
         if loss == "huber":
@@ -687,11 +706,18 @@ def _make_update_step(config: DQNConfig, n_params: int):
         grad_q = torch.zeros_like(q).scatter_(-1, idx, d_err[..., None])
         gw, gb = mlp_backward(ws, inputs, gates, grad_q)
         params, grads = list(ws) + list(bs), gw + gb
-        if reg == "l1":
-            grads = [g + lam * p.sign() for g, p in zip(grads, params)]
-        elif reg == "l2":
-            grads = [g + (2.0 * lam) * p for g, p in zip(grads, params)]
-        _adam_(params, grads, exp_avg, exp_avg_sq, step_size, bc2_sqrt, beta1, beta2, adam_eps)
+        if fused_adam:
+            if reg == "l1":
+                torch._foreach_add_(grads, torch._foreach_sign(params), alpha=lam)
+            elif reg == "l2":
+                torch._foreach_add_(grads, params, alpha=2.0 * lam)
+            _fused_adam_step(params, grads, exp_avg, exp_avg_sq, step_t, lr, beta1, beta2, adam_eps)
+        else:
+            if reg == "l1":
+                grads = [g + lam * p.sign() for g, p in zip(grads, params)]
+            elif reg == "l2":
+                grads = [g + (2.0 * lam) * p for g, p in zip(grads, params)]
+            _adam_(params, grads, exp_avg, exp_avg_sq, step_size, bc2_sqrt, beta1, beta2, adam_eps)
         unbiased = var * (batch / (batch - 1))
         run_mean.copy_(run_mean * (1 - momentum) + mean * momentum)
         run_var.copy_(run_var * (1 - momentum) + unbiased * momentum)
@@ -703,6 +729,19 @@ def _make_update_step(config: DQNConfig, n_params: int):
 def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str) -> Tensor:
     """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var``; no dropout."""
     return mlp_forward(ws, bs, (x - mean) * torch.rsqrt(var + bn_eps), activation)
+
+
+def _has_fused_adam() -> bool:
+    try:
+        torch._fused_adam_([torch.zeros(2)], [torch.ones(2)], [torch.zeros(2)], [torch.zeros(2)], [],
+                           [torch.ones(())], lr=1e-3, beta1=0.9, beta2=0.999, weight_decay=0.0, eps=1e-8,
+                           amsgrad=False, maximize=False)
+        return True
+    except (AttributeError, RuntimeError, TypeError, NotImplementedError):
+        return False
+
+
+_HAS_FUSED_ADAM = _has_fused_adam()
 
 
 def compile_available() -> bool:

@@ -12,9 +12,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from dataclasses import asdict, dataclass
 
-__all__ = ["BEST", "PROFILES", "SETTINGS", "Protocol", "Setting", "get_protocol", "get_setting"]
+import numpy as np
+
+__all__ = [
+    "BEST", "PROFILES", "SETTINGS", "Protocol", "RecordError", "Setting", "SettingRecords", "get_protocol",
+    "get_setting", "load_records", "run_setting",
+]
 
 
 @dataclass(frozen=True)
@@ -110,3 +116,195 @@ def get_setting(name: str) -> Setting:
         return SETTINGS[name]
     except KeyError:
         raise ValueError(f"unknown setting {name!r}; valid settings are {sorted(SETTINGS)}") from None
+
+
+# --------------------------------------------------------------------------------------------------- running
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+RESULTS_DIR = REPO_ROOT / "results"
+CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
+_COMPUTING_MODULES = ("clock", "env", "rewards", "network", "replay", "exploration", "agent", "training")
+RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
+                 "positions")
+
+
+class RecordError(RuntimeError):
+    """A record or checkpoint on disk that is corrupt or was made by something else than what is asked for."""
+
+
+def code_version() -> str:
+    """A hash of the modules whose code decides a training run's numbers (the world, the learner, the loop)."""
+    h = hashlib.sha256()
+    for name in _COMPUTING_MODULES:
+        h.update((Path(__file__).parent / f"{name}.py").read_bytes())
+    return h.hexdigest()[:12]
+
+
+def _identity(setting: Setting, protocol: Protocol, seed: int) -> dict:
+    return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
+            "seed": seed, "code_version": code_version()}
+
+
+def _check_identity(path: Path, found: dict, wanted: dict) -> None:
+    diffs = [f"{k}: {found.get(k)!r} on disk, {v!r} asked for" for k, v in wanted.items() if found.get(k) != v]
+    if diffs:
+        raise RecordError(
+            f"{path} was made by something else than what is asked for ({'; '.join(diffs)}). It is left untouched: "
+            f"move it away to recompute, or choose another --out directory."
+        )
+
+
+@dataclass
+class SettingRecords:
+    """The per-run, per-episode records of one setting under one profile; arrays have shape (runs, episodes, ...)."""
+
+    setting: Setting
+    protocol: Protocol
+    seed: int
+    arrays: dict
+    meta: dict
+
+    def __getattr__(self, name: str):
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+
+def setting_dir(setting: Setting, profile: str, out: Path | None = None) -> Path:
+    return (out if out is not None else RESULTS_DIR) / profile / setting.name
+
+
+def load_records(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+                 check_code: bool = True) -> SettingRecords:
+    """Read the finished records of a setting; a missing, incomplete, corrupt or mismatched record is an error that
+    names its path. ``check_code=False`` reads records made by another code version (the committed reproduction)."""
+    setting = get_setting(setting) if isinstance(setting, str) else setting
+    protocol = get_protocol(profile)
+    folder = setting_dir(setting, profile, out)
+    meta_path, arrays_path = folder / "meta.json", folder / "records.npz"
+    if not meta_path.exists() or not arrays_path.exists():
+        raise RecordError(f"no finished records of setting {setting.name!r} (profile {profile!r}) in {folder}")
+    try:
+        meta = json.loads(meta_path.read_text())
+        with np.load(arrays_path) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, KeyError) as error:
+        raise RecordError(f"corrupt record {folder}: {error}") from error
+    wanted = _identity(setting, protocol, seed)
+    if not check_code:
+        wanted.pop("code_version")
+    _check_identity(meta_path, meta, wanted)
+    runs, episodes = protocol.runs, protocol.episodes
+    if "scores" not in arrays or arrays["scores"].shape != (runs, episodes):
+        raise RecordError(f"corrupt record {arrays_path}: scores should have shape {(runs, episodes)}")
+    return SettingRecords(setting, protocol, seed, arrays, meta)
+
+
+def _save_records(folder: Path, identity: dict, arrays: dict, extra: dict) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / "records.tmp.npz"
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(folder / "records.npz")
+    (folder / "meta.json").write_text(json.dumps({**identity, **extra}, indent=1, sort_keys=True) + "\n")
+
+
+def _random_records(setting: Setting, protocol: Protocol, seed: int, progress) -> dict:
+    """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
+    from famula_lib.env import ClockTableEnv
+    from famula_lib.training import env_seed, run_seed
+
+    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode)
+    R, E, T = protocol.runs, protocol.episodes, protocol.steps_per_episode
+    scores, returns = np.zeros((R, E)), np.zeros((R, E))
+    for e in range(E):
+        for r in range(R):
+            rng = np.random.default_rng([run_seed(seed, r), e])
+            env.reset(seed=env_seed(seed, r, e))
+            moving = np.zeros(T, dtype=bool)
+            for t, a in enumerate(rng.integers(6, size=T)):
+                _, reward, _, _, info = env.step(int(a))
+                moving[t] = info["moving"]
+                returns[r, e] += reward
+            scores[r, e] = 100.0 * moving.mean()
+        progress(e, scores[:, : e + 1])
+    nan = np.full((R, E), np.nan)
+    return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
+            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan}
+
+
+def run_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+                progress: bool = True, checkpoint_dir: Path | None = None, compile: bool = False,
+                position: int = 0) -> SettingRecords:
+    """Train (or load) every run of a setting under a profile, resumably.
+
+    A finished setting is loaded, not run again. An interrupted one resumes from its last episode boundary (its
+    checkpoint under ``build/checkpoints``) and produces exactly the records of an uninterrupted run. Records and
+    checkpoints made by another setting, protocol, seed or code version are reported with their path, never reused
+    or overwritten.
+    """
+    setting = get_setting(setting) if isinstance(setting, str) else setting
+    protocol = get_protocol(profile)
+    folder = setting_dir(setting, profile, out)
+    identity = _identity(setting, protocol, seed)
+    if (folder / "meta.json").exists():
+        return load_records(setting, profile, out, seed)
+    ckpt_folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / profile
+    ckpt = ckpt_folder / f"{setting.name}.pt"
+    start = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=protocol.episodes, desc=f"{setting.name} [{profile}]", unit="episode", position=position,
+                   leave=True)
+
+    def report(e: int, scores: np.ndarray) -> None:
+        if bar is not None:
+            bar.n = e + 1
+            bar.set_postfix(score=f"{scores.mean():.1f}%", last=f"{scores[:, -1].mean():.1f}%")
+            bar.refresh()
+
+    if not setting.learner:
+        arrays = _random_records(setting, protocol, seed, report)
+        extra = {}
+    else:
+        arrays, extra = _train_resumably(setting, protocol, seed, ckpt, identity, report, compile)
+    wall = time.perf_counter() - start
+    if bar is not None:
+        bar.close()
+    _save_records(folder, identity, arrays, {"wall_seconds_this_session": wall, "complete": True, **extra})
+    if ckpt.exists():
+        ckpt.unlink()  # the finished records supersede the checkpoint
+    return load_records(setting, profile, out, seed)
+
+
+def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool):
+    import torch
+
+    from famula_lib.training import LockstepTrainer
+
+    trainer = LockstepTrainer(setting.config(), {"n_rays": setting.n_rays, "rewards": setting.rewards},
+                              n_runs=protocol.runs, seed=seed, steps_per_episode=protocol.steps_per_episode,
+                              eval_greedy=True, compile=compile)
+    if ckpt.exists():
+        try:
+            state = torch.load(ckpt, weights_only=False)
+        except Exception as error:
+            raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the setting afresh") from error
+        _check_identity(ckpt, state.get("identity", {}), identity)
+        trainer.load_state_dict(state["trainer"])
+    for record in trainer.episodes(protocol.episodes - trainer.episode):
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        tmp = ckpt.with_suffix(".tmp")
+        torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
+        tmp.replace(ckpt)  # atomic: a kill during the save leaves the previous checkpoint
+        report(record.episode, np.stack([r.scores for r in trainer.records], axis=1))
+    arrays = {}
+    for name in RECORD_ARRAYS:
+        values = [getattr(r, name, None) for r in trainer.records]
+        if all(v is not None for v in values):
+            arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
+    seconds = float(sum(r.seconds for r in trainer.records))
+    return arrays, {"train_seconds": seconds}

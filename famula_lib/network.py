@@ -135,13 +135,21 @@ def mlp_train_forward(
     x: Tensor,
     activation: str,
     dropout_masks: Sequence[Tensor] | None = None,
+    n_train: int | None = None,
 ) -> tuple[Tensor, list[Tensor], list[Tensor]]:
     """Forward pass that keeps what the backward pass needs.
 
     Returns ``q`` ``(R, B, A)``, ``inputs`` (the input of every layer: ``x`` and each hidden layer's masked output)
     and ``gates`` (per hidden layer, d(masked output)/d(pre-activation): the activation's derivative times the mask).
+
+    ``n_train``: only the first ``n_train`` rows of ``x`` are trained on (``inputs``, ``gates`` and the dropout masks,
+    ``(R, n_train, hidden)``, cover those rows); the other rows are merely evaluated, without dropout. The agent puts
+    the replayed next states there (eq. 5's action selection by the online network), so both row sets share one pass
+    over the weights -- on a CPU the weights' memory traffic costs as much as the arithmetic.
     """
-    inputs = [x]
+    n_rows = x.shape[1]
+    n_train = n_rows if n_train is None else n_train
+    inputs = [x[:, :n_train]]
     gates = []
     h = x
     last = len(weights) - 1
@@ -150,11 +158,13 @@ def mlp_train_forward(
         if i == last:
             return z, inputs, gates
         h = _activate(z, activation)
-        d = activation_grad(h, activation)
+        h_train = h[:, :n_train]
+        d = activation_grad(h_train, activation)
         if dropout_masks is not None:
-            h = h * dropout_masks[i]
+            h_train = h_train * dropout_masks[i]
             d = d * dropout_masks[i]
-        inputs.append(h)
+            h = h_train if n_train == n_rows else torch.cat([h_train, h[:, n_train:]], dim=1)
+        inputs.append(h_train)
         gates.append(d)
     raise AssertionError("unreachable")
 

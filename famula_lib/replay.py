@@ -100,6 +100,12 @@ class BatchedReplay:
             raise ValueError("cannot sample from an empty replay buffer")
         return (uniforms * self.size).long().clamp_(max=self.size - 1)
 
+    def indices_np(self, uniforms: np.ndarray) -> np.ndarray:
+        """:meth:`indices` in numpy (int64), from uniforms ``(R, B)`` in [0, 1)."""
+        if self.size == 0:
+            raise ValueError("cannot sample from an empty replay buffer")
+        return np.minimum((uniforms * self.size).astype(np.int64), self.size - 1)
+
     def sample(self, uniforms: Tensor) -> ReplayBatch:
         """One batch per run; ``uniforms`` ``(R, B)`` in [0, 1) from each run's own random stream."""
         u = torch.as_tensor(uniforms)

@@ -1,0 +1,87 @@
+"""The command line: ``python -m famula_lib <command>``.
+
+    python -m famula_lib list                                      # settings and profiles
+    python -m famula_lib train --setting goal --profile quick      # one setting (resumes, skips what is done)
+    python -m famula_lib train --profile full --workers 2          # every setting, spread over 2 processes
+
+Settings run as separate processes, one torch thread each (two processes scale 2x on two cores; two threads in one
+process do not). A bad setting or profile name lists the valid ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from famula_lib.experiment import PROFILES, SETTINGS, RecordError, get_protocol, get_setting, run_setting
+
+__all__ = ["main", "train_settings"]
+
+
+def _one(name: str, profile: str, out: str | None, seed: int, position: int, progress: bool) -> tuple[str, float]:
+    import torch
+
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    run_setting(name, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position)
+    return name, time.perf_counter() - start
+
+
+def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
+                   progress: bool = True) -> dict[str, float]:
+    """Run (or load) several settings, ``workers`` processes at a time; returns seconds per setting."""
+    for name in names:
+        get_setting(name)
+    get_protocol(profile)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    out_s = str(out) if out is not None else None
+    if workers == 1:
+        return dict(_one(n, profile, out_s, seed, 0, progress) for n in names)
+    seconds = {}
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress) for i, n in enumerate(names)]
+        for future in as_completed(futures):
+            name, s = future.result()
+            seconds[name] = s
+    return seconds
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="the registered settings and profiles")
+    p = sub.add_parser("train", help="train settings (resumable; finished settings are loaded, not rerun)")
+    p.add_argument("--setting", action="append", help=f"a setting (repeatable; default: all): {', '.join(SETTINGS)}")
+    p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
+    p.add_argument("--out", type=Path, default=None, help="results directory (default: results/)")
+    p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "list":
+            for s in SETTINGS.values():
+                print(f"{s.name:22s} {s.label}")
+            for name, pr in PROFILES.items():
+                print(f"profile {name:6s} {pr.runs} runs x {pr.episodes} episodes x {pr.steps_per_episode} steps")
+            return 0
+        names = args.setting or list(SETTINGS)
+        seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress)
+        for name, s in seconds.items():
+            print(f"{name}: {s:.1f} s")
+        return 0
+    except (ValueError, RecordError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,345 @@
+"""The training protocol of Section V, for R runs in lock-step: episodes of 1500 steps, one update per step.
+
+"Each setting is trained for 100 episodes, where every episode is a complete run of the simulation scenario for 1500
+time-steps ... we ran each experiment 25 times." :class:`LockstepTrainer` advances R runs together -- R environments
+(stepped one after another in a Python loop; ~25-40 us each) and one :class:`~famula_lib.agent.DoubleDQN` of R
+networks -- and yields one :class:`EpisodeRecord` per episode: every run's training score (the percentage of the
+episode's steps in which a clock hand moved, :func:`famula_lib.env.episode_score`), its return, mean TD loss and mean
+Q-value entropy (eq. 11), and, if asked, the score of a greedy evaluation episode of the network as it stands.
+
+**Seeds.** Run ``run_id`` of a setting trained with ``seed`` gets its own seed ``run_seed(seed, run_id)`` for the
+agent's streams, and its environment is reset at the start of episode e with ``env_seed(seed, run_id, e)`` (the greedy
+evaluation episode with its own ``eval_seed``). So run 7 of a batch of 25 is the same run as run 7 trained alone
+(``run_ids=[7]``), and every episode starts from a state that depends only on (seed, run, episode).
+
+**Checkpoints** (issue 4): at an episode boundary the environments hold nothing that the next episode needs (they are
+reset with a derived seed; the physics is rebuilt at reset), so :meth:`LockstepTrainer.state_dict` -- the agent's
+complete state, the episode counter and the records so far -- is enough to resume bit-identically.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from famula_lib.agent import DoubleDQN, DQNConfig
+from famula_lib.exploration import q_entropy
+
+__all__ = ["EpisodeRecord", "TrainingResult", "LockstepTrainer", "train", "run_seed", "env_seed", "eval_seed"]
+
+_STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
+
+
+def _derive(seed: int, *key: int) -> int:
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
+        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    return int(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)).generate_state(1)[0])
+
+
+def run_seed(seed: int, run_id: int) -> int:
+    """The seed of run ``run_id``'s agent (weights, replay, exploration, dropout streams)."""
+    return _derive(seed, run_id, _STREAM_AGENT)
+
+
+def env_seed(seed: int, run_id: int, episode: int, reset: int = 0) -> int:
+    """The reset seed of run ``run_id``'s environment at training episode ``episode`` (``reset`` > 0 only for an
+    environment that terminates within an episode and is reset again)."""
+    return _derive(seed, run_id, _STREAM_ENV, episode, reset)
+
+
+def eval_seed(seed: int, run_id: int, episode: int, reset: int = 0) -> int:
+    """The reset seed of run ``run_id``'s greedy evaluation episode after training episode ``episode``."""
+    return _derive(seed, run_id, _STREAM_EVAL, episode, reset)
+
+
+@dataclass
+class EpisodeRecord:
+    """What one episode of R runs produced; arrays have one entry per run."""
+
+    episode: int  # 0-based index of the training episode
+    scores: np.ndarray  # training score: % of the episode's steps in which a hand moved
+    returns: np.ndarray  # undiscounted sum of the episode's rewards
+    mean_loss: np.ndarray  # mean TD loss of the episode's updates (nan where none was made)
+    mean_entropy: np.ndarray  # mean eq. 11 entropy of softmax(Q) over the states acted in
+    greedy_scores: np.ndarray | None  # score of a greedy evaluation episode after this one, if asked
+    seconds: float  # wall-clock time of the episode (and its evaluation)
+
+    def to_dict(self) -> dict:
+        out = {"episode": self.episode, "seconds": self.seconds}
+        for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores"):
+            v = getattr(self, name)
+            out[name] = None if v is None else v.tolist()
+        return out
+
+
+@dataclass
+class TrainingResult:
+    """Per-run, per-episode arrays ``(R, episodes)`` of a :func:`train` call."""
+
+    config: DQNConfig
+    run_ids: list[int]
+    seeds: list[int]
+    scores: np.ndarray
+    returns: np.ndarray
+    mean_loss: np.ndarray
+    mean_entropy: np.ndarray
+    greedy_scores: np.ndarray | None
+    seconds: float
+    records: list[EpisodeRecord] = field(repr=False, default_factory=list)
+
+
+def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[], object]:
+    from famula_lib.env import ClockTableEnv
+
+    kwargs = dict(env_kwargs)
+    kwargs.setdefault("max_steps", steps_per_episode)
+
+    def make():
+        return ClockTableEnv(**kwargs)
+
+    return make
+
+
+class LockstepTrainer:
+    """R runs of one setting, trained in lock-step, one episode at a time.
+
+    Args:
+        config: the learner's hyperparameters.
+        env_kwargs: keyword arguments of :class:`famula_lib.env.ClockTableEnv` (``n_rays``, ``rewards``, ...).
+        n_runs: R; runs ``0 .. R-1`` unless ``run_ids`` names them.
+        seed: the setting's seed; every run's streams derive from (seed, run id).
+        run_ids: which runs of the setting these are (to train a subset, e.g. run 7 alone: ``[7]``).
+        steps_per_episode: time-steps per episode (the paper: 1500).
+        eval_greedy: after each training episode, also play one greedy episode per run (not learned from).
+        env_factory: ``() -> env`` building one environment (default: ``ClockTableEnv(**env_kwargs)``); any object
+            with Gymnasium's ``reset(seed=...)`` and ``step(action)``; ``info["moving"]`` feeds the score.
+        compile, target_cache: passed to :class:`~famula_lib.agent.DoubleDQN`.
+        timings: a dict to accumulate seconds per phase into (``env``, ``act``, ``observe``, ``learn``), or ``None``.
+    """
+
+    def __init__(
+        self,
+        config: DQNConfig,
+        env_kwargs: dict | None = None,
+        n_runs: int | None = None,
+        seed: int = 0,
+        run_ids: Sequence[int] | None = None,
+        steps_per_episode: int = 1500,
+        eval_greedy: bool = False,
+        env_factory: Callable[[], object] | None = None,
+        compile: bool = False,
+        target_cache: bool | None = None,
+        timings: dict | None = None,
+    ) -> None:
+        if run_ids is None:
+            if n_runs is None:
+                raise ValueError("give n_runs or run_ids")
+            if not isinstance(n_runs, (int, np.integer)) or isinstance(n_runs, bool) or n_runs < 1:
+                raise ValueError(f"the number of runs R must be an integer >= 1, got {n_runs!r}")
+            run_ids = list(range(int(n_runs)))
+        run_ids = [int(r) for r in run_ids]
+        if n_runs is not None and n_runs != len(run_ids):
+            raise ValueError(f"n_runs = {n_runs} does not match {len(run_ids)} run_ids")
+        if not run_ids or len(set(run_ids)) != len(run_ids) or min(run_ids) < 0:
+            raise ValueError(f"run_ids must be distinct integers >= 0, at least one, got {run_ids}")
+        if not isinstance(steps_per_episode, (int, np.integer)) or steps_per_episode < 1:
+            raise ValueError(f"steps_per_episode must be an integer >= 1, got {steps_per_episode!r}")
+        self.config, self.seed, self.run_ids = config, int(seed), run_ids
+        self.steps_per_episode, self.eval_greedy = int(steps_per_episode), bool(eval_greedy)
+        make = env_factory if env_factory is not None else _default_env_factory(env_kwargs or {}, steps_per_episode)
+        self.envs = [make() for _ in run_ids]
+        self.eval_envs = [make() for _ in run_ids] if eval_greedy else []
+        obs, _ = self.envs[0].reset(seed=env_seed(self.seed, run_ids[0], 0))
+        obs_dim = int(np.asarray(obs).shape[-1])
+        n_actions = int(getattr(getattr(self.envs[0], "action_space", None), "n", 6))
+        self.seeds = [run_seed(self.seed, r) for r in run_ids]
+        self.agent = DoubleDQN(config, len(run_ids), obs_dim, n_actions, seeds=self.seeds, compile=compile,
+                               target_cache=target_cache)
+        self.episode = 0  # training episodes completed
+        self.records: list[EpisodeRecord] = []
+        self.timings = timings
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.run_ids)
+
+    def _reset(self, envs, seeds) -> np.ndarray:
+        obs = np.empty((self.n_runs, self.agent.obs_dim), dtype=np.float32)
+        for i, (env, s) in enumerate(zip(envs, seeds)):
+            obs[i] = env.reset(seed=s)[0]
+        return obs
+
+    def run_episode(self) -> EpisodeRecord:
+        """Train every run for one episode (and evaluate it greedily if asked); returns its record."""
+        t_start = time.perf_counter()
+        agent, envs, n, T = self.agent, self.envs, self.n_runs, self.steps_per_episode
+        e = self.episode
+        obs = self._reset(envs, [env_seed(self.seed, r, e) for r in self.run_ids])
+        resets = [0] * n
+        next_obs = np.empty_like(obs)
+        rewards = np.empty(n, dtype=np.float32)
+        terminated = np.zeros(n, dtype=np.float32)
+        ended = np.zeros(n, dtype=bool)
+        moving = np.zeros((n, T), dtype=bool)
+        returns = np.zeros(n)
+        loss_sum, loss_n = np.zeros(n), 0
+        entropy_sum = torch.zeros(n)
+        tm = self.timings
+        clock = time.perf_counter
+        for t in range(T):
+            t0 = clock()
+            actions, _ = agent.act(obs, e + t / T)
+            entropy_sum += q_entropy(agent.last_q)
+            t1 = clock()
+            for i, env in enumerate(envs):
+                o, r, term, trunc, info = env.step(int(actions[i]))
+                next_obs[i] = o
+                rewards[i] = r
+                terminated[i] = term
+                ended[i] = term or trunc
+                moving[i, t] = bool(info.get("moving", False))
+            t2 = clock()
+            agent.observe(obs, actions, rewards, next_obs, terminated)
+            t3 = clock()
+            loss = agent.learn()
+            t4 = clock()
+            if loss is not None:
+                loss_sum += loss
+                loss_n += 1
+            returns += rewards
+            obs, next_obs = next_obs, obs
+            if t + 1 < T and ended.any():  # an env that ends within the episode starts again (the clock table doesn't)
+                for i in np.flatnonzero(ended):
+                    resets[i] += 1
+                    obs[i] = envs[i].reset(seed=env_seed(self.seed, self.run_ids[i], e, resets[i]))[0]
+            if tm is not None:
+                tm["act"] = tm.get("act", 0.0) + (t1 - t0)
+                tm["env"] = tm.get("env", 0.0) + (t2 - t1)
+                tm["observe"] = tm.get("observe", 0.0) + (t3 - t2)
+                tm["learn"] = tm.get("learn", 0.0) + (t4 - t3)
+        greedy = self.evaluate_greedy(e) if self.eval_greedy else None
+        with np.errstate(invalid="ignore"):
+            mean_loss = loss_sum / loss_n if loss_n else np.full(n, np.nan)
+        record = EpisodeRecord(
+            episode=e, scores=100.0 * moving.mean(axis=1), returns=returns, mean_loss=mean_loss,
+            mean_entropy=(entropy_sum / T).numpy().astype(np.float64), greedy_scores=greedy,
+            seconds=time.perf_counter() - t_start,
+        )
+        self.records.append(record)
+        self.episode += 1
+        return record
+
+    def evaluate_greedy(self, episode: int | None = None) -> np.ndarray:
+        """Score of one greedy episode (eq. 9, no exploration, no learning) per run, on the evaluation environments,
+        reset with ``eval_seed(seed, run, episode)``."""
+        if not self.eval_envs:  # evaluating on the training environments would disturb them: refuse
+            raise RuntimeError("greedy evaluation needs its own environments: build the trainer with eval_greedy=True")
+        e = self.episode if episode is None else episode
+        n, T = self.n_runs, self.steps_per_episode
+        obs = self._reset(self.eval_envs, [eval_seed(self.seed, r, e) for r in self.run_ids])
+        moving = np.zeros((n, T), dtype=bool)
+        resets = [0] * n
+        for t in range(T):
+            actions = self.agent.greedy(obs)
+            for i, env in enumerate(self.eval_envs):
+                o, _, term, trunc, info = env.step(int(actions[i]))
+                obs[i] = o
+                moving[i, t] = bool(info.get("moving", False))
+                if (term or trunc) and t + 1 < T:
+                    resets[i] += 1
+                    obs[i] = env.reset(seed=eval_seed(self.seed, self.run_ids[i], e, resets[i]))[0]
+        return 100.0 * moving.mean(axis=1)
+
+    def episodes(self, n: int) -> Iterator[EpisodeRecord]:
+        """Train ``n`` more episodes, yielding each record; between two yields the trainer is at an episode boundary,
+        where :meth:`state_dict` may be taken."""
+        for _ in range(int(n)):
+            yield self.run_episode()
+
+    # ------------------------------------------------------------------------------------------------ state
+    def state_dict(self) -> dict:
+        """The agent's complete state, the episode counter and the records: all a resumed trainer needs (taken at an
+        episode boundary)."""
+        return {
+            "seed": self.seed, "run_ids": list(self.run_ids), "steps_per_episode": self.steps_per_episode,
+            "episode": self.episode, "agent": self.agent.state_dict(),
+            "records": [r.to_dict() for r in self.records],
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        for key in ("seed", "run_ids", "steps_per_episode"):
+            mine = getattr(self, key)
+            if state[key] != mine:
+                raise ValueError(f"trainer state does not match: {key} is {state[key]!r}, expected {mine!r}")
+        self.agent.load_state_dict(state["agent"])
+        self.episode = int(state["episode"])
+        self.records = [
+            EpisodeRecord(
+                episode=d["episode"], scores=np.asarray(d["scores"]), returns=np.asarray(d["returns"]),
+                mean_loss=np.asarray(d["mean_loss"], dtype=float), mean_entropy=np.asarray(d["mean_entropy"]),
+                greedy_scores=None if d["greedy_scores"] is None else np.asarray(d["greedy_scores"]),
+                seconds=d["seconds"],
+            )
+            for d in state["records"]
+        ]
+
+
+def train(
+    config: DQNConfig,
+    env_kwargs: dict | None = None,
+    n_runs: int | None = None,
+    episodes: int = 100,
+    steps_per_episode: int = 1500,
+    seed: int = 0,
+    run_ids: Sequence[int] | None = None,
+    eval_greedy: bool = False,
+    verbose: bool = False,
+    callback: Callable[[LockstepTrainer, EpisodeRecord], None] | None = None,
+    env_factory: Callable[[], object] | None = None,
+    compile: bool = False,
+    target_cache: bool | None = None,
+) -> TrainingResult:
+    """Train R runs for ``episodes`` episodes; ``callback(trainer, record)`` after each (e.g. to checkpoint).
+
+    Returns per-run, per-episode training scores (and greedy scores if ``eval_greedy``). ``verbose`` shows a tqdm
+    progress bar with the mean training score.
+    """
+    if not isinstance(episodes, (int, np.integer)) or episodes < 0:
+        raise ValueError(f"episodes must be an integer >= 0, got {episodes!r}")
+    t0 = time.perf_counter()
+    trainer = LockstepTrainer(config, env_kwargs, n_runs, seed, run_ids, steps_per_episode, eval_greedy, env_factory,
+                              compile=compile, target_cache=target_cache)
+    iterator = trainer.episodes(episodes)
+    bar = None
+    if verbose:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=episodes, desc=f"{trainer.n_runs} runs", unit="episode")
+    for record in iterator:
+        if bar is not None:
+            bar.set_postfix(score=f"{record.scores.mean():.1f}%")
+            bar.update(1)
+        if callback is not None:
+            callback(trainer, record)
+    if bar is not None:
+        bar.close()
+    return _result(trainer, time.perf_counter() - t0)
+
+
+def _result(trainer: LockstepTrainer, seconds: float) -> TrainingResult:
+    recs = trainer.records
+    n = trainer.n_runs
+
+    def stack(name):
+        return np.stack([getattr(r, name) for r in recs], axis=1) if recs else np.zeros((n, 0))
+
+    greedy = stack("greedy_scores") if recs and recs[0].greedy_scores is not None else None
+    return TrainingResult(
+        config=trainer.config, run_ids=list(trainer.run_ids), seeds=list(trainer.seeds), scores=stack("scores"),
+        returns=stack("returns"), mean_loss=stack("mean_loss"), mean_entropy=stack("mean_entropy"),
+        greedy_scores=greedy, seconds=seconds, records=list(recs),
+    )
