@@ -44,6 +44,9 @@ PROFILES: dict[str, Protocol] = {
     "smoke": Protocol("smoke", runs=2, episodes=2, steps_per_episode=100, calibration_episodes=2),
     "quick": Protocol("quick", runs=5, episodes=10, steps_per_episode=1500, calibration_episodes=5),
     "full": Protocol("full", runs=25, episodes=100, steps_per_episode=1500, calibration_episodes=25),
+    # the hyperparameter search (famula_lib/search.py) and the sensitivity study: smaller, on their own seeds
+    "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
+    "sensitivity": Protocol("sensitivity", runs=10, episodes=30, steps_per_episode=1500, calibration_episodes=5),
 }
 
 

@@ -27,7 +27,7 @@ def test_evaluate_policy_is_deterministic_and_checks_its_input():
 def test_profiles_are_data_and_bad_names_list_the_valid_ones():
     full = get_protocol("full")
     assert (full.runs, full.episodes, full.steps_per_episode) == (25, 100, 1500)  # the paper's protocol
-    assert set(PROFILES) == {"smoke", "quick", "full"}
+    assert {"smoke", "quick", "full"} <= set(PROFILES)
     with pytest.raises(ValueError, match="valid profiles"):
         get_protocol("huge")
     with pytest.raises(ValueError, match="runs"):
