@@ -27,13 +27,13 @@ from scipy import stats
 
 __all__ = [
     "PAPER_TABLE_I",
+    "Comparison",
     "TableRow",
+    "compare",
+    "markdown_table",
     "run_scores",
     "table_row",
-    "Comparison",
-    "compare",
     "verdict",
-    "markdown_table",
 ]
 
 # Table I of the paper: method -> (score_max, score_avg, sigma_avg). The three bold rows are one configuration.
@@ -144,3 +144,76 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> s
 def rows_by_method(table: Mapping[str, TableRow]) -> list[list[object]]:
     """Rows [method, max, avg, sigma, CI] for :func:`markdown_table`."""
     return [[m, r.score_max, r.score_avg, r.sigma_avg, f"[{r.ci_low:.1f}, {r.ci_high:.1f}]"] for m, r in table.items()]
+
+
+# --------------------------------------------------------------------------------------------------- claims
+@dataclass(frozen=True)
+class Claim:
+    """A claim of the paper that compares two settings' score_avg (A minus B), with the paper's own numbers."""
+
+    id: str
+    section: str
+    text: str
+    a: str
+    b: str
+    paper_difference: float  # the paper's score_avg(A) - score_avg(B), percentage points
+    equivalence_margin: float | None = None  # for "about equal" claims: |difference| within this counts as equal
+
+
+TABLE_CLAIMS: tuple[Claim, ...] = (
+    Claim("C4", "V-A", "Goal-derived reward alone is insufficient: below all three rewards combined (38 vs 59)",
+          "goal", "goal_tutoring_penalty", 38 - 59),
+    Claim("C5", "V-A", "Tutoring rewards improve on goal-derived reward alone significantly (53 vs 38)",
+          "goal_tutoring", "goal", 53 - 38),
+    Claim("C6", "V-A", "All three reward signals give the best average, above goal + tutoring (59 vs 53)",
+          "goal_tutoring_penalty", "goal_tutoring", 59 - 53),
+    Claim("C7", "V-B", "Boltzmann exploration clearly outperforms epsilon-greedy (59 vs 39)",
+          "goal_tutoring_penalty", "epsilon_greedy", 59 - 39),
+    Claim("C10a", "V-C", "L1 regularisation beats no regularisation (59 vs 53)",
+          "goal_tutoring_penalty", "no_regularization", 59 - 53),
+    Claim("C10b", "V-C", "L2 performs minimally worse than L1 (no number given; about equal)",
+          "l2", "goal_tutoring_penalty", -1.0, equivalence_margin=5.0),
+    Claim("C11", "V-C", "Dropout (rho = 0.5) lowers performance drastically (5 vs 59)",
+          "dropout", "goal_tutoring_penalty", 5 - 59),
+)
+
+
+def claim_verdict(claim: Claim, comparison: Comparison) -> str:
+    """The verdict of a claim; an "about equal" claim is reproduced when the whole interval lies within its margin,
+    not reproduced when the interval lies wholly outside it, inconclusive otherwise."""
+    if claim.equivalence_margin is None:
+        return verdict(comparison, claim.paper_difference)
+    m = claim.equivalence_margin
+    if -m <= comparison.ci_low and comparison.ci_high <= m:
+        return "reproduced"
+    if comparison.ci_low > m or comparison.ci_high < -m:
+        return "not reproduced"
+    return "inconclusive"
+
+
+def table_i(scores_by_setting: Mapping[str, np.ndarray], last: int = 10) -> dict[str, TableRow]:
+    """Table I rows from per-episode scores ``(runs, episodes)`` per setting: each run scored over its last episodes."""
+    return {name: table_row(run_scores(s, last)) for name, s in scores_by_setting.items()}
+
+
+def judge_claims(scores_by_setting: Mapping[str, np.ndarray], last: int = 10,
+                 claims: Sequence[Claim] = TABLE_CLAIMS) -> list[tuple[Claim, Comparison | None, str]]:
+    """Every claim whose two settings have records: (claim, comparison, verdict); missing settings: no verdict."""
+    out = []
+    for c in claims:
+        if c.a in scores_by_setting and c.b in scores_by_setting:
+            cmp = compare(run_scores(scores_by_setting[c.a], last), run_scores(scores_by_setting[c.b], last))
+            out.append((c, cmp, claim_verdict(c, cmp)))
+        else:
+            out.append((c, None, "not run"))
+    return out
+
+
+def coverage(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
+    """Fraction of the operating area's histogram cells a run's fingertip visited during its first ``episodes``
+    episodes. ``positions``: visit counts of shape (runs, episodes, B, B). Returns shape (runs,)."""
+    p = np.asarray(positions)
+    if p.ndim != 4:
+        raise ValueError(f"positions must have shape (runs, episodes, B, B), got {p.shape}")
+    visited = p[:, :episodes].sum(axis=1) > 0
+    return visited.reshape(len(p), -1).mean(axis=1)

@@ -39,3 +39,29 @@ def test_compare_and_verdicts():
 def test_markdown_table():
     text = markdown_table(["a", "b"], [["x", 1.25], ["y", 2]])
     assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 1.2 |", "| y | 2 |"]
+
+
+def test_claims_are_judged_from_records_and_missing_settings_say_so():
+    from famula_lib.report import TABLE_CLAIMS, Claim, claim_verdict, judge_claims, table_i
+
+    rng = np.random.default_rng(1)
+    scores = {"goal": rng.normal(20, 2, (25, 100)), "goal_tutoring": rng.normal(40, 2, (25, 100))}
+    rows = table_i(scores)
+    assert rows["goal"].runs == 25 and 15 < rows["goal"].score_avg < 25
+    judged = {c.id: v for c, _, v in judge_claims(scores)}
+    assert judged["C5"] == "reproduced" and judged["C4"] == "not run"
+    assert len(judged) == len(TABLE_CLAIMS)
+    equal = Claim("x", "V-C", "about equal", "a", "b", -1.0, equivalence_margin=5.0)
+    assert claim_verdict(equal, Comparison(0.5, -2.0, 3.0, 0.5)) == "reproduced"
+    assert claim_verdict(equal, Comparison(-9.0, -12.0, -7.0, 0.1)) == "not reproduced"
+    assert claim_verdict(equal, Comparison(-4.0, -8.0, 0.0, 0.3)) == "inconclusive"
+
+
+def test_coverage_counts_visited_cells_of_the_first_episodes():
+    from famula_lib.report import coverage
+
+    p = np.zeros((2, 20, 4, 4))
+    p[0, 0, 0, 0] = 5
+    p[1, :10, :2, :] = 1
+    p[1, 15, 3, 3] = 1  # after the first 10 episodes: not counted
+    np.testing.assert_allclose(coverage(p, episodes=10), [1 / 16, 0.5])
