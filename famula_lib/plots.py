@@ -122,3 +122,36 @@ def save_rollout_gif(env: ClockTableEnv, policy: Callable, path: Path, steps: in
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=int(1000 * env.params.step_duration * every),
                    loop=0)
     return path
+
+
+def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: dict[str, float] | None = None,
+                          ylabel: str = "score (% of steps a hand moves)") -> Figure:
+    """Fig. 4's form: score after every training episode, mean +- one standard deviation over runs, per setting.
+    ``curves``: setting label -> scores of shape (runs, episodes)."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    for i, (label, s) in enumerate(curves.items()):
+        s = np.asarray(s, dtype=float)
+        x = np.arange(1, s.shape[1] + 1)
+        mean, std = s.mean(axis=0), s.std(axis=0)
+        color = f"C{i}"
+        ax.plot(x, mean, color=color, label=f"{label} ({s.shape[0]} runs)")
+        ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
+        if paper_avg and label in paper_avg:
+            ax.axhline(paper_avg[label], color=color, ls=":", lw=1)
+    ax.set(xlabel="training episode", ylabel=ylabel, title=title, ylim=(0, 100))
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def heatmap_figure(maps: dict[str, np.ndarray], title: str) -> Figure:
+    """Where the fingertip went: visit frequency over the operating area (bins x bins), one panel per entry."""
+    fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps), 3.8), squeeze=False)
+    for ax, (label, m) in zip(axes[0], maps.items()):
+        m = np.asarray(m, dtype=float)
+        im = ax.imshow(m.T / max(m.sum(), 1), origin="lower", cmap="viridis", extent=(0, 1, 0, 1))
+        ax.set(title=label, xlabel="x (fraction of the area)", ylabel="y")
+        fig.colorbar(im, ax=ax, fraction=0.046)
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -217,3 +217,61 @@ def coverage(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
         raise ValueError(f"positions must have shape (runs, episodes, B, B), got {p.shape}")
     visited = p[:, :episodes].sum(axis=1) > 0
     return visited.reshape(len(p), -1).mean(axis=1)
+
+
+def direction_verdict(comparison: Comparison, sign: int) -> str:
+    """For a claim of direction only (no number): ``reproduced`` when the interval excludes 0 on the claimed side,
+    ``not reproduced`` when it excludes 0 on the other side, ``inconclusive`` otherwise."""
+    if comparison.ci_low > 0 or comparison.ci_high < 0:
+        return "reproduced" if np.sign(comparison.difference) == np.sign(sign) else "not reproduced"
+    return "inconclusive"
+
+
+MEASURES = ("train", "greedy")
+"""Table I's two readings: the training episodes' scores (with exploration) and the greedy evaluation episodes'."""
+
+
+def measure_scores(records, measure: str) -> np.ndarray:
+    """Per-episode scores (runs, episodes) of a SettingRecords under a reading of :data:`MEASURES`."""
+    if measure not in MEASURES:
+        raise ValueError(f"unknown measure {measure!r}; valid: {MEASURES}")
+    return records.scores if measure == "train" else records.greedy_scores
+
+
+def table_i_rows(records_by_setting: Mapping[str, object], last: int = 10) -> list[list[object]]:
+    """Rows of our Table I beside the paper's: method, paper (max/avg/sigma), ours training (max/avg/sigma/CI),
+    ours greedy (max/avg/sigma/CI)."""
+    rows = []
+    for name, rec in records_by_setting.items():
+        paper = rec.setting.paper
+        row: list[object] = [rec.setting.label, *(("-", "-", "-") if paper is None else (float(p) for p in paper))]
+        for measure in MEASURES:
+            r = table_row(run_scores(measure_scores(rec, measure), last))
+            row += [r.score_max, r.score_avg, r.sigma_avg, f"[{r.ci_low:.1f}, {r.ci_high:.1f}]"]
+        rows.append(row)
+    return rows
+
+
+TABLE_I_HEADER = (
+    "method", "paper max", "paper avg", "paper sigma",
+    "train max", "train avg", "train sigma", "train avg 95% CI",
+    "greedy max", "greedy avg", "greedy sigma", "greedy avg 95% CI",
+)
+
+
+def claims_rows(records_by_setting: Mapping[str, object], last: int = 10, measure: str = "train",
+                claims: Sequence[Claim] = TABLE_CLAIMS) -> list[list[object]]:
+    """One row per claim: id, claim, paper difference, ours (difference [CI]), P(A > B), verdict."""
+    scores = {n: measure_scores(r, measure) for n, r in records_by_setting.items()}
+    rows = []
+    for claim, cmp, v in judge_claims(scores, last, claims):
+        if cmp is None:
+            rows.append([claim.id, claim.text, f"{claim.paper_difference:+.0f}", "-", "-", v])
+        else:
+            rows.append([claim.id, claim.text, f"{claim.paper_difference:+.0f}",
+                         f"{cmp.difference:+.1f} [{cmp.ci_low:+.1f}, {cmp.ci_high:+.1f}]", f"{cmp.p_improvement:.2f}",
+                         v])
+    return rows
+
+
+CLAIMS_HEADER = ("id", "claim (paper)", "paper diff", "ours: diff [95% CI]", "P(A>B)", "verdict")
