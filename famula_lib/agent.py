@@ -28,6 +28,21 @@ initial weights (a ``torch.Generator``), dropout masks (another ``torch.Generato
 draws (two counter-based splitmix64 streams, :class:`CounterStreams`: the k-th number of a stream is a hash of the
 stream's key and k, computed for all runs at once in numpy, so there is no Python loop over runs and a checkpoint
 needs only the counters).
+
+**Acting** uses the online network with its running normalisation statistics and no dropout
+(:mod:`famula_lib.network`); exploration draws one uniform per run per step (:mod:`famula_lib.exploration`).
+
+**How an update is computed** (the maths above, made fast on a CPU; see ``bench/bench_learner.py``): one function
+of tensors does the whole update for all R runs -- forward passes with batched matmuls, the backward pass written by
+hand (autograd's is ~5x slower at these sizes), the regulariser's gradient, Adam and the running statistics -- and
+``compile=True`` hands it to ``torch.compile``. The online network evaluates the replayed states and, in the same
+pass, the next states whose action eq. 5 selects. The target network's values of every stored next state are kept
+(``target_cache``): between two copies the target network is a fixed function, so each transition's target values
+are computed once (the newest one's inside its first update, all of them again after a copy).
+
+**What a pilot outside this project found** (DESIGN.md): with the paper's replay of 1500 transitions training scores
+stayed near random; with 100,000 they reached 40-50 % in 100 episodes. ``replay_capacity`` is therefore a parameter.
+Greedy evaluation of the networks scored far below the training episodes.
 """
 
 from __future__ import annotations
@@ -35,6 +50,7 @@ from __future__ import annotations
 import copy
 import functools
 import math
+import time
 import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
@@ -338,6 +354,11 @@ class DoubleDQN:
         self.updates = 0  # gradient updates made
         self.target_copies = 0
         self.last_q: Tensor | None = None  # the online Q-values (R, A) of the last act()
+        self.timings: dict | None = None  # set to a dict to accumulate seconds of learn()'s phases in it
+        # detached aliases of the parameters (same storage) for the hand-written update
+        self._online_ws = [w.detach() for w in self.online.weights]
+        self._online_bs = [b.detach() for b in self.online.biases]
+        self._target_ws, self._target_bs = list(self.target.weights), list(self.target.biases)
         if target_cache is None:
             target_cache = 2 * config.replay_capacity < config.tau * config.batch_size / config.train_frequency
         self.target_cache = bool(target_cache)
@@ -347,10 +368,9 @@ class DoubleDQN:
         self._inline_step = _make_update_step(config, self.online.parameter_count(), fused_adam=False)
         self._eager_q = functools.partial(_running_q, bn_eps=config.bn_eps, activation=config.activation)
         self.compiled = bool(compile) and compile_available()
-        self._compiled_step = self._compiled_q = None
-        if self.compiled:
-            self._compiled_step = torch.compile(self._inline_step, dynamic=False)
-            self._compiled_q = torch.compile(self._eager_q, dynamic=False)
+        # only the update is compiled: acting (one state per run) streams the weights once and is memory-bound, and a
+        # compiled graph's call overhead there costs more than it saves
+        self._compiled_step = torch.compile(self._inline_step, dynamic=False) if self.compiled else None
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _states(self, obs, name: str = "obs") -> Tensor:
@@ -398,19 +418,12 @@ class DoubleDQN:
     def _q1(self, s: Tensor) -> Tensor:
         """Online Q-values ``(R, A)`` of one state per run ``(R, obs_dim)``, running statistics, no dropout."""
         on = self.online
-        args = ([w.detach() for w in on.weights], [b.detach() for b in on.biases], on.running_mean, on.running_var,
-                s[:, None, :])
-        if self._compiled_q is not None:
-            try:
-                return self._compiled_q(*args)[:, 0, :]
-            except Exception as exc:  # noqa: BLE001 -- any compiler failure: the same maths, eager
-                self._compile_failed(exc)
-        return self._eager_q(*args)[:, 0, :]
+        return self._eager_q(self._online_ws, self._online_bs, on.running_mean, on.running_var, s[:, None, :])[:, 0, :]
 
     def _compile_failed(self, exc: Exception) -> None:
         warnings.warn(f"torch.compile failed ({type(exc).__name__}: {exc}); running eagerly", RuntimeWarning,
                       stacklevel=3)
-        self._compiled_step = self._compiled_q = None
+        self._compiled_step = None
         self.compiled = False
 
     @torch.no_grad()
@@ -479,28 +492,45 @@ class DoubleDQN:
             return None
         c = self.config
         on, tg, opt = self.online, self.target, self.optimizer
+        tm = self.timings
+        t0 = time.perf_counter() if tm is not None else 0.0
         idx_np = self.replay.indices_np(self._replay_rng.uniforms(c.batch_size))
         idx = torch.from_numpy(idx_np)
         batch = self.replay.gather(idx)
-        q2_target = None
+        q2_target = new_s2 = is_new = None
+        newest = (self.replay.position - 1) % self.replay.capacity
         if self.target_cache:
-            if self._tq_stale[idx_np].any():  # a sampled slot's cached value is out of date: refresh all that are
+            # the newest transition's target values are computed inside the update (one more row through the target
+            # network); any other out-of-date slot (all of them after a copy) is refreshed here first
+            self._tq_stale[newest] = False
+            if self._tq_stale[: len(self.replay)].any():
                 self._refresh_target_cache()
+            self._tq_stale[newest] = True
             flat = self.replay.flat_indices(idx)
             q2_target = self._tq.view(-1, self.n_actions).index_select(0, flat).view(*idx.shape, self.n_actions)
+            new_s2 = self.replay.next_states[:, newest: newest + 1]
+            is_new = torch.from_numpy(idx_np == newest)[..., None]
         masks = self._dropout_masks(c.batch_size)
+        if tm is not None:
+            t1 = time.perf_counter()
+            tm["replay_sample"] = tm.get("replay_sample", 0.0) + (t1 - t0)
         step_t, step_size, bc2_sqrt = opt.next_step_scalars()
         momentum = torch.tensor(1.0 if int(on.stat_updates) == 0 else c.bn_momentum)
         args = (
-            [w.detach() for w in on.weights], [b.detach() for b in on.biases], list(tg.weights), list(tg.biases),
-            opt.exp_avg, opt.exp_avg_sq, on.running_mean, on.running_var, tg.running_mean, tg.running_var,
-            batch.states, batch.actions, batch.rewards, batch.next_states, batch.terminated, q2_target, masks,
-            momentum, step_t, step_size, bc2_sqrt,
+            self._online_ws, self._online_bs, self._target_ws, self._target_bs, opt.exp_avg, opt.exp_avg_sq,
+            on.running_mean, on.running_var, tg.running_mean, tg.running_var, batch.states, batch.actions,
+            batch.rewards, batch.next_states, batch.terminated, q2_target, new_s2, is_new, masks, momentum, step_t,
+            step_size, bc2_sqrt,
         )
         with torch.no_grad():
-            td = self._run_step(args)
+            td, q_new = self._run_step(args)
+        if q_new is not None:
+            self._tq[:, newest] = q_new[:, 0]
+            self._tq_stale[newest] = False
         on.stat_updates += 1
         self.updates += 1
+        if tm is not None:
+            tm["update"] = tm.get("update", 0.0) + (time.perf_counter() - t1)
         return td.numpy()
 
     def _run_step(self, args):
@@ -515,8 +545,8 @@ class DoubleDQN:
     def _refresh_target_cache(self) -> None:
         """Target Q-values of the stored next states written since the last refresh (all of them after a copy).
 
-        Called only when a sampled slot is out of date, so the new transitions of ~10 steps share one forward pass
-        (each pass streams the target network's weights, which on a CPU costs as much as the arithmetic)."""
+        Normally there is none: each update computes its newest transition's values itself. After a target copy all
+        slots are out of date and are recomputed in one pass."""
         stale = np.flatnonzero(self._tq_stale[: len(self.replay)])
         if stale.size == 0:
             return
@@ -658,7 +688,8 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
 
     1. targets, eq. 5 (or 4), from the next states normalised with the *running* statistics (of the target network
        for evaluation, of the online one for eq. 5's selection); ``q2_t``, the target network's values of the next
-       states, may be given (the agent's cache) instead of computed;
+       states, may be given (the agent's cache) instead of computed, with the newest transition's next state
+       ``new_s2`` evaluated here (``is_new`` marks where it was sampled);
     2. the online forward pass on the replayed states, normalised with the batch's own statistics;
     3. the loss's gradient by hand (Huber: the clipped error; MSE: twice the error; each over the batch mean), the
        backward pass by hand (:func:`~famula_lib.network.mlp_backward`);
@@ -666,7 +697,8 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
        per network;
     5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
 
-    Mutates parameters, moments and running statistics in place; returns the TD loss per run.
+    Mutates parameters, moments and running statistics in place; returns the TD loss per run and the target
+    values of ``new_s2`` (or ``None``).
 
     ``fused_adam``: apply steps 4-5 with torch's fused Adam kernel and ``torch._foreach`` ops (the fastest eager
     form), instead of the same formulas written out (which ``torch.compile`` fuses with the regulariser into one pass
@@ -679,10 +711,14 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
     adam_eps, lr = config.adam_eps, config.learning_rate
 
     def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, q2_t,
-                    masks, momentum, step_t, step_size, bc2_sqrt):
+                    new_s2, is_new, masks, momentum, step_t, step_size, bc2_sqrt):
         batch = s.shape[1]
+        q_new = None
         if q2_t is None:
             q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+        else:  # cached values, but the newest transition's are computed here
+            q_new = mlp_forward(wt, bt, (new_s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+            q2_t = torch.where(is_new, q_new, q2_t)
         var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
         x = (s - mean) * torch.rsqrt(var + bn_eps)
         mask_list = None if masks is None else [masks[:, i] for i in range(masks.shape[1])]
@@ -721,7 +757,7 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
         unbiased = var * (batch / (batch - 1))
         run_mean.copy_(run_mean * (1 - momentum) + mean * momentum)
         run_var.copy_(run_var * (1 - momentum) + unbiased * momentum)
-        return td
+        return td, q_new
 
     return update_step
 

@@ -242,7 +242,7 @@ def table_i_rows(records_by_setting: Mapping[str, object], last: int = 10) -> li
     """Rows of our Table I beside the paper's: method, paper (max/avg/sigma), ours training (max/avg/sigma/CI),
     ours greedy (max/avg/sigma/CI)."""
     rows = []
-    for name, rec in records_by_setting.items():
+    for rec in records_by_setting.values():
         paper = rec.setting.paper
         row: list[object] = [rec.setting.label, *(("-", "-", "-") if paper is None else (float(p) for p in paper))]
         for measure in MEASURES:

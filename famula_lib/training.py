@@ -29,7 +29,7 @@ import torch
 from famula_lib.agent import DoubleDQN, DQNConfig
 from famula_lib.exploration import q_entropy
 
-__all__ = ["EpisodeRecord", "TrainingResult", "LockstepTrainer", "train", "run_seed", "env_seed", "eval_seed"]
+__all__ = ["EpisodeRecord", "LockstepTrainer", "TrainingResult", "env_seed", "eval_seed", "run_seed", "train"]
 
 _STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
 
@@ -118,7 +118,10 @@ class LockstepTrainer:
         env_factory: ``() -> env`` building one environment (default: ``ClockTableEnv(**env_kwargs)``); any object
             with Gymnasium's ``reset(seed=...)`` and ``step(action)``; ``info["moving"]`` feeds the score.
         compile, target_cache: passed to :class:`~famula_lib.agent.DoubleDQN`.
-        timings: a dict to accumulate seconds per phase into (``env``, ``act``, ``observe``, ``learn``), or ``None``.
+        torch_threads: ``torch.set_num_threads`` for this process (default 1: the update's small matmuls do not scale
+            over threads, and runs scale over processes instead); ``None`` leaves torch's setting alone.
+        timings: a dict to accumulate seconds per phase into (``env``, ``act``, ``observe``, ``learn``, and within
+            ``learn`` ``replay_sample`` and ``update``), or ``None``.
     """
 
     def __init__(
@@ -134,6 +137,7 @@ class LockstepTrainer:
         compile: bool = False,
         target_cache: bool | None = None,
         timings: dict | None = None,
+        torch_threads: int | None = 1,
     ) -> None:
         if run_ids is None:
             if n_runs is None:
@@ -148,6 +152,8 @@ class LockstepTrainer:
             raise ValueError(f"run_ids must be distinct integers >= 0, at least one, got {run_ids}")
         if not isinstance(steps_per_episode, (int, np.integer)) or steps_per_episode < 1:
             raise ValueError(f"steps_per_episode must be an integer >= 1, got {steps_per_episode!r}")
+        if torch_threads is not None:
+            torch.set_num_threads(int(torch_threads))
         self.config, self.seed, self.run_ids = config, int(seed), run_ids
         self.steps_per_episode, self.eval_greedy = int(steps_per_episode), bool(eval_greedy)
         make = env_factory if env_factory is not None else _default_env_factory(env_kwargs or {}, steps_per_episode)
@@ -162,6 +168,7 @@ class LockstepTrainer:
         self.episode = 0  # training episodes completed
         self.records: list[EpisodeRecord] = []
         self.timings = timings
+        self.agent.timings = timings
 
     @property
     def n_runs(self) -> int:
@@ -302,6 +309,7 @@ def train(
     env_factory: Callable[[], object] | None = None,
     compile: bool = False,
     target_cache: bool | None = None,
+    torch_threads: int | None = 1,
 ) -> TrainingResult:
     """Train R runs for ``episodes`` episodes; ``callback(trainer, record)`` after each (e.g. to checkpoint).
 
@@ -312,7 +320,7 @@ def train(
         raise ValueError(f"episodes must be an integer >= 0, got {episodes!r}")
     t0 = time.perf_counter()
     trainer = LockstepTrainer(config, env_kwargs, n_runs, seed, run_ids, steps_per_episode, eval_greedy, env_factory,
-                              compile=compile, target_cache=target_cache)
+                              compile=compile, target_cache=target_cache, torch_threads=torch_threads)
     iterator = trainer.episodes(episodes)
     bar = None
     if verbose:
