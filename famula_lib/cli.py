@@ -18,35 +18,37 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from famula_lib.experiment import PROFILES, SETTINGS, RecordError, get_protocol, get_setting, run_setting
+from famula_lib.experiment import PROFILES, SETTINGS, RecordError, get_protocol, run_setting, variant_setting
 
 __all__ = ["main", "train_settings"]
 
 
-def _one(name: str, profile: str, out: str | None, seed: int, position: int, progress: bool) -> tuple[str, float]:
+def _one(name: str, profile: str, out: str | None, seed: int, position: int, progress: bool,
+         variant: str = "faithful") -> tuple[str, float]:
     import torch
 
     torch.set_num_threads(1)
     start = time.perf_counter()
-    run_setting(name, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position)
+    setting = variant_setting(name, variant)
+    run_setting(setting, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position)
     return name, time.perf_counter() - start
 
 
 def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
-                   progress: bool = True) -> dict[str, float]:
+                   progress: bool = True, variant: str = "faithful") -> dict[str, float]:
     """Run (or load) several settings, ``workers`` processes at a time; returns seconds per setting."""
     for name in names:
-        get_setting(name)
+        variant_setting(name, variant)
     get_protocol(profile)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     out_s = str(out) if out is not None else None
     if workers == 1:
-        return dict(_one(n, profile, out_s, seed, 0, progress) for n in names)
+        return dict(_one(n, profile, out_s, seed, 0, progress, variant) for n in names)
     seconds = {}
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress) for i, n in enumerate(names)]
+        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress, variant) for i, n in enumerate(names)]
         for future in as_completed(futures):
             name, s = future.result()
             seconds[name] = s
@@ -64,6 +66,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=None, help="results directory (default: results/)")
     p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings (sensitivity study)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
     try:
@@ -74,7 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"profile {name:6s} {pr.runs} runs x {pr.episodes} episodes x {pr.steps_per_episode} steps")
             return 0
         names = args.setting or list(SETTINGS)
-        seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress)
+        seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
+                                 args.variant)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
         return 0

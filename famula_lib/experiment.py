@@ -311,3 +311,21 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
             arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
     seconds = float(sum(r.seconds for r in trainer.records))
     return arrays, {"train_seconds": seconds}
+
+
+# --------------------------------------------------------------------------------------------------- sensitivity
+VARIANTS: dict[str, dict] = {
+    "faithful": {},  # the paper's reading: replay of the last 1500 transitions
+    "replay100k": {"replay_capacity": 100_000},  # an open choice that a pilot found to change learning most
+}
+"""The open choices whose effect on the claims the sensitivity study measures (profile ``sensitivity``)."""
+
+
+def variant_setting(name: str, variant: str) -> Setting:
+    """A registered setting under one of :data:`VARIANTS` (``faithful`` is the setting itself)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"unknown variant {variant!r}; valid variants are {sorted(VARIANTS)}")
+    base = get_setting(name)
+    if not VARIANTS[variant]:
+        return base
+    return base.with_dqn(name=f"{name}__{variant}", **VARIANTS[variant])

@@ -1,0 +1,84 @@
+# %% [markdown]
+# # 04 · Reward structure (Section V-A)
+#
+# > *"Tutoring reward (r = 0.15) is given with 10% chance when the robot moves towards one of the clock hands. Goal
+# > derived reward with magnitude r = 1 is given every time-step the robot achieves to move a clock hand. [...]
+# > Penalty rewards are given when the robot tries to leave its operating area on the table (r = -1) or when the
+# > robot stalls for more than 10 time-steps (r = -0.15)."*
+#
+# > *"Goal derived reward alone seems to be insufficient to learn a good policy. Goal derived reward in combination
+# > with small tutoring rewards improves the performance of the learned models significantly and achieves the highest
+# > maximum score of all models. [...] the average score [...] is best when all three reward signals are combined."*
+#
+# The three settings differ only in their reward signals (`famula_lib/rewards.py`; "towards" and "stalled" are
+# defined there); all use Boltzmann exploration and L1 regularisation, the paper's best configuration. Each is trained
+# under the profile's protocol (the paper: 25 runs x 100 episodes x 1500 steps), or loaded when its records exist.
+
+# %% tags=["parameters"]
+profile = "quick"  # smoke | quick | full
+seed = 0  # the settings' seed; every run's streams derive from (seed, run)
+
+# %%
+from famula_lib.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str, seed=int)
+
+# %%
+import matplotlib.pyplot as plt
+from IPython.display import Markdown, display
+
+from famula_lib.experiment import get_protocol, run_setting
+from famula_lib.plots import figure_path, learning_curve_figure
+from famula_lib.report import (
+    CLAIMS_HEADER,
+    TABLE_CLAIMS,
+    TABLE_I_HEADER,
+    claims_rows,
+    markdown_table,
+    table_i_rows,
+)
+
+protocol = get_protocol(profile)
+names = ["goal", "goal_tutoring", "goal_tutoring_penalty", "random"]
+records = {n: run_setting(n, profile, seed=seed) for n in names}
+print(protocol)
+
+# %% [markdown]
+# ## Learning curves
+#
+# The score after every training episode (the percentage of its steps in which a hand moved), mean +- one standard
+# deviation over runs; dotted lines: the paper's score_avg.
+
+# %%
+curves = {records[n].setting.label: records[n].scores for n in names}
+paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
+fig = learning_curve_figure(curves, f"reward structure: training score per episode ({profile})", paper)
+fig.savefig(figure_path("reward_structure_curves.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## Table I rows of this section
+#
+# A run's score is the mean over its last 10 episodes (the paper does not say which episodes; see notebook 07), read
+# on the training episodes and on the greedy evaluation episode played after each one.
+
+# %%
+display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records))))
+
+# %% [markdown]
+# ## The paper's claims against our runs
+#
+# Verdict rules (`famula_lib/report.py`): *reproduced* when our 95 % bootstrap interval of the difference excludes 0
+# on the paper's side; *not reproduced* when it excludes 0 on the other side or excludes the paper's own difference;
+# *inconclusive* otherwise.
+
+# %%
+section = [c for c in TABLE_CLAIMS if c.section == "V-A"]
+for measure in ("train", "greedy"):
+    print(f"reading: {measure} episodes")
+    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, measure=measure, claims=section))))
+
+# %%
+from famula_lib.notebook import provenance
+
+provenance(profile)

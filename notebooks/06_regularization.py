@@ -1,0 +1,91 @@
+# %% [markdown]
+# # 06 · Regularisation (Section V-C)
+#
+# > *"We found that applying L1 regularization improved differentiation of Q values in opportunistic states [...]
+# > The regularization strength (lambda = 0.1) was optimized by grid search. L2 regularization was also applied but
+# > performed minimally worse than L1. [...] applying dropout with rho = 0.5 in this setting lowered the performance of
+# > the robot drastically."*
+#
+# L1 here is lambda = 0.1 times the *mean* |theta| over all weights and biases (0.1 times their sum, ~38,900 terms,
+# crushes the network within one episode; see `famula_lib/agent.py`). L2 is 0.1 times the mean theta^2. Dropout
+# drops hidden units with probability 0.5 during training updates.
+#
+# The paper measures the "differentiation" of Q-values by the entropy of softmax(Q) (eq. 11): low entropy, clear
+# peaks. Every training step records that entropy, split by whether the fingertip is within 3 cm of a hand
+# (*opportunistic* states, where pushing pays) or not.
+
+# %% tags=["parameters"]
+profile = "quick"  # smoke | quick | full
+seed = 0
+
+# %%
+from famula_lib.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str, seed=int)
+
+# %%
+import matplotlib.pyplot as plt
+import numpy as np
+from IPython.display import Markdown, display
+
+from famula_lib.experiment import get_protocol, run_setting
+from famula_lib.plots import figure_path, learning_curve_figure
+from famula_lib.report import (
+    CLAIMS_HEADER,
+    TABLE_CLAIMS,
+    TABLE_I_HEADER,
+    claims_rows,
+    compare,
+    direction_verdict,
+    markdown_table,
+    table_i_rows,
+)
+
+protocol = get_protocol(profile)
+names = ["goal_tutoring_penalty", "no_regularization", "l2", "dropout"]
+records = {n: run_setting(n, profile, seed=seed) for n in names}
+print(protocol)
+
+# %% [markdown]
+# ## Learning curves, Table I rows, claims
+
+# %%
+curves = {records[n].setting.label: records[n].scores for n in names}
+paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
+fig = learning_curve_figure(curves, f"regularisation: training score per episode ({profile})", paper)
+fig.savefig(figure_path("regularization_curves.png", profile), dpi=120)
+plt.show()
+display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records))))
+section = [c for c in TABLE_CLAIMS if c.section == "V-C"]
+for measure in ("train", "greedy"):
+    print(f"reading: {measure} episodes")
+    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, measure=measure, claims=section))))
+
+# %% [markdown]
+# ## Q-value entropy (eq. 11) in opportunistic states and elsewhere
+#
+# Per run: the mean entropy over its last 10 episodes. The maximum, uniform Q-values, is log 6 = 1.79.
+
+# %%
+last = min(10, protocol.episodes)
+near = {n: np.nanmean(records[n].entropy_near[:, -last:], axis=1) for n in names}
+far = {n: np.nanmean(records[n].entropy_far[:, -last:], axis=1) for n in names}
+fig, ax = plt.subplots(figsize=(7, 3.6))
+x = np.arange(len(names))
+ax.bar(x - 0.2, [np.nanmean(near[n]) for n in names], 0.4, label="near a hand (< 3 cm)")
+ax.bar(x + 0.2, [np.nanmean(far[n]) for n in names], 0.4, label="elsewhere")
+ax.axhline(np.log(6), color="grey", ls="--", label="uniform (log 6)")
+ax.set_xticks(x, [records[n].setting.label for n in names], rotation=15, fontsize=8)
+ax.set(ylabel="entropy of softmax(Q)", title=f"Q-value differentiation ({profile})")
+ax.legend(fontsize=8)
+fig.tight_layout()
+fig.savefig(figure_path("q_entropy.png", profile), dpi=120)
+plt.show()
+c9 = compare(near["goal_tutoring_penalty"], near["no_regularization"])
+print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]"
+      f" -> {direction_verdict(c9, -1)} (paper: L1 sharpens Q-values in opportunistic states)")
+
+# %%
+from famula_lib.notebook import provenance
+
+provenance(profile)
