@@ -34,7 +34,7 @@ needs only the counters).
 
 **How an update is computed** (the maths above, made fast on a CPU; see ``bench/bench_learner.py``): one function
 of tensors does the whole update for all R runs -- forward passes with batched matmuls, the backward pass written by
-hand (autograd's is ~5x slower at these sizes), the regulariser's gradient, Adam and the running statistics -- and
+hand (about twice as fast as autograd at these sizes, eager), the regulariser's gradient, Adam and the running statistics -- and
 ``compile=True`` hands it to ``torch.compile``. The online network evaluates the replayed states and, in the same
 pass, the next states whose action eq. 5 selects. The target network's values of every stored next state are kept
 (``target_cache``): between two copies the target network is a fixed function, so each transition's target values

@@ -115,9 +115,9 @@ def _activate(z: Tensor, activation: str) -> Tensor:
 
 
 # ------------------------------------------------------------------------------------------- the maths, by hand
-# The training update does not use autograd: for this small MLP the hand-written backward pass (below) is ~5x faster
-# on the CPU than autograd's (which takes slow paths for transposed batched matmuls and ``where``). Tests check it
-# against autograd.
+# The training update does not use autograd: for this small MLP the whole hand-written update (below, and the agent's
+# step function) runs about twice as fast on the CPU as the same update through autograd, and it compiles into one
+# graph with ``torch.compile``. Tests check it against autograd.
 def mlp_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor, activation: str) -> Tensor:
     """Q-values ``(R, B, A)`` of already normalised inputs ``x`` ``(R, B, D)``; no dropout, no graph."""
     h = x

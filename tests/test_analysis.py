@@ -1,0 +1,226 @@
+"""famula_lib.analysis: the measurements of notebooks 02 (Section III) and 03 (Section IV), on tiny inputs."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from famula_lib import analysis as an
+from famula_lib.agent import DQNConfig
+from famula_lib.env import NOTHING, ClockTableEnv
+from famula_lib.network import StackedQNetwork, dead_unit_fraction, parameter_count
+from famula_lib.policies import ScriptedPolicy
+
+torch.set_num_threads(1)
+
+TINY = DQNConfig(hidden=8, layers=2, learning_starts=5, replay_capacity=40, batch_size=4, tau=10)
+TINY_SIZE = an.QNetworkStudySize(runs=2, episodes=2, steps_per_episode=20, eval_steps=5)
+
+
+# ------------------------------------------------------------------------------------------- sizes
+def test_sizes_exist_for_every_notebook_profile_and_unknown_is_named():
+    for profile in ("smoke", "quick", "full"):
+        assert an.model_study_size(profile).episode_steps >= 1
+        assert an.q_network_study_size(profile).runs >= 1
+    with pytest.raises(ValueError, match=r"'huge'.*full.*quick.*smoke"):
+        an.q_network_study_size("huge")
+    with pytest.raises(ValueError, match="valid profiles"):
+        an.model_study_size("huge")
+
+
+# ------------------------------------------------------------------------------------------- eq. 1
+def test_discounted_return_by_hand():
+    # 1 + 0.5 * 0 + 0.25 * 2 = 1.5
+    assert an.discounted_return([1.0, 0.0, 2.0], 0.5) == pytest.approx(1.5)
+    assert an.discounted_return([1.0, 1.0, 1.0], 1.0) == pytest.approx(3.0)
+    assert an.discounted_return([3.0, 5.0], 0.0) == pytest.approx(3.0)
+    assert an.discounted_return([], 0.9) == 0.0
+
+
+def test_discounted_returns_by_hand_and_consistent_with_eq1():
+    g = an.discounted_returns([1.0, 0.0, 2.0], 0.5)
+    np.testing.assert_allclose(g, [1.5, 1.0, 2.0])
+    rng = np.random.default_rng(0)
+    r = rng.normal(size=50)
+    g = an.discounted_returns(r, 0.9)
+    assert g[0] == pytest.approx(an.discounted_return(r, 0.9))
+    np.testing.assert_allclose(g[:-1], r[:-1] + 0.9 * g[1:])  # G_t = r_t + gamma G_{t+1}
+    assert g[-1] == pytest.approx(r[-1])
+
+
+def test_discount_checks():
+    with pytest.raises(ValueError, match="gamma"):
+        an.discounted_return([1.0], 1.5)
+    with pytest.raises(ValueError, match="1-d"):
+        an.discounted_returns([[1.0]], 0.5)
+    assert an.value_horizon(0.5, 0.01) == 7  # 0.5^7 = 0.0078 < 0.01 <= 0.5^6
+    assert 0.99 ** an.value_horizon(0.99) < 1e-3 <= 0.99 ** (an.value_horizon(0.99) - 1)
+    with pytest.raises(ValueError):
+        an.value_horizon(1.0)
+
+
+# ------------------------------------------------------------------------------------------- rollouts
+def test_record_rollout_phases_and_reward_events():
+    env = ClockTableEnv(max_steps=60)
+    phases = [("wall", an.constant_policy(0), 30), ("idle", an.idle_policy, 30)]
+    ro = an.record_rollout(env, phases, seed=1, options={"fingertip_position": (0.28, 0.04)})
+    assert len(ro) == 60 and ro.states.shape == (60, 10) and ro.next_states.shape == (60, 10)
+    np.testing.assert_array_equal(ro.states[1:], ro.next_states[:-1])
+    assert (ro.actions[:30] == 0).all() and (ro.actions[30:] == NOTHING).all()
+    counts = an.reward_event_counts(ro)
+    assert counts["wall"]["boundary_penalty"] > 0  # pushed into the right-hand boundary
+    assert counts["idle"]["stall_penalty"] > 0  # at rest for more than 10 steps
+    assert counts["idle"]["boundary_penalty"] == 0
+    assert list(ro.phase_of()[[0, 29, 30, 59]]) == ["wall", "wall", "idle", "idle"]
+    # the rewards are the sum of the fired terms (the paper's magnitudes)
+    rp = env.reward_params
+    expected = (rp.goal_reward * ro.events["goal"] + rp.tutoring_reward * ro.events["tutoring"]
+                + rp.boundary_penalty * ro.events["boundary_penalty"] + rp.stall_penalty * ro.events["stall_penalty"])
+    np.testing.assert_allclose(ro.rewards, expected, atol=1e-6)
+    assert 0.0 <= ro.score <= 100.0
+
+
+def test_record_rollout_refuses_too_many_steps():
+    with pytest.raises(ValueError, match="more than the episode"):
+        an.record_rollout(ClockTableEnv(max_steps=5), [("idle", an.idle_policy, 6)])
+    with pytest.raises(ValueError):
+        an.constant_policy(6)
+
+
+def test_scripted_rollout_moves_a_hand():
+    ro = an.record_rollout(ClockTableEnv(max_steps=200), [("scripted", ScriptedPolicy(), 200)], seed=0)
+    assert ro.events["goal"].sum() > 0 and ro.rewards.max() >= 1.0
+
+
+# ------------------------------------------------------------------------------------------- policies
+def test_policy_probabilities_and_the_printed_formula():
+    q = np.array([[1.0, 2.0, 0.0]])
+    p = an.policy_probabilities(q, epsilons=(1.0, 0.0, 0.3), temperatures=(1.0, 0.01, 100.0))
+    np.testing.assert_allclose(p["epsilon = 1"], [[1 / 3] * 3])
+    np.testing.assert_allclose(p["epsilon = 0"], [[0, 1, 0]])
+    np.testing.assert_allclose(p["epsilon = 0.3"], [[0.1, 0.8, 0.1]])
+    soft = np.exp(q) / np.exp(q).sum()
+    np.testing.assert_allclose(p["T = 1"], soft, rtol=1e-6)
+    assert p["T = 0.01"][0, 1] > 0.999  # near greedy
+    np.testing.assert_allclose(p["T = 100"], [[1 / 3] * 3], atol=0.01)  # near uniform
+    for t in (0.01, 1.0, 100.0):  # as printed, T cancels: always softmax(Q)
+        np.testing.assert_allclose(an.printed_boltzmann_probs(q, t), soft, rtol=1e-9)
+    with pytest.raises(ValueError):
+        an.printed_boltzmann_probs(q, 0.0)
+
+
+def test_layer_table_adds_up_to_fig3():
+    rows = an.layer_table()
+    assert [r["outputs"] for r in rows] == [10, 96, 96, 96, 96, 96, 6]
+    assert sum(r["parameters"] for r in rows) == parameter_count(10) == 38886
+
+
+# ------------------------------------------------------------------------------------------- agents
+@pytest.fixture(scope="module")
+def trained():
+    return an.train_briefly(TINY, runs=2, episodes=1, steps=30, seed=0)
+
+
+def test_untrained_agent_has_the_trainers_initial_weights():
+    a = an.untrained_agent(TINY, 2, 10, seed=3)
+    tr = an.LockstepTrainer(TINY, {}, n_runs=2, seed=3, steps_per_episode=5)
+    for w1, w2 in zip(a.online.weights, tr.agent.online.weights):
+        torch.testing.assert_close(w1, w2)
+
+
+def test_q_values_along_shapes(trained):
+    states = np.random.default_rng(0).random((7, 10)).astype(np.float32)
+    q = an.q_values_along(trained.agent, states)
+    assert q.shape == (2, 7, 6)
+    np.testing.assert_allclose(q[1], an.q_values_along(trained.agent, np.stack([states, states]))[1])
+
+
+def test_target_comparison(trained):
+    tc = an.target_comparison(trained.agent, batch_size=16, seed=0)
+    assert tc.dqn.shape == tc.double.shape == tc.same_action.shape == (2, 16)
+    assert (tc.gap >= -1e-6).all()  # max_a Q >= Q(argmax of another network)
+    np.testing.assert_allclose(tc.gap[tc.same_action], 0.0, atol=1e-6)
+    assert tc.mean_gap().shape == (2,)
+    again = an.target_comparison(trained.agent, batch_size=16, seed=0)
+    np.testing.assert_array_equal(tc.dqn, again.dqn)  # our own generator: the same batch, the agent untouched
+
+
+def test_replay_sample_stats(trained):
+    st = an.replay_sample_stats(trained.agent, batch_size=8, n_batches=5, seed=0)
+    assert st["ages"].shape == (2, 5, 8)
+    assert st["ages"].min() >= 0 and st["ages"].max() < st["size"] <= st["capacity"] == 40
+    assert 0.0 <= st["successive_fraction"] <= 1.0
+
+
+def test_dead_fractions_by_layer_by_hand():
+    net = StackedQNetwork(2, 3, n_actions=2, hidden=4, layers=2, activation="relu")
+    with torch.no_grad():
+        for w, b in zip(net.weights, net.biases):
+            w.zero_()
+            b.zero_()
+        net.biases[0][0, 0, :2] = 1.0  # network 0: 2 of layer 1's 4 units always on, 2 dead
+        net.biases[1][1, 0, :] = 1.0  # network 1: layer 1 dead, layer 2 all on
+    states = torch.randn(2, 5, 3)
+    d = an.dead_fractions_by_layer(net, states)
+    np.testing.assert_allclose(d, [[0.5, 1.0], [1.0, 0.0]])
+    np.testing.assert_allclose(d.mean(axis=1), dead_unit_fraction(net, states).numpy(), atol=1e-7)
+    assert an.dead_fractions_by_layer(net, states[0], mode="batch").shape == (2, 2)  # (B, D) shared by all
+
+
+def test_train_probed_and_value_drift():
+    study = an.train_probed(TINY, TINY_SIZE, seed=0)
+    assert study.dead.shape == (2, 2, 2) and study.dead_init.shape == (2, 2) and study.scores.shape == (2, 2)
+    assert ((study.dead >= 0) & (study.dead <= 1)).all() and study.final_dead().shape == (2,)
+    drift = an.greedy_value_drift(study.agent, eval_steps=5, seed=0, tolerance=0.5)
+    assert drift.q_taken.shape == drift.returns.shape == (2, 5) and drift.scores.shape == (2,)
+    np.testing.assert_allclose(drift.drift(), (drift.q_taken - drift.returns).mean(axis=1))
+    # same seeds, another activation: the same initial weights
+    relu = an.train_probed(TINY.replace(activation="relu"), an.QNetworkStudySize(2, 1, 10, 1), seed=0)
+    tr = an.LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
+    init_relu = an.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
+    torch.testing.assert_close(tr.agent.online.weights[0], init_relu.online.weights[0])
+    assert relu.dead.shape == (2, 1, 2)
+
+
+# ------------------------------------------------------------------------------------------- results file
+def test_results_path_and_round_trip(tmp_path):
+    from famula_lib.experiment import RESULTS_DIR
+
+    assert an.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
+    path = an.q_network_results_path("smoke", root=tmp_path)
+    assert path == tmp_path / "smoke" / "q_network.json"
+    data = {"profile": "smoke", "runs": np.int64(2), "dead_fraction_relu": np.float32(0.25),
+            "per_layer": np.array([0.1, 0.2]), "flag": np.bool_(True), "t": torch.tensor([1.0, 2.0]), "none": None}
+    an.write_results(path, data)
+    back = an.read_results(path)
+    assert back == {"profile": "smoke", "runs": 2, "dead_fraction_relu": pytest.approx(0.25), "per_layer": [0.1, 0.2],
+                    "flag": True, "t": [1.0, 2.0], "none": None}
+    assert not list(path.parent.glob("*.tmp*"))
+    with pytest.raises(ValueError, match="non-finite"):
+        an.write_results(path, {"x": math.nan})
+    assert an.read_results(path)["runs"] == 2  # a failed write leaves the previous file
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="corrupt results file"):
+        an.read_results(path)
+    with pytest.raises(FileNotFoundError, match="03_q_network"):
+        an.read_results(tmp_path / "nope.json")
+    with pytest.raises(ValueError):
+        an.q_network_results_path("../x")
+
+
+def test_q_network_summary_keys(tmp_path):
+    relu = an.train_probed(TINY.replace(activation="relu"), TINY_SIZE, seed=0)
+    elu = an.train_probed(TINY, TINY_SIZE, seed=0)
+    tc = an.target_comparison(elu.agent, batch_size=4)
+    d = an.greedy_value_drift(elu.agent, eval_steps=3, tolerance=0.5)
+    s = an.q_network_summary("smoke", 0, TINY_SIZE, relu, elu, tc, d, d, code="abc")
+    for key in ("dead_fraction_relu", "dead_fraction_elu", "overestimation_dqn_minus_double", "q_minus_return_double",
+                "q_minus_return_dqn", "profile", "runs", "episodes", "code"):
+        assert key in s
+    assert s["hidden_units"] == 16 and s["runs"] == 2
+    assert s["overestimation_dqn_minus_double"] >= 0
+    back = an.read_results(an.write_results(tmp_path / "q.json", s))
+    assert back["dead_fraction_relu"] == pytest.approx(s["dead_fraction_relu"])
+    json.dumps(back)

@@ -1,0 +1,148 @@
+"""The lock-step training loop: shapes, seeds, run subsets, resuming from a checkpoint, and a short training on
+the clock table that beats the random policy."""
+
+import numpy as np
+import pytest
+import torch
+
+from famula_lib.agent import DQNConfig
+from famula_lib.training import LockstepTrainer, env_seed, eval_seed, run_seed, train
+
+torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
+
+
+class Chain:
+    """5 cells; action 0 steps right, 1 left, 2-5 stay; reaching the right end pays 1 (and counts as 'moving') and
+    restarts on a random cell. Optimal: step right everywhere (80 % of steps... 1 in 4 steps pays)."""
+
+    action_space = type("Discrete", (), {"n": 6})()
+    n = 5
+
+    def reset(self, seed=None):
+        self.rng = np.random.default_rng(seed)
+        self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
+        return self._obs(), {}
+
+    def _obs(self):
+        o = np.zeros(2 * self.n, dtype=np.float32)
+        o[self.prev] = 1.0
+        o[self.n + self.pos] = 1.0
+        return o
+
+    def step(self, action):
+        self.prev = self.pos
+        self.pos = min(self.pos + 1, self.n - 1) if action == 0 else max(self.pos - 1, 0) if action == 1 else self.pos
+        paid = self.pos == self.n - 1
+        if paid:
+            self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
+        return self._obs(), float(paid), False, False, {"moving": paid}
+
+
+CONFIG = DQNConfig(gamma=0.9, tau=100, learning_starts=50, anneal_episodes=2.0)
+
+
+def test_seeds_are_derived_per_run_and_episode():
+    assert run_seed(0, 3) == run_seed(0, 3) != run_seed(0, 4) != run_seed(1, 3)
+    assert env_seed(0, 3, 1) != env_seed(0, 3, 2) and env_seed(0, 3, 1) != eval_seed(0, 3, 1)
+    with pytest.raises(ValueError, match="seed must be an integer >= 0"):
+        run_seed(-1, 0)
+
+
+def test_train_returns_per_run_per_episode_scores_and_learns_the_chain():
+    res = train(CONFIG, n_runs=2, episodes=5, steps_per_episode=200, seed=0, eval_greedy=True, env_factory=Chain)
+    assert res.scores.shape == res.greedy_scores.shape == res.returns.shape == (2, 5)
+    assert res.mean_loss.shape == (2, 5) and np.all(np.isfinite(res.mean_loss))
+    # a score here is the % of steps that paid: random ~6 %, optimal 1 step in 2.5 on average (~40 %)
+    np.testing.assert_allclose(res.returns, res.scores * 2.0)
+    assert np.all(res.greedy_scores[:, -1] > 30), res.greedy_scores
+    assert res.scores[:, -1].mean() > 3 * res.scores[:, 0].mean()
+    assert np.all(res.mean_entropy > 0) and np.all(res.mean_entropy <= np.log(6) + 1e-6)
+
+
+def test_a_run_trained_alone_equals_the_same_run_in_a_batch():
+    batch = train(CONFIG, n_runs=3, episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
+    alone = train(CONFIG, run_ids=[2], episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
+    np.testing.assert_array_equal(batch.scores[2], alone.scores[0])
+    np.testing.assert_allclose(batch.mean_loss[2], alone.mean_loss[0], rtol=1e-5)
+    assert batch.seeds[2] == alone.seeds[0]
+    again = train(CONFIG, n_runs=3, episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
+    np.testing.assert_array_equal(batch.mean_loss, again.mean_loss)  # determinism
+
+
+def test_resume_from_an_episode_boundary_is_bit_identical():
+    full = LockstepTrainer(CONFIG, n_runs=2, seed=1, steps_per_episode=120, env_factory=Chain, eval_greedy=True)
+    records = list(full.episodes(4))
+    part = LockstepTrainer(CONFIG, n_runs=2, seed=1, steps_per_episode=120, env_factory=Chain, eval_greedy=True)
+    list(part.episodes(2))
+    state = part.state_dict()
+    resumed = LockstepTrainer(CONFIG, n_runs=2, seed=1, steps_per_episode=120, env_factory=Chain, eval_greedy=True)
+    resumed.load_state_dict(state)
+    assert resumed.episode == 2 and len(resumed.records) == 2
+    later = list(resumed.episodes(2))
+    for a, b in zip(records[2:], later):
+        assert a.episode == b.episode
+        np.testing.assert_array_equal(a.scores, b.scores)
+        np.testing.assert_array_equal(a.greedy_scores, b.greedy_scores)
+        np.testing.assert_array_equal(a.mean_loss, b.mean_loss)
+    other = LockstepTrainer(CONFIG, n_runs=2, seed=2, steps_per_episode=120, env_factory=Chain)
+    with pytest.raises(ValueError, match="seed"):
+        other.load_state_dict(state)
+
+
+def test_callback_and_bad_input():
+    seen = []
+    train(CONFIG, n_runs=1, episodes=2, steps_per_episode=60, env_factory=Chain,
+          callback=lambda trainer, rec: seen.append((trainer.episode, rec.episode)))
+    assert seen == [(1, 0), (2, 1)]
+    with pytest.raises(ValueError, match="R must be an integer >= 1"):
+        LockstepTrainer(CONFIG, n_runs=0, env_factory=Chain)
+    with pytest.raises(ValueError, match="distinct"):
+        LockstepTrainer(CONFIG, run_ids=[1, 1], env_factory=Chain)
+    with pytest.raises(ValueError, match="episodes must be"):
+        train(CONFIG, n_runs=1, episodes=-1, env_factory=Chain)
+    with pytest.raises(RuntimeError, match="eval_greedy=True"):
+        LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=10, env_factory=Chain).evaluate_greedy()
+
+
+# ------------------------------------------------------------------------------------------------- the clock table
+ALL_REWARDS = {"n_rays": 5, "rewards": ("goal", "tutoring", "penalty")}
+
+
+def _random_policy_scores(seed, run_ids, episodes, steps):
+    """The paper's score of a uniformly random policy on the same environment starts as training's."""
+    from famula_lib.env import ClockTableEnv
+
+    out = []
+    for r in run_ids:
+        for e in range(episodes):
+            env = ClockTableEnv(**ALL_REWARDS, max_steps=steps)
+            env.reset(seed=env_seed(seed, r, e))
+            rng = np.random.default_rng([seed, r, e])
+            out.append(100 * np.mean([env.step(int(rng.integers(6)))[4]["moving"] for _ in range(steps)]))
+    return np.array(out)
+
+
+def test_the_loop_runs_on_the_clock_table():
+    """One short episode with every reward on famula/ClockTable-v0 (the raw env class, 2 runs): shapes, bounds,
+    finite losses and a greedy evaluation."""
+    pytest.importorskip("pymunk")
+    cfg = DQNConfig(learning_starts=50)
+    res = train(cfg, ALL_REWARDS, n_runs=2, episodes=1, steps_per_episode=250, seed=0, eval_greedy=True)
+    assert res.scores.shape == res.greedy_scores.shape == (2, 1)
+    assert np.all((0 <= res.scores) & (res.scores <= 100)) and np.all(np.isfinite(res.mean_loss))
+    assert np.all(np.isfinite(res.returns)) and np.all(res.mean_entropy > 1.0)
+
+
+@pytest.mark.skipif(not __import__("os").environ.get("FAMULA_SLOW_TESTS"),
+                    reason="~2 minutes: set FAMULA_SLOW_TESTS=1 (a few episodes do not suffice; see the docstring)")
+def test_training_on_the_clock_table_beats_the_random_policy():
+    """30 episodes of 1500 steps, 4 runs, every reward: the last 5 episodes' training score is well above a random
+    policy's on the same starts. Measured while writing this (replay 100,000, gamma 0.95, tau 250, Boltzmann annealed
+    over 3 episodes): random ~3 %; trained ~3 % for the first 5 episodes, ~5 % at 8, ~9 % at 26-30. A few episodes
+    (we tried 4-10, and the paper's replay of 1500) stay at the random level, hence 30 and the opt-in. The greedy
+    policies of these networks score below random (~0.5 %), as in the pilot."""
+    cfg = DQNConfig(gamma=0.95, tau=250, replay_capacity=100_000, anneal_episodes=3.0)
+    res = train(cfg, ALL_REWARDS, n_runs=4, episodes=30, steps_per_episode=1500, seed=1, compile=True)
+    trained = res.scores[:, -5:].mean()
+    random = _random_policy_scores(1, range(4), 5, 1500).mean()
+    assert trained > 2 * random and trained > random + 2, (trained, random)
