@@ -216,17 +216,21 @@ def _save_records(folder: Path, identity: dict, arrays: dict, extra: dict) -> No
 def _random_records(setting: Setting, protocol: Protocol, seed: int, progress) -> dict:
     """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
     from famula_lib.env import ClockTableEnv
-    from famula_lib.training import env_seed, run_seed
+    from famula_lib.training import POSITION_BINS, env_seed, run_seed
 
     env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode)
-    R, E, T = protocol.runs, protocol.episodes, protocol.steps_per_episode
+    R, E, T, B = protocol.runs, protocol.episodes, protocol.steps_per_episode, POSITION_BINS
     scores, returns = np.zeros((R, E)), np.zeros((R, E))
+    positions = np.zeros((R, E, B, B), dtype=np.int64)
+    sx, sy = B / env.params.area_width, B / env.params.area_height
     for e in range(E):
         for r in range(R):
             rng = np.random.default_rng([run_seed(seed, r), e])
             env.reset(seed=env_seed(seed, r, e))
             moving = np.zeros(T, dtype=bool)
             for t, a in enumerate(rng.integers(6, size=T)):
+                x, y = env.world.fingertip.position  # the state acted in, as the learners record it
+                positions[r, e, min(int(x * sx), B - 1), min(int(y * sy), B - 1)] += 1
                 _, reward, _, _, info = env.step(int(a))
                 moving[t] = info["moving"]
                 returns[r, e] += reward
@@ -234,7 +238,7 @@ def _random_records(setting: Setting, protocol: Protocol, seed: int, progress) -
         progress(e, scores[:, : e + 1])
     nan = np.full((R, E), np.nan)
     return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
-            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan}
+            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan, "positions": positions}
 
 
 def run_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,

@@ -31,24 +31,18 @@ GRID: dict[str, tuple] = {
     "gamma": (0.95, 0.99),
     "learning_rate": (3e-4, 1e-3),
     "tau": (500, 1000, 2000),
-    "train_frequency": (1, 2),
+    "train_frequency": (2, 4),  # 1 (one update per step) does not fit the full protocol into the time budget
     "temperature_start": (0.3, 1.0, 3.0),
     "loss": ("huber", "mse"),
 }
 
 
 def candidates(n: int, seed: int = 0) -> list[dict]:
-    """``n`` distinct points of :data:`GRID`, drawn uniformly without replacement (deterministic in ``seed``);
-    the first is always the default configuration's point."""
-    from famula_lib.agent import DQNConfig
-
-    default = DQNConfig()
+    """``n`` distinct points of :data:`GRID`, drawn uniformly without replacement (deterministic in ``seed``)."""
     names = list(GRID)
     points = [dict(zip(names, values)) for values in itertools.product(*GRID.values())]
-    first = {k: getattr(default, k) for k in names}
-    rest = [p for p in points if p != first]
-    order = np.random.default_rng(seed).permutation(len(rest))
-    return [first] + [rest[i] for i in order[: max(n - 1, 0)]]
+    order = np.random.default_rng(seed).permutation(len(points))
+    return [points[i] for i in order[:n]]
 
 
 def candidate_setting(point: dict) -> Setting:

@@ -32,6 +32,8 @@ from famula_lib.exploration import q_entropy
 __all__ = ["EpisodeRecord", "LockstepTrainer", "TrainingResult", "env_seed", "eval_seed", "run_seed", "train"]
 
 _STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
+POSITION_BINS = 8  # the fingertip-position histogram is POSITION_BINS x POSITION_BINS cells over the operating area
+NEAR_HAND = 0.03  # m; a state is "opportunistic" (Section V-C) when the fingertip's rim is this close to a hand
 
 
 def _derive(seed: int, *key: int) -> int:
@@ -67,10 +69,15 @@ class EpisodeRecord:
     mean_entropy: np.ndarray  # mean eq. 11 entropy of softmax(Q) over the states acted in
     greedy_scores: np.ndarray | None  # score of a greedy evaluation episode after this one, if asked
     seconds: float  # wall-clock time of the episode (and its evaluation)
+    # on the clock table only (None for other environments):
+    positions: np.ndarray | None = None  # (R, B, B) visit counts of the fingertip over the area, B = POSITION_BINS
+    entropy_near: np.ndarray | None = None  # mean eq. 11 entropy in states with the fingertip near a hand (nan: none)
+    entropy_far: np.ndarray | None = None  # ... and in all other states
 
     def to_dict(self) -> dict:
         out = {"episode": self.episode, "seconds": self.seconds}
-        for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores"):
+        for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores", "positions", "entropy_near",
+                     "entropy_far"):
             v = getattr(self, name)
             out[name] = None if v is None else v.tolist()
         return out
@@ -195,12 +202,33 @@ class LockstepTrainer:
         returns = np.zeros(n)
         loss_sum, loss_n = np.zeros(n), 0
         entropy_sum = torch.zeros(n)
+        worlds = [getattr(env, "world", None) for env in envs]
+        tracked = all(w is not None for w in worlds)
+        B = POSITION_BINS
+        positions = np.zeros((n, B, B), dtype=np.int64)
+        near = np.zeros(n, dtype=bool)
+        near_sum, near_n = np.zeros(n), np.zeros(n)
+        far_sum, far_n = np.zeros(n), np.zeros(n)
+        if tracked:
+            area = worlds[0].params
+            sx, sy = B / area.area_width, B / area.area_height
         tm = self.timings
         clock = time.perf_counter
         for t in range(T):
             t0 = clock()
             actions, _ = agent.act(obs, e + t / T)
-            entropy_sum += q_entropy(agent.last_q)
+            entropy = q_entropy(agent.last_q)
+            entropy_sum += entropy
+            if tracked:  # where the fingertip is, and whether it is near a hand, in the state acted in
+                for i, w in enumerate(worlds):
+                    x, y = w.fingertip.position
+                    positions[i, min(int(x * sx), B - 1), min(int(y * sy), B - 1)] += 1
+                    near[i] = min(w.surface_distance_to_hand(0), w.surface_distance_to_hand(1)) < NEAR_HAND
+                ent = entropy.numpy()
+                near_sum += np.where(near, ent, 0.0)
+                near_n += near
+                far_sum += np.where(near, 0.0, ent)
+                far_n += ~near
             t1 = clock()
             for i, env in enumerate(envs):
                 o, r, term, trunc, info = env.step(int(actions[i]))
@@ -236,6 +264,11 @@ class LockstepTrainer:
             mean_entropy=(entropy_sum / T).numpy().astype(np.float64), greedy_scores=greedy,
             seconds=time.perf_counter() - t_start,
         )
+        if tracked:
+            with np.errstate(invalid="ignore", divide="ignore"):
+                record.positions = positions
+                record.entropy_near = np.where(near_n > 0, near_sum / np.maximum(near_n, 1), np.nan)
+                record.entropy_far = np.where(far_n > 0, far_sum / np.maximum(far_n, 1), np.nan)
         self.records.append(record)
         self.episode += 1
         return record
@@ -290,6 +323,8 @@ class LockstepTrainer:
                 mean_loss=np.asarray(d["mean_loss"], dtype=float), mean_entropy=np.asarray(d["mean_entropy"]),
                 greedy_scores=None if d["greedy_scores"] is None else np.asarray(d["greedy_scores"]),
                 seconds=d["seconds"],
+                **{k: None if d.get(k) is None else np.asarray(d[k], dtype=float if k != "positions" else np.int64)
+                   for k in ("positions", "entropy_near", "entropy_far")},
             )
             for d in state["records"]
         ]
