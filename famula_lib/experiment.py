@@ -46,8 +46,10 @@ PROFILES: dict[str, Protocol] = {
     "full": Protocol("full", runs=25, episodes=100, steps_per_episode=1500, calibration_episodes=25),
     # the hyperparameter search (famula_lib/search.py) and the sensitivity study: smaller, on their own seeds
     "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
-    "sensitivity": Protocol("sensitivity", runs=10, episodes=30, steps_per_episode=1500, calibration_episodes=5),
+    "sensitivity": Protocol("sensitivity", runs=8, episodes=20, steps_per_episode=1500, calibration_episodes=5),
 }
+SENSITIVITY_PROFILE: dict[str, str] = {"full": "sensitivity", "quick": "smoke", "smoke": "smoke"}
+"""The (smaller) profile of the sensitivity study that goes with a main profile."""
 
 
 def get_protocol(profile: str) -> Protocol:

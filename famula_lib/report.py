@@ -31,6 +31,7 @@ __all__ = [
     "TableRow",
     "compare",
     "markdown_table",
+    "run_means",
     "run_scores",
     "table_row",
     "verdict",
@@ -57,6 +58,15 @@ def run_scores(episode_scores: np.ndarray, last: int = 10) -> np.ndarray:
     if last < 1:
         raise ValueError(f"last must be >= 1, got {last}")
     return s[:, -min(last, s.shape[1]):].mean(axis=1)
+
+
+def run_means(values: np.ndarray, last: int = 10) -> np.ndarray:
+    """Per-run mean over the last ``last`` episodes of a per-episode quantity (runs, episodes) with gaps (nan), such
+    as the Q-value entropy near a hand; runs without any value are dropped."""
+    v = np.asarray(values, dtype=float)[:, -last:]
+    keep = ~np.all(np.isnan(v), axis=1)
+    with np.errstate(invalid="ignore"):
+        return np.nanmean(v[keep], axis=1) if keep.any() else np.zeros(0)
 
 
 @dataclass(frozen=True)
@@ -104,7 +114,7 @@ def compare(a: np.ndarray, b: np.ndarray, seed: int = 0) -> Comparison:
     """Difference of means with a 95 % bootstrap interval (independent resampling of both), and P(A > B)."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if a.size < 1 or b.size < 1:
-        raise ValueError("both settings need at least one run")
+        return Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
     diff = float(a.mean() - b.mean())
     if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
         low = high = diff
@@ -120,6 +130,8 @@ def compare(a: np.ndarray, b: np.ndarray, seed: int = 0) -> Comparison:
 def verdict(comparison: Comparison, paper_difference: float) -> str:
     """``reproduced`` / ``not reproduced`` / ``inconclusive`` for a claimed difference (see the module docstring)."""
     c = comparison
+    if np.isnan(c.difference):
+        return "no data"
     sign = np.sign(paper_difference)
     if sign == 0:
         raise ValueError("a claim needs a non-zero claimed difference")
@@ -181,7 +193,7 @@ TABLE_CLAIMS: tuple[Claim, ...] = (
 def claim_verdict(claim: Claim, comparison: Comparison) -> str:
     """The verdict of a claim; an "about equal" claim is reproduced when the whole interval lies within its margin,
     not reproduced when the interval lies wholly outside it, inconclusive otherwise."""
-    if claim.equivalence_margin is None:
+    if claim.equivalence_margin is None or np.isnan(comparison.difference):
         return verdict(comparison, claim.paper_difference)
     m = claim.equivalence_margin
     if -m <= comparison.ci_low and comparison.ci_high <= m:
@@ -222,6 +234,8 @@ def coverage(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
 def direction_verdict(comparison: Comparison, sign: int) -> str:
     """For a claim of direction only (no number): ``reproduced`` when the interval excludes 0 on the claimed side,
     ``not reproduced`` when it excludes 0 on the other side, ``inconclusive`` otherwise."""
+    if np.isnan(comparison.difference):
+        return "no data"
     if comparison.ci_low > 0 or comparison.ci_high < 0:
         return "reproduced" if np.sign(comparison.difference) == np.sign(sign) else "not reproduced"
     return "inconclusive"

@@ -65,3 +65,12 @@ def test_coverage_counts_visited_cells_of_the_first_episodes():
     p[1, :10, :2, :] = 1
     p[1, 15, 3, 3] = 1  # after the first 10 episodes: not counted
     np.testing.assert_allclose(coverage(p, episodes=10), [1 / 16, 0.5])
+
+
+def test_missing_values_give_no_verdict_instead_of_a_false_one():
+    from famula_lib.report import direction_verdict, run_means
+
+    empty = compare(np.zeros(0), np.ones(3))
+    assert verdict(empty, 5.0) == "no data" and direction_verdict(empty, -1) == "no data"
+    v = np.array([[np.nan, np.nan], [1.0, np.nan], [2.0, 4.0]])
+    np.testing.assert_allclose(run_means(v, last=2), [1.0, 3.0])

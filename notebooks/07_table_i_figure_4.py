@@ -1,0 +1,163 @@
+# %% [markdown]
+# # 07 · Table I, Figure 4 and `paper_results.md`
+#
+# > *"Table I lists results for different combinations of reward signals, exploration strategies and network
+# > regularizations. [...] score_max denotes the peak performance when selecting the best model among the 25 runs of
+# > the experiment, while score_avg denotes the performance averaged over all of the 25 experiment runs. [...]
+# > sigma_avg denotes the standard deviation over all 25 runs."*
+#
+# This notebook gathers the records of every setting (training them first where they are missing), builds Table I
+# in both readings, Figure 4, the claims' verdicts, the sensitivity study under the paper's open choices, and writes
+# `paper_results.md` (for the full profile; other profiles write `build/paper_results_<profile>.md`).
+#
+# **Which episodes a run's score covers** is not said in the paper. Our choice: the mean of the run's last 10
+# episodes (`last` below; the raw per-episode records are kept, so another choice is one parameter away).
+
+# %% tags=["parameters"]
+profile = "quick"  # smoke | quick | full
+seed = 0
+last = 10  # a run's Table I score: the mean of its last `last` episodes
+
+# %%
+from famula_lib.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str, seed=int, last=int)
+
+# %%
+import json
+import time
+
+import matplotlib.pyplot as plt
+from IPython.display import Markdown, display
+
+from famula_lib.experiment import (
+    BEST,
+    REPO_ROOT,
+    RESULTS_DIR,
+    SENSITIVITY_PROFILE,
+    SETTINGS,
+    VARIANTS,
+    get_protocol,
+    run_setting,
+    variant_setting,
+)
+from famula_lib.notebook import provenance
+from famula_lib.plots import figure_path, learning_curve_figure
+from famula_lib.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
+from famula_lib.report import (
+    CLAIMS_HEADER,
+    TABLE_I_HEADER,
+    claims_rows,
+    markdown_table,
+    paper_results_markdown,
+    table_i_rows,
+)
+
+protocol = get_protocol(profile)
+start = time.perf_counter()
+records = {name: run_setting(name, profile, seed=seed) for name in SETTINGS}
+print(protocol, f"records ready in {time.perf_counter() - start:.0f} s")
+
+# %% [markdown]
+# ## Table I
+
+# %%
+display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records, last))))
+
+# %% [markdown]
+# ## Figure 4
+#
+# > *"Evaluation of the systems score after every training episode with goal derived, tutoring and penalty rewards in
+# > combination with Boltzmann exploration strategy and L1 regularization of the network. The shaded area corresponds
+# > one standard deviation from the average across 25 evaluation runs."*
+
+# %%
+best = records[BEST]
+fig = learning_curve_figure({"training episodes": best.scores, "greedy evaluation": best.greedy_scores},
+                            f"Figure 4: {best.setting.label} ({profile})", {"training episodes": 59.0})
+fig.savefig(figure_path("fig4_best_setting.png", profile), dpi=120)
+plt.show()
+fig = learning_curve_figure({r.setting.label: r.scores for r in records.values()},
+                            f"every setting, training score per episode ({profile})")
+fig.savefig(figure_path("fig4_all_settings.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## The claims
+
+# %%
+for measure in ("train", "greedy"):
+    print(f"reading: {measure} episodes")
+    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure))))
+
+# %% [markdown]
+# ## Sensitivity to the paper's open choices
+#
+# The same settings under a smaller profile, once as the paper describes them (replay of the last 1500 transitions)
+# and once with a replay of 100,000 transitions, the open choice that an outside pilot found to change learning most.
+
+# %%
+sens_profile = SENSITIVITY_PROFILE[profile]
+learners = [n for n, s in SETTINGS.items() if s.learner]
+sensitivity = {
+    variant: {n: run_setting(variant_setting(n, variant), sens_profile, seed=seed) for n in learners}
+    for variant in VARIANTS
+}
+for variant, recs in sensitivity.items():
+    print(f"{variant} ({sens_profile}):")
+    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(recs, last, "train"))))
+
+# %% [markdown]
+# ## Claims measured outside Table I
+#
+# C2 and C3 come from notebook 03's measurements (`results/<profile>/q_network.json`), C8 and C9 from the records'
+# position histograms and Q-value entropies (notebooks 05 and 06).
+
+# %%
+from famula_lib.report import compare, coverage, direction_verdict, run_means  # noqa: E402
+
+extra = []
+qn_path = RESULTS_DIR / profile / "q_network.json"
+if qn_path.exists():
+    qn = json.loads(qn_path.read_text())
+    extra.append(["C2", "ELU instead of ReLU: up to 1/4 of a ReLU network's units constantly negative",
+                  f"dead units after training: ReLU {qn.get('dead_fraction_relu'):.3f}, "
+                  f"ELU {qn.get('dead_fraction_elu'):.3f}",
+                  qn.get("verdict_c2", "see notebook 03")])
+    extra.append(["C3", "Double DQN limits the overestimation of action values",
+                  f"mean (max target - double target): {qn.get('overestimation_dqn_minus_double'):.4f}",
+                  qn.get("verdict_c3", "see notebook 03")])
+first = min(10, protocol.episodes)
+c8 = compare(coverage(records["epsilon_greedy"].positions, first), coverage(records[BEST].positions, first))
+extra.append(["C8", "epsilon-greedy explores only a limited area of the operating space",
+              f"coverage of the first {first} episodes, epsilon minus Boltzmann: {c8.difference:+.3f} "
+              f"[{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]", direction_verdict(c8, -1)])
+near = [run_means(records[n].entropy_near, last) for n in (BEST, "no_regularization")]
+c9 = compare(*near)
+extra.append(["C9", "L1 improves the differentiation of Q-values in opportunistic states (lower entropy)",
+              f"entropy of softmax(Q) near a hand, L1 minus none: {c9.difference:+.3f} "
+              f"[{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]", direction_verdict(c9, -1)])
+display(Markdown(markdown_table(("id", "claim", "evidence", "verdict"), extra)))
+
+# %% [markdown]
+# ## `paper_results.md`
+
+# %%
+calibration = {
+    "uniformly random": evaluate_policy(lambda s: RandomPolicy(s), protocol.calibration_episodes, seed,
+                                        protocol.steps_per_episode),
+    "scripted (true state)": evaluate_policy(lambda s: ScriptedPolicy(), protocol.calibration_episodes, seed,
+                                             protocol.steps_per_episode),
+}
+search_path = RESULTS_DIR / "search" / "summary.json"
+search_rows = json.loads(search_path.read_text()) if search_path.exists() else []
+walls = {n: r.meta.get("train_seconds", r.meta.get("wall_seconds_this_session", 0.0)) for n, r in records.items()}
+text = paper_results_markdown(records, profile, provenance(profile), calibration, extra, sensitivity, search_rows,
+                              walls, last)
+target = REPO_ROOT / "paper_results.md" if profile == "full" else REPO_ROOT / "build" / f"paper_results_{profile}.md"
+target.parent.mkdir(parents=True, exist_ok=True)
+target.write_text(text)
+print(f"wrote {target.relative_to(REPO_ROOT)} ({len(text.splitlines())} lines)")
+
+# %%
+provenance(profile)
