@@ -16,6 +16,7 @@ LOCK := environment.lock
 PROFILE ?= full
 TEST_PROFILE ?= smoke
 ONLY ?=
+WORKERS ?= 2
 BUILD := build
 # TORCH=cpu: torch comes from the lock (torch==2.13.0+cpu). TORCH=preinstalled: you installed torch 2.13.0 for your
 # CUDA into .venv yourself (see README, Dependencies); setup installs the lock without its torch entry and allows the
@@ -86,8 +87,11 @@ lock-without-torch:
 lock:
 	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)
 
+# The training runs first, all settings spread over $(WORKERS) processes (the notebooks then load their records;
+# ONLY=NN skips this step and runs just those notebooks, training what they need themselves).
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
+	$(if $(ONLY),,$(PY) -m famula_lib train --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
 	$(PY) -m famula_lib.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup

@@ -18,7 +18,16 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from famula_lib.experiment import PROFILES, SETTINGS, RecordError, get_protocol, run_setting, variant_setting
+from famula_lib.experiment import (
+    PROFILES,
+    SENSITIVITY_PROFILE,
+    SETTINGS,
+    VARIANTS,
+    RecordError,
+    get_protocol,
+    run_setting,
+    variant_setting,
+)
 
 __all__ = ["main", "train_settings"]
 
@@ -67,6 +76,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings (sensitivity study)")
+    p.add_argument("--sensitivity", action="store_true",
+                   help="then run every learning setting under each variant of the sensitivity study, on the profile "
+                        "that goes with --profile (full -> sensitivity)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     args = parser.parse_args(argv)
     try:
@@ -81,6 +93,14 @@ def main(argv: Sequence[str] | None = None) -> int:
                                  args.variant)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
+        if args.sensitivity:
+            learners = [n for n in names if SETTINGS[n].learner]
+            for variant in VARIANTS:
+                profile = SENSITIVITY_PROFILE[args.profile]
+                seconds = train_settings(learners, profile, args.out, args.seed, args.workers, not args.no_progress,
+                                         variant)
+                for name, s in seconds.items():
+                    print(f"{name} [{variant}, {profile}]: {s:.1f} s")
         return 0
     except (ValueError, RecordError) as error:
         print(f"error: {error}", file=sys.stderr)
