@@ -94,6 +94,13 @@ class Setting:
         return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
+TUNED: tuple[tuple[str, object], ...] = (("train_frequency", 4),)
+"""The learner's open choices as set after the hyperparameter search (``python -m famula_lib.search``; results in
+``results/search/summary.json`` and ``paper_results.md``), shared by every learning setting. No candidate of the
+search learned beyond the random policy within its 15 episodes, so the search could not rank them; we kept
+DQNConfig's defaults and one update every 4 environment steps (as in Mnih et al. 2015), the largest of the searched
+train frequencies, which is what fits the full protocol into the time budget of this machine."""
+
 _ALL = ("goal", "tutoring", "penalty")
 BEST = "goal_tutoring_penalty"
 """The paper's best configuration (the bold rows of Table I): all rewards, Boltzmann exploration, L1."""
@@ -101,14 +108,15 @@ BEST = "goal_tutoring_penalty"
 SETTINGS: dict[str, Setting] = {
     s.name: s
     for s in (
-        Setting("goal", "Goal derived reward", ("goal",), paper=(47, 38, 4.0)),
-        Setting("goal_tutoring", "Goal derived + tutoring", ("goal", "tutoring"), paper=(69, 53, 6.8)),
-        Setting(BEST, "Goal derived + tutoring + penalty (Boltzmann, L1)", _ALL, paper=(65, 59, 3.16)),
-        Setting("epsilon_greedy", "epsilon-greedy exploration", _ALL, (("exploration", "epsilon_greedy"),),
+        Setting("goal", "Goal derived reward", ("goal",), TUNED, paper=(47, 38, 4.0)),
+        Setting("goal_tutoring", "Goal derived + tutoring", ("goal", "tutoring"), TUNED, paper=(69, 53, 6.8)),
+        Setting(BEST, "Goal derived + tutoring + penalty (Boltzmann, L1)", _ALL, TUNED, paper=(65, 59, 3.16)),
+        Setting("epsilon_greedy", "epsilon-greedy exploration", _ALL, (*TUNED, ("exploration", "epsilon_greedy")),
                 paper=(46, 39, 3.5)),
-        Setting("no_regularization", "No regularization", _ALL, (("regularisation", "none"),), paper=(60, 53, 7.4)),
-        Setting("l2", "L2 regularization", _ALL, (("regularisation", "l2"),)),
-        Setting("dropout", "Dropout (rho = .5)", _ALL, (("regularisation", "dropout"),), paper=(10, 5, 1.8)),
+        Setting("no_regularization", "No regularization", _ALL, (*TUNED, ("regularisation", "none")),
+                paper=(60, 53, 7.4)),
+        Setting("l2", "L2 regularization", _ALL, (*TUNED, ("regularisation", "l2"))),
+        Setting("dropout", "Dropout (rho = .5)", _ALL, (*TUNED, ("regularisation", "dropout")), paper=(10, 5, 1.8)),
         Setting("random", "Random policy (no learning)", _ALL, learner=False),
     )
 }

@@ -133,16 +133,16 @@ def test_the_loop_runs_on_the_clock_table():
     assert np.all(np.isfinite(res.returns)) and np.all(res.mean_entropy > 1.0)
 
 
-@pytest.mark.skipif(not __import__("os").environ.get("FAMULA_SLOW_TESTS"),
-                    reason="~2 minutes: set FAMULA_SLOW_TESTS=1 (a few episodes do not suffice; see the docstring)")
+@pytest.mark.skipif(bool(__import__("os").environ.get("FAMULA_FAST_TESTS")),
+                    reason="~1-2 minutes; skipped when FAMULA_FAST_TESTS=1 (a few episodes do not suffice)")
 def test_training_on_the_clock_table_beats_the_random_policy():
     """30 episodes of 1500 steps, 4 runs, every reward: the last 5 episodes' training score is well above a random
     policy's on the same starts. Measured while writing this (replay 100,000, gamma 0.95, tau 250, Boltzmann annealed
     over 3 episodes): random ~3 %; trained ~3 % for the first 5 episodes, ~5 % at 8, ~9 % at 26-30. A few episodes
-    (we tried 4-10, and the paper's replay of 1500) stay at the random level, hence 30 and the opt-in. The greedy
+    (we tried 4-10, and the paper's replay of 1500) stay at the random level, hence 30 episodes. The greedy
     policies of these networks score below random (~0.5 %), as in the pilot."""
     cfg = DQNConfig(gamma=0.95, tau=250, replay_capacity=100_000, anneal_episodes=3.0)
-    res = train(cfg, ALL_REWARDS, n_runs=4, episodes=30, steps_per_episode=1500, seed=1, compile=True)
+    res = train(cfg, ALL_REWARDS, n_runs=4, episodes=30, steps_per_episode=1500, seed=1)
     trained = res.scores[:, -5:].mean()
     random = _random_policy_scores(1, range(4), 5, 1500).mean()
     assert trained > 2 * random and trained > random + 2, (trained, random)
