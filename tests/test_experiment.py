@@ -85,14 +85,14 @@ def test_random_baseline_uses_the_learners_episodes_and_learns_nothing(tmp_path)
 
 def test_command_line_trains_and_names_bad_input(tmp_path):
     ok = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "random", "--profile", "smoke",
-                         "--out", str(tmp_path), "--no-progress"], capture_output=True, text=True)
+                         "--out", str(tmp_path), "--no-progress"], capture_output=True, text=True, check=False)
     assert ok.returncode == 0, ok.stderr
     assert (tmp_path / "smoke" / "random" / "records.npz").exists()
     bad = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "nope", "--profile", "smoke"],
-                         capture_output=True, text=True)
+                         capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "valid settings" in bad.stderr
     bad = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--profile", "huge"], capture_output=True,
-                         text=True)
+                         text=True, check=False)
     assert bad.returncode == 2 and "valid profiles" in bad.stderr
-    helptext = subprocess.run([sys.executable, "-m", "famula_lib", "--help"], capture_output=True, text=True)
+    helptext = subprocess.run([sys.executable, "-m", "famula_lib", "--help"], capture_output=True, text=True, check=False)
     assert helptext.returncode == 0 and "train" in helptext.stdout
