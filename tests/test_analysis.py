@@ -173,15 +173,25 @@ def test_train_probed_and_value_drift():
     study = an.train_probed(TINY, TINY_SIZE, seed=0)
     assert study.dead.shape == (2, 2, 2) and study.dead_init.shape == (2, 2) and study.scores.shape == (2, 2)
     assert ((study.dead >= 0) & (study.dead <= 1)).all() and study.final_dead().shape == (2,)
+    assert study.mean_max_q.shape == (2, 2) and np.isfinite(study.mean_max_q).all()
+    # 20 steps per episode, tau 10: both probes fall right after a target copy
+    np.testing.assert_array_equal(study.target_age, [0, 0])
+    assert study.stale().size == 0
+    np.testing.assert_allclose(study.target_gaps(), 0.0, atol=1e-6)  # equal networks: equal targets
+    odd = an.train_probed(TINY, an.QNetworkStudySize(2, 2, 15, 1), seed=0)
+    np.testing.assert_array_equal(odd.target_age, [5, 0])
+    np.testing.assert_array_equal(odd.stale(), [0])
+    assert (odd.target_gaps() >= -1e-6).all()
     drift = an.greedy_value_drift(study.agent, eval_steps=5, seed=0, tolerance=0.5)
     assert drift.q_taken.shape == drift.returns.shape == (2, 5) and drift.scores.shape == (2,)
     np.testing.assert_allclose(drift.drift(), (drift.q_taken - drift.returns).mean(axis=1))
-    # same seeds, another activation: the same initial weights
-    relu = an.train_probed(TINY.replace(activation="relu"), an.QNetworkStudySize(2, 1, 10, 1), seed=0)
-    tr = an.LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
-    init_relu = an.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
-    torch.testing.assert_close(tr.agent.online.weights[0], init_relu.online.weights[0])
-    assert relu.dead.shape == (2, 1, 2)
+
+
+def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
+    elu = an.LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
+    relu = an.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
+    for w1, w2 in zip(elu.agent.online.weights, relu.online.weights):
+        torch.testing.assert_close(w1, w2)
 
 
 # ------------------------------------------------------------------------------------------- results file
@@ -211,16 +221,33 @@ def test_results_path_and_round_trip(tmp_path):
 
 
 def test_q_network_summary_keys(tmp_path):
-    relu = an.train_probed(TINY.replace(activation="relu"), TINY_SIZE, seed=0)
-    elu = an.train_probed(TINY, TINY_SIZE, seed=0)
-    tc = an.target_comparison(elu.agent, batch_size=4)
+    size = an.QNetworkStudySize(runs=2, episodes=2, steps_per_episode=15, eval_steps=3)
+    relu = an.train_probed(TINY.replace(activation="relu"), size, seed=0)
+    elu = an.train_probed(TINY, size, seed=0)
+    dqn = an.train_probed(TINY.replace(target="dqn"), size, seed=0)
     d = an.greedy_value_drift(elu.agent, eval_steps=3, tolerance=0.5)
-    s = an.q_network_summary("smoke", 0, TINY_SIZE, relu, elu, tc, d, d, code="abc")
+    s = an.q_network_summary("smoke", 0, size, relu, elu, dqn, d, d, code="abc")
     for key in ("dead_fraction_relu", "dead_fraction_elu", "overestimation_dqn_minus_double", "q_minus_return_double",
-                "q_minus_return_dqn", "profile", "runs", "episodes", "code"):
+                "q_minus_return_dqn", "mean_max_q_double", "mean_max_q_dqn", "profile", "runs", "episodes", "code"):
         assert key in s
-    assert s["hidden_units"] == 16 and s["runs"] == 2
+    assert s["hidden_units"] == 16 and s["runs"] == 2 and s["target_batch_size"] == 4
+    # only the stale probe (episode 0, target 5 steps old) counts
+    assert s["overestimation_dqn_minus_double"] == pytest.approx(elu.target_gaps()[:, 0].mean())
     assert s["overestimation_dqn_minus_double"] >= 0
     back = an.read_results(an.write_results(tmp_path / "q.json", s))
     assert back["dead_fraction_relu"] == pytest.approx(s["dead_fraction_relu"])
+    assert back["target_ages"] == [5, 0]
+    assert back["verdict_c2"] in ("reproduced", "not reproduced", "inconclusive")
     json.dumps(back)
+
+
+def test_q_network_verdicts_by_hand():
+    clear = {"dead_fraction_relu_runs": [0.2, 0.25, 0.3], "dead_fraction_elu_runs": [0.0, 0.01, 0.02],
+             "mean_max_q_dqn_runs": [0.1, 0.2, 0.15], "mean_max_q_double_runs": [1.0, 1.2, 1.1],
+             "q_minus_return_dqn_runs": [1.0, -5.0, 9.0], "q_minus_return_double_runs": [2.0, -4.0, 7.0]}
+    v = an.q_network_verdicts(clear)
+    assert v["verdict_c2"] == "reproduced"
+    assert v["verdict_c3"] == "not reproduced"  # DQN's values lower: the other way round
+    assert v["verdict_c3_greedy"] == "inconclusive"
+    assert v["verdict_c2_difference"][0] == pytest.approx(0.24)
+    assert set(an.VERDICT_RULES) == {"c2", "c3", "c3_greedy"}

@@ -1,0 +1,673 @@
+"""Measurements behind notebooks 02 (Section III, the model) and 03 (Section IV, the Q-network).
+
+The notebooks narrate; what they measure is computed here, with tests (``tests/test_analysis.py``).
+
+Section III (notebook 02):
+
+* :func:`discounted_return` is eq. 1, ``R = sum_t gamma^t r_t``; :func:`discounted_returns` the return from every
+  time-step on, ``G_t = r_t + gamma G_{t+1}``, what ``Q(s_t, a_t)`` of eq. 2 estimates in expectation.
+* :func:`record_rollout` plays a sequence of policies ("phases") in one episode and keeps states, actions, rewards and
+  which reward terms fired (the ``info`` flags of :class:`~famula_lib.env.ClockTableEnv`).
+* :func:`policy_probabilities` tabulates eq. 9 and eq. 10 for several epsilons and temperatures;
+  :func:`printed_boltzmann_probs` is eq. 10 exactly as printed, where T cancels.
+
+Section IV (notebook 03):
+
+* :func:`layer_table`: Fig. 3 as rows of (layer, inputs, outputs, activation, parameters).
+* :func:`target_comparison`: eq. 4 against eq. 5 on one replay batch of a trained agent.
+* :func:`greedy_value_drift`: Q(s_t, a_t) of the greedy policy against the discounted return it then observes.
+* :func:`train_probed`: train R runs in lock-step and measure, after each episode, the fraction of hidden units that
+  never activate on the states in the replay buffer (:func:`dead_fractions_by_layer`).
+* :func:`q_network_summary` and :func:`write_results`: the numbers the report notebook reads, in
+  ``results/<profile>/q_network.json`` (:func:`q_network_results_path`).
+
+Sizes by profile live in :data:`MODEL_SIZES` and :data:`Q_NETWORK_SIZES`; like the project's protocols they are data,
+not code paths.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from famula_lib.agent import DoubleDQN, DQNConfig, double_dqn_target, dqn_target
+from famula_lib.env import NOTHING, ClockTableEnv, episode_score
+from famula_lib.exploration import boltzmann_probs, epsilon_greedy_probs
+from famula_lib.network import StackedQNetwork, parameter_count
+from famula_lib.training import LockstepTrainer, eval_seed, run_seed
+
+__all__ = [
+    "EVENT_NAMES",
+    "MODEL_SIZES",
+    "Q_NETWORK_SIZES",
+    "VERDICT_RULES",
+    "ModelStudySize",
+    "ProbedTraining",
+    "QNetworkStudySize",
+    "Rollout",
+    "TargetComparison",
+    "ValueDrift",
+    "constant_policy",
+    "dead_fractions_by_layer",
+    "discounted_return",
+    "discounted_returns",
+    "greedy_value_drift",
+    "idle_policy",
+    "layer_table",
+    "model_study_size",
+    "policy_probabilities",
+    "printed_boltzmann_probs",
+    "q_network_results_path",
+    "q_network_study_size",
+    "q_network_summary",
+    "q_network_verdicts",
+    "q_values_along",
+    "read_results",
+    "record_rollout",
+    "replay_sample_stats",
+    "reward_event_counts",
+    "train_briefly",
+    "train_probed",
+    "untrained_agent",
+    "value_horizon",
+    "visited_states",
+    "write_results",
+]
+
+EVENT_NAMES: tuple[str, ...] = ("goal", "tutoring", "boundary_penalty", "stall_penalty")
+"""The reward terms an environment step reports in ``info`` (see :mod:`famula_lib.rewards`)."""
+
+
+# --------------------------------------------------------------------------------------------------- sizes
+@dataclass(frozen=True)
+class ModelStudySize:
+    """Sizes of notebook 02: the recorded episode, the brief training, and the phases of the reward rollout."""
+
+    episode_steps: int  # the scripted episode whose returns and Q-values are shown
+    train_episodes: int  # the "briefly trained" network: episodes of one run
+    train_steps: int  # steps per training episode
+    phase_steps: tuple[int, int, int, int]  # scripted, random, push into the wall, idle
+
+
+@dataclass(frozen=True)
+class QNetworkStudySize:
+    """Sizes of notebook 03: R runs x episodes x steps for each trained agent (ELU, ReLU, ELU with eq. 4), and the
+    greedy evaluation steps over which Q-values are compared with observed returns."""
+
+    runs: int
+    episodes: int
+    steps_per_episode: int
+    eval_steps: int
+
+
+MODEL_SIZES: dict[str, ModelStudySize] = {
+    "smoke": ModelStudySize(episode_steps=100, train_episodes=1, train_steps=150, phase_steps=(40, 40, 30, 30)),
+    "quick": ModelStudySize(episode_steps=1500, train_episodes=2, train_steps=1500, phase_steps=(300, 300, 100, 100)),
+    "full": ModelStudySize(episode_steps=1500, train_episodes=5, train_steps=1500, phase_steps=(300, 300, 100, 100)),
+}
+
+Q_NETWORK_SIZES: dict[str, QNetworkStudySize] = {
+    "smoke": QNetworkStudySize(runs=2, episodes=2, steps_per_episode=150, eval_steps=50),
+    "quick": QNetworkStudySize(runs=4, episodes=5, steps_per_episode=1500, eval_steps=500),
+    # ~3 x 60 s of training on one CPU core (one update every 4 steps): 10 runs x 20 episodes, the paper's 25 x 100
+    # scaled by 2/5 x 1/5
+    "full": QNetworkStudySize(runs=10, episodes=20, steps_per_episode=1500, eval_steps=1500),
+}
+
+
+def _size(table: Mapping[str, Any], profile: str, what: str):
+    try:
+        return table[profile]
+    except KeyError:
+        raise ValueError(f"unknown profile {profile!r} for {what}; valid profiles are {sorted(table)}") from None
+
+
+def model_study_size(profile: str) -> ModelStudySize:
+    """Notebook 02's sizes under ``profile`` (smoke, quick or full)."""
+    return _size(MODEL_SIZES, profile, "notebook 02")
+
+
+def q_network_study_size(profile: str) -> QNetworkStudySize:
+    """Notebook 03's sizes under ``profile`` (smoke, quick or full)."""
+    return _size(Q_NETWORK_SIZES, profile, "notebook 03")
+
+
+# --------------------------------------------------------------------------------------------------- eq. 1
+def _check_gamma(gamma: float) -> float:
+    g = float(gamma)
+    if not 0.0 <= g <= 1.0:
+        raise ValueError(f"the discount gamma must lie in [0, 1], got {gamma!r}")
+    return g
+
+
+def _rewards_1d(rewards) -> np.ndarray:
+    r = np.asarray(rewards, dtype=np.float64)
+    if r.ndim != 1:
+        raise ValueError(f"rewards must be a 1-d sequence, got shape {r.shape}")
+    return r
+
+
+def discounted_return(rewards: Sequence[float] | np.ndarray, gamma: float) -> float:
+    """Eq. 1: ``R = sum_t gamma^t r_t`` of one episode's rewards (t from 0)."""
+    r, g = _rewards_1d(rewards), _check_gamma(gamma)
+    return float(np.sum(r * g ** np.arange(r.size)))
+
+
+def discounted_returns(rewards: Sequence[float] | np.ndarray, gamma: float) -> np.ndarray:
+    """The return from each step on, ``G_t = sum_{k >= t} gamma^(k - t) r_k`` (so ``G_0`` is eq. 1), by the
+    recursion ``G_t = r_t + gamma G_{t+1}`` backwards from the episode's end (where the sum is truncated)."""
+    r, g = _rewards_1d(rewards), _check_gamma(gamma)
+    out = np.empty_like(r)
+    acc = 0.0
+    for t in range(r.size - 1, -1, -1):
+        acc = r[t] + g * acc
+        out[t] = acc
+    return out
+
+
+def value_horizon(gamma: float, tolerance: float = 1e-3) -> int:
+    """Steps after which the discount ``gamma^k`` falls below ``tolerance``: a return observed for this many more steps
+    than it is used differs from the infinite one by less than ``tolerance * max|r| / (1 - gamma)``."""
+    g = _check_gamma(gamma)
+    if not 0 < tolerance < 1:
+        raise ValueError(f"tolerance must lie in (0, 1), got {tolerance!r}")
+    if g == 0:
+        return 1
+    if g == 1:
+        raise ValueError("gamma = 1 has no finite horizon")
+    return math.ceil(math.log(tolerance) / math.log(g))
+
+
+# --------------------------------------------------------------------------------------------------- rollouts
+def idle_policy(env: ClockTableEnv, obs: np.ndarray) -> int:
+    """The sixth action, "nothing", always: the fingertip coasts to rest and stalls."""
+    return NOTHING
+
+
+def constant_policy(action: int) -> Callable[[ClockTableEnv, np.ndarray], int]:
+    """A policy that always takes ``action`` (e.g. 0: push along +x, into the right-hand boundary)."""
+    if not isinstance(action, (int, np.integer)) or not 0 <= action <= NOTHING:
+        raise ValueError(f"action must be an integer in 0..{NOTHING}, got {action!r}")
+
+    def policy(env: ClockTableEnv, obs: np.ndarray) -> int:
+        return int(action)
+
+    return policy
+
+
+@dataclass
+class Rollout:
+    """One recorded episode: ``states[t]`` is the state acted in at step t, ``next_states[t]`` the one it led to."""
+
+    states: np.ndarray  # (T, obs_dim) float32
+    actions: np.ndarray  # (T,) int64
+    rewards: np.ndarray  # (T,) float64
+    next_states: np.ndarray  # (T, obs_dim) float32
+    events: dict[str, np.ndarray]  # EVENT_NAMES and "moving" -> (T,) bool
+    phases: list[tuple[str, int, int]] = field(default_factory=list)  # (label, first step, end step)
+
+    def __len__(self) -> int:
+        return int(self.actions.size)
+
+    @property
+    def score(self) -> float:
+        """The paper's score of the rollout: % of its steps in which a hand moved."""
+        return episode_score(self.events["moving"])
+
+    def phase_of(self) -> np.ndarray:
+        """The phase label of every step ``(T,)``."""
+        labels = np.empty(len(self), dtype=object)
+        for label, a, b in self.phases:
+            labels[a:b] = label
+        return labels
+
+
+def record_rollout(
+    env: ClockTableEnv,
+    phases: Sequence[tuple[str, Callable[[ClockTableEnv, np.ndarray], int], int]],
+    seed: int = 0,
+    options: dict | None = None,
+) -> Rollout:
+    """Reset ``env`` once (``seed``, ``options``) and play each phase ``(label, policy, steps)`` in turn, with
+    ``policy(env, obs) -> action``; the phases' steps must fit in one episode (``env.max_steps``)."""
+    total = sum(int(n) for _, _, n in phases)
+    if total < 1:
+        raise ValueError("the phases must have at least one step in all")
+    if any(int(n) < 0 for _, _, n in phases):
+        raise ValueError("a phase cannot have a negative number of steps")
+    if total > env.max_steps:
+        raise ValueError(f"the phases take {total} steps, more than the episode's {env.max_steps}")
+    obs, _ = env.reset(seed=seed, options=options)
+    dim = obs.shape[0]
+    states = np.empty((total, dim), dtype=np.float32)
+    next_states = np.empty((total, dim), dtype=np.float32)
+    actions = np.empty(total, dtype=np.int64)
+    rewards = np.empty(total, dtype=np.float64)
+    events = {name: np.zeros(total, dtype=bool) for name in (*EVENT_NAMES, "moving")}
+    spans = []
+    t = 0
+    for label, policy, n in phases:
+        start = t
+        for _ in range(int(n)):
+            a = int(policy(env, obs))
+            states[t], actions[t] = obs, a
+            obs, r, _, _, info = env.step(a)
+            next_states[t], rewards[t] = obs, r
+            for name, flags in events.items():
+                flags[t] = bool(info.get(name, False))
+            t += 1
+        spans.append((str(label), start, t))
+    return Rollout(states, actions, rewards, next_states, events, spans)
+
+
+def reward_event_counts(rollout: Rollout) -> dict[str, dict[str, int]]:
+    """How often each reward term fired in each phase: ``{phase: {term: count}}`` (plus ``"moving"``)."""
+    out = {}
+    for label, a, b in rollout.phases:
+        out[label] = {name: int(flags[a:b].sum()) for name, flags in rollout.events.items()}
+    return out
+
+
+# --------------------------------------------------------------------------------------------------- Q and policies
+def train_briefly(config: DQNConfig, runs: int, episodes: int, steps: int, seed: int = 0,
+                  env_kwargs: dict | None = None) -> LockstepTrainer:
+    """Train ``runs`` runs for ``episodes`` episodes of ``steps`` steps; returns the trainer (``.agent``, ``.records``)."""
+    trainer = LockstepTrainer(config, env_kwargs or {}, n_runs=runs, seed=seed, steps_per_episode=steps)
+    for _ in trainer.episodes(episodes):
+        pass
+    return trainer
+
+
+def untrained_agent(config: DQNConfig, runs: int, obs_dim: int, seed: int = 0, n_actions: int = 6) -> DoubleDQN:
+    """The agent that :func:`train_briefly` (with the same seed) starts from: the same initial weights."""
+    return DoubleDQN(config, runs, obs_dim, n_actions, seeds=[run_seed(seed, r) for r in range(runs)])
+
+
+def q_values_along(agent: DoubleDQN, states: np.ndarray, target: bool = False) -> np.ndarray:
+    """Q-values ``(R, T, A)`` of every run's online (or target) network on states ``(T, obs_dim)`` shared by all runs
+    (or ``(R, T, obs_dim)``), normalised with the running statistics, as when acting."""
+    s = np.asarray(states, dtype=np.float32)
+    if s.ndim == 2:
+        s = np.repeat(s[None], agent.n_runs, axis=0)
+    return agent.q_values(s, target=target)
+
+
+def policy_probabilities(q: np.ndarray | torch.Tensor, epsilons: Sequence[float] = (),
+                         temperatures: Sequence[float] = ()) -> dict[str, np.ndarray]:
+    """The action distributions of eq. 9 (epsilon-greedy) and eq. 10 (Boltzmann, read as softmax((Q - Q_max) / T))
+    for Q-values ``(..., A)``: ``{"epsilon = 0.1": probs, ..., "T = 1": probs, ...}``, each ``(..., A)``."""
+    qt = torch.as_tensor(np.asarray(q, dtype=np.float64))
+    out = {}
+    for e in epsilons:
+        out[f"epsilon = {e:g}"] = epsilon_greedy_probs(qt, float(e)).numpy()
+    for t in temperatures:
+        out[f"T = {t:g}"] = boltzmann_probs(qt, float(t)).numpy()
+    return out
+
+
+def printed_boltzmann_probs(q: np.ndarray, temperature: float) -> np.ndarray:
+    """Eq. 10 exactly as printed: ``(e^(Q - Q_max) / T) / sum_a (e^(Q - Q_max) / T)``. T divides numerator and
+    denominator alike and cancels: the result is ``softmax(Q)`` for every T > 0 (see :func:`policy_probabilities`)."""
+    t = float(temperature)
+    if not t > 0:
+        raise ValueError(f"the printed formula needs T > 0, got {temperature!r}")
+    q = np.asarray(q, dtype=np.float64)
+    num = np.exp(q - q.max(axis=-1, keepdims=True)) / t
+    return num / num.sum(axis=-1, keepdims=True)
+
+
+# --------------------------------------------------------------------------------------------------- Section IV
+def layer_table(obs_dim: int = 10, n_actions: int = 6, hidden: int = 96, layers: int = 5,
+                activation: str = "ELU") -> list[dict[str, Any]]:
+    """Fig. 3 as rows ``{"layer", "inputs", "outputs", "activation", "parameters"}``: the input normalisation (no
+    parameters), ``layers`` hidden layers and the linear output; the parameters add up to :func:`parameter_count`."""
+    rows = [{"layer": "input normalisation", "inputs": obs_dim, "outputs": obs_dim,
+             "activation": "(s - mean) / sqrt(var + eps)", "parameters": 0}]
+    fan_in = obs_dim
+    for i in range(layers):
+        rows.append({"layer": f"hidden {i + 1}", "inputs": fan_in, "outputs": hidden, "activation": activation,
+                     "parameters": fan_in * hidden + hidden})
+        fan_in = hidden
+    rows.append({"layer": "output", "inputs": fan_in, "outputs": n_actions, "activation": "linear",
+                 "parameters": fan_in * n_actions + n_actions})
+    assert sum(r["parameters"] for r in rows) == parameter_count(obs_dim, n_actions, hidden, layers)
+    return rows
+
+
+def _uniforms(agent: DoubleDQN, batch_size: int, seed: int) -> torch.Tensor:
+    """Uniforms for a replay sample from a generator of our own, so the agent's own streams stay untouched."""
+    rng = np.random.default_rng(seed)
+    return torch.from_numpy(rng.random((agent.n_runs, batch_size)))
+
+
+@dataclass
+class TargetComparison:
+    """Eq. 4 (plain DQN) and eq. 5 (Double DQN) targets ``(R, B)`` of the same replay batch."""
+
+    rewards: np.ndarray
+    dqn: np.ndarray  # r + gamma max_a Q(s', a; theta^-)
+    double: np.ndarray  # r + gamma Q(s', argmax_a Q(s', a; theta); theta^-)
+    same_action: np.ndarray  # (R, B) bool: the online and the target network pick the same next action
+
+    @property
+    def gap(self) -> np.ndarray:
+        """``dqn - double`` ``(R, B)``; >= 0 always (a maximum is at least any one value), 0 where the networks agree."""
+        return self.dqn - self.double
+
+    def mean_gap(self) -> np.ndarray:
+        """Per run, the mean over the batch of ``dqn - double`` ``(R,)``."""
+        return self.gap.mean(axis=1)
+
+
+@torch.no_grad()
+def target_comparison(agent: DoubleDQN, batch_size: int = 32, seed: int = 0) -> TargetComparison:
+    """Both targets on one replay batch per run (``batch_size`` transitions drawn uniformly with a generator seeded by
+    ``seed``); next states are normalised with the running statistics, as in the agent's update."""
+    batch = agent.replay.sample(_uniforms(agent, batch_size, seed))
+    q2_target = agent.target(batch.next_states, mode="running")
+    q2_online = agent.online(batch.next_states, mode="running")
+    gamma = agent.config.gamma
+    y4 = dqn_target(batch.rewards, q2_target, gamma, batch.terminated)
+    y5 = double_dqn_target(batch.rewards, q2_online, q2_target, gamma, batch.terminated)
+    same = q2_online.argmax(dim=-1) == q2_target.argmax(dim=-1)
+    return TargetComparison(batch.rewards.numpy().astype(np.float64), y4.numpy().astype(np.float64),
+                            y5.numpy().astype(np.float64), same.numpy())
+
+
+def replay_sample_stats(agent: DoubleDQN, batch_size: int = 32, n_batches: int = 100, seed: int = 0) -> dict:
+    """What uniform replay draws: the age (steps since stored; 0 = newest) of every sampled transition ``(R, n, B)``
+    and the fraction of a batch's sorted ages that are successive time-steps ("mostly non-successive")."""
+    replay = agent.replay
+    if len(replay) == 0:
+        raise ValueError("the replay buffer is empty")
+    rng = np.random.default_rng(seed)
+    u = rng.random((agent.n_runs, n_batches, batch_size))
+    idx = replay.indices_np(u.reshape(agent.n_runs, -1)).reshape(u.shape)
+    ages = (replay.position - 1 - idx) % replay.capacity  # slots are written in order, wrapping at capacity
+    sorted_ages = np.sort(ages, axis=-1)
+    successive = (np.diff(sorted_ages, axis=-1) == 1).mean()
+    return {"ages": ages, "size": len(replay), "capacity": replay.capacity, "successive_fraction": float(successive)}
+
+
+def visited_states(agent: DoubleDQN) -> torch.Tensor:
+    """The states in each run's replay buffer ``(R, n, obs_dim)``: the last ``capacity`` states it acted in."""
+    return agent.replay.states[:, : len(agent.replay)]
+
+
+@torch.no_grad()
+def dead_fractions_by_layer(network: StackedQNetwork, states: torch.Tensor, mode: str = "running") -> np.ndarray:
+    """Per network and hidden layer, the fraction of units that never activate on ``states`` ``(R, B, obs_dim)``:
+    pre-activation <= 0 for every state (output 0 and gradient 0 for ReLU; negative output, positive gradient for
+    ELU). Returns ``(R, layers)``; layers have equal widths, so the row mean is the whole network's fraction, which
+    :func:`famula_lib.network.dead_unit_fraction` gives too.
+
+    ``mode="running"`` normalises the states with the network's running statistics (as when acting); ``"batch"``
+    with the states' own (for an untrained network, whose running statistics are still the identity).
+    """
+    s = torch.as_tensor(states, dtype=torch.float32)
+    if s.dim() == 2:
+        s = s.expand(network.n_nets, *s.shape)
+    if s.shape[1] < 1:
+        raise ValueError("need at least one state per network")
+    _, pre = network.forward_with_hidden(s, mode=mode)
+    return torch.stack([(z <= 0).all(dim=1).float().mean(dim=1) for z in pre], dim=1).numpy().astype(np.float64)
+
+
+@dataclass
+class ProbedTraining:
+    """R runs trained with probes after every episode: dead hidden units, value estimates, both targets."""
+
+    trainer: LockstepTrainer
+    dead_init: np.ndarray  # (R, layers): the initial networks on the visited states of the first episode (batch mode)
+    dead: np.ndarray  # (R, episodes, layers): after each episode, on the replay's states (running statistics)
+    scores: np.ndarray  # (R, episodes): training scores
+    mean_max_q: np.ndarray  # (R, episodes): mean over the replay's states of max_a Q(s, a; theta)
+    targets: list[TargetComparison]  # per episode: eq. 4 and eq. 5 on one replay batch
+    target_age: np.ndarray  # (episodes,): environment steps since the last target copy when the targets were taken
+
+    @property
+    def agent(self) -> DoubleDQN:
+        return self.trainer.agent
+
+    def final_dead(self) -> np.ndarray:
+        """Whole-network fraction per run after the last episode ``(R,)``."""
+        return self.dead[:, -1].mean(axis=1)
+
+    def target_gaps(self) -> np.ndarray:
+        """Mean eq. 4 - eq. 5 gap per run and episode ``(R, episodes)``."""
+        return np.stack([t.mean_gap() for t in self.targets], axis=1)
+
+    def stale(self) -> np.ndarray:
+        """Indices of the episodes whose targets were taken with a target network older than 0 steps: right after a
+        copy (episode ends that fall on a multiple of tau) the two networks are equal and the targets agree trivially."""
+        return np.flatnonzero(self.target_age > 0)
+
+
+def train_probed(config: DQNConfig, size: QNetworkStudySize, seed: int = 0, env_kwargs: dict | None = None,
+                 batch_size: int | None = None) -> ProbedTraining:
+    """Train ``size.runs`` runs in lock-step for ``size.episodes`` episodes and probe them after each: the hidden
+    units that never activate on the replay's states (:func:`dead_fractions_by_layer`), the mean greedy value
+    ``max_a Q`` over those states, and both targets on one replay batch of ``batch_size`` (default: the config's)
+    transitions (:func:`target_comparison`, seeded by (seed, episode)).
+
+    The runs' seeds derive from (seed, run) only, so agents of different configurations trained with the same seed
+    start from the same initial weights (the architecture is the same) and the same first episode.
+    """
+    trainer = LockstepTrainer(config, env_kwargs or {}, n_runs=size.runs, seed=seed,
+                              steps_per_episode=size.steps_per_episode)
+    agent = trainer.agent
+    init = StackedQNetwork(size.runs, agent.obs_dim, agent.n_actions, config.hidden, config.layers,
+                           config.activation, bn_eps=config.bn_eps, bn_momentum=config.bn_momentum)
+    init.copy_from(agent.online)  # the initial weights, before any update
+    batch = config.batch_size if batch_size is None else int(batch_size)
+    dead, scores, max_q, targets, ages = [], [], [], [], []
+    dead_init = None
+    for record in trainer.episodes(size.episodes):
+        states = visited_states(agent)
+        if dead_init is None:
+            dead_init = dead_fractions_by_layer(init, states, mode="batch")
+        dead.append(dead_fractions_by_layer(agent.online, states, mode="running"))
+        scores.append(record.scores)
+        with torch.no_grad():
+            max_q.append(agent.online(states, mode="running").amax(dim=-1).mean(dim=1).numpy().astype(np.float64))
+        targets.append(target_comparison(agent, batch, seed=int(seed) * 100003 + record.episode))
+        ages.append(agent.steps % config.tau)
+    if dead_init is None:
+        raise ValueError("train at least one episode")
+    return ProbedTraining(trainer, dead_init, np.stack(dead, axis=1), np.stack(scores, axis=1),
+                          np.stack(max_q, axis=1), targets, np.asarray(ages))
+
+
+@dataclass
+class ValueDrift:
+    """The greedy policy's own value estimates against the discounted returns it then observed, ``(R, n)``."""
+
+    q_taken: np.ndarray  # Q(s_t, a_t) of the online network, a_t = argmax_a Q(s_t, a)
+    returns: np.ndarray  # G_t observed from step t on (over the first n steps of a longer rollout)
+    scores: np.ndarray  # (R,) score of the greedy rollout (% of steps a hand moved), over all its steps
+
+    def drift(self) -> np.ndarray:
+        """Per run, the mean over steps of ``Q(s_t, a_t) - G_t`` ``(R,)``: > 0 is overestimation."""
+        return (self.q_taken - self.returns).mean(axis=1)
+
+
+@torch.no_grad()
+def greedy_value_drift(agent: DoubleDQN, eval_steps: int, seed: int = 0, env_kwargs: dict | None = None,
+                       tolerance: float = 1e-3, episode: int = 10**6) -> ValueDrift:
+    """Play each run's greedy policy (eq. 9, no exploration, no learning) for ``eval_steps`` plus
+    :func:`value_horizon` steps and compare Q(s_t, a_t) with the discounted return G_t over the first ``eval_steps``
+    (the rest only completes those returns, to within ``tolerance * max|r| / (1 - gamma)``). Run r's environment is
+    reset with ``eval_seed(seed, r, episode)``: a start no training episode used."""
+    if eval_steps < 1:
+        raise ValueError(f"eval_steps must be >= 1, got {eval_steps!r}")
+    gamma = agent.config.gamma
+    total = int(eval_steps) + value_horizon(gamma, tolerance)
+    R = agent.n_runs
+    envs = [ClockTableEnv(**{**(env_kwargs or {}), "max_steps": total}) for _ in range(R)]
+    obs = np.stack([env.reset(seed=eval_seed(seed, r, episode))[0] for r, env in enumerate(envs)])
+    q_taken = np.empty((R, total))
+    rewards = np.empty((R, total))
+    moving = np.zeros((R, total), dtype=bool)
+    rows = np.arange(R)
+    for t in range(total):
+        q = agent.q_values(obs)
+        a = q.argmax(axis=1)
+        q_taken[:, t] = q[rows, a]
+        for r, env in enumerate(envs):
+            o, rew, _, _, info = env.step(int(a[r]))
+            obs[r], rewards[r, t], moving[r, t] = o, rew, info["moving"]
+    returns = np.stack([discounted_returns(rewards[r], gamma) for r in range(R)])
+    n = int(eval_steps)
+    return ValueDrift(q_taken[:, :n], returns[:, :n], 100.0 * moving.mean(axis=1))
+
+
+# --------------------------------------------------------------------------------------------------- results file
+def q_network_results_path(profile: str, root: Path | None = None) -> Path:
+    """Where notebook 03 writes its numbers: ``results/<profile>/q_network.json`` (under ``root`` instead of
+    :data:`famula_lib.experiment.RESULTS_DIR` if given)."""
+    from famula_lib.experiment import RESULTS_DIR
+
+    if not isinstance(profile, str) or not profile or "/" in profile or profile.startswith("."):
+        raise ValueError(f"not a profile name: {profile!r}")
+    return (Path(root) if root is not None else RESULTS_DIR) / profile / "q_network.json"
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Mapping):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, torch.Tensor):
+        value = value.detach().cpu().numpy()
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (np.bool_, bool)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        if not math.isfinite(v):
+            raise ValueError(f"a non-finite number ({v}) cannot go into the results file")
+        return v
+    if value is None or isinstance(value, str):
+        return value
+    raise TypeError(f"cannot write a {type(value).__name__} into the results file")
+
+
+def write_results(path: Path, results: Mapping[str, Any]) -> Path:
+    """Write ``results`` as JSON (numpy and torch values as lists and numbers) atomically: a failure leaves any
+    previous file untouched. Returns the path."""
+    path = Path(path)
+    text = json.dumps(_jsonable(results), indent=1, sort_keys=True) + "\n"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(path.suffix + f".tmp{os.getpid()}")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
+
+
+def read_results(path: Path) -> dict[str, Any]:
+    """Read a results file written by :func:`write_results`; a missing or corrupt one is an error naming it."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no results file {path}; run notebook 03_q_network with this profile") from None
+    except json.JSONDecodeError as error:
+        raise ValueError(f"corrupt results file {path}: {error}") from error
+    if not isinstance(data, dict):
+        raise ValueError(f"corrupt results file {path}: expected a JSON object")  # noqa: TRY004 (bad content)
+    return data
+
+
+def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: ProbedTraining, elu: ProbedTraining,
+                      dqn: ProbedTraining, drift_double: ValueDrift, drift_dqn: ValueDrift,
+                      code: str) -> dict[str, Any]:
+    """The numbers of notebook 03 for the report (claims C2 and C3), with what made them.
+
+    * ``dead_fraction_<relu|elu>``: the fraction of the 5 x 96 hidden units that never activate on the replay's states
+      after the last training episode, mean over runs; also each run's (``_runs``), the largest run's (``_max``), per
+      layer, after every episode (``_by_episode``) and of the initial networks (``_init``).
+    * ``overestimation_dqn_minus_double``: eq. 4's target minus eq. 5's on one replay batch per run of the agent
+      trained with eq. 5 (``elu``), averaged over runs, batch, and the probes whose target network was not fresh from a
+      copy (``target_ages`` gives every probe's age; one probe with age 0 would add a trivial 0).
+    * ``mean_max_q_<double|dqn>``: mean over the replay's states of max_a Q after the last episode, for the agents
+      trained with eq. 5 and eq. 4; ``q_minus_return_<double|dqn>``: the greedy policy's Q(s_t, a_t) minus the
+      discounted return it then observed.
+    """
+    out: dict[str, Any] = {
+        "profile": profile, "seed": seed, "runs": size.runs, "episodes": size.episodes,
+        "steps_per_episode": size.steps_per_episode, "eval_steps": size.eval_steps, "code": code,
+        "hidden_units": int(relu.dead.shape[2] * relu.agent.config.hidden),
+        "gamma": relu.agent.config.gamma, "tau": elu.agent.config.tau,
+        "target_batch_size": int(elu.targets[-1].dqn.shape[1]),
+    }
+    for name, study in (("relu", relu), ("elu", elu)):
+        final = study.final_dead()
+        out[f"dead_fraction_{name}"] = float(final.mean())
+        out[f"dead_fraction_{name}_runs"] = final
+        out[f"dead_fraction_{name}_max"] = float(final.max())
+        out[f"dead_fraction_{name}_per_layer"] = study.dead[:, -1].mean(axis=0)
+        out[f"dead_fraction_{name}_by_episode"] = study.dead.mean(axis=(0, 2))
+        out[f"dead_fraction_{name}_init"] = float(study.dead_init.mean())
+        out[f"score_{name}_last_episode"] = float(study.scores[:, -1].mean())
+    out["score_dqn_last_episode"] = float(dqn.scores[:, -1].mean())
+    gaps = elu.target_gaps()  # (R, episodes)
+    stale = elu.stale()
+    used = gaps[:, stale] if stale.size else gaps
+    out["overestimation_dqn_minus_double"] = float(used.mean())
+    out["overestimation_dqn_minus_double_runs"] = used.mean(axis=1)
+    out["overestimation_dqn_minus_double_by_episode"] = gaps.mean(axis=0)
+    out["target_ages"] = elu.target_age
+    out["target_same_action_fraction"] = float(np.mean([elu.targets[i].same_action.mean() for i in stale])
+                                               if stale.size else elu.targets[-1].same_action.mean())
+    for name, study in (("double", elu), ("dqn", dqn)):
+        out[f"mean_max_q_{name}"] = float(study.mean_max_q[:, -1].mean())
+        out[f"mean_max_q_{name}_runs"] = study.mean_max_q[:, -1]
+        out[f"mean_max_q_{name}_by_episode"] = study.mean_max_q.mean(axis=0)
+    for name, d in (("double", drift_double), ("dqn", drift_dqn)):
+        per_run = d.drift()
+        out[f"q_minus_return_{name}"] = float(per_run.mean())
+        out[f"q_minus_return_{name}_runs"] = per_run
+        out[f"mean_q_greedy_{name}"] = float(d.q_taken.mean())
+        out[f"mean_return_greedy_{name}"] = float(d.returns.mean())
+        out[f"greedy_score_{name}"] = float(d.scores.mean())
+        out[f"q_minus_return_{name}_median"] = float(np.median(per_run))
+    out.update(q_network_verdicts(out))
+    return out
+
+
+VERDICT_RULES = {
+    "c2": "ReLU minus ELU fraction of never-active hidden units after training, one value per run: reproduced when "
+          "the 95 % bootstrap interval of the difference of means lies above 0 (famula_lib.report.direction_verdict)",
+    "c3": "eq. 4 (DQN) minus eq. 5 (Double DQN) agent's mean max_a Q over its replay states after training, one value "
+          "per run: reproduced when the 95 % bootstrap interval lies above 0",
+    "c3_greedy": "eq. 4 minus eq. 5 agent's greedy-rollout overestimation Q(s_t, a_t) - G_t, one value per run: "
+                 "reproduced when the 95 % bootstrap interval lies above 0",
+}
+"""How :func:`q_network_verdicts` judges claims C2 and C3 (the same interval rule as the report's other claims)."""
+
+
+def q_network_verdicts(summary: Mapping[str, Any], seed: int = 0) -> dict[str, Any]:
+    """Verdicts on C2 and C3 from the per-run numbers of :func:`q_network_summary` (see :data:`VERDICT_RULES`):
+    ``verdict_c2``, ``verdict_c3``, ``verdict_c3_greedy``, each with its difference and interval and rule."""
+    from famula_lib.report import compare, direction_verdict
+
+    out: dict[str, Any] = {}
+    for key, (a, b) in {"c2": ("dead_fraction_relu_runs", "dead_fraction_elu_runs"),
+                        "c3": ("mean_max_q_dqn_runs", "mean_max_q_double_runs"),
+                        "c3_greedy": ("q_minus_return_dqn_runs", "q_minus_return_double_runs")}.items():
+        c = compare(np.asarray(summary[a], dtype=float), np.asarray(summary[b], dtype=float), seed=seed)
+        out[f"verdict_{key}"] = direction_verdict(c, +1)
+        out[f"verdict_{key}_difference"] = [c.difference, c.ci_low, c.ci_high]
+        out[f"verdict_{key}_rule"] = VERDICT_RULES[key]
+    return out

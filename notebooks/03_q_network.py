@@ -1,0 +1,324 @@
+# %% [markdown]
+# # 03 · Q-network (Section IV): the network, Double DQN's target, replay, ELU against ReLU
+#
+# > *"To estimate the Q function we implemented a 6 layer neural network (Figure 3) similar to the deep q-learning
+# > network (DQN) in [6], which estimates the expected discounted future reward for each of the 6 actions."*
+# > (Section IV)
+#
+# This notebook shows the network of Fig. 3 and measures two of Section IV's claims on agents trained here:
+#
+# * **C3**: Double DQN (eq. 5) limits *"the overestimation of action-values conventional Q-learning is known for"*
+#   (Section III), against plain DQN's target (eq. 4);
+# * **C2**: ELU rather than ReLU, because with ReLU *"the activations of up to 1/4 of the network became constantly
+#   negative"*.
+#
+# Its numbers go to `results/<profile>/q_network.json`, which notebook 07 reads to judge both claims. The learner is
+# `famula_lib/agent.py`, the network `famula_lib/network.py`, the measurements `famula_lib/analysis.py`.
+
+# %% tags=["parameters"]
+profile = "quick"  # smoke | quick | full: runs x episodes of each trained agent (famula_lib/analysis.py)
+seed = 0  # the runs' seeds derive from it; every agent below uses the same ones
+
+# %%
+from famula_lib.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str, seed=int)  # stops on an unknown or ill-typed parameter
+
+# %%
+import time
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from famula_lib.analysis import (
+    greedy_value_drift,
+    layer_table,
+    q_network_results_path,
+    q_network_study_size,
+    q_network_summary,
+    replay_sample_stats,
+    train_probed,
+    value_horizon,
+    write_results,
+)
+from famula_lib.experiment import BEST, get_setting
+from famula_lib.network import QNetwork, parameter_count
+from famula_lib.notebook import code_version
+from famula_lib.plots import figure_path
+
+size = q_network_study_size(profile)
+setting = get_setting(BEST)  # the paper's best configuration, as notebooks 04-07 train it
+config = setting.config()  # Double DQN, ELU, Boltzmann, L1, replay 1500, batches of 32, one update every 4 steps
+env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards}
+print(size)
+print(f"setting {setting.name!r}: rewards {setting.rewards}, changes to DQNConfig's defaults {dict(setting.dqn)}")
+print(f"each agent: {size.runs} runs x {size.episodes} episodes x {size.steps_per_episode} steps "
+      f"(the paper's protocol: 25 x 100 x 1500)")
+
+# %% [markdown]
+# ## The network (Fig. 3)
+#
+# > *"The robot perceives its environment in terms of a 5-fold circular distance scan [...] Two successive
+# > observations are concatenated into one 10 dimensional vector which is fed as input into the 6-layer network with 96
+# > nodes per layer. [...] The network uses exponential linear units (ELU) in the first 5 layers and a linear
+# > projection in the output"*
+#
+# $$s_t = o_{t-1} \oplus o_t \quad (8), \qquad
+# f(x) = \begin{cases} x & x > 0 \\ \alpha (e^x - 1) & x \le 0 \end{cases} \quad (6), \qquad
+# f_{ReLU}(x) = \max(0, x) \quad (7)$$
+#
+# The input is *"normalized to zero mean and unit variance with per-batch normalization"*: a training batch with its
+# own statistics, a single state (when acting) with their running average (`famula_lib/network.py` gives the details
+# the paper leaves open). Q(s, . ; theta) gives all 6 actions' values in one pass.
+
+# %%
+print(QNetwork(10))
+print()
+print(f"{'layer':22s}{'inputs':>8s}{'outputs':>9s}  {'activation':30s}{'parameters':>11s}")
+for row in layer_table(10, 6, config.hidden, config.layers, "ELU (eq. 6)"):
+    print(f"{row['layer']:22s}{row['inputs']:8d}{row['outputs']:9d}  {row['activation']:30s}{row['parameters']:11,d}")
+print(f"{'total':22s}{'':8s}{'':9s}  {'':30s}{parameter_count(10):11,d}")
+
+# %% [markdown]
+# ## Training the agents, briefly
+#
+# Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/training.py`), all with the same seeds,
+# hence the same initial weights and the same first episode, and all in the paper's best setting as the Table I runs
+# of notebooks 04-07 train it (all rewards, Boltzmann exploration, L1, replay of 1500, batches of 32, one update every
+# 4 steps: `famula_lib/experiment.py`) but for one change each:
+#
+# | agent | target | activation |
+# |---|---|---|
+# | `elu` (the paper's) | Double DQN, eq. 5 | ELU, eq. 6 |
+# | `dqn` | DQN, eq. 4 | ELU |
+# | `relu` | Double DQN, eq. 5 | ReLU, eq. 7 |
+#
+# This is far shorter than the paper's 100 episodes (see the sizes above): enough to see the mechanisms, not the final
+# scores (Table I is notebook 07's). After every episode a probe records which hidden units activated on the states
+# in the replay buffer (below).
+
+# %%
+studies, seconds = {}, {}
+for name, cfg in (("elu", config), ("dqn", config.replace(target="dqn")), ("relu", config.replace(activation="relu"))):
+    t0 = time.perf_counter()
+    studies[name] = train_probed(cfg, size, seed=seed, env_kwargs=env_kwargs)
+    seconds[name] = time.perf_counter() - t0
+    sc = studies[name].scores
+    print(f"{name:5s}: {seconds[name]:6.1f} s; training score of the last episode {sc[:, -1].mean():5.1f} % "
+          f"(runs: {np.round(sc[:, -1], 1)})")
+elu, dqn, relu = studies["elu"], studies["dqn"], studies["relu"]
+
+# %% [markdown]
+# ## Double DQN's target (eq. 5) against DQN's (eq. 4)
+#
+# > *"Because of the max operation in the target, Q-learning and DQN tend to overestimate action values [7]. We adapt
+# > the idea of Double Q-learning [9] and decompose the max operation in the target into action selection and action
+# > evaluation."*
+#
+# $$Y^{DQN}_t = R_{t+1} + \gamma \max_a Q(S_{t+1}, a; \theta^-_t) \quad (4)$$
+# $$Y^{Double}_t = R_{t+1} + \gamma\, Q(S_{t+1}, \arg\max_a Q(S_{t+1}, a; \theta_t); \theta^-_t) \quad (5)$$
+#
+# Both on the same replay batch (32 transitions per run) of the `elu` agent, taken after every training episode: the
+# target network theta^- evaluates, and in eq. 5 the online network theta picks the action. Where both networks pick
+# the same action the targets agree; elsewhere eq. 4's is higher, by construction (a maximum is at least any one value).
+# The gap is the upward bias that eq. 4 adds *per update*; fed back through the bootstrap, it accumulates. It depends
+# on how far the online network has moved since the last copy (every tau = 1000 steps): an episode of 1500 steps that
+# ends on a multiple of 1000 ends right after a copy, where both networks are equal and the gap is trivially 0. So we
+# average over the other episodes (`target_age` > 0 steps since the copy).
+
+# %%
+ages = elu.target_age
+gaps = elu.target_gaps()  # (runs, episodes)
+stale = elu.stale()
+print("episode:             " + "".join(f"{e + 1:8d}" for e in range(len(ages))))
+print("steps since a copy:  " + "".join(f"{a:8d}" for a in ages))
+print("mean eq. 4 - eq. 5:  " + "".join(f"{g:8.4f}" for g in gaps.mean(axis=0)))
+used = gaps[:, stale] if stale.size else gaps
+print(f"over the {stale.size} episode(s) with a stale target network: mean gap {used.mean():.4f} "
+      f"(per run {np.round(used.mean(axis=1), 4)})")
+targets = elu.targets[stale[-1] if stale.size else -1]  # one batch per run, at the last such episode
+print(f"that batch: mean eq. 5 target {targets.double.mean():.3f}, mean eq. 4 target {targets.dqn.mean():.3f}; "
+      f"online and target network pick the same next action in {targets.same_action.mean():.0%} of the transitions")
+
+fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+lo, hi = min(targets.double.min(), targets.dqn.min()), max(targets.double.max(), targets.dqn.max())
+a1.plot([lo, hi], [lo, hi], color="grey", lw=0.8)
+for r in range(targets.dqn.shape[0]):
+    a1.plot(targets.double[r], targets.dqn[r], ".", alpha=0.6)
+a1.set(xlabel="Double DQN target (eq. 5)", ylabel="DQN target (eq. 4)", title="one replay batch per run, both targets")
+a2.hist(targets.gap.ravel(), bins=30)
+a2.set(xlabel="eq. 4 - eq. 5", ylabel="transitions", title="the max operation's upward bias")
+fig.tight_layout()
+fig.savefig(figure_path("q_network_targets.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## Overestimation: the Q-values against the returns they predict
+#
+# The gap above is eq. 4's bias on one batch, with the other network's values held fixed. Its consequence shows in the
+# values an agent ends up with. Two views, for the `elu` agent (trained with eq. 5) and the `dqn` agent (eq. 4), which
+# differ in nothing else:
+#
+# * the mean greedy value $\max_a Q(s, a)$ over the states in the replay buffer, after every episode (as in van Hasselt
+#   et al.'s comparison of DQN and Double DQN);
+# * each run's greedy policy (eq. 9; no exploration, no learning) played from a start no training episode used, its
+#   estimate Q(s_t, a_t) against the discounted return G_t it then observes (eq. 1 from step t on; the rollout runs
+#   `value_horizon` more steps so that every G_t is complete to within 1e-3 / (1 - gamma)). Q - G > 0 is
+#   overestimation.
+#
+# With the few episodes trained here the values are far from settled and a greedy policy that pushes into a wall
+# collects penalties its Q-values do not foresee, so these numbers are indicative, not a verdict on their own.
+
+# %%
+print(f"greedy evaluation: {size.eval_steps} steps compared, {value_horizon(config.gamma)} more to complete G_t")
+drift = {name: greedy_value_drift(studies[name].agent, size.eval_steps, seed=seed, env_kwargs=env_kwargs)
+         for name in ("elu", "dqn")}
+for name, d in drift.items():
+    label = "Double DQN (eq. 5)" if name == "elu" else "DQN (eq. 4)       "
+    print(f"{label}: mean max_a Q on its replay states {studies[name].mean_max_q[:, -1].mean():7.3f}; greedy "
+          f"rollout: mean Q {d.q_taken.mean():7.3f}, mean G {d.returns.mean():7.3f}, Q - G {d.drift().mean():7.3f} "
+          f"(median run {np.median(d.drift()):.3f}; runs: {np.round(d.drift(), 2)}), score {d.scores.mean():.1f} %")
+
+fig, (a0, a1, a2) = plt.subplots(1, 3, figsize=(14, 3.8), gridspec_kw={"width_ratios": [1, 1.4, 0.8]})
+steps = np.arange(size.eval_steps)
+for k, (name, d) in enumerate(drift.items()):
+    label = "Double DQN" if name == "elu" else "DQN"
+    mq = studies[name].mean_max_q
+    episodes = np.arange(1, mq.shape[1] + 1)
+    a0.plot(episodes, mq.T, color=f"C{k}", lw=0.6, alpha=0.5)
+    a0.plot(episodes, mq.mean(axis=0), color=f"C{k}", lw=2, label=label)
+    a1.plot(steps, d.q_taken[0], color=f"C{k}", lw=0.9, label=f"{label}: Q(s_t, a_t)")
+    a1.plot(steps, d.returns[0], color=f"C{k}", lw=0.9, ls="--", label=f"{label}: observed G_t")
+    a2.plot(np.full(d.drift().size, k) + np.linspace(-0.1, 0.1, d.drift().size), d.drift(), "o", color=f"C{k}")
+    a2.plot([k - 0.2, k + 0.2], [d.drift().mean()] * 2, "k-", lw=2)
+a0.set(xlabel="training episode", ylabel="mean max_a Q(s, a)", title="value estimates on the replay's states")
+a0.legend(fontsize=8)
+a1.set(xlabel="step of the greedy rollout", ylabel="value", title="run 0, greedy: estimate against outcome")
+a1.legend(fontsize=7)
+a2.axhline(0, color="grey", lw=0.8)
+a2.set(xticks=[0, 1], xticklabels=["Double DQN\n(eq. 5)", "DQN\n(eq. 4)"], ylabel="mean Q - G per run",
+       xlim=(-0.5, 1.5), title="greedy overestimation")
+fig.tight_layout()
+fig.savefig(figure_path("q_network_value_drift.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# **How to read it.** Compare the two agents' mean value estimates on their replay states (printed above, per run):
+# where the agent trained with eq. 4 holds higher values than the one trained with eq. 5 while its greedy policy earns
+# no more, that is the upward drift that Double DQN is meant to limit. The greedy rollouts are noisier: a greedy
+# policy that pushes into a wall collects penalties its Q-values do not foresee, and one or two such runs can set the
+# mean, so compare the median runs as well.
+
+# %% [markdown]
+# ## Experience replay
+#
+# > *"We trained in batches of 32 examples sampled uniformly from buffered experiences which consists of transitions
+# > from the last 1500 time-steps. This so called 'experience replay' breaks correlation in strongly correlated data such
+# > as time-series in reinforcement learning by storing samples in a fixed-size buffer and training on random (mostly
+# > non-successive) subsamples."*
+#
+# Each run has its own ring buffer (`famula_lib/replay.py`). Below, the ages of the transitions that 200 batches of
+# 32 draw from the `elu` agent's buffer at the end of training: uniform over the last 1500 steps (2.5 minutes of play),
+# and how often two transitions of one batch are successive time-steps.
+
+# %%
+stats = replay_sample_stats(elu.agent, batch_size=config.batch_size, n_batches=200, seed=seed)
+print(f"capacity {stats['capacity']}, stored {stats['size']} transitions per run, batch of {config.batch_size}; "
+      f"a stored state has shape {tuple(elu.agent.replay.states.shape[2:])}")
+print(f"mean age {stats['ages'].mean():.0f} steps (uniform: {(stats['size'] - 1) / 2:.0f}); "
+      f"successive pairs among a batch's sorted transitions: {stats['successive_fraction']:.1%}")
+fig, ax = plt.subplots(figsize=(6, 3))
+ax.hist(stats["ages"].ravel(), bins=30)
+ax.set(xlabel="age of a replayed transition (time-steps)", ylabel="draws", title="uniform replay of the last 1500 steps")
+fig.tight_layout()
+fig.savefig(figure_path("q_network_replay.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## ELU against ReLU: units that never activate
+#
+# > *"[...] instead of the originally proposed ReLU activations because we found that due to the sparse but strong
+# > updates in this setting the activations of up to 1/4 of the network became constantly negative. ReLUs can not
+# > recover from constantly negative input because the gradient is zero which leads to vanishing updates."*
+#
+# A hidden unit is counted as **dead** on a set of states when its pre-activation is <= 0 for every one of them. The
+# states are those in the run's replay buffer (the last 1500 it acted in), normalised as when acting. For ReLU such a
+# unit outputs 0 with gradient 0 on all of them: no update can reach its incoming weights through these states. For ELU
+# the same unit outputs a negative value with gradient e^x > 0, so it can recover; we count it the same way to compare.
+# The `relu` and `elu` agents start from the same weights; we also count at initialisation (the initial networks on
+# the first episode's states, normalised by their own statistics). Only the first layer is then identical in both:
+# deeper layers see different inputs, since ELU passes negative values on where ReLU passes zeros.
+
+# %%
+for name, study in (("relu", relu), ("elu", elu)):
+    final = study.final_dead()
+    per_layer = study.dead[:, -1].mean(axis=0)
+    print(f"{name:4s}: at initialisation {study.dead_init.mean():.1%}; after {size.episodes} episodes "
+          f"{final.mean():.1%} of the {config.layers} x {config.hidden} hidden units (largest run {final.max():.1%}); "
+          f"per layer {np.round(100 * per_layer, 1)} %")
+
+fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
+layers = np.arange(1, config.layers + 1)
+for k, (name, study) in enumerate((("ReLU (eq. 7)", relu), ("ELU (eq. 6)", elu))):
+    d = 100 * study.dead[:, -1]  # (runs, layers)
+    a1.bar(layers + (k - 0.5) * 0.38, d.mean(axis=0), 0.38, color=f"C{k}", alpha=0.7, label=name)
+    for r in range(d.shape[0]):
+        a1.plot(layers + (k - 0.5) * 0.38, d[r], ".", color="k", ms=3)
+    episodes = np.arange(1, study.dead.shape[1] + 1)
+    by_run = 100 * study.dead.mean(axis=2)  # (runs, episodes)
+    a2.plot(episodes, by_run.T, color=f"C{k}", lw=0.6, alpha=0.5)
+    a2.plot(episodes, by_run.mean(axis=0), color=f"C{k}", lw=2, label=f"{name}, mean of {by_run.shape[0]} runs")
+a1.set(xlabel="hidden layer", ylabel="% units never active", xticks=layers,
+       title=f"after {size.episodes} episodes (dots: runs)")
+a1.legend()
+a2.axhline(25, color="grey", ls="--", lw=1)
+a2.text(1, 25.5, "the paper: up to 1/4", fontsize=8, color="grey")
+a2.set(xlabel="training episode", ylabel="% of the network never active", title="over training",
+       ylim=(0, max(30, float(100 * relu.dead.mean(axis=2).max()) + 3)))
+a2.legend(fontsize=8)
+fig.tight_layout()
+fig.savefig(figure_path("q_network_dead_units.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# **How to read it.** A ReLU network has inactive units before any update: with the `nn.Linear` initialisation the
+# deeper layers' pre-activations vary little over the narrow set of states that one episode visits, and a unit whose
+# bias is negative stays negative on all of them. The claim is about what training does, so compare the count after
+# training with the count at initialisation (both printed above). The paper reports "up to 1/4" of a ReLU network
+# becoming constantly negative; ELU units that are negative on every state still get a gradient and can come back, as
+# Section IV argues. The per-layer counts show where the units are lost. The profile sets the training's size (the
+# full profile: a fifth of the paper's episodes, with 10 of its 25 runs).
+
+# %% [markdown]
+# ## The numbers for the report
+#
+# Notebook 07 reports claims C2 and C3 from this file, with the sizes and the code version that made them. The
+# verdicts follow the report's rule for a claimed direction (`famula_lib/report.py`): *reproduced* when the 95 %
+# bootstrap interval of the per-run difference excludes 0 on the claimed side, *not reproduced* when it excludes 0 on
+# the other, *inconclusive* otherwise.
+#
+# * **C2**: ReLU minus ELU, the fraction of never-active hidden units after training.
+# * **C3**: eq. 4 minus eq. 5, the mean value estimate max_a Q on the replay's states after training (the consequence
+#   of the per-update gap, which is >= 0 by construction and so decides nothing by itself); and, as a second
+#   reading, the greedy rollouts' Q - G.
+
+# %%
+summary = q_network_summary(profile, seed, size, relu, elu, dqn, drift["elu"], drift["dqn"], code=code_version())
+summary["train_seconds"] = seconds
+path = write_results(q_network_results_path(profile), summary)
+print("written:", path.relative_to(path.parents[2]))
+for key in ("dead_fraction_relu", "dead_fraction_relu_max", "dead_fraction_elu", "dead_fraction_elu_max",
+            "overestimation_dqn_minus_double", "mean_max_q_double", "mean_max_q_dqn", "q_minus_return_double",
+            "q_minus_return_dqn"):
+    print(f"{key:34s} {summary[key]:.4f}")
+for key in ("c2", "c3", "c3_greedy"):
+    diff, low, high = summary[f"verdict_{key}_difference"]
+    print(f"verdict {key:10s} {summary[f'verdict_{key}']:15s} difference {diff:+.4f} [{low:+.4f}, {high:+.4f}]")
+
+# %% [markdown]
+# ## Provenance
+
+# %%
+from famula_lib.notebook import provenance
+
+provenance(profile)
