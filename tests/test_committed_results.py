@@ -8,8 +8,8 @@ from famula_lib.report import TABLE_I_HEADER, markdown_table, table_i_rows
 FULL = RESULTS_DIR / "full"
 
 
-@pytest.mark.skipif(not (FULL / "goal_tutoring_penalty" / "meta.json").exists(),
-                    reason="no committed full reproduction in results/full yet")
+@pytest.mark.skipif(not all((FULL / name / "meta.json").exists() for name in SETTINGS),
+                    reason="no complete committed full reproduction in results/full yet")
 def test_paper_results_md_says_what_the_committed_records_say():
     records = {name: load_records(name, "full", check_code=False) for name in SETTINGS}
     table = markdown_table(TABLE_I_HEADER, table_i_rows(records))
