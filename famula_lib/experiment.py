@@ -46,7 +46,7 @@ PROFILES: dict[str, Protocol] = {
     "full": Protocol("full", runs=25, episodes=100, steps_per_episode=1500, calibration_episodes=25),
     # the hyperparameter search (famula_lib/search.py) and the sensitivity study: smaller, on their own seeds
     "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
-    "sensitivity": Protocol("sensitivity", runs=8, episodes=20, steps_per_episode=1500, calibration_episodes=5),
+    "sensitivity": Protocol("sensitivity", runs=6, episodes=12, steps_per_episode=1500, calibration_episodes=5),
 }
 SENSITIVITY_PROFILE: dict[str, str] = {"full": "sensitivity", "quick": "smoke", "smoke": "smoke"}
 """The (smaller) profile of the sensitivity study that goes with a main profile."""
@@ -291,7 +291,10 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     wall = time.perf_counter() - start
     if bar is not None:
         bar.close()
-    _save_records(folder, identity, arrays, {"wall_seconds_this_session": wall, "complete": True, **extra})
+    from famula_lib.notebook import code_version as git_commit
+
+    _save_records(folder, identity, arrays,
+                  {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(), **extra})
     if ckpt.exists():
         ckpt.unlink()  # the finished records supersede the checkpoint
     return load_records(setting, profile, out, seed)
