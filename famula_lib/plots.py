@@ -155,3 +155,10 @@ def heatmap_figure(maps: dict[str, np.ndarray], title: str) -> Figure:
     fig.suptitle(title)
     fig.tight_layout()
     return fig
+
+
+def section_curves(records: dict, title: str) -> Figure:
+    """The learning curves of a section's settings (records: name -> SettingRecords), the paper's score_avg dotted."""
+    curves = {r.setting.label: r.scores for r in records.values()}
+    paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
+    return learning_curve_figure(curves, title, paper)

@@ -364,3 +364,24 @@ def paper_results_markdown(
                 "disjoint from the evaluation runs; ranked by the training score of the last 5 episodes."), "",
                 markdown_table(keys, [[r[k] for k in keys] for r in search_rows]), ""]
     return "\n".join(out) + "\n"
+
+
+def section_tables(records_by_setting: Mapping[str, object], section: str, last: int = 10) -> dict[str, str]:
+    """The markdown a section notebook shows: its Table I rows and, per reading, its claims' verdicts."""
+    claims = [c for c in TABLE_CLAIMS if c.section == section]
+    out = {"table": markdown_table(TABLE_I_HEADER, table_i_rows(records_by_setting, last))}
+    for measure in MEASURES:
+        out[measure] = markdown_table(CLAIMS_HEADER, claims_rows(records_by_setting, last, measure, claims))
+    return out
+
+
+def coverage_claim(epsilon_records, boltzmann_records, first: int = 10) -> tuple[Comparison, str]:
+    """C8: epsilon-greedy explores a more limited area. Coverage of the first episodes, epsilon minus Boltzmann."""
+    cmp = compare(coverage(epsilon_records.positions, first), coverage(boltzmann_records.positions, first))
+    return cmp, direction_verdict(cmp, -1)
+
+
+def entropy_claim(l1_records, none_records, last: int = 10) -> tuple[Comparison, str]:
+    """C9: L1 sharpens Q-values in opportunistic states. Entropy of softmax(Q) near a hand, L1 minus none."""
+    cmp = compare(run_means(l1_records.entropy_near, last), run_means(none_records.entropy_near, last))
+    return cmp, direction_verdict(cmp, -1)

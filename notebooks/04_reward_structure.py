@@ -28,15 +28,8 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import figure_path, learning_curve_figure
-from famula_lib.report import (
-    CLAIMS_HEADER,
-    TABLE_CLAIMS,
-    TABLE_I_HEADER,
-    claims_rows,
-    markdown_table,
-    table_i_rows,
-)
+from famula_lib.plots import figure_path, section_curves
+from famula_lib.report import section_tables
 
 protocol = get_protocol(profile)
 names = ["goal", "goal_tutoring", "goal_tutoring_penalty", "random"]
@@ -50,9 +43,7 @@ print(protocol)
 # deviation over runs; dotted lines: the paper's score_avg.
 
 # %%
-curves = {records[n].setting.label: records[n].scores for n in names}
-paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
-fig = learning_curve_figure(curves, f"reward structure: training score per episode ({profile})", paper)
+fig = section_curves(records, f"reward structure: training score per episode ({profile})")
 fig.savefig(figure_path("reward_structure_curves.png", profile), dpi=120)
 plt.show()
 
@@ -63,7 +54,8 @@ plt.show()
 # on the training episodes and on the greedy evaluation episode played after each one.
 
 # %%
-display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records))))
+tables = section_tables(records, "V-A")
+display(Markdown(tables["table"]))
 
 # %% [markdown]
 # ## The paper's claims against our runs
@@ -73,10 +65,9 @@ display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records))))
 # *inconclusive* otherwise.
 
 # %%
-section = [c for c in TABLE_CLAIMS if c.section == "V-A"]
 for measure in ("train", "greedy"):
     print(f"reading: {measure} episodes")
-    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, measure=measure, claims=section))))
+    display(Markdown(tables[measure]))
 
 # %%
 from famula_lib.notebook import provenance

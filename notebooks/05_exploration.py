@@ -24,18 +24,8 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import figure_path, heatmap_figure, learning_curve_figure
-from famula_lib.report import (
-    CLAIMS_HEADER,
-    TABLE_CLAIMS,
-    TABLE_I_HEADER,
-    claims_rows,
-    compare,
-    coverage,
-    direction_verdict,
-    markdown_table,
-    table_i_rows,
-)
+from famula_lib.plots import figure_path, heatmap_figure, section_curves
+from famula_lib.report import coverage, coverage_claim, section_tables
 
 protocol = get_protocol(profile)
 names = ["goal_tutoring_penalty", "epsilon_greedy", "random"]
@@ -46,16 +36,14 @@ print(protocol)
 # ## Learning curves and Table I rows
 
 # %%
-curves = {records[n].setting.label: records[n].scores for n in names}
-paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
-fig = learning_curve_figure(curves, f"exploration: training score per episode ({profile})", paper)
+fig = section_curves(records, f"exploration: training score per episode ({profile})")
 fig.savefig(figure_path("exploration_curves.png", profile), dpi=120)
 plt.show()
-display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records))))
-section = [c for c in TABLE_CLAIMS if c.section == "V-B"]
+tables = section_tables(records, "V-B")
+display(Markdown(tables["table"]))
 for measure in ("train", "greedy"):
     print(f"reading: {measure} episodes")
-    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, measure=measure, claims=section))))
+    display(Markdown(tables[measure]))
 
 # %% [markdown]
 # ## Where does each scheme take the fingertip during the first 10 episodes?
@@ -73,9 +61,9 @@ plt.show()
 cov = {n: coverage(records[n].positions, first) for n in names}
 for n in names:
     print(f"{records[n].setting.label:50s} coverage {cov[n].mean():.2f} +- {cov[n].std():.2f}")
-c8 = compare(cov["epsilon_greedy"], cov["goal_tutoring_penalty"])
+c8, v8 = coverage_claim(records["epsilon_greedy"], records["goal_tutoring_penalty"], first)
 print(f"C8 epsilon-greedy minus Boltzmann coverage: {c8.difference:+.3f} [{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]"
-      f" -> {direction_verdict(c8, -1)} (paper: epsilon-greedy explores a more limited area)")
+      f" -> {v8} (paper: epsilon-greedy explores a more limited area)")
 
 # %%
 from famula_lib.notebook import provenance

@@ -29,17 +29,8 @@ import numpy as np
 from IPython.display import Markdown, display
 
 from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import figure_path, learning_curve_figure
-from famula_lib.report import (
-    CLAIMS_HEADER,
-    TABLE_CLAIMS,
-    TABLE_I_HEADER,
-    claims_rows,
-    compare,
-    direction_verdict,
-    markdown_table,
-    table_i_rows,
-)
+from famula_lib.plots import figure_path, section_curves
+from famula_lib.report import entropy_claim, run_means, section_tables
 
 protocol = get_protocol(profile)
 names = ["goal_tutoring_penalty", "no_regularization", "l2", "dropout"]
@@ -50,16 +41,14 @@ print(protocol)
 # ## Learning curves, Table I rows, claims
 
 # %%
-curves = {records[n].setting.label: records[n].scores for n in names}
-paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
-fig = learning_curve_figure(curves, f"regularisation: training score per episode ({profile})", paper)
+fig = section_curves(records, f"regularisation: training score per episode ({profile})")
 fig.savefig(figure_path("regularization_curves.png", profile), dpi=120)
 plt.show()
-display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records))))
-section = [c for c in TABLE_CLAIMS if c.section == "V-C"]
+tables = section_tables(records, "V-C")
+display(Markdown(tables["table"]))
 for measure in ("train", "greedy"):
     print(f"reading: {measure} episodes")
-    display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, measure=measure, claims=section))))
+    display(Markdown(tables[measure]))
 
 # %% [markdown]
 # ## Q-value entropy (eq. 11) in opportunistic states and elsewhere
@@ -68,8 +57,8 @@ for measure in ("train", "greedy"):
 
 # %%
 last = min(10, protocol.episodes)
-near = {n: np.nanmean(records[n].entropy_near[:, -last:], axis=1) for n in names}
-far = {n: np.nanmean(records[n].entropy_far[:, -last:], axis=1) for n in names}
+near = {n: run_means(records[n].entropy_near, last) for n in names}
+far = {n: run_means(records[n].entropy_far, last) for n in names}
 fig, ax = plt.subplots(figsize=(7, 3.6))
 x = np.arange(len(names))
 ax.bar(x - 0.2, [np.nanmean(near[n]) for n in names], 0.4, label="near a hand (< 3 cm)")
@@ -81,9 +70,9 @@ ax.legend(fontsize=8)
 fig.tight_layout()
 fig.savefig(figure_path("q_entropy.png", profile), dpi=120)
 plt.show()
-c9 = compare(near["goal_tutoring_penalty"], near["no_regularization"])
+c9, v9 = entropy_claim(records["goal_tutoring_penalty"], records["no_regularization"], last)
 print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]"
-      f" -> {direction_verdict(c9, -1)} (paper: L1 sharpens Q-values in opportunistic states)")
+      f" -> {v9} (paper: L1 sharpens Q-values in opportunistic states)")
 
 # %%
 from famula_lib.notebook import provenance

@@ -114,7 +114,7 @@ for variant, recs in sensitivity.items():
 # position histograms and Q-value entropies (notebooks 05 and 06).
 
 # %%
-from famula_lib.report import compare, coverage, direction_verdict, run_means  # noqa: E402
+from famula_lib.report import coverage_claim, entropy_claim  # noqa: E402
 
 extra = []
 qn_path = RESULTS_DIR / profile / "q_network.json"
@@ -128,15 +128,14 @@ if qn_path.exists():
                   f"mean (max target - double target): {qn.get('overestimation_dqn_minus_double'):.4f}",
                   qn.get("verdict_c3", "see notebook 03")])
 first = min(10, protocol.episodes)
-c8 = compare(coverage(records["epsilon_greedy"].positions, first), coverage(records[BEST].positions, first))
+c8, v8 = coverage_claim(records["epsilon_greedy"], records[BEST], first)
 extra.append(["C8", "epsilon-greedy explores only a limited area of the operating space",
               f"coverage of the first {first} episodes, epsilon minus Boltzmann: {c8.difference:+.3f} "
-              f"[{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]", direction_verdict(c8, -1)])
-near = [run_means(records[n].entropy_near, last) for n in (BEST, "no_regularization")]
-c9 = compare(*near)
+              f"[{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]", v8])
+c9, v9 = entropy_claim(records[BEST], records["no_regularization"], last)
 extra.append(["C9", "L1 improves the differentiation of Q-values in opportunistic states (lower entropy)",
               f"entropy of softmax(Q) near a hand, L1 minus none: {c9.difference:+.3f} "
-              f"[{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]", direction_verdict(c9, -1)])
+              f"[{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]", v9])
 display(Markdown(markdown_table(("id", "claim", "evidence", "verdict"), extra)))
 
 # %% [markdown]

@@ -74,3 +74,28 @@ def test_missing_values_give_no_verdict_instead_of_a_false_one():
     assert verdict(empty, 5.0) == "no data" and direction_verdict(empty, -1) == "no data"
     v = np.array([[np.nan, np.nan], [1.0, np.nan], [2.0, 4.0]])
     np.testing.assert_allclose(run_means(v, last=2), [1.0, 3.0])
+
+
+class _FakeRecords:
+    def __init__(self, setting, scores, positions=None, entropy_near=None):
+        self.setting, self.scores, self.greedy_scores = setting, scores, scores
+        self.positions, self.entropy_near = positions, entropy_near
+
+
+def test_section_tables_and_the_claims_outside_table_i():
+    from famula_lib.experiment import get_setting
+    from famula_lib.report import coverage_claim, entropy_claim, section_tables
+
+    rng = np.random.default_rng(2)
+    recs = {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (6, 12)))
+            for n, m in (("goal", 10.0), ("goal_tutoring", 30.0), ("goal_tutoring_penalty", 31.0))}
+    tables = section_tables(recs, "V-A")
+    assert "Goal derived reward" in tables["table"] and "C5" in tables["train"] and "reproduced" in tables["greedy"]
+    wide = np.ones((6, 12, 4, 4))
+    narrow = np.zeros((6, 12, 4, 4))
+    narrow[:, :, 0, :] = 1
+    cmp, v = coverage_claim(_FakeRecords(None, None, positions=narrow), _FakeRecords(None, None, positions=wide))
+    assert cmp.difference == pytest.approx(-0.75) and v == "reproduced"
+    sharp, flat = np.full((6, 12), 0.5), np.full((6, 12), 1.7)
+    cmp, v = entropy_claim(_FakeRecords(None, None, entropy_near=flat), _FakeRecords(None, None, entropy_near=sharp))
+    assert cmp.difference == pytest.approx(1.2) and v == "not reproduced"
