@@ -11,7 +11,9 @@ A claim "A beats B" is judged by the difference of the two settings' score_avg w
 interval (``scipy.stats.bootstrap``, runs resampled within each setting) and the probability of improvement
 P(score_A > score_B) of a random run of A over one of B:
 
-* **reproduced**: the difference has the paper's sign and its interval excludes 0;
+* **reproduced**: the difference has the paper's sign, its interval excludes 0 and reaches the paper's difference;
+* **direction only**: the interval excludes 0 on the paper's side but falls wholly short of the paper's difference
+  (an effect in the claimed direction, much smaller than the paper's);
 * **not reproduced**: the interval excludes 0 with the opposite sign, or it excludes the paper's own difference
   (our runs rule out an effect as large as the paper's);
 * **inconclusive**: otherwise (the interval holds both 0 and the paper's difference).
@@ -137,7 +139,8 @@ def verdict(comparison: Comparison, paper_difference: float) -> str:
         raise ValueError("a claim needs a non-zero claimed difference")
     excludes_zero = c.ci_low > 0 or c.ci_high < 0
     if excludes_zero and np.sign(c.difference) == sign:
-        return "reproduced"
+        short = c.ci_high < paper_difference if sign > 0 else c.ci_low > paper_difference
+        return "direction only" if short else "reproduced"
     if excludes_zero or not (c.ci_low <= paper_difference <= c.ci_high):
         return "not reproduced"
     return "inconclusive"

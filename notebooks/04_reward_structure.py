@@ -61,8 +61,9 @@ display(Markdown(tables["table"]))
 # ## The paper's claims against our runs
 #
 # Verdict rules (`famula_lib/report.py`): *reproduced* when our 95 % bootstrap interval of the difference excludes 0
-# on the paper's side; *not reproduced* when it excludes 0 on the other side or excludes the paper's own difference;
-# *inconclusive* otherwise.
+# on the paper's side and reaches the paper's difference; *direction only* when it excludes 0 on the paper's side but
+# falls short of the paper's difference; *not reproduced* when it excludes 0 on the other side or excludes the paper's
+# own difference; *inconclusive* otherwise.
 
 # %%
 for measure in ("train", "greedy"):

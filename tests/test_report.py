@@ -33,6 +33,7 @@ def test_compare_and_verdicts():
     same = compare(rng.normal(50, 10, 25), rng.normal(50, 10, 25))
     assert verdict(same, paper_difference=2.0) == "inconclusive"
     assert verdict(same, paper_difference=40.0) == "not reproduced"  # rules out the paper's effect size
+    assert verdict(c, paper_difference=60.0) == "direction only"  # the claimed sign, a third of the claimed size
     assert verdict(Comparison(1.0, 0.5, 1.5, 0.9), paper_difference=-3.0) == "not reproduced"
 
 
