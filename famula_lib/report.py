@@ -334,6 +334,11 @@ def paper_results_markdown(
     if wall_seconds:
         out += ["Training wall time per setting (seconds, one process each, two at a time on 2 cores): "
                 + ", ".join(f"{k} {v:.0f}" for k, v in wall_seconds.items()) + ".", ""]
+    out += [("Verdicts compare score_avg of two settings, with a 95 % bootstrap interval of the difference and "
+            "P(A > B), the chance that a random run of A beats one of B. *reproduced*: the interval excludes 0 on "
+            "the paper's side and reaches the paper's difference; *direction only*: it excludes 0 on the paper's side "
+            "but falls short of the paper's difference; *not reproduced*: it excludes 0 on the other side, or excludes "
+            "the paper's difference while holding 0; *inconclusive*: it holds both."), ""]
     for measure in MEASURES:
         out += [f"## Claims of Section V, *{measure}* reading", "",
                 markdown_table(CLAIMS_HEADER, claims_rows(records_by_setting, last, measure)), ""]
