@@ -162,3 +162,19 @@ def section_curves(records: dict, title: str) -> Figure:
     curves = {r.setting.label: r.scores for r in records.values()}
     paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
     return learning_curve_figure(curves, title, paper)
+
+
+def entropy_figure(near: dict[str, np.ndarray], far: dict[str, np.ndarray], title: str) -> Figure:
+    """Mean Q-value entropy (eq. 11) per setting, near a hand and elsewhere, against the uniform maximum log 6.
+    ``near``/``far``: setting label -> one value per run."""
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    labels = list(near)
+    x = np.arange(len(labels))
+    ax.bar(x - 0.2, [np.nanmean(near[k]) for k in labels], 0.4, label="near a hand (< 3 cm)")
+    ax.bar(x + 0.2, [np.nanmean(far[k]) for k in labels], 0.4, label="elsewhere")
+    ax.axhline(np.log(6), color="grey", ls="--", label="uniform (log 6)")
+    ax.set_xticks(x, labels, rotation=15, fontsize=8)
+    ax.set(ylabel="entropy of softmax(Q)", title=title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig

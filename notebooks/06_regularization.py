@@ -25,11 +25,10 @@ params = check_parameters(globals(), profile=str, seed=int)
 
 # %%
 import matplotlib.pyplot as plt
-import numpy as np
 from IPython.display import Markdown, display
 
 from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import figure_path, section_curves
+from famula_lib.plots import entropy_figure, figure_path, section_curves
 from famula_lib.report import entropy_claim, run_means, section_tables
 
 protocol = get_protocol(profile)
@@ -57,17 +56,9 @@ for measure in ("train", "greedy"):
 
 # %%
 last = min(10, protocol.episodes)
-near = {n: run_means(records[n].entropy_near, last) for n in names}
-far = {n: run_means(records[n].entropy_far, last) for n in names}
-fig, ax = plt.subplots(figsize=(7, 3.6))
-x = np.arange(len(names))
-ax.bar(x - 0.2, [np.nanmean(near[n]) for n in names], 0.4, label="near a hand (< 3 cm)")
-ax.bar(x + 0.2, [np.nanmean(far[n]) for n in names], 0.4, label="elsewhere")
-ax.axhline(np.log(6), color="grey", ls="--", label="uniform (log 6)")
-ax.set_xticks(x, [records[n].setting.label for n in names], rotation=15, fontsize=8)
-ax.set(ylabel="entropy of softmax(Q)", title=f"Q-value differentiation ({profile})")
-ax.legend(fontsize=8)
-fig.tight_layout()
+near = {records[n].setting.label: run_means(records[n].entropy_near, last) for n in names}
+far = {records[n].setting.label: run_means(records[n].entropy_far, last) for n in names}
+fig = entropy_figure(near, far, f"Q-value differentiation ({profile})")
 fig.savefig(figure_path("q_entropy.png", profile), dpi=120)
 plt.show()
 c9, v9 = entropy_claim(records["goal_tutoring_penalty"], records["no_regularization"], last)

@@ -43,3 +43,11 @@ def test_figures_of_small_profiles_never_overwrite_the_committed_ones(tmp_path):
 def test_property_measurements_check_their_input():
     with pytest.raises(ValueError, match="fraction"):
         impulse_threshold(0.0)
+
+
+def test_entropy_figure_draws_one_pair_of_bars_per_setting():
+    from famula_lib.plots import entropy_figure
+
+    fig = entropy_figure({"a": np.array([1.0, 1.2]), "b": np.array([1.5])}, {"a": np.array([1.7]), "b": np.array([1.6])},
+                         "t")
+    assert len(fig.axes[0].patches) == 4
