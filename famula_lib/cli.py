@@ -26,38 +26,43 @@ from famula_lib.experiment import (
     RecordError,
     get_protocol,
     run_setting,
+    settings_for,
     variant_setting,
 )
+from famula_lib.worlds import DEFAULT_WORLD, WORLDS, get_world
 
 __all__ = ["main", "train_settings"]
 
 
 def _one(name: str, profile: str, out: str | None, seed: int, position: int, progress: bool,
-         variant: str = "faithful") -> tuple[str, float]:
+         variant: str = "faithful", world: str = "plausible") -> tuple[str, float]:
     import torch
 
     torch.set_num_threads(1)
     start = time.perf_counter()
-    setting = variant_setting(name, variant)
-    run_setting(setting, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position)
+    setting = variant_setting(name, variant, world)
+    run_setting(setting, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position,
+                world=world)
     return name, time.perf_counter() - start
 
 
 def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
-                   progress: bool = True, variant: str = "faithful") -> dict[str, float]:
-    """Run (or load) several settings, ``workers`` processes at a time; returns seconds per setting."""
+                   progress: bool = True, variant: str = "faithful", world: str = "plausible") -> dict[str, float]:
+    """Run (or load) several settings of one world, ``workers`` processes at a time; returns seconds per setting."""
+    get_world(world)
     for name in names:
-        variant_setting(name, variant)
+        variant_setting(name, variant, world)
     get_protocol(profile)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     out_s = str(out) if out is not None else None
     if workers == 1:
-        return dict(_one(n, profile, out_s, seed, 0, progress, variant) for n in names)
+        return dict(_one(n, profile, out_s, seed, 0, progress, variant, world) for n in names)
     seconds = {}
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress, variant) for i, n in enumerate(names)]
+        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress, variant, world)
+                   for i, n in enumerate(names)]
         for future in as_completed(futures):
             name, s = future.result()
             seconds[name] = s
@@ -72,6 +77,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = sub.add_parser("train", help="train settings (resumable; finished settings are loaded, not rerun)")
     p.add_argument("--setting", action="append", help=f"a setting (repeatable; default: all): {', '.join(SETTINGS)}")
     p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
+    p.add_argument("--world", default=DEFAULT_WORLD, help=f"a registered world (default {DEFAULT_WORLD}): "
+                                                          f"{', '.join(WORLDS)}")
     p.add_argument("--out", type=Path, default=None, help="results directory (default: results/)")
     p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
@@ -85,20 +92,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.command == "list":
             for s in SETTINGS.values():
                 print(f"{s.name:22s} {s.label}")
+            for w in WORLDS.values():
+                print(f"world {w.name:16s} {w.reason}")
             for name, pr in PROFILES.items():
                 print(f"profile {name:6s} {pr.runs} runs x {pr.episodes} episodes x {pr.steps_per_episode} steps")
             return 0
         names = args.setting or list(SETTINGS)
         seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
-                                 args.variant)
+                                 args.variant, args.world)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
         if args.sensitivity:
-            learners = [n for n in names if SETTINGS[n].learner]
+            learners = [n for n in names if settings_for(args.world)[n].learner]
             for variant in VARIANTS:
                 profile = SENSITIVITY_PROFILE[args.profile]
                 seconds = train_settings(learners, profile, args.out, args.seed, args.workers, not args.no_progress,
-                                         variant)
+                                         variant, args.world)
                 for name, s in seconds.items():
                     print(f"{name} [{variant}, {profile}]: {s:.1f} s")
         return 0

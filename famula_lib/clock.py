@@ -35,6 +35,7 @@ _HAND_GROUP = 1  # both hands share a collision group: they pass over each other
 _CAT_FINGERTIP = 0b001
 _CAT_HAND = 0b010
 _CAT_WALL = 0b100
+_CAT_BACKSTOP = 0b1000  # thick blocks behind the walls (containment); rays never see them
 _SCAN_FILTER = pymunk.ShapeFilter(mask=_CAT_HAND | _CAT_WALL)  # rays see hands and walls, never the fingertip
 
 
@@ -113,6 +114,17 @@ class ClockParams:
         for hand in HAND_NAMES:
             if getattr(self, f"{hand}_hand_kinetic_friction") > getattr(self, f"{hand}_hand_static_friction"):
                 raise ValueError(f"ClockParams: the {hand} hand's kinetic friction exceeds its static friction")
+
+    @property
+    def top_speed(self) -> float:
+        """The fingertip's top speed under one action (m/s): F tau / m, where drag balances the drive."""
+        return self.fingertip_force * self.fingertip_drag_time / self.fingertip_mass
+
+    @property
+    def backstop_depth(self) -> float:
+        """Depth (m) of the blocks behind the walls: more than twice one physics step's travel at top speed plus
+        the fingertip's diameter, and at least 5 cm."""
+        return max(0.05, 3.0 * self.top_speed * self.dt + 2 * self.fingertip_radius)
 
     @property
     def dt(self) -> float:
@@ -212,6 +224,23 @@ class ClockWorld:
             wall.friction = 0.0
             wall.filter = pymunk.ShapeFilter(categories=_CAT_WALL)
             space.add(wall)
+        # Containment by construction: behind each thin wall, a thick block (outside the area, never seen by the
+        # scans). A fingertip that moves d = v_top x dt in one physics step can overshoot a wall by at most d; the
+        # block is more than 2 d + r_f deep, so pymunk pushes it back inside instead of letting it tunnel through.
+        # In a world whose fingertip never overshoots the thin wall by its full thickness, the block is never
+        # touched and the dynamics are those of the thin walls alone.
+        depth = p.backstop_depth
+        for verts in (
+            ((-depth, -depth), (w + depth, -depth), (w + depth, -r), (-depth, -r)),
+            ((-depth, h + r), (w + depth, h + r), (w + depth, h + depth), (-depth, h + depth)),
+            ((-depth, -depth), (-r, -depth), (-r, h + depth), (-depth, h + depth)),
+            ((w + r, -depth), (w + depth, -depth), (w + depth, h + depth), (w + r, h + depth)),
+        ):
+            block = pymunk.Poly(static, verts)
+            block.elasticity = p.contact_elasticity
+            block.friction = 0.0
+            block.filter = pymunk.ShapeFilter(categories=_CAT_BACKSTOP)
+            space.add(block)
 
         self.hands = []
         for i, angle in enumerate((a_long, a_short)):

@@ -47,6 +47,12 @@ PROFILES: dict[str, Protocol] = {
     # the hyperparameter search (famula_lib/search.py) and the sensitivity study: smaller, on their own seeds
     "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
     "sensitivity": Protocol("sensitivity", runs=6, episodes=12, steps_per_episode=1500, calibration_episodes=5),
+    # the learnability map (notebook 08), on its own seed (MAP_SEED): every point first, the longer one where needed
+    "map": Protocol("map", runs=4, episodes=40, steps_per_episode=1500, calibration_episodes=8),
+    "map_long": Protocol("map_long", runs=8, episodes=100, steps_per_episode=1500, calibration_episodes=8),
+    # the sensitivity study in the chosen world (issue 8: at least 8 runs x 100 episodes)
+    "sensitivity_long": Protocol("sensitivity_long", runs=8, episodes=100, steps_per_episode=1500,
+                                 calibration_episodes=8),
 }
 SENSITIVITY_PROFILE: dict[str, str] = {"full": "sensitivity", "quick": "smoke", "smoke": "smoke"}
 """The (smaller) profile of the sensitivity study that goes with a main profile."""
@@ -123,12 +129,31 @@ SETTINGS: dict[str, Setting] = {
 """The paper's settings under stable names. Each differs from the best configuration in one respect only."""
 
 
-def get_setting(name: str) -> Setting:
-    """The registered setting of a name; an unknown name lists the valid ones."""
+PAPER_SETTINGS: dict[str, Setting] = {
+    n: Setting(s.name, s.label, s.rewards, tuple(kv for kv in s.dqn if kv not in TUNED), s.n_rays, s.learner, s.paper)
+    for n, s in SETTINGS.items()
+}
+"""The same settings with the paper's literal learner: one update per environment step (DQN's usual reading; the
+paper gives no other train frequency). The learner of the learnability map and of Table I in every world but
+``plausible``, whose committed Table I was measured with one update every 4 steps (:data:`SETTINGS`)."""
+
+
+def settings_for(world: str = "plausible") -> dict[str, Setting]:
+    """The registry of settings used in ``world``: :data:`SETTINGS` in ``plausible`` (the committed first Table I,
+    one update every 4 steps), :data:`PAPER_SETTINGS` everywhere else."""
+    from famula_lib.worlds import get_world
+
+    get_world(world)
+    return SETTINGS if world == "plausible" else PAPER_SETTINGS
+
+
+def get_setting(name: str, world: str = "plausible") -> Setting:
+    """The registered setting of a name (in ``world``'s registry); an unknown name lists the valid ones."""
+    registry = settings_for(world)
     try:
-        return SETTINGS[name]
+        return registry[name]
     except KeyError:
-        raise ValueError(f"unknown setting {name!r}; valid settings are {sorted(SETTINGS)}") from None
+        raise ValueError(f"unknown setting {name!r}; valid settings are {sorted(registry)}") from None
 
 
 # --------------------------------------------------------------------------------------------------- running
@@ -137,7 +162,6 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[1]
 RESULTS_DIR = REPO_ROOT / "results"
 CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
-_COMPUTING_MODULES = ("clock", "env", "rewards", "network", "replay", "exploration", "agent", "training")
 RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
                  "positions")
 
@@ -146,17 +170,25 @@ class RecordError(RuntimeError):
     """A record or checkpoint on disk that is corrupt or was made by something else than what is asked for."""
 
 
-def code_version() -> str:
-    """A hash of the modules whose code decides a training run's numbers (the world, the learner, the loop)."""
-    h = hashlib.sha256()
-    for name in _COMPUTING_MODULES:
-        h.update((Path(__file__).parent / f"{name}.py").read_bytes())
-    return h.hexdigest()[:12]
+def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
+    from famula_lib.worlds import get_world
 
-
-def _identity(setting: Setting, protocol: Protocol, seed: int) -> dict:
     return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
-            "seed": seed, "code_version": code_version()}
+            "seed": seed, "world": world, "world_fingerprint": get_world(world).fingerprint()}
+
+
+def _check_behaviour(path: Path, meta: dict) -> None:
+    """A record is current while the code's behaviour fingerprint (its world's part, the learner's, the trainer's)
+    equals the one stored with it (:mod:`famula_lib.provenance`)."""
+    from famula_lib.provenance import parts_for_world, parts_match
+
+    bad = parts_match(meta.get("behaviour", {}), parts_for_world(meta.get("world", "plausible")))
+    if bad:
+        raise RecordError(
+            f"{path} was made by code that computes something else than the code that runs now (behaviour "
+            f"fingerprint parts {bad} differ; made at commit {meta.get('git_commit', '?')}). It is left untouched: "
+            f"regenerate it, or read it with check_code=False to look at it as a record of that older code."
+        )
 
 
 def _check_identity(path: Path, found: dict, wanted: dict) -> None:
@@ -185,17 +217,20 @@ class SettingRecords:
         raise AttributeError(name)
 
 
-def setting_dir(setting: Setting, profile: str, out: Path | None = None) -> Path:
-    return (out if out is not None else RESULTS_DIR) / profile / setting.name
+def setting_dir(setting: Setting, profile: str, out: Path | None = None, world: str = "plausible") -> Path:
+    """``results/<profile>/<setting>`` in ``plausible`` (the committed layout), ``results/<world>/<profile>/<setting>``
+    in every other world."""
+    root = out if out is not None else RESULTS_DIR
+    return root / profile / setting.name if world == "plausible" else root / world / profile / setting.name
 
 
 def load_records(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
-                 check_code: bool = True) -> SettingRecords:
+                 check_code: bool = True, world: str = "plausible") -> SettingRecords:
     """Read the finished records of a setting; a missing, incomplete, corrupt or mismatched record is an error that
-    names its path. ``check_code=False`` reads records made by another code version (the committed reproduction)."""
-    setting = get_setting(setting) if isinstance(setting, str) else setting
+    names its path. ``check_code=False`` skips the behaviour-fingerprint check (reads records of older code)."""
+    setting = get_setting(setting, world) if isinstance(setting, str) else setting
     protocol = get_protocol(profile)
-    folder = setting_dir(setting, profile, out)
+    folder = setting_dir(setting, profile, out, world)
     meta_path, arrays_path = folder / "meta.json", folder / "records.npz"
     if not meta_path.exists() or not arrays_path.exists():
         raise RecordError(f"no finished records of setting {setting.name!r} (profile {profile!r}) in {folder}")
@@ -205,10 +240,9 @@ def load_records(setting: Setting | str, profile: str, out: Path | None = None, 
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt record {folder}: {error}") from error
-    wanted = _identity(setting, protocol, seed)
-    if not check_code:
-        wanted.pop("code_version")
-    _check_identity(meta_path, meta, wanted)
+    _check_identity(meta_path, meta, _identity(setting, protocol, seed, world))
+    if check_code:
+        _check_behaviour(meta_path, meta)
     runs, episodes = protocol.runs, protocol.episodes
     if "scores" not in arrays or arrays["scores"].shape != (runs, episodes):
         raise RecordError(f"corrupt record {arrays_path}: scores should have shape {(runs, episodes)}")
@@ -223,12 +257,14 @@ def _save_records(folder: Path, identity: dict, arrays: dict, extra: dict) -> No
     (folder / "meta.json").write_text(json.dumps({**identity, **extra}, indent=1, sort_keys=True) + "\n")
 
 
-def _random_records(setting: Setting, protocol: Protocol, seed: int, progress) -> dict:
+def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
     """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
     from famula_lib.env import ClockTableEnv
     from famula_lib.training import POSITION_BINS, env_seed, run_seed
+    from famula_lib.worlds import get_world
 
-    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode)
+    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
+                        params=get_world(world).params)
     R, E, T, B = protocol.runs, protocol.episodes, protocol.steps_per_episode, POSITION_BINS
     scores, returns = np.zeros((R, E)), np.zeros((R, E))
     positions = np.zeros((R, E, B, B), dtype=np.int64)
@@ -240,7 +276,7 @@ def _random_records(setting: Setting, protocol: Protocol, seed: int, progress) -
             moving = np.zeros(T, dtype=bool)
             for t, a in enumerate(rng.integers(6, size=T)):
                 x, y = env.world.fingertip.position  # the state acted in, as the learners record it
-                positions[r, e, min(int(x * sx), B - 1), min(int(y * sy), B - 1)] += 1
+                positions[r, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
                 _, reward, _, _, info = env.step(int(a))
                 moving[t] = info["moving"]
                 returns[r, e] += reward
@@ -253,7 +289,7 @@ def _random_records(setting: Setting, protocol: Protocol, seed: int, progress) -
 
 def run_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
                 progress: bool = True, checkpoint_dir: Path | None = None, compile: bool = False,
-                position: int = 0) -> SettingRecords:
+                position: int = 0, world: str = "plausible") -> SettingRecords:
     """Train (or load) every run of a setting under a profile, resumably.
 
     A finished setting is loaded, not run again. An interrupted one resumes from its last episode boundary (its
@@ -261,20 +297,23 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     checkpoints made by another setting, protocol, seed or code version are reported with their path, never reused
     or overwritten.
     """
-    setting = get_setting(setting) if isinstance(setting, str) else setting
+    setting = get_setting(setting, world) if isinstance(setting, str) else setting
     protocol = get_protocol(profile)
-    folder = setting_dir(setting, profile, out)
-    identity = _identity(setting, protocol, seed)
+    folder = setting_dir(setting, profile, out, world)
+    identity = _identity(setting, protocol, seed, world)
     if (folder / "meta.json").exists():
-        return load_records(setting, profile, out, seed)
+        return load_records(setting, profile, out, seed, world=world)
     ckpt_folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / profile
-    ckpt = ckpt_folder / f"{setting.name}.pt"
+    if world != "plausible":
+        ckpt_folder = ckpt_folder / world
+    ckpt = ckpt_folder / f"{setting.name}__seed{seed}.pt" if seed else ckpt_folder / f"{setting.name}.pt"
     start = time.perf_counter()
     bar = None
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=protocol.episodes, desc=f"{setting.name} [{profile}]", unit="episode", position=position,
+        bar = tqdm(total=protocol.episodes, desc=f"{setting.name} [{world}, {profile}]", unit="episode",
+                   position=position,
                    leave=True)
 
     def report(e: int, scores: np.ndarray) -> None:
@@ -284,28 +323,33 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
             bar.refresh()
 
     if not setting.learner:
-        arrays = _random_records(setting, protocol, seed, report)
+        arrays = _random_records(setting, protocol, seed, report, world)
         extra = {}
     else:
-        arrays, extra = _train_resumably(setting, protocol, seed, ckpt, identity, report, compile)
+        arrays, extra = _train_resumably(setting, protocol, seed, ckpt, identity, report, compile, world)
     wall = time.perf_counter() - start
     if bar is not None:
         bar.close()
     from famula_lib.notebook import code_version as git_commit
+    from famula_lib.provenance import parts_for_world
 
     _save_records(folder, identity, arrays,
-                  {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(), **extra})
+                  {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
+                   "behaviour": parts_for_world(world), **extra})
     if ckpt.exists():
         ckpt.unlink()  # the finished records supersede the checkpoint
-    return load_records(setting, profile, out, seed)
+    return load_records(setting, profile, out, seed, world=world)
 
 
-def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool):
+def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool,
+                     world: str = "plausible"):
     import torch
 
     from famula_lib.training import LockstepTrainer
+    from famula_lib.worlds import get_world
 
-    trainer = LockstepTrainer(setting.config(), {"n_rays": setting.n_rays, "rewards": setting.rewards},
+    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
+    trainer = LockstepTrainer(setting.config(), env_kwargs,
                               n_runs=protocol.runs, seed=seed, steps_per_episode=protocol.steps_per_episode,
                               eval_greedy=True, compile=compile)
     if ckpt.exists():
@@ -334,15 +378,16 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
 VARIANTS: dict[str, dict] = {
     "faithful": {},  # the paper's reading: replay of the last 1500 transitions
     "replay100k": {"replay_capacity": 100_000},  # an open choice that a pilot found to change learning most
+    "tf4": {"train_frequency": 4},  # one update every 4 steps (the first Table I's learner), for the map
 }
 """The open choices whose effect on the claims the sensitivity study measures (profile ``sensitivity``)."""
 
 
-def variant_setting(name: str, variant: str) -> Setting:
+def variant_setting(name: str, variant: str, world: str = "plausible") -> Setting:
     """A registered setting under one of :data:`VARIANTS` (``faithful`` is the setting itself)."""
     if variant not in VARIANTS:
         raise ValueError(f"unknown variant {variant!r}; valid variants are {sorted(VARIANTS)}")
-    base = get_setting(name)
+    base = get_setting(name, world)
     if not VARIANTS[variant]:
         return base
     return base.with_dqn(name=f"{name}__{variant}", **VARIANTS[variant])

@@ -222,7 +222,7 @@ class LockstepTrainer:
             if tracked:  # where the fingertip is, and whether it is near a hand, in the state acted in
                 for i, w in enumerate(worlds):
                     x, y = w.fingertip.position
-                    positions[i, min(int(x * sx), B - 1), min(int(y * sy), B - 1)] += 1
+                    positions[i, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
                     near[i] = min(w.surface_distance_to_hand(0), w.surface_distance_to_hand(1)) < NEAR_HAND
                 ent = entropy.numpy()
                 near_sum += np.where(near, ent, 0.0)

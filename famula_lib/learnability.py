@@ -1,0 +1,254 @@
+"""The learnability map (issue 8, notebook 08): the paper's learner along the fingertip-drive family of worlds, and
+the rule that chooses the world in which Table I is measured -- written down here before Table I runs there.
+
+**The map.** Every point of the family :data:`famula_lib.worlds.DRIVE_FORCES_MN` is trained on the map's own seed
+(:data:`MAP_SEED`, disjoint from Table I's seed 0) with the paper's literal learner (replay of the last 1500 steps, one
+update per environment step, :data:`famula_lib.experiment.PAPER_SETTINGS`):
+
+* stage 1, profile ``map`` (4 runs x 40 episodes): the paper's best setting and goal-derived reward alone at every
+  point; the random policy at every point; beside them, one update every 4 steps (variant ``tf4``) at 50 and 75 mN
+  and a replay of 100,000 (variant ``replay100k``) at 25, 50 and 75 mN;
+* stage 2, profile ``map_long`` (8 runs x 100 episodes, the issue's size), successive halving: the best setting at
+  every *eligible* point (random policy below 20 %) whose stage-1 score is *rising* -- the mean of episodes 31-40
+  exceeds that of episodes 11-20 (after the annealing) by more than :data:`RISING_MARGIN` points. A point that is
+  not rising keeps its stage-1 number: more episodes would not raise it.
+
+**The rule** (:func:`choose_world`). A point's number is its best-setting average in the train reading (the mean over
+runs of each run's mean training score over its last 10 episodes), from stage 2 where it ran, else from stage 1.
+Among the points whose random policy scores below :data:`RANDOM_CEILING` % (so that the paper's goal-only 38 % is not
+trivial there), the chosen world is the one whose number comes closest to the paper's 59 %. It calibrates one number
+of the paper; every other number of Table I in that world is a prediction. If no point gets the best setting above
+2x its random policy with the paper's replay of 1500, the rule refuses (:class:`NoLearnableWorld`), and the replay
+size becomes the next axis under the same rule, as a named deviation from the paper.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "MAP_SEED",
+    "PAPER_BEST_AVG",
+    "RANDOM_CEILING",
+    "MapPoint",
+    "MapTask",
+    "NoLearnableWorld",
+    "choose_world",
+    "is_rising",
+    "stage1_tasks",
+    "stage2_tasks",
+    "train_reading",
+]
+
+MAP_SEED = 100  # the map's seed; Table I uses seed 0, the old search 1000+
+PAPER_BEST_AVG = 59.0  # Table I, goal derived + tutoring + penalty (Boltzmann, L1): score_avg
+RANDOM_CEILING = 20.0  # %; a world where chance scores this much makes the paper's goal-only 38 % near trivial
+RISING_MARGIN = 1.0  # percentage points, episodes 31-40 over episodes 11-20
+LAST = 10  # the train reading: each run's mean over its last 10 episodes
+BEST, GOAL = "goal_tutoring_penalty", "goal"
+TF4_AT = (50.0, 75.0)
+REPLAY100K_AT = (25.0, 50.0, 75.0)
+CHOICE_FILE = "results/learnability/choice.json"
+
+
+class NoLearnableWorld(RuntimeError):
+    """No point of the family qualifies under the rule."""
+
+
+@dataclass(frozen=True)
+class MapTask:
+    """One training job of the map: a setting (under a variant) in a world, on a profile, with the map's seed."""
+
+    world: str
+    setting: str
+    profile: str
+    variant: str = "faithful"
+    seed: int = MAP_SEED
+
+    @property
+    def label(self) -> str:
+        v = "" if self.variant == "faithful" else f" [{self.variant}]"
+        return f"{self.world} {self.setting}{v} ({self.profile})"
+
+
+def train_reading(scores: np.ndarray, last: int = LAST) -> np.ndarray:
+    """Each run's mean training score over its last ``last`` episodes; ``scores`` is (runs, episodes)."""
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or scores.shape[1] < last:
+        raise ValueError(f"scores must be (runs, episodes >= {last}), got shape {scores.shape}")
+    return scores[:, -last:].mean(axis=1)
+
+
+def is_rising(scores: np.ndarray, margin: float = RISING_MARGIN) -> bool:
+    """Whether a stage-1 curve (runs, 40 episodes) still rises: mean of episodes 31-40 > mean of 11-20 + margin."""
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or scores.shape[1] < 40:
+        raise ValueError(f"scores must be (runs, >= 40 episodes), got shape {scores.shape}")
+    return float(scores[:, 30:40].mean() - scores[:, 10:20].mean()) > margin
+
+
+@dataclass(frozen=True)
+class MapPoint:
+    """What the rule needs of one point: its random policy's score and its best setting's number (both %)."""
+
+    world: str
+    random: float
+    best: float
+    stage: int = 1
+
+
+def choose_world(points: Sequence[MapPoint], target: float = PAPER_BEST_AVG, ceiling: float = RANDOM_CEILING) -> str:
+    """The rule: among the points whose random policy scores below ``ceiling``, the one whose best-setting number is
+    closest to ``target``; ties go to the weaker drive (the earlier point). Raises :class:`NoLearnableWorld` if no
+    eligible point gets its best setting above twice its random policy."""
+    eligible = [p for p in points if p.random < ceiling]
+    if not eligible:
+        raise NoLearnableWorld(f"no point has a random policy below {ceiling} %: {[p.world for p in points]}")
+    learnable = [p for p in eligible if p.best > 2 * p.random]
+    if not learnable:
+        raise NoLearnableWorld(
+            "no eligible point gets the best setting above 2x its random policy with the paper's replay of 1500 "
+            f"({', '.join(f'{p.world}: {p.best:.1f} vs {p.random:.1f}' for p in eligible)}): the replay size is "
+            "the next axis under the same rule")
+    return min(learnable, key=lambda p: abs(p.best - target)).world
+
+
+# --------------------------------------------------------------------------------------------------- the plan
+def stage1_tasks() -> list[MapTask]:
+    from famula_lib.worlds import DRIVE_FORCES_MN, drive_world_name
+
+    worlds = [drive_world_name(f) for f in DRIVE_FORCES_MN]
+    tasks = [MapTask(w, BEST, "map") for w in worlds]
+    tasks += [MapTask(w, "random", "map") for w in worlds]
+    tasks += [MapTask(w, GOAL, "map") for w in worlds]
+    tasks += [MapTask(drive_world_name(f), BEST, "map", "replay100k") for f in REPLAY100K_AT]
+    tasks += [MapTask(drive_world_name(f), BEST, "map", "tf4") for f in TF4_AT]
+    return tasks
+
+
+def _records(task: MapTask, out: Path | None = None):
+    from famula_lib.experiment import load_records, variant_setting
+
+    return load_records(variant_setting(task.setting, task.variant, task.world), task.profile, out, task.seed,
+                        world=task.world)
+
+
+def stage1_summary(out: Path | None = None) -> dict[str, dict]:
+    """Per world of the family: the stage-1 random score, best-setting number and whether it rises."""
+    from famula_lib.worlds import DRIVE_FORCES_MN, drive_world_name
+
+    summary = {}
+    for f in DRIVE_FORCES_MN:
+        w = drive_world_name(f)
+        best = _records(MapTask(w, BEST, "map"), out).scores
+        rnd = _records(MapTask(w, "random", "map"), out).scores
+        summary[w] = {"random": float(rnd.mean()), "best": float(train_reading(best).mean()),
+                      "rising": is_rising(best)}
+    return summary
+
+
+def stage2_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
+    """The best setting on ``map_long`` at every eligible point whose stage-1 curve rises."""
+    return [MapTask(w, BEST, "map_long") for w, s in summary.items() if s["random"] < RANDOM_CEILING and s["rising"]]
+
+
+def map_points(out: Path | None = None) -> list[MapPoint]:
+    """The rule's input from the records: stage 2 where it ran (and finished), else stage 1."""
+    from famula_lib.experiment import RecordError
+
+    points = []
+    for w, s in stage1_summary(out).items():
+        best, stage = s["best"], 1
+        try:
+            best, stage = float(train_reading(_records(MapTask(w, BEST, "map_long"), out).scores).mean()), 2
+        except RecordError:
+            pass
+        points.append(MapPoint(w, s["random"], best, stage))
+    return points
+
+
+# --------------------------------------------------------------------------------------------------- running
+def _run_task(task: MapTask, out: str | None, position: int) -> tuple[MapTask, float]:
+    import torch
+
+    from famula_lib.experiment import run_setting, variant_setting
+
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    run_setting(variant_setting(task.setting, task.variant, task.world), task.profile,
+                out=Path(out) if out else None, seed=task.seed, progress=True, position=position, world=task.world)
+    return task, time.perf_counter() - start
+
+
+def run_tasks(tasks: Sequence[MapTask], workers: int = 2, out: Path | None = None,
+              log: Path | None = None) -> dict[MapTask, float]:
+    """Run (or load) tasks on ``workers`` processes; each finished task's wall time goes to ``log``."""
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    seconds = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = [pool.submit(_run_task, t, str(out) if out else None, i % workers) for i, t in enumerate(tasks)]
+        for future in as_completed(futures):
+            task, s = future.result()
+            seconds[task] = s
+            if log is not None:
+                with open(log, "a") as fh:
+                    fh.write(json.dumps({"task": task.label, "seconds": round(s, 1),
+                                         "finished": time.strftime("%Y-%m-%d %H:%M:%S")}) + "\n")
+    return seconds
+
+
+def run_map(workers: int = 2, out: Path | None = None) -> str:
+    """Stage 1, stage 2 where the rule asks for it, then the rule; writes the choice and returns the chosen world."""
+    root = out if out is not None else Path("results")
+    (root / "learnability").mkdir(parents=True, exist_ok=True)
+    log = root / "learnability" / "tasks.log"
+    run_tasks(stage1_tasks(), workers, out, log)
+    summary = stage1_summary(out)
+    run_tasks(stage2_tasks(summary), workers, out, log)
+    points = map_points(out)
+    try:
+        chosen, reason = choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"
+    except NoLearnableWorld as error:
+        chosen, reason = None, str(error)
+    from famula_lib.notebook import code_version
+
+    (root / "learnability" / "choice.json").write_text(json.dumps({
+        "chosen_world": chosen, "reason": reason, "stage1": summary,
+        "points": [p.__dict__ for p in points], "git_commit": code_version(),
+        "rule": "famula_lib.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
+    }, indent=1) + "\n")
+    return chosen
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.learnability", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=["run", "plan"])
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        print(f"error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
+    if args.command == "plan":
+        for t in stage1_tasks():
+            print(t.label)
+        return 0
+    chosen = run_map(args.workers, args.out)
+    print(f"chosen world: {chosen}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
