@@ -176,46 +176,80 @@ def map_points(out: Path | None = None) -> list[MapPoint]:
 
 
 # --------------------------------------------------------------------------------------------------- running
-def _run_task(task: MapTask, out: str | None, position: int) -> tuple[MapTask, float]:
+def _setting(task: MapTask):
+    from famula_lib.experiment import variant_setting
+
+    return variant_setting(task.setting, task.variant, task.world)
+
+
+def _run_chain(groups: Sequence[Sequence[MapTask]], out: str | None, position: int, log: str | None) -> float:
+    """One process: each group in turn, as one lock-step batch (:func:`famula_lib.experiment.run_group`); a group of
+    random-policy tasks runs them one by one."""
     import torch
 
-    from famula_lib.experiment import run_setting, variant_setting
+    from famula_lib.experiment import run_group, run_setting
 
     torch.set_num_threads(1)
-    start = time.perf_counter()
-    run_setting(variant_setting(task.setting, task.variant, task.world), task.profile,
-                out=Path(out) if out else None, seed=task.seed, progress=True, position=position, world=task.world)
-    return task, time.perf_counter() - start
+    total = 0.0
+    for group in groups:
+        start = time.perf_counter()
+        outp = Path(out) if out else None
+        if all(t.setting == "random" for t in group):
+            for t in group:
+                run_setting(_setting(t), t.profile, out=outp, seed=t.seed, progress=False, world=t.world)
+        else:
+            run_group([(_setting(t), t.world) for t in group], group[0].profile, out=outp, seed=group[0].seed,
+                      position=position)
+        s = time.perf_counter() - start
+        total += s
+        if log is not None:
+            with open(log, "a") as fh:
+                fh.write(json.dumps({"tasks": [t.label for t in group], "seconds": round(s, 1),
+                                     "finished": time.strftime("%Y-%m-%d %H:%M:%S")}) + "\n")
+    return total
 
 
-def run_tasks(tasks: Sequence[MapTask], workers: int = 2, out: Path | None = None,
-              log: Path | None = None) -> dict[MapTask, float]:
-    """Run (or load) tasks on ``workers`` processes; each finished task's wall time goes to ``log``."""
+def run_chains(chains: Sequence[Sequence[Sequence[MapTask]]], out: Path | None = None,
+               log: Path | None = None) -> list[float]:
+    """Run several chains of groups, one process each (one core each); returns each chain's seconds."""
     import os
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import ProcessPoolExecutor
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
-    seconds = {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_run_task, t, str(out) if out else None, i % workers) for i, t in enumerate(tasks)]
-        for future in as_completed(futures):
-            task, s = future.result()
-            seconds[task] = s
-            if log is not None:
-                with open(log, "a") as fh:
-                    fh.write(json.dumps({"task": task.label, "seconds": round(s, 1),
-                                         "finished": time.strftime("%Y-%m-%d %H:%M:%S")}) + "\n")
-    return seconds
+    chains = [c for c in chains if c]
+    if not chains:
+        return []
+    with ProcessPoolExecutor(max_workers=len(chains)) as pool:
+        futures = [pool.submit(_run_chain, c, str(out) if out else None, i, str(log) if log else None)
+                   for i, c in enumerate(chains)]
+        return [f.result() for f in futures]
 
 
-def run_map(workers: int = 2, out: Path | None = None) -> str:
+def stage1_chains() -> list[list[list[MapTask]]]:
+    """Stage 1 on two processes: each group shares the learner's config (one batch of up to 24 runs)."""
+    tasks = stage1_tasks()
+
+    def pick(setting, variant):
+        return [t for t in tasks if t.setting == setting and t.variant == variant]
+
+    return [[pick(BEST, "faithful"), pick(BEST, "replay100k")],
+            [pick(GOAL, "faithful"), pick(BEST, "tf4"), pick("random", "faithful")]]
+
+
+def run_map(workers: int = 2, out: Path | None = None) -> str | None:
     """Stage 1, stage 2 where the rule asks for it, then the rule; writes the choice and returns the chosen world."""
     root = out if out is not None else Path("results")
     (root / "learnability").mkdir(parents=True, exist_ok=True)
     log = root / "learnability" / "tasks.log"
-    run_tasks(stage1_tasks(), workers, out, log)
+    chains = stage1_chains()
+    if workers == 1:
+        chains = [[g for c in chains for g in c]]
+    run_chains(chains, out, log)
     summary = stage1_summary(out)
-    run_tasks(stage2_tasks(summary), workers, out, log)
+    stage2 = stage2_tasks(summary)
+    half = (len(stage2) + 1) // 2
+    groups = [stage2[:half], stage2[half:]] if workers > 1 else [stage2]
+    run_chains([[g] for g in groups if g], out, log)
     points = map_points(out)
     try:
         chosen, reason = choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"

@@ -127,6 +127,9 @@ class LockstepTrainer:
         compile, target_cache: passed to :class:`~famula_lib.agent.DoubleDQN`.
         torch_threads: ``torch.set_num_threads`` for this process (default 1: the update's small matmuls do not scale
             over threads, and runs scale over processes instead); ``None`` leaves torch's setting alone.
+        env_factories: one factory per run instead of ``env_factory`` -- a *group* of tasks trained in one batch
+            (runs of several worlds or reward schemes that share the learner's config); ``run_ids`` may then repeat
+            (run 0 of one task beside run 0 of another): each run still equals itself trained alone.
         timings: a dict to accumulate seconds per phase into (``env``, ``act``, ``observe``, ``learn``, and within
             ``learn`` ``replay_sample`` and ``update``), or ``None``.
     """
@@ -145,6 +148,7 @@ class LockstepTrainer:
         target_cache: bool | None = None,
         timings: dict | None = None,
         torch_threads: int | None = 1,
+        env_factories: Sequence[Callable[[], object]] | None = None,
     ) -> None:
         if run_ids is None:
             if n_runs is None:
@@ -155,7 +159,10 @@ class LockstepTrainer:
         run_ids = [int(r) for r in run_ids]
         if n_runs is not None and n_runs != len(run_ids):
             raise ValueError(f"n_runs = {n_runs} does not match {len(run_ids)} run_ids")
-        if not run_ids or len(set(run_ids)) != len(run_ids) or min(run_ids) < 0:
+        if env_factories is not None and len(env_factories) != len(run_ids):
+            raise ValueError(f"env_factories needs one factory per run: {len(run_ids)} runs, {len(env_factories)} given")
+        distinct = env_factories is not None or len(set(run_ids)) == len(run_ids)  # one id per task of a group
+        if not run_ids or not distinct or min(run_ids) < 0:
             raise ValueError(f"run_ids must be distinct integers >= 0, at least one, got {run_ids}")
         if not isinstance(steps_per_episode, (int, np.integer)) or steps_per_episode < 1:
             raise ValueError(f"steps_per_episode must be an integer >= 1, got {steps_per_episode!r}")
@@ -163,9 +170,11 @@ class LockstepTrainer:
             torch.set_num_threads(int(torch_threads))
         self.config, self.seed, self.run_ids = config, int(seed), run_ids
         self.steps_per_episode, self.eval_greedy = int(steps_per_episode), bool(eval_greedy)
-        make = env_factory if env_factory is not None else _default_env_factory(env_kwargs or {}, steps_per_episode)
-        self.envs = [make() for _ in run_ids]
-        self.eval_envs = [make() for _ in run_ids] if eval_greedy else []
+        if env_factories is None:
+            make = env_factory if env_factory is not None else _default_env_factory(env_kwargs or {}, steps_per_episode)
+            env_factories = [make] * len(run_ids)
+        self.envs = [make() for make in env_factories]
+        self.eval_envs = [make() for make in env_factories] if eval_greedy else []
         obs, _ = self.envs[0].reset(seed=env_seed(self.seed, run_ids[0], 0))
         obs_dim = int(np.asarray(obs).shape[-1])
         n_actions = int(getattr(getattr(self.envs[0], "action_space", None), "n", 6))
