@@ -74,7 +74,7 @@ endif
 	@if [ "$(TORCH)" = cpu ] && $(PY) -m pip list --format=freeze 2>/dev/null | grep -i nvidia; then \
 	  echo "error: NVIDIA packages were installed into $(VENV) (above): the lock must pin the CPU build of torch" >&2; \
 	  exit 1; fi
-	@$(PY) -c 'import famula_lib.pipeline' || { echo "error: famula_lib does not import from $(VENV)" >&2; exit 1; }
+	@$(PY) -c 'import famula_lib.artifact.pipeline' || { echo "error: famula_lib does not import from $(VENV)" >&2; exit 1; }
 	@touch $(STAMP)
 	@echo "$(VENV) is up to date with $(LOCK)"
 
@@ -92,12 +92,12 @@ lock:
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
 	$(if $(ONLY),,$(PY) -m famula_lib train --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
-	$(PY) -m famula_lib.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
+	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
 	$(PY) -m pytest -p no:cacheprovider tests/
-	$(PY) -m famula_lib.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
+	$(PY) -m famula_lib.artifact.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
 	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \
 	  echo "$(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env $(BUILD)/nbval"; \
 	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env $(BUILD)/nbval; \

@@ -8,7 +8,7 @@ import time
 
 import numpy as np
 
-from famula_lib.env import ClockTableEnv
+from famula_lib.world.env import ClockTableEnv
 
 
 def per_step_us(n_rays: int, steps: int = 30_000, repeats: int = 3) -> float:

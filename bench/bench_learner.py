@@ -6,8 +6,8 @@ Usage (from the repository root)::
     .venv/bin/python bench/bench_learner.py --no-compile     # the eager fallback
     .venv/bin/python bench/bench_learner.py --steps 1500 --repeats 3
 
-Each measurement runs the real training loop (:class:`famula_lib.training.LockstepTrainer` on
-``famula/ClockTable-v0``, all rewards, the default :class:`~famula_lib.agent.DQNConfig`: Double DQN, Boltzmann,
+Each measurement runs the real training loop (:class:`famula_lib.learner.training.LockstepTrainer` on
+``famula/ClockTable-v0``, all rewards, the default :class:`~famula_lib.learner.agent.DQNConfig`: Double DQN, Boltzmann,
 L1, replay 1500, one update per environment step): a first episode warms up (and compiles), then ``--repeats``
 episodes of ``--steps`` steps are timed and the best is reported (the machine is shared; the best is the least
 disturbed). The naive loop is one run written the textbook way (an ``nn.Module``, autograd, ``torch.optim.Adam``);
@@ -28,22 +28,22 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import torch
 
-from famula_lib.agent import DQNConfig, compile_available
-from famula_lib.training import LockstepTrainer
+from famula_lib.learner.agent import DQNConfig, compile_available
+from famula_lib.learner.training import LockstepTrainer
 
 PHASES = ("env", "act", "observe", "learn", "replay_sample", "update")
 
 
 def measure_textbook(steps: int, repeats: int, replay: int, env_kwargs: dict) -> float:
-    """The naive way: one run, one ``nn.Module`` (:class:`famula_lib.network.QNetwork`), autograd and
+    """The naive way: one run, one ``nn.Module`` (:class:`famula_lib.learner.network.QNetwork`), autograd and
     ``torch.optim.Adam``, a numpy replay, one update per step -- the same maths (eq. 5, Huber, L1 on the mean
     |theta|, Boltzmann) written plainly. Returns the best env steps/s over ``repeats`` episodes."""
     import copy
 
     import numpy as np
 
-    from famula_lib.env import ClockTableEnv
-    from famula_lib.network import QNetwork
+    from famula_lib.learner.network import QNetwork
+    from famula_lib.world.env import ClockTableEnv
 
     c = DQNConfig(replay_capacity=replay)
     env = ClockTableEnv(**env_kwargs, max_steps=steps)

@@ -45,12 +45,12 @@
 profile = "quick"  # smoke | quick | full
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str)  # stops on an unknown or ill-typed parameter
 
 # %%
-from famula_lib.experiment import PROFILES
+from famula_lib.experiments.experiment import PROFILES
 
 for name, protocol in PROFILES.items():
     marker = "  <- this run" if name == profile else ""
@@ -61,6 +61,6 @@ for name, protocol in PROFILES.items():
 # ## Provenance
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

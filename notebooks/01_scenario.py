@@ -5,16 +5,16 @@
 # > the table in front of the robot. [...] we placed a complex object with rich physical dynamics in the center of the
 # > simulated table. The object was modeled after a real toy clock."* (Section II)
 #
-# This notebook builds that world (`famula_lib/clock.py`, `famula_lib/env.py`), shows it, measures the physical
+# This notebook builds that world (`famula_lib/world/clock.py`, `famula_lib/world/env.py`), shows it, measures the physical
 # properties the paper names (static friction, the law of the lever, inertia that keeps a pushed hand turning), and
 # calibrates its difficulty with two reference policies **before any learning**.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: how many calibration episodes (see famula_lib/experiment.py)
+profile = "quick"  # smoke | quick | full: how many calibration episodes (see famula_lib/experiments/experiment.py)
 seed = 0  # first seed of the calibration episodes
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int)  # stops on an unknown or ill-typed parameter
 
@@ -25,12 +25,12 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.clock import ClockParams, ClockWorld
-from famula_lib.env import ClockTableEnv
-from famula_lib.experiment import get_protocol
-from famula_lib.plots import coast_figure, figure_path, lever_figure, save_rollout_gif, scene_figure, scores_figure
-from famula_lib.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
-from famula_lib.properties import coast_down_steps, coast_trace, impulse_threshold, push_force_threshold
+from famula_lib.world.clock import ClockParams, ClockWorld
+from famula_lib.world.env import ClockTableEnv
+from famula_lib.experiments.experiment import get_protocol
+from famula_lib.experiments.plots import coast_figure, figure_path, lever_figure, save_rollout_gif, scene_figure, scores_figure
+from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
+from famula_lib.world.properties import coast_down_steps, coast_trace, impulse_threshold, push_force_threshold
 
 protocol = get_protocol(profile)
 P = ClockParams()
@@ -156,6 +156,6 @@ print("saved", gif.relative_to(gif.parents[2]) if profile != "full" else gif.nam
 # ## Provenance
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

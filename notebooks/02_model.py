@@ -9,15 +9,15 @@
 # Q (eq. 2) and a **policy** that acts on Q (eqs. 9 and 10 of Section V-B). This notebook shows each of them on
 # recorded episodes of the clock table: the return of a scripted episode, the Q-values that an untrained and a briefly
 # trained network give its states, the action distributions of the two policies, and the four reward terms of
-# Section V-A firing along one rollout. The code lives in `famula_lib/analysis.py` (tested in
-# `tests/test_analysis.py`), the learner in `famula_lib/agent.py`.
+# Section V-A firing along one rollout. The code lives in `famula_lib/experiments/analysis.py` (tested in
+# `tests/test_analysis.py`), the learner in `famula_lib/learner/agent.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: episode length and how long the network is trained (famula_lib/analysis.py)
+profile = "quick"  # smoke | quick | full: episode length and how long the network is trained (famula_lib/experiments/analysis.py)
 seed = 0  # seed of the recorded episodes and of the trained network
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int)  # stops on an unknown or ill-typed parameter
 
@@ -26,7 +26,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from famula_lib.analysis import (
+from famula_lib.experiments.analysis import (
     EVENT_NAMES,
     constant_policy,
     discounted_return,
@@ -41,12 +41,12 @@ from famula_lib.analysis import (
     train_briefly,
     untrained_agent,
 )
-from famula_lib.env import ClockTableEnv
-from famula_lib.experiment import BEST, get_setting
-from famula_lib.exploration import Exploration, q_entropy
-from famula_lib.plots import figure_path
-from famula_lib.policies import RandomPolicy, ScriptedPolicy
-from famula_lib.rewards import RewardParams
+from famula_lib.world.env import ClockTableEnv
+from famula_lib.experiments.experiment import BEST, get_setting
+from famula_lib.learner.exploration import Exploration, q_entropy
+from famula_lib.experiments.plots import figure_path
+from famula_lib.world.policies import RandomPolicy, ScriptedPolicy
+from famula_lib.world.rewards import RewardParams
 
 size = model_study_size(profile)
 setting = get_setting(BEST)  # the paper's best configuration, as notebooks 04-07 train it
@@ -212,7 +212,7 @@ plt.show()
 # > rewards are given when the robot tries to leave its operating area on the table (r = -1) or when the robot stalls
 # > for more than 10 time-steps (r = -0.15)."*
 #
-# `famula_lib/rewards.py` defines each (the paper leaves open what "moves towards" and "stalls" mean; the module's
+# `famula_lib/world/rewards.py` defines each (the paper leaves open what "moves towards" and "stalls" mean; the module's
 # docstring gives our reading). One rollout in four phases provokes all four terms: the scripted policy (goal and
 # tutoring), random actions, a constant push along +x into the right-hand boundary (boundary penalty) and doing
 # nothing (stall penalty).
@@ -264,6 +264,6 @@ plt.show()
 # ## Provenance
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

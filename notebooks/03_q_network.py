@@ -13,14 +13,14 @@
 #   negative"*.
 #
 # Its numbers go to `results/<profile>/q_network.json`, which notebook 07 reads to judge both claims. The learner is
-# `famula_lib/agent.py`, the network `famula_lib/network.py`, the measurements `famula_lib/analysis.py`.
+# `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/analysis.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: runs x episodes of each trained agent (famula_lib/analysis.py)
+profile = "quick"  # smoke | quick | full: runs x episodes of each trained agent (famula_lib/experiments/analysis.py)
 seed = 0  # the runs' seeds derive from it; every agent below uses the same ones
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int)  # stops on an unknown or ill-typed parameter
 
@@ -30,7 +30,7 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.analysis import (
+from famula_lib.experiments.analysis import (
     greedy_value_drift,
     layer_table,
     q_network_results_path,
@@ -41,10 +41,10 @@ from famula_lib.analysis import (
     value_horizon,
     write_results,
 )
-from famula_lib.experiment import BEST, get_setting
-from famula_lib.network import QNetwork, parameter_count
-from famula_lib.notebook import code_version
-from famula_lib.plots import figure_path
+from famula_lib.experiments.experiment import BEST, get_setting
+from famula_lib.learner.network import QNetwork, parameter_count
+from famula_lib.artifact.notebook import code_version
+from famula_lib.experiments.plots import figure_path
 
 size = q_network_study_size(profile)
 setting = get_setting(BEST)  # the paper's best configuration, as notebooks 04-07 train it
@@ -68,7 +68,7 @@ print(f"each agent: {size.runs} runs x {size.episodes} episodes x {size.steps_pe
 # f_{ReLU}(x) = \max(0, x) \quad (7)$$
 #
 # The input is *"normalized to zero mean and unit variance with per-batch normalization"*: a training batch with its
-# own statistics, a single state (when acting) with their running average (`famula_lib/network.py` gives the details
+# own statistics, a single state (when acting) with their running average (`famula_lib/learner/network.py` gives the details
 # the paper leaves open). Q(s, . ; theta) gives all 6 actions' values in one pass.
 
 # %%
@@ -82,10 +82,10 @@ print(f"{'total':22s}{'':8s}{'':9s}  {'':30s}{parameter_count(10):11,d}")
 # %% [markdown]
 # ## Training the agents, briefly
 #
-# Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/training.py`), all with the same seeds,
+# Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/learner/training.py`), all with the same seeds,
 # hence the same initial weights and the same first episode, and all in the paper's best setting as the Table I runs
 # of notebooks 04-07 train it (all rewards, Boltzmann exploration, L1, replay of 1500, batches of 32, one update every
-# 4 steps: `famula_lib/experiment.py`) but for one change each:
+# 4 steps: `famula_lib/experiments/experiment.py`) but for one change each:
 #
 # | agent | target | activation |
 # |---|---|---|
@@ -217,7 +217,7 @@ plt.show()
 # > as time-series in reinforcement learning by storing samples in a fixed-size buffer and training on random (mostly
 # > non-successive) subsamples."*
 #
-# Each run has its own ring buffer (`famula_lib/replay.py`). Below, the ages of the transitions that 200 batches of
+# Each run has its own ring buffer (`famula_lib/learner/replay.py`). Below, the ages of the transitions that 200 batches of
 # 32 draw from the `elu` agent's buffer at the end of training: uniform over the last 1500 steps (2.5 minutes of play),
 # and how often two transitions of one batch are successive time-steps.
 
@@ -293,7 +293,7 @@ plt.show()
 # ## The numbers for the report
 #
 # Notebook 07 reports claims C2 and C3 from this file, with the sizes and the code version that made them. The
-# verdicts follow the report's rule for a claimed direction (`famula_lib/report.py`): *reproduced* when the 95 %
+# verdicts follow the report's rule for a claimed direction (`famula_lib/experiments/report.py`): *reproduced* when the 95 %
 # bootstrap interval of the per-run difference excludes 0 on the claimed side, *not reproduced* when it excludes 0 on
 # the other, *inconclusive* otherwise.
 #
@@ -319,6 +319,6 @@ for key in ("c2", "c3", "c3_greedy"):
 # ## Provenance
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

@@ -10,7 +10,7 @@
 # > with small tutoring rewards improves the performance of the learned models significantly and achieves the highest
 # > maximum score of all models. [...] the average score [...] is best when all three reward signals are combined."*
 #
-# The three settings differ only in their reward signals (`famula_lib/rewards.py`; "towards" and "stalled" are
+# The three settings differ only in their reward signals (`famula_lib/world/rewards.py`; "towards" and "stalled" are
 # defined there); all use Boltzmann exploration and L1 regularisation, the paper's best configuration. Each is trained
 # under the profile's protocol (the paper: 25 runs x 100 episodes x 1500 steps), or loaded when its records exist.
 
@@ -19,7 +19,7 @@ profile = "quick"  # smoke | quick | full
 seed = 0  # the settings' seed; every run's streams derive from (seed, run)
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int)
 
@@ -27,9 +27,9 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import figure_path, section_curves
-from famula_lib.report import section_tables
+from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.plots import figure_path, section_curves
+from famula_lib.experiments.report import section_tables
 
 protocol = get_protocol(profile)
 names = ["goal", "goal_tutoring", "goal_tutoring_penalty", "random"]
@@ -60,7 +60,7 @@ display(Markdown(tables["table"]))
 # %% [markdown]
 # ## The paper's claims against our runs
 #
-# Verdict rules (`famula_lib/report.py`): *reproduced* when our 95 % bootstrap interval of the difference excludes 0
+# Verdict rules (`famula_lib/experiments/report.py`): *reproduced* when our 95 % bootstrap interval of the difference excludes 0
 # on the paper's side and reaches the paper's difference; *direction only* when it excludes 0 on the paper's side but
 # falls short of the paper's difference; *not reproduced* when it excludes 0 on the other side or excludes the paper's
 # own difference; *inconclusive* otherwise.
@@ -71,6 +71,6 @@ for measure in ("train", "greedy"):
     display(Markdown(tables[measure]))
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

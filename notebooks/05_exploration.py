@@ -4,7 +4,7 @@
 # > *"The exploration factor epsilon is initially set to 1 and linearly decays to 0.01 within the first 10 episodes
 # > of training."* Boltzmann exploration (eq. 10) draws actions from softmax((Q - Q_max) / T), T annealed over the
 # > first 10 episodes. The printed eq. 10 puts the division by T outside the exponential, which would make the
-# > temperature cancel out; we read it as the softmax with temperature (`famula_lib/exploration.py`).
+# > temperature cancel out; we read it as the softmax with temperature (`famula_lib/learner/exploration.py`).
 #
 # > *"the Boltzmann exploration scheme clearly outperforms the epsilon-greedy exploration strategy in this setting.
 # > One observation from visually inspecting the simulation is that epsilon-greedy explores only a limited area of the
@@ -15,7 +15,7 @@ profile = "quick"  # smoke | quick | full
 seed = 0
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int)
 
@@ -23,9 +23,9 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import figure_path, heatmap_figure, section_curves
-from famula_lib.report import coverage, coverage_claim, section_tables
+from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.plots import figure_path, heatmap_figure, section_curves
+from famula_lib.experiments.report import coverage, coverage_claim, section_tables
 
 protocol = get_protocol(profile)
 names = ["goal_tutoring_penalty", "epsilon_greedy", "random"]
@@ -66,6 +66,6 @@ print(f"C8 epsilon-greedy minus Boltzmann coverage: {c8.difference:+.3f} [{c8.ci
       f" -> {v8} (paper: epsilon-greedy explores a more limited area)")
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

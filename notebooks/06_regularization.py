@@ -7,7 +7,7 @@
 # > the robot drastically."*
 #
 # L1 here is lambda = 0.1 times the *mean* |theta| over all weights and biases (0.1 times their sum, ~38,900 terms,
-# crushes the network within one episode; see `famula_lib/agent.py`). L2 is 0.1 times the mean theta^2. Dropout
+# crushes the network within one episode; see `famula_lib/learner/agent.py`). L2 is 0.1 times the mean theta^2. Dropout
 # drops hidden units with probability 0.5 during training updates.
 #
 # The paper measures the "differentiation" of Q-values by the entropy of softmax(Q) (eq. 11): low entropy, clear
@@ -19,7 +19,7 @@ profile = "quick"  # smoke | quick | full
 seed = 0
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int)
 
@@ -27,9 +27,9 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiment import get_protocol, run_setting
-from famula_lib.plots import entropy_figure, figure_path, section_curves
-from famula_lib.report import entropy_claim, run_means, section_tables
+from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.plots import entropy_figure, figure_path, section_curves
+from famula_lib.experiments.report import entropy_claim, run_means, section_tables
 
 protocol = get_protocol(profile)
 names = ["goal_tutoring_penalty", "no_regularization", "l2", "dropout"]
@@ -66,6 +66,6 @@ print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:
       f" -> {v9} (paper: L1 sharpens Q-values in opportunistic states)")
 
 # %%
-from famula_lib.notebook import provenance
+from famula_lib.artifact.notebook import provenance
 
 provenance(profile)

@@ -19,7 +19,7 @@ seed = 0
 last = 10  # a run's Table I score: the mean of its last `last` episodes
 
 # %%
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 params = check_parameters(globals(), profile=str, seed=int, last=int)
 
@@ -30,7 +30,7 @@ import time
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiment import (
+from famula_lib.experiments.experiment import (
     BEST,
     REPO_ROOT,
     RESULTS_DIR,
@@ -41,10 +41,10 @@ from famula_lib.experiment import (
     run_setting,
     variant_setting,
 )
-from famula_lib.notebook import provenance
-from famula_lib.plots import figure_path, learning_curve_figure
-from famula_lib.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
-from famula_lib.report import (
+from famula_lib.artifact.notebook import provenance
+from famula_lib.experiments.plots import figure_path, learning_curve_figure
+from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
+from famula_lib.experiments.report import (
     CLAIMS_HEADER,
     TABLE_I_HEADER,
     claims_rows,
@@ -114,7 +114,7 @@ for variant, recs in sensitivity.items():
 # position histograms and Q-value entropies (notebooks 05 and 06).
 
 # %%
-from famula_lib.report import coverage_claim, entropy_claim  # noqa: E402
+from famula_lib.experiments.report import coverage_claim, entropy_claim  # noqa: E402
 
 extra = []
 qn_path = RESULTS_DIR / profile / "q_network.json"

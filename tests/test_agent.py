@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.agent import (
+from famula_lib.learner.agent import (
     DoubleDQN,
     DQNConfig,
     StackedAdam,
@@ -18,7 +18,7 @@ from famula_lib.agent import (
     regularisation_penalty,
     td_loss,
 )
-from famula_lib.network import StackedQNetwork
+from famula_lib.learner.network import StackedQNetwork
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
 

@@ -1,4 +1,4 @@
-"""famula_lib.analysis: the measurements of notebooks 02 (Section III) and 03 (Section IV), on tiny inputs."""
+"""famula_lib.experiments.analysis: the measurements of notebooks 02 (Section III) and 03 (Section IV), on tiny inputs."""
 
 import json
 import math
@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib import analysis as an
-from famula_lib.agent import DQNConfig
-from famula_lib.env import NOTHING, ClockTableEnv
-from famula_lib.network import StackedQNetwork, dead_unit_fraction, parameter_count
-from famula_lib.policies import ScriptedPolicy
+from famula_lib.experiments import analysis as an
+from famula_lib.learner.agent import DQNConfig
+from famula_lib.learner.network import StackedQNetwork, dead_unit_fraction, parameter_count
+from famula_lib.world.env import NOTHING, ClockTableEnv
+from famula_lib.world.policies import ScriptedPolicy
 
 torch.set_num_threads(1)
 
@@ -196,7 +196,7 @@ def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
 
 # ------------------------------------------------------------------------------------------- results file
 def test_results_path_and_round_trip(tmp_path):
-    from famula_lib.experiment import RESULTS_DIR
+    from famula_lib.experiments.experiment import RESULTS_DIR
 
     assert an.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
     path = an.q_network_results_path("smoke", root=tmp_path)

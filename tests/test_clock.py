@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from famula_lib.clock import ClockParams, ClockWorld, _ray_capsule
-from famula_lib.properties import (
+from famula_lib.world.clock import ClockParams, ClockWorld, _ray_capsule
+from famula_lib.world.properties import (
     coast_down_steps,
     impulse_threshold,
     push_force_threshold,

@@ -2,8 +2,8 @@
 
 import pytest
 
-from famula_lib.experiment import REPO_ROOT, RESULTS_DIR, SETTINGS, load_records
-from famula_lib.report import TABLE_I_HEADER, markdown_table, table_i_rows
+from famula_lib.experiments.experiment import REPO_ROOT, RESULTS_DIR, SETTINGS, load_records
+from famula_lib.experiments.report import TABLE_I_HEADER, markdown_table, table_i_rows
 
 FULL = RESULTS_DIR / "full"
 

@@ -9,9 +9,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import famula_lib  # noqa: F401  (registers famula/ClockTable-v0)
-from famula_lib.clock import ClockParams
-from famula_lib.env import NOTHING, ClockTableEnv, episode_score
-from famula_lib.rewards import RewardParams
+from famula_lib.world.clock import ClockParams
+from famula_lib.world.env import NOTHING, ClockTableEnv, episode_score
+from famula_lib.world.rewards import RewardParams
 
 P = ClockParams()
 CX, CY = P.centre

@@ -7,9 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from famula_lib import experiment
-from famula_lib.experiment import SETTINGS, RecordError, get_setting, load_records, run_setting
-from famula_lib.training import LockstepTrainer
+from famula_lib.experiments import experiment
+from famula_lib.experiments.experiment import SETTINGS, RecordError, get_setting, load_records, run_setting
+from famula_lib.learner.training import LockstepTrainer
 
 BEST = experiment.BEST
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.exploration import (
+from famula_lib.learner.exploration import (
     Exploration,
     boltzmann_probs,
     epsilon_greedy_probs,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.network import (
+from famula_lib.learner.network import (
     QNetwork,
     StackedQNetwork,
     activation_grad,

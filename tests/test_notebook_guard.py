@@ -1,11 +1,11 @@
-"""famula_lib.notebook.check_parameters: the notebooks' own guard against unknown and ill-typed parameters."""
+"""famula_lib.artifact.notebook.check_parameters: the notebooks' own guard against unknown and ill-typed parameters."""
 
 import math
 import sys
 
 import pytest
 
-from famula_lib.notebook import check_parameters
+from famula_lib.artifact.notebook import check_parameters
 
 
 def kernel_namespace(**values):
@@ -96,14 +96,14 @@ def test_in_a_real_kernel_namespace(tmp_path, monkeypatch):
 
     shell = InteractiveShell.instance()
     try:
-        shell.run_cell("import math\nfrom famula_lib.notebook import check_parameters\nprofile = 'smoke'")
+        shell.run_cell("import math\nfrom famula_lib.artifact.notebook import check_parameters\nprofile = 'smoke'")
         assert check_parameters(shell.user_ns, profile=str) == {"profile": "smoke"}
     finally:
         InteractiveShell.clear_instance()
 
 
 def test_provenance_names_profile_commit_and_wall_time(capsys):
-    from famula_lib.notebook import code_version, provenance
+    from famula_lib.artifact.notebook import code_version, provenance
 
     line = provenance("smoke")
     assert line.startswith("profile smoke | code ") and "wall time" in line

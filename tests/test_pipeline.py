@@ -1,4 +1,4 @@
-"""famula_lib.pipeline: parameter checks before execution, headless execution, nbval preparation."""
+"""famula_lib.artifact.pipeline: parameter checks before execution, headless execution, nbval preparation."""
 
 import json
 import sys
@@ -7,8 +7,8 @@ import textwrap
 import nbformat
 import pytest
 
-from famula_lib import pipeline
-from famula_lib.pipeline import NotebookError, ParameterError, ParameterTypeError
+from famula_lib.artifact import pipeline
+from famula_lib.artifact.pipeline import NotebookError, ParameterError, ParameterTypeError
 
 SOURCE = textwrap.dedent(
     """\
@@ -18,7 +18,7 @@ SOURCE = textwrap.dedent(
     # %%
     import sys
 
-    from famula_lib.notebook import check_parameters
+    from famula_lib.artifact.notebook import check_parameters
 
     # %% tags=["parameters"]
     profile = "quick"  # the protocol's size
@@ -35,7 +35,7 @@ SOURCE = textwrap.dedent(
 
 @pytest.fixture(autouse=True)
 def no_profile_registry(monkeypatch):
-    """These tests are about the pipeline, not about famula_lib.experiment's profiles."""
+    """These tests are about the pipeline, not about famula_lib.experiments.experiment's profiles."""
     monkeypatch.setattr(pipeline, "known_profiles", lambda: None)
 
 

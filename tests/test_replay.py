@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.replay import BatchedReplay
+from famula_lib.learner.replay import BatchedReplay
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
 

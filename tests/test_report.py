@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from famula_lib.report import Comparison, compare, markdown_table, run_scores, table_row, verdict
+from famula_lib.experiments.report import Comparison, compare, markdown_table, run_scores, table_row, verdict
 
 
 def test_run_scores_average_the_last_episodes():
@@ -43,7 +43,7 @@ def test_markdown_table():
 
 
 def test_claims_are_judged_from_records_and_missing_settings_say_so():
-    from famula_lib.report import TABLE_CLAIMS, Claim, claim_verdict, judge_claims, table_i
+    from famula_lib.experiments.report import TABLE_CLAIMS, Claim, claim_verdict, judge_claims, table_i
 
     rng = np.random.default_rng(1)
     scores = {"goal": rng.normal(20, 2, (25, 100)), "goal_tutoring": rng.normal(40, 2, (25, 100))}
@@ -59,7 +59,7 @@ def test_claims_are_judged_from_records_and_missing_settings_say_so():
 
 
 def test_coverage_counts_visited_cells_of_the_first_episodes():
-    from famula_lib.report import coverage
+    from famula_lib.experiments.report import coverage
 
     p = np.zeros((2, 20, 4, 4))
     p[0, 0, 0, 0] = 5
@@ -69,7 +69,7 @@ def test_coverage_counts_visited_cells_of_the_first_episodes():
 
 
 def test_missing_values_give_no_verdict_instead_of_a_false_one():
-    from famula_lib.report import direction_verdict, run_means
+    from famula_lib.experiments.report import direction_verdict, run_means
 
     empty = compare(np.zeros(0), np.ones(3))
     assert verdict(empty, 5.0) == "no data" and direction_verdict(empty, -1) == "no data"
@@ -84,8 +84,8 @@ class _FakeRecords:
 
 
 def test_section_tables_and_the_claims_outside_table_i():
-    from famula_lib.experiment import get_setting
-    from famula_lib.report import coverage_claim, entropy_claim, section_tables
+    from famula_lib.experiments.experiment import get_setting
+    from famula_lib.experiments.report import coverage_claim, entropy_claim, section_tables
 
     rng = np.random.default_rng(2)
     recs = {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (6, 12)))

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.agent import DQNConfig
-from famula_lib.training import LockstepTrainer, env_seed, eval_seed, run_seed, train
+from famula_lib.learner.agent import DQNConfig
+from famula_lib.learner.training import LockstepTrainer, env_seed, eval_seed, run_seed, train
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
 
@@ -110,7 +110,7 @@ ALL_REWARDS = {"n_rays": 5, "rewards": ("goal", "tutoring", "penalty")}
 
 def _random_policy_scores(seed, run_ids, episodes, steps):
     """The paper's score of a uniformly random policy on the same environment starts as training's."""
-    from famula_lib.env import ClockTableEnv
+    from famula_lib.world.env import ClockTableEnv
 
     out = []
     for r in run_ids:

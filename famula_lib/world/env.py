@@ -7,7 +7,7 @@
   concatenated, ``s_t = o_{t-1} (+) o_t``, a float32 vector of length ``2 * n_rays``. At reset ``o_{-1} = o_0``.
   The paper says 10 rays in Fig. 2 and 5 in Fig. 3 (whose 10 inputs are 2 frames x 5 rays); we take 5 by default.
 * **Episodes**: ``max_steps`` = 1500 time-steps of ``ClockParams.step_duration`` seconds, ended by truncation.
-* **Rewards**: see :mod:`famula_lib.rewards`; the ``rewards`` argument switches terms on.
+* **Rewards**: see :mod:`famula_lib.world.rewards`; the ``rewards`` argument switches terms on.
 * **Score** (Section V): :func:`episode_score`, the percentage of an episode's steps in which a hand moved.
 """
 
@@ -21,8 +21,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from famula_lib.clock import ClockParams, ClockWorld
-from famula_lib.rewards import REWARD_TERMS, RewardEvents, RewardParams, normalise_terms, reward_from_events
+from famula_lib.world.clock import ClockParams, ClockWorld
+from famula_lib.world.rewards import REWARD_TERMS, RewardEvents, RewardParams, normalise_terms, reward_from_events
 
 __all__ = ["ACTION_ANGLES_DEG", "ENV_ID", "NOTHING", "N_ACTIONS", "ClockTableEnv", "episode_score"]
 
@@ -49,8 +49,8 @@ class ClockTableEnv(gym.Env):
         n_rays: rays per distance scan (>= 1); the observation has ``2 * n_rays`` entries.
         rewards: which reward signals are on, any of ``("goal", "tutoring", "penalty")``.
         max_steps: time-steps per episode (the paper: 1500).
-        params: the physical world's constants (:class:`~famula_lib.clock.ClockParams`).
-        reward_params: magnitudes and definitions of the rewards (:class:`~famula_lib.rewards.RewardParams`).
+        params: the physical world's constants (:class:`~famula_lib.world.clock.ClockParams`).
+        reward_params: magnitudes and definitions of the rewards (:class:`~famula_lib.world.rewards.RewardParams`).
         render_mode: ``None`` or ``"rgb_array"`` (the scene with the scan rays drawn).
     """
 
@@ -171,6 +171,6 @@ class ClockTableEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gymnasium.make")
             return None
-        from famula_lib.render import render_scene
+        from famula_lib.world.render import render_scene
 
         return render_scene(self.world, self._scan)

@@ -7,7 +7,7 @@ profile. Each candidate is an ordinary setting run (resumable, records under ``r
 the mean training score over the candidate's runs and last 5 episodes. The world's physical constants are never
 searched.
 
-    python -m famula_lib.search --candidates 12 --workers 2
+    python -m famula_lib.experiments.search --candidates 12 --workers 2
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiment import BEST, RESULTS_DIR, Setting, get_setting, load_records, run_setting
+from famula_lib.experiments.experiment import BEST, RESULTS_DIR, Setting, get_setting, load_records, run_setting
 
 __all__ = ["GRID", "SEARCH_SEED", "candidate_setting", "candidates", "run_search", "summarise"]
 
@@ -89,7 +89,7 @@ def summarise(points: Sequence[dict], out: Path | None = None) -> list[dict]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m famula_lib.search", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.search", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--candidates", type=int, default=12)
     parser.add_argument("--workers", type=int, default=1)

@@ -15,13 +15,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from famula_lib.clock import ClockWorld
-from famula_lib.env import ACTION_ANGLES_DEG, ClockTableEnv
-from famula_lib.render import render_scene
+from famula_lib.world.clock import ClockWorld
+from famula_lib.world.env import ACTION_ANGLES_DEG, ClockTableEnv
+from famula_lib.world.render import render_scene
 
 __all__ = ["REPO_ROOT", "coast_figure", "figure_path", "lever_figure", "save_rollout_gif", "scene_figure", "scores_figure"]
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def figure_path(name: str, profile: str, root: Path | None = None) -> Path:

@@ -44,7 +44,7 @@ PROFILES: dict[str, Protocol] = {
     "smoke": Protocol("smoke", runs=2, episodes=2, steps_per_episode=100, calibration_episodes=2),
     "quick": Protocol("quick", runs=5, episodes=10, steps_per_episode=1500, calibration_episodes=5),
     "full": Protocol("full", runs=25, episodes=100, steps_per_episode=1500, calibration_episodes=25),
-    # the hyperparameter search (famula_lib/search.py) and the sensitivity study: smaller, on their own seeds
+    # the hyperparameter search (famula_lib/experiments/search.py) and the sensitivity study: smaller, on their own seeds
     "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
     "sensitivity": Protocol("sensitivity", runs=6, episodes=12, steps_per_episode=1500, calibration_episodes=5),
     # the learnability map (notebook 08), on its own seed (MAP_SEED): every point first, the longer one where needed
@@ -83,7 +83,7 @@ class Setting:
 
     def config(self, **overrides):
         """The DQNConfig of this setting (``overrides`` first applied, then the setting's own changes win)."""
-        from famula_lib.agent import DQNConfig
+        from famula_lib.learner.agent import DQNConfig
 
         return DQNConfig().replace(**{**overrides, **dict(self.dqn)})
 
@@ -101,7 +101,7 @@ class Setting:
 
 
 TUNED: tuple[tuple[str, object], ...] = (("train_frequency", 4),)
-"""The learner's open choices as set after the hyperparameter search (``python -m famula_lib.search``; results in
+"""The learner's open choices as set after the hyperparameter search (``python -m famula_lib.experiments.search``; results in
 ``results/search/summary.json`` and ``paper_results.md``), shared by every learning setting. No candidate of the
 search learned beyond the random policy within its 15 episodes, so the search could not rank them; we kept
 DQNConfig's defaults and one update every 4 environment steps (as in Mnih et al. 2015), the largest of the searched
@@ -141,7 +141,7 @@ paper gives no other train frequency). The learner of the learnability map and o
 def settings_for(world: str = "plausible") -> dict[str, Setting]:
     """The registry of settings used in ``world``: :data:`SETTINGS` in ``plausible`` (the committed first Table I,
     one update every 4 steps), :data:`PAPER_SETTINGS` everywhere else."""
-    from famula_lib.worlds import get_world
+    from famula_lib.experiments.worlds import get_world
 
     get_world(world)
     return SETTINGS if world == "plausible" else PAPER_SETTINGS
@@ -159,7 +159,7 @@ def get_setting(name: str, world: str = "plausible") -> Setting:
 # --------------------------------------------------------------------------------------------------- running
 from pathlib import Path
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 RESULTS_DIR = REPO_ROOT / "results"
 CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
 RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
@@ -171,7 +171,7 @@ class RecordError(RuntimeError):
 
 
 def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
-    from famula_lib.worlds import get_world
+    from famula_lib.experiments.worlds import get_world
 
     return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
             "seed": seed, "world": world, "world_fingerprint": get_world(world).fingerprint()}
@@ -179,8 +179,8 @@ def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "pla
 
 def _check_behaviour(path: Path, meta: dict) -> None:
     """A record is current while the code's behaviour fingerprint (its world's part, the learner's, the trainer's)
-    equals the one stored with it (:mod:`famula_lib.provenance`)."""
-    from famula_lib.provenance import parts_for_world, parts_match
+    equals the one stored with it (:mod:`famula_lib.experiments.provenance`)."""
+    from famula_lib.experiments.provenance import parts_for_world, parts_match
 
     bad = parts_match(meta.get("behaviour", {}), parts_for_world(meta.get("world", "plausible")))
     if bad:
@@ -259,9 +259,9 @@ def _save_records(folder: Path, identity: dict, arrays: dict, extra: dict) -> No
 
 def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
     """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
-    from famula_lib.env import ClockTableEnv
-    from famula_lib.training import POSITION_BINS, env_seed, run_seed
-    from famula_lib.worlds import get_world
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
+    from famula_lib.world.env import ClockTableEnv
 
     env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
                         params=get_world(world).params)
@@ -330,8 +330,8 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     wall = time.perf_counter() - start
     if bar is not None:
         bar.close()
-    from famula_lib.notebook import code_version as git_commit
-    from famula_lib.provenance import parts_for_world
+    from famula_lib.artifact.notebook import code_version as git_commit
+    from famula_lib.experiments.provenance import parts_for_world
 
     _save_records(folder, identity, arrays,
                   {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
@@ -345,8 +345,8 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
                      world: str = "plausible"):
     import torch
 
-    from famula_lib.training import LockstepTrainer
-    from famula_lib.worlds import get_world
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import LockstepTrainer
 
     env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
     trainer = LockstepTrainer(setting.config(), env_kwargs,
@@ -405,9 +405,9 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
 
     import torch
 
-    from famula_lib.env import ClockTableEnv
-    from famula_lib.training import LockstepTrainer
-    from famula_lib.worlds import get_world
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import LockstepTrainer
+    from famula_lib.world.env import ClockTableEnv
 
     protocol = get_protocol(profile)
     todo = [(s, w) for s, w in tasks if not (setting_dir(s, profile, out, w) / "meta.json").exists()]
@@ -457,8 +457,8 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         if bar is not None:
             bar.close()
         wall = time.perf_counter() - start
-        from famula_lib.notebook import code_version as git_commit
-        from famula_lib.provenance import parts_for_world
+        from famula_lib.artifact.notebook import code_version as git_commit
+        from famula_lib.experiments.provenance import parts_for_world
 
         labels = [f"{s.name} in {w}" for s, w in todo]
         for i, ((s, w), identity) in enumerate(zip(todo, identities)):

@@ -7,7 +7,7 @@ checks types. A notebook therefore calls, in the cell right after its `parameter
     params = check_parameters(globals(), profile=str, seed=int)
 
 which stops with a message naming the bad parameter, whether the notebook was run by `make reproduce`
-(`famula_lib.pipeline`, which also checks before it starts), by nbval, in JupyterLab, or by papermill directly.
+(`famula_lib.artifact.pipeline`, which also checks before it starts), by nbval, in JupyterLab, or by papermill directly.
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ _STARTED = time.perf_counter()
 def code_version(repo: Path | None = None) -> str:
     """The git commit of the code that runs (short hash), with ``+dirty`` when famula_lib or the notebooks differ
     from it; ``unknown`` outside a git checkout."""
-    root = repo if repo is not None else Path(__file__).resolve().parents[1]
+    root = repo if repo is not None else Path(__file__).resolve().parents[2]
     try:
         commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
                                 check=True).stdout.strip()
@@ -135,7 +135,7 @@ def code_version(repo: Path | None = None) -> str:
 
 
 def provenance(profile: str) -> str:
-    """One line for the end of a notebook: the profile, commit, date and wall time (since famula_lib.notebook was
+    """One line for the end of a notebook: the profile, commit, date and wall time (since famula_lib.artifact.notebook was
     imported, i.e. the notebook's start) that produced its outputs."""
     line = (f"profile {profile} | code {code_version()} | {datetime.now(UTC):%Y-%m-%d %H:%M} UTC | "
             f"wall time {time.perf_counter() - _STARTED:.1f} s")

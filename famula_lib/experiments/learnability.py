@@ -1,9 +1,9 @@
 """The learnability map (issue 8, notebook 08): the paper's learner along the fingertip-drive family of worlds, and
 the rule that chooses the world in which Table I is measured -- written down here before Table I runs there.
 
-**The map.** Every point of the family :data:`famula_lib.worlds.DRIVE_FORCES_MN` is trained on the map's own seed
+**The map.** Every point of the family :data:`famula_lib.experiments.worlds.DRIVE_FORCES_MN` is trained on the map's own seed
 (:data:`MAP_SEED`, disjoint from Table I's seed 0) with the paper's literal learner (replay of the last 1500 steps, one
-update per environment step, :data:`famula_lib.experiment.PAPER_SETTINGS`):
+update per environment step, :data:`famula_lib.experiments.experiment.PAPER_SETTINGS`):
 
 * stage 1, profile ``map`` (4 runs x 40 episodes): the paper's best setting and goal-derived reward alone at every
   point; the random policy at every point; beside them, one update every 4 steps (variant ``tf4``) at 50 and 75 mN
@@ -123,7 +123,7 @@ def choose_world(points: Sequence[MapPoint], target: float = PAPER_BEST_AVG, cei
 
 # --------------------------------------------------------------------------------------------------- the plan
 def stage1_tasks() -> list[MapTask]:
-    from famula_lib.worlds import DRIVE_FORCES_MN, drive_world_name
+    from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
 
     worlds = [drive_world_name(f) for f in DRIVE_FORCES_MN]
     tasks = [MapTask(w, BEST, "map") for w in worlds]
@@ -135,7 +135,7 @@ def stage1_tasks() -> list[MapTask]:
 
 
 def _records(task: MapTask, out: Path | None = None):
-    from famula_lib.experiment import load_records, variant_setting
+    from famula_lib.experiments.experiment import load_records, variant_setting
 
     return load_records(variant_setting(task.setting, task.variant, task.world), task.profile, out, task.seed,
                         world=task.world)
@@ -143,7 +143,7 @@ def _records(task: MapTask, out: Path | None = None):
 
 def stage1_summary(out: Path | None = None) -> dict[str, dict]:
     """Per world of the family: the stage-1 random score, best-setting number and whether it rises."""
-    from famula_lib.worlds import DRIVE_FORCES_MN, drive_world_name
+    from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
 
     summary = {}
     for f in DRIVE_FORCES_MN:
@@ -162,7 +162,7 @@ def stage2_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
 
 def map_points(out: Path | None = None) -> list[MapPoint]:
     """The rule's input from the records: stage 2 where it ran (and finished), else stage 1."""
-    from famula_lib.experiment import RecordError
+    from famula_lib.experiments.experiment import RecordError
 
     points = []
     for w, s in stage1_summary(out).items():
@@ -177,17 +177,17 @@ def map_points(out: Path | None = None) -> list[MapPoint]:
 
 # --------------------------------------------------------------------------------------------------- running
 def _setting(task: MapTask):
-    from famula_lib.experiment import variant_setting
+    from famula_lib.experiments.experiment import variant_setting
 
     return variant_setting(task.setting, task.variant, task.world)
 
 
 def _run_chain(groups: Sequence[Sequence[MapTask]], out: str | None, position: int, log: str | None) -> float:
-    """One process: each group in turn, as one lock-step batch (:func:`famula_lib.experiment.run_group`); a group of
+    """One process: each group in turn, as one lock-step batch (:func:`famula_lib.experiments.experiment.run_group`); a group of
     random-policy tasks runs them one by one."""
     import torch
 
-    from famula_lib.experiment import run_group, run_setting
+    from famula_lib.experiments.experiment import run_group, run_setting
 
     torch.set_num_threads(1)
     total = 0.0
@@ -255,18 +255,18 @@ def run_map(workers: int = 2, out: Path | None = None) -> str | None:
         chosen, reason = choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"
     except NoLearnableWorld as error:
         chosen, reason = None, str(error)
-    from famula_lib.notebook import code_version
+    from famula_lib.artifact.notebook import code_version
 
     (root / "learnability" / "choice.json").write_text(json.dumps({
         "chosen_world": chosen, "reason": reason, "stage1": summary,
         "points": [p.__dict__ for p in points], "git_commit": code_version(),
-        "rule": "famula_lib.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "rule": "famula_lib.experiments.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
     }, indent=1) + "\n")
     return chosen
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m famula_lib.learnability", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.learnability", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("command", choices=["run", "plan"])
     parser.add_argument("--workers", type=int, default=2)

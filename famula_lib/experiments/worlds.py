@@ -1,4 +1,4 @@
-"""Worlds as data: named variants of :class:`~famula_lib.clock.ClockParams`, each with a one-line reason.
+"""Worlds as data: named variants of :class:`~famula_lib.world.clock.ClockParams`, each with a one-line reason.
 
 The paper gives none of the world's physical constants. ``plausible`` is the world fixed before any learning (issue 2)
 and the world of the first Table I. The ``drive_*`` family varies one open constant, the fingertip's drive (force per
@@ -6,7 +6,7 @@ action; its top speed F tau / m follows from the drag), with everything else as 
 clock's clutch torques: the clock is the same toy clock whatever pushes it, so the law of the lever (the impulse
 that starts a hand is ~1/d of where it acts) and the coasting of a pushed hand hold at every point (measured in
 notebook 08). The learnability map (notebook 08) runs the paper's learner along this family and picks one world by
-the rule of :func:`famula_lib.learnability.choose_world`, stated before Table I runs there.
+the rule of :func:`famula_lib.experiments.learnability.choose_world`, stated before Table I runs there.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass, replace
 
-from famula_lib.clock import ClockParams
+from famula_lib.world.clock import ClockParams
 
 __all__ = ["DEFAULT_WORLD", "DRIVE_FORCES_MN", "WORLDS", "World", "drive_world_name", "get_world"]
 
@@ -65,7 +65,7 @@ WORLDS: dict[str, World] = {
 
 DEFAULT_WORLD = "plausible"
 """The world a command uses when none is named. It becomes the world chosen by the learnability rule once that rule
-has been applied (notebook 08; :data:`famula_lib.learnability.CHOSEN_WORLD`)."""
+has been applied (notebook 08; :data:`famula_lib.experiments.learnability.CHOSEN_WORLD`)."""
 
 
 def get_world(name: str) -> World:

@@ -15,7 +15,7 @@ A record of world W is current while the parts ``world:W``, ``learner`` and ``tr
 equal its own. Each part is a list of numbers and a digest of them; two parts are equal when their numbers agree to a
 relative 1e-4 (so a refactor that keeps the numbers keeps the records valid, and a CPU that rounds the last bits of a
 matrix product differently does not invalidate them), while any change of what the code computes moves them by far
-more. ``python -m famula_lib.provenance`` prints the fingerprint; ``--check`` checks every committed results folder.
+more. ``python -m famula_lib.experiments.provenance`` prints the fingerprint; ``--check`` checks every committed results folder.
 """
 
 from __future__ import annotations
@@ -50,7 +50,7 @@ def _part(values: Iterable[float]) -> dict:
 
 # --------------------------------------------------------------------------------------------------- the parts
 def _world_values(params) -> list[float]:
-    from famula_lib.env import ClockTableEnv
+    from famula_lib.world.env import ClockTableEnv
 
     out: list[float] = []
     p = params
@@ -92,7 +92,7 @@ _LEARNER_CASES: tuple[dict, ...] = (
 def _learner_values() -> list[float]:
     import torch
 
-    from famula_lib.agent import DoubleDQN, DQNConfig
+    from famula_lib.learner.agent import DoubleDQN, DQNConfig
 
     torch.set_num_threads(1)
     out: list[float] = []
@@ -115,8 +115,8 @@ def _learner_values() -> list[float]:
 
 
 def _trainer_values() -> list[float]:
-    from famula_lib.agent import DQNConfig
-    from famula_lib.training import LockstepTrainer
+    from famula_lib.learner.agent import DQNConfig
+    from famula_lib.learner.training import LockstepTrainer
 
     trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), {"max_steps": 150}, n_runs=2,
                               seed=3, steps_per_episode=150, eval_greedy=True)
@@ -133,7 +133,7 @@ def _trainer_values() -> list[float]:
 
 @cache
 def _world_part(name: str) -> tuple:
-    from famula_lib.worlds import get_world
+    from famula_lib.experiments.worlds import get_world
 
     return tuple(_world_values(get_world(name).params))
 
@@ -156,7 +156,7 @@ def parts_for_world(world: str) -> dict[str, dict]:
 
 def behaviour_fingerprint(worlds: Sequence[str] | None = None) -> dict[str, dict]:
     """Every part: one per registered world (or the ``worlds`` named), ``learner`` and ``trainer``."""
-    from famula_lib.worlds import WORLDS
+    from famula_lib.experiments.worlds import WORLDS
 
     out = {}
     for w in worlds if worlds is not None else WORLDS:
@@ -210,7 +210,7 @@ def stamp(folder: Path, commit: str | None = None) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m famula_lib.provenance", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.provenance", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--check", type=Path, nargs="?", const=Path("results"), default=None,
                         help="check every record under this folder (default results/) against the code")

@@ -12,7 +12,7 @@ inverse-CDF sampling with one uniform number per run. So every strategy returns 
   like Equation 9") requires T inside the exponent, so we read it as
   ``pi(a) = softmax((Q(s, a) - Q(s, a_max)) / T)``. Subtracting Q_max does not change the softmax; it keeps the
   exponentials <= 1 (no overflow at small T). T is annealed linearly over the first 10 episodes from ``T0`` to
-  ``T_end``; the paper gives no temperatures, so both are named choices of :class:`~famula_lib.agent.DQNConfig`.
+  ``T_end``; the paper gives no temperatures, so both are named choices of :class:`~famula_lib.learner.agent.DQNConfig`.
   T = 0 is the greedy policy.
 * Ties in ``argmax`` go to the lowest action index (``torch.argmax``).
 

@@ -368,7 +368,7 @@ def paper_results_markdown(
     if search_rows:
         keys = [k for k in search_rows[0] if k not in ("train_seconds",)]
         out += ["## Hyperparameter search", "",
-                ("Randomized grid search (`python -m famula_lib.search`) on the best setting, profile `search`, seeds "
+                ("Randomized grid search (`python -m famula_lib.experiments.search`) on the best setting, profile `search`, seeds "
                 "disjoint from the evaluation runs; ranked by the training score of the last 5 episodes."), "",
                 markdown_table(keys, [[r[k] for k in keys] for r in search_rows]), ""]
     return "\n".join(out) + "\n"

@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from famula_lib.env import ACTION_ANGLES_DEG, NOTHING, ClockTableEnv, episode_score
+from famula_lib.world.env import ACTION_ANGLES_DEG, NOTHING, ClockTableEnv, episode_score
 
 __all__ = ["RandomPolicy", "ScriptedPolicy", "evaluate_policy"]
 

@@ -2,9 +2,9 @@
 
 "Each setting is trained for 100 episodes, where every episode is a complete run of the simulation scenario for 1500
 time-steps ... we ran each experiment 25 times." :class:`LockstepTrainer` advances R runs together -- R environments
-(stepped one after another in a Python loop; ~25-40 us each) and one :class:`~famula_lib.agent.DoubleDQN` of R
+(stepped one after another in a Python loop; ~25-40 us each) and one :class:`~famula_lib.learner.agent.DoubleDQN` of R
 networks -- and yields one :class:`EpisodeRecord` per episode: every run's training score (the percentage of the
-episode's steps in which a clock hand moved, :func:`famula_lib.env.episode_score`), its return, mean TD loss and mean
+episode's steps in which a clock hand moved, :func:`famula_lib.world.env.episode_score`), its return, mean TD loss and mean
 Q-value entropy (eq. 11), and, if asked, the score of a greedy evaluation episode of the network as it stands.
 
 **Seeds.** Run ``run_id`` of a setting trained with ``seed`` gets its own seed ``run_seed(seed, run_id)`` for the
@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from famula_lib.agent import DoubleDQN, DQNConfig
-from famula_lib.exploration import q_entropy
+from famula_lib.learner.agent import DoubleDQN, DQNConfig
+from famula_lib.learner.exploration import q_entropy
 
 __all__ = ["EpisodeRecord", "LockstepTrainer", "TrainingResult", "env_seed", "eval_seed", "run_seed", "train"]
 
@@ -100,7 +100,7 @@ class TrainingResult:
 
 
 def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[], object]:
-    from famula_lib.env import ClockTableEnv
+    from famula_lib.world.env import ClockTableEnv
 
     kwargs = dict(env_kwargs)
     kwargs.setdefault("max_steps", steps_per_episode)
@@ -116,7 +116,7 @@ class LockstepTrainer:
 
     Args:
         config: the learner's hyperparameters.
-        env_kwargs: keyword arguments of :class:`famula_lib.env.ClockTableEnv` (``n_rays``, ``rewards``, ...).
+        env_kwargs: keyword arguments of :class:`famula_lib.world.env.ClockTableEnv` (``n_rays``, ``rewards``, ...).
         n_runs: R; runs ``0 .. R-1`` unless ``run_ids`` names them.
         seed: the setting's seed; every run's streams derive from (seed, run id).
         run_ids: which runs of the setting these are (to train a subset, e.g. run 7 alone: ``[7]``).
@@ -124,7 +124,7 @@ class LockstepTrainer:
         eval_greedy: after each training episode, also play one greedy episode per run (not learned from).
         env_factory: ``() -> env`` building one environment (default: ``ClockTableEnv(**env_kwargs)``); any object
             with Gymnasium's ``reset(seed=...)`` and ``step(action)``; ``info["moving"]`` feeds the score.
-        compile, target_cache: passed to :class:`~famula_lib.agent.DoubleDQN`.
+        compile, target_cache: passed to :class:`~famula_lib.learner.agent.DoubleDQN`.
         torch_threads: ``torch.set_num_threads`` for this process (default 1: the update's small matmuls do not scale
             over threads, and runs scale over processes instead); ``None`` leaves torch's setting alone.
         env_factories: one factory per run instead of ``env_factory`` -- a *group* of tasks trained in one batch

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from famula_lib.experiment import (
+from famula_lib.experiments.experiment import (
     PROFILES,
     SENSITIVITY_PROFILE,
     SETTINGS,
@@ -29,7 +29,7 @@ from famula_lib.experiment import (
     settings_for,
     variant_setting,
 )
-from famula_lib.worlds import DEFAULT_WORLD, WORLDS, get_world
+from famula_lib.experiments.worlds import DEFAULT_WORLD, WORLDS, get_world
 
 __all__ = ["main", "train_settings"]
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from famula_lib.clock import ClockWorld
+from famula_lib.world.clock import ClockWorld
 
 __all__ = ["render_scene"]
 

@@ -7,7 +7,7 @@ Section III (notebook 02):
 * :func:`discounted_return` is eq. 1, ``R = sum_t gamma^t r_t``; :func:`discounted_returns` the return from every
   time-step on, ``G_t = r_t + gamma G_{t+1}``, what ``Q(s_t, a_t)`` of eq. 2 estimates in expectation.
 * :func:`record_rollout` plays a sequence of policies ("phases") in one episode and keeps states, actions, rewards and
-  which reward terms fired (the ``info`` flags of :class:`~famula_lib.env.ClockTableEnv`).
+  which reward terms fired (the ``info`` flags of :class:`~famula_lib.world.env.ClockTableEnv`).
 * :func:`policy_probabilities` tabulates eq. 9 and eq. 10 for several epsilons and temperatures;
   :func:`printed_boltzmann_probs` is eq. 10 exactly as printed, where T cancels.
 
@@ -38,11 +38,11 @@ from typing import Any
 import numpy as np
 import torch
 
-from famula_lib.agent import DoubleDQN, DQNConfig, double_dqn_target, dqn_target
-from famula_lib.env import NOTHING, ClockTableEnv, episode_score
-from famula_lib.exploration import boltzmann_probs, epsilon_greedy_probs
-from famula_lib.network import StackedQNetwork, parameter_count
-from famula_lib.training import LockstepTrainer, eval_seed, run_seed
+from famula_lib.learner.agent import DoubleDQN, DQNConfig, double_dqn_target, dqn_target
+from famula_lib.learner.exploration import boltzmann_probs, epsilon_greedy_probs
+from famula_lib.learner.network import StackedQNetwork, parameter_count
+from famula_lib.learner.training import LockstepTrainer, eval_seed, run_seed
+from famula_lib.world.env import NOTHING, ClockTableEnv, episode_score
 
 __all__ = [
     "EVENT_NAMES",
@@ -83,7 +83,7 @@ __all__ = [
 ]
 
 EVENT_NAMES: tuple[str, ...] = ("goal", "tutoring", "boundary_penalty", "stall_penalty")
-"""The reward terms an environment step reports in ``info`` (see :mod:`famula_lib.rewards`)."""
+"""The reward terms an environment step reports in ``info`` (see :mod:`famula_lib.world.rewards`)."""
 
 
 # --------------------------------------------------------------------------------------------------- sizes
@@ -407,7 +407,7 @@ def dead_fractions_by_layer(network: StackedQNetwork, states: torch.Tensor, mode
     """Per network and hidden layer, the fraction of units that never activate on ``states`` ``(R, B, obs_dim)``:
     pre-activation <= 0 for every state (output 0 and gradient 0 for ReLU; negative output, positive gradient for
     ELU). Returns ``(R, layers)``; layers have equal widths, so the row mean is the whole network's fraction, which
-    :func:`famula_lib.network.dead_unit_fraction` gives too.
+    :func:`famula_lib.learner.network.dead_unit_fraction` gives too.
 
     ``mode="running"`` normalises the states with the network's running statistics (as when acting); ``"batch"``
     with the states' own (for an untrained network, whose running statistics are still the identity).
@@ -532,8 +532,8 @@ def greedy_value_drift(agent: DoubleDQN, eval_steps: int, seed: int = 0, env_kwa
 # --------------------------------------------------------------------------------------------------- results file
 def q_network_results_path(profile: str, root: Path | None = None) -> Path:
     """Where notebook 03 writes its numbers: ``results/<profile>/q_network.json`` (under ``root`` instead of
-    :data:`famula_lib.experiment.RESULTS_DIR` if given)."""
-    from famula_lib.experiment import RESULTS_DIR
+    :data:`famula_lib.experiments.experiment.RESULTS_DIR` if given)."""
+    from famula_lib.experiments.experiment import RESULTS_DIR
 
     if not isinstance(profile, str) or not profile or "/" in profile or profile.startswith("."):
         raise ValueError(f"not a profile name: {profile!r}")
@@ -648,7 +648,7 @@ def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: Pr
 
 VERDICT_RULES = {
     "c2": "ReLU minus ELU fraction of never-active hidden units after training, one value per run: reproduced when "
-          "the 95 % bootstrap interval of the difference of means lies above 0 (famula_lib.report.direction_verdict)",
+          "the 95 % bootstrap interval of the difference of means lies above 0 (famula_lib.experiments.report.direction_verdict)",
     "c3": "eq. 4 (DQN) minus eq. 5 (Double DQN) agent's mean max_a Q over its replay states after training, one value "
           "per run: reproduced when the 95 % bootstrap interval lies above 0",
     "c3_greedy": "eq. 4 minus eq. 5 agent's greedy-rollout overestimation Q(s_t, a_t) - G_t, one value per run: "
@@ -660,7 +660,7 @@ VERDICT_RULES = {
 def q_network_verdicts(summary: Mapping[str, Any], seed: int = 0) -> dict[str, Any]:
     """Verdicts on C2 and C3 from the per-run numbers of :func:`q_network_summary` (see :data:`VERDICT_RULES`):
     ``verdict_c2``, ``verdict_c3``, ``verdict_c3_greedy``, each with its difference and interval and rule."""
-    from famula_lib.report import compare, direction_verdict
+    from famula_lib.experiments.report import compare, direction_verdict
 
     out: dict[str, Any] = {}
     for key, (a, b) in {"c2": ("dead_fraction_relu_runs", "dead_fraction_elu_runs"),

@@ -1,6 +1,6 @@
 """Measurements of the clock's physical properties (Section II), for notebook 01 and the tests.
 
-Each function builds a fresh :class:`~famula_lib.clock.ClockWorld`, does one experiment and returns a number:
+Each function builds a fresh :class:`~famula_lib.world.clock.ClockWorld`, does one experiment and returns a number:
 the law of the lever (the smallest impulse, or the smallest steady fingertip force, that starts a hand, against where
 along the hand it acts) and inertia against friction (how long a hand coasts after a push).
 """
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from famula_lib.clock import ClockParams, ClockWorld
+from famula_lib.world.clock import ClockParams, ClockWorld
 
 __all__ = [
     "coast_down_steps",

@@ -12,9 +12,9 @@ The notebooks' sources are jupytext percent scripts, `notebooks/NN_name.py`, rea
 `nbval-prepare` writes the notebooks for nbval to build/nbval/ with a parameter literal (the profile) replaced in their
 parameters cell, since nbval itself cannot inject parameters.
 
-    python -m famula_lib.pipeline run --profile quick [--only 01 --only 03] [-p seed 3]
-    python -m famula_lib.pipeline params [--only 01]
-    python -m famula_lib.pipeline nbval-prepare --profile smoke
+    python -m famula_lib.artifact.pipeline run --profile quick [--only 01 --only 03] [-p seed 3]
+    python -m famula_lib.artifact.pipeline params [--only 01]
+    python -m famula_lib.artifact.pipeline nbval-prepare --profile smoke
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+REPO_ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 EXECUTED_DIR = NOTEBOOKS_DIR / "executed"
 BUILD_DIR = REPO_ROOT / "build"
@@ -163,7 +163,7 @@ def parse_value(text: str) -> Any:
 
 
 def _accepts(declared: Declared, value: Any) -> bool:
-    from famula_lib.notebook import _type_ok
+    from famula_lib.artifact.notebook import _type_ok
 
     expected = declared.type
     if expected is None or expected is type(None):  # no type to check against (default None or an expression)
@@ -188,13 +188,13 @@ def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], note
 
 
 def known_profiles() -> tuple[str, ...] | None:
-    """The profile names that famula_lib.experiment defines as PROFILES, if it does (None: not checked here)."""
+    """The profile names that famula_lib.experiments.experiment defines as PROFILES, if it does (None: not checked here)."""
     import importlib
 
     try:
-        experiment = importlib.import_module("famula_lib.experiment")
+        experiment = importlib.import_module("famula_lib.experiments.experiment")
     except ModuleNotFoundError as error:
-        if error.name == "famula_lib.experiment":
+        if error.name == "famula_lib.experiments.experiment":
             return None
         raise
     profiles = getattr(experiment, "PROFILES", None)
@@ -440,7 +440,7 @@ def _parameters_from_args(pairs: Iterable[Sequence[str]] | None) -> dict[str, An
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m famula_lib.pipeline", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.artifact.pipeline", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
     def common(p: argparse.ArgumentParser, profile_default: str | None) -> None:

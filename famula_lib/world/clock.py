@@ -1,7 +1,7 @@
 """The physical world of Section II: a table, a toy clock with two hands, and a fingertip (pymunk, SI units).
 
 This module knows physics only: forces, bodies, friction, distances. It has no notion of actions, rewards or
-episodes; :mod:`famula_lib.env` builds the reinforcement-learning task on top of it.
+episodes; :mod:`famula_lib.world.env` builds the reinforcement-learning task on top of it.
 
 Geometry (all lengths in metres, angles in radians, counter-clockwise from the +x axis)::
 

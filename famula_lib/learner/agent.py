@@ -4,7 +4,7 @@ One :class:`DoubleDQN` object trains R independent runs in lock-step. Each run h
 weights, replay buffer, Adam moments and random streams; they share only the tensors they are stored in, so run r's
 trajectory is the same whether it is trained alone or inside a batch of R (tested). Per update:
 
-1. each run draws its own 32 replay indices (uniformly, :mod:`famula_lib.replay`);
+1. each run draws its own 32 replay indices (uniformly, :mod:`famula_lib.learner.replay`);
 2. targets, eq. 5 (Double DQN): ``Y = r + gamma * Q(s', argmax_a Q(s', a; theta); theta^-)`` -- the online network
    selects the next action, the target network evaluates it (eq. 4, plain DQN, ``Y = r + gamma max_a Q(s', a;
    theta^-)``, is the ``target="dqn"`` option); both are pure functions here, :func:`double_dqn_target` and
@@ -30,7 +30,7 @@ stream's key and k, computed for all runs at once in numpy, so there is no Pytho
 needs only the counters).
 
 **Acting** uses the online network with its running normalisation statistics and no dropout
-(:mod:`famula_lib.network`); exploration draws one uniform per run per step (:mod:`famula_lib.exploration`).
+(:mod:`famula_lib.learner.network`); exploration draws one uniform per run per step (:mod:`famula_lib.learner.exploration`).
 
 **How an update is computed** (the maths above, made fast on a CPU; see ``bench/bench_learner.py``): one function
 of tensors does the whole update for all R runs -- forward passes with batched matmuls, the backward pass written by
@@ -59,9 +59,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from famula_lib.exploration import EXPLORATIONS, Exploration, q_entropy, sample_actions
-from famula_lib.network import ACTIVATIONS, StackedQNetwork, mlp_backward, mlp_forward, mlp_train_forward
-from famula_lib.replay import BatchedReplay
+from famula_lib.learner.exploration import EXPLORATIONS, Exploration, q_entropy, sample_actions
+from famula_lib.learner.network import ACTIVATIONS, StackedQNetwork, mlp_backward, mlp_forward, mlp_train_forward
+from famula_lib.learner.replay import BatchedReplay
 
 __all__ = [
     "LOSSES",
@@ -112,7 +112,7 @@ class DQNConfig:
         dropout_rate: paper: rho = 0.5, on the hidden layers' outputs, during training.
         activation: ``"elu"`` (paper, eq. 6) or ``"relu"`` (eq. 7).
         hidden, layers: paper (Fig. 3): 5 hidden layers of 96 units.
-        bn_momentum, bn_eps: input normalisation's running statistics; see :mod:`famula_lib.network`.
+        bn_momentum, bn_eps: input normalisation's running statistics; see :mod:`famula_lib.learner.network`.
     """
 
     gamma: float = 0.99
@@ -692,7 +692,7 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
        ``new_s2`` evaluated here (``is_new`` marks where it was sampled);
     2. the online forward pass on the replayed states, normalised with the batch's own statistics;
     3. the loss's gradient by hand (Huber: the clipped error; MSE: twice the error; each over the batch mean), the
-       backward pass by hand (:func:`~famula_lib.network.mlp_backward`);
+       backward pass by hand (:func:`~famula_lib.learner.network.mlp_backward`);
     4. the regulariser's gradient: ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters
        per network;
     5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
