@@ -35,19 +35,20 @@ __all__ = ["main", "train_settings"]
 
 
 def _one(name: str, profile: str, out: str | None, seed: int, position: int, progress: bool,
-         variant: str = "faithful", world: str = "plausible") -> tuple[str, float]:
+         variant: str = "faithful", world: str = "plausible", compile: bool = False) -> tuple[str, float]:
     import torch
 
     torch.set_num_threads(1)
     start = time.perf_counter()
     setting = variant_setting(name, variant, world)
     run_setting(setting, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position,
-                world=world)
+                world=world, compile=compile)
     return name, time.perf_counter() - start
 
 
 def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
-                   progress: bool = True, variant: str = "faithful", world: str = "plausible") -> dict[str, float]:
+                   progress: bool = True, variant: str = "faithful", world: str = "plausible",
+                   compile: bool = False) -> dict[str, float]:
     """Run (or load) several settings of one world, ``workers`` processes at a time; returns seconds per setting."""
     get_world(world)
     for name in names:
@@ -57,11 +58,11 @@ def train_settings(names: Sequence[str], profile: str, out: Path | None = None, 
         raise ValueError(f"workers must be >= 1, got {workers}")
     out_s = str(out) if out is not None else None
     if workers == 1:
-        return dict(_one(n, profile, out_s, seed, 0, progress, variant, world) for n in names)
+        return dict(_one(n, profile, out_s, seed, 0, progress, variant, world, compile) for n in names)
     seconds = {}
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress, variant, world)
+        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress, variant, world, compile)
                    for i, n in enumerate(names)]
         for future in as_completed(futures):
             name, s = future.result()
@@ -87,6 +88,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                    help="then run every learning setting under each variant of the sensitivity study, on the profile "
                         "that goes with --profile (full -> sensitivity)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--compile", action="store_true",
+                   help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded differently "
+                        "in the last bits, so its records say update: compiled)")
     args = parser.parse_args(argv)
     try:
         if args.command == "list":
@@ -99,7 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         names = args.setting or list(SETTINGS)
         seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
-                                 args.variant, args.world)
+                                 args.variant, args.world, args.compile)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
         if args.sensitivity:
@@ -107,7 +111,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             for variant in VARIANTS:
                 profile = SENSITIVITY_PROFILE[args.profile]
                 seconds = train_settings(learners, profile, args.out, args.seed, args.workers, not args.no_progress,
-                                         variant, args.world)
+                                         variant, args.world, args.compile)
                 for name, s in seconds.items():
                     print(f"{name} [{variant}, {profile}]: {s:.1f} s")
         return 0

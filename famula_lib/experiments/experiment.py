@@ -352,6 +352,7 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
     trainer = LockstepTrainer(setting.config(), env_kwargs,
                               n_runs=protocol.runs, seed=seed, steps_per_episode=protocol.steps_per_episode,
                               eval_greedy=True, compile=compile)
+    identity = {**identity, "update": update_mode(trainer.agent)}  # a checkpoint resumes only the same update path
     if ckpt.exists():
         try:
             state = torch.load(ckpt, weights_only=False)
@@ -371,7 +372,14 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
         if all(v is not None for v in values):
             arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
     seconds = float(sum(r.seconds for r in trainer.records))
-    return arrays, {"train_seconds": seconds}
+    return arrays, {"train_seconds": seconds, "update": update_mode(trainer.agent)}
+
+
+def update_mode(agent) -> str:
+    """``compiled`` (torch.compile'd update kernel) or ``eager``: the same maths, rounded differently in the last
+    bits (Q-values agree to ~1e-6 after hundreds of updates), so a run is bit-reproducible only on the same path. A
+    record names its path; a checkpoint resumes only on the path that wrote it."""
+    return "compiled" if getattr(agent, "compiled", False) else "eager"
 
 
 # --------------------------------------------------------------------------------------------------- sensitivity
@@ -395,7 +403,8 @@ def variant_setting(name: str, variant: str, world: str = "plausible") -> Settin
 
 # --------------------------------------------------------------------------------------------------- groups
 def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None = None, seed: int = 0,
-              progress: bool = True, checkpoint_dir: Path | None = None, position: int = 0) -> list[SettingRecords]:
+              progress: bool = True, checkpoint_dir: Path | None = None, position: int = 0,
+              compile: bool = False) -> list[SettingRecords]:
     """Train several tasks -- (setting, world) pairs whose settings share the learner's config and ray count -- as
     one lock-step batch, resumably, and write each task's records exactly as :func:`run_setting` would (run r of a
     batch equals run r alone, whatever else shares the batch: tested). A batch of many runs amortises the update's
@@ -420,8 +429,6 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
             raise ValueError(f"the tasks of a group must share the learner's config and n_rays: "
                              f"{[(s.name, w) for s, w in todo]}")
         identities = [_identity(s, protocol, seed, w) for s, w in todo]
-        key = _hashlib.sha256(json.dumps(identities, sort_keys=True).encode()).hexdigest()[:12]
-        ckpt = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / "groups" / f"{profile}_{key}.pt"
         R, T = protocol.runs, protocol.steps_per_episode
 
         def factory(setting: Setting, world: str):
@@ -431,7 +438,11 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         factories = [factory(s, w) for s, w in todo for _ in range(R)]
         run_ids = [r for _ in todo for r in range(R)]
         trainer = LockstepTrainer(next(iter(configs)), None, seed=seed, run_ids=run_ids, steps_per_episode=T,
-                                  eval_greedy=True, env_factories=factories)
+                                  eval_greedy=True, env_factories=factories, compile=compile)
+        mode = update_mode(trainer.agent)
+        identities = [{**i, "update": mode} for i in identities]
+        key = _hashlib.sha256(json.dumps(identities, sort_keys=True).encode()).hexdigest()[:12]
+        ckpt = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / "groups" / f"{profile}_{key}.pt"
         if ckpt.exists():
             try:
                 state = torch.load(ckpt, weights_only=False)
@@ -461,7 +472,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         from famula_lib.experiments.provenance import parts_for_world
 
         labels = [f"{s.name} in {w}" for s, w in todo]
-        for i, ((s, w), identity) in enumerate(zip(todo, identities)):
+        for i, ((s, w), identity) in enumerate(zip(todo, (_identity(s, protocol, seed, w) for s, w in todo))):
             rows = slice(i * R, (i + 1) * R)
             arrays = {}
             for name in RECORD_ARRAYS:
@@ -472,7 +483,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
             _save_records(setting_dir(s, profile, out, w), identity, arrays,
                           {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
                            "behaviour": parts_for_world(w), "train_seconds_of_group": seconds,
-                           "trained_in_group": labels})
+                           "trained_in_group": labels, "update": mode})
         if ckpt.exists():
             ckpt.unlink()
     return [load_records(s, profile, out, seed, world=w) for s, w in tasks]

@@ -57,6 +57,7 @@ BEST, GOAL = "goal_tutoring_penalty", "goal"
 TF4_AT = (50.0, 75.0)
 REPLAY100K_AT = (25.0, 50.0, 75.0)
 CHOICE_FILE = "results/learnability/choice.json"
+COMPILE = True  # the map's groups train with the compiled update kernel (~3x faster; records say "update": ...)
 
 
 class NoLearnableWorld(RuntimeError):
@@ -199,7 +200,7 @@ def _run_chain(groups: Sequence[Sequence[MapTask]], out: str | None, position: i
                 run_setting(_setting(t), t.profile, out=outp, seed=t.seed, progress=False, world=t.world)
         else:
             run_group([(_setting(t), t.world) for t in group], group[0].profile, out=outp, seed=group[0].seed,
-                      position=position)
+                      position=position, compile=COMPILE)
         s = time.perf_counter() - start
         total += s
         if log is not None:
