@@ -28,7 +28,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import torch
 
-from famula_lib.learner.agent import DQNConfig, compile_available
+from famula_lib.learner.config import DQNConfig
+from famula_lib.learner.kernel import compile_available
 from famula_lib.learner.training import LockstepTrainer
 
 PHASES = ("env", "act", "observe", "learn", "replay_sample", "update")

@@ -7,17 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.learner.agent import (
-    DoubleDQN,
-    DQNConfig,
-    StackedAdam,
-    _adam_,
-    _fused_adam_step,
-    double_dqn_target,
-    dqn_target,
-    regularisation_penalty,
-    td_loss,
-)
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
+from famula_lib.learner.kernel import StackedAdam, _adam_, _fused_adam_step
+from famula_lib.learner.losses import double_dqn_target, dqn_target, regularisation_penalty, td_loss
 from famula_lib.learner.network import StackedQNetwork
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI

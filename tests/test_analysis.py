@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from famula_lib.experiments import analysis as an
-from famula_lib.learner.agent import DQNConfig
+from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.network import StackedQNetwork, dead_unit_fraction, parameter_count
 from famula_lib.world.env import NOTHING, ClockTableEnv
 from famula_lib.world.policies import ScriptedPolicy

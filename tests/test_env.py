@@ -35,7 +35,10 @@ def test_spaces_and_episode_length_through_gymnasium_make(n_rays):
     obs, info = env.reset(seed=1)
     assert obs.shape == (2 * n_rays,) and obs.dtype == np.float32
     np.testing.assert_array_equal(obs[:n_rays], obs[n_rays:])  # o_{-1} = o_0 at reset
-    assert info == {"moving": False, "active": False}
+    assert {k: info[k] for k in ("moving", "active", "near_hand", "area_size")} == {
+        "moving": False, "active": False, "near_hand": False, "area_size": (0.32, 0.32)}
+    x, y = info["fingertip_position"]
+    assert 0 < x < 0.32 and 0 < y < 0.32
     previous = obs
     for t in range(1500):
         obs, _reward, terminated, truncated, info = env.step(env.action_space.sample())

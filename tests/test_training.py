@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.learner.agent import DQNConfig
+from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.training import LockstepTrainer, env_seed, eval_seed, run_seed, train
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI

@@ -38,8 +38,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from famula_lib.learner.agent import DoubleDQN, DQNConfig, double_dqn_target, dqn_target
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import boltzmann_probs, epsilon_greedy_probs
+from famula_lib.learner.losses import double_dqn_target, dqn_target
 from famula_lib.learner.network import StackedQNetwork, parameter_count
 from famula_lib.learner.training import LockstepTrainer, eval_seed, run_seed
 from famula_lib.world.env import NOTHING, ClockTableEnv, episode_score

@@ -83,7 +83,7 @@ class Setting:
 
     def config(self, **overrides):
         """The DQNConfig of this setting (``overrides`` first applied, then the setting's own changes win)."""
-        from famula_lib.learner.agent import DQNConfig
+        from famula_lib.learner.config import DQNConfig
 
         return DQNConfig().replace(**{**overrides, **dict(self.dqn)})
 

@@ -92,7 +92,8 @@ _LEARNER_CASES: tuple[dict, ...] = (
 def _learner_values() -> list[float]:
     import torch
 
-    from famula_lib.learner.agent import DoubleDQN, DQNConfig
+    from famula_lib.learner.agent import DoubleDQN
+    from famula_lib.learner.config import DQNConfig
 
     torch.set_num_threads(1)
     out: list[float] = []
@@ -115,7 +116,7 @@ def _learner_values() -> list[float]:
 
 
 def _trainer_values() -> list[float]:
-    from famula_lib.learner.agent import DQNConfig
+    from famula_lib.learner.config import DQNConfig
     from famula_lib.learner.training import LockstepTrainer
 
     trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), {"max_steps": 150}, n_runs=2,

@@ -26,14 +26,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from famula_lib.learner.agent import DoubleDQN, DQNConfig
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import q_entropy
 
 __all__ = ["EpisodeRecord", "LockstepTrainer", "TrainingResult", "env_seed", "eval_seed", "run_seed", "train"]
 
 _STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
 POSITION_BINS = 8  # the fingertip-position histogram is POSITION_BINS x POSITION_BINS cells over the operating area
-NEAR_HAND = 0.03  # m; a state is "opportunistic" (Section V-C) when the fingertip's rim is this close to a hand
 
 
 def _derive(seed: int, *key: int) -> int:
@@ -100,13 +100,18 @@ class TrainingResult:
 
 
 def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[], object]:
-    from famula_lib.world.env import ClockTableEnv
+    """``gymnasium.make(ENV_ID, **env_kwargs)`` without wrappers: the learner knows the environment by its registered
+    id only (``famula/ClockTable-v0`` unless ``env_kwargs`` names another under ``"id"``)."""
+    import gymnasium as gym
 
     kwargs = dict(env_kwargs)
+    env_id = kwargs.pop("id", "famula/ClockTable-v0")
     kwargs.setdefault("max_steps", steps_per_episode)
 
     def make():
-        return ClockTableEnv(**kwargs)
+        import famula_lib  # noqa: F401  (registers famula/ClockTable-v0)
+
+        return gym.make(env_id, disable_env_checker=True, **kwargs).unwrapped
 
     return make
 
@@ -192,8 +197,10 @@ class LockstepTrainer:
 
     def _reset(self, envs, seeds) -> np.ndarray:
         obs = np.empty((self.n_runs, self.agent.obs_dim), dtype=np.float32)
+        self._last_infos = [{} for _ in envs]
         for i, (env, s) in enumerate(zip(envs, seeds)):
-            obs[i] = env.reset(seed=s)[0]
+            obs[i], info = env.reset(seed=s)
+            self._last_infos[i] = dict(info)
         return obs
 
     def run_episode(self) -> EpisodeRecord:
@@ -211,16 +218,19 @@ class LockstepTrainer:
         returns = np.zeros(n)
         loss_sum, loss_n = np.zeros(n), 0
         entropy_sum = torch.zeros(n)
-        worlds = [getattr(env, "world", None) for env in envs]
-        tracked = all(w is not None for w in worlds)
+        # Where the agent is, and whether it is near an object, in each state acted in -- as the environment reports
+        # them in ``info`` (the clock table: ``fingertip_position`` in m within ``area_size``, and ``near_hand``).
+        # An environment that reports neither gets no such records; the learner knows no clock.
+        infos = self._last_infos
+        tracked = all("fingertip_position" in inf and "near_hand" in inf for inf in infos)
         B = POSITION_BINS
         positions = np.zeros((n, B, B), dtype=np.int64)
         near = np.zeros(n, dtype=bool)
         near_sum, near_n = np.zeros(n), np.zeros(n)
         far_sum, far_n = np.zeros(n), np.zeros(n)
         if tracked:
-            area = worlds[0].params
-            sx, sy = B / area.area_width, B / area.area_height
+            width, height = infos[0]["area_size"]
+            sx, sy = B / width, B / height
         tm = self.timings
         clock = time.perf_counter
         for t in range(T):
@@ -229,10 +239,10 @@ class LockstepTrainer:
             entropy = q_entropy(agent.last_q)
             entropy_sum += entropy
             if tracked:  # where the fingertip is, and whether it is near a hand, in the state acted in
-                for i, w in enumerate(worlds):
-                    x, y = w.fingertip.position
+                for i, inf in enumerate(infos):
+                    x, y = inf["fingertip_position"]
                     positions[i, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
-                    near[i] = min(w.surface_distance_to_hand(0), w.surface_distance_to_hand(1)) < NEAR_HAND
+                    near[i] = inf["near_hand"]
                 ent = entropy.numpy()
                 near_sum += np.where(near, ent, 0.0)
                 near_n += near
@@ -241,6 +251,7 @@ class LockstepTrainer:
             t1 = clock()
             for i, env in enumerate(envs):
                 o, r, term, trunc, info = env.step(int(actions[i]))
+                infos[i] = info
                 next_obs[i] = o
                 rewards[i] = r
                 terminated[i] = term
@@ -259,7 +270,7 @@ class LockstepTrainer:
             if t + 1 < T and ended.any():  # an env that ends within the episode starts again (the clock table doesn't)
                 for i in np.flatnonzero(ended):
                     resets[i] += 1
-                    obs[i] = envs[i].reset(seed=env_seed(self.seed, self.run_ids[i], e, resets[i]))[0]
+                    obs[i], infos[i] = envs[i].reset(seed=env_seed(self.seed, self.run_ids[i], e, resets[i]))
             if tm is not None:
                 tm["act"] = tm.get("act", 0.0) + (t1 - t0)
                 tm["env"] = tm.get("env", 0.0) + (t2 - t1)

@@ -32,6 +32,7 @@ NOTHING = 5  # the sixth action "does nothing"
 N_ACTIONS = 6
 _RESET_OPTIONS = frozenset({"fingertip_position", "hand_angles"})
 _START_CLEARANCE = 0.01  # m; a random start keeps the fingertip at least this far from either hand
+NEAR_HAND = 0.03  # m; a state is "opportunistic" (Section V-C) when the fingertip's rim is this close to a hand
 
 
 def episode_score(moving: Iterable[bool] | np.ndarray) -> float:
@@ -120,7 +121,14 @@ class ClockTableEnv(gym.Env):
         self._gaps = (self.world.surface_distance_to_hand(0), self.world.surface_distance_to_hand(1))
         self._scan = self.world.scan(self.n_rays)
         obs = np.concatenate((self._scan, self._scan))
-        return obs, {"moving": False, "active": False}
+        return obs, {"moving": False, "active": False, **self._where()}
+
+    def _where(self) -> dict[str, Any]:
+        """Where the fingertip is (m), the area's size (m), and whether its rim is within ``NEAR_HAND`` of a hand:
+        what the experiments record of each state (visit histograms; Q-entropy near and far from the hands)."""
+        p = self.params
+        return {"fingertip_position": tuple(self.world.fingertip.position), "area_size": (p.area_width, p.area_height),
+                "near_hand": bool(min(self._gaps) < NEAR_HAND)}
 
     def _reset_random_fingertip(self, angles: tuple[float, float]) -> None:
         p, rng = self.params, self.np_random
@@ -163,7 +171,7 @@ class ClockTableEnv(gym.Env):
         previous = self._scan
         self._scan = world.scan(self.n_rays)
         obs = np.concatenate((previous, self._scan))
-        info = {"moving": moving, "active": active, "hand_moving": physics.hand_moving, **fired}
+        info = {"moving": moving, "active": active, "hand_moving": physics.hand_moving, **fired, **self._where()}
         return obs, reward, False, self._steps >= self.max_steps, info
 
     def render(self) -> np.ndarray | None:

@@ -1,0 +1,178 @@
+"""The batched learner's update made fast on a CPU: stacked Adam, the fused update step with its hand-written
+backward pass (checked against autograd), and the probes for torch.compile and the fused Adam kernel.
+
+It computes exactly the maths of :mod:`famula_lib.learner.losses` (eq. 5 targets, the TD loss, the regulariser) and
+of ``torch.optim.Adam``, for R networks at once; the reference learner (:mod:`famula_lib.learner.reference`) is the
+same maths written plainly, and a test runs both from the same start and finds the same weights.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+from famula_lib.learner.config import DQNConfig
+from famula_lib.learner.losses import double_dqn_target, dqn_target
+from famula_lib.learner.network import mlp_backward, mlp_forward, mlp_train_forward
+
+__all__ = ["StackedAdam", "compile_available"]
+
+
+class StackedAdam:
+    """Adam's state for the stacked parameters: first and second moments and the step count.
+
+    The update itself is :func:`_adam_`, the formula of ``torch.optim.Adam`` (tested against it), applied inside the
+    fused update step so that the regulariser's gradient, the moments and the parameters are updated in one pass.
+    Adam is elementwise, so on stacked parameters it is R independent Adams, given the *sum* of the R losses.
+    """
+
+    def __init__(self, params: list[Tensor], lr: float, betas: tuple[float, float] = (0.9, 0.999),
+                 eps: float = 1e-8) -> None:
+        self.lr, self.betas, self.eps = float(lr), (float(betas[0]), float(betas[1])), float(eps)
+        self.exp_avg = [torch.zeros_like(p).detach() for p in params]
+        self.exp_avg_sq = [torch.zeros_like(p).detach() for p in params]
+        self.step_count = 0
+
+    def next_step_scalars(self) -> tuple[Tensor, Tensor, Tensor]:
+        """Advance the step count; return this step's t, ``lr / (1 - beta1^t)`` and ``sqrt(1 - beta2^t)`` (0-d
+        float32 tensors, computed in double, so a compiled step does not recompile as t changes)."""
+        self.step_count += 1
+        t = self.step_count
+        b1, b2 = self.betas
+        return (torch.tensor(float(t)), torch.tensor(self.lr / (1 - b1**t), dtype=torch.float32),
+                torch.tensor(math.sqrt(1 - b2**t), dtype=torch.float32))
+
+    def state_dict(self) -> dict:
+        return {"exp_avg": [t.clone() for t in self.exp_avg], "exp_avg_sq": [t.clone() for t in self.exp_avg_sq],
+                "step_count": self.step_count}
+
+    def load_state_dict(self, state: dict) -> None:
+        for name in ("exp_avg", "exp_avg_sq"):
+            for dst, src in zip(getattr(self, name), state[name], strict=True):
+                dst.copy_(src)
+        self.step_count = int(state["step_count"])
+
+
+def _adam_(params, grads, exp_avg, exp_avg_sq, step_size: Tensor, bc2_sqrt: Tensor, beta1: float, beta2: float,
+           eps: float) -> None:
+    """Adam, in place, as ``torch.optim.Adam`` computes it:
+    ``m <- b1 m + (1 - b1) g``; ``v <- b2 v + (1 - b2) g^2``; ``p <- p - lr/(1 - b1^t) * m / (sqrt(v)/sqrt(1 - b2^t)
+    + eps)``."""
+    for p, g, m, v in zip(params, grads, exp_avg, exp_avg_sq):
+        m.mul_(beta1).add_(g, alpha=1 - beta1)
+        v.mul_(beta2).addcmul_(g, g, value=1 - beta2)
+        p.sub_(step_size * m / (v.sqrt() / bc2_sqrt + eps))
+
+
+def _fused_adam_step(params, grads, exp_avg, exp_avg_sq, step_t: Tensor, lr: float, beta1: float, beta2: float,
+                     eps: float) -> None:
+    """:func:`_adam_` through torch's fused CPU kernel (one pass per tensor), at step ``step_t`` (0-d tensor)."""
+    steps = [step_t.clone() for _ in params]
+    torch._fused_adam_(params, grads, exp_avg, exp_avg_sq, [], steps, lr=lr, beta1=beta1, beta2=beta2,
+                       weight_decay=0.0, eps=eps, amsgrad=False, maximize=False)
+
+
+def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False):
+    """The whole update for all R runs as one function of tensors, with the configuration's constants baked in:
+
+    1. targets, eq. 5 (or 4), from the next states normalised with the *running* statistics (of the target network
+       for evaluation, of the online one for eq. 5's selection); ``q2_t``, the target network's values of the next
+       states, may be given (the agent's cache) instead of computed, with the newest transition's next state
+       ``new_s2`` evaluated here (``is_new`` marks where it was sampled);
+    2. the online forward pass on the replayed states, normalised with the batch's own statistics;
+    3. the loss's gradient by hand (Huber: the clipped error; MSE: twice the error; each over the batch mean), the
+       backward pass by hand (:func:`~famula_lib.learner.network.mlp_backward`);
+    4. the regulariser's gradient: ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters
+       per network;
+    5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
+
+    Mutates parameters, moments and running statistics in place; returns the TD loss per run and the target
+    values of ``new_s2`` (or ``None``).
+
+    ``fused_adam``: apply steps 4-5 with torch's fused Adam kernel and ``torch._foreach`` ops (the fastest eager
+    form), instead of the same formulas written out (which ``torch.compile`` fuses with the regulariser into one pass
+    per tensor). The two agree to float round-off.
+    """
+    gamma, bn_eps, activation, loss = config.gamma, config.bn_eps, config.activation, config.loss
+    delta, double, reg = config.huber_delta, config.target == "double", config.regularisation
+    lam = (config.l1_lambda if reg == "l1" else config.l2_lambda) / n_params
+    beta1, beta2 = config.adam_betas
+    adam_eps, lr = config.adam_eps, config.learning_rate
+
+    def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, q2_t,
+                    new_s2, is_new, masks, momentum, step_t, step_size, bc2_sqrt):
+        batch = s.shape[1]
+        q_new = None
+        if q2_t is None:
+            q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+        else:  # cached values, but the newest transition's are computed here
+            q_new = mlp_forward(wt, bt, (new_s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+            q2_t = torch.where(is_new, q_new, q2_t)
+        var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
+        x = (s - mean) * torch.rsqrt(var + bn_eps)
+        mask_list = None if masks is None else [masks[:, i] for i in range(masks.shape[1])]
+        if double:  # the online network's pass over the replayed states also evaluates the next states (eq. 5)
+            x2 = (s2 - run_mean) * torch.rsqrt(run_var + bn_eps)
+            q_all, inputs, gates = mlp_train_forward(ws, bs, torch.cat([x, x2], dim=1), activation, mask_list, batch)
+            q, q2_o = q_all[:, :batch], q_all[:, batch:]
+            y = double_dqn_target(r, q2_o, q2_t, gamma, term)
+        else:
+            q, inputs, gates = mlp_train_forward(ws, bs, x, activation, mask_list)
+            y = dqn_target(r, q2_t, gamma, term)
+        idx = a[..., None]
+        err = q.gather(-1, idx).squeeze(-1) - y
+        if loss == "huber":
+            absn = err.abs()
+            td = torch.where(absn <= delta, 0.5 * err * err, delta * (absn - 0.5 * delta)).mean(dim=-1)
+            d_err = err.clamp(-delta, delta) / batch
+        else:
+            td = (err * err).mean(dim=-1)
+            d_err = err * (2.0 / batch)
+        grad_q = torch.zeros_like(q).scatter_(-1, idx, d_err[..., None])
+        gw, gb = mlp_backward(ws, inputs, gates, grad_q)
+        params, grads = list(ws) + list(bs), gw + gb
+        if fused_adam:
+            if reg == "l1":
+                torch._foreach_add_(grads, torch._foreach_sign(params), alpha=lam)
+            elif reg == "l2":
+                torch._foreach_add_(grads, params, alpha=2.0 * lam)
+            _fused_adam_step(params, grads, exp_avg, exp_avg_sq, step_t, lr, beta1, beta2, adam_eps)
+        else:
+            if reg == "l1":
+                grads = [g + lam * p.sign() for g, p in zip(grads, params)]
+            elif reg == "l2":
+                grads = [g + (2.0 * lam) * p for g, p in zip(grads, params)]
+            _adam_(params, grads, exp_avg, exp_avg_sq, step_size, bc2_sqrt, beta1, beta2, adam_eps)
+        unbiased = var * (batch / (batch - 1))
+        run_mean.copy_(run_mean * (1 - momentum) + mean * momentum)
+        run_var.copy_(run_var * (1 - momentum) + unbiased * momentum)
+        return td, q_new
+
+    return update_step
+
+
+def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str) -> Tensor:
+    """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var``; no dropout."""
+    return mlp_forward(ws, bs, (x - mean) * torch.rsqrt(var + bn_eps), activation)
+
+
+def _has_fused_adam() -> bool:
+    try:
+        torch._fused_adam_([torch.zeros(2)], [torch.ones(2)], [torch.zeros(2)], [torch.zeros(2)], [],
+                           [torch.ones(())], lr=1e-3, beta1=0.9, beta2=0.999, weight_decay=0.0, eps=1e-8,
+                           amsgrad=False, maximize=False)
+        return True
+    except (AttributeError, RuntimeError, TypeError, NotImplementedError):
+        return False
+
+
+_HAS_FUSED_ADAM = _has_fused_adam()
+
+
+def compile_available() -> bool:
+    """Whether ``torch.compile`` can be tried here (the inductor backend needs a C++ compiler)."""
+    import shutil
+
+    return hasattr(torch, "compile") and any(shutil.which(cc) for cc in ("g++", "c++", "clang++"))
