@@ -96,3 +96,40 @@ def test_command_line_trains_and_names_bad_input(tmp_path):
     assert bad.returncode == 2 and "valid profiles" in bad.stderr
     helptext = subprocess.run([sys.executable, "-m", "famula_lib", "--help"], capture_output=True, text=True, check=False)
     assert helptext.returncode == 0 and "train" in helptext.stdout
+
+
+def test_a_group_writes_the_records_each_task_would_write_alone(tmp_path):
+    """Tasks of two worlds and two reward schemes trained as one lock-step batch give each task's own records: the
+    scores, returns and visits exactly, the loss and entropy means to float rounding (the batch sums differently)."""
+    from famula_lib.experiments.experiment import run_group, run_setting, variant_setting
+
+    a = variant_setting("goal_tutoring_penalty", "faithful", "drive_50mN")
+    b = variant_setting("goal", "faithful", "drive_75mN")
+    grouped = run_group([(a, "drive_50mN"), (b, "drive_75mN")], "smoke", out=tmp_path / "g", seed=100,
+                        progress=False)
+    alone = [run_setting(a, "smoke", out=tmp_path / "a", seed=100, world="drive_50mN", progress=False),
+             run_setting(b, "smoke", out=tmp_path / "a", seed=100, world="drive_75mN", progress=False)]
+    for g, s in zip(grouped, alone):
+        for name in ("scores", "greedy_scores", "returns", "positions"):
+            np.testing.assert_array_equal(g.arrays[name], s.arrays[name])
+        for name in ("mean_loss", "mean_entropy", "entropy_near", "entropy_far"):
+            np.testing.assert_allclose(g.arrays[name], s.arrays[name], rtol=1e-6, atol=1e-9)
+        assert g.meta["world"] == s.meta["world"] and g.meta["fingerprint"] == s.meta["fingerprint"]
+    assert grouped[0].meta["world"] == "drive_50mN" and grouped[1].setting.rewards == ("goal",)
+    with pytest.raises(ValueError, match="share the learner's config"):
+        run_group([(a, "drive_50mN"), (variant_setting("goal", "replay100k", "drive_50mN"), "drive_50mN")], "smoke",
+                  out=tmp_path / "x", seed=100, progress=False)
+
+
+def test_records_of_one_world_are_never_read_as_another_worlds(tmp_path):
+    from famula_lib.experiments.experiment import RecordError, load_records, run_setting, setting_dir, variant_setting
+
+    s = variant_setting("random", "faithful", "drive_50mN")
+    run_setting(s, "smoke", out=tmp_path, seed=0, world="drive_50mN", progress=False)
+    folder = setting_dir(s, "smoke", tmp_path, "drive_75mN")
+    folder.parent.mkdir(parents=True)
+    import shutil
+
+    shutil.copytree(setting_dir(s, "smoke", tmp_path, "drive_50mN"), folder)
+    with pytest.raises(RecordError, match="world"):
+        load_records(s, "smoke", tmp_path, 0, world="drive_75mN")
