@@ -161,6 +161,12 @@ def stage2_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
     return [MapTask(w, BEST, "map_long") for w, s in summary.items() if s["random"] < RANDOM_CEILING and s["rising"]]
 
 
+def stage2_goal_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
+    """Goal-derived reward alone on ``map_long`` at the stage-2 points, after the rule has chosen (the map's figure
+    shows both settings there; the rule does not use these)."""
+    return [MapTask(t.world, GOAL, "map_long") for t in stage2_tasks(summary)]
+
+
 def map_points(out: Path | None = None) -> list[MapPoint]:
     """The rule's input from the records: stage 2 where it ran (and finished), else stage 1."""
     from famula_lib.experiments.experiment import RecordError
@@ -269,7 +275,9 @@ def run_map(workers: int = 2, out: Path | None = None) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.learnability", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=["run", "plan"])
+    parser.add_argument("command", choices=["run", "plan", "goal-long"],
+                        help="run: stages 1 and 2 and the rule; plan: list stage 1; goal-long: goal-derived reward on "
+                             "map_long at the stage-2 points (for the map's figure)")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -279,6 +287,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "plan":
         for t in stage1_tasks():
             print(t.label)
+        return 0
+    if args.command == "goal-long":
+        tasks = stage2_goal_tasks(stage1_summary(args.out))
+        half = (len(tasks) + 1) // 2
+        run_chains([[g] for g in (tasks[:half], tasks[half:]) if g], args.out,
+                   (args.out or Path("results")) / "learnability" / "tasks.log")
         return 0
     chosen = run_map(args.workers, args.out)
     print(f"chosen world: {chosen}")
