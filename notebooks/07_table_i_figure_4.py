@@ -30,28 +30,28 @@ import time
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
+from famula_lib.artifact.notebook import provenance
+from famula_lib.experiments.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, claims_rows, outside_table_claims
 from famula_lib.experiments.experiment import (
     BEST,
     REPO_ROOT,
     RESULTS_DIR,
     SENSITIVITY_PROFILE,
     SETTINGS,
-    VARIANTS,
     get_protocol,
     run_setting,
     variant_setting,
 )
-from famula_lib.artifact.notebook import provenance
 from famula_lib.experiments.plots import figure_path, learning_curve_figure
-from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 from famula_lib.experiments.report import (
-    CLAIMS_HEADER,
+    SENSITIVITY_VARIANTS,
     TABLE_I_HEADER,
-    claims_rows,
     markdown_table,
     paper_results_markdown,
     table_i_rows,
+    wall_seconds,
 )
+from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 
 protocol = get_protocol(profile)
 start = time.perf_counter()
@@ -84,6 +84,9 @@ plt.show()
 
 # %% [markdown]
 # ## The claims
+#
+# Each claim's verdict follows its rule, stated in `famula_lib/experiments/claims.py` and in `paper_results.md`'s
+# "Verdict rules" section; every row names the world of its records and its reading.
 
 # %%
 for measure in ("train", "greedy"):
@@ -101,7 +104,7 @@ sens_profile = SENSITIVITY_PROFILE[profile]
 learners = [n for n, s in SETTINGS.items() if s.learner]
 sensitivity = {
     variant: {n: run_setting(variant_setting(n, variant), sens_profile, seed=seed) for n in learners}
-    for variant in VARIANTS
+    for variant in SENSITIVITY_VARIANTS
 }
 for variant, recs in sensitivity.items():
     print(f"{variant} ({sens_profile}):")
@@ -110,33 +113,15 @@ for variant, recs in sensitivity.items():
 # %% [markdown]
 # ## Claims measured outside Table I
 #
-# C2 and C3 come from notebook 03's measurements (`results/<profile>/q_network.json`), C8 and C9 from the records'
+# C2 and C3 come from notebook 03's measurements (`results/<profile>/q_network.json`; their verdicts are recomputed
+# here from its per-run numbers by the rules of `famula_lib/experiments/claims.py`), C8 and C9 from the records'
 # position histograms and Q-value entropies (notebooks 05 and 06).
 
 # %%
-from famula_lib.experiments.report import coverage_claim, entropy_claim  # noqa: E402
-
-extra = []
 qn_path = RESULTS_DIR / profile / "q_network.json"
-if qn_path.exists():
-    qn = json.loads(qn_path.read_text())
-    extra.append(["C2", "ELU instead of ReLU: up to 1/4 of a ReLU network's units constantly negative",
-                  f"dead units after training: ReLU {qn.get('dead_fraction_relu'):.3f}, "
-                  f"ELU {qn.get('dead_fraction_elu'):.3f}",
-                  qn.get("verdict_c2", "see notebook 03")])
-    extra.append(["C3", "Double DQN limits the overestimation of action values",
-                  f"mean (max target - double target): {qn.get('overestimation_dqn_minus_double'):.4f}",
-                  qn.get("verdict_c3", "see notebook 03")])
-first = min(10, protocol.episodes)
-c8, v8 = coverage_claim(records["epsilon_greedy"], records[BEST], first)
-extra.append(["C8", "epsilon-greedy explores only a limited area of the operating space",
-              f"coverage of the first {first} episodes, epsilon minus Boltzmann: {c8.difference:+.3f} "
-              f"[{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]", v8])
-c9, v9 = entropy_claim(records[BEST], records["no_regularization"], last)
-extra.append(["C9", "L1 improves the differentiation of Q-values in opportunistic states (lower entropy)",
-              f"entropy of softmax(Q) near a hand, L1 minus none: {c9.difference:+.3f} "
-              f"[{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]", v9])
-display(Markdown(markdown_table(("id", "claim", "evidence", "verdict"), extra)))
+qn = json.loads(qn_path.read_text()) if qn_path.exists() else None
+extra = outside_table_claims(records, qn, first=min(10, protocol.episodes), last=last, best=BEST)
+display(Markdown(markdown_table(EXTRA_CLAIMS_HEADER, [r.row() for r in extra])))
 
 # %% [markdown]
 # ## `paper_results.md`
@@ -150,9 +135,8 @@ calibration = {
 }
 search_path = RESULTS_DIR / "search" / "summary.json"
 search_rows = json.loads(search_path.read_text()) if search_path.exists() else []
-walls = {n: r.meta.get("train_seconds", r.meta.get("wall_seconds_this_session", 0.0)) for n, r in records.items()}
 text = paper_results_markdown(records, profile, provenance(profile), calibration, extra, sensitivity, search_rows,
-                              walls, last)
+                              wall_seconds(records), last)
 target = REPO_ROOT / "paper_results.md" if profile == "full" else REPO_ROOT / "build" / f"paper_results_{profile}.md"
 target.parent.mkdir(parents=True, exist_ok=True)
 target.write_text(text)

@@ -27,6 +27,7 @@ not code paths.
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import os
@@ -532,6 +533,14 @@ def greedy_value_drift(agent: DoubleDQN, eval_steps: int, seed: int = 0, env_kwa
 
 
 # --------------------------------------------------------------------------------------------------- results file
+def _rule_text(name: str) -> str:
+    """A verdict rule of :mod:`famula_lib.experiments.claims` in one line (its docstring)."""
+    from famula_lib.experiments import claims
+
+    return " ".join(inspect.cleandoc(getattr(claims, name).__doc__).split())
+
+
+
 def q_network_results_path(profile: str, root: Path | None = None) -> Path:
     """Where notebook 03 writes its numbers: ``results/<profile>/q_network.json`` (under ``root`` instead of
     :data:`famula_lib.experiments.experiment.RESULTS_DIR` if given)."""
@@ -593,12 +602,12 @@ def read_results(path: Path) -> dict[str, Any]:
 
 def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: ProbedTraining, elu: ProbedTraining,
                       dqn: ProbedTraining, drift_double: ValueDrift, drift_dqn: ValueDrift,
-                      code: str) -> dict[str, Any]:
+                      code: str, world: str = "plausible") -> dict[str, Any]:
     """The numbers of notebook 03 for the report (claims C2 and C3), with what made them.
 
     * ``dead_fraction_<relu|elu>``: the fraction of the 5 x 96 hidden units that never activate on the replay's states
       after the last training episode, mean over runs; also each run's (``_runs``), the largest run's (``_max``), per
-      layer, after every episode (``_by_episode``) and of the initial networks (``_init``).
+      layer, after every episode (``_by_episode``) and of the initial networks (``_init``, per run ``_init_runs``).
     * ``overestimation_dqn_minus_double``: eq. 4's target minus eq. 5's on one replay batch per run of the agent
       trained with eq. 5 (``elu``), averaged over runs, batch, and the probes whose target network was not fresh from a
       copy (``target_ages`` gives every probe's age; one probe with age 0 would add a trivial 0).
@@ -607,7 +616,7 @@ def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: Pr
       discounted return it then observed.
     """
     out: dict[str, Any] = {
-        "profile": profile, "seed": seed, "runs": size.runs, "episodes": size.episodes,
+        "profile": profile, "world": world, "seed": seed, "runs": size.runs, "episodes": size.episodes,
         "steps_per_episode": size.steps_per_episode, "eval_steps": size.eval_steps, "code": code,
         "hidden_units": int(relu.dead.shape[2] * relu.agent.config.hidden),
         "gamma": relu.agent.config.gamma, "tau": elu.agent.config.tau,
@@ -621,6 +630,7 @@ def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: Pr
         out[f"dead_fraction_{name}_per_layer"] = study.dead[:, -1].mean(axis=0)
         out[f"dead_fraction_{name}_by_episode"] = study.dead.mean(axis=(0, 2))
         out[f"dead_fraction_{name}_init"] = float(study.dead_init.mean())
+        out[f"dead_fraction_{name}_init_runs"] = study.dead_init.mean(axis=1)
         out[f"score_{name}_last_episode"] = float(study.scores[:, -1].mean())
     out["score_dqn_last_episode"] = float(dqn.scores[:, -1].mean())
     gaps = elu.target_gaps()  # (R, episodes)
@@ -649,27 +659,29 @@ def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: Pr
 
 
 VERDICT_RULES = {
-    "c2": "ReLU minus ELU fraction of never-active hidden units after training, one value per run: reproduced when "
-          "the 95 % bootstrap interval of the difference of means lies above 0 (famula_lib.experiments.report.direction_verdict)",
-    "c3": "eq. 4 (DQN) minus eq. 5 (Double DQN) agent's mean max_a Q over its replay states after training, one value "
-          "per run: reproduced when the 95 % bootstrap interval lies above 0",
-    "c3_greedy": "eq. 4 minus eq. 5 agent's greedy-rollout overestimation Q(s_t, a_t) - G_t, one value per run: "
-                 "reproduced when the 95 % bootstrap interval lies above 0",
+    "c2": "C2 (famula_lib.experiments.claims.dead_unit_verdict): " + _rule_text("dead_unit_verdict"),
+    "c3": "C3, mean max_a Q over the replay states after training, eq. 4 (DQN) minus eq. 5 (Double DQN) agent "
+          "(famula_lib.experiments.claims.direction_verdict, claimed sign +1): " + _rule_text("direction_verdict"),
+    "c3_greedy": "C3, the greedy rollouts' overestimation Q(s_t, a_t) - G_t, eq. 4 minus eq. 5 agent "
+                 "(famula_lib.experiments.claims.direction_verdict, claimed sign +1): "
+                 + _rule_text("direction_verdict"),
 }
-"""How :func:`q_network_verdicts` judges claims C2 and C3 (the same interval rule as the report's other claims)."""
+"""How :func:`q_network_verdicts` judges claims C2 and C3: the rules of :mod:`famula_lib.experiments.claims`."""
 
 
 def q_network_verdicts(summary: Mapping[str, Any], seed: int = 0) -> dict[str, Any]:
     """Verdicts on C2 and C3 from the per-run numbers of :func:`q_network_summary` (see :data:`VERDICT_RULES`):
-    ``verdict_c2``, ``verdict_c3``, ``verdict_c3_greedy``, each with its difference and interval and rule."""
-    from famula_lib.experiments.report import compare, direction_verdict
+    ``verdict_c2`` (the change of never-active units from initialisation, ReLU minus ELU), ``verdict_c3`` and
+    ``verdict_c3_greedy``, each with its difference and interval (``_difference``) and its rule (``_rule``)."""
+    from famula_lib.experiments.claims import c2_dead_units, c3_overestimation
 
+    results = {"c2": (c2_dead_units(summary), "contrast"), "c3": (c3_overestimation(summary, "train"), "difference"),
+               "c3_greedy": (c3_overestimation(summary, "greedy"), "difference")}
     out: dict[str, Any] = {}
-    for key, (a, b) in {"c2": ("dead_fraction_relu_runs", "dead_fraction_elu_runs"),
-                        "c3": ("mean_max_q_dqn_runs", "mean_max_q_double_runs"),
-                        "c3_greedy": ("q_minus_return_dqn_runs", "q_minus_return_double_runs")}.items():
-        c = compare(np.asarray(summary[a], dtype=float), np.asarray(summary[b], dtype=float), seed=seed)
-        out[f"verdict_{key}"] = direction_verdict(c, +1)
+    for key, (result, which) in results.items():
+        c = result.comparisons[which]
+        out[f"verdict_{key}"] = result.verdict
         out[f"verdict_{key}_difference"] = [c.difference, c.ci_low, c.ci_high]
         out[f"verdict_{key}_rule"] = VERDICT_RULES[key]
+        out[f"verdict_{key}_evidence"] = result.evidence
     return out

@@ -1,4 +1,4 @@
-"""Table I, claim verdicts and ``paper_results.md`` from the per-run records of the experiments (Section V).
+"""Table I and ``paper_results.md`` from the per-run records of the experiments (Section V).
 
 Table I gives, per setting, ``score_max`` ("the best model among the 25 runs"), ``score_avg`` ("averaged over all of
 the 25 experiment runs") and ``sigma_avg`` ("the standard deviation over all 25 runs"). The paper does not say which
@@ -7,16 +7,10 @@ separate greedy evaluation. Our choice, a parameter of :func:`run_scores`: a run
 10 episodes**, computed twice, on the training episodes and on the greedy evaluation episode that follows each
 training episode; Table I shows both column groups.
 
-A claim "A beats B" is judged by the difference of the two settings' score_avg with a 95 % bootstrap confidence
-interval (``scipy.stats.bootstrap``, runs resampled within each setting) and the probability of improvement
-P(score_A > score_B) of a random run of A over one of B:
-
-* **reproduced**: the difference has the paper's sign, its interval excludes 0 and reaches the paper's difference;
-* **direction only**: the interval excludes 0 on the paper's side but falls wholly short of the paper's difference
-  (an effect in the claimed direction, much smaller than the paper's);
-* **not reproduced**: the interval excludes 0 with the opposite sign, or it excludes the paper's own difference
-  (our runs rule out an effect as large as the paper's);
-* **inconclusive**: otherwise (the interval holds both 0 and the paper's difference).
+The claims, their verdict rules (stated in prose, one function each) and the evidence rows live in
+:mod:`famula_lib.experiments.claims`; this module holds the readings and statistics they share and writes the
+markdown. The claims' names (``claims_rows``, ``CLAIMS_HEADER``, ``verdict``, ``coverage_claim``, ...) can still be
+imported from here.
 """
 
 from __future__ import annotations
@@ -28,15 +22,26 @@ import numpy as np
 from scipy import stats
 
 __all__ = [
+    "MEASURES",
     "PAPER_TABLE_I",
+    "SENSITIVITY_VARIANTS",
+    "TABLE_I_HEADER",
     "Comparison",
     "TableRow",
     "compare",
     "markdown_table",
+    "mean_ci",
+    "measure_scores",
+    "paper_results_markdown",
+    "records_world",
     "run_means",
     "run_scores",
+    "search_table_rows",
+    "section_tables",
+    "table_i",
+    "table_i_rows",
     "table_row",
-    "verdict",
+    "wall_seconds",
 ]
 
 # Table I of the paper: method -> (score_max, score_avg, sigma_avg). The three bold rows are one configuration.
@@ -51,7 +56,28 @@ PAPER_TABLE_I: dict[str, tuple[float, float, float]] = {
     "Dropout (rho = .5)": (10, 5, 1.8),
 }
 
+MEASURES = ("train", "greedy")
+"""Table I's two readings: the training episodes' scores (with exploration) and the greedy evaluation episodes'."""
 
+SENSITIVITY_VARIANTS = ("faithful", "replay100k")
+"""The variants of :data:`famula_lib.experiments.experiment.VARIANTS` that the sensitivity study reports."""
+
+_FROM_CLAIMS = frozenset({
+    "CLAIMS_HEADER", "EXTRA_CLAIMS_HEADER", "TABLE_CLAIMS", "Claim", "ClaimResult", "claim_verdict", "claims_rows",
+    "coverage", "coverage_claim", "direction_verdict", "entropy_claim", "judge_claims", "verdict", "visit_entropy",
+})
+
+
+def __getattr__(name: str):
+    """The claims' names, re-exported from :mod:`famula_lib.experiments.claims` (which imports this module)."""
+    if name in _FROM_CLAIMS:
+        from famula_lib.experiments import claims
+
+        return getattr(claims, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# --------------------------------------------------------------------------------------------------- readings
 def run_scores(episode_scores: np.ndarray, last: int = 10) -> np.ndarray:
     """A run's score: the mean of its last ``last`` episode scores. ``episode_scores`` has shape (runs, episodes)."""
     s = np.asarray(episode_scores, dtype=float)
@@ -71,52 +97,60 @@ def run_means(values: np.ndarray, last: int = 10) -> np.ndarray:
         return np.nanmean(v[keep], axis=1) if keep.any() else np.zeros(0)
 
 
+def measure_scores(records, measure: str) -> np.ndarray:
+    """Per-episode scores (runs, episodes) of a SettingRecords under a reading of :data:`MEASURES`."""
+    if measure not in MEASURES:
+        raise ValueError(f"unknown measure {measure!r}; valid: {MEASURES}")
+    return records.scores if measure == "train" else records.greedy_scores
+
+
+def records_world(records: Sequence[object]) -> str:
+    """The one world that all ``records`` come from (``meta["world"]``; ``plausible`` where a record names none)."""
+    worlds = {(getattr(r, "meta", None) or {}).get("world", "plausible") for r in records}
+    if len(worlds) > 1:
+        raise ValueError(f"records of different worlds cannot be judged together: {sorted(worlds)}")
+    return worlds.pop() if worlds else "plausible"
+
+
+# --------------------------------------------------------------------------------------------------- statistics
 @dataclass(frozen=True)
-class TableRow:
-    """One row of Table I for one measurement (training or greedy evaluation)."""
+class Comparison:
+    """Setting A against setting B."""
 
-    score_max: float
-    score_avg: float
-    sigma_avg: float
-    ci_low: float  # 95 % bootstrap confidence interval of score_avg
+    difference: float  # mean(A) - mean(B)
+    ci_low: float  # 95 % bootstrap interval of the difference
     ci_high: float
-    runs: int
+    p_improvement: float  # P(a random run of A scores above a random run of B), ties counted half
+
+    def text(self, digits: int = 1) -> str:
+        """``+d [+low, +high]``."""
+        return f"{self.difference:+.{digits}f} [{self.ci_low:+.{digits}f}, {self.ci_high:+.{digits}f}]"
 
 
-def _bootstrap_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
+def mean_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
+    """95 % percentile bootstrap interval of a mean (the mean itself, twice, for fewer than 2 or equal values)."""
+    values = np.asarray(values, dtype=float)
     if len(values) < 2 or np.ptp(values) == 0:
-        m = float(np.mean(values))
+        m = float(np.mean(values)) if len(values) else float("nan")
         return m, m
     res = stats.bootstrap((values,), np.mean, confidence_level=0.95, n_resamples=9999, method="percentile",
                           random_state=np.random.default_rng(seed))
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def table_row(scores: np.ndarray, seed: int = 0) -> TableRow:
-    """score_max, score_avg, sigma_avg (population std over runs, as "the standard deviation over all 25 runs") and
-    the 95 % bootstrap interval of score_avg, from one score per run."""
-    s = np.asarray(scores, dtype=float)
-    if s.ndim != 1 or s.size == 0:
-        raise ValueError(f"need one score per run, got shape {s.shape}")
-    low, high = _bootstrap_ci(s, seed)
-    return TableRow(float(s.max()), float(s.mean()), float(s.std()), low, high, int(s.size))
-
-
-@dataclass(frozen=True)
-class Comparison:
-    """Setting A against setting B."""
-
-    difference: float  # score_avg(A) - score_avg(B)
-    ci_low: float
-    ci_high: float
-    p_improvement: float  # P(a random run of A scores above a random run of B), ties counted half
-
-
-def compare(a: np.ndarray, b: np.ndarray, seed: int = 0) -> Comparison:
-    """Difference of means with a 95 % bootstrap interval (independent resampling of both), and P(A > B)."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+def compare(a: np.ndarray, b: np.ndarray | None = None, seed: int = 0) -> Comparison:
+    """Difference of means with a 95 % bootstrap interval (independent resampling of both), and P(A > B). Without
+    ``b``: the mean of ``a`` against 0 (P: the fraction of values above 0)."""
+    a = np.asarray(a, dtype=float)
+    nan = Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
+    if b is None:
+        if a.size < 1:
+            return nan
+        low, high = mean_ci(a, seed)
+        return Comparison(float(a.mean()), low, high, float((a > 0).mean() + 0.5 * (a == 0).mean()))
+    b = np.asarray(b, dtype=float)
     if a.size < 1 or b.size < 1:
-        return Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
+        return nan
     diff = float(a.mean() - b.mean())
     if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
         low = high = diff
@@ -129,25 +163,36 @@ def compare(a: np.ndarray, b: np.ndarray, seed: int = 0) -> Comparison:
     return Comparison(diff, low, high, float(greater))
 
 
-def verdict(comparison: Comparison, paper_difference: float) -> str:
-    """``reproduced`` / ``not reproduced`` / ``inconclusive`` for a claimed difference (see the module docstring)."""
-    c = comparison
-    if np.isnan(c.difference):
-        return "no data"
-    sign = np.sign(paper_difference)
-    if sign == 0:
-        raise ValueError("a claim needs a non-zero claimed difference")
-    excludes_zero = c.ci_low > 0 or c.ci_high < 0
-    if excludes_zero and np.sign(c.difference) == sign:
-        short = c.ci_high < paper_difference if sign > 0 else c.ci_low > paper_difference
-        return "direction only" if short else "reproduced"
-    if excludes_zero or not (c.ci_low <= paper_difference <= c.ci_high):
-        return "not reproduced"
-    return "inconclusive"
+@dataclass(frozen=True)
+class TableRow:
+    """One row of Table I for one measurement (training or greedy evaluation)."""
+
+    score_max: float
+    score_avg: float
+    sigma_avg: float
+    ci_low: float  # 95 % bootstrap confidence interval of score_avg
+    ci_high: float
+    runs: int
 
 
+def table_row(scores: np.ndarray, seed: int = 0) -> TableRow:
+    """score_max, score_avg, sigma_avg (population std over runs, as "the standard deviation over all 25 runs") and
+    the 95 % bootstrap interval of score_avg, from one score per run."""
+    s = np.asarray(scores, dtype=float)
+    if s.ndim != 1 or s.size == 0:
+        raise ValueError(f"need one score per run, got shape {s.shape}")
+    low, high = mean_ci(s, seed)
+    return TableRow(float(s.max()), float(s.mean()), float(s.std()), low, high, int(s.size))
+
+
+def table_i(scores_by_setting: Mapping[str, np.ndarray], last: int = 10) -> dict[str, TableRow]:
+    """Table I rows from per-episode scores ``(runs, episodes)`` per setting: each run scored over its last episodes."""
+    return {name: table_row(run_scores(s, last)) for name, s in scores_by_setting.items()}
+
+
+# --------------------------------------------------------------------------------------------------- tables
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> str:
-    """A GitHub markdown table; floats with one decimal."""
+    """A GitHub markdown table; floats with one decimal (format other cells before, e.g. :func:`search_table_rows`)."""
     def cell(v: object) -> str:
         return f"{v:.1f}" if isinstance(v, float) else str(v)
 
@@ -156,103 +201,11 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> s
     return "\n".join(lines)
 
 
-def rows_by_method(table: Mapping[str, TableRow]) -> list[list[object]]:
-    """Rows [method, max, avg, sigma, CI] for :func:`markdown_table`."""
-    return [[m, r.score_max, r.score_avg, r.sigma_avg, f"[{r.ci_low:.1f}, {r.ci_high:.1f}]"] for m, r in table.items()]
-
-
-# --------------------------------------------------------------------------------------------------- claims
-@dataclass(frozen=True)
-class Claim:
-    """A claim of the paper that compares two settings' score_avg (A minus B), with the paper's own numbers."""
-
-    id: str
-    section: str
-    text: str
-    a: str
-    b: str
-    paper_difference: float  # the paper's score_avg(A) - score_avg(B), percentage points
-    equivalence_margin: float | None = None  # for "about equal" claims: |difference| within this counts as equal
-
-
-TABLE_CLAIMS: tuple[Claim, ...] = (
-    Claim("C4", "V-A", "Goal-derived reward alone is insufficient: below all three rewards combined (38 vs 59)",
-          "goal", "goal_tutoring_penalty", 38 - 59),
-    Claim("C5", "V-A", "Tutoring rewards improve on goal-derived reward alone significantly (53 vs 38)",
-          "goal_tutoring", "goal", 53 - 38),
-    Claim("C6", "V-A", "All three reward signals give the best average, above goal + tutoring (59 vs 53)",
-          "goal_tutoring_penalty", "goal_tutoring", 59 - 53),
-    Claim("C7", "V-B", "Boltzmann exploration clearly outperforms epsilon-greedy (59 vs 39)",
-          "goal_tutoring_penalty", "epsilon_greedy", 59 - 39),
-    Claim("C10a", "V-C", "L1 regularisation beats no regularisation (59 vs 53)",
-          "goal_tutoring_penalty", "no_regularization", 59 - 53),
-    Claim("C10b", "V-C", "L2 performs minimally worse than L1 (no number given; about equal)",
-          "l2", "goal_tutoring_penalty", -1.0, equivalence_margin=5.0),
-    Claim("C11", "V-C", "Dropout (rho = 0.5) lowers performance drastically (5 vs 59)",
-          "dropout", "goal_tutoring_penalty", 5 - 59),
+TABLE_I_HEADER = (
+    "method", "paper max", "paper avg", "paper sigma",
+    "train max", "train avg", "train sigma", "train avg 95% CI",
+    "greedy max", "greedy avg", "greedy sigma", "greedy avg 95% CI",
 )
-
-
-def claim_verdict(claim: Claim, comparison: Comparison) -> str:
-    """The verdict of a claim; an "about equal" claim is reproduced when the whole interval lies within its margin,
-    not reproduced when the interval lies wholly outside it, inconclusive otherwise."""
-    if claim.equivalence_margin is None or np.isnan(comparison.difference):
-        return verdict(comparison, claim.paper_difference)
-    m = claim.equivalence_margin
-    if -m <= comparison.ci_low and comparison.ci_high <= m:
-        return "reproduced"
-    if comparison.ci_low > m or comparison.ci_high < -m:
-        return "not reproduced"
-    return "inconclusive"
-
-
-def table_i(scores_by_setting: Mapping[str, np.ndarray], last: int = 10) -> dict[str, TableRow]:
-    """Table I rows from per-episode scores ``(runs, episodes)`` per setting: each run scored over its last episodes."""
-    return {name: table_row(run_scores(s, last)) for name, s in scores_by_setting.items()}
-
-
-def judge_claims(scores_by_setting: Mapping[str, np.ndarray], last: int = 10,
-                 claims: Sequence[Claim] = TABLE_CLAIMS) -> list[tuple[Claim, Comparison | None, str]]:
-    """Every claim whose two settings have records: (claim, comparison, verdict); missing settings: no verdict."""
-    out = []
-    for c in claims:
-        if c.a in scores_by_setting and c.b in scores_by_setting:
-            cmp = compare(run_scores(scores_by_setting[c.a], last), run_scores(scores_by_setting[c.b], last))
-            out.append((c, cmp, claim_verdict(c, cmp)))
-        else:
-            out.append((c, None, "not run"))
-    return out
-
-
-def coverage(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
-    """Fraction of the operating area's histogram cells a run's fingertip visited during its first ``episodes``
-    episodes. ``positions``: visit counts of shape (runs, episodes, B, B). Returns shape (runs,)."""
-    p = np.asarray(positions)
-    if p.ndim != 4:
-        raise ValueError(f"positions must have shape (runs, episodes, B, B), got {p.shape}")
-    visited = p[:, :episodes].sum(axis=1) > 0
-    return visited.reshape(len(p), -1).mean(axis=1)
-
-
-def direction_verdict(comparison: Comparison, sign: int) -> str:
-    """For a claim of direction only (no number): ``reproduced`` when the interval excludes 0 on the claimed side,
-    ``not reproduced`` when it excludes 0 on the other side, ``inconclusive`` otherwise."""
-    if np.isnan(comparison.difference):
-        return "no data"
-    if comparison.ci_low > 0 or comparison.ci_high < 0:
-        return "reproduced" if np.sign(comparison.difference) == np.sign(sign) else "not reproduced"
-    return "inconclusive"
-
-
-MEASURES = ("train", "greedy")
-"""Table I's two readings: the training episodes' scores (with exploration) and the greedy evaluation episodes'."""
-
-
-def measure_scores(records, measure: str) -> np.ndarray:
-    """Per-episode scores (runs, episodes) of a SettingRecords under a reading of :data:`MEASURES`."""
-    if measure not in MEASURES:
-        raise ValueError(f"unknown measure {measure!r}; valid: {MEASURES}")
-    return records.scores if measure == "train" else records.greedy_scores
 
 
 def table_i_rows(records_by_setting: Mapping[str, object], last: int = 10) -> list[list[object]]:
@@ -269,113 +222,32 @@ def table_i_rows(records_by_setting: Mapping[str, object], last: int = 10) -> li
     return rows
 
 
-TABLE_I_HEADER = (
-    "method", "paper max", "paper avg", "paper sigma",
-    "train max", "train avg", "train sigma", "train avg 95% CI",
-    "greedy max", "greedy avg", "greedy sigma", "greedy avg 95% CI",
-)
+def search_table_rows(search_rows: Sequence[Mapping[str, object]]) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the hyperparameter search table, each value formatted for itself: scores (keys ending in
+    ``score``) with two decimals, other numbers in their shortest exact form (gamma 0.99, learning rate 0.001, tau
+    500), strings as they are; the training time is left out."""
+    if not search_rows:
+        return [], []
+    keys = [k for k in search_rows[0] if k != "train_seconds"]
+
+    def cell(key: str, v: object) -> str:
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            return str(v)
+        return f"{v:.2f}" if key.endswith("score") else f"{v:g}"
+
+    return keys, [[cell(k, r[k]) for k in keys] for r in search_rows]
 
 
-def claims_rows(records_by_setting: Mapping[str, object], last: int = 10, measure: str = "train",
-                claims: Sequence[Claim] = TABLE_CLAIMS) -> list[list[object]]:
-    """One row per claim: id, claim, paper difference, ours (difference [CI]), P(A > B), verdict."""
-    scores = {n: measure_scores(r, measure) for n, r in records_by_setting.items()}
-    rows = []
-    for claim, cmp, v in judge_claims(scores, last, claims):
-        if cmp is None:
-            rows.append([claim.id, claim.text, f"{claim.paper_difference:+.0f}", "-", "-", v])
-        else:
-            rows.append([claim.id, claim.text, f"{claim.paper_difference:+.0f}",
-                         f"{cmp.difference:+.1f} [{cmp.ci_low:+.1f}, {cmp.ci_high:+.1f}]", f"{cmp.p_improvement:.2f}",
-                         v])
-    return rows
-
-
-CLAIMS_HEADER = ("id", "claim (paper)", "paper diff", "ours: diff [95% CI]", "P(A>B)", "verdict")
-
-
-# --------------------------------------------------------------------------------------------------- paper_results.md
-def paper_results_markdown(
-    records_by_setting: Mapping[str, object],
-    profile: str,
-    provenance_line: str,
-    calibration: Mapping[str, np.ndarray],
-    extra_claims: Sequence[Sequence[object]] = (),
-    sensitivity: Mapping[str, Mapping[str, object]] | None = None,
-    search_rows: Sequence[Mapping[str, object]] = (),
-    wall_seconds: Mapping[str, float] | None = None,
-    last: int = 10,
-) -> str:
-    """The whole of ``paper_results.md``: Table I beside the paper's, the claims' verdicts, the sensitivity study and
-    the hyperparameter search. Everything in it is computed from the arguments (the records of committed runs)."""
-    out = [
-        "# paper_results: the paper's numbers beside ours",
-        "",
-        (f"Generated by `notebooks/07_table_i_figure_4.py` ({provenance_line}). Do not edit by hand: "
-        "`make reproduce` rewrites it from the records in `results/`."),
-        "",
-        "## Scale: reference policies (not learned)",
-        "",
-        markdown_table(("policy", "episodes", "score mean", "score std"),
-                       [[k, len(v), float(np.mean(v)), float(np.std(v))] for k, v in calibration.items()]),
-        "",
-        f"## Table I (profile `{profile}`)",
-        "",
-        (f"A run's score is the mean of its last {last} episodes. *train*: the training episodes themselves (with "
-        "exploration, learning on); *greedy*: the greedy evaluation episode (no exploration, no learning) played after "
-        "each training episode. Figure 4's caption (\"evaluation of the system's score after every training episode\", "
-        "\"25 evaluation runs\") reads most naturally as the training score logged after each episode; the paper never "
-        "describes a separate evaluation policy, so we take the *train* reading as the paper's and show both. "
-        "sigma is the population standard deviation over runs; the CI is a 95 % bootstrap interval of the average."),
-        "",
-        markdown_table(TABLE_I_HEADER, table_i_rows(records_by_setting, last)),
-        "",
-    ]
-    if wall_seconds:
-        out += ["Training wall time per setting (seconds, one process each, two at a time on 2 cores): "
-                + ", ".join(f"{k} {v:.0f}" for k, v in wall_seconds.items()) + ".", ""]
-    out += [("Verdicts compare score_avg of two settings, with a 95 % bootstrap interval of the difference and "
-            "P(A > B), the chance that a random run of A beats one of B. *reproduced*: the interval excludes 0 on "
-            "the paper's side and reaches the paper's difference; *direction only*: it excludes 0 on the paper's side "
-            "but falls short of the paper's difference; *not reproduced*: it excludes 0 on the other side, or excludes "
-            "the paper's difference while holding 0; *inconclusive*: it holds both."), ""]
-    for measure in MEASURES:
-        out += [f"## Claims of Section V, *{measure}* reading", "",
-                markdown_table(CLAIMS_HEADER, claims_rows(records_by_setting, last, measure)), ""]
-    if extra_claims:
-        out += ["## Claims measured outside Table I", "",
-                markdown_table(("id", "claim (paper)", "evidence", "verdict"), extra_claims), ""]
-    if sensitivity:
-        out += ["## Sensitivity: the verdicts under the paper's open choices", "",
-                ("Profile `sensitivity` (fewer runs and episodes than the paper's), *train* reading. Each column is one "
-                "reading of an open choice; each cell is our difference [95 % CI] and the verdict."), ""]
-        claim_ids = [c.id for c in TABLE_CLAIMS]
-        cells: dict[str, list[str]] = {cid: [] for cid in claim_ids}
-        for variant_records in sensitivity.values():
-            rows = {r[0]: r for r in claims_rows(variant_records, last, "train")}
-            for cid in claim_ids:
-                r = rows[cid]
-                cells[cid].append(f"{r[3]}: **{r[5]}**")
-        header = ("id", "claim", *sensitivity.keys())
-        texts = {c.id: c.text for c in TABLE_CLAIMS}
-        out += [markdown_table(header, [[cid, texts[cid], *cells[cid]] for cid in claim_ids]), ""]
-        avg_rows = []
-        for variant, variant_records in sensitivity.items():
-            for rec in variant_records.values():
-                r = table_row(run_scores(rec.scores, last))
-                avg_rows.append([variant, rec.setting.label, r.score_avg, r.sigma_avg, r.runs])
-        out += [markdown_table(("variant", "setting", "train avg", "sigma", "runs"), avg_rows), ""]
-    if search_rows:
-        keys = [k for k in search_rows[0] if k not in ("train_seconds",)]
-        out += ["## Hyperparameter search", "",
-                ("Randomized grid search (`python -m famula_lib.experiments.search`) on the best setting, profile `search`, seeds "
-                "disjoint from the evaluation runs; ranked by the training score of the last 5 episodes."), "",
-                markdown_table(keys, [[r[k] for k in keys] for r in search_rows]), ""]
-    return "\n".join(out) + "\n"
+def wall_seconds(records_by_setting: Mapping[str, object]) -> dict[str, float]:
+    """Training wall time per setting from the records' meta (0 where unknown)."""
+    return {n: float(r.meta.get("train_seconds", r.meta.get("wall_seconds_this_session", 0.0)))
+            for n, r in records_by_setting.items()}
 
 
 def section_tables(records_by_setting: Mapping[str, object], section: str, last: int = 10) -> dict[str, str]:
     """The markdown a section notebook shows: its Table I rows and, per reading, its claims' verdicts."""
+    from famula_lib.experiments.claims import CLAIMS_HEADER, TABLE_CLAIMS, claims_rows
+
     claims = [c for c in TABLE_CLAIMS if c.section == section]
     out = {"table": markdown_table(TABLE_I_HEADER, table_i_rows(records_by_setting, last))}
     for measure in MEASURES:
@@ -383,13 +255,90 @@ def section_tables(records_by_setting: Mapping[str, object], section: str, last:
     return out
 
 
-def coverage_claim(epsilon_records, boltzmann_records, first: int = 10) -> tuple[Comparison, str]:
-    """C8: epsilon-greedy explores a more limited area. Coverage of the first episodes, epsilon minus Boltzmann."""
-    cmp = compare(coverage(epsilon_records.positions, first), coverage(boltzmann_records.positions, first))
-    return cmp, direction_verdict(cmp, -1)
+# --------------------------------------------------------------------------------------------------- paper_results.md
+def _sensitivity_block(sensitivity: Mapping[str, Mapping[str, object]], last: int) -> list[str]:
+    from famula_lib.experiments.claims import TABLE_CLAIMS, judge_claims
+
+    world = records_world([r for recs in sensitivity.values() for r in recs.values()])
+    out = ["## Sensitivity: the verdicts under the paper's open choices", "",
+           (f"Profile `sensitivity` (fewer runs and episodes than the paper's), world `{world}`, *train* reading. "
+            "Each column is one reading of an open choice; each cell is our difference [95 % CI] and the verdict."), ""]
+    cells: dict[str, list[str]] = {c.id: [] for c in TABLE_CLAIMS}
+    for variant_records in sensitivity.values():
+        scores = {n: measure_scores(r, "train") for n, r in variant_records.items()}
+        for j in judge_claims(scores, last):
+            cells[j.claim.id].append("-" if j.comparison is None else f"{j.comparison.text(1)}: **{j.verdict}**")
+    out += [markdown_table(("id", "claim", *sensitivity.keys()),
+                           [[c.id, c.text, *cells[c.id]] for c in TABLE_CLAIMS]), ""]
+    avg_rows = []
+    for variant, variant_records in sensitivity.items():
+        for rec in variant_records.values():
+            r = table_row(run_scores(rec.scores, last))
+            avg_rows.append([variant, rec.setting.label, r.score_avg, r.sigma_avg, r.runs])
+    return out + [markdown_table(("variant", "setting", "train avg", "sigma", "runs"), avg_rows), ""]
 
 
-def entropy_claim(l1_records, none_records, last: int = 10) -> tuple[Comparison, str]:
-    """C9: L1 sharpens Q-values in opportunistic states. Entropy of softmax(Q) near a hand, L1 minus none."""
-    cmp = compare(run_means(l1_records.entropy_near, last), run_means(none_records.entropy_near, last))
-    return cmp, direction_verdict(cmp, -1)
+def paper_results_markdown(
+    records_by_setting: Mapping[str, object],
+    profile: str,
+    provenance_line: str,
+    calibration: Mapping[str, np.ndarray],
+    extra_claims: Sequence[object] = (),
+    sensitivity: Mapping[str, Mapping[str, object]] | None = None,
+    search_rows: Sequence[Mapping[str, object]] = (),
+    wall_seconds: Mapping[str, float] | None = None,
+    last: int = 10,
+) -> str:
+    """The whole of ``paper_results.md``: Table I beside the paper's, the verdict rules, the claims' verdicts, the
+    sensitivity study and the hyperparameter search. Everything in it is computed from the arguments (the records of
+    committed runs); ``extra_claims`` are :class:`~famula_lib.experiments.claims.ClaimResult` (or rows)."""
+    from famula_lib.experiments.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, VERDICT_RULES_TEXT, claims_rows
+
+    world = records_world(list(records_by_setting.values()))
+    out = [
+        "# paper_results: the paper's numbers beside ours",
+        "",
+        (f"Generated by `notebooks/07_table_i_figure_4.py` ({provenance_line}). Do not edit by hand: "
+         "`make reproduce` rewrites it from the records in `results/`."),
+        "",
+        "## Scale: reference policies (not learned)",
+        "",
+        markdown_table(("policy", "episodes", "score mean", "score std"),
+                       [[k, len(v), float(np.mean(v)), float(np.std(v))] for k, v in calibration.items()]),
+        "",
+        f"## Table I (profile `{profile}`, world `{world}`)",
+        "",
+        (f"A run's score is the mean of its last {last} episodes. *train*: the training episodes themselves (with "
+         "exploration, learning on); *greedy*: the greedy evaluation episode (no exploration, no learning) played after "
+         "each training episode. Figure 4's caption (\"evaluation of the system's score after every training episode\", "
+         "\"25 evaluation runs\") reads most naturally as the training score logged after each episode; the paper never "
+         "describes a separate evaluation policy, so we take the *train* reading as the paper's and show both. "
+         "sigma is the population standard deviation over runs; the CI is a 95 % bootstrap interval of the average."),
+        "",
+        markdown_table(TABLE_I_HEADER, table_i_rows(records_by_setting, last)),
+        "",
+    ]
+    if wall_seconds:
+        out += ["Training wall time per setting (seconds, one process each, two at a time on 2 cores): "
+                + ", ".join(f"{k} {v:.0f}" for k, v in wall_seconds.items()) + ".", ""]
+    out += ["## Verdict rules", "",
+            ("Each claim compares one number per run of two settings (or agents): the difference of the means with a "
+             "95 % bootstrap interval (runs resampled within each side) and P(A > B), the chance that a random run of "
+             "A beats one of B. Each row names the world of its records and its reading (*train* or *greedy*). The "
+             "rules:"), "", VERDICT_RULES_TEXT, ""]
+    for measure in MEASURES:
+        out += [f"## Claims of Section V, *{measure}* reading", "",
+                markdown_table(CLAIMS_HEADER, claims_rows(records_by_setting, last, measure)), ""]
+    if extra_claims:
+        rows = [r.row() if hasattr(r, "row") else list(r) for r in extra_claims]
+        out += ["## Claims measured outside Table I", "", markdown_table(EXTRA_CLAIMS_HEADER, rows), ""]
+    if sensitivity:
+        out += _sensitivity_block(sensitivity, last)
+    if search_rows:
+        keys, rows = search_table_rows(search_rows)
+        out += ["## Hyperparameter search", "",
+                ("Randomized grid search (`python -m famula_lib.experiments.search`) on the best setting, profile "
+                 "`search`, seeds disjoint from the evaluation runs; ranked by the training score of the last 5 "
+                 "episodes."), "",
+                markdown_table(keys, rows), ""]
+    return "\n".join(out) + "\n"

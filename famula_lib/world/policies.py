@@ -14,6 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from famula_lib.world.clock import ClockParams
 from famula_lib.world.env import ACTION_ANGLES_DEG, NOTHING, ClockTableEnv, episode_score
 
 __all__ = ["RandomPolicy", "ScriptedPolicy", "evaluate_policy"]
@@ -90,12 +91,13 @@ def evaluate_policy(
     seed: int = 0,
     steps: int = 1500,
     n_rays: int = 5,
+    params: ClockParams | None = None,
 ) -> np.ndarray:
-    """Scores (percent) of ``n_episodes`` episodes; episode i resets with seed ``seed + i`` and uses
-    ``make_policy(seed + i)``. Returns an array of shape (n_episodes,)."""
+    """Scores (percent) of ``n_episodes`` episodes in the world of ``params`` (default ``ClockParams()``); episode i
+    resets with seed ``seed + i`` and uses ``make_policy(seed + i)``. Returns an array of shape (n_episodes,)."""
     if n_episodes < 1 or steps < 1:
         raise ValueError("n_episodes and steps must be >= 1")
-    env = ClockTableEnv(n_rays=n_rays, max_steps=steps)
+    env = ClockTableEnv(n_rays=n_rays, max_steps=steps, params=params)
     scores = np.empty(n_episodes)
     for i in range(n_episodes):
         policy = make_policy(seed + i)

@@ -1,0 +1,164 @@
+"""What notebook 08 shows of the learnability map: per world, its physics checks, its reference policies, and every
+learner record of the map, as rows and as one figure. Computing lives here (tested); the notebook calls and shows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.learnability import (
+    BEST,
+    GOAL,
+    PAPER_BEST_AVG,
+    RANDOM_CEILING,
+    MapTask,
+    _records,
+    train_reading,
+)
+from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
+
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "map_figure", "map_rows", "map_table", "world_checks"]
+
+PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
+
+
+@dataclass(frozen=True)
+class WorldChecks:
+    """Section II's properties measured in one world, as notebook 01 measures them, and its reference policies."""
+
+    world: str
+    force_mn: float
+    top_speed: float  # m/s
+    lever_ratio: float  # smallest starting impulse at the middle / at the outer end of the long hand (> 1: the lever)
+    coast_steps: int  # time-steps the long hand keeps moving after being set turning at 3 rad/s
+    random: float  # mean score of the uniformly random policy, %
+    scripted: float  # mean score of the scripted policy (reads the true state), %
+
+    @property
+    def lever_holds(self) -> bool:
+        return self.lever_ratio > 1.5
+
+    @property
+    def coasts(self) -> bool:
+        return self.coast_steps >= 3
+
+
+def world_checks(world: str, episodes: int = 4, seed: int = 100, steps: int = 1500) -> WorldChecks:
+    """Measure one world: the law of the lever and coasting (notebook 01's measurements), and the random and scripted
+    policies' scores over ``episodes`` episodes from seeds ``seed, seed + 1, ...``."""
+    from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
+    from famula_lib.world.properties import coast_down_steps, impulse_threshold
+
+    params = get_world(world).params
+    ratio = impulse_threshold(0.5, 0, params) / impulse_threshold(1.0, 0, params)
+    coast = coast_down_steps(3.0, 0, params)
+    rnd = evaluate_policy(RandomPolicy, episodes, seed, steps, params=params)
+    scr = evaluate_policy(lambda s: ScriptedPolicy(), episodes, seed, steps, params=params)
+    return WorldChecks(world, params.fingertip_force * 1000, params.top_speed, float(ratio), int(coast),
+                       float(rnd.mean()), float(scr.mean()))
+
+
+def _reading(task: MapTask, out: Path | None) -> dict | None:
+    """Train and greedy readings (mean over runs of the last-10 means) with 95 % bootstrap CIs, or None if absent."""
+    from famula_lib.experiments.experiment import RecordError
+    from famula_lib.experiments.report import table_row
+
+    try:
+        rec = _records(task, out)
+    except RecordError:
+        return None
+    train, greedy = table_row(train_reading(rec.scores)), table_row(train_reading(rec.greedy_scores))
+    return {"train": train.score_avg, "train_ci": (train.ci_low, train.ci_high), "greedy": greedy.score_avg,
+            "greedy_ci": (greedy.ci_low, greedy.ci_high), "runs": rec.scores.shape[0],
+            "episodes": rec.scores.shape[1], "curve": rec.scores.mean(axis=0)}
+
+
+def map_rows(out: Path | None = None) -> list[dict]:
+    """One row per point of the family: the random policy (map records) and every learner record the map holds."""
+    rows = []
+    for f in DRIVE_FORCES_MN:
+        w = drive_world_name(f)
+        row = {"world": w, "force_mn": f, "top_speed": get_world(w).params.top_speed}
+        from famula_lib.experiments.experiment import RecordError
+
+        try:  # as the rule reads it: the mean over all the map's random episodes
+            row["random"] = float(_records(MapTask(w, "random", "map"), out).scores.mean())
+        except RecordError:
+            row["random"] = None
+        for key, task in (("best", MapTask(w, BEST, "map")), ("goal", MapTask(w, GOAL, "map")),
+                          ("best_tf4", MapTask(w, BEST, "map", "tf4")),
+                          ("best_replay100k", MapTask(w, BEST, "map", "replay100k")),
+                          ("best_long", MapTask(w, BEST, "map_long")), ("goal_long", MapTask(w, GOAL, "map_long"))):
+            row[key] = _reading(task, out)
+        rows.append(row)
+    return rows
+
+
+def map_figure(rows: list[dict]):
+    """Score at the end of training against the fingertip's drive: the best setting and goal-derived reward alone
+    (train and greedy readings, 95 % CIs), one update every 4 steps and replay 100,000 beside them, the random policy,
+    and the paper's 38 % and 59 % as labelled lines."""
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), sharey=True)
+    x = np.array([r["force_mn"] for r in rows])
+    for ax, stage, title in ((axes[0], "", "stage 1: 4 runs x 40 episodes"),
+                             (axes[1], "_long", "stage 2: 8 runs x 100 episodes (where stage 1 rose)")):
+        rnd = np.array([np.nan if r["random"] is None else r["random"] for r in rows])
+        ax.plot(x, rnd, "k--", marker=".", label="random policy")
+        series = [("best", "C0", "best setting (all rewards, Boltzmann, L1)"), ("goal", "C1", "goal-derived only")]
+        if not stage:
+            series += [("best_tf4", "C2", "best, one update every 4 steps"),
+                       ("best_replay100k", "C3", "best, replay 100,000")]
+        for key, color, label in series:
+            for reading, style in (("train", "-o"), ("greedy", ":s")):
+                pts = [(r["force_mn"], r[key + stage]) for r in rows if r.get(key + stage)]
+                if not pts:
+                    continue
+                xs = np.array([p[0] for p in pts])
+                ys = np.array([p[1][reading] for p in pts])
+                lo = ys - np.array([p[1][reading + "_ci"][0] for p in pts])
+                hi = np.array([p[1][reading + "_ci"][1] for p in pts]) - ys
+                ax.errorbar(xs, ys, yerr=[lo, hi], fmt=style, color=color, capsize=3, ms=4,
+                            label=f"{label} ({reading})", alpha=1.0 if reading == "train" else 0.6)
+        for level, text in ((PAPER_BEST_AVG, "paper: best setting 59 %"), (PAPER_GOAL_AVG, "paper: goal-only 38 %")):
+            ax.axhline(level, color="grey", lw=0.8)
+            ax.text(x.min(), level + 1, text, fontsize=8, color="grey")
+        ax.axhline(RANDOM_CEILING, color="red", lw=0.6, ls=":")
+        ax.text(x.max(), RANDOM_CEILING + 1, "eligibility: random < 20 %", fontsize=7, color="red", ha="right")
+        ax.set(xscale="log", xticks=x, xticklabels=[f"{v:g}" for v in x], xlabel="fingertip drive (mN per action)",
+               title=title, ylim=(0, 70))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("score, mean of each run's last 10 episodes (%)")
+    axes[0].legend(fontsize=7, loc="upper left")
+    fig.tight_layout()
+    return fig
+
+
+def _fmt(reading: dict | None, key: str = "train") -> str:
+    if not reading:
+        return "-"
+    lo, hi = reading[key + "_ci"]
+    return f"{reading[key]:.1f} [{lo:.1f}, {hi:.1f}]"
+
+
+def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) -> str:
+    """The map as a markdown table: per world, the random policy and each learner record in the train reading (mean
+    over runs of each run's last-10-episode mean, 95 % bootstrap CI) and, after a slash, the greedy reading."""
+    from famula_lib.experiments.report import markdown_table
+
+    header = ["drive (mN)", "top speed (m/s)", "random", "scripted", "best (4 x 40)", "goal only (4 x 40)",
+              "best, 1 update / 4 steps", "best, replay 100k", "best (8 x 100)", "goal only (8 x 100)"]
+    body = []
+    for r in rows:
+        c = (checks or {}).get(r["world"])
+        cells = [f"{r['force_mn']:g}", f"{r['top_speed']:.2f}",
+                 "-" if r["random"] is None else f"{r['random']:.1f}", "-" if c is None else f"{c.scripted:.1f}"]
+        for key in ("best", "goal", "best_tf4", "best_replay100k", "best_long", "goal_long"):
+            rd = r.get(key)
+            cells.append("-" if not rd else f"{_fmt(rd)} / {_fmt(rd, 'greedy')}")
+        body.append(cells)
+    return markdown_table(header, body)

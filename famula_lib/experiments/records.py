@@ -1,0 +1,245 @@
+"""Records of Section V's runs: resumable training of one setting, and its per-run, per-episode records on disk.
+
+A record lives in ``results/<profile>/<setting>/`` (world ``plausible``) or ``results/<world>/<profile>/<setting>/``
+(every other world): ``records.npz`` (arrays of shape (runs, episodes, ...)) and ``meta.json`` (its identity --
+setting fingerprint, protocol, seed, world and the world's constants' fingerprint -- the git commit that made it, the
+update path, and the behaviour fingerprint of the code that made it, :mod:`famula_lib.experiments.provenance`).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.settings import Protocol, Setting, get_protocol, get_setting
+
+__all__ = [
+    "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
+    "run_setting", "setting_dir", "update_mode",
+]
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+RESULTS_DIR = REPO_ROOT / "results"
+CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
+RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
+                 "positions")
+
+
+class RecordError(RuntimeError):
+    """A record or checkpoint on disk that is corrupt or was made by something else than what is asked for."""
+
+
+def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
+    from famula_lib.experiments.worlds import get_world
+
+    return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
+            "seed": seed, "world": world, "world_fingerprint": get_world(world).fingerprint()}
+
+
+def _check_behaviour(path: Path, meta: dict) -> None:
+    """A record is current while the code's behaviour fingerprint (its world's part, the learner's, the trainer's)
+    equals the one stored with it (:mod:`famula_lib.experiments.provenance`)."""
+    from famula_lib.experiments.provenance import parts_for_world, parts_match
+
+    bad = parts_match(meta.get("behaviour", {}), parts_for_world(meta.get("world", "plausible")))
+    if bad:
+        raise RecordError(
+            f"{path} was made by code that computes something else than the code that runs now (behaviour "
+            f"fingerprint parts {bad} differ; made at commit {meta.get('git_commit', '?')}). It is left untouched: "
+            f"regenerate it, or read it with check_code=False to look at it as a record of that older code."
+        )
+
+
+def _check_identity(path: Path, found: dict, wanted: dict) -> None:
+    diffs = [f"{k}: {found.get(k)!r} on disk, {v!r} asked for" for k, v in wanted.items() if found.get(k) != v]
+    if diffs:
+        raise RecordError(
+            f"{path} was made by something else than what is asked for ({'; '.join(diffs)}). It is left untouched: "
+            f"move it away to recompute, or choose another --out directory."
+        )
+
+
+@dataclass
+class SettingRecords:
+    """The per-run, per-episode records of one setting under one profile; arrays have shape (runs, episodes, ...)."""
+
+    setting: Setting
+    protocol: Protocol
+    seed: int
+    arrays: dict
+    meta: dict
+
+    def __getattr__(self, name: str):
+        arrays = self.__dict__.get("arrays", {})
+        if name in arrays:
+            return arrays[name]
+        raise AttributeError(name)
+
+
+def setting_dir(setting: Setting, profile: str, out: Path | None = None, world: str = "plausible") -> Path:
+    """``results/<profile>/<setting>`` in ``plausible`` (the committed layout), ``results/<world>/<profile>/<setting>``
+    in every other world."""
+    root = out if out is not None else RESULTS_DIR
+    return root / profile / setting.name if world == "plausible" else root / world / profile / setting.name
+
+
+def load_records(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+                 check_code: bool = True, world: str = "plausible") -> SettingRecords:
+    """Read the finished records of a setting; a missing, incomplete, corrupt or mismatched record is an error that
+    names its path. ``check_code=False`` skips the behaviour-fingerprint check (reads records of older code)."""
+    setting = get_setting(setting, world) if isinstance(setting, str) else setting
+    protocol = get_protocol(profile)
+    folder = setting_dir(setting, profile, out, world)
+    meta_path, arrays_path = folder / "meta.json", folder / "records.npz"
+    if not meta_path.exists() or not arrays_path.exists():
+        raise RecordError(f"no finished records of setting {setting.name!r} (profile {profile!r}) in {folder}")
+    try:
+        meta = json.loads(meta_path.read_text())
+        with np.load(arrays_path) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, KeyError) as error:
+        raise RecordError(f"corrupt record {folder}: {error}") from error
+    _check_identity(meta_path, meta, _identity(setting, protocol, seed, world))
+    if check_code:
+        _check_behaviour(meta_path, meta)
+    runs, episodes = protocol.runs, protocol.episodes
+    if "scores" not in arrays or arrays["scores"].shape != (runs, episodes):
+        raise RecordError(f"corrupt record {arrays_path}: scores should have shape {(runs, episodes)}")
+    return SettingRecords(setting, protocol, seed, arrays, meta)
+
+
+def _save_records(folder: Path, identity: dict, arrays: dict, extra: dict) -> None:
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / "records.tmp.npz"
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(folder / "records.npz")
+    (folder / "meta.json").write_text(json.dumps({**identity, **extra}, indent=1, sort_keys=True) + "\n")
+
+
+def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
+    """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
+    from famula_lib.world.env import ClockTableEnv
+
+    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
+                        params=get_world(world).params)
+    R, E, T, B = protocol.runs, protocol.episodes, protocol.steps_per_episode, POSITION_BINS
+    scores, returns = np.zeros((R, E)), np.zeros((R, E))
+    positions = np.zeros((R, E, B, B), dtype=np.int64)
+    sx, sy = B / env.params.area_width, B / env.params.area_height
+    for e in range(E):
+        for r in range(R):
+            rng = np.random.default_rng([run_seed(seed, r), e])
+            env.reset(seed=env_seed(seed, r, e))
+            moving = np.zeros(T, dtype=bool)
+            for t, a in enumerate(rng.integers(6, size=T)):
+                x, y = env.world.fingertip.position  # the state acted in, as the learners record it
+                positions[r, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
+                _, reward, _, _, info = env.step(int(a))
+                moving[t] = info["moving"]
+                returns[r, e] += reward
+            scores[r, e] = 100.0 * moving.mean()
+        progress(e, scores[:, : e + 1])
+    nan = np.full((R, E), np.nan)
+    return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
+            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan, "positions": positions}
+
+
+def run_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+                progress: bool = True, checkpoint_dir: Path | None = None, compile: bool = False,
+                position: int = 0, world: str = "plausible") -> SettingRecords:
+    """Train (or load) every run of a setting under a profile, resumably.
+
+    A finished setting is loaded, not run again. An interrupted one resumes from its last episode boundary (its
+    checkpoint under ``build/checkpoints``) and produces exactly the records of an uninterrupted run. Records and
+    checkpoints made by another setting, protocol, seed or code version are reported with their path, never reused
+    or overwritten.
+    """
+    setting = get_setting(setting, world) if isinstance(setting, str) else setting
+    protocol = get_protocol(profile)
+    folder = setting_dir(setting, profile, out, world)
+    identity = _identity(setting, protocol, seed, world)
+    if (folder / "meta.json").exists():
+        return load_records(setting, profile, out, seed, world=world)
+    ckpt_folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / profile
+    if world != "plausible":
+        ckpt_folder = ckpt_folder / world
+    ckpt = ckpt_folder / f"{setting.name}__seed{seed}.pt" if seed else ckpt_folder / f"{setting.name}.pt"
+    start = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=protocol.episodes, desc=f"{setting.name} [{world}, {profile}]", unit="episode",
+                   position=position,
+                   leave=True)
+
+    def report(e: int, scores: np.ndarray) -> None:
+        if bar is not None:
+            bar.n = e + 1
+            bar.set_postfix(score=f"{scores.mean():.1f}%", last=f"{scores[:, -1].mean():.1f}%")
+            bar.refresh()
+
+    if not setting.learner:
+        arrays = _random_records(setting, protocol, seed, report, world)
+        extra = {}
+    else:
+        arrays, extra = _train_resumably(setting, protocol, seed, ckpt, identity, report, compile, world)
+    wall = time.perf_counter() - start
+    if bar is not None:
+        bar.close()
+    from famula_lib.artifact.notebook import code_version as git_commit
+    from famula_lib.experiments.provenance import parts_for_world
+
+    _save_records(folder, identity, arrays,
+                  {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
+                   "behaviour": parts_for_world(world), **extra})
+    if ckpt.exists():
+        ckpt.unlink()  # the finished records supersede the checkpoint
+    return load_records(setting, profile, out, seed, world=world)
+
+
+def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool,
+                     world: str = "plausible"):
+    import torch
+
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import LockstepTrainer
+
+    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
+    trainer = LockstepTrainer(setting.config(), env_kwargs,
+                              n_runs=protocol.runs, seed=seed, steps_per_episode=protocol.steps_per_episode,
+                              eval_greedy=True, compile=compile)
+    identity = {**identity, "update": update_mode(trainer.agent)}  # a checkpoint resumes only the same update path
+    if ckpt.exists():
+        try:
+            state = torch.load(ckpt, weights_only=False)
+        except Exception as error:
+            raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the setting afresh") from error
+        _check_identity(ckpt, state.get("identity", {}), identity)
+        trainer.load_state_dict(state["trainer"])
+    for record in trainer.episodes(protocol.episodes - trainer.episode):
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        tmp = ckpt.with_suffix(".tmp")
+        torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
+        tmp.replace(ckpt)  # atomic: a kill during the save leaves the previous checkpoint
+        report(record.episode, np.stack([r.scores for r in trainer.records], axis=1))
+    arrays = {}
+    for name in RECORD_ARRAYS:
+        values = [getattr(r, name, None) for r in trainer.records]
+        if all(v is not None for v in values):
+            arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
+    seconds = float(sum(r.seconds for r in trainer.records))
+    return arrays, {"train_seconds": seconds, "update": update_mode(trainer.agent)}
+
+
+def update_mode(agent) -> str:
+    """``compiled`` (torch.compile'd update kernel) or ``eager``: the same maths, rounded differently in the last
+    bits (Q-values agree to ~1e-6 after hundreds of updates), so a run is bit-reproducible only on the same path. A
+    record names its path; a checkpoint resumes only on the path that wrote it."""
+    return "compiled" if getattr(agent, "compiled", False) else "eager"

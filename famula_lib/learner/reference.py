@@ -1,0 +1,186 @@
+"""One run of Double DQN (Sections III-IV), written to be read: an ``nn.Module``, autograd, ``torch.optim.Adam``.
+
+The fast learner, :class:`~famula_lib.learner.agent.DoubleDQN`, trains R runs at once, with a hand-written backward
+pass and counter-based random streams. This module is the same maths for one run, in the plain style of a teaching
+script; ``tests/test_reference.py`` starts both from the same weights with the same random draws and finds the same
+weights after hundreds of updates. Every hyperparameter comes from :class:`~famula_lib.learner.config.DQNConfig`
+(which says for each one whether the paper gives it or we chose it); the network is Fig. 3's
+:class:`~famula_lib.learner.network.QNetwork` (batch-normalised input, 5 x 96 ELU, 6 linear outputs).
+
+The equations (the paper's numbers)::
+
+    s_t = o_{t-1} (+) o_t                                        (8)   a state is two successive scans
+    a_t ~ pi(. | s_t):
+        pi(a) = eps / A + (1 - eps) [a = argmax_b Q(s_t, b)]     (9)   epsilon-greedy
+        pi(a) = softmax_a((Q(s_t, a) - Q(s_t, a_max)) / T)       (10)  Boltzmann (T read inside the exponent)
+    Y = r + gamma max_a Q(s', a; theta^-)                        (4)   DQN target (config.target == "dqn")
+    Y = r + gamma Q(s', argmax_a Q(s', a; theta); theta^-)       (5)   Double DQN: theta selects, theta^- evaluates
+    L(theta) = mean over the batch of huber(Q(s, a; theta) - Y)        (or the squared error)
+             + lambda_1 mean |theta|   or   lambda_2 mean theta^2      (Section V-C; all weights and biases)
+    H = -sum_a p(a) log p(a),  p = softmax(Q(s, .))              (11)  how little the Q-values differ
+
+Pseudocode of one run::
+
+    +-----------------------------------------------------------------------------+
+    |  theta <- random;  theta^- <- theta;  D <- empty replay of capacity N       |
+    |  for t = 1, 2, ...                                                          |
+    |      act:     a_t ~ pi(. | s_t)                 eq. 9 or 10, eps or T annealed |
+    |      store:   D <- D + (s_t, a_t, r_t+1, s_t+1)  (the oldest leaves when full) |
+    |      if t % tau == 0:   theta^- <- theta        target copy                 |
+    |      if t >= learning_starts:                                               |
+    |          sample 32 transitions from D, uniformly with replacement           |
+    |          Y <- eq. 5, without gradients                                      |
+    |          theta <- theta - Adam(grad L(theta))                               |
+    +-----------------------------------------------------------------------------+
+
+Dropout (rate rho, Section V-C) multiplies the hidden layers' outputs by masks ``[u >= rho] / (1 - rho)`` during the
+update only; acting and the targets use the full network, normalised with the running statistics
+(:mod:`famula_lib.learner.network`). The random draws (replay indices, the exploration uniform, dropout masks) come
+from the learner's own generator, or are given to :meth:`ReferenceDQN.act` and :meth:`ReferenceDQN.learn`: that is how
+the test shares the fast learner's draws.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from famula_lib.learner.config import DQNConfig
+from famula_lib.learner.exploration import Exploration, q_entropy, sample_actions
+from famula_lib.learner.network import QNetwork
+
+__all__ = ["MaskDropout", "ReferenceDQN"]
+
+
+class MaskDropout(nn.Module):
+    """Inverted dropout with masks set before the forward pass, one per hidden layer, used in order."""
+
+    def __init__(self, rate: float) -> None:
+        super().__init__()
+        self.rate = rate
+        self.masks: list[Tensor] = []
+
+    def forward(self, h: Tensor) -> Tensor:
+        if not self.training or self.rate == 0:
+            return h
+        return h * self.masks.pop(0)
+
+
+class ReferenceDQN:
+    """One Double DQN learner. The loop: ``a, _ = act(s, progress)``; step the world; ``observe(s, a, r, s2)``;
+    ``learn()``. ``progress`` is training time in episodes (fractional), which anneals eps or T."""
+
+    def __init__(self, config: DQNConfig, obs_dim: int, n_actions: int = 6, seed: int = 0) -> None:
+        c = self.config = config
+        self.rng = torch.Generator().manual_seed(seed)  # replay indices, exploration uniforms, dropout masks
+        self.rho = c.dropout_rate if c.regularisation == "dropout" else 0.0
+        with torch.random.fork_rng(devices=[]):  # initial weights: nn.Linear's default init, from the seed
+            torch.manual_seed(seed)
+            self.q = QNetwork(obs_dim, n_actions, c.hidden, c.layers, c.activation, self.rho, c.bn_eps, c.bn_momentum)
+        self.q.dropout = MaskDropout(self.rho)
+        self.q_target = copy.deepcopy(self.q).eval().requires_grad_(False)  # theta^-
+        self.optimizer = torch.optim.Adam(self.q.parameters(), lr=c.learning_rate, betas=c.adam_betas,
+                                          eps=c.adam_eps)
+        greedy = c.exploration == "epsilon_greedy"
+        self.exploration = Exploration(c.exploration, c.epsilon_start if greedy else c.temperature_start,
+                                       c.epsilon_end if greedy else c.temperature_end, c.anneal_episodes)
+        self.replay: list[tuple[Tensor, int, float, Tensor, float]] = []  # a ring buffer of transitions
+        self.position = 0  # the slot the next transition goes to
+        self.steps = 0  # transitions observed
+
+    def load_network(self, network: QNetwork) -> None:
+        """Start from ``network``'s weights and normalisation statistics (online and target network alike)."""
+        self.q.load_state_dict(network.state_dict())
+        self.q_target.load_state_dict(network.state_dict())
+
+    @torch.no_grad()
+    def q_values(self, states) -> Tensor:
+        """Q(s, . ; theta) of states ``(B, obs_dim)`` or ``(obs_dim,)``: running statistics, no dropout."""
+        self.q.eval()
+        return self.q(torch.as_tensor(states, dtype=torch.float32))
+
+    def entropy(self, states) -> Tensor:
+        """Eq. 11 of each state's Q-values."""
+        return q_entropy(self.q_values(states))
+
+    # ------------------------------------------------------------------------------------------------ act
+    def act(self, obs, progress: float, u: float | None = None) -> tuple[int, Tensor]:
+        """Draw a_t from eq. 9 or 10 by inverse CDF with one uniform ``u`` (drawn here unless given).
+        Returns the action and the distribution pi(. | s_t) it was drawn from."""
+        probs = self.exploration.probs(self.q_values(obs), progress)
+        if u is None:
+            u = torch.rand((), generator=self.rng)
+        return int(sample_actions(probs, torch.as_tensor(u))), probs
+
+    # ------------------------------------------------------------------------------------------------ store
+    def observe(self, obs, action: int, reward: float, next_obs, terminated: bool = False) -> None:
+        """Store a transition (the last ``replay_capacity`` are kept); every tau steps, theta^- <- theta."""
+        c = self.config
+        transition = (torch.as_tensor(obs, dtype=torch.float32).clone(), int(action), float(reward),
+                      torch.as_tensor(next_obs, dtype=torch.float32).clone(), float(terminated))
+        if len(self.replay) < c.replay_capacity:
+            self.replay.append(transition)
+        else:
+            self.replay[self.position] = transition
+        self.position = (self.position + 1) % c.replay_capacity
+        self.steps += 1
+        if self.steps % c.tau == 0:  # target copy: weights and normalisation statistics
+            self.q_target.load_state_dict(self.q.state_dict())
+
+    def ready(self) -> bool:
+        """Whether :meth:`learn` updates now."""
+        c = self.config
+        return self.steps >= max(c.learning_starts, 1) and self.steps % c.train_frequency == 0
+
+    # ------------------------------------------------------------------------------------------------ learn
+    def learn(self, indices=None, dropout_masks=None) -> float | None:
+        """One gradient update, if due. ``indices``: the replay slots to train on (drawn uniformly unless given);
+        ``dropout_masks``: one ``(batch, hidden)`` mask per hidden layer (drawn unless given). Returns the TD loss
+        (without the regulariser), or ``None`` when no update was due."""
+        if not self.ready():
+            return None
+        c = self.config
+
+        # sample: a batch of transitions, uniformly with replacement
+        if indices is None:
+            indices = torch.randint(len(self.replay), (c.batch_size,), generator=self.rng)
+        batch = [self.replay[int(i)] for i in indices]
+        s, s2 = torch.stack([b[0] for b in batch]), torch.stack([b[3] for b in batch])
+        a = torch.tensor([b[1] for b in batch])
+        r, done = torch.tensor([b[2] for b in batch]), torch.tensor([b[4] for b in batch])
+
+        # target, without gradients: next states normalised with the running statistics, no dropout
+        with torch.no_grad():
+            self.q.eval()
+            q_next_target = self.q_target(s2)  # Q(s', . ; theta^-)
+            if c.target == "double":  # eq. 5: the online network selects the action, the target network evaluates it
+                a_next = self.q(s2).argmax(dim=1, keepdim=True)
+                q_next = q_next_target.gather(1, a_next).squeeze(1)
+            else:  # eq. 4
+                q_next = q_next_target.max(dim=1).values
+            y = r + c.gamma * q_next * (1 - done)  # no bootstrap from a terminal state
+
+        # loss: the TD error of the actions taken (batch statistics, dropout), plus the regulariser
+        self.q.train()
+        if self.rho > 0:
+            self.q.dropout.masks = list(dropout_masks) if dropout_masks is not None else [
+                (torch.rand(c.batch_size, c.hidden, generator=self.rng) >= self.rho).float() / (1 - self.rho)
+                for _ in range(c.layers)]
+        q_taken = self.q(s).gather(1, a[:, None]).squeeze(1)  # Q(s, a; theta)
+        td = F.huber_loss(q_taken, y, delta=c.huber_delta) if c.loss == "huber" else F.mse_loss(q_taken, y)
+        theta = list(self.q.parameters())
+        n = sum(p.numel() for p in theta)
+        penalty = torch.zeros(())
+        if c.regularisation == "l1":
+            penalty = c.l1_lambda * sum(p.abs().sum() for p in theta) / n  # lambda_1 mean |theta|
+        elif c.regularisation == "l2":
+            penalty = c.l2_lambda * sum((p * p).sum() for p in theta) / n  # lambda_2 mean theta^2
+
+        # optimiser step
+        self.optimizer.zero_grad()
+        (td + penalty).backward()
+        self.optimizer.step()
+        return td.item()

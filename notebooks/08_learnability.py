@@ -1,0 +1,114 @@
+# %% [markdown]
+# # 08 · The learnability map: in which world can the paper's learner learn?
+#
+# The paper gives none of the world's physical constants. The world fixed before any learning (`plausible`, notebook
+# 01) turned out to be one where **no** setting of Table I learns (notebook 07: every learner ends at 0.3-3.6 %
+# against the random policy's 3.3 %), so the first Table I compares noise at the floor. Two choices that are not the
+# paper's decide that: how fast the fingertip explores relative to the clock (its *drive*, a force per action the
+# paper never gives) and how often the learner updates. This notebook maps the paper's learner along the drive and
+# chooses one world by a rule written down **before** Table I runs there.
+#
+# **The family** (`famula_lib/experiments/worlds.py`): the fingertip's force per action at 25, 37.5, 50, 75, 100 and
+# 150 mN; its top speed F tau / m follows from the drag. Everything else is `plausible`'s, *including the clock's
+# clutch torques*: it is the same toy clock whatever pushes it, so the law of the lever and the coasting of a pushed
+# hand hold at every point (measured below). Walls are backed by thick blocks, so the fastest fingertip cannot tunnel
+# out of the area (tested at 150 mN driving into a wall and a corner for a whole episode).
+#
+# **The map's learner** is the paper's literal one: replay of the last 1500 steps, batches of 32, the Fig. 3 network,
+# Boltzmann exploration annealed over 10 episodes, L1, and one update per environment step (DQN's usual reading; the
+# paper gives no other). Beside it: one update every 4 steps (the first Table I's learner) at two points, and a
+# replay of 100,000 (the paper's most doubtful stated value is one episode's worth) at three. All on the map's own
+# seed, 100, disjoint from Table I's seed 0.
+#
+# **Successive halving** (the compute budget): stage 1, 4 runs x 40 episodes everywhere; stage 2, 8 runs x 100
+# episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
+# episodes 11-20 by more than one point), and goal-derived reward alone at the same points.
+#
+# **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
+# the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
+# run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. Among the points whose random
+# policy scores below 20 % (so the paper's goal-only 38 % is not trivial), the chosen world is the one closest to the
+# paper's 59 %. It calibrates one number of the paper; every other number of Table I there is a prediction. If no
+# point gets the best setting above twice its random policy, the rule refuses and the replay size becomes the next
+# axis.
+
+# %% tags=["parameters"]
+profile = "quick"  # smoke | quick | full: only how many episodes the reference policies play per world here
+seed = 100  # the reference policies' first seed (the map's seed)
+
+# %%
+from famula_lib.artifact.notebook import check_parameters
+
+params = check_parameters(globals(), profile=str, seed=int)
+
+# %%
+import json
+
+import matplotlib.pyplot as plt
+from IPython.display import Markdown, display
+
+from famula_lib.experiments.experiment import RESULTS_DIR, RecordError, get_protocol
+from famula_lib.experiments.learnability import choose_world, map_points
+from famula_lib.experiments.learnability_map import map_figure, map_rows, map_table, world_checks
+from famula_lib.experiments.plots import figure_path
+from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
+
+protocol = get_protocol(profile)
+worlds = [drive_world_name(f) for f in DRIVE_FORCES_MN]
+
+# %% [markdown]
+# ## Section II holds at every point
+#
+# The lever: the smallest impulse that starts the long hand at its middle, over the one at its outer end (notebook
+# 01 measures 2.0 in `plausible`: the 1/d law). Coasting: time-steps the long hand keeps moving after being set turning
+# at 3 rad/s. Both are properties of the clock, which the family leaves unchanged. The random and scripted policies
+# show what the drive does to the task's difficulty (the scripted controller was tuned at 25 mN).
+
+# %%
+episodes = {"smoke": 1, "quick": 2}.get(profile, protocol.calibration_episodes)
+steps = 300 if profile == "smoke" else 1500
+checks = {w: world_checks(w, episodes=episodes, seed=seed, steps=steps) for w in worlds}
+display(Markdown("| world | drive (mN) | top speed (m/s) | lever: middle / end | coast at 3 rad/s (steps) | random | "
+                 "scripted |\n|---|---|---|---|---|---|---|\n" + "\n".join(
+                     f"| {c.world} | {c.force_mn:g} | {c.top_speed:.2f} | {c.lever_ratio:.2f} | {c.coast_steps} | "
+                     f"{c.random:.1f} | {c.scripted:.1f} |" for c in checks.values())))
+print(f"reference policies: {episodes} episode(s) of {steps} steps per world, seeds {seed}..{seed + episodes - 1}")
+assert all(c.lever_holds and c.coasts for c in checks.values())
+
+# %% [markdown]
+# ## The map
+#
+# Every learner record of the map (train reading / greedy reading, each the mean over runs of each run's mean over
+# its last 10 episodes, with 95 % bootstrap intervals). The random column is the random policy's mean score over the
+# map's 4 runs x 40 episodes.
+
+# %%
+rows = map_rows()
+display(Markdown(map_table(rows, checks)))
+
+# %%
+fig = map_figure(rows)
+fig.savefig(figure_path("learnability_map.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## The rule, applied
+
+# %%
+try:
+    points = map_points()
+    chosen = choose_world(points)
+    for p in points:
+        print(f"{p.world:14s} random {p.random:5.1f} %   best setting {p.best:5.1f} % (stage {p.stage})")
+    print(f"\nchosen world: {chosen}")
+    stored = json.loads((RESULTS_DIR / "learnability" / "choice.json").read_text())
+    print(f"recorded when the map finished: {stored['chosen_world']} (commit {stored['git_commit']}, "
+          f"{stored['decided']})")
+    assert stored["chosen_world"] == chosen
+except (RecordError, FileNotFoundError) as error:
+    print(f"the map is not complete in this checkout: {error}")
+
+# %%
+from famula_lib.artifact.notebook import provenance
+
+provenance(profile)

@@ -1,0 +1,161 @@
+"""The same maths, made fast: the reference learner (famula_lib/learner/reference.py: one run, nn.Module, autograd,
+torch.optim.Adam) against the batched DoubleDQN with R = 1 (stacked weights, hand-written backward, fused Adam,
+counter-based streams, target cache).
+
+Both start from the same weights and see the same transitions; the reference learner is given the random numbers the
+fast one draws from its seed (one exploration uniform per step, the replay indices and the dropout masks of every
+update). After a few hundred updates they must choose the same actions and hold the same weights, normalisation
+statistics, target network and Q-values.
+
+Tolerance (float32): rtol 1e-4 with atol 1e-5 for Q-values, TD losses, normalisation statistics and weights; for the
+weights of the L1 case atol 5e-5 (5 % of one Adam step, lr = 1e-3). The two paths round differently (batched against
+plain matmuls, hand-written against autograd's backward, torch's fused Adam against torch.optim.Adam), so they agree
+to round-off, not to the bit: after 241 updates the largest weight difference is ~1e-6 (weights are of order 0.1),
+Q-values differ by ~2e-6. L1's gradient lambda / n sign(theta) jumps where a weight crosses 0: when one passes within
+round-off of 0, the two paths can take opposite signs for one update, and Adam's momentum carries that difference
+(2 lambda / n = 5e-6 in the gradient) into an offset of ~1.5e-5 that stays (one of the 38,886 weights here, at update
+213). A 1 % change of the learning rate, or gamma 0.98 for 0.99, moves the weights by 5e-3 to 1e-2 within 61 updates:
+about 100 times the tolerance (the negative checks below).
+"""
+
+import numpy as np
+import pytest
+import torch
+
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
+from famula_lib.learner.reference import ReferenceDQN
+from famula_lib.learner.streams import CounterStreams, run_stream_seeds
+
+torch.set_num_threads(1)
+
+RTOL, ATOL = 1e-4, 1e-5
+CELLS = 5
+OBS_DIM = 2 * CELLS
+STEPS = 260  # updates from step 20 on: 241
+BASE = DQNConfig(learning_starts=20, tau=50, anneal_episodes=1.0, replay_capacity=200)
+
+
+class Walk:
+    """Cells 0..4 in a row. Action 0 moves right, 1 left, 2-5 stay; reaching cell 4 pays 1 and puts the walker back
+    on a random cell. The observation is the previous and the current cell, one-hot, plus a little noise (the two
+    frames of eq. 8)."""
+
+    def __init__(self, seed: int):
+        self.rng = np.random.default_rng(seed)
+        self.prev = self.cell = 0
+
+    def obs(self) -> np.ndarray:
+        o = 0.05 * self.rng.standard_normal(OBS_DIM).astype(np.float32)
+        o[self.prev] += 1.0
+        o[CELLS + self.cell] += 1.0
+        return o
+
+    def step(self, action: int) -> tuple[np.ndarray, float]:
+        self.prev = self.cell
+        self.cell = min(self.cell + 1, CELLS - 1) if action == 0 else max(self.cell - 1, 0) if action == 1 else self.cell
+        reward = 0.0
+        if self.cell == CELLS - 1:
+            reward, self.prev, self.cell = 1.0, self.cell, int(self.rng.integers(0, CELLS - 1))
+        return self.obs(), reward
+
+
+class FastDraws:
+    """The random numbers DoubleDQN draws for a run, reproduced from the run's seed as agent.py draws them: one
+    exploration uniform per act(); per update, batch_size replay uniforms (slot floor(u * size)) and, with dropout,
+    one torch.rand(layers, batch, hidden) from the dropout generator (kept where u >= rho, scaled by 1 / (1 - rho))."""
+
+    def __init__(self, seed: int, config: DQNConfig):
+        st = run_stream_seeds(seed)
+        self.config = config
+        self.explore, self.replay = CounterStreams([st["explore"]]), CounterStreams([st["replay"]])
+        self.dropout = torch.Generator().manual_seed(st["dropout"])
+
+    def uniform(self) -> float:
+        return float(self.explore.uniforms(1)[0, 0])
+
+    def indices(self, size: int) -> np.ndarray:
+        u = self.replay.uniforms(self.config.batch_size)[0]
+        return np.minimum((u * size).astype(np.int64), size - 1)
+
+    def masks(self) -> list[torch.Tensor] | None:
+        c = self.config
+        if c.regularisation != "dropout" or c.dropout_rate == 0:
+            return None
+        u = torch.rand(c.layers, c.batch_size, c.hidden, generator=self.dropout)
+        return list((u >= c.dropout_rate).float() / (1 - c.dropout_rate))
+
+
+def run_both(config: DQNConfig, ref_config: DQNConfig | None = None, target_cache: bool | None = None,
+             seed: int = 7, steps: int = STEPS):
+    """Drive both learners on one Walk with the fast learner's actions; returns (fast, ref, mismatched actions,
+    TD losses of both)."""
+    fast = DoubleDQN(config, 1, OBS_DIM, seeds=[seed], target_cache=target_cache)
+    ref = ReferenceDQN(ref_config or config, OBS_DIM)
+    ref.load_network(fast.online.network(0))
+    draws, env = FastDraws(seed, config), Walk(seed)
+    obs, mismatches, losses = env.obs(), 0, []
+    for t in range(steps):
+        progress = t / 100  # episodes of 100 steps: eps or T anneals over the first 100 steps
+        a_fast, p_fast = fast.act(obs[None], progress)
+        a_ref, p_ref = ref.act(obs, progress, u=draws.uniform())
+        mismatches += int(a_ref != a_fast[0])
+        nxt, reward = env.step(int(a_fast[0]))
+        fast.observe(obs[None], a_fast, np.array([reward], np.float32), nxt[None])
+        ref.observe(obs, a_fast[0], reward, nxt)
+        assert fast.ready() == ref.ready()
+        if ref.ready():
+            td_ref = ref.learn(indices=draws.indices(len(ref.replay)), dropout_masks=draws.masks())
+            losses.append((fast.learn()[0], td_ref))
+        obs = nxt
+    assert fast.updates == len(losses) == steps - config.learning_starts + 1
+    return fast, ref, mismatches, np.array(losses)
+
+
+def weight_difference(fast: DoubleDQN, ref: ReferenceDQN) -> float:
+    """The largest difference between the two learners' online weights and biases."""
+    return max(max((lin.weight - w[0].T).abs().max().item(), (lin.bias - b[0, 0]).abs().max().item())
+               for lin, w, b in zip(ref.q.linears, fast.online.weights, fast.online.biases, strict=True))
+
+
+def assert_same(fast: DoubleDQN, ref: ReferenceDQN, weight_atol: float = ATOL) -> None:
+    rtol, atol = RTOL, ATOL
+    for net, stacked in ((ref.q, fast.online), (ref.q_target, fast.target)):
+        for lin, w, b in zip(net.linears, stacked.weights, stacked.biases, strict=True):
+            torch.testing.assert_close(lin.weight, w[0].T, rtol=rtol, atol=weight_atol)
+            torch.testing.assert_close(lin.bias, b[0, 0], rtol=rtol, atol=weight_atol)
+        torch.testing.assert_close(net.running_mean, stacked.running_mean[0, 0], rtol=rtol, atol=atol)
+        torch.testing.assert_close(net.running_var, stacked.running_var[0, 0], rtol=rtol, atol=atol)
+    probe = np.stack([Walk(s).obs() for s in range(64)])
+    torch.testing.assert_close(ref.q_values(probe), torch.from_numpy(fast.q_values(probe[None])[0]),
+                               rtol=rtol, atol=atol)
+
+
+L1_WEIGHT_ATOL = 5e-5  # see the module docstring
+CASES = {  # changes to BASE, and whether the fast learner keeps its target cache
+    "boltzmann-l1-huber": ({}, None),
+    "epsilon-l2-mse-no-cache": ({"exploration": "epsilon_greedy", "regularisation": "l2", "loss": "mse"}, False),
+    "boltzmann-dropout-huber": ({"regularisation": "dropout"}, None),
+    "epsilon-dropout-mse": ({"exploration": "epsilon_greedy", "regularisation": "dropout", "loss": "mse"}, None),
+    "dqn-target-no-regulariser": ({"target": "dqn", "regularisation": "none"}, None),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_reference_and_batched_learner_agree(name):
+    changes, cache = CASES[name]
+    config = BASE.replace(**changes)
+    fast, ref, mismatches, losses = run_both(config, target_cache=cache)
+    assert fast.target_cache == (cache is None)  # None: on, for this replay of 200 against tau x batch = 1600
+    assert mismatches == 0  # the same 260 actions
+    assert fast.target_copies == ref.steps // BASE.tau == 5
+    np.testing.assert_allclose(losses[:, 0], losses[:, 1], rtol=RTOL, atol=ATOL)
+    assert_same(fast, ref, weight_atol=L1_WEIGHT_ATOL if config.regularisation == "l1" else ATOL)
+
+
+@pytest.mark.parametrize("change", [{"learning_rate": 1.01e-3}, {"gamma": 0.98}])
+def test_a_different_hyperparameter_is_detected(change):
+    fast, ref, _, _ = run_both(BASE, ref_config=BASE.replace(**change), steps=80)
+    assert weight_difference(fast, ref) > 20 * L1_WEIGHT_ATOL  # measured: 5.5e-3 (gamma), 1.1e-2 (learning rate)
+    with pytest.raises(AssertionError):
+        assert_same(fast, ref, weight_atol=L1_WEIGHT_ATOL)
