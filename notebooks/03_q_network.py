@@ -80,6 +80,32 @@ for row in layer_table(10, 6, config.hidden, config.layers, "ELU (eq. 6)"):
 print(f"{'total':22s}{'':8s}{'':9s}  {'':30s}{parameter_count(10):11,d}")
 
 # %% [markdown]
+# ## The learner, written to be read
+#
+# One update of Double DQN, for one run, as `famula_lib/learner/reference.py` writes it: the network above as an
+# `nn.Module`, autograd and `torch.optim.Adam`. It samples 32 transitions from the replay, computes the target of
+# eq. 5 without gradients (the online network theta selects the next action, the target network theta^- evaluates it),
+# and takes one Adam step on the loss
+#
+# $$L(\theta) = \frac{1}{32} \sum_i \mathrm{huber}\big(Q(s_i, a_i; \theta) - Y_i\big) + \lambda_1 \,
+# \overline{|\theta|}$$
+#
+# with the L1 penalty on the mean |theta| over all weights and biases (Section V-C; L2 and dropout are options). Every
+# tau steps theta^- becomes a copy of theta; actions come from eq. 9 or 10.
+#
+# The agents below train with `famula_lib/learner/agent.py` instead: R runs in lock-step, stacked weights, a
+# hand-written backward pass and counter-based random streams. That is the same maths made fast:
+# `tests/test_reference.py` starts both learners from the same weights, with the same transitions and random draws,
+# and after 241 updates finds the same actions, weights and Q-values to float precision.
+
+# %%
+import inspect
+
+from famula_lib.learner.reference import ReferenceDQN
+
+print(inspect.getsource(ReferenceDQN.learn))
+
+# %% [markdown]
 # ## Training the agents, briefly
 #
 # Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/learner/training.py`), all with the same seeds,

@@ -138,12 +138,22 @@ def test_q_values_along_shapes(trained):
 
 
 def test_target_comparison(trained):
-    tc = an.target_comparison(trained.agent, batch_size=16, seed=0)
+    agent = trained.agent
+    tc = an.target_comparison(agent, batch_size=16, seed=0)
     assert tc.dqn.shape == tc.double.shape == tc.same_action.shape == (2, 16)
-    assert (tc.gap >= -1e-6).all()  # max_a Q >= Q(argmax of another network)
-    np.testing.assert_allclose(tc.gap[tc.same_action], 0.0, atol=1e-6)
-    assert tc.mean_gap().shape == (2,)
-    again = an.target_comparison(trained.agent, batch_size=16, seed=0)
+    # eq. 4 and eq. 5 by hand on the same batch (the comparison draws it from a generator of its own, seed 0)
+    batch = agent.replay.sample(an._uniforms(agent, 16, 0))
+    with torch.no_grad():
+        q_t = agent.target(batch.next_states, mode="running").numpy().astype(np.float64)
+        q_o = agent.online(batch.next_states, mode="running").numpy().astype(np.float64)
+    r, done, g = batch.rewards.numpy(), batch.terminated.numpy(), agent.config.gamma
+    a_star = q_o.argmax(axis=-1)
+    np.testing.assert_allclose(tc.dqn, r + g * (1 - done) * q_t.max(axis=-1), rtol=1e-5, atol=1e-5)
+    np.testing.assert_allclose(tc.double, r + g * (1 - done) * np.take_along_axis(q_t, a_star[..., None], -1)[..., 0],
+                               rtol=1e-5, atol=1e-5)
+    np.testing.assert_array_equal(tc.same_action, a_star == q_t.argmax(axis=-1))
+    np.testing.assert_allclose(tc.mean_gap(), (tc.dqn - tc.double).mean(axis=1))
+    again = an.target_comparison(agent, batch_size=16, seed=0)
     np.testing.assert_array_equal(tc.dqn, again.dqn)  # our own generator: the same batch, the agent untouched
 
 
@@ -181,7 +191,8 @@ def test_train_probed_and_value_drift():
     odd = an.train_probed(TINY, an.QNetworkStudySize(2, 2, 15, 1), seed=0)
     np.testing.assert_array_equal(odd.target_age, [5, 0])
     np.testing.assert_array_equal(odd.stale(), [0])
-    assert (odd.target_gaps() >= -1e-6).all()
+    np.testing.assert_allclose(odd.target_gaps()[:, 0], odd.targets[0].mean_gap())  # 5 steps old: the probe counts
+    np.testing.assert_allclose(odd.target_gaps()[:, 1], 0.0, atol=1e-6)  # fresh copy: equal networks, no gap
     drift = an.greedy_value_drift(study.agent, eval_steps=5, seed=0, tolerance=0.5)
     assert drift.q_taken.shape == drift.returns.shape == (2, 5) and drift.scores.shape == (2,)
     np.testing.assert_allclose(drift.drift(), (drift.q_taken - drift.returns).mean(axis=1))
@@ -233,21 +244,44 @@ def test_q_network_summary_keys(tmp_path):
     assert s["hidden_units"] == 16 and s["runs"] == 2 and s["target_batch_size"] == 4
     # only the stale probe (episode 0, target 5 steps old) counts
     assert s["overestimation_dqn_minus_double"] == pytest.approx(elu.target_gaps()[:, 0].mean())
-    assert s["overestimation_dqn_minus_double"] >= 0
+    assert s["world"] == "plausible"
+    np.testing.assert_allclose(s["dead_fraction_relu_init_runs"], relu.dead_init.mean(axis=1))
+    # C2 is judged on the change from initialisation, ReLU minus ELU
+    change = (relu.final_dead() - relu.dead_init.mean(axis=1)).mean() - (elu.final_dead() - elu.dead_init.mean(axis=1)).mean()
+    assert s["verdict_c2_difference"][0] == pytest.approx(change)
+    assert s["verdict_c3_difference"][0] == pytest.approx(dqn.mean_max_q[:, -1].mean() - elu.mean_max_q[:, -1].mean())
     back = an.read_results(an.write_results(tmp_path / "q.json", s))
     assert back["dead_fraction_relu"] == pytest.approx(s["dead_fraction_relu"])
     assert back["target_ages"] == [5, 0]
-    assert back["verdict_c2"] in ("reproduced", "not reproduced", "inconclusive")
+    assert back["verdict_c2"] == s["verdict_c2"] and back["verdict_c2_evidence"].startswith("never-active hidden units")
     json.dumps(back)
 
 
+def _summary(relu, relu_init, elu, elu_init, dqn, double, q_dqn, q_double):
+    s = {}
+    for name, runs, init in (("relu", relu, relu_init), ("elu", elu, elu_init)):
+        s |= {f"dead_fraction_{name}_runs": runs, f"dead_fraction_{name}": float(np.mean(runs)),
+              f"dead_fraction_{name}_max": float(np.max(runs)), f"dead_fraction_{name}_init_runs": init,
+              f"dead_fraction_{name}_init": float(np.mean(init))}
+    for name, q, g in (("dqn", dqn, q_dqn), ("double", double, q_double)):
+        s |= {f"mean_max_q_{name}_runs": q, f"mean_max_q_{name}": float(np.mean(q)), f"q_minus_return_{name}_runs": g,
+              f"q_minus_return_{name}": float(np.mean(g)), f"q_minus_return_{name}_median": float(np.median(g))}
+    return s
+
+
 def test_q_network_verdicts_by_hand():
-    clear = {"dead_fraction_relu_runs": [0.2, 0.25, 0.3], "dead_fraction_elu_runs": [0.0, 0.01, 0.02],
-             "mean_max_q_dqn_runs": [0.1, 0.2, 0.15], "mean_max_q_double_runs": [1.0, 1.2, 1.1],
-             "q_minus_return_dqn_runs": [1.0, -5.0, 9.0], "q_minus_return_double_runs": [2.0, -4.0, 7.0]}
+    clear = _summary([0.2, 0.25, 0.3], [0.05, 0.06, 0.04], [0.0, 0.01, 0.02], [0.01, 0.01, 0.01],
+                     [0.1, 0.2, 0.15], [1.0, 1.2, 1.1], [1.0, -5.0, 9.0], [2.0, -4.0, 7.0])
     v = an.q_network_verdicts(clear)
     assert v["verdict_c2"] == "reproduced"
+    assert v["verdict_c2_difference"][0] == pytest.approx((0.25 - 0.05) - (0.01 - 0.01))
     assert v["verdict_c3"] == "not reproduced"  # DQN's values lower: the other way round
     assert v["verdict_c3_greedy"] == "inconclusive"
-    assert v["verdict_c2_difference"][0] == pytest.approx(0.24)
     assert set(an.VERDICT_RULES) == {"c2", "c3", "c3_greedy"}
+    assert v["verdict_c2_rule"] == an.VERDICT_RULES["c2"] and "change from initialisation" in v["verdict_c2_rule"]
+    # ReLU ends with more never-active units than ELU, but had as many at initialisation: not a training effect
+    born_dead = _summary([0.2, 0.25, 0.3], [0.2, 0.25, 0.3], [0.0, 0.01, 0.02], [0.0, 0.01, 0.02],
+                         [1.0, 1.2, 1.1], [0.1, 0.2, 0.15], [1.0, 2.0, 3.0], [0.0, 0.1, 0.2])
+    v = an.q_network_verdicts(born_dead)
+    assert v["verdict_c2"] == "inconclusive" and v["verdict_c2_difference"][:1] == [pytest.approx(0.0)]
+    assert v["verdict_c3"] == "reproduced" and v["verdict_c3_greedy"] == "reproduced"

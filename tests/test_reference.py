@@ -88,18 +88,19 @@ class FastDraws:
 
 def run_both(config: DQNConfig, ref_config: DQNConfig | None = None, target_cache: bool | None = None,
              seed: int = 7, steps: int = STEPS):
-    """Drive both learners on one Walk with the fast learner's actions; returns (fast, ref, mismatched actions,
-    TD losses of both)."""
+    """Drive both learners on one Walk with the fast learner's actions; returns (fast, ref, mismatched actions, the
+    largest difference of their action distributions pi(. | s_t), the TD losses of both per update)."""
     fast = DoubleDQN(config, 1, OBS_DIM, seeds=[seed], target_cache=target_cache)
     ref = ReferenceDQN(ref_config or config, OBS_DIM)
     ref.load_network(fast.online.network(0))
     draws, env = FastDraws(seed, config), Walk(seed)
-    obs, mismatches, losses = env.obs(), 0, []
+    obs, mismatches, pi_difference, losses = env.obs(), 0, 0.0, []
     for t in range(steps):
         progress = t / 100  # episodes of 100 steps: eps or T anneals over the first 100 steps
         a_fast, p_fast = fast.act(obs[None], progress)
         a_ref, p_ref = ref.act(obs, progress, u=draws.uniform())
         mismatches += int(a_ref != a_fast[0])
+        pi_difference = max(pi_difference, float(np.abs(p_ref.numpy() - p_fast[0]).max()))
         nxt, reward = env.step(int(a_fast[0]))
         fast.observe(obs[None], a_fast, np.array([reward], np.float32), nxt[None])
         ref.observe(obs, a_fast[0], reward, nxt)
@@ -109,7 +110,7 @@ def run_both(config: DQNConfig, ref_config: DQNConfig | None = None, target_cach
             losses.append((fast.learn()[0], td_ref))
         obs = nxt
     assert fast.updates == len(losses) == steps - config.learning_starts + 1
-    return fast, ref, mismatches, np.array(losses)
+    return fast, ref, mismatches, pi_difference, np.array(losses)
 
 
 def weight_difference(fast: DoubleDQN, ref: ReferenceDQN) -> float:
@@ -132,6 +133,7 @@ def assert_same(fast: DoubleDQN, ref: ReferenceDQN, weight_atol: float = ATOL) -
 
 
 L1_WEIGHT_ATOL = 5e-5  # see the module docstring
+PI_ATOL = ATOL / BASE.temperature_end  # eq. 10 divides Q's differences by T, down to 0.01 (measured: up to 5e-5)
 CASES = {  # changes to BASE, and whether the fast learner keeps its target cache
     "boltzmann-l1-huber": ({}, None),
     "epsilon-l2-mse-no-cache": ({"exploration": "epsilon_greedy", "regularisation": "l2", "loss": "mse"}, False),
@@ -145,9 +147,9 @@ CASES = {  # changes to BASE, and whether the fast learner keeps its target cach
 def test_reference_and_batched_learner_agree(name):
     changes, cache = CASES[name]
     config = BASE.replace(**changes)
-    fast, ref, mismatches, losses = run_both(config, target_cache=cache)
+    fast, ref, mismatches, pi_difference, losses = run_both(config, target_cache=cache)
     assert fast.target_cache == (cache is None)  # None: on, for this replay of 200 against tau x batch = 1600
-    assert mismatches == 0  # the same 260 actions
+    assert mismatches == 0 and pi_difference < PI_ATOL  # the same 260 actions, drawn from the same pi(. | s_t)
     assert fast.target_copies == ref.steps // BASE.tau == 5
     np.testing.assert_allclose(losses[:, 0], losses[:, 1], rtol=RTOL, atol=ATOL)
     assert_same(fast, ref, weight_atol=L1_WEIGHT_ATOL if config.regularisation == "l1" else ATOL)
@@ -155,7 +157,7 @@ def test_reference_and_batched_learner_agree(name):
 
 @pytest.mark.parametrize("change", [{"learning_rate": 1.01e-3}, {"gamma": 0.98}])
 def test_a_different_hyperparameter_is_detected(change):
-    fast, ref, _, _ = run_both(BASE, ref_config=BASE.replace(**change), steps=80)
+    fast, ref, _, _, _ = run_both(BASE, ref_config=BASE.replace(**change), steps=80)
     assert weight_difference(fast, ref) > 20 * L1_WEIGHT_ATOL  # measured: 5.5e-3 (gamma), 1.1e-2 (learning rate)
     with pytest.raises(AssertionError):
         assert_same(fast, ref, weight_atol=L1_WEIGHT_ATOL)

@@ -1,11 +1,30 @@
-"""Table I statistics and claim verdicts on constructed records."""
+"""Table I statistics, the verdict rules (every outcome of each, on constructed data) and the report's markdown."""
 
 import numpy as np
 import pytest
 
-from famula_lib.experiments.report import Comparison, compare, markdown_table, run_scores, table_row, verdict
+from famula_lib.experiments import claims as cl
+from famula_lib.experiments.report import (
+    Comparison,
+    compare,
+    markdown_table,
+    paper_results_markdown,
+    records_world,
+    run_scores,
+    search_table_rows,
+    table_row,
+)
 
 
+def C(low, high):
+    """A comparison with the interval [low, high] (difference its midpoint)."""
+    return Comparison((low + high) / 2, low, high, 0.5)
+
+
+NAN = Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
+
+
+# ------------------------------------------------------------------------------------------- statistics
 def test_run_scores_average_the_last_episodes():
     s = np.array([[0, 0, 10, 20], [5, 5, 5, 5]], dtype=float)
     np.testing.assert_allclose(run_scores(s, last=2), [15.0, 5.0])
@@ -22,81 +41,277 @@ def test_table_row_follows_the_papers_definitions():
     assert row.ci_low < 55.0 < row.ci_high and row.ci_low >= 40.0 and row.ci_high <= 70.0
 
 
-def test_compare_and_verdicts():
+def test_compare_two_sides_and_one():
     rng = np.random.default_rng(0)
     a, b = rng.normal(60, 3, 25), rng.normal(40, 3, 25)
     c = compare(a, b)
     assert c.difference == pytest.approx(a.mean() - b.mean())
     assert c.ci_low < c.difference < c.ci_high and c.p_improvement > 0.99
-    assert verdict(c, paper_difference=20.0) == "reproduced"
-    assert verdict(compare(b, a), paper_difference=20.0) == "not reproduced"  # opposite sign
-    same = compare(rng.normal(50, 10, 25), rng.normal(50, 10, 25))
-    assert verdict(same, paper_difference=2.0) == "inconclusive"
-    assert verdict(same, paper_difference=40.0) == "not reproduced"  # rules out the paper's effect size
-    assert verdict(c, paper_difference=60.0) == "direction only"  # the claimed sign, a third of the claimed size
-    assert verdict(Comparison(1.0, 0.5, 1.5, 0.9), paper_difference=-3.0) == "not reproduced"
+    assert compare(b, a).difference == pytest.approx(-c.difference)
+    one = compare(np.array([1.0, 2.0, 3.0, -1.0]))  # against 0
+    assert one.difference == pytest.approx(1.25) and one.p_improvement == pytest.approx(0.75)
+    assert compare(np.array([2.0, 2.0]), np.array([1.0])) == Comparison(1.0, 1.0, 1.0, 1.0)
+    assert np.isnan(compare(np.zeros(0), np.ones(3)).difference)
+    assert C(-1.0, 2.0).text(1) == "+0.5 [-1.0, +2.0]"
 
 
+# ------------------------------------------------------------------------------------------- verdict rules
+def test_verdict_for_a_claimed_difference_gives_each_outcome():
+    assert cl.verdict(C(18.0, 25.0), 20.0) == "reproduced"  # right side, reaches +20
+    assert cl.verdict(C(-25.0, -18.0), -20.0) == "reproduced"
+    assert cl.verdict(C(1.0, 6.0), 20.0) == "direction only"  # right side, wholly short of +20
+    assert cl.verdict(C(-2.2, -1.3), -21.0) == "direction only"
+    assert cl.verdict(C(-3.0, -1.0), 20.0) == "not reproduced"  # the other side
+    assert cl.verdict(C(-2.0, 3.0), 20.0) == "not reproduced"  # holds 0, rules out +20
+    assert cl.verdict(C(-2.0, 30.0), 20.0) == "inconclusive"  # holds both
+    assert cl.verdict(NAN, 20.0) == "no data"
+    with pytest.raises(ValueError):
+        cl.verdict(C(1.0, 2.0), 0.0)
+
+
+def test_equivalence_margin_scales_with_the_scores():
+    assert cl.equivalence_margin(np.full(5, 2.0), np.full(5, 4.0)) == pytest.approx(0.3)  # 0.1 of the pooled 3
+    assert cl.equivalence_margin(np.full(5, 50.0), np.full(5, 60.0)) == pytest.approx(5.5)
+    assert cl.equivalence_margin(np.full(5, 0.2), np.full(5, 0.4)) == cl.MARGIN_FLOOR  # near 0: the floor
+
+
+def test_minimally_worse_gives_each_outcome():
+    m = 0.3
+    assert cl.minimally_worse_verdict(C(-0.2, 0.1), m) == "reproduced"  # equal within the margin
+    assert cl.minimally_worse_verdict(C(-0.25, -0.05), m) == "reproduced"  # slightly worse
+    assert cl.minimally_worse_verdict(C(-0.6, -0.1), m) == "direction only"  # worse, maybe more than minimally
+    assert cl.minimally_worse_verdict(C(1.2, 2.1), m) == "not reproduced"  # the committed data: L2 better
+    assert cl.minimally_worse_verdict(C(0.05, 0.2), m) == "not reproduced"  # better, even within the margin
+    assert cl.minimally_worse_verdict(C(-1.0, -0.5), m) == "not reproduced"  # much worse
+    assert cl.minimally_worse_verdict(C(-0.5, 0.5), m) == "inconclusive"
+    assert cl.minimally_worse_verdict(NAN, m) == "no data"
+    # the reviewer's case: scores of ~3 %, L2 4.5 points better or worse is never "reproduced"
+    margin = cl.equivalence_margin(np.full(25, 3.0), np.full(25, 3.0))
+    assert cl.minimally_worse_verdict(C(4.0, 5.0), margin) == "not reproduced"
+    assert cl.minimally_worse_verdict(C(-5.0, -4.0), margin) == "not reproduced"
+
+
+def test_direction_verdict_gives_each_outcome():
+    assert cl.direction_verdict(C(0.1, 0.5), +1) == "reproduced"
+    assert cl.direction_verdict(C(-0.5, -0.1), -1) == "reproduced"
+    assert cl.direction_verdict(C(-0.5, -0.1), +1) == "not reproduced"
+    assert cl.direction_verdict(C(-0.1, 0.5), +1) == "inconclusive"
+    assert cl.direction_verdict(NAN, -1) == "no data"
+
+
+def test_dead_unit_verdict_gives_each_outcome():
+    up, down, zero = C(0.05, 0.15), C(-0.1, -0.02), C(-0.02, 0.05)
+    assert cl.dead_unit_verdict(up, up) == "reproduced"
+    assert cl.dead_unit_verdict(down, up) == "not reproduced"  # training revives ReLU units
+    assert cl.dead_unit_verdict(up, down) == "not reproduced"  # ELU loses more
+    assert cl.dead_unit_verdict(up, zero) == "inconclusive"
+    assert cl.dead_unit_verdict(zero, up) == "inconclusive"
+    assert cl.dead_unit_verdict(NAN, up) == "no data"
+
+
+def test_opportunistic_verdict_gives_each_outcome():
+    lower, higher, zero = C(-0.2, -0.1), C(0.003, 0.03), C(-0.02, 0.02)
+    assert cl.opportunistic_verdict(lower, lower) == "reproduced"
+    assert cl.opportunistic_verdict(lower, zero) == "direction only"  # sharper everywhere alike
+    assert cl.opportunistic_verdict(lower, higher) == "not reproduced"  # sharper away from the hands (committed)
+    assert cl.opportunistic_verdict(higher, zero) == "not reproduced"
+    assert cl.opportunistic_verdict(zero, zero) == "inconclusive"
+    assert cl.opportunistic_verdict(zero, lower) == "inconclusive"
+    assert cl.opportunistic_verdict(lower, NAN) == "no data"
+
+
+def test_the_rules_text_is_the_rule_functions_docstrings():
+    for f in (cl.verdict, cl.minimally_worse_verdict, cl.direction_verdict, cl.dead_unit_verdict,
+              cl.opportunistic_verdict):
+        assert " ".join(f.__doc__.split()) in cl.VERDICT_RULES_TEXT
+    for claim_id in ("C2", "C3", "C4", "C8", "C9", "C10a", "C10b", "C11"):
+        assert claim_id in cl.VERDICT_RULES_TEXT
+
+
+# ------------------------------------------------------------------------------------------- tables
 def test_markdown_table():
     text = markdown_table(["a", "b"], [["x", 1.25], ["y", 2]])
     assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 1.2 |", "| y | 2 |"]
 
 
-def test_claims_are_judged_from_records_and_missing_settings_say_so():
-    from famula_lib.experiments.report import TABLE_CLAIMS, Claim, claim_verdict, judge_claims, table_i
-
-    rng = np.random.default_rng(1)
-    scores = {"goal": rng.normal(20, 2, (25, 100)), "goal_tutoring": rng.normal(40, 2, (25, 100))}
-    rows = table_i(scores)
-    assert rows["goal"].runs == 25 and 15 < rows["goal"].score_avg < 25
-    judged = {c.id: v for c, _, v in judge_claims(scores)}
-    assert judged["C5"] == "reproduced" and judged["C4"] == "not run"
-    assert len(judged) == len(TABLE_CLAIMS)
-    equal = Claim("x", "V-C", "about equal", "a", "b", -1.0, equivalence_margin=5.0)
-    assert claim_verdict(equal, Comparison(0.5, -2.0, 3.0, 0.5)) == "reproduced"
-    assert claim_verdict(equal, Comparison(-9.0, -12.0, -7.0, 0.1)) == "not reproduced"
-    assert claim_verdict(equal, Comparison(-4.0, -8.0, 0.0, 0.3)) == "inconclusive"
-
-
-def test_coverage_counts_visited_cells_of_the_first_episodes():
-    from famula_lib.experiments.report import coverage
-
-    p = np.zeros((2, 20, 4, 4))
-    p[0, 0, 0, 0] = 5
-    p[1, :10, :2, :] = 1
-    p[1, 15, 3, 3] = 1  # after the first 10 episodes: not counted
-    np.testing.assert_allclose(coverage(p, episodes=10), [1 / 16, 0.5])
-
-
-def test_missing_values_give_no_verdict_instead_of_a_false_one():
-    from famula_lib.experiments.report import direction_verdict, run_means
-
-    empty = compare(np.zeros(0), np.ones(3))
-    assert verdict(empty, 5.0) == "no data" and direction_verdict(empty, -1) == "no data"
-    v = np.array([[np.nan, np.nan], [1.0, np.nan], [2.0, 4.0]])
-    np.testing.assert_allclose(run_means(v, last=2), [1.0, 3.0])
+def test_search_table_formats_each_parameter_for_itself():
+    rows = [{"gamma": 0.99, "learning_rate": 0.001, "tau": 500, "temperature_start": 3.0, "loss": "mse",
+             "objective_train_score": 2.3844, "greedy_score": 0.2756, "train_seconds": 86.2},
+            {"gamma": 0.95, "learning_rate": 0.0003, "tau": 1000, "temperature_start": 0.3, "loss": "huber",
+             "objective_train_score": 1.2, "greedy_score": 0.3, "train_seconds": 70.0}]
+    keys, cells = search_table_rows(rows)
+    assert keys == ["gamma", "learning_rate", "tau", "temperature_start", "loss", "objective_train_score",
+                    "greedy_score"]
+    assert cells == [["0.99", "0.001", "500", "3", "mse", "2.38", "0.28"],
+                     ["0.95", "0.0003", "1000", "0.3", "huber", "1.20", "0.30"]]
+    assert search_table_rows([]) == ([], [])
 
 
 class _FakeRecords:
-    def __init__(self, setting, scores, positions=None, entropy_near=None):
-        self.setting, self.scores, self.greedy_scores = setting, scores, scores
-        self.positions, self.entropy_near = positions, entropy_near
+    def __init__(self, setting=None, scores=None, greedy=None, positions=None, near=None, far=None, world=None):
+        self.setting, self.scores = setting, scores
+        self.greedy_scores = scores if greedy is None else greedy
+        self.positions, self.entropy_near, self.entropy_far = positions, near, far
+        self.meta = {} if world is None else {"world": world}
 
 
-def test_section_tables_and_the_claims_outside_table_i():
+def _records(rng, means, greedy_offset=0.0, world="plausible"):
     from famula_lib.experiments.experiment import get_setting
-    from famula_lib.experiments.report import coverage_claim, entropy_claim, section_tables
 
+    return {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (8, 12)), rng.normal(m + greedy_offset, 1, (8, 12)),
+                            world=world) for n, m in means.items()}
+
+
+def test_claims_rows_name_world_and_reading_and_pin_the_verdicts():
     rng = np.random.default_rng(2)
-    recs = {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (6, 12)))
-            for n, m in (("goal", 10.0), ("goal_tutoring", 30.0), ("goal_tutoring_penalty", 31.0))}
+    recs = _records(rng, {"goal": 20.0, "goal_tutoring": 36.0, "goal_tutoring_penalty": 31.0, "l2": 31.0},
+                    world="drive_50mN")
+    train = {r[0]: r for r in cl.claims_rows(recs, measure="train")}
+    assert cl.CLAIMS_HEADER[2:4] == ("world", "reading")
+    assert train["C5"][2:5] == ["drive_50mN", "train", "+15"]
+    assert train["C5"][-1] == "reproduced"  # +16 found, +15 claimed
+    assert train["C4"][-1] == "direction only"  # -11 found, -21 claimed
+    assert train["C6"][-1] == "not reproduced"  # -5 found, +6 claimed
+    assert train["C10b"][-1] == "reproduced" and "margin +-3.10" in train["C10b"][4]  # 0.1 of the pooled 31
+    assert train["C7"][-1] == "not run" and train["C7"][5] == "-"
+    greedy = {r[0]: r for r in cl.claims_rows(recs, measure="greedy")}
+    assert greedy["C5"][3] == "greedy"
+    from famula_lib.experiments.report import section_tables
+
     tables = section_tables(recs, "V-A")
-    assert "Goal derived reward" in tables["table"] and "C5" in tables["train"] and "reproduced" in tables["greedy"]
-    wide = np.ones((6, 12, 4, 4))
-    narrow = np.zeros((6, 12, 4, 4))
-    narrow[:, :, 0, :] = 1
-    cmp, v = coverage_claim(_FakeRecords(None, None, positions=narrow), _FakeRecords(None, None, positions=wide))
-    assert cmp.difference == pytest.approx(-0.75) and v == "reproduced"
-    sharp, flat = np.full((6, 12), 0.5), np.full((6, 12), 1.7)
-    cmp, v = entropy_claim(_FakeRecords(None, None, entropy_near=flat), _FakeRecords(None, None, entropy_near=sharp))
-    assert cmp.difference == pytest.approx(1.2) and v == "not reproduced"
+    assert "Goal derived reward" in tables["table"]
+    line = next(x for x in tables["greedy"].splitlines() if x.startswith("| C5 |"))
+    assert line.endswith("| reproduced |") and "| drive_50mN | greedy |" in line
+    mixed = {**recs, "goal": _FakeRecords(recs["goal"].setting, recs["goal"].scores, world="plausible")}
+    with pytest.raises(ValueError, match="different worlds"):
+        cl.claims_rows(mixed)
+    assert records_world([_FakeRecords()]) == "plausible"
+
+
+def test_c10b_on_records_fails_when_l2_beats_l1():
+    rng = np.random.default_rng(3)
+    scores = {"goal_tutoring_penalty": rng.normal(1.8, 0.8, (25, 100)), "l2": rng.normal(3.4, 0.8, (25, 100))}
+    j = {x.claim.id: x for x in cl.judge_claims(scores)}
+    assert j["C10b"].verdict == "not reproduced" and j["C10b"].comparison.ci_low > 0
+    assert j["C10b"].margin == pytest.approx(0.1 * 0.5 * sum(run_scores(s).mean() for s in scores.values()))
+    same = {"goal_tutoring_penalty": rng.normal(1.8, 0.3, (25, 100)), "l2": rng.normal(1.75, 0.3, (25, 100))}
+    assert {x.claim.id: x.verdict for x in cl.judge_claims(same)}["C10b"] == "reproduced"
+    with pytest.raises(ValueError, match="margin"):
+        cl.claim_verdict(cl.TABLE_CLAIMS[5], C(0.0, 0.1))
+
+
+# ------------------------------------------------------------------------------------------- C8 and C9
+def test_visit_entropy_and_coverage_by_hand():
+    p = np.zeros((3, 20, 4, 4))
+    p[0, 0, 0, 0] = 5  # one cell
+    p[1, :10, :2, :] = 1  # half the cells, evenly
+    p[1, 15, 3, 3] = 100  # after the first 10 episodes: not counted
+    p[2, :10] = 1  # every cell evenly
+    np.testing.assert_allclose(cl.visit_entropy(p, episodes=10), [0.0, np.log(8) / np.log(16), 1.0])
+    np.testing.assert_allclose(cl.coverage(p, episodes=10), [1 / 16, 0.5, 1.0])
+
+
+def _histograms(rng, weights, runs=8):
+    """Visit counts (runs, 12, 4, 4) drawn from cell weights (16,)."""
+    w = np.asarray(weights, dtype=float)
+    return rng.multinomial(300, w / w.sum(), size=(runs, 12)).reshape(runs, 12, 4, 4)
+
+
+def test_c8_gives_each_outcome_where_coverage_could_not():
+    rng = np.random.default_rng(4)
+    wide, narrow = _histograms(rng, np.ones(16)), _histograms(rng, [8] + [1] * 15)
+    assert (cl.coverage(narrow) == 1).all() and (cl.coverage(wide) == 1).all()  # every cell visited by both
+    eps, boltz = _FakeRecords(positions=narrow), _FakeRecords(positions=wide)
+    r = cl.c8_exploration(eps, boltz)
+    assert r.verdict == "reproduced" and r.comparisons["difference"].ci_high < 0
+    assert (r.id, r.world, r.reading) == ("C8", "plausible", "train") and "visit entropy" in r.evidence
+    assert cl.c8_exploration(boltz, eps).verdict == "not reproduced"
+    assert cl.c8_exploration(eps, eps).verdict == "inconclusive"
+    assert cl.coverage_claim(eps, boltz) == (r.comparisons["difference"], "reproduced")
+
+
+def _entropies(rng, near, far, runs=10, episodes=12):
+    n, f = rng.normal(near, 0.02, (runs, episodes)), rng.normal(far, 0.02, (runs, episodes))
+    n[:, ::3] = np.nan  # episodes that never came near a hand
+    return _FakeRecords(near=n, far=f)
+
+
+def test_c9_gives_each_outcome():
+    rng = np.random.default_rng(5)
+    none = _entropies(rng, 1.70, 1.70)
+    cases = {"reproduced": (-0.2, 0.0), "direction only": (-0.2, -0.2), "not reproduced": (-0.1, -0.2),
+             "inconclusive": (0.0, 0.0)}  # L1's shift of the entropy near a hand and away from them
+    for expected, (near, far) in cases.items():
+        r = cl.c9_entropy(_FakeRecords(near=none.entropy_near + near, far=none.entropy_far + far), none)
+        assert r.verdict == expected, (expected, r.evidence)
+        assert (r.id, r.reading) == ("C9", "train") and "near-minus-far contrast" in r.evidence
+        assert r.comparisons["contrast"].difference == pytest.approx(near - far)
+    l1 = _entropies(rng, 1.50, 1.70)
+    cmp, v = cl.entropy_claim(l1, none)
+    assert v == "reproduced" and cmp.difference == pytest.approx(-0.2, abs=0.02)
+
+
+# ------------------------------------------------------------------------------------------- C2 and C3
+def _q_summary(relu_after, relu_init, elu_after, elu_init, q_dqn, q_double, per_run_init=True):
+    s = {"world": "plausible"}
+    for act, after, init in (("relu", relu_after, relu_init), ("elu", elu_after, elu_init)):
+        after, init = np.asarray(after, dtype=float), np.asarray(init, dtype=float)
+        s |= {f"dead_fraction_{act}_runs": after.tolist(), f"dead_fraction_{act}": after.mean(),
+              f"dead_fraction_{act}_max": after.max(), f"dead_fraction_{act}_init": init.mean()}
+        if per_run_init:
+            s[f"dead_fraction_{act}_init_runs"] = init.tolist()
+    for agent, q in (("dqn", q_dqn), ("double", q_double)):
+        s |= {f"mean_max_q_{agent}_runs": list(q), f"mean_max_q_{agent}": float(np.mean(q)),
+              f"q_minus_return_{agent}_runs": list(q), f"q_minus_return_{agent}": float(np.mean(q)),
+              f"q_minus_return_{agent}_median": float(np.median(q))}
+    return s
+
+
+def test_c2_judges_the_change_from_initialisation():
+    rng = np.random.default_rng(6)
+    low, mid, high = (rng.normal(m, 0.01, 10) for m in (0.03, 0.15, 0.25))
+    q = rng.normal(1, 0.1, 10)
+    r = cl.c2_dead_units(_q_summary(high, mid, low, low, q, q))
+    assert r.verdict == "reproduced" and "initial value: per run" in r.evidence
+    assert r.comparisons["contrast"].difference == pytest.approx((high - mid).mean() - 0.0, abs=1e-12)
+    # more dead ReLU units than ELU after training, but as many at initialisation: nothing died in training
+    assert cl.c2_dead_units(_q_summary(high, high, low, low, q, q)).verdict == "inconclusive"
+    assert cl.c2_dead_units(_q_summary(mid, high, low, low, q, q)).verdict == "not reproduced"  # revived
+    assert cl.c2_dead_units(_q_summary(mid, low, high, low, q, q)).verdict == "not reproduced"  # ELU loses more
+    old = cl.c2_dead_units(_q_summary(high, mid, low, low, q, q, per_run_init=False))
+    assert old.verdict == "reproduced" and "mean over runs" in old.evidence
+
+
+def test_c3_evidence_is_the_overestimation_itself():
+    rng = np.random.default_rng(7)
+    q = {"high": rng.normal(2.05, 0.3, 10), "low": rng.normal(0.66, 0.3, 10)}
+    lo = np.full(10, 0.1)
+    r = cl.c3_overestimation(_q_summary(lo, lo, lo, lo, q["high"], q["low"]))
+    assert r.verdict == "reproduced" and r.reading.startswith("train")
+    assert f"DQN (eq. 4) {q['high'].mean():.2f}, Double DQN (eq. 5) {q['low'].mean():.2f}" in r.evidence
+    assert cl.c3_overestimation(_q_summary(lo, lo, lo, lo, q["low"], q["high"])).verdict == "not reproduced"
+    assert cl.c3_overestimation(_q_summary(lo, lo, lo, lo, q["low"], q["low"])).verdict == "inconclusive"
+    g = cl.c3_overestimation(_q_summary(lo, lo, lo, lo, q["high"], q["low"]), "greedy")
+    assert g.reading.startswith("greedy") and "Q(s_t, a_t) - G_t" in g.evidence and "medians" in g.evidence
+
+
+def test_outside_table_claims_and_paper_results():
+    rng = np.random.default_rng(8)
+    recs = _records(rng, {"goal_tutoring_penalty": 3.0, "epsilon_greedy": 2.0, "no_regularization": 3.5})
+    for r in recs.values():
+        r.positions = _histograms(rng, np.ones(16))
+        e = _entropies(rng, 1.6, 1.6)
+        r.entropy_near, r.entropy_far = e.entropy_near, e.entropy_far
+    lo = np.full(10, 0.1)
+    qn = _q_summary(lo + 0.1, lo, lo, lo, rng.normal(2, 0.1, 10), rng.normal(1, 0.1, 10))
+    results = cl.outside_table_claims(recs, qn)
+    assert [(r.id, r.reading.split()[0]) for r in results] == [("C2", "train"), ("C3", "train"), ("C3", "greedy"),
+                                                               ("C8", "train"), ("C9", "train")]
+    assert [r.id for r in cl.outside_table_claims(recs)] == ["C8", "C9"]
+    search = [{"gamma": 0.99, "learning_rate": 0.001, "tau": 500, "objective_train_score": 2.3844}]
+    text = paper_results_markdown(recs, "smoke", "test", {"random": np.array([1.0, 3.0])}, results, None, search)
+    assert "## Table I (profile `smoke`, world `plausible`)" in text
+    assert "## Verdict rules" in text and cl.VERDICT_RULES_TEXT in text
+    assert markdown_table(cl.EXTRA_CLAIMS_HEADER, [r.row() for r in results]) in text
+    assert "| 0.99 | 0.001 | 500 | 2.38 |" in text
+    assert text.index("## Verdict rules") < text.index("## Claims of Section V, *train* reading")

@@ -15,7 +15,13 @@ from torch import Tensor
 
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.losses import double_dqn_target, dqn_target
-from famula_lib.learner.network import mlp_backward, mlp_forward, mlp_train_forward
+from famula_lib.learner.network import (
+    fold_running_statistics,
+    mlp_backward,
+    mlp_forward,
+    mlp_train_forward,
+    normalise,
+)
 
 __all__ = ["StackedAdam", "compile_available"]
 
@@ -106,15 +112,15 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
         batch = s.shape[1]
         q_new = None
         if q2_t is None:
-            q2_t = mlp_forward(wt, bt, (s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+            q2_t = mlp_forward(wt, bt, normalise(s2, t_mean, t_var, bn_eps), activation)
         else:  # cached values, but the newest transition's are computed here
-            q_new = mlp_forward(wt, bt, (new_s2 - t_mean) * torch.rsqrt(t_var + bn_eps), activation)
+            q_new = mlp_forward(wt, bt, normalise(new_s2, t_mean, t_var, bn_eps), activation)
             q2_t = torch.where(is_new, q_new, q2_t)
         var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
-        x = (s - mean) * torch.rsqrt(var + bn_eps)
+        x = normalise(s, mean, var, bn_eps)
         mask_list = None if masks is None else [masks[:, i] for i in range(masks.shape[1])]
         if double:  # the online network's pass over the replayed states also evaluates the next states (eq. 5)
-            x2 = (s2 - run_mean) * torch.rsqrt(run_var + bn_eps)
+            x2 = normalise(s2, run_mean, run_var, bn_eps)
             q_all, inputs, gates = mlp_train_forward(ws, bs, torch.cat([x, x2], dim=1), activation, mask_list, batch)
             q, q2_o = q_all[:, :batch], q_all[:, batch:]
             y = double_dqn_target(r, q2_o, q2_t, gamma, term)
@@ -145,9 +151,7 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
             elif reg == "l2":
                 grads = [g + (2.0 * lam) * p for g, p in zip(grads, params)]
             _adam_(params, grads, exp_avg, exp_avg_sq, step_size, bc2_sqrt, beta1, beta2, adam_eps)
-        unbiased = var * (batch / (batch - 1))
-        run_mean.copy_(run_mean * (1 - momentum) + mean * momentum)
-        run_var.copy_(run_var * (1 - momentum) + unbiased * momentum)
+        fold_running_statistics(run_mean, run_var, mean, var, batch, momentum)
         return td, q_new
 
     return update_step
@@ -155,7 +159,7 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
 
 def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str) -> Tensor:
     """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var``; no dropout."""
-    return mlp_forward(ws, bs, (x - mean) * torch.rsqrt(var + bn_eps), activation)
+    return mlp_forward(ws, bs, normalise(x, mean, var, bn_eps), activation)
 
 
 def _has_fused_adam() -> bool:

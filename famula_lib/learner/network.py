@@ -74,6 +74,22 @@ BN_EPS = 1e-3  # Keras' BatchNormalization epsilon (see the module docstring)
 BN_MOMENTUM = 0.01  # weight of a new batch in the running statistics (Keras momentum 0.99)
 
 
+def normalise(x: Tensor, mean: Tensor, var: Tensor, eps: float) -> Tensor:
+    """The input normalisation of Fig. 3, the one formula every path uses: ``(x - mean) / sqrt(var + eps)``, with a
+    batch's own (biased) statistics in training and the running statistics when acting or computing targets."""
+    return (x - mean) * torch.rsqrt(var + eps)
+
+
+def fold_running_statistics(run_mean: Tensor, run_var: Tensor, mean: Tensor, var: Tensor, batch: int,
+                            momentum: float | Tensor) -> None:
+    """Fold one training batch's biased statistics into the running ones, in place: an exponential moving average of
+    the mean and of the *unbiased* variance, weight ``momentum`` on the new batch (1 for the first batch, which then
+    replaces the initial statistics)."""
+    unbiased = var * (batch / (batch - 1))
+    run_mean.copy_(run_mean * (1 - momentum) + mean * momentum)
+    run_var.copy_(run_var * (1 - momentum) + unbiased * momentum)
+
+
 def parameter_count(obs_dim: int, n_actions: int = 6, hidden: int = 96, layers: int = 5) -> int:
     """Weights and biases of one network of Fig. 3: 38,886 for 10 inputs, 5 x 96 hidden units and 6 actions."""
     sizes = [obs_dim] + [hidden] * layers + [n_actions]
@@ -258,7 +274,7 @@ class StackedQNetwork(nn.Module):
         With ``mode="batch"`` and ``update_stats=True`` the batch's statistics enter the running statistics.
         """
         if mode == "running":
-            return (x - self.running_mean) * torch.rsqrt(self.running_var + self.bn_eps)
+            return normalise(x, self.running_mean, self.running_var, self.bn_eps)
         if mode != "batch":
             raise ValueError(f"unknown normalisation mode {mode!r}; valid: {NORMALISATIONS}")
         if x.shape[1] < 2:
@@ -266,19 +282,13 @@ class StackedQNetwork(nn.Module):
         var, mean = torch.var_mean(x, dim=1, keepdim=True, correction=0)
         if update_stats:
             self.update_running_stats(mean, var, x.shape[1])
-        return (x - mean) * torch.rsqrt(var + self.bn_eps)
+        return normalise(x, mean, var, self.bn_eps)
 
     @torch.no_grad()
     def update_running_stats(self, mean: Tensor, var: Tensor, batch: int) -> None:
-        """Fold one training batch's (biased) statistics into the running ones (unbiased variance, EMA)."""
-        unbiased = var * (batch / (batch - 1))
-        if int(self.stat_updates) == 0:
-            self.running_mean.copy_(mean)
-            self.running_var.copy_(unbiased)
-        else:
-            m = self.bn_momentum
-            self.running_mean.mul_(1 - m).add_(mean, alpha=m)
-            self.running_var.mul_(1 - m).add_(unbiased, alpha=m)
+        """Fold one training batch's (biased) statistics into the running ones (:func:`fold_running_statistics`)."""
+        momentum = 1.0 if int(self.stat_updates) == 0 else self.bn_momentum
+        fold_running_statistics(self.running_mean, self.running_var, mean, var, batch, momentum)
         self.stat_updates += 1
 
     def forward(
@@ -390,20 +400,15 @@ class QNetwork(nn.Module):
 
     def normalise(self, s: Tensor) -> Tensor:
         if not self.training:
-            return (s - self.running_mean) * torch.rsqrt(self.running_var + self.bn_eps)
+            return normalise(s, self.running_mean, self.running_var, self.bn_eps)
         if s.shape[0] < 2:
             raise ValueError("batch normalisation needs at least 2 states; use eval() mode for a single state")
         var, mean = torch.var_mean(s, dim=0, correction=0)
         with torch.no_grad():
-            unbiased = var * (s.shape[0] / (s.shape[0] - 1))
-            if int(self.stat_updates) == 0:
-                self.running_mean.copy_(mean)
-                self.running_var.copy_(unbiased)
-            else:
-                self.running_mean.mul_(1 - self.bn_momentum).add_(mean, alpha=self.bn_momentum)
-                self.running_var.mul_(1 - self.bn_momentum).add_(unbiased, alpha=self.bn_momentum)
+            momentum = 1.0 if int(self.stat_updates) == 0 else self.bn_momentum
+            fold_running_statistics(self.running_mean, self.running_var, mean, var, s.shape[0], momentum)
             self.stat_updates += 1
-        return (s - mean) * torch.rsqrt(var + self.bn_eps)
+        return normalise(s, mean, var, self.bn_eps)
 
     def hidden_preactivations(self, s: Tensor) -> list[Tensor]:
         """Each hidden layer's pre-activations ``(B, hidden)`` for states ``s`` ``(B, obs_dim)``."""

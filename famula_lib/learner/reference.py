@@ -21,20 +21,21 @@ The equations (the paper's numbers)::
 
 Pseudocode of one run::
 
-    +-----------------------------------------------------------------------------+
-    |  theta <- random;  theta^- <- theta;  D <- empty replay of capacity N       |
-    |  for t = 1, 2, ...                                                          |
-    |      act:     a_t ~ pi(. | s_t)                 eq. 9 or 10, eps or T annealed |
-    |      store:   D <- D + (s_t, a_t, r_t+1, s_t+1)  (the oldest leaves when full) |
-    |      if t % tau == 0:   theta^- <- theta        target copy                 |
-    |      if t >= learning_starts:                                               |
-    |          sample 32 transitions from D, uniformly with replacement           |
-    |          Y <- eq. 5, without gradients                                      |
-    |          theta <- theta - Adam(grad L(theta))                               |
-    +-----------------------------------------------------------------------------+
+    +-------------------------------------------------------------------------------------+
+    |  theta <- random;  theta^- <- theta;  D <- an empty replay of capacity N            |
+    |  for t = 1, 2, ...                                                                  |
+    |      act:    a_t ~ pi(. | s_t)                    eq. 9 or 10, eps or T annealed    |
+    |      store:  D <- D + (s_t, a_t, r_t+1, s_t+1)    the oldest leaves when D is full  |
+    |      if t % tau == 0:  theta^- <- theta           target copy                       |
+    |      if t >= learning_starts (every train_frequency steps):                         |
+    |          sample 32 transitions from D, uniformly with replacement                   |
+    |          Y <- eq. 5, without gradients                                              |
+    |          theta <- theta - Adam step on grad L(theta)                                |
+    +-------------------------------------------------------------------------------------+
 
-Dropout (rate rho, Section V-C) multiplies the hidden layers' outputs by masks ``[u >= rho] / (1 - rho)`` during the
-update only; acting and the targets use the full network, normalised with the running statistics
+In the update the replayed states are normalised with the batch's own statistics (which also enter the running
+statistics), and dropout (rate rho, Section V-C) multiplies the hidden layers' outputs by masks ``[u >= rho] / (1 -
+rho)``; acting and the targets use the full network, normalised with the running statistics
 (:mod:`famula_lib.learner.network`). The random draws (replay indices, the exploration uniform, dropout masks) come
 from the learner's own generator, or are given to :meth:`ReferenceDQN.act` and :meth:`ReferenceDQN.learn`: that is how
 the test shares the fast learner's draws.
