@@ -96,7 +96,7 @@ print(f"{'total':22s}{'':8s}{'':9s}  {'':30s}{parameter_count(10):11,d}")
 # The agents below train with `famula_lib/learner/agent.py` instead: R runs in lock-step, stacked weights, a
 # hand-written backward pass and counter-based random streams. That is the same maths made fast:
 # `tests/test_reference.py` starts both learners from the same weights, with the same transitions and random draws,
-# and after 241 updates finds the same actions, weights and Q-values to float precision.
+# and after 221 updates finds the same actions, weights and Q-values to float precision.
 
 # %%
 import inspect

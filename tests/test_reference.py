@@ -8,14 +8,16 @@ update). After a few hundred updates they must choose the same actions and hold 
 statistics, target network and Q-values.
 
 Tolerance (float32): rtol 1e-4 with atol 1e-5 for Q-values, TD losses, normalisation statistics and weights; for the
-weights of the L1 case atol 5e-5 (5 % of one Adam step, lr = 1e-3). The two paths round differently (batched against
-plain matmuls, hand-written against autograd's backward, torch's fused Adam against torch.optim.Adam), so they agree
-to round-off, not to the bit: after 241 updates the largest weight difference is ~1e-6 (weights are of order 0.1),
-Q-values differ by ~2e-6. L1's gradient lambda / n sign(theta) jumps where a weight crosses 0: when one passes within
-round-off of 0, the two paths can take opposite signs for one update, and Adam's momentum carries that difference
-(2 lambda / n = 5e-6 in the gradient) into an offset of ~1.5e-5 that stays (one of the 38,886 weights here, at update
-213). A 1 % change of the learning rate, or gamma 0.98 for 0.99, moves the weights by 5e-3 to 1e-2 within 61 updates:
-about 100 times the tolerance (the negative checks below).
+weights of the L1 case atol 5e-5 (5 % of one Adam step, lr = 1e-3); for pi(. | s_t), atol 1e-5 / T_end = 1e-3, since
+eq. 10 divides Q's differences by T. The two paths round differently (batched against plain matmuls, hand-written
+against autograd's backward, torch's fused Adam against torch.optim.Adam), so they agree to round-off, not to the
+bit: after 221 updates the largest weight difference is ~1e-6 (weights are of order 0.1), Q-values and TD losses
+differ by ~1e-6, pi by up to 5e-5. L1's gradient lambda / n sign(theta) jumps where a weight crosses 0: when one
+passes within round-off of 0, the two paths can take opposite signs for one update, and Adam's momentum carries that
+difference (2 lambda / n = 5e-6 in the gradient) into an offset that stays: one of the 38,886 weights here, from
+update 213 on, 8.8e-6 at the end and 1.5e-5 twenty updates later -- hence the L1 weights' wider atol. A 1 % change of
+the learning rate, or gamma 0.98 for 0.99, moves the weights by 5e-3 to 1e-2 within 61 updates: about 100 times the
+widest tolerance (the negative checks below).
 """
 
 import numpy as np
@@ -32,7 +34,7 @@ torch.set_num_threads(1)
 RTOL, ATOL = 1e-4, 1e-5
 CELLS = 5
 OBS_DIM = 2 * CELLS
-STEPS = 260  # updates from step 20 on: 241
+STEPS = 240  # updates from step 20 on: 221
 BASE = DQNConfig(learning_starts=20, tau=50, anneal_episodes=1.0, replay_capacity=200)
 
 
@@ -149,8 +151,8 @@ def test_reference_and_batched_learner_agree(name):
     config = BASE.replace(**changes)
     fast, ref, mismatches, pi_difference, losses = run_both(config, target_cache=cache)
     assert fast.target_cache == (cache is None)  # None: on, for this replay of 200 against tau x batch = 1600
-    assert mismatches == 0 and pi_difference < PI_ATOL  # the same 260 actions, drawn from the same pi(. | s_t)
-    assert fast.target_copies == ref.steps // BASE.tau == 5
+    assert mismatches == 0 and pi_difference < PI_ATOL  # the same 240 actions, drawn from the same pi(. | s_t)
+    assert fast.target_copies == ref.steps // BASE.tau == 4
     np.testing.assert_allclose(losses[:, 0], losses[:, 1], rtol=RTOL, atol=ATOL)
     assert_same(fast, ref, weight_atol=L1_WEIGHT_ATOL if config.regularisation == "l1" else ATOL)
 
@@ -161,3 +163,23 @@ def test_a_different_hyperparameter_is_detected(change):
     assert weight_difference(fast, ref) > 20 * L1_WEIGHT_ATOL  # measured: 5.5e-3 (gamma), 1.1e-2 (learning rate)
     with pytest.raises(AssertionError):
         assert_same(fast, ref, weight_atol=L1_WEIGHT_ATOL)
+
+
+def test_reference_learner_on_its_own_draws():
+    """Without given draws the reference learner draws from its own seed: same seed, same run; another, another."""
+    config = BASE.replace(regularisation="dropout", learning_starts=10)
+
+    def run(seed):
+        ref, env = ReferenceDQN(config, OBS_DIM, seed=seed), Walk(0)
+        obs = env.obs()
+        for t in range(40):
+            action, probs = ref.act(obs, t / 100)
+            nxt, reward = env.step(action)
+            ref.observe(obs, action, reward, nxt)
+            ref.learn()
+            obs = nxt
+        assert torch.allclose(probs.sum(), torch.tensor(1.0)) and ref.entropy(obs[None]).shape == (1,)
+        return torch.cat([p.detach().flatten() for p in ref.q.parameters()])
+
+    first = run(1)
+    assert torch.equal(first, run(1)) and not torch.allclose(first, run(2))

@@ -156,9 +156,8 @@ def _rule(f) -> str:
     return " ".join(inspect.cleandoc(f.__doc__).split())
 
 
-VERDICT_RULES_TEXT = "\n".join(f"* **{name}**: {_rule(f)}" for name, f in (
-    ("C4-C7, C10a, C11", verdict), ("C10b", minimally_worse_verdict), ("C3, C8", direction_verdict),
-    ("C2", dead_unit_verdict), ("C9", opportunistic_verdict)))
+VERDICT_RULES_TEXT = "\n".join(f"* {_rule(f)}" for f in (verdict, minimally_worse_verdict, direction_verdict,
+                                                        dead_unit_verdict, opportunistic_verdict))
 """The verdict rules as a markdown list: the rule functions' docstrings (``paper_results.md``, "Verdict rules")."""
 
 
@@ -264,10 +263,6 @@ class ClaimResult:
 EXTRA_CLAIMS_HEADER = ("id", "claim (paper)", "world", "reading", "evidence", "verdict")
 
 
-def _runs(summary: Mapping, key: str) -> np.ndarray:
-    return np.asarray(summary[key], dtype=float)
-
-
 def c2_dead_units(summary: Mapping) -> ClaimResult:
     """C2 from notebook 03's numbers (``q_network.json``) by :func:`dead_unit_verdict`. A run's initial fraction is
     its own where the file has ``dead_fraction_<act>_init_runs``, else the mean over runs (older files)."""
@@ -276,15 +271,17 @@ def c2_dead_units(summary: Mapping) -> ClaimResult:
         init = summary.get(f"dead_fraction_{act}_init_runs")
         if init is None:
             init, init_note = summary[f"dead_fraction_{act}_init"], "mean over runs (no per-run values in the file)"
-        changes[act] = _runs(summary, f"dead_fraction_{act}_runs") - np.asarray(init, dtype=float)
+        changes[act] = np.asarray(summary[f"dead_fraction_{act}_runs"], dtype=float) - np.asarray(init, dtype=float)
     relu, contrast, elu = compare(changes["relu"]), compare(changes["relu"], changes["elu"]), compare(changes["elu"])
     evidence = (f"never-active hidden units, change from initialisation to after training: ReLU {relu.text(3)} "
                 f"({summary['dead_fraction_relu_init']:.3f} -> {summary['dead_fraction_relu']:.3f}, largest run "
                 f"{summary['dead_fraction_relu_max']:.3f}), ELU {elu.text(3)} ({summary['dead_fraction_elu_init']:.3f}"
-                f" -> {summary['dead_fraction_elu']:.3f}); ReLU minus ELU {contrast.text(3)}; initial value: {init_note}")
+                f" -> {summary['dead_fraction_elu']:.3f}); ReLU minus ELU {contrast.text(3)}; initial value: "
+                f"{init_note}")
     return ClaimResult("C2", "ELU instead of ReLU: up to 1/4 of a ReLU network's units become constantly negative",
                        summary.get("world", "plausible"), "train (replay states)", evidence,
-                       dead_unit_verdict(relu, contrast), {"relu_change": relu, "elu_change": elu, "contrast": contrast})
+                       dead_unit_verdict(relu, contrast),
+                       {"relu_change": relu, "elu_change": elu, "contrast": contrast})
 
 
 def c3_overestimation(summary: Mapping, reading: str = "train") -> ClaimResult:
@@ -293,7 +290,7 @@ def c3_overestimation(summary: Mapping, reading: str = "train") -> ClaimResult:
     the greedy rollouts' overestimation Q(s_t, a_t) - G_t, eq. 4 minus eq. 5."""
     key, what = {"train": ("mean_max_q", "mean max_a Q over the replay states after training"),
                  "greedy": ("q_minus_return", "greedy rollouts' Q(s_t, a_t) - G_t")}[reading]
-    c = compare(_runs(summary, f"{key}_dqn_runs"), _runs(summary, f"{key}_double_runs"))
+    c = compare(*(np.asarray(summary[f"{key}_{agent}_runs"], dtype=float) for agent in ("dqn", "double")))
     evidence = f"{what}: DQN (eq. 4) {summary[f'{key}_dqn']:.2f}, Double DQN (eq. 5) {summary[f'{key}_double']:.2f}"
     if reading == "greedy":
         evidence += (f" (medians {summary['q_minus_return_dqn_median']:.2f} and "
@@ -306,11 +303,11 @@ def c3_overestimation(summary: Mapping, reading: str = "train") -> ClaimResult:
 def c8_exploration(epsilon_records, boltzmann_records, first: int = 10) -> ClaimResult:
     """C8 by :func:`direction_verdict` (claimed sign -1) on :func:`visit_entropy` of the first ``first`` training
     episodes, epsilon-greedy minus Boltzmann: a more limited area is a more concentrated visit histogram."""
-    e, b = visit_entropy(epsilon_records.positions, first), visit_entropy(boltzmann_records.positions, first)
-    e, b = e[~np.isnan(e)], b[~np.isnan(b)]
-    c = compare(e, b)
-    evidence = (f"visit entropy of the fingertip's 8x8 histogram, first {first} episodes (1 = uniform): "
-                f"epsilon {np.mean(e):.3f}, Boltzmann {np.mean(b):.3f}; difference {c.text(3)}, P(A>B) "
+    e, b = (visit_entropy(r.positions, first) for r in (epsilon_records, boltzmann_records))
+    c, e, b = compare(e[~np.isnan(e)], b[~np.isnan(b)]), np.nanmean(e), np.nanmean(b)
+    cells = np.shape(epsilon_records.positions)[-1]
+    evidence = (f"visit entropy of the fingertip's {cells}x{cells} histogram, first {first} episodes (1 = uniform): "
+                f"epsilon {e:.3f}, Boltzmann {b:.3f}; difference {c.text(3)}, P(A>B) "
                 f"{c.p_improvement:.2f}")
     return ClaimResult("C8", "epsilon-greedy explores only a limited area of the operating space",
                        records_world([epsilon_records, boltzmann_records]), "train", evidence,

@@ -14,6 +14,8 @@ import hashlib
 import json
 from dataclasses import asdict, dataclass
 
+from famula_lib.checks import check_int
+
 __all__ = [
     "BEST", "PAPER_SETTINGS", "PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TUNED", "VARIANTS", "Protocol",
     "Setting", "get_protocol", "get_setting", "settings_for", "variant_setting",
@@ -33,8 +35,7 @@ class Protocol:
     def __post_init__(self) -> None:
         for name in ("runs", "episodes", "steps_per_episode", "calibration_episodes"):
             value = getattr(self, name)
-            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"Protocol.{name} must be an integer >= 1, got {value!r}")
+            check_int(value, f"Protocol.{name}", 1)
 
 
 PROFILES: dict[str, Protocol] = {

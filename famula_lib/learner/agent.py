@@ -57,6 +57,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from famula_lib.checks import check_int
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import Exploration, q_entropy, sample_actions
 from famula_lib.learner.kernel import (
@@ -109,11 +110,9 @@ class DoubleDQN:
     ) -> None:
         if not isinstance(config, DQNConfig):
             raise TypeError(f"config must be a DQNConfig, got {type(config).__name__}")
-        if not isinstance(n_runs, (int, np.integer)) or isinstance(n_runs, bool) or n_runs < 1:
-            raise ValueError(f"the number of runs R must be an integer >= 1, got {n_runs!r}")
+        check_int(n_runs, "the number of runs R", 1)
         for name, value in (("obs_dim", obs_dim), ("n_actions", n_actions)):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+            check_int(value, f"{name}", 1)
         n_runs, obs_dim, n_actions = int(n_runs), int(obs_dim), int(n_actions)
         seeds = list(range(n_runs)) if seeds is None else [int(s) for s in seeds]
         if len(seeds) != n_runs:

@@ -9,8 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, fields
 
-import numpy as np
-
+from famula_lib.checks import check_int
 from famula_lib.learner.exploration import EXPLORATIONS
 from famula_lib.learner.network import ACTIVATIONS
 
@@ -90,11 +89,9 @@ class DQNConfig:
                 raise ValueError(f"DQNConfig.{name}: unknown value {getattr(self, name)!r}; valid: {valid}")
         for name in ("batch_size", "replay_capacity", "tau", "train_frequency", "hidden", "layers"):
             v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"DQNConfig.{name} must be an integer >= 1, got {v!r}")
+            check_int(v, f"DQNConfig.{name}", 1)
         v = self.learning_starts
-        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 0:
-            raise ValueError(f"DQNConfig.learning_starts must be an integer >= 0, got {v!r}")
+        check_int(v, "DQNConfig.learning_starts", 0)
         for name in ("learning_rate", "adam_eps", "huber_delta", "bn_eps"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):

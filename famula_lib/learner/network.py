@@ -52,6 +52,8 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor, nn
 
+from famula_lib.checks import check_int
+
 __all__ = [
     "ACTIVATIONS",
     "BN_EPS",
@@ -122,8 +124,7 @@ def _check_activation(activation: str) -> None:
 
 def _check_architecture(obs_dim: int, n_actions: int, hidden: int, layers: int) -> None:
     for name, value in (("obs_dim", obs_dim), ("n_actions", n_actions), ("hidden", hidden), ("layers", layers)):
-        if not isinstance(value, int) or isinstance(value, bool) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        check_int(value, f"{name}", 1)
 
 
 def _activate(z: Tensor, activation: str) -> Tensor:
@@ -232,8 +233,7 @@ class StackedQNetwork(nn.Module):
         bn_momentum: float = BN_MOMENTUM,
     ) -> None:
         super().__init__()
-        if not isinstance(n_nets, int) or isinstance(n_nets, bool) or n_nets < 1:
-            raise ValueError(f"the number of networks R must be an integer >= 1, got {n_nets!r}")
+        check_int(n_nets, "the number of networks R", 1)
         _check_architecture(obs_dim, n_actions, hidden, layers)
         _check_activation(activation)
         if generators is not None and len(generators) != n_nets:

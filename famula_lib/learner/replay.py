@@ -22,6 +22,8 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from famula_lib.checks import check_int
+
 __all__ = ["BatchedReplay", "ReplayBatch"]
 
 
@@ -53,8 +55,7 @@ class BatchedReplay:
 
     def __init__(self, n_runs: int, capacity: int, obs_dim: int) -> None:
         for name, value in (("n_runs", n_runs), ("capacity", capacity), ("obs_dim", obs_dim)):
-            if not isinstance(value, (int, np.integer)) or isinstance(value, bool) or value < 1:
-                raise ValueError(f"replay {name} must be an integer >= 1, got {value!r}")
+            check_int(value, f"replay {name}", 1)
         self.n_runs, self.capacity, self.obs_dim = int(n_runs), int(capacity), int(obs_dim)
         self.states = torch.zeros(n_runs, capacity, obs_dim)
         self.next_states = torch.zeros(n_runs, capacity, obs_dim)

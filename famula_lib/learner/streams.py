@@ -8,6 +8,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from famula_lib.checks import check_int
+
 __all__ = ["CounterStreams", "run_stream_seeds"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
@@ -43,8 +45,7 @@ class CounterStreams:
 
 def run_stream_seeds(seed: int) -> dict[str, int]:
     """The independent seeds of one run's streams, derived from the run's seed alone."""
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"a run's seed must be an integer >= 0, got {seed!r}")
+    check_int(seed, "a run's seed", 0)
     words = np.random.SeedSequence(int(seed)).generate_state(4, dtype=np.uint64)
     return {
         "init": int(words[0]) & 0x7FFFFFFFFFFFFFFF,

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from famula_lib.checks import check_int
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import q_entropy
@@ -37,8 +38,7 @@ POSITION_BINS = 8  # the fingertip-position histogram is POSITION_BINS x POSITIO
 
 
 def _derive(seed: int, *key: int) -> int:
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
-        raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+    check_int(seed, "seed", 0)
     return int(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)).generate_state(1)[0])
 
 
@@ -158,8 +158,7 @@ class LockstepTrainer:
         if run_ids is None:
             if n_runs is None:
                 raise ValueError("give n_runs or run_ids")
-            if not isinstance(n_runs, (int, np.integer)) or isinstance(n_runs, bool) or n_runs < 1:
-                raise ValueError(f"the number of runs R must be an integer >= 1, got {n_runs!r}")
+            check_int(n_runs, "the number of runs R", 1)
             run_ids = list(range(int(n_runs)))
         run_ids = [int(r) for r in run_ids]
         if n_runs is not None and n_runs != len(run_ids):
@@ -169,8 +168,7 @@ class LockstepTrainer:
         distinct = env_factories is not None or len(set(run_ids)) == len(run_ids)  # one id per task of a group
         if not run_ids or not distinct or min(run_ids) < 0:
             raise ValueError(f"run_ids must be distinct integers >= 0, at least one, got {run_ids}")
-        if not isinstance(steps_per_episode, (int, np.integer)) or steps_per_episode < 1:
-            raise ValueError(f"steps_per_episode must be an integer >= 1, got {steps_per_episode!r}")
+        check_int(steps_per_episode, "steps_per_episode", 1)
         if torch_threads is not None:
             torch.set_num_threads(int(torch_threads))
         self.config, self.seed, self.run_ids = config, int(seed), run_ids
@@ -371,8 +369,7 @@ def train(
     Returns per-run, per-episode training scores (and greedy scores if ``eval_greedy``). ``verbose`` shows a tqdm
     progress bar with the mean training score.
     """
-    if not isinstance(episodes, (int, np.integer)) or episodes < 0:
-        raise ValueError(f"episodes must be an integer >= 0, got {episodes!r}")
+    check_int(episodes, "episodes", 0)
     t0 = time.perf_counter()
     trainer = LockstepTrainer(config, env_kwargs, n_runs, seed, run_ids, steps_per_episode, eval_greedy, env_factory,
                               compile=compile, target_cache=target_cache, torch_threads=torch_threads)

@@ -27,6 +27,8 @@ from typing import NamedTuple
 import numpy as np
 import pymunk
 
+from famula_lib.checks import check_int
+
 __all__ = ["HAND_NAMES", "ClockParams", "ClockWorld", "PhysicsStep"]
 
 HAND_NAMES: tuple[str, str] = ("long", "short")
@@ -101,8 +103,7 @@ class ClockParams:
                 raise ValueError(f"ClockParams.{name} must be a positive finite number, got {value!r}")
         for name in ("substeps", "solver_iterations"):
             value = getattr(self, name)
-            if not (isinstance(value, int) and value >= 1):
-                raise ValueError(f"ClockParams.{name} must be an integer >= 1, got {value!r}")
+            check_int(value, f"ClockParams.{name}", 1)
         if self.stick_speed < 0 or self.contact_friction < 0 or not 0 <= self.contact_elasticity <= 1:
             raise ValueError("ClockParams: stick_speed and contact_friction must be >= 0, contact_elasticity in [0, 1]")
         longest = max(self.long_hand_length, self.short_hand_length) + self.hand_radius
@@ -438,8 +439,7 @@ class ClockWorld:
     def _ray_directions(self, n_rays: int) -> list[tuple[float, float]]:
         dirs = self._dirs_cache.get(n_rays)
         if dirs is None:
-            if not isinstance(n_rays, (int, np.integer)) or isinstance(n_rays, bool) or n_rays < 1:
-                raise ValueError(f"n_rays must be an integer >= 1, got {n_rays!r}")
+            check_int(n_rays, "n_rays", 1)
             angles = [2 * math.pi * k / n_rays for k in range(n_rays)]
             dirs = self._dirs_cache[int(n_rays)] = [(math.cos(a), math.sin(a)) for a in angles]
         return dirs

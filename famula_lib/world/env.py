@@ -21,6 +21,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from famula_lib.checks import check_int
 from famula_lib.world.clock import ClockParams, ClockWorld
 from famula_lib.world.rewards import REWARD_TERMS, RewardEvents, RewardParams, normalise_terms, reward_from_events
 
@@ -66,10 +67,8 @@ class ClockTableEnv(gym.Env):
         reward_params: RewardParams | None = None,
         render_mode: str | None = None,
     ) -> None:
-        if not isinstance(n_rays, (int, np.integer)) or isinstance(n_rays, bool) or n_rays < 1:
-            raise ValueError(f"n_rays must be an integer >= 1, got {n_rays!r}")
-        if not isinstance(max_steps, (int, np.integer)) or isinstance(max_steps, bool) or max_steps < 1:
-            raise ValueError(f"max_steps must be an integer >= 1, got {max_steps!r}")
+        check_int(n_rays, "n_rays", 1)
+        check_int(max_steps, "max_steps", 1)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.n_rays = int(n_rays)
