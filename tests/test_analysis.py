@@ -8,8 +8,10 @@ import pytest
 import torch
 
 from famula_lib.experiments import analysis as an
+from famula_lib.experiments import q_network_study as qs
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.network import StackedQNetwork, dead_unit_fraction, parameter_count
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.world.env import NOTHING, ClockTableEnv
 from famula_lib.world.policies import ScriptedPolicy
 
@@ -125,7 +127,7 @@ def trained():
 
 def test_untrained_agent_has_the_trainers_initial_weights():
     a = an.untrained_agent(TINY, 2, 10, seed=3)
-    tr = an.LockstepTrainer(TINY, {}, n_runs=2, seed=3, steps_per_episode=5)
+    tr = LockstepTrainer(TINY, {}, n_runs=2, seed=3, steps_per_episode=5)
     for w1, w2 in zip(a.online.weights, tr.agent.online.weights):
         torch.testing.assert_close(w1, w2)
 
@@ -142,7 +144,7 @@ def test_target_comparison(trained):
     tc = an.target_comparison(agent, batch_size=16, seed=0)
     assert tc.dqn.shape == tc.double.shape == tc.same_action.shape == (2, 16)
     # eq. 4 and eq. 5 by hand on the same batch (the comparison draws it from a generator of its own, seed 0)
-    batch = agent.replay.sample(an._uniforms(agent, 16, 0))
+    batch = agent.replay.sample(qs._uniforms(agent, 16, 0))
     with torch.no_grad():
         q_t = agent.target(batch.next_states, mode="running").numpy().astype(np.float64)
         q_o = agent.online(batch.next_states, mode="running").numpy().astype(np.float64)
@@ -198,7 +200,7 @@ def test_train_probed_and_value_drift():
 
 
 def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
-    elu = an.LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
+    elu = LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
     relu = an.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
     for w1, w2 in zip(elu.agent.online.weights, relu.online.weights):
         torch.testing.assert_close(w1, w2)

@@ -117,9 +117,10 @@ def test_parse_value():
 def test_run_executes_into_executed_and_leaves_the_source_alone(notebooks, tmp_path):
     before = (notebooks / "01_first.py").read_bytes()
     done = run(notebooks, tmp_path, profile="smoke", parameters={"seed": 7, "rate": 2}, only=["01"])
-    assert done == [notebooks / "executed" / "01_first.ipynb"]
+    # a smaller profile than full: its own folder under build/, never the committed notebooks/executed/
+    assert done == [tmp_path / "build" / "executed" / "smoke" / "01_first.ipynb"]
     assert (notebooks / "01_first.py").read_bytes() == before
-    assert sorted(p.name for p in notebooks.iterdir()) == ["01_first.py", "02_second.py", "executed", "helper.py"]
+    assert sorted(p.name for p in notebooks.iterdir()) == ["01_first.py", "02_second.py", "helper.py"]
 
     nb = nbformat.read(done[0], as_version=4)
     text = "".join(out.get("text", "") for cell in nb.cells if cell.cell_type == "code" for out in cell.outputs)
@@ -170,3 +171,77 @@ def test_command_line_refuses_with_exit_status_2(notebooks, tmp_path, capsys):
     )
     assert status == 2
     assert "unknown parameter 'sed'" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# Where executed notebooks go: the committed notebooks/executed/ only for the full profile
+
+
+def test_only_the_full_profile_writes_the_committed_executed_notebooks(tmp_path):
+    nbs, build = tmp_path / "notebooks", tmp_path / "build"
+    assert pipeline.executed_dir_for("full", nbs, build) == nbs / "executed"
+    assert pipeline.executed_dir_for(None, nbs, build) == nbs / "executed"  # a notebook that takes no profile
+    for profile in ("quick", "smoke", "sensitivity"):
+        assert pipeline.executed_dir_for(profile, nbs, build) == build / "executed" / profile
+    assert pipeline.executed_dir_for("quick") == pipeline.BUILD_DIR / "executed" / "quick"
+    assert pipeline.executed_dir_for("full") == pipeline.EXECUTED_DIR
+    with pytest.raises(ParameterError, match="cannot name a folder"):
+        pipeline.executed_dir_for("../full", nbs, build)
+
+
+def test_the_profile_is_the_given_one_else_the_declared_default(notebooks, tmp_path):
+    ipynb = pipeline.convert(notebooks / "01_first.py", tmp_path / "01_first.ipynb")
+    assert pipeline.notebook_profile(ipynb, {}) == "quick"  # SOURCE declares profile = "quick"
+    assert pipeline.notebook_profile(ipynb, {"profile": "full"}) == "full"
+    bare = notebooks / "05_bare.py"
+    bare.write_text(SOURCE.replace('profile = "quick"  # the protocol\'s size\n', ""))
+    assert pipeline.notebook_profile(pipeline.convert(bare, tmp_path / "05_bare.ipynb"), {}) is None
+
+
+def test_a_quick_run_without_a_profile_argument_leaves_the_committed_copies_alone(notebooks, tmp_path, monkeypatch):
+    """The path decision of run() (papermill stubbed out: nothing executes): the notebooks' default profile is quick,
+    so their executed copies go to build/executed/quick/ and the committed copy is untouched."""
+    import papermill
+
+    committed = notebooks / "executed" / "01_first.ipynb"
+    committed.parent.mkdir()
+    committed.write_text("the full reproduction")
+
+    def fake_execute(input_path, output_path, **kwargs):
+        nb = nbformat.read(input_path, as_version=4)
+        nb.metadata["papermill"] = {"parameters": kwargs["parameters"]}
+        nbformat.write(nb, output_path)
+
+    monkeypatch.setattr(papermill, "execute_notebook", fake_execute)
+    done = run(notebooks, tmp_path)
+    assert done == [tmp_path / "build" / "executed" / "quick" / f"{n}.ipynb" for n in ("01_first", "02_second")]
+    assert committed.read_text() == "the full reproduction"
+    done = run(notebooks, tmp_path, profile="full", only=["01"])
+    assert done == [committed]
+    assert nbformat.read(committed, as_version=4).metadata.papermill.output_path.endswith("executed/01_first.ipynb")
+    explicit = tmp_path / "elsewhere"
+    assert run(notebooks, tmp_path, profile="smoke", only=["02"], executed_dir=explicit) == [explicit / "02_second.ipynb"]
+
+
+def test_relative_links_resolve_from_the_executed_copy(tmp_path):
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [
+        nbformat.v4.new_markdown_cell(
+            "See [results](../paper_results.md), [03](03_q_network.py#q-values), ![fig](../figures/fig2_scene.png),"
+            ' <img src="../figures/lever.png">, [web](https://example.org/a.md), [here](#section), [abs](/x.md).'
+        ),
+        nbformat.v4.new_code_cell("x = '[not](a_link.md)'"),
+    ]
+    nbs = tmp_path / "notebooks"
+    assert pipeline.relink_markdown(nb, nbs, nbs / "executed") == 4
+    assert nb.cells[0].source == (
+        "See [results](../../paper_results.md), [03](../03_q_network.py#q-values), "
+        '![fig](../../figures/fig2_scene.png), <img src="../../figures/lever.png">, [web](https://example.org/a.md), '
+        "[here](#section), [abs](/x.md)."
+    )
+    assert nb.cells[1].source == "x = '[not](a_link.md)'"
+    deeper = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("[r](../paper_results.md)")])
+    pipeline.relink_markdown(deeper, nbs, tmp_path / "build" / "executed" / "quick")
+    assert deeper.cells[0].source == "[r](../../../paper_results.md)"
+    same = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("[r](../paper_results.md)")])
+    assert pipeline.relink_markdown(same, nbs, nbs) == 0

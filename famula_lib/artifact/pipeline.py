@@ -6,8 +6,14 @@ The notebooks' sources are jupytext percent scripts, `notebooks/NN_name.py`, rea
 - reads the parameters it declares (papermill's `inspect_notebook`; a type is the annotation or `# type:` comment
   when there is one, else the type of the default literal) and refuses unknown or ill-typed parameters for *all*
   notebooks before it executes any,
-- executes each with papermill into `notebooks/executed/NN_name.ipynb`: the executed copy a reader opens. A failed
-  run leaves the previous executed copy alone and keeps the failed one under build/ for inspection.
+- executes each with papermill into `notebooks/executed/NN_name.ipynb` when it runs under the paper's `full` profile
+  (the committed reproduction a reader opens), and into `build/executed/<profile>/NN_name.ipynb` under any smaller
+  profile (:func:`executed_dir_for`), so that `make reproduce PROFILE=quick` never overwrites the committed copies, as
+  figures go to `figures/<profile>/` and paper_results to `build/paper_results_<profile>.md`. A failed run leaves the
+  previous executed copy alone and keeps the failed one under build/ for inspection.
+- rewrites the relative links of the markdown cells (written relative to `notebooks/`, where the sources live) so
+  that they resolve from the executed copy's folder (:func:`relink_markdown`): `[r](../paper_results.md)` becomes
+  `../../paper_results.md` in `notebooks/executed/`.
 
 `nbval-prepare` writes the notebooks for nbval to build/nbval/ with a parameter literal (the profile) replaced in their
 parameters cell, since nbval itself cannot inject parameters.
@@ -35,6 +41,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 EXECUTED_DIR = NOTEBOOKS_DIR / "executed"
 BUILD_DIR = REPO_ROOT / "build"
+COMMITTED_PROFILE = "full"  # the profile whose executed notebooks are committed under notebooks/executed/
 KERNEL_NAME = "python3"
 NOTEBOOK_PATTERN = re.compile(r"^(\d{2})_[A-Za-z0-9_]+\.py$")
 
@@ -245,6 +252,64 @@ def _relative(path: Path) -> str:
         return str(path)
 
 
+def notebook_profile(ipynb_path: Path, given: Mapping[str, Any]) -> str | None:
+    """The profile a notebook runs under: the given one, else the literal default of its `profile` parameter (None if
+    it declares no profile, or not as a string literal)."""
+    if "profile" in given:
+        return given["profile"]
+    declared = declared_parameters(ipynb_path).get("profile")
+    if declared is None:
+        return None
+    try:
+        value = ast.literal_eval(declared.default)
+    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
+        return None
+    return value if isinstance(value, str) else None
+
+
+def executed_dir_for(profile: str | None, notebooks_dir: Path = NOTEBOOKS_DIR, build_dir: Path = BUILD_DIR) -> Path:
+    """Where the executed copy of a notebook run under `profile` goes: `<notebooks_dir>/executed/` (committed) for the
+    paper's full profile and for a notebook that takes no profile, `<build_dir>/executed/<profile>/` (ignored) for
+    any other, so that a smaller profile never overwrites the committed full reproduction."""
+    if profile is None or profile == COMMITTED_PROFILE:
+        return Path(notebooks_dir) / "executed"
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", profile) or profile in (".", ".."):
+        raise ParameterError(f"profile {profile!r} cannot name a folder")
+    return Path(build_dir) / "executed" / profile
+
+
+_LINK = re.compile(r"(!?\[[^\]]*\]\()(<[^>]*>|[^)\s]+)")
+_HTML_LINK = re.compile(r"""((?:href|src)=["'])([^"']+)""")
+
+
+def _relink(target: str, source_dir: Path, out_dir: Path) -> str:
+    bare = target[1:-1] if target.startswith("<") and target.endswith(">") else target
+    path, hash_, fragment = bare.partition("#")
+    if not path or re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", path) or path.startswith(("/", "~")):
+        return target  # an anchor, a URL (http:, mailto:, attachment:), an absolute path: left alone
+    new = Path(os.path.relpath(Path(source_dir) / path, Path(out_dir))).as_posix() + hash_ + fragment
+    return f"<{new}>" if target.startswith("<") else new
+
+
+def relink_markdown(nb, source_dir: Path, out_dir: Path) -> int:
+    """Rewrite, in place, the relative links (markdown `[text](path)`, `![alt](path)` and HTML `href=`/`src=`) of the
+    notebook's markdown cells, written relative to `source_dir`, so that they resolve from `out_dir`; return how many
+    changed. URLs, anchors and absolute paths are left alone."""
+    changed = 0
+    if Path(source_dir).resolve() == Path(out_dir).resolve():
+        return 0
+    for cell in nb.cells:
+        if cell.cell_type != "markdown":
+            continue
+        def sub(m: re.Match) -> str:
+            nonlocal changed
+            new = _relink(m.group(2), source_dir, out_dir)
+            changed += new != m.group(2)
+            return m.group(1) + new
+        cell.source = _HTML_LINK.sub(sub, _LINK.sub(sub, cell.source))
+    return changed
+
+
 def run(
     profile: str | None = None,
     only: Sequence[str] | None = None,
@@ -257,6 +322,9 @@ def run(
 ) -> list[Path]:
     """Execute the notebooks with papermill, in numeric order, into `executed_dir`; return the executed paths.
 
+    Without `executed_dir`, each notebook goes where :func:`executed_dir_for` puts its profile (the given one, else its
+    declared default): `<notebooks_dir>/executed/` for `full`, `<build_dir>/executed/<profile>/` otherwise.
+
     Every given parameter (and `profile`, if given) must be declared by every selected notebook with a matching type;
     all notebooks are checked before the first one runs. Stops at the first notebook that fails.
     """
@@ -264,7 +332,7 @@ def run(
     import papermill
 
     notebooks_dir = Path(notebooks_dir).resolve()
-    executed_dir = Path(executed_dir).resolve() if executed_dir else notebooks_dir / "executed"
+    explicit_dir = Path(executed_dir).resolve() if executed_dir else None
     work_dir = Path(build_dir).resolve() / "papermill"
     given = dict(parameters or {})
     if profile is not None:
@@ -284,7 +352,8 @@ def run(
         if given and not has_parameters_cell(nbformat.read(str(ipynb), as_version=4)):
             raise NotebookError(f"{src.name}: no cell tagged 'parameters', so it takes no parameters")
         check_given(declared_parameters(ipynb), given, src.name)
-        converted.append((src, ipynb))
+        out_dir = explicit_dir or executed_dir_for(notebook_profile(ipynb, given), notebooks_dir, build_dir).resolve()
+        converted.append((src, ipynb, out_dir))
 
     # 2. Execute.
     if progress_bar is None:
@@ -293,7 +362,7 @@ def run(
     done = []
     t_all = time.perf_counter()
     with kernel_environment(build_dir):
-        for i, (src, ipynb) in enumerate(converted, start=1):
+        for i, (src, ipynb, out_dir) in enumerate(converted, start=1):
             _log(f"[{i}/{len(converted)}] {src.stem} ({shown}) ...")
             attempt = work_dir / f"{src.stem}.executed.ipynb"
             t0 = time.perf_counter()
@@ -311,17 +380,18 @@ def run(
                 elapsed = time.perf_counter() - t0
                 _log(
                     f"[{i}/{len(converted)}] {src.stem} FAILED after {elapsed:.1f} s; the failed notebook is "
-                    f"{_relative(attempt)}; the previous {_relative(executed_dir / (src.stem + '.ipynb'))}, if any, is kept"
+                    f"{_relative(attempt)}; the previous {_relative(out_dir / (src.stem + '.ipynb'))}, if any, is kept"
                 )
                 raise NotebookError(f"{src.name} failed: {error}") from error
             elapsed = time.perf_counter() - t0
             # Machine-independent provenance in the committed copy.
             nb = nbformat.read(str(attempt), as_version=4)
-            target = executed_dir / f"{src.stem}.ipynb"
+            target = out_dir / f"{src.stem}.ipynb"
             pm = nb.metadata.get("papermill", {})
             pm["input_path"] = _relative(src)
             pm["output_path"] = _relative(target)
-            executed_dir.mkdir(parents=True, exist_ok=True)
+            relink_markdown(nb, notebooks_dir, out_dir)
+            out_dir.mkdir(parents=True, exist_ok=True)
             nbformat.write(nb, str(attempt))
             os.replace(attempt, target)
             done.append(target)
@@ -456,9 +526,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         p.add_argument("--notebooks-dir", type=Path, default=NOTEBOOKS_DIR)
 
-    p_run = sub.add_parser("run", help="execute the notebooks with papermill into notebooks/executed/")
+    p_run = sub.add_parser(
+        "run", help="execute the notebooks with papermill into notebooks/executed/ (full) or build/executed/<profile>/"
+    )
     common(p_run, None)
-    p_run.add_argument("--executed-dir", type=Path, default=None, help="default: <notebooks-dir>/executed")
+    p_run.add_argument(
+        "--executed-dir",
+        type=Path,
+        default=None,
+        help="default: <notebooks-dir>/executed for profile full, <build-dir>/executed/<profile> for any other",
+    )
     p_run.add_argument("--build-dir", type=Path, default=BUILD_DIR)
 
     p_nbval = sub.add_parser("nbval-prepare", help="write the notebooks with parameters set for nbval")

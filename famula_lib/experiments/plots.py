@@ -19,7 +19,11 @@ from famula_lib.world.clock import ClockWorld
 from famula_lib.world.env import ACTION_ANGLES_DEG, ClockTableEnv
 from famula_lib.world.render import render_scene
 
-__all__ = ["REPO_ROOT", "coast_figure", "figure_path", "lever_figure", "save_rollout_gif", "scene_figure", "scores_figure"]
+__all__ = [
+    "REPO_ROOT", "coast_figure", "entropy_figure", "figure_path", "fitted_ylim", "heatmap_figure",
+    "learning_curve_figure", "lever_figure", "representative_world", "save_rollout_gif", "scene_figure",
+    "scores_figure", "section_curves",
+]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
@@ -32,28 +36,89 @@ def figure_path(name: str, profile: str, root: Path | None = None) -> Path:
     return folder / name
 
 
-def scene_figure(world: ClockWorld, n_rays: int = 10) -> Figure:
-    """Fig. 2 redrawn: the table, the clock, the fingertip with its star-shaped scan, and the 5 action directions."""
+REPRESENTATIVE_HANDS_DEG = (60.0, 170.0)
+"""The hands' angles of :func:`representative_world` (degrees, counter-clockwise from +x): apart, as in Fig. 2."""
+REPRESENTATIVE_FINGERTIP = (0.85, -20.0)
+"""Where :func:`representative_world` puts the fingertip's centre: at this fraction of the long hand's length from
+the clock's centre, this many degrees off the long hand (negative: clockwise), i.e. beside its outer part."""
+
+
+def representative_world(params=None) -> ClockWorld:
+    """A world posed for Fig. 2: the fingertip in open space beside the long hand's outer part (neither in a corner
+    nor touching), the two hands apart, so that the scan shows a hand, the other hand and the boundary."""
+    world = ClockWorld(params)
     p = world.params
-    scan = world.scan(n_rays)
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(10, 4.8), gridspec_kw={"width_ratios": [1.4, 1]})
+    frac, off = REPRESENTATIVE_FINGERTIP
+    a = math.radians(REPRESENTATIVE_HANDS_DEG[0] + off)
+    r = frac * p.hand_length(0)
+    cx, cy = p.centre
+    world.reset((cx + r * math.cos(a), cy + r * math.sin(a)), tuple(math.radians(d) for d in REPRESENTATIVE_HANDS_DEG))
+    return world
+
+
+def _ray_label_positions(fx: float, fy: float, ends: Sequence[tuple[float, float]], min_gap: float,
+                         bounds: tuple[float, float, float, float], clearance: float) -> list[tuple[float, float]]:
+    """Label positions for the rays' numbers: each on its own ray's direction, at least ``clearance`` from the
+    fingertip's centre and beyond its ray's end, pushed outwards until it is ``min_gap`` from every earlier label
+    and kept inside ``bounds`` (x0, x1, y0, y1)."""
+    n = len(ends)
+    out: list[tuple[float, float]] = []
+    x0, x1, y0, y1 = bounds
+    for k, (ex, ey) in enumerate(ends):
+        a = 2 * math.pi * k / n
+        r = max(math.hypot(ex - fx, ey - fy) + 0.6 * min_gap, clearance)
+        for _ in range(40):
+            x = min(max(fx + r * math.cos(a), x0), x1)
+            y = min(max(fy + r * math.sin(a), y0), y1)
+            if all(math.hypot(x - u, y - v) >= min_gap for u, v in out):
+                break
+            r += 0.4 * min_gap
+        out.append((x, y))
+    return out
+
+
+def scene_figure(world: ClockWorld, n_rays: int = 10) -> Figure:
+    """Fig. 2 redrawn, in three panels: the table with the clock and the fingertip with its star-shaped scan (each
+    ray numbered at its end), the scan as the distances it reads (cm, one bar per ray) and the 6 actions.
+
+    The labels never pile up: each ray's number sits on its own ray, past its end, spaced from the others; the
+    distances are read off the bar chart. Pass :func:`representative_world` for a readable scene."""
+    p = world.params
+    scan = np.asarray(world.scan(n_rays), dtype=float)
+    fig, (ax, ax_scan, ax2) = plt.subplots(1, 3, figsize=(13, 4.6), gridspec_kw={"width_ratios": [1.35, 1, 0.9]})
     img = render_scene(world, scan)
-    ax.imshow(img, extent=(0, p.area_width * 100, 0, p.area_height * 100))
-    fx, fy = world.fingertip_position
+    w_cm, h_cm = p.area_width * 100, p.area_height * 100
+    ax.imshow(img, extent=(0, w_cm, 0, h_cm))
+    fx, fy = (100 * v for v in world.fingertip_position)
+    ends = []
     for k, d in enumerate(scan):
         a = 2 * math.pi * k / n_rays
-        r = p.fingertip_radius + float(d)
-        ax.annotate(f"{100 * d:.1f}", (100 * (fx + r * math.cos(a)), 100 * (fy + r * math.sin(a))), fontsize=7,
-                    color="darkgreen")
-    ax.set(xlabel="x (cm)", ylabel="y (cm)", title=f"scene with a {n_rays}-ray scan (distances in cm)")
+        r = 100 * (p.fingertip_radius + float(d))
+        ends.append((fx + r * math.cos(a), fy + r * math.sin(a)))
+    gap = 0.055 * max(w_cm, h_cm)
+    spots = _ray_label_positions(fx, fy, ends, gap, (0.04 * w_cm, 0.96 * w_cm, 0.04 * h_cm, 0.96 * h_cm),
+                                 100 * p.fingertip_radius + gap)
+    for k, ((ex, ey), (lx, ly)) in enumerate(zip(ends, spots)):
+        ax.annotate(str(k), (ex, ey), (lx, ly), fontsize=8, color="darkgreen", ha="center", va="center",
+                    bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+                    arrowprops={"arrowstyle": "-", "color": "darkgreen", "lw": 0.5, "alpha": 0.6})
+    ax.set(xlabel="x (cm)", ylabel="y (cm)", xlim=(0, w_cm), ylim=(0, h_cm),
+           title=f"the scene, a {n_rays}-ray scan (rays numbered)")
+    ax_scan.barh(np.arange(n_rays), 100 * scan, color="tab:green")
+    for k, d in enumerate(scan):
+        ax_scan.text(100 * d, k, f" {100 * d:.1f}", va="center", fontsize=8)
+    ax_scan.set_yticks(np.arange(n_rays), [f"ray {k} ({360 * k / n_rays:.0f}°)" for k in range(n_rays)], fontsize=8)
+    ax_scan.invert_yaxis()
+    ax_scan.set(xlabel="distance from the fingertip's rim (cm)", title="what the scan reads",
+                xlim=(0, 100 * max(float(scan.max()), 1e-3) * 1.25))
     ax2.set_aspect("equal")
     for k, deg in enumerate(ACTION_ANGLES_DEG):
         a = math.radians(deg)
         ax2.annotate("", (math.cos(a), math.sin(a)), (0, 0), arrowprops={"arrowstyle": "->", "lw": 2})
-        ax2.text(1.2 * math.cos(a), 1.2 * math.sin(a), f"{k}: {deg}°", ha="center", va="center")
+        ax2.text(1.25 * math.cos(a), 1.25 * math.sin(a), f"{k}: {deg}°", ha="center", va="center", fontsize=9)
     ax2.plot(0, 0, "o", color="green", ms=14)
-    ax2.text(0, -0.35, "5: nothing", ha="center")
-    ax2.set(xlim=(-1.6, 1.6), ylim=(-1.6, 1.6), title="the 6 actions (force directions)")
+    ax2.text(0, -0.5, "5: nothing", ha="center", fontsize=9)
+    ax2.set(xlim=(-1.7, 1.7), ylim=(-1.7, 1.7), title="the 6 actions (force directions)")
     ax2.axis("off")
     fig.tight_layout()
     return fig
@@ -124,11 +189,46 @@ def save_rollout_gif(env: ClockTableEnv, policy: Callable, path: Path, steps: in
     return path
 
 
+def _random_band(random_scores) -> tuple[float, float, int] | None:
+    """Mean, standard deviation and count of the random policy's per-episode scores (any shape), or None."""
+    if random_scores is None:
+        return None
+    r = np.asarray(random_scores, dtype=float).ravel()
+    r = r[~np.isnan(r)]
+    return (float(r.mean()), float(r.std()), int(r.size)) if r.size else None
+
+
+def fitted_ylim(values: Sequence[float], floor: float = 0.0, ceiling: float = 100.0, headroom: float = 0.15,
+                minimum_span: float = 1.0) -> tuple[float, float]:
+    """A y range that fits ``values`` (scores in %): from ``floor`` to the largest value plus ``headroom`` of it, at
+    least ``minimum_span`` tall, at most ``ceiling``."""
+    v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
+    top = float(v.max()) if v.size else minimum_span
+    top = max(top * (1 + headroom), floor + minimum_span)
+    return floor, min(top, ceiling)
+
+
 def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: dict[str, float] | None = None,
-                          ylabel: str = "score (% of steps a hand moves)") -> Figure:
+                          ylabel: str = "score (% of steps a hand moves)", random_scores=None,
+                          paper_scale: bool = True, ylim: tuple[float, float] | None = None) -> Figure:
     """Fig. 4's form: score after every training episode, mean +- one standard deviation over runs, per setting.
-    ``curves``: setting label -> scores of shape (runs, episodes)."""
-    fig, ax = plt.subplots(figsize=(8, 4.2))
+
+    ``curves``: setting label -> scores of shape (runs, episodes). The main panel's y axis is fitted to our curves and
+    the random band (``ylim`` overrides), so a curve at 3 % is as readable as one at 60 %. ``random_scores``: the
+    random policy's per-episode scores (any shape), drawn as a grey band (mean +- one standard deviation) with its
+    label. ``paper_avg``: setting label -> the paper's score_avg, each a dashed line in its setting's colour with its
+    label; one that lies above the fitted range is named at the panel's top edge instead. ``paper_scale``: a second,
+    narrow panel on the paper's 0-100 scale, with our curves' means and the paper's values, for the size of the gap.
+    """
+    band = _random_band(random_scores)
+    paper_avg = dict(paper_avg or {})
+    if paper_scale:
+        fig, (ax, ax_full) = plt.subplots(1, 2, figsize=(11, 4.4), gridspec_kw={"width_ratios": [3, 1]})
+    else:
+        fig, ax = plt.subplots(figsize=(8, 4.4))
+        ax_full = None
+    tops: list[float] = []
+    finals: list[tuple[str, float, str]] = []
     for i, (label, s) in enumerate(curves.items()):
         s = np.asarray(s, dtype=float)
         x = np.arange(1, s.shape[1] + 1)
@@ -136,32 +236,83 @@ def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: 
         color = f"C{i}"
         ax.plot(x, mean, color=color, label=f"{label} ({s.shape[0]} runs)")
         ax.fill_between(x, mean - std, mean + std, color=color, alpha=0.2)
-        if paper_avg and label in paper_avg:
-            ax.axhline(paper_avg[label], color=color, ls=":", lw=1)
-    ax.set(xlabel="training episode", ylabel=ylabel, title=title, ylim=(0, 100))
-    ax.legend(fontsize=8, loc="upper left")
+        tops.append(float(np.max(mean + std)))
+        finals.append((label, float(mean[-min(10, len(mean)):].mean()), color))
+        if ax_full is not None:
+            ax_full.plot(x, mean, color=color, lw=1)
+    if band is not None:
+        m, sd, n = band
+        ax.axhspan(max(m - sd, 0.0), m + sd, color="grey", alpha=0.25, lw=0,
+                   label=f"random policy: {m:.1f} ± {sd:.1f} ({n} episodes)")
+        ax.axhline(m, color="grey", lw=1)
+        tops.append(m + sd)
+        if ax_full is not None:
+            ax_full.axhspan(max(m - sd, 0.0), m + sd, color="grey", alpha=0.25, lw=0)
+    low, high = ylim if ylim is not None else fitted_ylim(tops)
+    colors = {label: f"C{i}" for i, label in enumerate(curves)}
+    off_scale = []
+    for label, value in paper_avg.items():
+        color = colors.get(label, "black")
+        if low <= value <= high:
+            ax.axhline(value, color=color, ls="--", lw=1)
+            ax.annotate(f"paper: {label} {value:g}", (1.0, value), xycoords=("axes fraction", "data"),
+                        xytext=(-3, 2), textcoords="offset points", ha="right", va="bottom", fontsize=7, color=color)
+        else:
+            off_scale.append(f"{label} {value:g}")
+        if ax_full is not None:
+            ax_full.axhline(value, color=color, ls="--", lw=1)
+            ax_full.annotate(f"paper {value:g}", (0.0, value), xycoords=("axes fraction", "data"), xytext=(2, 2),
+                             textcoords="offset points", fontsize=7, color=color)
+    if off_scale:
+        ax.text(0.5, 0.98, "paper's score_avg, above this range: " + "; ".join(off_scale), transform=ax.transAxes,
+                ha="center", va="top", fontsize=7, color="dimgrey", wrap=True)
+    ax.set(xlabel="training episode", ylabel=ylabel, title=title, ylim=(low, high))
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 0.92) if off_scale else None)
+    if ax_full is not None:
+        ax_full.set(xlabel="training episode", ylim=(0, 100), title="on the paper's scale (0-100)")
+        ax_full.tick_params(labelsize=7)
     fig.tight_layout()
     return fig
 
 
-def heatmap_figure(maps: dict[str, np.ndarray], title: str) -> Figure:
-    """Where the fingertip went: visit frequency over the operating area (bins x bins), one panel per entry."""
-    fig, axes = plt.subplots(1, len(maps), figsize=(4.2 * len(maps), 3.8), squeeze=False)
-    for ax, (label, m) in zip(axes[0], maps.items()):
-        m = np.asarray(m, dtype=float)
-        im = ax.imshow(m.T / max(m.sum(), 1), origin="lower", cmap="viridis", extent=(0, 1, 0, 1))
-        ax.set(title=label, xlabel="x (fraction of the area)", ylabel="y")
-        fig.colorbar(im, ax=ax, fraction=0.046)
-    fig.suptitle(title)
-    fig.tight_layout()
+def _wrapped(text: str, width: int) -> str:
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width)) or text
+
+
+def heatmap_figure(maps: dict[str, np.ndarray], title: str, colorbar_label: str = "fraction of the steps in the cell"
+                   ) -> Figure:
+    """Where the fingertip went: visit frequency over the operating area (bins x bins), one panel per entry, every
+    panel on one shared colour scale (0 to the largest cell of any panel) with one labelled colour bar; long titles
+    are wrapped, not clipped."""
+    fig, axes = plt.subplots(1, len(maps), figsize=(3.8 * len(maps) + 1.2, 4.2), squeeze=False, layout="constrained")
+    normalised = {label: np.asarray(m, dtype=float) / max(float(np.asarray(m, dtype=float).sum()), 1.0)
+                  for label, m in maps.items()}
+    vmax = max((float(m.max()) for m in normalised.values()), default=1.0) or 1.0
+    im = None
+    for j, (ax, (label, m)) in enumerate(zip(axes[0], normalised.items())):
+        im = ax.imshow(m.T, origin="lower", cmap="viridis", extent=(0, 1, 0, 1), vmin=0.0, vmax=vmax)
+        ax.set_title(_wrapped(label, 30), fontsize=9)
+        ax.set(xlabel="x (fraction of the area)")
+        if j == 0:
+            ax.set(ylabel="y (fraction of the area)")
+    if im is not None:
+        fig.colorbar(im, ax=axes[0].tolist(), label=colorbar_label, shrink=0.85)
+    fig.suptitle(_wrapped(title, 110))
     return fig
 
 
-def section_curves(records: dict, title: str) -> Figure:
-    """The learning curves of a section's settings (records: name -> SettingRecords), the paper's score_avg dotted."""
-    curves = {r.setting.label: r.scores for r in records.values()}
-    paper = {r.setting.label: r.setting.paper[1] for r in records.values() if r.setting.paper}
-    return learning_curve_figure(curves, title, paper)
+def section_curves(records: dict, title: str, random_scores=None, random_name: str = "random") -> Figure:
+    """The learning curves of a section's settings (records: name -> SettingRecords) with the paper's score_avg as
+    labelled dashed lines. The random policy is a labelled band, not a curve: ``random_scores`` when given, else the
+    training scores of the record named ``random_name`` if there is one."""
+    if random_scores is None and random_name in records:
+        random_scores = records[random_name].scores
+    learners = {n: r for n, r in records.items() if n != random_name or random_scores is None}
+    curves = {r.setting.label: r.scores for r in learners.values()}
+    paper = {r.setting.label: r.setting.paper[1] for r in learners.values() if r.setting.paper}
+    return learning_curve_figure(curves, title, paper, random_scores=random_scores)
 
 
 def entropy_figure(near: dict[str, np.ndarray], far: dict[str, np.ndarray], title: str) -> Figure:
