@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from famula_lib.world.clock import ClockParams, ClockWorld, _ray_capsule
+from famula_lib.world.clock import ClockParams, ClockWorld
 from famula_lib.world.properties import (
     coast_down_steps,
     impulse_threshold,
@@ -13,6 +13,7 @@ from famula_lib.world.properties import (
     starts_after_impulse,
     starts_under_push,
 )
+from famula_lib.world.scan import _ray_capsule
 
 P = ClockParams()
 CX, CY = P.centre

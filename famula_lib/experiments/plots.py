@@ -58,22 +58,30 @@ def representative_world(params=None) -> ClockWorld:
 
 def _ray_label_positions(fx: float, fy: float, ends: Sequence[tuple[float, float]], min_gap: float,
                          bounds: tuple[float, float, float, float], clearance: float) -> list[tuple[float, float]]:
-    """Label positions for the rays' numbers: each on its own ray's direction, at least ``clearance`` from the
-    fingertip's centre and beyond its ray's end, pushed outwards until it is ``min_gap`` from every earlier label
-    and kept inside ``bounds`` (x0, x1, y0, y1)."""
+    """Label positions for the rays' numbers: on its own ray where it can be (just past the ray's end, else further
+    out, else back along the ray), at least ``clearance`` from the fingertip's centre, ``min_gap`` from every
+    earlier label and inside ``bounds`` (x0, x1, y0, y1); where no place on the ray is free (a fingertip in a
+    corner), the label turns away from the ray, a step at a time."""
     n = len(ends)
     out: list[tuple[float, float]] = []
     x0, x1, y0, y1 = bounds
+    turns = [0.0] + [sign * k * math.pi / 12 for k in range(1, 13) for sign in (1, -1)]
     for k, (ex, ey) in enumerate(ends):
         a = 2 * math.pi * k / n
-        r = max(math.hypot(ex - fx, ey - fy) + 0.6 * min_gap, clearance)
-        for _ in range(40):
-            x = min(max(fx + r * math.cos(a), x0), x1)
-            y = min(max(fy + r * math.sin(a), y0), y1)
-            if all(math.hypot(x - u, y - v) >= min_gap for u, v in out):
+        r0 = max(math.hypot(ex - fx, ey - fy) + 0.6 * min_gap, clearance)
+        # on the ray itself first (outwards from past its end, then back towards the fingertip), then turned away
+        along = [(0.0, r0 + 0.5 * min_gap * i) for i in range(30)]
+        along += [(0.0, r0 - 0.5 * min_gap * i) for i in range(1, 60) if r0 - 0.5 * min_gap * i >= clearance]
+        turned = [(turn, r0 + 0.5 * min_gap * i) for i in range(30) for turn in turns[1:]]
+        best = None
+        for turn, r in along + turned:
+            x, y = fx + r * math.cos(a + turn), fy + r * math.sin(a + turn)
+            if x0 <= x <= x1 and y0 <= y <= y1 and all(math.hypot(x - u, y - v) >= min_gap for u, v in out):
+                best = (x, y)
                 break
-            r += 0.4 * min_gap
-        out.append((x, y))
+        if best is None:  # no free place found: clamp into the bounds
+            best = (min(max(fx + r0 * math.cos(a), x0), x1), min(max(fy + r0 * math.sin(a), y0), y1))
+        out.append(best)
     return out
 
 
@@ -203,8 +211,9 @@ def fitted_ylim(values: Sequence[float], floor: float = 0.0, ceiling: float = 10
     """A y range that fits ``values`` (scores in %): from ``floor`` to the largest value plus ``headroom`` of it, at
     least ``minimum_span`` tall, at most ``ceiling``."""
     v = np.asarray([x for x in values if np.isfinite(x)], dtype=float)
-    top = float(v.max()) if v.size else minimum_span
-    top = max(top * (1 + headroom), floor + minimum_span)
+    if not v.size:
+        return floor, floor + minimum_span
+    top = max(float(v.max()) * (1 + headroom), floor + minimum_span)
     return floor, min(top, ceiling)
 
 
@@ -263,6 +272,8 @@ def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: 
             ax_full.axhline(value, color=color, ls="--", lw=1)
             ax_full.annotate(f"paper {value:g}", (0.0, value), xycoords=("axes fraction", "data"), xytext=(2, 2),
                              textcoords="offset points", fontsize=7, color=color)
+    if paper_avg:
+        ax.plot([], [], color="black", ls="--", lw=1, label="dashed: the paper's score_avg")
     if off_scale:
         ax.text(0.5, 0.98, "paper's score_avg, above this range: " + "; ".join(off_scale), transform=ax.transAxes,
                 ha="center", va="top", fontsize=7, color="dimgrey", wrap=True)
@@ -307,9 +318,10 @@ def section_curves(records: dict, title: str, random_scores=None, random_name: s
     """The learning curves of a section's settings (records: name -> SettingRecords) with the paper's score_avg as
     labelled dashed lines. The random policy is a labelled band, not a curve: ``random_scores`` when given, else the
     training scores of the record named ``random_name`` if there is one."""
-    if random_scores is None and random_name in records:
+    from_record = random_scores is None and random_name in records
+    if from_record:
         random_scores = records[random_name].scores
-    learners = {n: r for n, r in records.items() if n != random_name or random_scores is None}
+    learners = {n: r for n, r in records.items() if not (from_record and n == random_name)}
     curves = {r.setting.label: r.scores for r in learners.values()}
     paper = {r.setting.label: r.setting.paper[1] for r in learners.values() if r.setting.paper}
     return learning_curve_figure(curves, title, paper, random_scores=random_scores)

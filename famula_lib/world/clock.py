@@ -27,11 +27,10 @@ from typing import NamedTuple
 import numpy as np
 import pymunk
 
-from famula_lib.checks import check_int
+from famula_lib.world.params import HAND_NAMES, ClockParams
+from famula_lib.world.scan import analytic_scan, pymunk_scan
 
 __all__ = ["HAND_NAMES", "ClockParams", "ClockWorld", "PhysicsStep"]
-
-HAND_NAMES: tuple[str, str] = ("long", "short")
 
 _HAND_GROUP = 1  # both hands share a collision group: they pass over each other and never collide
 _CAT_FINGERTIP = 0b001
@@ -39,119 +38,6 @@ _CAT_HAND = 0b010
 _CAT_WALL = 0b100
 _CAT_BACKSTOP = 0b1000  # thick blocks behind the walls (containment); rays never see them
 _SCAN_FILTER = pymunk.ShapeFilter(mask=_CAT_HAND | _CAT_WALL)  # rays see hands and walls, never the fingertip
-
-
-@dataclass(frozen=True)
-class ClockParams:
-    """Every physical constant of the world, in SI units. Frozen: one world, fixed before any learning.
-
-    The design rule behind the friction values is the paper's "law of the lever" (Section II): each hand sits in a
-    friction clutch with a break-away (static) torque of 0.8 x F x L, F the fingertip's action force and L the hand's
-    length. A push by the fingertip (its force plus the small impact of arriving) starts a hand when applied on the
-    outer ~40 % of its length, and not at its middle (measured in notebook 01 and tested). Once turning, the hand runs
-    on a smooth bearing (kinetic torque ~10x lower), so a hand that was set turning coasts on for about a second by
-    its own inertia and then stops.
-    """
-
-    # --- the table: the operating area the fingertip may move in --------------------------------------------------
-    area_width: float = 0.32  # m; a 32 cm x 32 cm patch of table in front of the robot, the clock filling most of it
-    area_height: float = 0.32  # m
-    wall_radius: float = 0.005  # m; half-thickness of the area's boundary segments (keeps the fingertip in)
-
-    # --- the toy clock, centred on the table ------------------------------------------------------------------------
-    long_hand_length: float = 0.12  # m, pivot to outer end (a 24 cm toy clock face)
-    short_hand_length: float = 0.08  # m
-    hand_radius: float = 0.006  # m; hands are capsules 1.2 cm wide
-    long_hand_mass: float = 0.020  # kg (a plastic hand)
-    short_hand_mass: float = 0.015  # kg
-    # friction clutch of each hand against the face, as a torque about the pivot (N m). Static > kinetic.
-    long_hand_static_friction: float = 2.4e-3  # N m = 0.8 x (fingertip force x long-hand length): break-away
-    long_hand_kinetic_friction: float = 0.25e-3  # N m; a brisk push at the outer end coasts ~1 s
-    short_hand_static_friction: float = 1.6e-3  # N m = 0.8 x (fingertip force x short-hand length)
-    short_hand_kinetic_friction: float = 0.15e-3  # N m
-    stick_speed: float = 0.05  # rad/s; below this angular speed a hand is held by static, above by kinetic friction
-
-    # --- the fingertip -----------------------------------------------------------------------------------------------
-    fingertip_radius: float = 0.012  # m; a 2.4 cm robot fingertip
-    fingertip_mass: float = 0.05  # kg; effective mass of the finger as it slides
-    fingertip_force: float = 0.025  # N; force of one acceleration action (0.5 m/s^2 on the fingertip)
-    fingertip_drag_time: float = 0.5  # s; sliding friction as linear drag, v' = F/m - v/tau: top speed ~0.25 m/s
-    contact_friction: float = 0.4  # Coulomb coefficient between fingertip and hand surfaces
-    contact_elasticity: float = 0.1  # restitution of fingertip-hand and fingertip-wall impacts
-
-    # --- time --------------------------------------------------------------------------------------------------------
-    step_duration: float = 0.1  # s; one of the paper's time-steps (one decision of the robot); see notebook 01
-    substeps: int = 4  # physics steps of pymunk per time-step (dt = 25 ms)
-    solver_iterations: int = 10  # pymunk's constraint solver iterations per physics step
-
-    # --- what "moving" and "touching" mean ---------------------------------------------------------------------------
-    moving_threshold: float = 0.1  # rad/s; a hand *moves* in a time-step if its mean angular speed over it exceeds this
-    contact_tolerance: float = 1e-3  # m; surfaces closer than this count as touching
-
-    def __post_init__(self) -> None:
-        positive = {
-            name: getattr(self, name)
-            for name in (
-                "area_width", "area_height", "wall_radius", "long_hand_length", "short_hand_length", "hand_radius",
-                "long_hand_mass", "short_hand_mass", "long_hand_static_friction", "long_hand_kinetic_friction",
-                "short_hand_static_friction", "short_hand_kinetic_friction", "fingertip_radius", "fingertip_mass",
-                "fingertip_force", "fingertip_drag_time", "step_duration", "moving_threshold", "contact_tolerance",
-            )
-        }
-        for name, value in positive.items():
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"ClockParams.{name} must be a positive finite number, got {value!r}")
-        for name in ("substeps", "solver_iterations"):
-            value = getattr(self, name)
-            check_int(value, f"ClockParams.{name}", 1)
-        if self.stick_speed < 0 or self.contact_friction < 0 or not 0 <= self.contact_elasticity <= 1:
-            raise ValueError("ClockParams: stick_speed and contact_friction must be >= 0, contact_elasticity in [0, 1]")
-        longest = max(self.long_hand_length, self.short_hand_length) + self.hand_radius
-        if 2 * (longest + 2 * self.fingertip_radius) > min(self.area_width, self.area_height):
-            raise ValueError(
-                f"ClockParams: the clock (reach {longest:.3f} m) and a fingertip around it do not fit in the "
-                f"{self.area_width} x {self.area_height} m operating area"
-            )
-        for hand in HAND_NAMES:
-            if getattr(self, f"{hand}_hand_kinetic_friction") > getattr(self, f"{hand}_hand_static_friction"):
-                raise ValueError(f"ClockParams: the {hand} hand's kinetic friction exceeds its static friction")
-
-    @property
-    def top_speed(self) -> float:
-        """The fingertip's top speed under one action (m/s): F tau / m, where drag balances the drive."""
-        return self.fingertip_force * self.fingertip_drag_time / self.fingertip_mass
-
-    @property
-    def backstop_depth(self) -> float:
-        """Depth (m) of the blocks behind the walls: more than twice one physics step's travel at top speed plus
-        the fingertip's diameter, and at least 5 cm."""
-        return max(0.05, 3.0 * self.top_speed * self.dt + 2 * self.fingertip_radius)
-
-    @property
-    def dt(self) -> float:
-        """Physics time-step in seconds."""
-        return self.step_duration / self.substeps
-
-    @property
-    def centre(self) -> tuple[float, float]:
-        """The clock's centre (m): the middle of the operating area, where both hands are pinned."""
-        return (self.area_width / 2, self.area_height / 2)
-
-    def hand_length(self, hand: int) -> float:
-        return (self.long_hand_length, self.short_hand_length)[hand]
-
-    def hand_mass(self, hand: int) -> float:
-        return (self.long_hand_mass, self.short_hand_mass)[hand]
-
-    def static_friction(self, hand: int) -> float:
-        return (self.long_hand_static_friction, self.short_hand_static_friction)[hand]
-
-    def kinetic_friction(self, hand: int) -> float:
-        return (self.long_hand_kinetic_friction, self.short_hand_kinetic_friction)[hand]
-
-    def hand_moment(self, hand: int) -> float:
-        """Moment of inertia of a hand about its pivot (kg m^2), a thin rod: m L^2 / 3."""
-        return self.hand_mass(hand) * self.hand_length(hand) ** 2 / 3
 
 
 class PhysicsStep(NamedTuple):
@@ -194,7 +80,6 @@ class ClockWorld:
         self.fingertip: pymunk.Body
         self.hands: list[_Hand] = []
         self.time = 0.0
-        self._dirs_cache: dict[int, list[tuple[float, float]]] = {}
         self._drag = math.exp(-self.params.step_duration / self.params.fingertip_drag_time)
         self.reset((self.params.area_width * 0.25, self.params.area_height * 0.25), (0.0, math.pi / 2))
 
@@ -380,69 +265,12 @@ class ClockWorld:
         return self.surface_distance_to_hand(hand) <= self.params.contact_tolerance
 
     def scan(self, n_rays: int) -> np.ndarray:
-        """Star-shaped distance scan: ``n_rays`` rays from the fingertip's centre at angles 2 pi k / n_rays.
-
-        Each entry is the distance (m) from the fingertip's rim to the first hand or boundary along the ray, so contact
-        reads 0. Shape ``(n_rays,)``, float32. Rays never see the fingertip itself and always hit the boundary.
-
-        Computed analytically against the scene's few shapes (the boundary's inner faces and the two capsule-shaped
-        hands), which is ~2x faster than pymunk's ``segment_query_first`` and agrees with it to 1e-9 m
-        (:meth:`scan_pymunk`, tested).
-        """
-        dirs = self._ray_directions(n_rays)
-        p = self.params
-        x, y = self.fingertip.position
-        lo, hi_x, hi_y = p.wall_radius, p.area_width - p.wall_radius, p.area_height - p.wall_radius
-        dist = []
-        for c, s in dirs:  # the boundary: the first inner face the ray meets
-            tx = (hi_x - x) / c if c > 1e-12 else ((lo - x) / c if c < -1e-12 else math.inf)
-            ty = (hi_y - y) / s if s > 1e-12 else ((lo - y) / s if s < -1e-12 else math.inf)
-            dist.append(min(ty, tx))
-        r = p.hand_radius
-        step = 2 * math.pi / n_rays
-        for hd in self.hands:
-            length = hd.length
-            cx, cy = hd.body.position  # the pinned end (the pin holds it at the centre to ~1e-5 m)
-            ux, uy = math.cos(hd.body.angle), math.sin(hd.body.angle)
-            qx, qy = x - cx, y - cy
-            along, perp = qx * ux + qy * uy, qy * ux - qx * uy  # the fingertip's centre in the hand's frame
-            # only rays within the angular extent of the hand's bounding disc can hit it
-            mx, my = cx + 0.5 * length * ux - x, cy + 0.5 * length * uy - y
-            reach = 0.5 * length + r
-            d_mid = math.hypot(mx, my)
-            if d_mid <= reach:
-                candidates = range(n_rays)
-            else:
-                phi, half = math.atan2(my, mx), math.asin(reach / d_mid)
-                first, last = math.ceil((phi - half) / step), math.floor((phi + half) / step)
-                candidates = [k % n_rays for k in range(first, last + 1)]
-            for k in candidates:
-                c, s = dirs[k]
-                t = _ray_capsule(along, perp, c * ux + s * uy, s * ux - c * uy, length, r)
-                dist[k] = min(dist[k], t)
-        out = np.array(dist, dtype=np.float64) - p.fingertip_radius
-        return np.maximum(out, 0.0).astype(np.float32)
+        """Star-shaped distance scan, ``(n_rays,)`` float32 in m from the fingertip's rim: :func:`~famula_lib.world.scan.analytic_scan`."""
+        return analytic_scan(self, n_rays)
 
     def scan_pymunk(self, n_rays: int) -> np.ndarray:
-        """The same scan as :meth:`scan` through pymunk's ray queries (the reference the analytic scan is tested on)."""
-        dirs = self._ray_directions(n_rays)
-        p = self.params
-        reach = math.hypot(p.area_width, p.area_height)
-        x, y = self.fingertip.position
-        out = np.empty(n_rays, dtype=np.float32)
-        for k, (c, s) in enumerate(dirs):
-            hit = self.space.segment_query_first((x, y), (x + reach * c, y + reach * s), 0.0, _SCAN_FILTER)
-            d = reach if hit is None else hit.alpha * reach
-            out[k] = max(d - p.fingertip_radius, 0.0)
-        return out
-
-    def _ray_directions(self, n_rays: int) -> list[tuple[float, float]]:
-        dirs = self._dirs_cache.get(n_rays)
-        if dirs is None:
-            check_int(n_rays, "n_rays", 1)
-            angles = [2 * math.pi * k / n_rays for k in range(n_rays)]
-            dirs = self._dirs_cache[int(n_rays)] = [(math.cos(a), math.sin(a)) for a in angles]
-        return dirs
+        """The same scan through pymunk's ray queries: :func:`~famula_lib.world.scan.pymunk_scan`."""
+        return pymunk_scan(self, n_rays, _SCAN_FILTER)
 
     def state(self) -> dict[str, object]:
         """The full physical state as plain numbers (for scripted policies, plots and tests)."""
@@ -453,28 +281,3 @@ class ClockWorld:
             "hand_angles": self.hand_angles,
             "hand_angular_velocities": self.hand_angular_velocities,
         }
-
-
-
-def _ray_capsule(ox: float, oy: float, dx: float, dy: float, length: float, r: float) -> float:
-    """Distance along a unit ray from (ox, oy) in direction (dx, dy) to a capsule around the segment (0,0)-(length,0)
-    of radius r; 0 if the origin lies inside it, inf if the ray misses."""
-    along = min(max(ox, 0.0), length)
-    if (ox - along) ** 2 + oy * oy <= r * r:
-        return 0.0
-    if abs(oy) > r and oy * dy < 0:  # heading for a flat side
-        t = (abs(oy) - r) / abs(dy)
-        if 0.0 <= ox + t * dx <= length:
-            return t
-    best = math.inf
-    for ex in (0.0, length):  # the round ends
-        px = ox - ex
-        b = px * dx + oy * dy
-        if b >= 0:
-            continue
-        disc = b * b - (px * px + oy * oy - r * r)
-        if disc >= 0:
-            t = -b - math.sqrt(disc)
-            if 0 <= t < best:
-                best = t
-    return best

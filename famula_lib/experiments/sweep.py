@@ -1,0 +1,629 @@
+"""Sweeps as tasks: every (world, setting, profile, seed, chunk of run ids) trained as one task, on a local process
+pool or a Dask cluster (a :class:`distributed.LocalCluster`, an existing scheduler, or SLURM through dask-jobqueue).
+
+    python -m famula_lib sweep --profile quick --chunk-runs 2 --backend local --workers 2
+    python -m famula_lib sweep --profile full --backend dask --workers 8
+    python -m famula_lib sweep --profile full --backend dask --scheduler tcp://127.0.0.1:8786
+    python -m famula_lib sweep --profile full --backend slurm --workers 16 --print-job-script
+
+**A task** trains its chunk of runs in lock-step (``LockstepTrainer(run_ids=...)``: run r of a batch equals run r
+alone, so the chunking changes no score), checkpoints atomically after every episode under ``build/checkpoints`` (a
+task that is killed, or whose worker dies, resumes from its last episode) and writes its records atomically to
+``<setting folder>/chunks/runs_AAA-BBB/`` (``records.npz`` and ``meta.json``: the setting's identity, as
+:mod:`famula_lib.experiments.records` writes it, plus the chunk's run ids, the behaviour fingerprint and the git commit
+of the code that ran it). A chunk whose ``meta.json`` exists is done and is skipped.
+
+**Merging.** When every chunk of a setting is done, the driver merges them into the setting's ordinary record
+(``records.npz`` + ``meta.json``, read by :func:`~famula_lib.experiments.records.load_records`), refusing gaps,
+overlaps, and any chunk made by another setting, protocol, seed, world or code (a :class:`RecordError` naming it). The
+merged record lists its chunks; the chunk folders are then removed.
+
+**Faults.** A task that raises is retried ``retries`` times (default 2) and then reported with its error while the
+other tasks go on; a worker that dies is replaced (Dask's nanny), and its task reruns from its last checkpoint.
+
+**Progress.** One tqdm bar over the sweep's tasks (done / total, ETA) and one line per task in a log file
+(``build/sweeps/sweep.log`` by default); each chunk folder also keeps ``attempts.log``, one line per try.
+
+Workers must see the same results and checkpoint directories as the driver (a shared file system) and the same
+code. A Dask scheduler runs whatever pickled code it is sent: the clusters made here listen on 127.0.0.1 only and have
+no dashboard; see ``docs/more_than_one_machine.md`` before opening one to a network.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import sys
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.records import (
+    CHECKPOINT_DIR,
+    RECORD_ARRAYS,
+    REPO_ROOT,
+    RESULTS_DIR,
+    RecordError,
+    SettingRecords,
+    _check_behaviour,
+    _check_identity,
+    _identity,
+    load_records,
+    setting_dir,
+    update_mode,
+)
+from famula_lib.experiments.settings import Setting, get_protocol, settings_for, variant_setting
+
+__all__ = [
+    "BACKENDS", "DEFAULT_RETRIES", "SWEEP_LOG", "SweepResult", "Task", "check_backend", "chunk_dir", "dask_client",
+    "merge_setting", "plan_sweep", "run_sweep", "run_task", "slurm_cluster",
+]
+
+BACKENDS = ("local", "dask", "slurm")
+DEFAULT_RETRIES = 2
+SWEEP_LOG = REPO_ROOT / "build" / "sweeps" / "sweep.log"
+SCHEDULER_TIMEOUT_S = 5.0
+
+
+# --------------------------------------------------------------------------------------------------- tasks
+@dataclass(frozen=True)
+class Task:
+    """One unit of a sweep: the runs ``run_ids`` (consecutive) of one setting, in one world, profile and seed.
+
+    ``out`` and ``checkpoint_dir`` are absolute paths (``None``: ``results/`` and ``build/checkpoints``) that every
+    worker must see. ``pause_file`` is a test hook: after each episode's checkpoint the task waits (up to a minute)
+    while that file exists, having written its process id to ``<pause_file>.pid``.
+    """
+
+    setting: str
+    world: str
+    profile: str
+    seed: int
+    run_ids: tuple[int, ...]
+    variant: str = "faithful"
+    out: str | None = None
+    checkpoint_dir: str | None = None
+    compile: bool = False
+    pause_file: str | None = None
+
+    def __post_init__(self) -> None:
+        ids = tuple(int(r) for r in self.run_ids)
+        if not ids or min(ids) < 0 or list(ids) != list(range(ids[0], ids[0] + len(ids))):
+            raise ValueError(f"a task's run ids must be consecutive integers >= 0, got {self.run_ids}")
+        object.__setattr__(self, "run_ids", ids)
+
+    @property
+    def chunk(self) -> str:
+        return chunk_name(self.run_ids)
+
+    def resolve(self) -> Setting:
+        return variant_setting(self.setting, self.variant, self.world)
+
+    @property
+    def label(self) -> str:
+        seed = f"/seed{self.seed}" if self.seed else ""
+        return f"{self.world}/{self.profile}/{self.resolve().name}{seed}/{self.chunk}"
+
+    def folder(self) -> Path:
+        return chunk_dir(self.resolve(), self.profile, _path(self.out), self.world, self.run_ids)
+
+    def checkpoint(self) -> Path:
+        root = _path(self.checkpoint_dir) or CHECKPOINT_DIR
+        folder = root / self.profile if self.world == "plausible" else root / self.profile / self.world
+        seed = f"__seed{self.seed}" if self.seed else ""
+        return folder / "chunks" / f"{self.resolve().name}{seed}__{self.chunk}.pt"
+
+
+def _path(p: str | Path | None) -> Path | None:
+    return None if p is None else Path(p)
+
+
+def chunk_name(run_ids: Sequence[int]) -> str:
+    return f"runs_{run_ids[0]:03d}-{run_ids[-1]:03d}"
+
+
+def chunk_dir(setting: Setting, profile: str, out: Path | None, world: str, run_ids: Sequence[int]) -> Path:
+    """``<setting folder>/chunks/runs_AAA-BBB`` (first and last run id, inclusive)."""
+    return setting_dir(setting, profile, out, world) / "chunks" / chunk_name(run_ids)
+
+
+def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str = "plausible", seed: int = 0,
+               chunk_runs: int | None = None, out: Path | None = None, checkpoint_dir: Path | None = None,
+               variant: str = "faithful", compile: bool = False) -> list[Task]:
+    """Every task of a sweep (finished ones included: :func:`run_sweep` skips them), checking every name first.
+    ``chunk_runs``: runs per task (default: all runs of a setting in one task)."""
+    from famula_lib.checks import check_int
+    from famula_lib.experiments.worlds import get_world
+
+    get_world(world)
+    protocol = get_protocol(profile)
+    names = list(settings) if settings else list(settings_for(world))
+    for name in names:
+        variant_setting(name, variant, world)
+    check_int(seed, "seed", 0)
+    k = protocol.runs if chunk_runs is None else chunk_runs
+    check_int(k, "--chunk-runs", 1)
+    out_s = None if out is None else str(Path(out).resolve())
+    ckpt_s = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
+    return [Task(name, world, profile, seed, tuple(range(a, min(a + k, protocol.runs))), variant, out_s, ckpt_s,
+                 compile)
+            for name in names for a in range(0, protocol.runs, k)]
+
+
+# --------------------------------------------------------------------------------------------------- one task
+def _write_record(folder: Path, arrays: dict, meta: dict) -> None:
+    """``records.npz`` then ``meta.json``, each written to a temporary file and renamed (a kill leaves either the
+    old state or the new, and ``meta.json`` -- the mark of a finished record -- comes last)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    tag = f"{os.getpid()}-{uuid.uuid4().hex[:6]}"
+    tmp = folder / f"records.{tag}.tmp.npz"
+    np.savez_compressed(tmp, **arrays)
+    tmp.replace(folder / "records.npz")
+    tmp_meta = folder / f"meta.{tag}.tmp.json"
+    tmp_meta.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    tmp_meta.replace(folder / "meta.json")
+
+
+def _random_chunk(setting: Setting, protocol, seed: int, run_ids: Sequence[int], world: str) -> dict:
+    """The random baseline for some of its runs: what ``records._random_records`` computes, row by row (each
+    episode's state depends only on (seed, run, episode))."""
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
+    from famula_lib.world.env import ClockTableEnv
+
+    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
+                        params=get_world(world).params)
+    R, E, T, B = len(run_ids), protocol.episodes, protocol.steps_per_episode, POSITION_BINS
+    scores, returns = np.zeros((R, E)), np.zeros((R, E))
+    positions = np.zeros((R, E, B, B), dtype=np.int64)
+    sx, sy = B / env.params.area_width, B / env.params.area_height
+    for e in range(E):
+        for i, r in enumerate(run_ids):
+            rng = np.random.default_rng([run_seed(seed, r), e])
+            env.reset(seed=env_seed(seed, r, e))
+            moving = np.zeros(T, dtype=bool)
+            for t, a in enumerate(rng.integers(6, size=T)):
+                x, y = env.world.fingertip.position
+                positions[i, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
+                _, reward, _, _, info = env.step(int(a))
+                moving[t] = info["moving"]
+                returns[i, e] += reward
+            scores[i, e] = 100.0 * moving.mean()
+    nan = np.full((R, E), np.nan)
+    return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
+            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan, "positions": positions}
+
+
+def _pause(task: Task) -> None:
+    if task.pause_file is None:
+        return
+    flag = Path(task.pause_file)
+    if flag.exists():
+        Path(f"{flag}.pid").write_text(str(os.getpid()))
+        deadline = time.monotonic() + 60.0
+        while flag.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+
+def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
+    import torch
+
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import LockstepTrainer
+
+    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(task.world).params}
+    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=task.seed, run_ids=list(task.run_ids),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=task.compile)
+    mode = update_mode(trainer.agent)
+    ckpt_identity = {**identity, "update": mode, "run_ids": list(task.run_ids)}
+    ckpt = task.checkpoint()
+    if ckpt.exists():
+        try:
+            state = torch.load(ckpt, weights_only=False)
+        except Exception as error:
+            raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the chunk afresh") from error
+        _check_identity(ckpt, state.get("identity", {}), ckpt_identity)
+        trainer.load_state_dict(state["trainer"])
+    resumed = trainer.episode
+    for _ in trainer.episodes(protocol.episodes - trainer.episode):
+        ckpt.parent.mkdir(parents=True, exist_ok=True)
+        tmp = ckpt.with_suffix(f".{os.getpid()}.tmp")
+        torch.save({"identity": ckpt_identity, "trainer": trainer.state_dict()}, tmp)
+        tmp.replace(ckpt)  # atomic: a kill during the save leaves the previous checkpoint
+        _pause(task)
+    arrays = {}
+    for name in RECORD_ARRAYS:
+        values = [getattr(r, name, None) for r in trainer.records]
+        if all(v is not None for v in values):
+            arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
+    seconds = float(sum(r.seconds for r in trainer.records))
+    return arrays, {"train_seconds": seconds, "update": mode}, resumed
+
+
+def run_task(task: Task) -> dict:
+    """Train one chunk (or find it done) and write its records; returns what happened (``skipped``, ``seconds``,
+    ``resumed_from_episode``, ``host``, ``pid``). Runs in a worker: one torch thread."""
+    import torch
+
+    torch.set_num_threads(1)
+    setting, protocol = task.resolve(), get_protocol(task.profile)
+    identity = _identity(setting, protocol, task.seed, task.world)
+    folder = task.folder()
+    info = {"task": task.label, "host": socket.gethostname(), "pid": os.getpid()}
+    if (folder / "meta.json").exists():
+        _check_chunk(folder, identity, task.run_ids, check_code=False)
+        return {**info, "skipped": True, "seconds": 0.0, "resumed_from_episode": None}
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "attempts.log", "a") as log:
+        log.write(f"{_now()} start host={info['host']} pid={info['pid']}\n")
+    start = time.perf_counter()
+    if setting.learner:
+        arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
+    else:
+        arrays, extra, resumed = _random_chunk(setting, protocol, task.seed, task.run_ids, task.world), {}, 0
+    from famula_lib.artifact.notebook import code_version as git_commit
+    from famula_lib.experiments.provenance import parts_for_world
+
+    wall = time.perf_counter() - start
+    _write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
+                                   "wall_seconds_this_session": wall, "git_commit": git_commit(),
+                                   "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
+    ckpt = task.checkpoint()
+    if ckpt.exists():
+        ckpt.unlink()  # the chunk's records supersede its checkpoint
+    return {**info, "skipped": False, "seconds": wall, "resumed_from_episode": resumed}
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+# --------------------------------------------------------------------------------------------------- merging
+def _check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, check_code: bool = True) -> dict:
+    meta_path = folder / "meta.json"
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError) as error:
+        raise RecordError(f"corrupt chunk {folder}: {error}") from error
+    _check_identity(meta_path, meta, identity)
+    if run_ids is not None and meta.get("run_ids") != list(run_ids):
+        raise RecordError(f"chunk {folder} holds runs {meta.get('run_ids')}, its name says {list(run_ids)}")
+    if check_code:
+        _check_behaviour(meta_path, meta)
+    return meta
+
+
+def merge_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+                  world: str = "plausible", variant: str = "faithful", keep_chunks: bool = False) -> SettingRecords:
+    """Merge the chunks of a setting (``<setting folder>/chunks/*``) into its ordinary record, as
+    :func:`~famula_lib.experiments.records.run_setting` writes it (plus the list of chunks). Every chunk must carry
+    the setting's identity and the current code's behaviour fingerprint, and together they must hold every run once:
+    otherwise a :class:`RecordError` names the chunk (or the runs missing). The chunk folders are removed afterwards
+    unless ``keep_chunks``."""
+    setting = variant_setting(setting, variant, world) if isinstance(setting, str) else setting
+    protocol = get_protocol(profile)
+    folder = setting_dir(setting, profile, out, world)
+    identity = _identity(setting, protocol, seed, world)
+    R, E = protocol.runs, protocol.episodes
+    chunk_folders = sorted(p.parent for p in (folder / "chunks").glob("*/meta.json"))
+    if not chunk_folders:
+        raise RecordError(f"no finished chunks of setting {setting.name!r} (profile {profile!r}) in {folder / 'chunks'}")
+    owner: dict[int, Path] = {}
+    metas, datas = [], []
+    for cf in chunk_folders:
+        meta = _check_chunk(cf, identity, None)
+        ids = meta.get("run_ids")
+        if not isinstance(ids, list) or not ids or cf.name != chunk_name(ids):
+            raise RecordError(f"chunk {cf} names no run ids matching its folder name (run_ids: {ids!r})")
+        for r in ids:
+            if r in owner:
+                raise RecordError(f"chunks overlap: run {r} is in both {owner[r]} and {cf}; move one away")
+            if not 0 <= r < R:
+                raise RecordError(f"chunk {cf} holds run {r}, outside the protocol's runs 0..{R - 1}")
+            owner[r] = cf
+        try:
+            with np.load(cf / "records.npz") as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError) as error:
+            raise RecordError(f"corrupt chunk {cf}: {error}") from error
+        if "scores" not in arrays or arrays["scores"].shape != (len(ids), E):
+            raise RecordError(f"corrupt chunk {cf}: scores should have shape {(len(ids), E)}")
+        metas.append(meta)
+        datas.append(arrays)
+    missing = sorted(set(range(R)) - set(owner))
+    if missing:
+        raise RecordError(f"the chunks in {folder / 'chunks'} leave runs {missing} out: run them before merging")
+    updates = {m.get("update") for m in metas}
+    if len(updates) > 1:
+        raise RecordError(f"the chunks in {folder / 'chunks'} were trained on different update paths {sorted(map(str, updates))}")
+    names = [n for n in RECORD_ARRAYS if all(n in d for d in datas)]
+    merged = {}
+    for n in names:
+        first = datas[0][n]
+        merged[n] = np.empty((R, *first.shape[1:]), dtype=first.dtype)
+        for meta, d in zip(metas, datas):
+            merged[n][meta["run_ids"]] = d[n]
+    from famula_lib.artifact.notebook import code_version
+    from famula_lib.experiments.provenance import parts_for_world
+
+    commits = sorted({m.get("git_commit", "unknown") for m in metas})
+    extra = {"wall_seconds_this_session": float(sum(m.get("wall_seconds_this_session", 0.0) for m in metas)),
+             "complete": True, "git_commit": commits[0] if len(commits) == 1 else code_version(),
+             "behaviour": parts_for_world(world),
+             "chunks": [{"chunk": cf.name, "run_ids": m["run_ids"], "git_commit": m.get("git_commit"),
+                         "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session")}
+                        for cf, m in zip(chunk_folders, metas)]}
+    if setting.learner:
+        extra["train_seconds"] = float(sum(m.get("train_seconds", 0.0) for m in metas))
+        extra["update"] = metas[0].get("update")
+    _write_record(folder, merged, {**identity, **extra})
+    if not keep_chunks:
+        shutil.rmtree(folder / "chunks", ignore_errors=True)
+    return load_records(setting, profile, out, seed, world=world)
+
+
+# --------------------------------------------------------------------------------------------------- backends
+def check_backend(backend: str, workers: int) -> None:
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; valid backends are {', '.join(BACKENDS)}")
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
+
+
+def check_writable(*folders: Path) -> None:
+    """Each folder exists or can be made, and a file can be written in it (else a ValueError naming it)."""
+    for folder in folders:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".sweep-probe-{os.getpid()}-{uuid.uuid4().hex[:6]}"
+            probe.write_text("")
+            probe.unlink()
+        except OSError as error:
+            raise ValueError(f"cannot write in {folder}: {error}") from None
+
+
+def dask_client(scheduler: str, timeout: float = SCHEDULER_TIMEOUT_S):
+    """A client of an existing Dask scheduler; an unreachable one is a ValueError after ``timeout`` seconds."""
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=timeout)
+    except (OSError, TimeoutError) as error:
+        raise ValueError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s: {error}") from None
+
+
+def local_cluster(workers: int):
+    """``workers`` single-threaded worker processes on this machine, listening on 127.0.0.1 only, no dashboard."""
+    from distributed import LocalCluster
+
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                        dashboard_address=None, silence_logs="error")
+
+
+def slurm_cluster(listen: str = "127.0.0.1", walltime: str = "04:00:00", memory: str = "2GB",
+                  queue: str | None = None, account: str | None = None, log_directory: Path | None = None):
+    """A dask-jobqueue ``SLURMCluster`` whose jobs each run one single-threaded worker in this checkout (same Python,
+    same code, ``OMP_NUM_THREADS=1``). The scheduler listens on ``listen``: 127.0.0.1 by default, which compute
+    nodes cannot reach -- give an interface address to use it for real (see docs/more_than_one_machine.md)."""
+    from dask_jobqueue import SLURMCluster
+
+    return SLURMCluster(cores=1, processes=1, memory=memory, walltime=walltime, queue=queue, account=account,
+                        python=sys.executable, job_name="famula-sweep", host=listen, dashboard_address=None,
+                        job_script_prologue=[f"cd {REPO_ROOT}", "export OMP_NUM_THREADS=1"],
+                        log_directory=str(log_directory) if log_directory else None, silence_logs="error")
+
+
+@dataclass
+class SweepResult:
+    """What a sweep did: per task label its outcome (``run_task``'s dict) or error, and the settings merged."""
+
+    done: dict[str, dict] = field(default_factory=dict)
+    failed: dict[str, str] = field(default_factory=dict)
+    merged: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+class _Driver:
+    """The driver's bookkeeping: progress bar, log file, merging a setting once all its chunks are done."""
+
+    def __init__(self, tasks: list[Task], pending: list[Task], log: Path, progress: bool, result: SweepResult):
+        self.tasks, self.result, self.log = tasks, result, log
+        self.left: dict[tuple, set[str]] = {}
+        for t in pending:
+            self.left.setdefault(_setting_key(t), set()).add(t.chunk)
+        self.bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="task",
+                            desc=f"sweep [{tasks[0].profile}]" if tasks else "sweep")
+
+    def write(self, line: str) -> None:
+        with open(self.log, "a") as f:
+            f.write(f"{_now()} {line}\n")
+
+    def done(self, task: Task, info: dict) -> None:
+        self.result.done[task.label] = info
+        resumed = info.get("resumed_from_episode")
+        self.write(f"done {task.label} {info.get('seconds', 0.0):.1f} s on {info.get('host')} pid {info.get('pid')}"
+                   + (f", resumed at episode {resumed}" if resumed else ""))
+        if self.bar is not None:
+            self.bar.update(1)
+        key = _setting_key(task)
+        self.left[key].discard(task.chunk)
+        if not self.left[key]:
+            self.merge(task)
+
+    def failed(self, task: Task, error: BaseException | str) -> None:
+        text = error if isinstance(error, str) else f"{type(error).__name__}: {error}"
+        self.result.failed[task.label] = text
+        self.write(f"FAILED {task.label}: {text}")
+        if self.bar is not None:
+            self.bar.update(1)
+
+    def merge(self, task: Task) -> None:
+        label = f"{task.world}/{task.profile}/{task.resolve().name}"
+        try:
+            merge_setting(task.resolve(), task.profile, _path(task.out), task.seed, task.world)
+        except RecordError as error:
+            self.result.failed[label] = f"merge: {error}"
+            self.write(f"FAILED merge {label}: {error}")
+            return
+        self.result.merged.append(label)
+        self.write(f"merged {label}")
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def _setting_key(t: Task) -> tuple:
+    return (t.setting, t.variant, t.world, t.profile, t.seed, t.out)
+
+
+def _init_worker() -> None:
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _run_local(pending: list[Task], workers: int, retries: int, driver: _Driver, fn: Callable) -> None:
+    if workers == 1:  # in this process, one task after another
+        for task in pending:
+            for attempt in range(retries + 1):
+                try:
+                    info = fn(task)
+                except Exception as error:  # noqa: BLE001 -- reported with the task, the others go on
+                    if attempt == retries:
+                        driver.failed(task, error)
+                else:
+                    driver.done(task, info)
+                    break
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    tries = {t: 0 for t in pending}
+    todo = list(pending)
+    breaks = 0
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    while todo:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_init_worker) as pool:
+            futures = {pool.submit(fn, t): t for t in todo}
+            todo = []
+            broken = False
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    info = future.result()
+                except BrokenProcessPool as error:  # a worker died: rerun its task (and the pool's others)
+                    tries[task] += 1
+                    if tries[task] > retries:
+                        driver.failed(task, f"its worker died {tries[task]} times: {error}")
+                    else:
+                        todo.append(task)
+                    broken = True
+                except Exception as error:  # noqa: BLE001
+                    tries[task] += 1
+                    if tries[task] > retries:
+                        driver.failed(task, error)
+                    else:
+                        todo.append(pool.submit(fn, task) and task) if not broken else todo.append(task)
+                else:
+                    driver.done(task, info)
+            if broken:
+                breaks += 1
+        # tasks resubmitted into a still-working pool were already finished above; what is left needs a new pool
+        todo = [t for t in todo if t.label not in driver.result.done and t.label not in driver.result.failed]
+
+
+def _run_dask(pending: list[Task], client, retries: int, driver: _Driver, fn: Callable) -> None:
+    from distributed import as_completed
+
+    token = uuid.uuid4().hex[:8]
+    futures = {client.submit(fn, t, key=f"famula-{t.label}-{token}", retries=retries, pure=False): t
+               for t in pending}
+    for future in as_completed(list(futures)):
+        task = futures[future]
+        if future.status == "finished":
+            driver.done(task, future.result())
+        else:
+            driver.failed(task, future.exception())
+        future.release()
+
+
+def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, scheduler: str | None = None,
+              retries: int = DEFAULT_RETRIES, progress: bool = True, log: Path | None = None, client=None,
+              slurm: dict | None = None, task_fn: Callable = run_task) -> SweepResult:
+    """Run every task not yet done (``backend`` local: a process pool of ``workers``, in this process if 1; dask: a
+    LocalCluster of ``workers``, or the scheduler at ``scheduler``, or ``client``; slurm: ``workers`` SLURM jobs),
+    merging each setting once its chunks are done. Checks its input first; returns a :class:`SweepResult` (a task
+    that failed ``retries`` + 1 times is in ``failed`` with its error; the others are done)."""
+    start = time.perf_counter()
+    check_backend(backend, workers)
+    if scheduler is not None and backend != "dask":
+        raise ValueError("--scheduler needs --backend dask")
+    if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+        raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+    tasks = list(tasks)
+    log = Path(log) if log is not None else SWEEP_LOG
+    roots = {_path(t.out) or RESULTS_DIR for t in tasks} | {_path(t.checkpoint_dir) or CHECKPOINT_DIR for t in tasks}
+    check_writable(*sorted(roots), log.parent)
+    result = SweepResult()
+    pending, to_merge = [], {}
+    for t in tasks:  # what is done already: finished settings, finished chunks (checked against what is asked)
+        setting = t.resolve()
+        if (setting_dir(setting, t.profile, _path(t.out), t.world) / "meta.json").exists():
+            load_records(setting, t.profile, _path(t.out), t.seed, world=t.world)
+            continue
+        if (t.folder() / "meta.json").exists():
+            _check_chunk(t.folder(), _identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)
+            to_merge.setdefault(_setting_key(t), t)
+        else:
+            pending.append(t)
+    if scheduler is not None and client is None:
+        client = dask_client(scheduler)
+    driver = _Driver(tasks, pending, log, progress, result)
+    driver.write(f"sweep of {len(tasks)} tasks ({len(pending)} to run) on backend {backend}"
+                 + (f" at {scheduler}" if scheduler else f", {workers} workers"))
+    try:
+        for key, t in to_merge.items():  # settings whose chunks were all done before this sweep
+            if key not in driver.left:
+                driver.merge(t)
+        if pending:
+            if backend == "local":
+                _run_local(pending, workers, retries, driver, task_fn)
+            elif client is not None:
+                _run_dask(pending, client, retries, driver, task_fn)
+            elif backend == "dask":
+                from distributed import Client
+
+                with local_cluster(workers) as cluster, Client(cluster) as own:
+                    _run_dask(pending, own, retries, driver, task_fn)
+            else:
+                from distributed import Client
+
+                with slurm_cluster(**(slurm or {})) as cluster, Client(cluster) as own:
+                    cluster.scale(jobs=workers)
+                    _run_dask(pending, own, retries, driver, task_fn)
+    finally:
+        driver.close()
+        if scheduler is not None and client is not None:
+            client.close()
+    result.seconds = time.perf_counter() - start
+    driver.write(f"sweep ended after {result.seconds:.1f} s: {len(result.done)} tasks done, "
+                 f"{len(result.failed)} failed, {len(result.merged)} settings merged")
+    return result
