@@ -3,6 +3,7 @@
     python -m famula_lib list                                      # settings and profiles
     python -m famula_lib train --setting goal --profile quick      # one setting (resumes, skips what is done)
     python -m famula_lib train --profile full --workers 2          # every setting, spread over 2 processes
+    python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
 
 Settings run as separate processes, one torch thread each (two processes scale 2x on two cores; two threads in one
 process do not). A bad setting or profile name lists the valid ones.
@@ -91,7 +92,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--compile", action="store_true",
                    help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded differently "
                         "in the last bits, so its records say update: compiled)")
+    _add_sweep_parser(sub)
     args = parser.parse_args(argv)
+    if args.command == "sweep":
+        return _sweep(args)
     try:
         if args.command == "list":
             for s in SETTINGS.values():
@@ -118,6 +122,67 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, RecordError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+
+
+def _add_sweep_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="train settings as tasks of chunks of runs, on a process pool or a Dask cluster "
+                                     "(famula_lib/experiments/sweep.py)")
+    p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
+    p.add_argument("--world", default=DEFAULT_WORLD, help=f"a registered world (default {DEFAULT_WORLD})")
+    p.add_argument("--setting", action="append", help="a setting (repeatable; default: all)")
+    p.add_argument("--chunk-runs", type=int, default=None,
+                   help="runs per task (default: all runs of a setting in one task)")
+    p.add_argument("--backend", default="local",
+                   help="local (a process pool, default), dask (a LocalCluster on 127.0.0.1, or --scheduler), slurm")
+    p.add_argument("--workers", type=int, default=1, help="worker processes, or SLURM jobs (default 1)")
+    p.add_argument("--scheduler", default=None, help="the address of an existing Dask scheduler (with --backend dask)")
+    p.add_argument("--print-job-script", action="store_true",
+                   help="with --backend slurm: print the job script that would be submitted, and stop")
+    p.add_argument("--listen", default="127.0.0.1",
+                   help="with --backend slurm: the address the scheduler listens on (default 127.0.0.1, loopback "
+                        "only; see docs/more_than_one_machine.md before opening it)")
+    p.add_argument("--slurm-walltime", default="04:00:00", help="with --backend slurm: each job's walltime")
+    p.add_argument("--slurm-memory", default="2GB", help="with --backend slurm: each job's memory")
+    p.add_argument("--slurm-queue", default=None, help="with --backend slurm: the partition")
+    p.add_argument("--slurm-account", default=None, help="with --backend slurm: the account")
+    p.add_argument("--out", type=Path, default=None, help="results directory (default: results/), shared by workers")
+    p.add_argument("--checkpoint-dir", type=Path, default=None,
+                   help="checkpoint directory (default: build/checkpoints), shared by workers")
+    p.add_argument("--log", type=Path, default=None, help="the per-task log (default: build/sweeps/sweep.log)")
+    p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
+    p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings")
+    p.add_argument("--retries", type=int, default=2, help="retries of a task that raises (default 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--compile", action="store_true", help="train with the torch.compile'd update kernel")
+
+
+def _sweep(args) -> int:
+    from famula_lib.experiments import sweep
+
+    try:
+        sweep.check_backend(args.backend, args.workers)
+        slurm = {"listen": args.listen, "walltime": args.slurm_walltime, "memory": args.slurm_memory,
+                 "queue": args.slurm_queue, "account": args.slurm_account}
+        if args.print_job_script:
+            if args.backend != "slurm":
+                raise ValueError("--print-job-script needs --backend slurm")
+            with sweep.slurm_cluster(**slurm) as cluster:
+                print(cluster.job_script())
+            return 0
+        tasks = sweep.plan_sweep(args.profile, args.setting, args.world, args.seed, args.chunk_runs, args.out,
+                                 args.checkpoint_dir, args.variant, args.compile)
+        result = sweep.run_sweep(tasks, args.backend, args.workers, args.scheduler, args.retries,
+                                 not args.no_progress, args.log, slurm=slurm)
+    except (ValueError, RecordError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    for label in result.merged:
+        print(f"merged {label}")
+    for label, error in result.failed.items():
+        print(f"FAILED {label}: {error}", file=sys.stderr)
+    print(f"{len(result.done)} tasks done, {len(result.failed)} failed, {len(result.merged)} settings merged "
+          f"in {result.seconds:.1f} s")
+    return 0 if result.ok else 1
 
 
 if __name__ == "__main__":  # pragma: no cover

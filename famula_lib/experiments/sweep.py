@@ -39,7 +39,7 @@ import sys
 import time
 import uuid
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -299,6 +299,13 @@ def _check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, ch
     return meta
 
 
+def _attempts(folder: Path) -> int:
+    try:
+        return len((folder / "attempts.log").read_text().splitlines())
+    except OSError:
+        return 0
+
+
 def merge_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
                   world: str = "plausible", variant: str = "faithful", keep_chunks: bool = False) -> SettingRecords:
     """Merge the chunks of a setting (``<setting folder>/chunks/*``) into its ordinary record, as
@@ -357,7 +364,8 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
              "complete": True, "git_commit": commits[0] if len(commits) == 1 else code_version(),
              "behaviour": parts_for_world(world),
              "chunks": [{"chunk": cf.name, "run_ids": m["run_ids"], "git_commit": m.get("git_commit"),
-                         "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session")}
+                         "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session"),
+                         "attempts": _attempts(cf)}
                         for cf, m in zip(chunk_folders, metas)]}
     if setting.learner:
         extra["train_seconds"] = float(sum(m.get("train_seconds", 0.0) for m in metas))
@@ -414,7 +422,8 @@ def slurm_cluster(listen: str = "127.0.0.1", walltime: str = "04:00:00", memory:
     from dask_jobqueue import SLURMCluster
 
     return SLURMCluster(cores=1, processes=1, memory=memory, walltime=walltime, queue=queue, account=account,
-                        python=sys.executable, job_name="famula-sweep", host=listen, dashboard_address=None,
+                        python=sys.executable, job_name="famula-sweep",
+                        scheduler_options={"host": listen, "dashboard_address": None},
                         job_script_prologue=[f"cd {REPO_ROOT}", "export OMP_NUM_THREADS=1"],
                         log_directory=str(log_directory) if log_directory else None, silence_logs="error")
 
@@ -512,42 +521,47 @@ def _run_local(pending: list[Task], workers: int, retries: int, driver: _Driver,
                     break
         return
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
-    tries = {t: 0 for t in pending}
-    todo = list(pending)
-    breaks = 0
+    tries = {t.label: 0 for t in pending}
+    todo, breaks = list(pending), 0
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     while todo:
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=_init_worker) as pool:
             futures = {pool.submit(fn, t): t for t in todo}
-            todo = []
-            broken = False
-            for future in as_completed(futures):
-                task = futures[future]
-                try:
-                    info = future.result()
-                except BrokenProcessPool as error:  # a worker died: rerun its task (and the pool's others)
-                    tries[task] += 1
-                    if tries[task] > retries:
-                        driver.failed(task, f"its worker died {tries[task]} times: {error}")
-                    else:
+            todo, broken = [], False
+            while futures:
+                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
+                for future in finished:
+                    task = futures.pop(future)
+                    try:
+                        info = future.result()
+                    except BrokenProcessPool:  # a worker process died: the task reruns in a new pool
+                        broken = True
                         todo.append(task)
-                    broken = True
-                except Exception as error:  # noqa: BLE001
-                    tries[task] += 1
-                    if tries[task] > retries:
-                        driver.failed(task, error)
+                    except Exception as error:  # noqa: BLE001 -- reported with the task, the others go on
+                        tries[task.label] += 1
+                        if tries[task.label] > retries:
+                            driver.failed(task, error)
+                        elif broken:
+                            todo.append(task)
+                        else:
+                            try:
+                                futures[pool.submit(fn, task)] = task
+                            except (BrokenProcessPool, RuntimeError):
+                                broken = True
+                                todo.append(task)
                     else:
-                        todo.append(pool.submit(fn, task) and task) if not broken else todo.append(task)
-                else:
-                    driver.done(task, info)
-            if broken:
-                breaks += 1
-        # tasks resubmitted into a still-working pool were already finished above; what is left needs a new pool
-        todo = [t for t in todo if t.label not in driver.result.done and t.label not in driver.result.failed]
+                        driver.done(task, info)
+        if broken:
+            breaks += 1
+            driver.write(f"a worker process died ({breaks} time(s)); rerunning {len(todo)} task(s) in a new pool")
+            if breaks > retries:
+                for task in todo:
+                    driver.failed(task, f"worker processes died {breaks} times")
+                return
 
 
 def _run_dask(pending: list[Task], client, retries: int, driver: _Driver, fn: Callable) -> None:
@@ -561,7 +575,11 @@ def _run_dask(pending: list[Task], client, retries: int, driver: _Driver, fn: Ca
         if future.status == "finished":
             driver.done(task, future.result())
         else:
-            driver.failed(task, future.exception())
+            try:
+                error = future.exception()
+            except BaseException as lost:  # noqa: BLE001 -- cancelled: the scheduler lost it
+                error = lost
+            driver.failed(task, error)
         future.release()
 
 

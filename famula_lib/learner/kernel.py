@@ -15,7 +15,7 @@ from torch import Tensor
 
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.losses import double_dqn_target, dqn_target
-from famula_lib.learner.network import (
+from famula_lib.learner.mlp import (
     fold_running_statistics,
     mlp_backward,
     mlp_forward,

@@ -1,0 +1,117 @@
+""""What we found": a section's records and claims in 2-4 plain sentences, with the numbers (notebooks 04-06).
+
+Each function reads the same records a section notebook shows in its tables (a run's score: the mean of its last
+``last`` episodes; :mod:`famula_lib.experiments.report`) and judges the same claims by the same rules
+(:mod:`famula_lib.experiments.claims`), and writes what they say as prose: how each setting scored with its 95 %
+interval, where the best learner stands against the random policy, and each claim's difference beside the paper's with
+its verdict, on the *train* reading and, in brief, the *greedy* one. Pure functions of the records; nothing is run.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+
+from famula_lib.experiments.claims import TABLE_CLAIMS, c8_exploration, c9_entropy, judge_claims
+from famula_lib.experiments.report import Comparison, compare, mean_ci, measure_scores, run_scores
+
+__all__ = ["exploration_findings", "regularization_findings", "reward_findings", "section_findings"]
+
+RANDOM = "random"
+
+
+def _points(c: Comparison, digits: int = 1) -> str:
+    return f"{c.difference:+.{digits}f} points [95 % CI {c.ci_low:+.{digits}f}, {c.ci_high:+.{digits}f}]"
+
+
+def _score(values: np.ndarray) -> str:
+    low, high = mean_ci(values)
+    return f"{float(np.mean(values)):.1f} % [{low:.1f}, {high:.1f}]"
+
+
+def _join(parts: Sequence[str]) -> str:
+    parts = list(parts)
+    if len(parts) <= 1:
+        return "".join(parts)
+    return ", ".join(parts[:-1]) + " and " + parts[-1]
+
+
+def section_findings(records: Mapping[str, object], section: str, last: int = 10, random: str = RANDOM) -> str:
+    """Three sentences on a section of Table I (``"V-A"``, ``"V-B"``, ``"V-C"``): every setting's score on the
+    training episodes with its 95 % interval (the random policy's too), the best learner minus the random policy, and
+    each of the section's claims (ours beside the paper's difference, the verdict on the train reading, the greedy
+    reading's verdict in brackets)."""
+    scores = {n: run_scores(measure_scores(r, "train"), last) for n, r in records.items()}
+    learners = [n for n in records if n != random]
+    if not learners:
+        raise ValueError("no learning setting among the records")
+    runs = sorted({len(s) for s in scores.values()})
+    runs_text = str(runs[0]) if len(runs) == 1 else f"{runs[0]}-{runs[-1]}"
+    listed = [f"{records[n].setting.label} {_score(scores[n])}" for n in learners]
+    if random in records:
+        listed.append(f"the random policy {_score(scores[random])}")
+    out = [(f"On the training episodes (a run's score is the mean of its last {last} episodes, {runs_text} runs), "
+            f"the share of steps in which a hand moved was {_join(listed)}.")]
+    best = max(learners, key=lambda n: float(np.mean(scores[n])))
+    if random in records:
+        c = compare(scores[best], scores[random])
+        side = "above" if c.ci_low > 0 else "below" if c.ci_high < 0 else "level with"
+        out.append(f"The best of them, {records[best].setting.label}, ended {side} the random policy: "
+                   f"{_points(c)}.")
+    claims = [c for c in TABLE_CLAIMS if c.section == section]
+    train = judge_claims({n: measure_scores(r, "train") for n, r in records.items()}, last, claims)
+    greedy = judge_claims({n: measure_scores(r, "greedy") for n, r in records.items()}, last, claims)
+    said = []
+    for jt, jg in zip(train, greedy):
+        c = jt.claim
+        if jt.comparison is None:
+            said.append(f"{c.id} was not run")
+            continue
+        paper = f"the paper's {c.paper_difference:+.0f}" if c.paper_difference is not None else "the paper's \"minimally\""
+        said.append(f"{c.id} ({records[c.a].setting.label} minus {records[c.b].setting.label}) "
+                    f"{_points(jt.comparison)} against {paper}: {jt.verdict} (greedy reading: {jg.verdict})")
+    if said:
+        out.append("The paper's claims: " + "; ".join(said) + ".")
+    return " ".join(out)
+
+
+def reward_findings(records: Mapping[str, object], last: int = 10) -> str:
+    """Notebook 04 (Section V-A, reward structure): :func:`section_findings` of C4-C6."""
+    return section_findings(records, "V-A", last)
+
+
+def exploration_findings(records: Mapping[str, object], first: int = 10, last: int = 10,
+                         epsilon: str = "epsilon_greedy", boltzmann: str = "goal_tutoring_penalty") -> str:
+    """Notebook 05 (Section V-B, exploration): :func:`section_findings` of C7 and a sentence on C8, the visit
+    entropy of the first ``first`` episodes (1 = every cell of the area visited equally often)."""
+    text = section_findings(records, "V-B", last)
+    if epsilon in records and boltzmann in records:
+        r = c8_exploration(records[epsilon], records[boltzmann], first)
+        c = r.comparisons["difference"]
+        text += (f" Over the first {first} episodes epsilon-greedy's visits were "
+                 f"{'less' if c.difference < 0 else 'more'} evenly spread than Boltzmann's (visit entropy, "
+                 f"epsilon minus Boltzmann, {c.text(3)}), so the paper's C8, that epsilon-greedy explores a more "
+                 f"limited area, is {r.verdict}.")
+    return text
+
+
+def regularization_findings(records: Mapping[str, object], last: int = 10, l1: str = "goal_tutoring_penalty",
+                            none: str = "no_regularization") -> str:
+    """Notebook 06 (Section V-C, regularisation): :func:`section_findings` of C10a, C10b, C11 and a sentence on C9,
+    the Q-value entropy near a hand over the last ``last`` episodes."""
+    text = section_findings(records, "V-C", last)
+    if l1 in records and none in records:
+        r = c9_entropy(records[l1], records[none], last)
+        near, contrast = r.comparisons["near"], r.comparisons["contrast"]
+        why = {"reproduced": "sharper near the hands, and more so than away from them",
+               "direction only": "sharper near the hands, but not more so than away from them",
+               "inconclusive": "the intervals hold 0",
+               "no data": "no run recorded a step near a hand"}.get(r.verdict)
+        if why is None:  # not reproduced
+            why = ("less sharp near the hands" if near.ci_low > 0
+                   else "the sharpening is smaller near the hands than away from them")
+        text += (f" Near a hand, L1's Q-values had {'lower' if near.difference < 0 else 'higher'} entropy than "
+                 f"those without regularisation ({near.text(3)}; near-minus-far contrast {contrast.text(3)}): {why}, "
+                 f"so C9, that L1 sharpens Q-values in opportunistic states, is {r.verdict}.")
+    return text
