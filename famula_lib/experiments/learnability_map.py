@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "map_figure", "map_rows", "map_table", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "learnability_markdown", "map_figure", "map_rows", "map_table", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -162,3 +162,39 @@ def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) ->
             cells.append("-" if not rd else f"{_fmt(rd)} / {_fmt(rd, 'greedy')}")
         body.append(cells)
     return markdown_table(header, body)
+
+
+def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks] | None = None) -> str:
+    """The map, the rule and the world it chose, for ``paper_results.md`` (from the committed records and
+    ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete."""
+    import json
+
+    from famula_lib.experiments.experiment import RESULTS_DIR, RecordError
+    from famula_lib.experiments.learnability import choose_world, map_points
+
+    root = out if out is not None else RESULTS_DIR
+    lines = ["## The learnability map (notebook 08)", "",
+             ("The paper's literal learner (replay 1500, one update per environment step, Boltzmann, L1, all rewards "
+              "for the best setting) along the fingertip's drive, everything else as in `plausible`, on the map's "
+              "own seed 100. Cells: train reading / greedy reading, each the mean over runs of each run's mean "
+              "score over its last 10 episodes, with 95 % bootstrap intervals. Stage 1: 4 runs x 40 episodes; "
+              "stage 2: 8 runs x 100 episodes where stage 1 still rose."), "",
+             map_table(map_rows(out), checks), "", "![the learnability map](figures/learnability_map.png)", "",
+             "### The rule, stated before Table I runs in the chosen world", "",
+             ("`famula_lib.experiments.learnability.choose_world` (committed with the map's plan before the map ran, "
+              "unit-tested on synthetic maps): a point's number is the best setting's train-reading average, from "
+              "stage 2 where it ran, else stage 1; among the points whose random policy scores below 20 %, the "
+              "chosen world is the one closest to the paper's 59 %. It calibrates one number of the paper; every "
+              "other row of Table I in that world is a prediction. If no eligible point gets the best setting above "
+              "twice its random policy, the rule refuses and the replay size becomes the next axis."), ""]
+    try:
+        points = map_points(out)
+        chosen = choose_world(points)
+        stored = json.loads((root / "learnability" / "choice.json").read_text())
+        lines += ["Applied: " + "; ".join(f"`{p.world}` random {p.random:.1f} %, best {p.best:.1f} % (stage "
+                                           f"{p.stage})" for p in points) + ".", "",
+                  (f"**Chosen world: `{chosen}`** (recorded when the map finished: `{stored['chosen_world']}`, commit "
+                  f"{stored['git_commit']}, {stored['decided']})."), ""]
+    except (RecordError, FileNotFoundError, KeyError) as error:
+        lines += [f"The map is not complete in the committed records ({error}); no world is chosen yet.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,64 @@
+"""Notebook 08's computations: world checks, the map's table and figure, the paper_results section."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np  # noqa: E402
+
+from famula_lib.experiments.learnability_map import (  # noqa: E402
+    learnability_markdown,
+    map_figure,
+    map_rows,
+    map_table,
+    world_checks,
+)
+
+
+def _reading(v):
+    return {"train": v, "train_ci": (v - 1, v + 1), "greedy": v / 2, "greedy_ci": (v / 2 - 1, v / 2 + 1), "runs": 4,
+            "episodes": 40, "curve": np.full(40, v)}
+
+
+def _rows():
+    rows = []
+    for f, rnd, best in ((25, 3.0, 10.0), (50, 9.0, 30.0), (150, 30.0, 40.0)):
+        rows.append({"world": f"drive_{f}mN", "force_mn": float(f), "top_speed": f / 100, "random": rnd,
+                     "best": _reading(best), "goal": _reading(best / 2), "best_tf4": None, "best_replay100k": None,
+                     "best_long": _reading(best + 5) if f == 50 else None, "goal_long": None})
+    return rows
+
+
+def test_world_checks_measure_the_lever_and_coasting_in_any_world():
+    c = world_checks("drive_150mN", episodes=1, steps=100)
+    assert c.force_mn == 150 and abs(c.top_speed - 1.5) < 1e-9
+    assert c.lever_holds and c.coasts and 1.9 < c.lever_ratio < 2.1  # the clock is the same: 1/d
+    assert 0 <= c.random <= 100 and 0 <= c.scripted <= 100
+
+
+def test_map_table_has_one_row_per_point_and_shows_both_readings():
+    text = map_table(_rows())
+    lines = text.strip().splitlines()
+    assert len(lines) == 2 + 3
+    assert "| 50 | 0.50 | 9.0 | - | 30.0 [29.0, 31.0] / 15.0 [14.0, 16.0] |" in text
+    assert "35.0 [34.0, 36.0]" in lines[3] and lines[2].count(" - ") >= 4
+
+
+def test_map_figure_has_both_stages_the_paper_lines_and_the_random_policy(tmp_path):
+    fig = map_figure(_rows())
+    assert len(fig.axes) == 2
+    texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+    assert any("59" in t for t in texts) and any("38" in t for t in texts)
+    labels = fig.axes[0].get_legend_handles_labels()[1]
+    assert "random policy" in labels and any("best setting" in label and "greedy" in label for label in labels)
+    fig.savefig(tmp_path / "map.png")
+    assert (tmp_path / "map.png").stat().st_size > 10_000
+
+
+def test_without_map_records_the_section_says_so(tmp_path):
+    rows = map_rows(tmp_path)
+    assert all(r["best"] is None and r["random"] is None for r in rows)
+    text = learnability_markdown(tmp_path)
+    assert "not complete" in text and "Chosen world" not in text
