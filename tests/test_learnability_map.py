@@ -6,9 +6,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from famula_lib.experiments.learnability_map import (  # noqa: E402
+from famula_lib.experiments.learnability_map import (
     learnability_markdown,
     map_figure,
     map_rows,
