@@ -1,8 +1,10 @@
 # %% [markdown]
 # # 00 · Overview: what the paper asks, what it claims, how to run this artifact
 #
-# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization* (CITEC, Bielefeld; FAMULA
-# project). A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep a toy clock's two
+# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization*. CITEC, Bielefeld
+# University (FAMULA project); the copy this artifact works from (`shared/paper/000_48d230b1ab2420cb.txt`) names
+# Philipp Cimiano (Semantic Computing Group) among its authors and gives neither the venue nor the year, so we cite
+# it by title and institute only. A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep a toy clock's two
 # hands moving: a model of the infant's "propensity to systematically explore the connection between own actions and
 # their perceptual consequences". The robot sees only star-shaped distance scans, acts with 6 discrete pushes, and
 # is rewarded for *inducing change*.
@@ -14,21 +16,23 @@
 #
 # | # | claim (section) | tested in |
 # |---|---|---|
-# | C1 | The clock's hands are easier to move at their outer end (static friction, the law of the lever) and keep turning by inertia (II) | [01_scenario](01_scenario.py) |
-# | C2 | ELU instead of ReLU because up to 1/4 of a ReLU network's units became constantly negative (IV) | [03_q_network](03_q_network.py) |
-# | C3 | Double DQN limits the overestimation of action values (IV) | [03_q_network](03_q_network.py) |
-# | C4 | Goal-derived reward alone is insufficient to learn a good policy: 47 / 38 % (V-A, Table I) | [04_reward_structure](04_reward_structure.py) |
-# | C5 | Adding tutoring rewards improves performance significantly and gives the highest maximum score, 69 % (V-A) | [04_reward_structure](04_reward_structure.py) |
-# | C6 | All three reward signals combined give the best average score, 59 % (V-A) | [04_reward_structure](04_reward_structure.py) |
-# | C7 | Boltzmann exploration clearly outperforms epsilon-greedy, 59 vs 39 % (V-B) | [05_exploration](05_exploration.py) |
-# | C8 | Epsilon-greedy explores only a limited area of the operating space (V-B) | [05_exploration](05_exploration.py) |
-# | C9 | L1 regularisation improves the differentiation of Q-values in opportunistic states (V-C) | [06_regularization](06_regularization.py) |
-# | C10 | L1 beats no regularisation, 59 vs 53 %; L2 is minimally worse than L1 (V-C) | [06_regularization](06_regularization.py) |
-# | C11 | Dropout (rho = 0.5) lowers performance drastically, to 5 % (V-C) | [06_regularization](06_regularization.py) |
-# | C12 | Table I and Figure 4 as a whole | [07_table_i_figure_4](07_table_i_figure_4.py) |
+# | C1 | The clock's hands are easier to move at their outer end (static friction, the law of the lever) and keep turning by inertia (II) | [01_scenario](01_scenario.ipynb) |
+# | C2 | ELU instead of ReLU because up to 1/4 of a ReLU network's units became constantly negative (IV) | [03_q_network](03_q_network.ipynb) |
+# | C3 | Double DQN limits the overestimation of action values (IV) | [03_q_network](03_q_network.ipynb) |
+# | C4 | Goal-derived reward alone is insufficient to learn a good policy: 47 / 38 % (V-A, Table I) | [04_reward_structure](04_reward_structure.ipynb) |
+# | C5 | Adding tutoring rewards improves performance significantly and gives the highest maximum score, 69 % (V-A) | [04_reward_structure](04_reward_structure.ipynb) |
+# | C6 | All three reward signals combined give the best average score, 59 % (V-A) | [04_reward_structure](04_reward_structure.ipynb) |
+# | C7 | Boltzmann exploration clearly outperforms epsilon-greedy, 59 vs 39 % (V-B) | [05_exploration](05_exploration.ipynb) |
+# | C8 | Epsilon-greedy explores only a limited area of the operating space (V-B) | [05_exploration](05_exploration.ipynb) |
+# | C9 | L1 regularisation improves the differentiation of Q-values in opportunistic states (V-C) | [06_regularization](06_regularization.ipynb) |
+# | C10 | L1 beats no regularisation, 59 vs 53 %; L2 is minimally worse than L1 (V-C) | [06_regularization](06_regularization.ipynb) |
+# | C11 | Dropout (rho = 0.5) lowers performance drastically, to 5 % (V-C) | [06_regularization](06_regularization.ipynb) |
+# | C12 | Table I and Figure 4 as a whole | [07_table_i_figure_4](07_table_i_figure_4.ipynb) |
+# | - | In which world can the paper's learner learn at all? The learnability map and the rule that chooses the world of Table I | [08_learnability](08_learnability.ipynb) |
 #
-# Notebooks that do not exist yet in this checkout are the work of later issues; `paper_results.md` gives the verdict
-# on each claim once the experiments have run.
+# Links point at the executed notebooks (`notebooks/executed/NN_name.ipynb`); their
+# sources are `notebooks/NN_name.py`, which `make lab` opens as notebooks. `paper_results.md` (at the repository's
+# top) gives the verdict on each claim.
 #
 # ## How to run
 #
@@ -56,6 +60,14 @@ for name, protocol in PROFILES.items():
     marker = "  <- this run" if name == profile else ""
     print(f"{name:6s} runs={protocol.runs:3d} episodes={protocol.episodes:4d} steps={protocol.steps_per_episode:5d}"
           f" calibration episodes={protocol.calibration_episodes:3d}{marker}")
+
+# %% [markdown]
+# ## The headline, computed from the committed records
+
+# %%
+from famula_lib.experiments.learnability_map import headline
+
+print(headline())
 
 # %% [markdown]
 # ## Provenance

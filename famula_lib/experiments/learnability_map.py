@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "learnability_markdown", "map_figure", "map_rows", "map_table", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_rows", "map_table", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -198,3 +198,36 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
     except (RecordError, FileNotFoundError, KeyError) as error:
         lines += [f"The map is not complete in the committed records ({error}); no world is chosen yet.", ""]
     return "\n".join(lines)
+
+
+def headline(out: Path | None = None) -> str:
+    """The artifact's headline in two sentences, computed from the committed records: the first Table I's world
+    (``plausible``, profile ``full``) and, where the map is complete, the world its rule chose."""
+    import json
+
+    from famula_lib.experiments.experiment import RESULTS_DIR, SETTINGS, RecordError, load_records
+    from famula_lib.experiments.learnability import train_reading
+
+    root = out if out is not None else RESULTS_DIR
+    try:
+        avg = {n: float(train_reading(load_records(n, "full", out).scores).mean()) for n in SETTINGS}
+    except RecordError as error:
+        return f"The first Table I is not in this checkout ({error})."
+    learners = {n: v for n, v in avg.items() if SETTINGS[n].learner}
+    best = max(learners, key=learners.get)
+    text = (f"In the world fixed before any learning (`plausible`), no setting of Table I learns beyond chance: the best learner "
+            f"({SETTINGS[best].label}) ends at {learners[best]:.1f} % against the random policy's "
+            f"{avg['random']:.1f} % (train reading, 25 runs x 100 episodes; the paper: 38-59 %).")
+    try:
+        choice = json.loads((root / "learnability" / "choice.json").read_text())
+        points = {p["world"]: p for p in choice["points"]}
+        w = choice["chosen_world"]
+        if w:
+            text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
+                     f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
+                     f"{points[w]['random']:.1f} % (map seed 100).")
+        else:
+            text += f" The learnability map chose no world: {choice['reason']}"
+    except (FileNotFoundError, KeyError):
+        text += " The learnability map is not complete in this checkout."
+    return text
