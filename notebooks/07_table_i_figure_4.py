@@ -28,6 +28,8 @@ import json
 import time
 
 import matplotlib.pyplot as plt
+
+from famula_lib.experiments.learnability_map import with_learnability
 from IPython.display import Markdown, display
 
 from famula_lib.artifact.notebook import provenance
@@ -125,6 +127,10 @@ display(Markdown(markdown_table(EXTRA_CLAIMS_HEADER, [r.row() for r in extra])))
 
 # %% [markdown]
 # ## `paper_results.md`
+#
+# It opens with a reproducibility summary and the learnability map of [notebook 08](08_learnability.ipynb) (the world
+# in which the paper's learner can learn, chosen by a rule stated before Table I runs there); then the first world's
+# Table I as above.
 
 # %%
 calibration = {
@@ -137,6 +143,7 @@ search_path = RESULTS_DIR / "search" / "summary.json"
 search_rows = json.loads(search_path.read_text()) if search_path.exists() else []
 text = paper_results_markdown(records, profile, provenance(profile), calibration, extra, sensitivity, search_rows,
                               wall_seconds(records), last)
+text = with_learnability(text)  # the reproducibility summary first; the learnability map (notebook 08) before Table I
 target = REPO_ROOT / "paper_results.md" if profile == "full" else REPO_ROOT / "build" / f"paper_results_{profile}.md"
 target.parent.mkdir(parents=True, exist_ok=True)
 target.write_text(text)

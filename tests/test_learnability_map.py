@@ -62,3 +62,13 @@ def test_without_map_records_the_section_says_so(tmp_path):
     assert all(r["best"] is None and r["random"] is None for r in rows)
     text = learnability_markdown(tmp_path)
     assert "not complete" in text and "Chosen world" not in text
+
+
+def test_paper_results_open_with_the_summary_and_show_the_map_before_table_i(tmp_path):
+    from famula_lib.experiments.learnability_map import with_learnability
+
+    text = with_learnability("# paper_results\n\nGenerated.\n\n## Table I\n\nrows\n", out=tmp_path)
+    order = [text.index(h) for h in ("# paper_results", "## Reproducibility summary", "**What was hard.**",
+                                     "## The learnability map", "## Table I")]
+    assert order == sorted(order) and text.count("## Table I") == 1
+    assert "No world has been chosen yet" in text

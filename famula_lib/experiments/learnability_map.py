@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_rows", "map_table", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_rows", "map_table", "reproducibility_summary", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -231,3 +231,67 @@ def headline(out: Path | None = None) -> str:
     except (FileNotFoundError, KeyError):
         text += " The learnability map is not complete in this checkout."
     return text
+
+
+def reproducibility_summary(out: Path | None = None) -> str:
+    """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
+    what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
+    import json
+
+    from famula_lib.experiments.experiment import RESULTS_DIR, get_protocol, load_records, setting_dir
+    from famula_lib.experiments.settings import get_setting
+
+    root = out if out is not None else RESULTS_DIR
+    try:
+        choice = json.loads((root / "learnability" / "choice.json").read_text())
+    except FileNotFoundError:
+        choice = {}
+    chosen = choice.get("chosen_world")
+    if chosen:
+        protocol = get_protocol("full")
+        done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
+                            "dropout", "l2", "random")
+                if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
+        table_i_state = (f"Table I in `{chosen}` (profile full, {protocol.runs} runs x {protocol.episodes} episodes, "
+                         f"seed 0): {len(done)} of 8 settings recorded so far ({', '.join(done) or 'none'}); the "
+                         "claims of Table I are judged there once all are in.")
+        if done:
+            parts = []
+            for n in done:
+                rec = load_records(get_setting(n, chosen), "full", out, world=chosen)
+                parts.append(f"{n} {train_reading(rec.scores).mean():.1f} %")
+            table_i_state += " So far (train reading): " + ", ".join(parts) + "."
+    else:
+        table_i_state = "No world has been chosen yet, so Table I has not been rerun anywhere but `plausible`."
+    lines = [
+        "## Reproducibility summary", "",
+        ("**Scope.** The claims of Section V (Table I and Figure 4: reward structure, exploration, regularisation) "
+         "and the two of Section IV (ELU against ReLU, Double DQN against DQN), on a simulator rebuilt from Section "
+         "II, with every constant the paper leaves open chosen and named."), "",
+        "**The headline.** " + headline(out), "",
+        ("**What reproduced, and where.** In `plausible`, the claims measured outside Table I (C2: ReLU units die "
+         "more than ELU units; C3: plain DQN overestimates more than Double DQN), on networks that did not learn the "
+         "task; Table I's claims there compare noise at the floor (their verdicts are below). " + table_i_state), "",
+        ("**What did not.** In `plausible`, nothing of Table I: no setting learns beyond chance. Which claims hold "
+         "in the chosen world is open until its Table I is complete."), "",
+        ("**What was easy.** The paper's model is fully specified where it matters to the learner: the network "
+         "(Fig. 3), Double DQN (eq. 5), the replay size and batch, the exploration schedules; a batched "
+         "implementation of 25 runs in lock-step agrees with a plain autograd one to float precision (tested)."), "",
+        ("**What was hard.** The world: the paper gives no physical constant, and one of them -- how fast the "
+         "fingertip explores relative to the clock -- decides whether the paper's learner learns at all. A first "
+         "world, fixed by a guess before any learning, was one where nothing learns; the learnability map (below) "
+         "shows the learner's score along that constant and a rule, written down before Table I is rerun, picks "
+         "one world. With a replay of only the last 1500 steps the network keeps adapting within every episode, so "
+         "the training score (the paper's reading) and a greedy evaluation of the network differ widely (both are "
+         "shown everywhere). Compute: one update per environment step costs ~3x the first Table I's protocol."), "",
+    ]
+    return "\n".join(lines)
+
+
+def with_learnability(paper_results: str, out: Path | None = None,
+                      checks: dict[str, WorldChecks] | None = None) -> str:
+    """``paper_results.md`` with the reproducibility summary after its title paragraph and the learnability map's
+    section before the first Table I."""
+    head, sep, rest = paper_results.partition("\n## ")
+    return head.rstrip() + "\n\n" + reproducibility_summary(out) + "\n" + learnability_markdown(out, checks) + "\n" + \
+        sep.lstrip("\n") + rest
