@@ -25,10 +25,18 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.world.clock import ClockParams, ClockWorld
-from famula_lib.world.env import ClockTableEnv
 from famula_lib.experiments.experiment import get_protocol
-from famula_lib.experiments.plots import coast_figure, figure_path, lever_figure, save_rollout_gif, scene_figure, scores_figure
+from famula_lib.experiments.plots import (
+    coast_figure,
+    figure_path,
+    lever_figure,
+    representative_world,
+    save_rollout_gif,
+    scene_figure,
+    scores_figure,
+)
+from famula_lib.world.clock import ClockParams
+from famula_lib.world.env import ClockTableEnv
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 from famula_lib.world.properties import coast_down_steps, coast_trace, impulse_threshold, push_force_threshold
 
@@ -65,15 +73,17 @@ for f in dataclasses.fields(P):
 # Fig. 2 of the paper draws 10 rays; Fig. 3 feeds the network 10 numbers, *two* frames of a **5**-ray scan. We take 5
 # rays by default (`n_rays` is a parameter of the environment; 10 works too). Each ray reads the distance from the
 # fingertip's *rim* to the first hand or boundary, so "having contact with an object would [...] correspond to at
-# least one of the distance scans being zero". Below: a 10-ray scan as in Fig. 2, and the 6 actions.
+# least one of the distance scans being zero". Below: a 10-ray scan as in Fig. 2, the distances it reads, and the 6
+# actions. The scene is posed as in Fig. 2 (`representative_world` in `famula_lib/experiments/plots.py`): the fingertip
+# in open space beside the long hand's outer part, so that its rays meet a hand, the other hand and the boundary; an
+# episode's own start (`env.reset(seed=...)`) may put it anywhere.
 
 # %%
-env = ClockTableEnv(n_rays=10)
-env.reset(seed=seed)
-fig = scene_figure(env.world, n_rays=10)
+world = representative_world()
+fig = scene_figure(world, n_rays=10)
 fig.savefig(figure_path("fig2_scene.png", profile), dpi=120)
 plt.show()
-print("a 5-ray scan (m):", np.round(env.world.scan(5), 4))
+print("a 5-ray scan (m):", np.round(world.scan(5), 4))
 
 # %% [markdown]
 # ## Static friction and the law of the lever
@@ -151,6 +161,38 @@ print(f"scripted policy: {scripted_scores.mean():5.1f} +- {scripted_scores.std()
 gif = save_rollout_gif(ClockTableEnv(n_rays=5), ScriptedPolicy(), figure_path("scripted_rollout.gif", profile),
                        steps=150 if profile != "smoke" else 10, seed=seed)
 print("saved", gif.relative_to(gif.parents[2]) if profile != "full" else gif.name)
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then add a cell here and run it (every function below is imported above; the
+# constants are the fields of `ClockParams` printed above, and the
+# [README](../README.md#the-world-section-ii-calibrated-before-any-learning) sums up what they give). Nothing here
+# needs more than a few seconds.
+#
+# 1. **The lever.** Predict `impulse_threshold(0.25) / impulse_threshold(1.0)`: how much larger is the smallest impulse
+#    that starts the long hand at a quarter of its length than at its outer end? Check: run it.
+# 2. **A looser clutch.** Halve the long hand's break-away torque, `P_half = dataclasses.replace(P,
+#    long_hand_static_friction=1.2e-3)`, and repeat the lever cell's `push_force_threshold(f, params=P_half)` for the
+#    same `fractions`. Predict from which fraction of its length the fingertip's own push (`P.fingertip_force`, 25 mN)
+#    now starts the hand (today: 60 %). Check: `fractions[np.argmax(np.asarray(forces) <= P.fingertip_force)]`.
+# 3. **Less kinetic friction.** Predict `coast_down_steps(2.0, params=dataclasses.replace(P,
+#    long_hand_kinetic_friction=0.125e-3))`, the coasting time of a hand pushed to 2 rad/s when its kinetic torque is
+#    halved (today: 7 steps). Check: run it, and compare with `coast_down_steps(2.0)`.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **4.00** (3.99999). An impulse J at distance d from the pin gives the hand an angular speed J d / I, and the
+#    hand starts when that speed reaches a fixed threshold, so the smallest J falls as 1/d: a quarter of the distance,
+#    four times the impulse (the cell above printed 2.00 for the middle).
+# 2. **From 30 % outwards.** The steady force that turns the hand scales with the clutch's break-away torque (at the
+#    outer end 17.9 mN becomes 9.8 mN, at 30 % 38.9 mN becomes 21.5 mN, below the 25 mN of an action). Not exactly
+#    half at every point: the contact's friction and the fingertip's own drag do not scale with the clutch.
+# 3. **15 steps** (1.5 s), about twice 7. Kinetic friction decelerates the hand at a constant tau_k / I, so the time to
+#    slow from 2 rad/s to the catching speed grows as 1 / tau_k. A world with a longer coast gives the score more
+#    passive movement per push, which is why these constants were fixed before any learning.
+#
+# </details>
 
 # %% [markdown]
 # ## Provenance

@@ -260,7 +260,41 @@ plt.show()
 # the stall penalty once the fingertip has been at rest for more than 10 steps; a fingertip pressed against the wall is
 # at rest too, so both penalties can fire together there. The rewards are summed: one step can earn
 # 1 + 0.15 - 1 - 0.15.
+
+# %% [markdown]
+# ## Exercises: predict, then run
 #
+# Write your prediction down first, then add a cell here and run it; each takes seconds. The functions are those
+# imported at the top; the reward magnitudes and definitions are the fields of `RewardParams` in
+# [famula_lib/world/rewards.py](../famula_lib/world/rewards.py).
+#
+# 1. **The discount's horizon.** Predict `discounted_return(np.ones(1500), 0.99)` and `discounted_return(np.ones(1500),
+#    0.9)`: the return of an episode in which a hand moves at every one of its 1500 steps. Check: run both.
+# 2. **The temperature's two ends.** Predict `policy_probabilities(q_star, (), (1000.0, 0.001))` for the state
+#    `q_star` above: the Boltzmann policy (eq. 10 as we read it) at a very high and a very low temperature. Then
+#    predict `printed_boltzmann_probs(q_star, 1000.0)`, eq. 10 as printed. Check: run them.
+# 3. **A more patient stall penalty.** In the last code cell, give the rollout's environment
+#    `reward_params=RewardParams(stall_steps=20)` (one argument of `ClockTableEnv(...)`; today 10). Predict the stall
+#    penalty counts of the "push +x (into the wall)" and the "nothing" phases (profile quick or full, seed 0: 100
+#    steps each; today they print 81 and 100). Check: the printed table.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **100.0 and 10.0.** A constant reward of 1 sums to (1 - gamma^1500) / (1 - gamma); gamma^1500 is 3e-7 for 0.99
+#    and 0 for 0.9, so the sums are the bounds 1 / (1 - gamma) printed above. The discount, not the episode's length,
+#    sets how far ahead the Q-values look: 1 / (1 - gamma) = 100 steps (10 s) for 0.99, 10 steps (1 s) for 0.9.
+# 2. **Uniform, then greedy.** At T = 1000, (Q - Q_max) / T is about 0 for every action: 1/6 = 0.167 each, like
+#    epsilon = 1. At T = 0.001 all the probability goes to the action of the largest Q (1.0, the others 0), like
+#    epsilon = 0. Eq. 10 as printed gives softmax(Q) whatever T, the same numbers as at T = 0.01 and T = 10 above:
+#    its T cancels, which is why we read it with T inside the exponent.
+# 3. **71 and 100.** The penalty starts after 20 steps at rest instead of 10, so the wall phase loses 10 penalised
+#    steps (81 becomes 71); the idle phase keeps all 100, because the fingertip pressed against the wall was already
+#    at rest for more than 20 steps when the idle phase began, and the counter runs on. Goal, tutoring and boundary
+#    counts do not change: `stall_steps` enters only the stall penalty.
+#
+# </details>
+
+# %% [markdown]
 # ## Provenance
 
 # %%

@@ -342,6 +342,39 @@ for key in ("c2", "c3", "c3_greedy"):
     print(f"verdict {key:10s} {summary[f'verdict_{key}']:15s} difference {diff:+.4f} [{low:+.4f}, {high:+.4f}]")
 
 # %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then check. The first takes a second; the other two change one line of the
+# training cell and rerun the notebook from there, under `profile="quick"` (about a minute of training per agent; the
+# last cell then rewrites `results/quick/q_network.json`, not the committed `results/full/` that notebook 07 reads).
+#
+# 1. **Counting the weights.** Predict `parameter_count(10, hidden=64)` (64 units per hidden layer instead of 96) and
+#    `parameter_count(20)` (two frames of a 10-ray scan, as Fig. 2 draws it, instead of 5 rays). Check: run both
+#    (`parameter_count` is imported above from `famula_lib.learner.network`).
+# 2. **A smaller replay.** In the training cell, train the `elu` agent with `config.replace(replay_capacity=500)`
+#    instead of `config`. Predict the two numbers of the experience-replay section: the mean age of a replayed
+#    transition (today 749 steps) and the fraction of successive pairs in a sorted batch (today 2.0 %).
+# 3. **A target network copied every episode.** Train the `elu` agent with `config.replace(tau=1500)` (the episode's
+#    length) instead of `config`. Predict the rows "steps since a copy" and "mean eq. 4 - eq. 5" of the Double DQN
+#    cell. Check: the printed table.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **17,734 and 39,846.** Each layer has inputs x outputs weights and one bias per output: 10 x 64 + 64, four
+#    hidden-to-hidden layers of 64 x 64 + 64 and 64 x 6 + 6 sum to 17,734 (38,886 with 96 units). Twice as many rays
+#    only widen the first layer: 10 more inputs x 96 = 960 more weights, 39,846.
+# 2. **About 250 steps and about 6 %.** Uniform replay over the last 500 transitions gives ages uniform on 0-499,
+#    mean 249.5. A batch of 32 uniform draws from N slots has neighbours one step apart with a probability of
+#    about 32 / N: 2.1 % for N = 1500, 6.0 % for 500 (three times as often: still "mostly non-successive").
+# 3. **Every age 0, every gap near 0.** With tau = 1500 the copy falls on the last step of every episode, when the
+#    targets are taken, so the online and target networks are (nearly) the same network: they pick the same next
+#    action almost everywhere and the two targets agree to ~1e-4, like the committed run's episodes 2, 4, ... with
+#    age 0. The cell then finds no episode with a stale target network and averages over all of them. The
+#    per-update bias of eq. 4 exists only while the two networks differ: Double DQN's benefit depends on tau.
+#
+# </details>
+
+# %% [markdown]
 # ## Provenance
 
 # %%

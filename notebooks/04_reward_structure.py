@@ -28,6 +28,7 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.findings import reward_findings
 from famula_lib.experiments.plots import figure_path, section_curves
 from famula_lib.experiments.report import section_tables
 
@@ -40,7 +41,9 @@ print(protocol)
 # ## Learning curves
 #
 # The score after every training episode (the percentage of its steps in which a hand moved), mean +- one standard
-# deviation over runs; dotted lines: the paper's score_avg.
+# deviation over runs. The grey band is the random policy (mean +- one standard deviation of its episodes), the dashed
+# lines the paper's score_avg (named at the top edge when they lie above our range); the y axis fits our curves, and
+# the narrow right-hand panel shows the same on the paper's 0-100 scale.
 
 # %%
 fig = section_curves(records, f"reward structure: training score per episode ({profile})")
@@ -69,6 +72,50 @@ display(Markdown(tables["table"]))
 for measure in ("train", "greedy"):
     print(f"reading: {measure} episodes")
     display(Markdown(tables[measure]))
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then check. Exercises 1 and 2 read the records already loaded (seconds); 3 trains.
+# The readings are `famula_lib/experiments/report.py`'s, the rules
+# [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py)'s.
+#
+# 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C6 (all three rewards
+#    minus goal + tutoring) moves if it is the mean of *all* the episodes: run
+#    `display(Markdown(section_tables(records, "V-A", last=100)["train"]))` (profile full: 100 episodes) and compare
+#    with the table above (full: +1.4 [+1.0, +1.8], direction only).
+# 2. **What would reproduce C6.** The paper's C6 is +6 points. With our interval +1.0 to +1.8 (25 runs, full), predict
+#    the verdict if we had four times as many runs and the same mean: the interval about halves in width. Check by
+#    rule: `verdict(Comparison(1.4, 1.2, 1.6, 0.9), 6)` (both from `famula_lib.experiments.report`).
+# 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes, a few minutes here;
+#    `make reproduce PROFILE=quick ONLY=04` writes it to `build/executed/quick/`, the committed copy stays). Predict
+#    where the three reward settings lie against the random band, and whether C4-C6 keep their verdicts.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **Smaller, still direction only** (full: +0.9 [+0.8, +1.1]). The first episodes, while the temperature anneals
+#    from 1 to 0.01, score near the random policy's 3 % for every setting; the settings part only as their policies
+#    settle, so averaging in the early episodes pulls every setting towards 3 % and the differences towards 0.
+# 2. **Still direction only.** The rule (`verdict`) asks for an interval that excludes 0 on the paper's side *and*
+#    reaches the paper's difference; more runs narrow the interval around +1.4 and take it further from +6. More runs
+#    cannot turn a small effect into the paper's large one; only a different result could.
+# 3. **All at the random band, and not reproduced.** The quick profile's 10 episodes are the annealing phase, in
+#    which every policy is still close to random. As a stand-in, the full records' runs 0-4 over their first 10
+#    episodes give 3.2 % (goal), 3.1 % (+ tutoring), 2.4 % (all three) against random's 2.8 %. C4 even turns round
+#    (+0.8 [+0.1, +1.4], goal alone ahead: *not reproduced*, the other side), and C5 and C6 hold 0 but exclude the
+#    paper's +15 and +6: *not reproduced* too, by the rule's "excludes the paper's own difference". A verdict from 10
+#    annealing episodes says little about learning; that is what the full profile is for.
+#
+# </details>
+
+# %% [markdown]
+# ## What we found
+#
+# Computed from the records above by `reward_findings` (`famula_lib/experiments/findings.py`), on the same readings
+# and rules as the tables.
+
+# %%
+display(Markdown(reward_findings(records)))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -24,6 +24,7 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.findings import exploration_findings
 from famula_lib.experiments.plots import figure_path, heatmap_figure, section_curves
 from famula_lib.experiments.report import coverage, coverage_claim, section_tables
 
@@ -34,6 +35,9 @@ print(protocol)
 
 # %% [markdown]
 # ## Learning curves and Table I rows
+#
+# Mean +- one standard deviation over runs; the grey band is the random policy, the dashed lines the paper's
+# score_avg (named at the top edge when they lie above our range; the right-hand panel is the paper's 0-100 scale).
 
 # %%
 fig = section_curves(records, f"exploration: training score per episode ({profile})")
@@ -49,8 +53,10 @@ for measure in ("train", "greedy"):
 # ## Where does each scheme take the fingertip during the first 10 episodes?
 #
 # Every training step adds the fingertip's position to an 8 x 8 histogram of the operating area (per run and
-# episode). The heatmaps sum the first 10 episodes (the annealing phase) over all runs; *coverage* is the fraction of
-# the 64 cells a run visited at all in that phase.
+# episode). The heatmaps sum the first 10 episodes (the annealing phase) over all runs, each panel as a fraction of
+# its steps, all on one colour scale; *coverage* is the fraction of the 64 cells a run visited at all in that phase.
+# In the committed records coverage is 1.00 for every run, so C8 is judged on the *visit entropy* of the histogram instead (1 = every cell
+# equally often; `famula_lib/experiments/claims.py`).
 
 # %%
 first = min(10, protocol.episodes)
@@ -64,6 +70,49 @@ for n in names:
 c8, v8 = coverage_claim(records["epsilon_greedy"], records["goal_tutoring_penalty"], first)
 print(f"C8 epsilon-greedy minus Boltzmann coverage: {c8.difference:+.3f} [{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]"
       f" -> {v8} (paper: epsilon-greedy explores a more limited area)")
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then check; 1 and 2 take seconds on the records loaded above, 3 trains. The
+# claims' rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py), the schedules in
+# [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
+#
+# 1. **When to look.** C8 compares the visit entropy of the first 10 episodes. Predict its verdict over the first 3
+#    episodes only: `c8, v8 = coverage_claim(records["epsilon_greedy"], records["goal_tutoring_penalty"], 3)` (full:
+#    over 10 episodes, -0.009 [-0.013, -0.004], reproduced).
+# 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
+#    `from famula_lib.learner.exploration import Exploration`, then
+#    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
+#    at the same episodes (`"boltzmann"`, same numbers).
+# 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes; `make reproduce PROFILE=quick
+#    ONLY=05` writes it to `build/executed/quick/`). Predict C7's verdict (Boltzmann minus epsilon-greedy; the paper:
+#    +20 points) and whether the two schemes' curves separate.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **Inconclusive** (full: -0.007 [-0.016, +0.002]). At the start both schemes explore almost uniformly (epsilon
+#    and T near 1: a random action, or a softmax of nearly equal values), so their fingertips wander alike; the
+#    difference builds up as epsilon and T fall. Over 3 episodes there are also fewer steps per histogram, so the
+#    interval is wider. The verdict depends on the window, which is why the window (10 episodes, the annealing phase)
+#    was fixed before the runs.
+# 2. **0.505 and 0.01, the same for T.** Both fall linearly from 1 to 0.01 over the first 10 episodes (halfway after
+#    5: 1 - 0.99 x 5/10) and stay at 0.01 after. The schemes differ in what the number does, not in its schedule:
+#    epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
+# 3. **Not reproduced, no separation.** The 10 quick episodes are the annealing phase. As a stand-in, the full
+#    records' runs 0-4 over their first 10 episodes give 2.4 % (Boltzmann) and 2.1 % (epsilon-greedy), C7 +0.3
+#    [-0.4, +1.0]: the interval holds 0 and excludes the paper's +20, *not reproduced* by the rule.
+#
+# </details>
+
+# %% [markdown]
+# ## What we found
+#
+# Computed from the records above by `exploration_findings` (`famula_lib/experiments/findings.py`), on the same
+# readings and rules as the tables.
+
+# %%
+display(Markdown(exploration_findings(records, first=first)))
 
 # %%
 from famula_lib.artifact.notebook import provenance

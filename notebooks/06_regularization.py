@@ -28,6 +28,7 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.findings import regularization_findings
 from famula_lib.experiments.plots import entropy_figure, figure_path, section_curves
 from famula_lib.experiments.report import entropy_claim, run_means, section_tables
 
@@ -38,6 +39,10 @@ print(protocol)
 
 # %% [markdown]
 # ## Learning curves, Table I rows, claims
+#
+# Mean +- one standard deviation over runs; the dashed lines are the paper's score_avg (named at the top edge when
+# they lie above our range; the right-hand panel is the paper's 0-100 scale). This section trains no random policy:
+# notebooks 04 and 05 show its band.
 
 # %%
 fig = section_curves(records, f"regularisation: training score per episode ({profile})")
@@ -64,6 +69,48 @@ plt.show()
 c9, v9 = entropy_claim(records["goal_tutoring_penalty"], records["no_regularization"], last)
 print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]"
       f" -> {v9} (paper: L1 sharpens Q-values in opportunistic states)")
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then check; 1 and 2 take seconds on the records loaded above, 3 trains. The
+# rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py).
+#
+# 1. **How much worse is "minimally worse"?** C10b (L2 against L1) has no number in the paper; our rule gives it an
+#    equivalence margin of a tenth of the two settings' pooled score_avg, at least 0.1 points. Predict the margin and
+#    the verdict from the Table I rows above, then check:
+#    `from famula_lib.experiments.claims import equivalence_margin`,
+#    `from famula_lib.experiments.report import run_scores` (a run's mean over its last 10 episodes) and
+#    `equivalence_margin(run_scores(records["l2"].scores), run_scores(records["goal_tutoring_penalty"].scores))`.
+# 2. **A longer window for C9.** Predict C9's verdict over the last 50 episodes instead of 10:
+#    `entropy_claim(records["goal_tutoring_penalty"], records["no_regularization"], 50)` (full: over 10,
+#    near-a-hand difference -0.145 [-0.199, -0.089], *not reproduced*).
+# 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes; `make reproduce PROFILE=quick
+#    ONLY=06` writes it to `build/executed/quick/`). Predict C11's verdict (dropout minus L1; the paper: -54 points).
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **0.26 points, and not reproduced** (full). The pooled score_avg is (3.4 + 1.8) / 2 = 2.6 %, a tenth of it 0.26.
+#    L2 minus L1 is +1.6 [+1.2, +2.1]: L2 is *better*, the interval lies wholly above 0, the opposite of "worse".
+#    (In the paper's world, at 59 %, the margin would be about 6 points.)
+# 2. **Still not reproduced** (full: near -0.102 [-0.147, -0.058], contrast +0.018 [+0.010, +0.028]). L1's
+#    Q-values are sharper near a hand, but by less than away from the hands (the near-minus-far contrast lies above
+#    0), so the sharpening is not specific to opportunistic states. The window changes the size, not the sign.
+# 3. **Not reproduced, and dropout no worse than L1.** The 10 quick episodes are the annealing phase. As a
+#    stand-in, the full records' runs 0-4 over their first 10 episodes give dropout 2.7 % and L1 2.4 %: C11 +0.3
+#    [-0.6, +1.1], holding 0 and excluding the paper's -54, *not reproduced* by the rule. Dropout's harm, where it
+#    shows (the full run: 1.3 % against L1's 1.8 %), comes later, once the policies settle.
+#
+# </details>
+
+# %% [markdown]
+# ## What we found
+#
+# Computed from the records above by `regularization_findings` (`famula_lib/experiments/findings.py`), on the same
+# readings and rules as the tables.
+
+# %%
+display(Markdown(regularization_findings(records, last=last)))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -228,7 +228,8 @@ def test_relative_links_resolve_from_the_executed_copy(tmp_path):
     nb.cells = [
         nbformat.v4.new_markdown_cell(
             "See [results](../paper_results.md), [03](03_q_network.py#q-values), ![fig](../figures/fig2_scene.png),"
-            ' <img src="../figures/lever.png">, [web](https://example.org/a.md), [here](#section), [abs](/x.md).'
+            ' <img src="../figures/lever.png">, [web](https://example.org/a.md), [here](#section), [abs](/x.md),'
+            " [08](08_learnability.ipynb)."
         ),
         nbformat.v4.new_code_cell("x = '[not](a_link.md)'"),
     ]
@@ -237,7 +238,7 @@ def test_relative_links_resolve_from_the_executed_copy(tmp_path):
     assert nb.cells[0].source == (
         "See [results](../../paper_results.md), [03](../03_q_network.py#q-values), "
         '![fig](../../figures/fig2_scene.png), <img src="../../figures/lever.png">, [web](https://example.org/a.md), '
-        "[here](#section), [abs](/x.md)."
+        "[here](#section), [abs](/x.md), [08](08_learnability.ipynb)."  # the executed sibling: kept
     )
     assert nb.cells[1].source == "x = '[not](a_link.md)'"
     deeper = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("[r](../paper_results.md)")])

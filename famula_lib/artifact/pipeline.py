@@ -13,7 +13,8 @@ The notebooks' sources are jupytext percent scripts, `notebooks/NN_name.py`, rea
   previous executed copy alone and keeps the failed one under build/ for inspection.
 - rewrites the relative links of the markdown cells (written relative to `notebooks/`, where the sources live) so
   that they resolve from the executed copy's folder (:func:`relink_markdown`): `[r](../paper_results.md)` becomes
-  `../../paper_results.md` in `notebooks/executed/`.
+  `../../paper_results.md` in `notebooks/executed/`; a link to another notebook, `[03](03_q_network.ipynb)`, names
+  its executed copy beside this one and is kept.
 
 `nbval-prepare` writes the notebooks for nbval to build/nbval/ with a parameter literal (the profile) replaced in their
 parameters cell, since nbval itself cannot inject parameters.
@@ -287,6 +288,8 @@ def _relink(target: str, source_dir: Path, out_dir: Path) -> str:
     path, hash_, fragment = bare.partition("#")
     if not path or re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", path) or path.startswith(("/", "~")):
         return target  # an anchor, a URL (http:, mailto:, attachment:), an absolute path: left alone
+    if "/" not in path and path.endswith(".ipynb") and NOTEBOOK_PATTERN.match(path[: -len(".ipynb")] + ".py"):
+        return target  # another notebook's executed copy (`03_q_network.ipynb`): a sibling in the same folder
     new = Path(os.path.relpath(Path(source_dir) / path, Path(out_dir))).as_posix() + hash_ + fragment
     return f"<{new}>" if target.startswith("<") else new
 
@@ -294,7 +297,8 @@ def _relink(target: str, source_dir: Path, out_dir: Path) -> str:
 def relink_markdown(nb, source_dir: Path, out_dir: Path) -> int:
     """Rewrite, in place, the relative links (markdown `[text](path)`, `![alt](path)` and HTML `href=`/`src=`) of the
     notebook's markdown cells, written relative to `source_dir`, so that they resolve from `out_dir`; return how many
-    changed. URLs, anchors and absolute paths are left alone."""
+    changed. URLs, anchors, absolute paths and links to another notebook's executed copy (`NN_name.ipynb`, which
+    lies beside this one in `out_dir`) are left alone."""
     changed = 0
     if Path(source_dir).resolve() == Path(out_dir).resolve():
         return 0

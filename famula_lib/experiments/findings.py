@@ -68,7 +68,8 @@ def section_findings(records: Mapping[str, object], section: str, last: int = 10
         if jt.comparison is None:
             said.append(f"{c.id} was not run")
             continue
-        paper = f"the paper's {c.paper_difference:+.0f}" if c.paper_difference is not None else "the paper's \"minimally\""
+        paper = (f"the paper's \"minimally worse\" (margin +-{jt.margin:.2f})" if c.paper_difference is None
+                 else f"the paper's {c.paper_difference:+.0f}")
         said.append(f"{c.id} ({records[c.a].setting.label} minus {records[c.b].setting.label}) "
                     f"{_points(jt.comparison)} against {paper}: {jt.verdict} (greedy reading: {jg.verdict})")
     if said:
@@ -104,10 +105,12 @@ def regularization_findings(records: Mapping[str, object], last: int = 10, l1: s
     if l1 in records and none in records:
         r = c9_entropy(records[l1], records[none], last)
         near, contrast = r.comparisons["near"], r.comparisons["contrast"]
+        if r.verdict == "no data":
+            return text + (f" No run of L1 or of no regularisation recorded a step near a hand in its last {last} "
+                           "episodes, so C9, that L1 sharpens Q-values in opportunistic states, cannot be judged here.")
         why = {"reproduced": "sharper near the hands, and more so than away from them",
                "direction only": "sharper near the hands, but not more so than away from them",
-               "inconclusive": "the intervals hold 0",
-               "no data": "no run recorded a step near a hand"}.get(r.verdict)
+               "inconclusive": "the intervals hold 0"}.get(r.verdict)
         if why is None:  # not reproduced
             why = ("less sharp near the hands" if near.ci_low > 0
                    else "the sharpening is smaller near the hands than away from them")

@@ -226,15 +226,16 @@ def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: 
     the random band (``ylim`` overrides), so a curve at 3 % is as readable as one at 60 %. ``random_scores``: the
     random policy's per-episode scores (any shape), drawn as a grey band (mean +- one standard deviation) with its
     label. ``paper_avg``: setting label -> the paper's score_avg, each a dashed line in its setting's colour with its
-    label; one that lies above the fitted range is named at the panel's top edge instead. ``paper_scale``: a second,
+    label; those that lie above the fitted range are named in the legend's title instead (and marked at the top edge).
+    The legend sits below the panel, where it hides no curve. ``paper_scale``: a second,
     narrow panel on the paper's 0-100 scale, with our curves' means and the paper's values, for the size of the gap.
     """
     band = _random_band(random_scores)
     paper_avg = dict(paper_avg or {})
     if paper_scale:
-        fig, (ax, ax_full) = plt.subplots(1, 2, figsize=(11, 4.4), gridspec_kw={"width_ratios": [3, 1]})
+        fig, (ax, ax_full) = plt.subplots(1, 2, figsize=(11, 5.4), gridspec_kw={"width_ratios": [3, 1]})
     else:
-        fig, ax = plt.subplots(figsize=(8, 4.4))
+        fig, ax = plt.subplots(figsize=(8, 5.4))
         ax_full = None
     tops: list[float] = []
     finals: list[tuple[str, float, str]] = []
@@ -274,11 +275,15 @@ def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: 
                              textcoords="offset points", fontsize=7, color=color)
     if paper_avg:
         ax.plot([], [], color="black", ls="--", lw=1, label="dashed: the paper's score_avg")
+    note = None
     if off_scale:
-        ax.text(0.5, 0.98, "paper's score_avg, above this range: " + "; ".join(off_scale), transform=ax.transAxes,
-                ha="center", va="top", fontsize=7, color="dimgrey", wrap=True)
+        note = _wrapped("the paper's score_avg, above this range: " + "; ".join(off_scale), 100)
+        ax.annotate("paper: above ↑", (1.0, 1.0), xycoords="axes fraction", xytext=(-3, -3),
+                    textcoords="offset points", ha="right", va="top", fontsize=7, color="dimgrey")
     ax.set(xlabel="training episode", ylabel=ylabel, title=title, ylim=(low, high))
-    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(0.0, 0.92) if off_scale else None)
+    # below the panel, so that it never hides a curve; the paper's off-scale values are its title
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2, title=note, title_fontsize=7,
+              frameon=False)
     if ax_full is not None:
         ax_full.set(xlabel="training episode", ylim=(0, 100), title="on the paper's scale (0-100)")
         ax_full.tick_params(labelsize=7)

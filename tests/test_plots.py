@@ -1,0 +1,241 @@
+"""famula_lib.experiments.plots: each figure has the panels, axes and labels that show the result."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import math
+import re
+from types import SimpleNamespace
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.text import Text
+
+from famula_lib.experiments import plots
+from famula_lib.world.clock import ClockWorld
+
+
+@pytest.fixture(autouse=True)
+def close_figures():
+    yield
+    plt.close("all")
+
+
+def texts(fig) -> list[str]:
+    return [t.get_text() for ax in fig.axes for t in ax.texts] + [t.get_text() for t in fig.texts]
+
+
+def legend_labels(ax) -> list[str]:
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend else []
+
+
+def low_curves(rng):
+    return {"Goal derived reward": np.clip(rng.normal(1.0, 0.4, (5, 12)), 0, None),
+            "Goal derived + tutoring + penalty": np.clip(rng.normal(2.0, 0.6, (5, 12)), 0, None)}
+
+
+def test_learning_curves_at_a_low_score_are_readable_and_labelled(tmp_path):
+    rng = np.random.default_rng(0)
+    random_scores = rng.normal(3.3, 1.3, 50)
+    fig = plots.learning_curve_figure(low_curves(rng), "low scores",
+                                      {"Goal derived reward": 38.0, "Goal derived + tutoring + penalty": 59.0},
+                                      random_scores=random_scores)
+    ax, full = fig.axes
+    low, high = ax.get_ylim()
+    assert low == 0 and 3.3 < high < 10  # fitted to the data and the random band, not 0-100
+    assert full.get_ylim() == (0, 100) and "paper's scale" in full.get_title()
+    labels = legend_labels(ax)
+    assert "Goal derived reward (5 runs)" in labels
+    assert any(label.startswith("random policy: 3.") and "(50 episodes)" in label for label in labels)
+    assert "dashed: the paper's score_avg" in labels
+    # the paper's values lie above the fitted range: named at the top edge, drawn and labelled on the 0-100 panel
+    title = ax.get_legend().get_title().get_text().replace("\n", " ")
+    assert "above this range" in title and "Goal derived reward 38" in title and "penalty 59" in title
+    assert {"paper 38", "paper 59"} <= {t.get_text() for t in full.texts}
+    assert ax.get_xlabel() == "training episode" and ax.get_ylabel().startswith("score")
+    fig.savefig(tmp_path / "curves.png")
+    assert (tmp_path / "curves.png").stat().st_size > 0
+
+
+def test_learning_curves_near_the_paper_draw_its_labelled_lines_in_range():
+    rng = np.random.default_rng(1)
+    fig = plots.learning_curve_figure({"training episodes": rng.normal(50, 4, (4, 10))}, "high",
+                                      {"training episodes": 59.0}, paper_scale=False)
+    (ax,) = fig.axes
+    assert 59 < ax.get_ylim()[1] <= 100
+    assert "paper: training episodes 59" in [t.get_text() for t in ax.texts]
+    assert any(line.get_linestyle() == "--" and line.get_ydata()[0] == 59.0 for line in ax.lines)
+
+
+def test_the_old_call_still_works():
+    fig = plots.learning_curve_figure({"a": np.ones((2, 3))}, "t")
+    assert len(fig.axes) == 2 and fig.axes[0].get_title() == "t"
+    fig = plots.learning_curve_figure({"a": np.ones((2, 3))}, "t", ylim=(0, 100))
+    assert fig.axes[0].get_ylim() == (0, 100)
+
+
+def test_fitted_ylim():
+    assert plots.fitted_ylim([2.0, 4.0]) == (0.0, pytest.approx(4.6))
+    assert plots.fitted_ylim([95.0]) == (0.0, 100.0)
+    assert plots.fitted_ylim([0.0]) == (0.0, 1.0)
+    assert plots.fitted_ylim([float("nan")]) == (0.0, 1.0)
+
+
+def fake_records(rng):
+    def rec(name, label, paper, level):
+        setting = SimpleNamespace(name=name, label=label, paper=paper)
+        return SimpleNamespace(setting=setting, scores=np.clip(rng.normal(level, 1, (3, 8)), 0, None))
+
+    return {"goal": rec("goal", "Goal derived reward", (47, 38, 4.0), 1.0),
+            "goal_tutoring_penalty": rec("goal_tutoring_penalty", "Goal derived + tutoring + penalty",
+                                         (65, 59, 3.16), 2.0),
+            "random": rec("random", "Uniformly random policy", None, 3.0)}
+
+
+def test_section_curves_draw_the_random_setting_as_a_band():
+    fig = plots.section_curves(fake_records(np.random.default_rng(2)), "section")
+    ax = fig.axes[0]
+    labels = legend_labels(ax)
+    assert [label for label in labels if "runs)" in label] == ["Goal derived reward (3 runs)",
+                                                               "Goal derived + tutoring + penalty (3 runs)"]
+    assert any(label.startswith("random policy:") and "(24 episodes)" in label for label in labels)
+    assert ax.get_ylim()[1] < 20
+
+
+def test_section_curves_take_given_random_scores():
+    records = fake_records(np.random.default_rng(3))
+    fig = plots.section_curves(records, "section", random_scores=np.full(7, 2.5))
+    labels = legend_labels(fig.axes[0])
+    assert "random policy: 2.5 ± 0.0 (7 episodes)" in labels
+    assert "Uniformly random policy (3 runs)" in labels  # given scores: the random record stays a curve
+
+
+def test_heatmaps_share_one_scale_and_one_labelled_colour_bar(tmp_path):
+    rng = np.random.default_rng(4)
+    long = "Goal derived + tutoring + penalty (Boltzmann exploration, L1 regularisation)"
+    maps = {long: rng.random((8, 8)), "epsilon-greedy exploration": rng.random((8, 8)) ** 4 * 10}
+    fig = plots.heatmap_figure(maps, "fingertip positions")
+    panels = [ax for ax in fig.axes if ax.images]
+    bars = [ax for ax in fig.axes if not ax.images]
+    assert len(panels) == 2 and len(bars) == 1
+    assert bars[0].get_ylabel() == "fraction of the steps in the cell"
+    limits = {im.get_clim() for ax in panels for im in ax.images}
+    assert len(limits) == 1
+    vmax = max(float((m / m.sum()).max()) for m in maps.values())
+    assert limits.pop() == pytest.approx((0.0, vmax))
+    assert panels[0].get_title().replace("\n", " ") == long and "\n" in panels[0].get_title()
+    fig.savefig(tmp_path / "heat.png")
+    renderer = fig.canvas.get_renderer()
+    width = fig.bbox.width
+    for ax in panels:
+        box = ax.title.get_window_extent(renderer)
+        assert box.x0 >= 0 and box.x1 <= width  # not clipped
+
+
+def test_representative_scene_is_open_and_its_labels_do_not_pile_up(tmp_path):
+    world = plots.representative_world()
+    p = world.params
+    fx, fy = world.fingertip_position
+    margin = 0.2 * p.area_width
+    assert margin < fx < p.area_width - margin and margin < fy < p.area_height - margin  # not in a corner
+    assert min(world.surface_distance_to_hand(h) for h in (0, 1)) > 0  # not touching
+    scan = world.scan(10)
+    assert scan.min() < 0.05 and scan.max() > 0.1  # a hand near, the boundary far
+    fig = plots.scene_figure(world, n_rays=10)
+    scene, bars, actions = fig.axes
+    assert scene.get_xlabel() == "x (cm)" and scene.get_ylabel() == "y (cm)"
+    assert "distance" in bars.get_xlabel() and len(bars.patches) == 10
+    assert "actions" in actions.get_title()
+    labels = [t for t in scene.texts if t.get_text().isdigit()]
+    assert sorted(int(t.get_text()) for t in labels) == list(range(10))
+    fig.savefig(tmp_path / "scene.png")
+    renderer = fig.canvas.get_renderer()
+    boxes = [Text.get_window_extent(t, renderer) for t in labels]  # the label, not its leader line
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+    frame = scene.get_window_extent(renderer)
+    assert all(frame.x0 <= b.x0 and b.x1 <= frame.x1 and frame.y0 <= b.y0 and b.y1 <= frame.y1 for b in boxes)
+
+
+def test_scene_of_any_world_keeps_its_ray_labels_apart():
+    world = ClockWorld()
+    p = world.params
+    world.reset((p.fingertip_radius + p.wall_radius + 0.001,) * 2, (math.radians(45), math.radians(200)))
+    fig = plots.scene_figure(world, n_rays=10)  # the fingertip in a corner: still readable
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    boxes = [Text.get_window_extent(t, renderer) for t in fig.axes[0].texts]
+    assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# famula_lib.experiments.findings: the "What we found" prose of notebooks 04-06 (pure functions of the records)
+
+
+def synthetic_records(levels: dict[str, float], runs: int = 8, episodes: int = 12, seed: int = 0):
+    from famula_lib.experiments.settings import SETTINGS
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, level in levels.items():
+        scores = np.clip(rng.normal(level, 0.3, (runs, episodes)), 0, None)
+        out[name] = SimpleNamespace(
+            setting=SETTINGS[name], scores=scores, greedy_scores=scores * 0.5, meta={},
+            positions=rng.integers(0, 20, (runs, episodes, 4, 4)),
+            entropy_near=rng.normal(1.0 if name == "goal_tutoring_penalty" else 1.5, 0.05, (runs, episodes)),
+            entropy_far=rng.normal(1.6, 0.05, (runs, episodes)))
+    return out
+
+
+def sentences(text: str) -> int:
+    return sum(text.count(end) for end in (". ", ".\n")) + text.endswith(".")
+
+
+def test_reward_findings_name_the_numbers_and_the_verdicts():
+    from famula_lib.experiments.findings import reward_findings
+
+    text = reward_findings(synthetic_records({"goal": 30, "goal_tutoring": 53, "goal_tutoring_penalty": 65,
+                                              "random": 3}))
+    assert 2 <= sentences(text) <= 4
+    assert "Goal derived reward 30." in text and "the random policy 3." in text and "8 runs" in text
+    assert re.search(r"ended above the random policy: \+6[12]\.\d points \[95 % CI \+6\d\.\d, \+6\d\.\d\]", text)
+    assert re.search(r"C4 \(Goal derived reward minus Goal derived \+ tutoring \+ penalty \(Boltzmann, L1\)\) "
+                     r"-3[45]\.\d points \[95 % CI -3\d\.\d, -3\d\.\d\] against the paper's -21: reproduced", text)
+    assert "against the paper's +15: reproduced" in text and "against the paper's +6: reproduced" in text
+    assert text.count("(greedy reading: ") == 3  # C4-C6 each judged on both readings
+
+
+def test_reward_findings_say_below_random_and_not_reproduced():
+    from famula_lib.experiments.findings import reward_findings
+
+    text = reward_findings(synthetic_records({"goal": 2, "goal_tutoring": 1, "goal_tutoring_penalty": 1,
+                                              "random": 3}))
+    assert "Goal derived reward, ended below the random policy" in text
+    assert "against the paper's +15: not reproduced" in text
+
+
+def test_exploration_and_regularization_findings_add_c8_and_c9():
+    from famula_lib.experiments.findings import exploration_findings, regularization_findings
+
+    text = exploration_findings(synthetic_records({"goal_tutoring_penalty": 5, "epsilon_greedy": 2, "random": 3}))
+    assert 3 <= sentences(text) <= 4
+    assert "C7 (" in text and "the paper's +20" in text and "C8" in text and "visit entropy" in text
+    text = regularization_findings(synthetic_records({"goal_tutoring_penalty": 5, "no_regularization": 4,
+                                                      "l2": 4.9, "dropout": 0.5}))
+    assert 2 <= sentences(text) <= 4
+    assert all(f"{c} (" in text for c in ("C10a", "C10b", "C11"))
+    assert "random policy" not in text  # the section's records hold none
+    assert "Near a hand, L1's Q-values had lower entropy" in text and "C9" in text and "is reproduced." in text
+
+
+def test_regularization_findings_without_steps_near_a_hand():
+    from famula_lib.experiments.findings import regularization_findings
+
+    records = synthetic_records({"goal_tutoring_penalty": 1, "no_regularization": 1, "l2": 1, "dropout": 1},
+                                runs=2, episodes=2)
+    for r in records.values():
+        r.entropy_near = np.full_like(r.entropy_near, np.nan)  # a smoke run: the fingertip never came near a hand
+    text = regularization_findings(records, last=2)
+    assert "cannot be judged here" in text and "nan" not in text
