@@ -57,6 +57,9 @@ def test_stage2_only_where_eligible_and_rising():
                "w3": {"random": 5, "best": 20, "rising": False}}
     assert [t.world for t in stage2_tasks(summary)] == ["w1"]
     assert all(t.profile == "map_long" and t.setting == "goal_tutoring_penalty" for t in stage2_tasks(summary))
+    many = {f"w{i}": {"random": 5, "best": b, "rising": True} for i, b in enumerate((3.0, 40.0, 12.0, 30.0, 7.0))}
+    assert [t.world for t in stage2_tasks(many)] == ["w1", "w3"]  # successive halving: the top 2, highest first
+    assert [t.world for t in stage2_tasks(many, keep=None)] == ["w1", "w3", "w2", "w4", "w0"]
 
 
 def test_the_plan_covers_every_point_on_the_maps_own_seed():

@@ -156,9 +156,33 @@ def stage1_summary(out: Path | None = None) -> dict[str, dict]:
     return summary
 
 
-def stage2_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
-    """The best setting on ``map_long`` at every eligible point whose stage-1 curve rises."""
-    return [MapTask(w, BEST, "map_long") for w, s in summary.items() if s["random"] < RANDOM_CEILING and s["rising"]]
+STAGE2_KEEP = 2
+"""Successive halving's cut (eta = 3): stage 2 runs first at the top ``ceil(n / 3)`` = 2 of the n = 5 eligible rising
+points by their stage-1 number. Decided after stage 1 and before any stage-2 or Table-I record, for the compute
+budget of one session (all five at 8 x 100 would take ~75 min of both cores here); the other eligible rising points
+follow in stage 2b (:func:`stage2_tasks` with ``keep=None``), and the choice stays *provisional* until they have run:
+one of them could change it only by climbing from its stage-1 number past the chosen point's distance to 59 %."""
+
+
+def stage2_tasks(summary: Mapping[str, dict], keep: int | None = STAGE2_KEEP) -> list[MapTask]:
+    """The best setting on ``map_long`` at the eligible points whose stage-1 curve rises: the ``keep`` with the
+    highest stage-1 numbers (all of them with ``keep=None``), highest first."""
+    pts = sorted(((s["best"], w) for w, s in summary.items() if s["random"] < RANDOM_CEILING and s["rising"]),
+                 reverse=True)
+    chosen = pts if keep is None else pts[:keep]
+    return [MapTask(w, BEST, "map_long") for _, w in chosen]
+
+
+def stage2_complete(summary: Mapping[str, dict], out: Path | None = None) -> bool:
+    """Whether stage 2 has run at every eligible rising point (the choice is final only then)."""
+    from famula_lib.experiments.experiment import RecordError
+
+    try:
+        for t in stage2_tasks(summary, keep=None):
+            _records(t, out)
+    except RecordError:
+        return False
+    return True
 
 
 def stage2_goal_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
@@ -254,9 +278,14 @@ def run_map(workers: int = 2, out: Path | None = None) -> str | None:
     run_chains(chains, out, log)
     summary = stage1_summary(out)
     stage2 = stage2_tasks(summary)
-    half = (len(stage2) + 1) // 2
-    groups = [stage2[:half], stage2[half:]] if workers > 1 else [stage2]
-    run_chains([[g] for g in groups if g], out, log)
+    run_chains([[[t] for t in stage2[i::workers]] for i in range(workers)], out, log)
+    return decide(out)
+
+
+def decide(out: Path | None = None) -> str | None:
+    """Apply the rule to the records there are and write ``results/learnability/choice.json``."""
+    root = out if out is not None else Path("results")
+    summary = stage1_summary(out)
     points = map_points(out)
     try:
         chosen, reason = choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"
@@ -264,18 +293,41 @@ def run_map(workers: int = 2, out: Path | None = None) -> str | None:
         chosen, reason = None, str(error)
     from famula_lib.artifact.notebook import code_version
 
+    final = stage2_complete(summary, out)
     (root / "learnability" / "choice.json").write_text(json.dumps({
-        "chosen_world": chosen, "reason": reason, "stage1": summary,
+        "chosen_world": chosen, "reason": reason, "final": final,
+        "stage2_at": [t.world for t in stage2_tasks(summary, keep=None) if _has(t, out)],
+        "stage2_pending": [t.world for t in stage2_tasks(summary, keep=None) if not _has(t, out)],
+        "stage1": summary,
         "points": [p.__dict__ for p in points], "git_commit": code_version(),
         "rule": "famula_lib.experiments.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
     }, indent=1) + "\n")
     return chosen
 
 
+def _has(task: MapTask, out: Path | None) -> bool:
+    from famula_lib.experiments.experiment import RecordError
+
+    try:
+        _records(task, out)
+        return True
+    except RecordError:
+        return False
+
+
+def run_stage2(workers: int = 2, out: Path | None = None, keep: int | None = STAGE2_KEEP) -> str | None:
+    """Stage 2 (its first cut, or all of it with ``keep=None``), one point per process, then the rule."""
+    root = out if out is not None else Path("results")
+    tasks = stage2_tasks(stage1_summary(out), keep)
+    chains = [[[t] for t in tasks[i::workers]] for i in range(workers)]
+    run_chains(chains, out, root / "learnability" / "tasks.log")
+    return decide(out)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.learnability", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=["run", "plan", "goal-long"],
+    parser.add_argument("command", choices=["run", "plan", "goal-long", "stage2", "stage2-all"],
                         help="run: stages 1 and 2 and the rule; plan: list stage 1; goal-long: goal-derived reward on "
                              "map_long at the stage-2 points (for the map's figure)")
     parser.add_argument("--workers", type=int, default=2)
@@ -293,6 +345,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         half = (len(tasks) + 1) // 2
         run_chains([[g] for g in (tasks[:half], tasks[half:]) if g], args.out,
                    (args.out or Path("results")) / "learnability" / "tasks.log")
+        return 0
+    if args.command in ("stage2", "stage2-all"):
+        chosen = run_stage2(args.workers, args.out, STAGE2_KEEP if args.command == "stage2" else None)
+        print(f"chosen world: {chosen}")
         return 0
     chosen = run_map(args.workers, args.out)
     print(f"chosen world: {chosen}")
