@@ -1,6 +1,7 @@
 # famula: build, run and test. `make help` lists the targets.
 #
-#   make reproduce [PROFILE=full|quick|smoke] [ONLY=03]   execute the notebooks into notebooks/executed/
+#   make reproduce [PROFILE=full|quick|smoke] [ONLY=03]   execute the notebooks into notebooks/executed/ (full) or
+#                                                       build/executed/<profile>/ (any other profile)
 #   make test                                           pytest tests/, then nbval over every notebook (smoke profile)
 #   make lab                                            JupyterLab on notebooks/ (the .py sources open as notebooks)
 
@@ -39,11 +40,13 @@ export JUPYTER_RUNTIME_DIR := $(CURDIR)/$(BUILD)/jupyter-runtime
 # in the user's home.
 LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
 
-.PHONY: help setup lock lock-without-torch reproduce test lab bench clean lint
+.PHONY: help setup lock lock-without-torch reproduce sweep test lab bench clean lint
 
 help:
 	@echo "make setup       .venv from $(LOCK) (re-run when the lock changes)"
 	@echo "make reproduce   execute every notebook (PROFILE=$(PROFILE); ONLY=NN for one) into notebooks/executed/"
+	@echo "                 (PROFILE=full) or build/executed/<profile>/ (any other profile)"
+	@echo "make sweep       train every setting as tasks (BACKEND=local|dask, WORKERS=$(WORKERS), CHUNK_RUNS=runs per task)"
 	@echo "make test        pytest tests/, then nbval over every notebook with PROFILE=$(TEST_PROFILE)"
 	@echo "make lab         JupyterLab on notebooks/"
 	@echo "make bench       run bench/*.py"
@@ -87,11 +90,21 @@ lock-without-torch:
 lock:
 	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)
 
+# BACKEND=local|dask: train as a sweep of tasks (famula_lib/experiments/sweep.py) of CHUNK_RUNS runs each (default: a
+# setting per task) on a process pool or a Dask LocalCluster (127.0.0.1 only) of $(WORKERS) processes; `make sweep`
+# runs just that training step. Unset (the default), `make reproduce` trains with `famula_lib train` as before.
+BACKEND ?=
+CHUNK_RUNS ?=
+SWEEP = sweep --backend $(or $(BACKEND),local) $(if $(CHUNK_RUNS),--chunk-runs $(CHUNK_RUNS))
+
+sweep: setup
+	$(PY) -m famula_lib $(SWEEP) --profile $(PROFILE) --workers $(WORKERS) --sensitivity
+
 # The training runs first, all settings spread over $(WORKERS) processes (the notebooks then load their records;
 # ONLY=NN skips this step and runs just those notebooks, training what they need themselves).
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
-	$(if $(ONLY),,$(PY) -m famula_lib train --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
+	$(if $(ONLY),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup

@@ -151,6 +151,9 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--log", type=Path, default=None, help="the per-task log (default: build/sweeps/sweep.log)")
     p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
     p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings")
+    p.add_argument("--sensitivity", action="store_true",
+                   help="also every learning setting under each variant of the sensitivity study, on the profile "
+                        "that goes with --profile (full -> sensitivity), in the same sweep")
     p.add_argument("--retries", type=int, default=2, help="retries of a task that raises (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--compile", action="store_true", help="train with the torch.compile'd update kernel")
@@ -171,6 +174,12 @@ def _sweep(args) -> int:
             return 0
         tasks = sweep.plan_sweep(args.profile, args.setting, args.world, args.seed, args.chunk_runs, args.out,
                                  args.checkpoint_dir, args.variant, args.compile)
+        if args.sensitivity:
+            names = args.setting or list(settings_for(args.world))
+            learners = [n for n in names if settings_for(args.world)[n].learner]
+            for variant in VARIANTS:
+                tasks += sweep.plan_sweep(SENSITIVITY_PROFILE[args.profile], learners, args.world, args.seed,
+                                          args.chunk_runs, args.out, args.checkpoint_dir, variant, args.compile)
         result = sweep.run_sweep(tasks, args.backend, args.workers, args.scheduler, args.retries,
                                  not args.no_progress, args.log, slurm=slurm)
     except (ValueError, RecordError) as error:

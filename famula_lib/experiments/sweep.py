@@ -25,13 +25,14 @@ other tasks go on; a worker that dies is replaced (Dask's nanny), and its task r
 (``build/sweeps/sweep.log`` by default); each chunk folder also keeps ``attempts.log``, one line per try.
 
 Workers must see the same results and checkpoint directories as the driver (a shared file system) and the same
-code. A Dask scheduler runs whatever pickled code it is sent: the clusters made here listen on 127.0.0.1 only and have
-no dashboard; see ``docs/more_than_one_machine.md`` before opening one to a network.
+code. A Dask scheduler runs whatever pickled code it is sent: the clusters made here listen on 127.0.0.1 only (their
+dashboard too, on a free port); see ``docs/more_than_one_machine.md`` before opening one to a network.
 """
 
 from __future__ import annotations
 
 import json
+import logging
 import os
 import shutil
 import socket
@@ -407,25 +408,27 @@ def dask_client(scheduler: str, timeout: float = SCHEDULER_TIMEOUT_S):
 
 
 def local_cluster(workers: int):
-    """``workers`` single-threaded worker processes on this machine, listening on 127.0.0.1 only, no dashboard."""
+    """``workers`` single-threaded worker processes on this machine; scheduler, workers and the scheduler's HTTP
+    server (its dashboard, on a free port) listen on 127.0.0.1 only."""
     from distributed import LocalCluster
 
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address=None, silence_logs="error")
+                        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
 
 
 def slurm_cluster(listen: str = "127.0.0.1", walltime: str = "04:00:00", memory: str = "2GB",
                   queue: str | None = None, account: str | None = None, log_directory: Path | None = None):
     """A dask-jobqueue ``SLURMCluster`` whose jobs each run one single-threaded worker in this checkout (same Python,
     same code, ``OMP_NUM_THREADS=1``). The scheduler listens on ``listen``: 127.0.0.1 by default, which compute
-    nodes cannot reach -- give an interface address to use it for real (see docs/more_than_one_machine.md)."""
+    nodes cannot reach -- give an interface address to use it for real (see docs/more_than_one_machine.md); its HTTP
+    server (dashboard) stays on 127.0.0.1 whatever ``listen`` is."""
     from dask_jobqueue import SLURMCluster
 
     return SLURMCluster(cores=1, processes=1, memory=memory, walltime=walltime, queue=queue, account=account,
                         python=sys.executable, job_name="famula-sweep",
-                        scheduler_options={"host": listen, "dashboard_address": None},
+                        scheduler_options={"host": listen, "dashboard_address": "127.0.0.1:0"},
                         job_script_prologue=[f"cd {REPO_ROOT}", "export OMP_NUM_THREADS=1"],
-                        log_directory=str(log_directory) if log_directory else None, silence_logs="error")
+                        log_directory=str(log_directory) if log_directory else None, silence_logs=logging.ERROR)
 
 
 @dataclass
@@ -586,8 +589,9 @@ def _run_dask(pending: list[Task], client, retries: int, driver: _Driver, fn: Ca
 def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, scheduler: str | None = None,
               retries: int = DEFAULT_RETRIES, progress: bool = True, log: Path | None = None, client=None,
               slurm: dict | None = None, task_fn: Callable = run_task) -> SweepResult:
-    """Run every task not yet done (``backend`` local: a process pool of ``workers``, in this process if 1; dask: a
-    LocalCluster of ``workers``, or the scheduler at ``scheduler``, or ``client``; slurm: ``workers`` SLURM jobs),
+    """Run every task not yet done (on ``client``'s cluster if given, whatever ``backend`` says; else ``backend``
+    local: a process pool of ``workers``, in this process if 1; dask: a LocalCluster of ``workers``, or the scheduler
+    at ``scheduler``; slurm: ``workers`` SLURM jobs),
     merging each setting once its chunks are done. Checks its input first; returns a :class:`SweepResult` (a task
     that failed ``retries`` + 1 times is in ``failed`` with its error; the others are done)."""
     start = time.perf_counter()
@@ -596,7 +600,7 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
         raise ValueError("--scheduler needs --backend dask")
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
-    tasks = list(tasks)
+    tasks = list(dict.fromkeys(tasks))  # a task named twice (e.g. the faithful variant of --sensitivity) runs once
     log = Path(log) if log is not None else SWEEP_LOG
     roots = {_path(t.out) or RESULTS_DIR for t in tasks} | {_path(t.checkpoint_dir) or CHECKPOINT_DIR for t in tasks}
     check_writable(*sorted(roots), log.parent)
@@ -622,10 +626,10 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
             if key not in driver.left:
                 driver.merge(t)
         if pending:
-            if backend == "local":
-                _run_local(pending, workers, retries, driver, task_fn)
-            elif client is not None:
+            if client is not None:  # an existing cluster (--scheduler, or a client handed in)
                 _run_dask(pending, client, retries, driver, task_fn)
+            elif backend == "local":
+                _run_local(pending, workers, retries, driver, task_fn)
             elif backend == "dask":
                 from distributed import Client
 
