@@ -177,8 +177,11 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
              ("The paper's literal learner (replay 1500, one update per environment step, Boltzmann, L1, all rewards "
               "for the best setting) along the fingertip's drive, everything else as in `plausible`, on the map's "
               "own seed 100. Cells: train reading / greedy reading, each the mean over runs of each run's mean "
-              "score over its last 10 episodes, with 95 % bootstrap intervals. Stage 1: 4 runs x 40 episodes; "
-              "stage 2: 8 runs x 100 episodes where stage 1 still rose."), "",
+              "score over its last 10 episodes, with 95 % bootstrap intervals. Stage 1: 4 runs x 40 episodes at "
+              "every point; stage 2: 8 runs x 100 episodes for the best setting at the eligible points (random "
+              "below 20 %) whose stage-1 curve still rose -- first at the top 2 of them by their stage-1 number "
+              "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
+              "*provisional* until they have run."), "",
              map_table(map_rows(out), checks), "", "![the learnability map](figures/learnability_map.png)", "",
              "### The rule, stated before Table I runs in the chosen world", "",
              ("`famula_lib.experiments.learnability.choose_world` (committed with the map's plan before the map ran, "
@@ -191,10 +194,12 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
         points = map_points(out)
         chosen = choose_world(points)
         stored = json.loads((root / "learnability" / "choice.json").read_text())
+        state = "final" if stored.get("final") else (
+            "provisional: stage 2 still to run at " + ", ".join(f"`{w}`" for w in stored.get("stage2_pending", [])))
         lines += ["Applied: " + "; ".join(f"`{p.world}` random {p.random:.1f} %, best {p.best:.1f} % (stage "
                                            f"{p.stage})" for p in points) + ".", "",
                   (f"**Chosen world: `{chosen}`** (recorded when the map finished: `{stored['chosen_world']}`, commit "
-                  f"{stored['git_commit']}, {stored['decided']})."), ""]
+                  f"{stored['git_commit']}, {stored['decided']}; {state})."), ""]
     except (RecordError, FileNotFoundError, KeyError) as error:
         lines += [f"The map is not complete in the committed records ({error}); no world is chosen yet.", ""]
     return "\n".join(lines)
