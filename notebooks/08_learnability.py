@@ -104,6 +104,10 @@ try:
     stored = json.loads((RESULTS_DIR / "learnability" / "choice.json").read_text())
     print(f"recorded when the map finished: {stored['chosen_world']} (commit {stored['git_commit']}, "
           f"{stored['decided']})")
+    pending = stored.get("stage2_pending", [])
+    print("the choice is final" if stored.get("final") else
+          f"the choice is PROVISIONAL: stage 2 is still to run at {', '.join(pending)} (successive halving ran it "
+          "first at the top 2 eligible rising points; the others could change the choice only by climbing past it)")
     assert stored["chosen_world"] == chosen
 except (RecordError, FileNotFoundError) as error:
     print(f"the map is not complete in this checkout: {error}")

@@ -106,7 +106,7 @@ def map_figure(rows: list[dict]):
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), sharey=True)
     x = np.array([r["force_mn"] for r in rows])
     for ax, stage, title in ((axes[0], "", "stage 1: 4 runs x 40 episodes"),
-                             (axes[1], "_long", "stage 2: 8 runs x 100 episodes (where stage 1 rose)")):
+                             (axes[1], "_long", "stage 2: 8 runs x 100 episodes (eligible points that rose)")):
         rnd = np.array([np.nan if r["random"] is None else r["random"] for r in rows])
         ax.plot(x, rnd, "k--", marker=".", label="random policy")
         series = [("best", "C0", "best setting (all rewards, Boltzmann, L1)"), ("goal", "C1", "goal-derived only")]
@@ -129,8 +129,9 @@ def map_figure(rows: list[dict]):
             ax.text(x.min(), level + 1, text, fontsize=8, color="grey")
         ax.axhline(RANDOM_CEILING, color="red", lw=0.6, ls=":")
         ax.text(x.max(), RANDOM_CEILING + 1, "eligibility: random < 20 %", fontsize=7, color="red", ha="right")
-        ax.set(xscale="log", xticks=x, xticklabels=[f"{v:g}" for v in x], xlabel="fingertip drive (mN per action)",
-               title=title, ylim=(0, 70))
+        ax.set(xscale="log", xlabel="fingertip drive (mN per action)", title=title, ylim=(0, 70))
+        ax.set_xticks(x, [f"{v:g}" for v in x])
+        ax.xaxis.set_minor_locator(plt.NullLocator())
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("score, mean of each run's last 10 episodes (%)")
     axes[0].legend(fontsize=7, loc="upper left")
