@@ -49,7 +49,7 @@ from IPython.display import Markdown, display
 
 from famula_lib.experiments.experiment import RESULTS_DIR, RecordError, get_protocol
 from famula_lib.experiments.learnability import choose_world, map_points
-from famula_lib.experiments.learnability_map import map_figure, map_rows, map_table, world_checks
+from famula_lib.experiments.learnability_map import map_figure, map_findings, map_rows, map_table, world_checks
 from famula_lib.experiments.plots import figure_path
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
 
@@ -85,6 +85,7 @@ assert all(c.lever_holds and c.coasts for c in checks.values())
 # %%
 rows = map_rows()
 display(Markdown(map_table(rows, checks)))
+display(Markdown("**What the map shows.** " + map_findings(rows)))
 
 # %%
 fig = map_figure(rows)

@@ -72,3 +72,16 @@ def test_paper_results_open_with_the_summary_and_show_the_map_before_table_i(tmp
                                      "## The learnability map", "## Table I")]
     assert order == sorted(order) and text.count("## Table I") == 1
     assert "No world has been chosen yet" in text
+
+
+def test_map_findings_name_where_it_learns_and_where_greedy_falls_below_random():
+    from famula_lib.experiments.learnability_map import map_findings
+
+    text = map_findings(_rows())
+    assert "beats the random policy" in text and "50 mN (35.0 % against 9.0 %)" in text  # stage 2 where it ran
+    assert "25 mN (10.0 % against 3.0 %)" in text and "150 mN" in text
+    rows = _rows()
+    rows[2]["best"] = _reading(20.0)  # greedy 10 [9, 11] < random 30
+    assert "150 mN (greedy 10.0 %)" in map_findings(rows)
+    rows = [dict(r, best=_reading(1.0), best_long=None) for r in _rows()]
+    assert "nowhere" in map_findings(rows)

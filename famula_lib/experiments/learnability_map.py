@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_rows", "map_table", "reproducibility_summary", "with_learnability", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "reproducibility_summary", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -183,7 +183,8 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
               "below 20 %) whose stage-1 curve still rose -- first at the top 2 of them by their stage-1 number "
               "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
               "*provisional* until they have run."), "",
-             map_table(map_rows(out), checks), "", "![the learnability map](figures/learnability_map.png)", "",
+             map_table(rows := map_rows(out), checks), "", map_findings(rows), "",
+             "![the learnability map](figures/learnability_map.png)", "",
              "### The rule, stated before Table I runs in the chosen world", "",
              ("`famula_lib.experiments.learnability.choose_world` (committed with the map's plan before the map ran, "
               "unit-tested on synthetic maps): a point's number is the best setting's train-reading average, from "
@@ -301,3 +302,31 @@ def with_learnability(paper_results: str, out: Path | None = None,
     head, sep, rest = paper_results.partition("\n## ")
     return head.rstrip() + "\n\n" + reproducibility_summary(out) + "\n" + learnability_markdown(out, checks) + "\n" + \
         sep.lstrip("\n") + rest
+
+
+def map_findings(rows: list[dict]) -> str:
+    """What the map shows, in plain sentences with its numbers: where the best setting beats the random policy in
+    the train reading, and what the greedy reading says of the same networks."""
+    learned, below = [], []
+    for r in rows:
+        rd = r.get("best_long") or r.get("best")
+        if not rd or r["random"] is None:
+            continue
+        lo = rd["train_ci"][0]
+        if lo > r["random"]:
+            learned.append(f"{r['force_mn']:g} mN ({rd['train']:.1f} % against {r['random']:.1f} %)")
+        if rd["greedy_ci"][1] < r["random"]:
+            below.append(f"{r['force_mn']:g} mN (greedy {rd['greedy']:.1f} %)")
+    out = []
+    if learned:
+        out.append("In the train reading the best setting beats the random policy (its 95 % interval above the random "
+                   "policy's mean) at " + ", ".join(learned) + ".")
+    else:
+        out.append("In the train reading the best setting beats the random policy nowhere on the map.")
+    if below:
+        out.append("The same networks played greedily (no exploration, no learning, after each training episode) "
+                   "score *below* the random policy at " + ", ".join(below) + ": with a replay of only the last "
+                   "1500 steps, what the training score measures is largely the network adapting within the "
+                   "episode, not a policy it holds. The paper's Table I reads like the training score; both are "
+                   "shown everywhere here.")
+    return " ".join(out)
