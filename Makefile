@@ -23,6 +23,12 @@ BUILD := build
 # CUDA into .venv yourself (see README, Dependencies); setup installs the lock without its torch entry and allows the
 # nvidia-* packages that a CUDA build brings.
 TORCH ?= cpu
+# Where the CPU build of torch comes from: a local folder of wheels where it holds one (this project's machines), else
+# PyTorch's CPU index as an extra index (hashes are still required: the lock pins the same file's hash; no CUDA
+# package can come in, and `make setup` checks that none did).
+WHEELS ?= /opt/wheels
+TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
+TORCH_SOURCE := $(if $(wildcard $(WHEELS)/torch-2.13.0+cpu-*.whl),--find-links $(WHEELS),--extra-index-url $(TORCH_CPU_INDEX))
 LOCK_NO_TORCH := $(BUILD)/environment-without-torch.lock
 
 # The kernels (papermill, nbval) and the tests inherit these: a repo-local torch.compile cache, one OpenMP thread per
@@ -63,7 +69,7 @@ $(STAMP): $(LOCK) pyproject.toml
 	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
 	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
 ifeq ($(TORCH),cpu)
-	$(PY) -m pip install --quiet --require-hashes -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(PY) -m pip install --quiet --require-hashes $(TORCH_SOURCE) -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
 else ifeq ($(TORCH),preinstalled)
 	@$(PY) -c 'import torch; assert torch.__version__.split("+")[0] == "2.13.0", torch.__version__' || { \
 	  echo "error: TORCH=preinstalled needs torch 2.13.0 installed in $(VENV) first (README, Dependencies)" >&2; exit 1; }

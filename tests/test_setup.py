@@ -1,0 +1,38 @@
+"""`make setup` finds the CPU build of torch by itself: the local wheel folder where it holds the wheel, else PyTorch's
+CPU index as an extra index -- hashes required either way. Tested offline, on the commands make would run."""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _setup_commands(**variables: str) -> str:
+    args = ["make", "-n", "-B", "setup", *(f"{k}={v}" for k, v in variables.items())]
+    return subprocess.run(args, cwd=ROOT, capture_output=True, text=True, check=True).stdout
+
+
+def _install_line(text: str) -> str:
+    lines = [line for line in text.splitlines() if "pip install" in line and "-r environment.lock" in line]
+    assert len(lines) == 1, text
+    return lines[0]
+
+
+def test_without_the_local_wheel_folder_setup_uses_pytorchs_cpu_index(tmp_path):
+    line = _install_line(_setup_commands(WHEELS=str(tmp_path / "absent")))
+    assert "--require-hashes" in line and "--extra-index-url https://download.pytorch.org/whl/cpu" in line
+    assert "--find-links" not in line and "cu1" not in line
+
+
+def test_with_the_local_wheel_setup_takes_it_from_there(tmp_path):
+    (tmp_path / "torch-2.13.0+cpu-cp311-cp311-manylinux_2_28_x86_64.whl").write_bytes(b"")
+    line = _install_line(_setup_commands(WHEELS=str(tmp_path)))
+    assert f"--find-links {tmp_path}" in line and "--require-hashes" in line and "extra-index-url" not in line
+
+
+def test_the_lock_pins_the_cpu_build_with_its_hash():
+    lock = (ROOT / "environment.lock").read_text()
+    entry = lock[lock.index("torch==") :].split("\n\n")[0]
+    assert entry.startswith("torch==2.13.0+cpu") and "--hash=sha256:" in entry
