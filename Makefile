@@ -84,7 +84,7 @@ endif
 	  echo "error: NVIDIA packages were installed into $(VENV) (above): the lock must pin the CPU build of torch" >&2; \
 	  exit 1; fi
 	@$(PY) -c 'import famula_lib.artifact.pipeline' || { echo "error: famula_lib does not import from $(VENV)" >&2; exit 1; }
-	@touch $(STAMP)
+	@sha256sum $(LOCK) | cut -d" " -f1 > $(STAMP)  # the lock this venv was built from (sweep workers check it)
 	@echo "$(VENV) is up to date with $(LOCK)"
 
 # The lock without its torch entry (which spans several lines: name, hashes, comments), for a CUDA build of torch.

@@ -296,3 +296,21 @@ def test_cli_dask_backend_starts_its_own_cluster(tmp_path, reference, capsys):
     captured = capsys.readouterr()
     assert "2 tasks done, 0 failed, 1 settings merged" in captured.out and "sweep [smoke]" in captured.err
     assert_same(records(tmp_path, "random"), reference["random"])
+
+
+def test_a_worker_refuses_an_environment_other_than_the_locks(tmp_path):
+    import hashlib
+
+    from famula_lib.experiments.sweep import EnvironmentMismatch, check_environment
+
+    (tmp_path / "environment.lock").write_text("numpy==1\n")
+    venv = tmp_path / "venv"
+    venv.mkdir()
+    with pytest.raises(EnvironmentMismatch, match="make setup"):
+        check_environment(tmp_path, venv)  # no stamp
+    (venv / ".stamp").write_text("0" * 64 + "\n")
+    with pytest.raises(EnvironmentMismatch, match="not the one environment.lock"):
+        check_environment(tmp_path, venv)
+    good = hashlib.sha256(b"numpy==1\n").hexdigest()
+    (venv / ".stamp").write_text(good + "\n")
+    assert check_environment(tmp_path, venv) == good

@@ -247,11 +247,33 @@ def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tupl
     return arrays, {"train_seconds": seconds, "update": mode}, resumed
 
 
+class EnvironmentMismatch(RuntimeError):
+    """A worker's installed environment is not the one its checkout's ``environment.lock`` describes."""
+
+
+def check_environment(root: Path | None = None, prefix: Path | None = None) -> str:
+    """Refuse to work in an environment other than the lock's: ``make setup`` writes the lock's sha256 into the
+    venv's stamp (``<venv>/.stamp``); a worker compares it with the lock of its checkout. Returns the hash."""
+    import hashlib
+    import sys
+
+    root = root if root is not None else Path(__file__).resolve().parents[2]
+    stamp = (prefix if prefix is not None else Path(sys.prefix)) / ".stamp"
+    lock = hashlib.sha256((root / "environment.lock").read_bytes()).hexdigest()
+    installed = stamp.read_text().split()[0] if stamp.exists() and stamp.read_text().strip() else None
+    if installed != lock:
+        raise EnvironmentMismatch(
+            f"this worker's environment ({stamp}: {installed or 'no hash'}) is not the one environment.lock of "
+            f"{root} describes ({lock[:12]}...): run `make setup` on this machine, then start the worker again")
+    return lock
+
+
 def run_task(task: Task) -> dict:
     """Train one chunk (or find it done) and write its records; returns what happened (``skipped``, ``seconds``,
-    ``resumed_from_episode``, ``host``, ``pid``). Runs in a worker: one torch thread."""
+    ``resumed_from_episode``, ``host``, ``pid``). Runs in a worker: one torch thread, in the lock's environment."""
     import torch
 
+    check_environment()
     torch.set_num_threads(1)
     setting, protocol = task.resolve(), get_protocol(task.profile)
     identity = _identity(setting, protocol, task.seed, task.world)
