@@ -22,7 +22,12 @@
 #
 # **Successive halving** (the compute budget): stage 1, 4 runs x 40 episodes everywhere; stage 2, 8 runs x 100
 # episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
-# episodes 11-20 by more than one point), and goal-derived reward alone at the same points.
+# episodes 11-20 by more than one point). All five eligible points rose, and 5 x 8 runs x 100 episodes did not fit
+# the first session's compute; so, decided after stage 1 and before any stage-2 or Table-I record, stage 2 ran first
+# at the top 2 of them by their stage-1 number (eta = 3, `learnability.STAGE2_KEEP`), then at the next one; the rest
+# follow, and **until they have run the choice is provisional** (the cell below says which points are pending). A
+# pending point could change the choice only by climbing from its stage-1 number to nearer 59 % than the chosen
+# point. Goal-derived reward alone on stage 2 is for the figure only and follows as well.
 #
 # **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
 # the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
