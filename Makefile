@@ -125,7 +125,8 @@ test: setup
 lab: setup
 	@mkdir -p $(LAB_CONFIG)
 	@JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupytext-config set-default-viewer python > /dev/null
-	JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupyter lab --allow-root --no-browser --ip=127.0.0.1 notebooks/
+	JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupyter lab --allow-root --no-browser --ip=127.0.0.1 \
+	  --LabApp.news_url=None --LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate notebooks/
 
 bench: setup
 	@if ! compgen -G "bench/*.py" > /dev/null; then echo "no bench/*.py"; exit 0; fi; \
