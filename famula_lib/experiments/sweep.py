@@ -31,11 +31,8 @@ dashboard too, on a free port); see ``docs/more_than_one_machine.md`` before ope
 
 from __future__ import annotations
 
-import json
 import logging
 import os
-import shutil
-import socket
 import sys
 import time
 import uuid
@@ -43,23 +40,16 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from famula_lib.experiments.records import (
     CHECKPOINT_DIR,
-    RECORD_ARRAYS,
     REPO_ROOT,
     RESULTS_DIR,
     RecordError,
-    SettingRecords,
-    _check_behaviour,
-    _check_identity,
     _identity,
     load_records,
     setting_dir,
-    update_mode,
 )
-from famula_lib.experiments.settings import Setting, get_protocol, settings_for, variant_setting
+from famula_lib.experiments.settings import get_protocol
 
 __all__ = [
     "BACKENDS", "DEFAULT_RETRIES", "SWEEP_LOG", "SweepResult", "Task", "check_backend", "chunk_dir", "dask_client",
@@ -73,333 +63,26 @@ SCHEDULER_TIMEOUT_S = 5.0
 
 
 # --------------------------------------------------------------------------------------------------- tasks
-@dataclass(frozen=True)
-class Task:
-    """One unit of a sweep: the runs ``run_ids`` (consecutive) of one setting, in one world, profile and seed.
-
-    ``out`` and ``checkpoint_dir`` are absolute paths (``None``: ``results/`` and ``build/checkpoints``) that every
-    worker must see. ``pause_file`` is a test hook: after each episode's checkpoint the task waits (up to a minute)
-    while that file exists, having written its process id to ``<pause_file>.pid``.
-    """
-
-    setting: str
-    world: str
-    profile: str
-    seed: int
-    run_ids: tuple[int, ...]
-    variant: str = "faithful"
-    out: str | None = None
-    checkpoint_dir: str | None = None
-    compile: bool = False
-    pause_file: str | None = None
-
-    def __post_init__(self) -> None:
-        ids = tuple(int(r) for r in self.run_ids)
-        if not ids or min(ids) < 0 or list(ids) != list(range(ids[0], ids[0] + len(ids))):
-            raise ValueError(f"a task's run ids must be consecutive integers >= 0, got {self.run_ids}")
-        object.__setattr__(self, "run_ids", ids)
-
-    @property
-    def chunk(self) -> str:
-        return chunk_name(self.run_ids)
-
-    def resolve(self) -> Setting:
-        return variant_setting(self.setting, self.variant, self.world)
-
-    @property
-    def label(self) -> str:
-        seed = f"/seed{self.seed}" if self.seed else ""
-        return f"{self.world}/{self.profile}/{self.resolve().name}{seed}/{self.chunk}"
-
-    def folder(self) -> Path:
-        return chunk_dir(self.resolve(), self.profile, _path(self.out), self.world, self.run_ids)
-
-    def checkpoint(self) -> Path:
-        root = _path(self.checkpoint_dir) or CHECKPOINT_DIR
-        folder = root / self.profile if self.world == "plausible" else root / self.profile / self.world
-        seed = f"__seed{self.seed}" if self.seed else ""
-        return folder / "chunks" / f"{self.resolve().name}{seed}__{self.chunk}.pt"
+from famula_lib.experiments.sweep_tasks import (  # noqa: F401  (the sweep's public names, in one import)
+    EnvironmentMismatch,
+    Task,
+    _attempts,
+    _check_chunk,
+    _now,
+    _path,
+    _pause,
+    _random_chunk,
+    _train_chunk,
+    _write_record,
+    check_environment,
+    chunk_dir,
+    chunk_name,
+    merge_setting,
+    plan_sweep,
+    run_task,
+)
 
 
-def _path(p: str | Path | None) -> Path | None:
-    return None if p is None else Path(p)
-
-
-def chunk_name(run_ids: Sequence[int]) -> str:
-    return f"runs_{run_ids[0]:03d}-{run_ids[-1]:03d}"
-
-
-def chunk_dir(setting: Setting, profile: str, out: Path | None, world: str, run_ids: Sequence[int]) -> Path:
-    """``<setting folder>/chunks/runs_AAA-BBB`` (first and last run id, inclusive)."""
-    return setting_dir(setting, profile, out, world) / "chunks" / chunk_name(run_ids)
-
-
-def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str = "plausible", seed: int = 0,
-               chunk_runs: int | None = None, out: Path | None = None, checkpoint_dir: Path | None = None,
-               variant: str = "faithful", compile: bool = False) -> list[Task]:
-    """Every task of a sweep (finished ones included: :func:`run_sweep` skips them), checking every name first.
-    ``chunk_runs``: runs per task (default: all runs of a setting in one task)."""
-    from famula_lib.checks import check_int
-    from famula_lib.experiments.worlds import get_world
-
-    get_world(world)
-    protocol = get_protocol(profile)
-    names = list(settings) if settings else list(settings_for(world))
-    for name in names:
-        variant_setting(name, variant, world)
-    check_int(seed, "seed", 0)
-    k = protocol.runs if chunk_runs is None else chunk_runs
-    check_int(k, "--chunk-runs", 1)
-    out_s = None if out is None else str(Path(out).resolve())
-    ckpt_s = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
-    return [Task(name, world, profile, seed, tuple(range(a, min(a + k, protocol.runs))), variant, out_s, ckpt_s,
-                 compile)
-            for name in names for a in range(0, protocol.runs, k)]
-
-
-# --------------------------------------------------------------------------------------------------- one task
-def _write_record(folder: Path, arrays: dict, meta: dict) -> None:
-    """``records.npz`` then ``meta.json``, each written to a temporary file and renamed (a kill leaves either the
-    old state or the new, and ``meta.json`` -- the mark of a finished record -- comes last)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    tag = f"{os.getpid()}-{uuid.uuid4().hex[:6]}"
-    tmp = folder / f"records.{tag}.tmp.npz"
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(folder / "records.npz")
-    tmp_meta = folder / f"meta.{tag}.tmp.json"
-    tmp_meta.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
-    tmp_meta.replace(folder / "meta.json")
-
-
-def _random_chunk(setting: Setting, protocol, seed: int, run_ids: Sequence[int], world: str) -> dict:
-    """The random baseline for some of its runs: what ``records._random_records`` computes, row by row (each
-    episode's state depends only on (seed, run, episode))."""
-    from famula_lib.experiments.worlds import get_world
-    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
-    from famula_lib.world.env import ClockTableEnv
-
-    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
-                        params=get_world(world).params)
-    R, E, T, B = len(run_ids), protocol.episodes, protocol.steps_per_episode, POSITION_BINS
-    scores, returns = np.zeros((R, E)), np.zeros((R, E))
-    positions = np.zeros((R, E, B, B), dtype=np.int64)
-    sx, sy = B / env.params.area_width, B / env.params.area_height
-    for e in range(E):
-        for i, r in enumerate(run_ids):
-            rng = np.random.default_rng([run_seed(seed, r), e])
-            env.reset(seed=env_seed(seed, r, e))
-            moving = np.zeros(T, dtype=bool)
-            for t, a in enumerate(rng.integers(6, size=T)):
-                x, y = env.world.fingertip.position
-                positions[i, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
-                _, reward, _, _, info = env.step(int(a))
-                moving[t] = info["moving"]
-                returns[i, e] += reward
-            scores[i, e] = 100.0 * moving.mean()
-    nan = np.full((R, E), np.nan)
-    return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
-            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan, "positions": positions}
-
-
-def _pause(task: Task) -> None:
-    if task.pause_file is None:
-        return
-    flag = Path(task.pause_file)
-    if flag.exists():
-        Path(f"{flag}.pid").write_text(str(os.getpid()))
-        deadline = time.monotonic() + 60.0
-        while flag.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-
-
-def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
-    import torch
-
-    from famula_lib.experiments.worlds import get_world
-    from famula_lib.learner.training import LockstepTrainer
-
-    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(task.world).params}
-    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=task.seed, run_ids=list(task.run_ids),
-                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=task.compile)
-    mode = update_mode(trainer.agent)
-    ckpt_identity = {**identity, "update": mode, "run_ids": list(task.run_ids)}
-    ckpt = task.checkpoint()
-    if ckpt.exists():
-        try:
-            state = torch.load(ckpt, weights_only=False)
-        except Exception as error:
-            raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the chunk afresh") from error
-        _check_identity(ckpt, state.get("identity", {}), ckpt_identity)
-        trainer.load_state_dict(state["trainer"])
-    resumed = trainer.episode
-    for _ in trainer.episodes(protocol.episodes - trainer.episode):
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        tmp = ckpt.with_suffix(f".{os.getpid()}.tmp")
-        torch.save({"identity": ckpt_identity, "trainer": trainer.state_dict()}, tmp)
-        tmp.replace(ckpt)  # atomic: a kill during the save leaves the previous checkpoint
-        _pause(task)
-    arrays = {}
-    for name in RECORD_ARRAYS:
-        values = [getattr(r, name, None) for r in trainer.records]
-        if all(v is not None for v in values):
-            arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
-    seconds = float(sum(r.seconds for r in trainer.records))
-    return arrays, {"train_seconds": seconds, "update": mode}, resumed
-
-
-class EnvironmentMismatch(RuntimeError):
-    """A worker's installed environment is not the one its checkout's ``environment.lock`` describes."""
-
-
-def check_environment(root: Path | None = None, prefix: Path | None = None) -> str:
-    """Refuse to work in an environment other than the lock's: ``make setup`` writes the lock's sha256 into the
-    venv's stamp (``<venv>/.stamp``); a worker compares it with the lock of its checkout. Returns the hash."""
-    import hashlib
-    import sys
-
-    root = root if root is not None else Path(__file__).resolve().parents[2]
-    stamp = (prefix if prefix is not None else Path(sys.prefix)) / ".stamp"
-    lock = hashlib.sha256((root / "environment.lock").read_bytes()).hexdigest()
-    installed = stamp.read_text().split()[0] if stamp.exists() and stamp.read_text().strip() else None
-    if installed != lock:
-        raise EnvironmentMismatch(
-            f"this worker's environment ({stamp}: {installed or 'no hash'}) is not the one environment.lock of "
-            f"{root} describes ({lock[:12]}...): run `make setup` on this machine, then start the worker again")
-    return lock
-
-
-def run_task(task: Task) -> dict:
-    """Train one chunk (or find it done) and write its records; returns what happened (``skipped``, ``seconds``,
-    ``resumed_from_episode``, ``host``, ``pid``). Runs in a worker: one torch thread, in the lock's environment."""
-    import torch
-
-    check_environment()
-    torch.set_num_threads(1)
-    setting, protocol = task.resolve(), get_protocol(task.profile)
-    identity = _identity(setting, protocol, task.seed, task.world)
-    folder = task.folder()
-    info = {"task": task.label, "host": socket.gethostname(), "pid": os.getpid()}
-    if (folder / "meta.json").exists():
-        _check_chunk(folder, identity, task.run_ids, check_code=False)
-        return {**info, "skipped": True, "seconds": 0.0, "resumed_from_episode": None}
-    folder.mkdir(parents=True, exist_ok=True)
-    with open(folder / "attempts.log", "a") as log:
-        log.write(f"{_now()} start host={info['host']} pid={info['pid']}\n")
-    start = time.perf_counter()
-    if setting.learner:
-        arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
-    else:
-        arrays, extra, resumed = _random_chunk(setting, protocol, task.seed, task.run_ids, task.world), {}, 0
-    from famula_lib.artifact.notebook import code_version as git_commit
-    from famula_lib.experiments.provenance import parts_for_world
-
-    wall = time.perf_counter() - start
-    _write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
-                                   "wall_seconds_this_session": wall, "git_commit": git_commit(),
-                                   "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
-    ckpt = task.checkpoint()
-    if ckpt.exists():
-        ckpt.unlink()  # the chunk's records supersede its checkpoint
-    return {**info, "skipped": False, "seconds": wall, "resumed_from_episode": resumed}
-
-
-def _now() -> str:
-    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-
-
-# --------------------------------------------------------------------------------------------------- merging
-def _check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, check_code: bool = True) -> dict:
-    meta_path = folder / "meta.json"
-    try:
-        meta = json.loads(meta_path.read_text())
-    except (OSError, ValueError) as error:
-        raise RecordError(f"corrupt chunk {folder}: {error}") from error
-    _check_identity(meta_path, meta, identity)
-    if run_ids is not None and meta.get("run_ids") != list(run_ids):
-        raise RecordError(f"chunk {folder} holds runs {meta.get('run_ids')}, its name says {list(run_ids)}")
-    if check_code:
-        _check_behaviour(meta_path, meta)
-    return meta
-
-
-def _attempts(folder: Path) -> int:
-    try:
-        return len((folder / "attempts.log").read_text().splitlines())
-    except OSError:
-        return 0
-
-
-def merge_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
-                  world: str = "plausible", variant: str = "faithful", keep_chunks: bool = False) -> SettingRecords:
-    """Merge the chunks of a setting (``<setting folder>/chunks/*``) into its ordinary record, as
-    :func:`~famula_lib.experiments.records.run_setting` writes it (plus the list of chunks). Every chunk must carry
-    the setting's identity and the current code's behaviour fingerprint, and together they must hold every run once:
-    otherwise a :class:`RecordError` names the chunk (or the runs missing). The chunk folders are removed afterwards
-    unless ``keep_chunks``."""
-    setting = variant_setting(setting, variant, world) if isinstance(setting, str) else setting
-    protocol = get_protocol(profile)
-    folder = setting_dir(setting, profile, out, world)
-    identity = _identity(setting, protocol, seed, world)
-    R, E = protocol.runs, protocol.episodes
-    chunk_folders = sorted(p.parent for p in (folder / "chunks").glob("*/meta.json"))
-    if not chunk_folders:
-        raise RecordError(f"no finished chunks of setting {setting.name!r} (profile {profile!r}) in {folder / 'chunks'}")
-    owner: dict[int, Path] = {}
-    metas, datas = [], []
-    for cf in chunk_folders:
-        meta = _check_chunk(cf, identity, None)
-        ids = meta.get("run_ids")
-        if not isinstance(ids, list) or not ids or cf.name != chunk_name(ids):
-            raise RecordError(f"chunk {cf} names no run ids matching its folder name (run_ids: {ids!r})")
-        for r in ids:
-            if r in owner:
-                raise RecordError(f"chunks overlap: run {r} is in both {owner[r]} and {cf}; move one away")
-            if not 0 <= r < R:
-                raise RecordError(f"chunk {cf} holds run {r}, outside the protocol's runs 0..{R - 1}")
-            owner[r] = cf
-        try:
-            with np.load(cf / "records.npz") as data:
-                arrays = {k: data[k] for k in data.files}
-        except (OSError, ValueError) as error:
-            raise RecordError(f"corrupt chunk {cf}: {error}") from error
-        if "scores" not in arrays or arrays["scores"].shape != (len(ids), E):
-            raise RecordError(f"corrupt chunk {cf}: scores should have shape {(len(ids), E)}")
-        metas.append(meta)
-        datas.append(arrays)
-    missing = sorted(set(range(R)) - set(owner))
-    if missing:
-        raise RecordError(f"the chunks in {folder / 'chunks'} leave runs {missing} out: run them before merging")
-    updates = {m.get("update") for m in metas}
-    if len(updates) > 1:
-        raise RecordError(f"the chunks in {folder / 'chunks'} were trained on different update paths {sorted(map(str, updates))}")
-    names = [n for n in RECORD_ARRAYS if all(n in d for d in datas)]
-    merged = {}
-    for n in names:
-        first = datas[0][n]
-        merged[n] = np.empty((R, *first.shape[1:]), dtype=first.dtype)
-        for meta, d in zip(metas, datas):
-            merged[n][meta["run_ids"]] = d[n]
-    from famula_lib.artifact.notebook import code_version
-    from famula_lib.experiments.provenance import parts_for_world
-
-    commits = sorted({m.get("git_commit", "unknown") for m in metas})
-    extra = {"wall_seconds_this_session": float(sum(m.get("wall_seconds_this_session", 0.0) for m in metas)),
-             "complete": True, "git_commit": commits[0] if len(commits) == 1 else code_version(),
-             "behaviour": parts_for_world(world),
-             "chunks": [{"chunk": cf.name, "run_ids": m["run_ids"], "git_commit": m.get("git_commit"),
-                         "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session"),
-                         "attempts": _attempts(cf)}
-                        for cf, m in zip(chunk_folders, metas)]}
-    if setting.learner:
-        extra["train_seconds"] = float(sum(m.get("train_seconds", 0.0) for m in metas))
-        extra["update"] = metas[0].get("update")
-    _write_record(folder, merged, {**identity, **extra})
-    if not keep_chunks:
-        shutil.rmtree(folder / "chunks", ignore_errors=True)
-    return load_records(setting, profile, out, seed, world=world)
-
-
-# --------------------------------------------------------------------------------------------------- backends
 def check_backend(backend: str, workers: int) -> None:
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; valid backends are {', '.join(BACKENDS)}")
