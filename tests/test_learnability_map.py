@@ -85,3 +85,11 @@ def test_map_findings_name_where_it_learns_and_where_greedy_falls_below_random()
     assert "150 mN (greedy 10.0 %)" in map_findings(rows)
     rows = [dict(r, best=_reading(1.0), best_long=None) for r in _rows()]
     assert "nowhere" in map_findings(rows)
+
+
+def test_the_provenance_section_names_each_block_of_committed_records():
+    from famula_lib.experiments.learnability_map import records_provenance
+
+    text = records_provenance()
+    assert "| `results/full/` | plausible | source hash b72ffe870e09" in text
+    assert "| `results/sensitivity/` | plausible |" in text and "learner b5c0e2af9fa3" in text

@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "reproducibility_summary", "with_learnability", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -300,8 +300,8 @@ def with_learnability(paper_results: str, out: Path | None = None,
     """``paper_results.md`` with the reproducibility summary after its title paragraph and the learnability map's
     section before the first Table I."""
     head, sep, rest = paper_results.partition("\n## ")
-    return head.rstrip() + "\n\n" + reproducibility_summary(out) + "\n" + learnability_markdown(out, checks) + "\n" + \
-        sep.lstrip("\n") + rest
+    return (head.rstrip() + "\n\n" + reproducibility_summary(out) + "\n" + learnability_markdown(out, checks) + "\n"
+            + sep.lstrip("\n") + rest.rstrip() + "\n\n" + records_provenance(out))
 
 
 def map_findings(rows: list[dict]) -> str:
@@ -330,3 +330,36 @@ def map_findings(rows: list[dict]) -> str:
                    "episode, not a policy it holds. The paper's Table I reads like the training score; both are "
                    "shown everywhere here.")
     return " ".join(out)
+
+
+def records_provenance(out: Path | None = None) -> str:
+    """Which code made each block of records: per results folder group, the git commits, the update path and the
+    behaviour-fingerprint digests stored with its records (all of them current: ``provenance --check``)."""
+    import json
+    from collections import defaultdict
+
+    from famula_lib.experiments.experiment import RESULTS_DIR
+    from famula_lib.experiments.provenance import record_folders
+    from famula_lib.experiments.report import markdown_table
+
+    root = out if out is not None else RESULTS_DIR
+    groups: dict[tuple, list] = defaultdict(list)
+    for folder in record_folders(root):
+        meta = json.loads((folder / "meta.json").read_text())
+        rel = folder.relative_to(root)
+        block = str(rel.parent)
+        fp = meta.get("behaviour", {})
+        world = meta.get("world", "plausible")
+        digests = " ".join(f"{k.split(':')[0]} {fp[k]['digest']}" for k in (f"world:{world}", "learner", "trainer")
+                           if k in fp)
+        commit = meta.get("git_commit") or (f"source hash {meta['code_version']} (results/behaviour_migration.json)"
+                                            if "code_version" in meta else "?")
+        update = meta.get("update") or ("- (random policy)" if "random" in rel.name else "-")
+        groups[(block, world, commit, update, digests)].append(rel.name)
+    rows = [[f"`results/{b}/`", w, c, u, d, len(v)] for (b, w, c, u, d), v in sorted(groups.items())]
+    return "\n".join(["## Provenance of the records", "",
+                      ("Every block of records, the commit that made it, its update path and the behaviour "
+                       "fingerprint stored with it (`python -m famula_lib.experiments.provenance --check` checks them "
+                       "all against the code; `tests/test_provenance.py` runs it)."), "",
+                      markdown_table(["records", "world", "git commit", "update", "behaviour fingerprint",
+                                      "settings"], rows), ""])
