@@ -27,14 +27,11 @@ parameters cell, since nbval itself cannot inject parameters.
 from __future__ import annotations
 
 import argparse
-import ast
 import contextlib
 import os
-import re
 import sys
 import time
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -42,47 +39,34 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 EXECUTED_DIR = NOTEBOOKS_DIR / "executed"
 BUILD_DIR = REPO_ROOT / "build"
-COMMITTED_PROFILE = "full"  # the profile whose executed notebooks are committed under notebooks/executed/
 KERNEL_NAME = "python3"
-NOTEBOOK_PATTERN = re.compile(r"^(\d{2})_[A-Za-z0-9_]+\.py$")
-
-# Parameter types by the names papermill infers (annotation / type comment) or that we infer from a default literal.
-_TYPES_BY_NAME: dict[str, type] = {
-    "str": str,
-    "int": int,
-    "float": float,
-    "bool": bool,
-    "list": list,
-    "dict": dict,
-    "tuple": tuple,
-    "NoneType": type(None),
-}
-
-
-class ParameterError(ValueError):
-    """An unknown parameter, or one the notebooks cannot take."""
-
-
-class ParameterTypeError(ParameterError, TypeError):
-    """A parameter whose value has the wrong type."""
-
-
-class NotebookError(RuntimeError):
-    """A notebook is malformed for the pipeline (no parameters cell, ...) or failed to execute."""
-
-
-@dataclass(frozen=True)
-class Declared:
-    """A parameter as the notebook's parameters cell declares it."""
-
-    name: str
-    type_name: str | None  # "str", "int", ...; None if it cannot be told
-    default: str  # the literal's source text
-
-    @property
-    def type(self) -> type | None:
-        return _TYPES_BY_NAME.get(self.type_name or "")
-
+from famula_lib.artifact.outputs import (  # noqa: F401  (re-exported: where executed copies go)
+    COMMITTED_PROFILE,
+    NOTEBOOK_PATTERN,
+    _relink,
+    executed_dir_for,
+    notebook_profile,
+    relink_markdown,
+)
+from famula_lib.artifact.parameters import (  # noqa: F401  (re-exported: the pipeline's parameter API)
+    _TYPES_BY_NAME,
+    Declared,
+    NotebookError,
+    ParameterError,
+    ParameterTypeError,
+    _accepts,
+    _char_offset,
+    _line_starts,
+    _literal_type_name,
+    check_given,
+    check_profile,
+    declared_names_in,
+    declared_parameters,
+    has_parameters_cell,
+    known_profiles,
+    parse_value,
+    set_parameter_literal,
+)
 
 # ---------------------------------------------------------------------------------------------------------------------
 # Finding and converting notebooks
@@ -133,89 +117,6 @@ def convert(py_path: Path, out_path: Path) -> Path:
 
 
 # ---------------------------------------------------------------------------------------------------------------------
-# Parameters
-
-
-def _literal_type_name(source: str) -> str | None:
-    try:
-        value = ast.literal_eval(source)
-    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
-        return None
-    return type(value).__name__
-
-
-def declared_parameters(ipynb_path: Path) -> dict[str, Declared]:
-    """The parameters that the notebook's `parameters` cell declares (empty if it has none)."""
-    import papermill
-
-    inspected = papermill.inspect_notebook(str(ipynb_path))
-    declared = {}
-    for name, info in inspected.items():
-        type_name = info.get("inferred_type_name")
-        if type_name in (None, "None"):
-            type_name = _literal_type_name(info.get("default", ""))
-        declared[name] = Declared(name=name, type_name=type_name, default=info.get("default", ""))
-    return declared
-
-
-def has_parameters_cell(nb) -> bool:
-    return any("parameters" in cell.get("metadata", {}).get("tags", []) for cell in nb.cells)
-
-
-def parse_value(text: str) -> Any:
-    """A command-line parameter value: a Python literal if it is one (3, 0.5, True, [1, 2]), else the string."""
-    try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
-        return text
-
-
-def _accepts(declared: Declared, value: Any) -> bool:
-    from famula_lib.artifact.notebook import _type_ok
-
-    expected = declared.type
-    if expected is None or expected is type(None):  # no type to check against (default None or an expression)
-        return True
-    return _type_ok(value, expected)
-
-
-def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], notebook: str) -> None:
-    """Raise ParameterError for a given parameter the notebook does not declare, ParameterTypeError for a wrong type."""
-    valid = ", ".join(f"{d.name}: {d.type_name or 'any'} (default {d.default})" for d in declared.values()) or "(none)"
-    unknown = [name for name in given if name not in declared]
-    if unknown:
-        raise ParameterError(
-            f"{notebook}: unknown parameter {', '.join(map(repr, unknown))}; valid parameters: {valid}"
-        )
-    for name, value in given.items():
-        if not _accepts(declared[name], value):
-            raise ParameterTypeError(
-                f"{notebook}: parameter {name!r} must be {declared[name].type_name} "
-                f"(default {declared[name].default}), got {type(value).__name__} {value!r}; valid parameters: {valid}"
-            )
-
-
-def known_profiles() -> tuple[str, ...] | None:
-    """The profile names that famula_lib.experiments.experiment defines as PROFILES, if it does (None: not checked here)."""
-    import importlib
-
-    try:
-        experiment = importlib.import_module("famula_lib.experiments.experiment")
-    except ModuleNotFoundError as error:
-        if error.name == "famula_lib.experiments.experiment":
-            return None
-        raise
-    profiles = getattr(experiment, "PROFILES", None)
-    return tuple(profiles) if profiles else None
-
-
-def check_profile(profile: str) -> None:
-    profiles = known_profiles()
-    if profiles is not None and profile not in profiles:
-        raise ParameterError(f"unknown profile {profile!r}; valid profiles: {', '.join(profiles)}")
-
-
-# ---------------------------------------------------------------------------------------------------------------------
 # Executing
 
 
@@ -251,67 +152,6 @@ def _relative(path: Path) -> str:
         return str(Path(path).resolve().relative_to(REPO_ROOT))
     except ValueError:
         return str(path)
-
-
-def notebook_profile(ipynb_path: Path, given: Mapping[str, Any]) -> str | None:
-    """The profile a notebook runs under: the given one, else the literal default of its `profile` parameter (None if
-    it declares no profile, or not as a string literal)."""
-    if "profile" in given:
-        return given["profile"]
-    declared = declared_parameters(ipynb_path).get("profile")
-    if declared is None:
-        return None
-    try:
-        value = ast.literal_eval(declared.default)
-    except (ValueError, SyntaxError, TypeError, MemoryError, RecursionError):
-        return None
-    return value if isinstance(value, str) else None
-
-
-def executed_dir_for(profile: str | None, notebooks_dir: Path = NOTEBOOKS_DIR, build_dir: Path = BUILD_DIR) -> Path:
-    """Where the executed copy of a notebook run under `profile` goes: `<notebooks_dir>/executed/` (committed) for the
-    paper's full profile and for a notebook that takes no profile, `<build_dir>/executed/<profile>/` (ignored) for
-    any other, so that a smaller profile never overwrites the committed full reproduction."""
-    if profile is None or profile == COMMITTED_PROFILE:
-        return Path(notebooks_dir) / "executed"
-    if not re.fullmatch(r"[A-Za-z0-9_.-]+", profile) or profile in (".", ".."):
-        raise ParameterError(f"profile {profile!r} cannot name a folder")
-    return Path(build_dir) / "executed" / profile
-
-
-_LINK = re.compile(r"(!?\[[^\]]*\]\()(<[^>]*>|[^)\s]+)")
-_HTML_LINK = re.compile(r"""((?:href|src)=["'])([^"']+)""")
-
-
-def _relink(target: str, source_dir: Path, out_dir: Path) -> str:
-    bare = target[1:-1] if target.startswith("<") and target.endswith(">") else target
-    path, hash_, fragment = bare.partition("#")
-    if not path or re.match(r"^[A-Za-z][A-Za-z0-9+.-]*:", path) or path.startswith(("/", "~")):
-        return target  # an anchor, a URL (http:, mailto:, attachment:), an absolute path: left alone
-    if "/" not in path and path.endswith(".ipynb") and NOTEBOOK_PATTERN.match(path[: -len(".ipynb")] + ".py"):
-        return target  # another notebook's executed copy (`03_q_network.ipynb`): a sibling in the same folder
-    new = Path(os.path.relpath(Path(source_dir) / path, Path(out_dir))).as_posix() + hash_ + fragment
-    return f"<{new}>" if target.startswith("<") else new
-
-
-def relink_markdown(nb, source_dir: Path, out_dir: Path) -> int:
-    """Rewrite, in place, the relative links (markdown `[text](path)`, `![alt](path)` and HTML `href=`/`src=`) of the
-    notebook's markdown cells, written relative to `source_dir`, so that they resolve from `out_dir`; return how many
-    changed. URLs, anchors, absolute paths and links to another notebook's executed copy (`NN_name.ipynb`, which
-    lies beside this one in `out_dir`) are left alone."""
-    changed = 0
-    if Path(source_dir).resolve() == Path(out_dir).resolve():
-        return 0
-    for cell in nb.cells:
-        if cell.cell_type != "markdown":
-            continue
-        def sub(m: re.Match) -> str:
-            nonlocal changed
-            new = _relink(m.group(2), source_dir, out_dir)
-            changed += new != m.group(2)
-            return m.group(1) + new
-        cell.source = _HTML_LINK.sub(sub, _LINK.sub(sub, cell.source))
-    return changed
 
 
 def run(
@@ -406,64 +246,6 @@ def run(
 
 # ---------------------------------------------------------------------------------------------------------------------
 # nbval
-
-
-def set_parameter_literal(nb, name: str, value: Any, notebook: str = "notebook") -> None:
-    """Replace the literal assigned to `name` in the notebook's parameters cell by `repr(value)`, in place.
-
-    The new value must have the type of the old literal (int accepted for float); the rest of the cell is untouched.
-    """
-    cells = [c for c in nb.cells if "parameters" in c.get("metadata", {}).get("tags", [])]
-    if not cells:
-        raise NotebookError(f"{notebook}: no cell tagged 'parameters'")
-    cell = cells[0]
-    source = cell.source
-    tree = ast.parse(source)
-    for node in tree.body:
-        targets = (
-            node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
-        )
-        if not any(isinstance(t, ast.Name) and t.id == name for t in targets) or node.value is None:
-            continue
-        old = ast.get_source_segment(source, node.value)
-        declared = Declared(name, _literal_type_name(old or ""), old or "")
-        if declared.type_name is None:
-            raise NotebookError(f"{notebook}: parameter {name!r} is not assigned a literal ({old!r})")
-        if not _accepts(declared, value):
-            raise ParameterTypeError(
-                f"{notebook}: parameter {name!r} must be {declared.type_name} (default {old}), got "
-                f"{type(value).__name__} {value!r}"
-            )
-        starts = _line_starts(source)
-        start = starts[node.value.lineno - 1] + _char_offset(source, starts, node.value.lineno, node.value.col_offset)
-        end = starts[node.value.end_lineno - 1] + _char_offset(
-            source, starts, node.value.end_lineno, node.value.end_col_offset
-        )
-        cell.source = source[:start] + repr(value) + source[end:]
-        return
-    valid = ", ".join(declared_names_in(source)) or "(none)"
-    raise ParameterError(f"{notebook}: parameters cell does not assign {name!r}; it declares: {valid}")
-
-
-def _line_starts(source: str) -> list[int]:
-    """Character index at which each line (as ast counts lines) starts."""
-    return [0] + [m.end() for m in re.finditer(r"\r\n|\r|\n", source)]
-
-
-def _char_offset(source: str, starts: list[int], lineno: int, utf8_offset: int) -> int:
-    """ast's col_offset counts UTF-8 bytes within its line; convert it to a count of characters."""
-    line = source[starts[lineno - 1] :]
-    return len(line.encode("utf-8")[:utf8_offset].decode("utf-8"))
-
-
-def declared_names_in(source: str) -> list[str]:
-    names = []
-    for node in ast.parse(source).body:
-        targets = (
-            node.targets if isinstance(node, ast.Assign) else [node.target] if isinstance(node, ast.AnnAssign) else []
-        )
-        names.extend(t.id for t in targets if isinstance(t, ast.Name))
-    return names
 
 
 def nbval_prepare(
