@@ -72,6 +72,28 @@ from famula_lib.artifact.parameters import (  # noqa: F401  (re-exported: the pi
 # Finding and converting notebooks
 
 
+def _local_kernel_manager():
+    from jupyter_client.manager import AsyncKernelManager
+
+    class LocalKernelManager(AsyncKernelManager):
+        """The kernel talks to papermill over Unix sockets in build/ (``transport = "ipc"``), not unencrypted TCP."""
+
+        def __init__(self, **kwargs):
+            kwargs.setdefault("transport", "ipc")
+            super().__init__(**kwargs)
+            folder = Path(os.environ.get("JUPYTER_RUNTIME_DIR", BUILD_DIR / "jupyter-runtime"))
+            folder.mkdir(parents=True, exist_ok=True)
+            self.ip = str(folder / f"kernel-{os.getpid()}-{id(self)}")
+
+    return LocalKernelManager
+
+
+def __getattr__(name: str):
+    if name == "LocalKernelManager":  # imported lazily: jupyter_client is a notebook-time dependency
+        return _local_kernel_manager()
+    raise AttributeError(name)
+
+
 def discover_notebooks(notebooks_dir: Path = NOTEBOOKS_DIR, only: Sequence[str] | None = None) -> list[Path]:
     """The notebook sources `NN_name.py` in numeric order; `only` keeps those whose number or stem is listed."""
     notebooks_dir = Path(notebooks_dir)
@@ -219,6 +241,7 @@ def run(
                     cwd=str(notebooks_dir),
                     progress_bar=progress_bar,
                     log_output=False,
+                    kernel_manager_class="famula_lib.artifact.pipeline.LocalKernelManager",
                 )
             except Exception as error:  # papermill.PapermillExecutionError and kernel failures
                 elapsed = time.perf_counter() - t0
