@@ -6,18 +6,16 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
-
 from famula_lib.experiments.records import (
     CHECKPOINT_DIR,
-    RECORD_ARRAYS,
-    RecordError,
     SettingRecords,
-    _check_identity,
     _identity,
     _save_records,
     load_records,
+    resume_from_checkpoint,
+    save_checkpoint,
     setting_dir,
+    stack_records,
     update_mode,
 )
 from famula_lib.experiments.settings import Setting, get_protocol
@@ -34,8 +32,6 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
     fixed cost (~3 ms per lock-step whether 4 or 25 networks learn), so a map of 6 worlds x 4 runs costs about what
     one setting of 25 runs does. Finished tasks are loaded, not rerun."""
     import hashlib as _hashlib
-
-    import torch
 
     from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
@@ -66,13 +62,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         identities = [{**i, "update": mode} for i in identities]
         key = _hashlib.sha256(json.dumps(identities, sort_keys=True).encode()).hexdigest()[:12]
         ckpt = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / "groups" / f"{profile}_{key}.pt"
-        if ckpt.exists():
-            try:
-                state = torch.load(ckpt, weights_only=False)
-            except Exception as error:
-                raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start afresh") from error
-            _check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identities})
-            trainer.load_state_dict(state["trainer"])
+        resume_from_checkpoint(ckpt, identities, trainer, "group")
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -81,10 +71,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
                        desc=f"group of {len(todo)} [{profile}]: {todo[0][0].name} in {todo[0][1]}, ...")
         start = time.perf_counter()
         for record in trainer.episodes(protocol.episodes - trainer.episode):
-            ckpt.parent.mkdir(parents=True, exist_ok=True)
-            tmp = ckpt.with_suffix(".tmp")
-            torch.save({"identity": identities, "trainer": trainer.state_dict()}, tmp)
-            tmp.replace(ckpt)
+            save_checkpoint(ckpt, identities, trainer)
             if bar is not None:
                 bar.update(1)
                 bar.set_postfix(score=f"{record.scores.mean():.1f}%")
@@ -97,11 +84,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         labels = [f"{s.name} in {w}" for s, w in todo]
         for i, ((s, w), identity) in enumerate(zip(todo, (_identity(s, protocol, seed, w) for s, w in todo))):
             rows = slice(i * R, (i + 1) * R)
-            arrays = {}
-            for name in RECORD_ARRAYS:
-                values = [getattr(r, name, None) for r in trainer.records]
-                if all(v is not None for v in values):
-                    arrays[name] = np.stack([np.asarray(v)[rows] for v in values], axis=1)
+            arrays = stack_records(trainer.records, rows)
             seconds = float(sum(r.seconds for r in trainer.records))
             _save_records(setting_dir(s, profile, out, w), identity, arrays,
                           {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),

@@ -19,7 +19,8 @@ from famula_lib.experiments.settings import Protocol, Setting, get_protocol, get
 
 __all__ = [
     "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
-    "run_setting", "setting_dir", "update_mode",
+    "resume_from_checkpoint", "run_setting", "save_checkpoint", "setting_dir", "stack_records",
+    "update_mode",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -206,7 +207,6 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
 
 def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool,
                      world: str = "plausible"):
-    import torch
 
     from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
@@ -216,26 +216,52 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
                               n_runs=protocol.runs, seed=seed, steps_per_episode=protocol.steps_per_episode,
                               eval_greedy=True, compile=compile)
     identity = {**identity, "update": update_mode(trainer.agent)}  # a checkpoint resumes only the same update path
-    if ckpt.exists():
-        try:
-            state = torch.load(ckpt, weights_only=False)
-        except Exception as error:
-            raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the setting afresh") from error
-        _check_identity(ckpt, state.get("identity", {}), identity)
-        trainer.load_state_dict(state["trainer"])
+    resume_from_checkpoint(ckpt, identity, trainer)
     for record in trainer.episodes(protocol.episodes - trainer.episode):
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        tmp = ckpt.with_suffix(".tmp")
-        torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
-        tmp.replace(ckpt)  # atomic: a kill during the save leaves the previous checkpoint
+        save_checkpoint(ckpt, identity, trainer)
         report(record.episode, np.stack([r.scores for r in trainer.records], axis=1))
-    arrays = {}
-    for name in RECORD_ARRAYS:
-        values = [getattr(r, name, None) for r in trainer.records]
-        if all(v is not None for v in values):
-            arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
+    arrays = stack_records(trainer.records)
     seconds = float(sum(r.seconds for r in trainer.records))
     return arrays, {"train_seconds": seconds, "update": update_mode(trainer.agent)}
+
+
+def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str = "setting") -> None:
+    """Load ``ckpt`` into ``trainer`` if it exists and was written for ``identity``: a checkpoint of anything else is a
+    :class:`RecordError` naming it, and a corrupt one too (never silently restarted or overwritten)."""
+    import torch
+
+    if not ckpt.exists():
+        return
+    try:
+        state = torch.load(ckpt, weights_only=False)
+    except Exception as error:
+        raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the {what} afresh") from error
+    if isinstance(identity, dict):
+        _check_identity(ckpt, state.get("identity") or {}, identity)
+    else:
+        _check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identity})
+    trainer.load_state_dict(state["trainer"])
+
+
+def save_checkpoint(ckpt: Path, identity: dict | list, trainer, suffix: str = ".tmp") -> None:
+    """Write the trainer's state atomically (a temporary file, then a rename: a kill during the save leaves the
+    previous checkpoint)."""
+    import torch
+
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
+    tmp = ckpt.with_suffix(suffix)
+    torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
+    tmp.replace(ckpt)
+
+
+def stack_records(records, rows: slice = slice(None)) -> dict:
+    """The trainer's per-episode records as arrays ``(runs, episodes, ...)``, for the runs ``rows`` of the batch."""
+    arrays = {}
+    for name in RECORD_ARRAYS:
+        values = [getattr(r, name, None) for r in records]
+        if all(v is not None for v in values):
+            arrays[name] = np.stack([np.asarray(v)[rows] for v in values], axis=1)
+    return arrays
 
 
 def update_mode(agent) -> str:

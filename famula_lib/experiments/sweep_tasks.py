@@ -26,7 +26,10 @@ from famula_lib.experiments.records import (
     _check_identity,
     _identity,
     load_records,
+    resume_from_checkpoint,
+    save_checkpoint,
     setting_dir,
+    stack_records,
     update_mode,
 )
 from famula_lib.experiments.settings import Setting, get_protocol, settings_for, variant_setting
@@ -176,7 +179,6 @@ def _pause(task: Task) -> None:
 
 
 def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
-    import torch
 
     from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
@@ -187,25 +189,12 @@ def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tupl
     mode = update_mode(trainer.agent)
     ckpt_identity = {**identity, "update": mode, "run_ids": list(task.run_ids)}
     ckpt = task.checkpoint()
-    if ckpt.exists():
-        try:
-            state = torch.load(ckpt, weights_only=False)
-        except Exception as error:
-            raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the chunk afresh") from error
-        _check_identity(ckpt, state.get("identity", {}), ckpt_identity)
-        trainer.load_state_dict(state["trainer"])
+    resume_from_checkpoint(ckpt, ckpt_identity, trainer, "chunk")
     resumed = trainer.episode
     for _ in trainer.episodes(protocol.episodes - trainer.episode):
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        tmp = ckpt.with_suffix(f".{os.getpid()}.tmp")
-        torch.save({"identity": ckpt_identity, "trainer": trainer.state_dict()}, tmp)
-        tmp.replace(ckpt)  # atomic: a kill during the save leaves the previous checkpoint
+        save_checkpoint(ckpt, ckpt_identity, trainer, suffix=f".{os.getpid()}.tmp")
         _pause(task)
-    arrays = {}
-    for name in RECORD_ARRAYS:
-        values = [getattr(r, name, None) for r in trainer.records]
-        if all(v is not None for v in values):
-            arrays[name] = np.stack([np.asarray(v) for v in values], axis=1)
+    arrays = stack_records(trainer.records)
     seconds = float(sum(r.seconds for r in trainer.records))
     return arrays, {"train_seconds": seconds, "update": mode}, resumed
 
