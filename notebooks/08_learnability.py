@@ -130,6 +130,32 @@ try:
 except (RecordError, FileNotFoundError) as error:
     print(f"the map is not complete in this checkout: {error}")
 
+# %% [markdown]
+# ## Exercises (predict, then run)
+#
+# 1. **The ceiling.** The rule admits only worlds whose random policy scores below 20 %; `drive_100mN`'s scores 19.4 %.
+#    *Predict* which world the rule would choose with a ceiling of 15 %, then check:
+#    `choose_world(map_points(), ceiling=15.0)` in a new cell.
+# 2. **The update rate.** The map shows the best setting with one update every 4 steps (variant `tf4`) at 50 and
+#    75 mN beside the paper's one update per step. *Predict* whether the slower learner scores above or below the
+#    random policy there, then read the table's "1 update / 4 steps" column (or train it yourself on a short profile:
+#    `python -m famula_lib train --world drive_75mN --setting goal_tutoring_penalty --variant tf4 --profile smoke`).
+# 3. **What the score measures.** *Predict* the ratio of the greedy reading to the train reading at 100 mN, then
+#    compute it from `rows` (`r["best"]["greedy"] / r["best"]["train"]`). Why can a network whose training episodes
+#    move a hand 40 % of the time move it less often than chance when it plays greedily?
+#
+# <details><summary>Answers</summary>
+#
+# 1. `drive_75mN`: `drive_100mN` drops out, and of the rest 75 mN is closest to 59 %. A choice this close to the
+#    ceiling is fragile, which is why the notebook prints the random policy's score beside every point.
+# 2. At 50 mN it stays near the random policy (the first Table I's learner, one update every 4 steps, collapsed in
+#    the plausible world as well). Read the numbers in the table; they come from the records, not from this answer.
+# 3. About 0.2. With a replay of only the last 1500 steps, one episode's worth, the network is refitted to the states
+#    the current episode visits. The greedy episode, played after training with learning off, keeps none of that
+#    adaptation, and a deterministic policy that stalls at a wall scores less than random motion does.
+#
+# </details>
+
 # %%
 from famula_lib.artifact.notebook import provenance
 
