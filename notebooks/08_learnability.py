@@ -65,8 +65,8 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.experiments.experiment import RESULTS_DIR, RecordError, get_protocol
-from famula_lib.experiments.learnability import choose_world, map_points
-from famula_lib.experiments.learnability_map import map_figure, map_findings, map_rows, map_table, world_checks
+from famula_lib.experiments.learnability import NoLearnableWorld, choose_world, map_points
+from famula_lib.experiments.learnability_map import _choice_lines, map_figure, map_findings, map_rows, map_table, world_checks
 from famula_lib.experiments.plots import figure_path
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
 
@@ -114,21 +114,27 @@ plt.show()
 
 # %%
 try:
-    points = map_points()
-    chosen = choose_world(points)
-    for p in points:
-        print(f"{p.world:14s} random {p.random:5.1f} %   best setting {p.best:5.1f} % (stage {p.stage})")
-    print(f"\nchosen world: {chosen}")
     stored = json.loads((RESULTS_DIR / "learnability" / "choice.json").read_text())
-    print(f"recorded when the map finished: {stored['chosen_world']} (commit {stored['git_commit']}, "
-          f"{stored['decided']})")
-    pending = stored.get("stage2_pending", [])
-    print("the choice is final" if stored.get("final") else
-          f"the choice is PROVISIONAL: stage 2 is still to run at {', '.join(pending)} (successive halving ran it "
-          "first at the top 2 eligible rising points; the others could change the choice only by climbing past it)")
-    assert stored["chosen_world"] == chosen
-except (RecordError, FileNotFoundError) as error:
-    print(f"the map is not complete in this checkout: {error}")
+except FileNotFoundError:
+    stored = None
+    print("the map is not complete in this checkout: results/learnability/choice.json is missing")
+if stored is not None:
+    points = map_points()
+    print("recomputed now from the records, with the paper's replay of 1500:")
+    for p in points:
+        print(f"  {p.world:14s} random {p.random:5.1f} %   best setting {p.best:5.1f} % (stage {p.stage})")
+    try:
+        print(f"  -> chosen: {choose_world(points)}")
+    except NoLearnableWorld as error:
+        print(f"  -> the rule refuses: {error}")
+    display(Markdown("\n".join(_choice_lines(stored))))
+
+# %% [markdown]
+# ## The next axis: the replay size
+#
+# Where the rule refuses with the paper's replay of 1500, the same rule runs along the same family with a replay of
+# 100,000 transitions, a named deviation from the paper (one episode's worth of memory is the paper's most doubtful
+# stated value). Its stage-1 numbers are the "best, replay 100k" column of the table above.
 
 # %% [markdown]
 # ## Exercises (predict, then run)

@@ -93,3 +93,20 @@ def test_the_provenance_section_names_each_block_of_committed_records():
     text = records_provenance()
     assert "| `results/full/` | plausible | source hash b72ffe870e09" in text
     assert "| `results/sensitivity/` | plausible |" in text and "learner b5c0e2af9fa3" in text
+
+
+def test_a_refusal_and_the_next_axis_are_said_plainly():
+    from famula_lib.experiments.learnability_map import _choice_lines
+
+    pts = [{"world": "a", "random": 5.0, "best": 8.0, "stage": 2}]
+    stored = {"chosen_world": None, "reason": "no eligible point gets the best setting above 2x", "final": False,
+              "stage2_pending": ["b"], "git_commit": "abc", "decided": "now", "points": pts,
+              "next_axis": {"variant": "replay100k", "chosen_world": "a", "reason": "closest",
+                            "points": [{"world": "a", "random": 5.0, "best": 30.0, "stage": 1}],
+                            "worlds_without_records": ["b"]}}
+    text = "\n".join(_choice_lines(stored))
+    assert "**The rule chose no world**" in text and "provisional: stage 2 is still to run at `b`" in text
+    assert "named deviation from the paper" in text and "would choose `a`, provisionally" in text
+    assert "no records yet at `b`" in text
+    stored = {**stored, "chosen_world": "a", "final": True, "next_axis": None}
+    assert "**Chosen world: `a`** (commit abc, now; final)" in "\n".join(_choice_lines(stored))

@@ -191,19 +191,31 @@ def stage2_goal_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
     return [MapTask(t.world, GOAL, "map_long") for t in stage2_tasks(summary)]
 
 
-def map_points(out: Path | None = None) -> list[MapPoint]:
-    """The rule's input from the records: stage 2 where it ran (and finished), else stage 1."""
+def map_points(out: Path | None = None, variant: str = "faithful") -> list[MapPoint]:
+    """The rule's input from the records: stage 2 where it ran (and finished), else stage 1. ``variant="replay100k"``
+    is the next axis (a replay of 100,000 instead of the paper's 1500): its points are the worlds that have a
+    stage-1 record of that variant."""
     from famula_lib.experiments.experiment import RecordError
 
     points = []
     for w, s in stage1_summary(out).items():
-        best, stage = s["best"], 1
+        if variant == "faithful":
+            best, stage = s["best"], 1
+        else:
+            try:
+                best, stage = float(train_reading(_records(MapTask(w, BEST, "map", variant), out).scores).mean()), 1
+            except RecordError:
+                continue
         try:
-            best, stage = float(train_reading(_records(MapTask(w, BEST, "map_long"), out).scores).mean()), 2
+            best, stage = float(train_reading(_records(MapTask(w, BEST, "map_long", variant), out).scores).mean()), 2
         except RecordError:
             pass
         points.append(MapPoint(w, s["random"], best, stage))
     return points
+
+
+NEXT_AXIS = "replay100k"
+"""Where the rule goes when it refuses with the paper's replay of 1500: the replay size (issue 8), a named deviation."""
 
 
 # --------------------------------------------------------------------------------------------------- running
@@ -282,15 +294,28 @@ def run_map(workers: int = 2, out: Path | None = None) -> str | None:
     return decide(out)
 
 
+def _apply(points: list[MapPoint]) -> tuple[str | None, str]:
+    try:
+        return choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"
+    except NoLearnableWorld as error:
+        return None, str(error)
+
+
 def decide(out: Path | None = None) -> str | None:
-    """Apply the rule to the records there are and write ``results/learnability/choice.json``."""
+    """Apply the rule to the records there are and write ``results/learnability/choice.json``: first with the
+    paper's replay of 1500; where it refuses, on the next axis (replay 100,000) over the points that have records of
+    it, named as a deviation. Returns the chosen world (None: none yet)."""
     root = out if out is not None else Path("results")
     summary = stage1_summary(out)
     points = map_points(out)
-    try:
-        chosen, reason = choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"
-    except NoLearnableWorld as error:
-        chosen, reason = None, str(error)
+    chosen, reason = _apply(points)
+    next_axis = None
+    if chosen is None:
+        axis_points = map_points(out, NEXT_AXIS)
+        axis_chosen, axis_reason = _apply(axis_points) if axis_points else (None, "no records of the next axis yet")
+        missing = [w for w in summary if w not in {p.world for p in axis_points}]
+        next_axis = {"variant": NEXT_AXIS, "chosen_world": axis_chosen, "reason": axis_reason,
+                     "points": [p.__dict__ for p in axis_points], "worlds_without_records": missing}
     from famula_lib.artifact.notebook import code_version
 
     final = stage2_complete(summary, out)
@@ -298,11 +323,11 @@ def decide(out: Path | None = None) -> str | None:
         "chosen_world": chosen, "reason": reason, "final": final,
         "stage2_at": [t.world for t in stage2_tasks(summary, keep=None) if _has(t, out)],
         "stage2_pending": [t.world for t in stage2_tasks(summary, keep=None) if not _has(t, out)],
-        "stage1": summary,
+        "next_axis": next_axis, "stage1": summary,
         "points": [p.__dict__ for p in points], "git_commit": code_version(),
         "rule": "famula_lib.experiments.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
     }, indent=1) + "\n")
-    return chosen
+    return chosen if chosen is not None else (next_axis or {}).get("chosen_world")
 
 
 def _has(task: MapTask, out: Path | None) -> bool:

@@ -170,8 +170,7 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
     ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete."""
     import json
 
-    from famula_lib.experiments.experiment import RESULTS_DIR, RecordError
-    from famula_lib.experiments.learnability import choose_world, map_points
+    from famula_lib.experiments.experiment import RESULTS_DIR
 
     root = out if out is not None else RESULTS_DIR
     lines = ["## The learnability map (notebook 08)", "",
@@ -193,18 +192,39 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
               "other row of Table I in that world is a prediction. If no eligible point gets the best setting above "
               "twice its random policy, the rule refuses and the replay size becomes the next axis."), ""]
     try:
-        points = map_points(out)
-        chosen = choose_world(points)
         stored = json.loads((root / "learnability" / "choice.json").read_text())
-        state = "final" if stored.get("final") else (
-            "provisional: stage 2 still to run at " + ", ".join(f"`{w}`" for w in stored.get("stage2_pending", [])))
-        lines += ["Applied: " + "; ".join(f"`{p.world}` random {p.random:.1f} %, best {p.best:.1f} % (stage "
-                                           f"{p.stage})" for p in points) + ".", "",
-                  (f"**Chosen world: `{chosen}`** (recorded when the map finished: `{stored['chosen_world']}`, commit "
-                  f"{stored['git_commit']}, {stored['decided']}; {state})."), ""]
-    except (RecordError, FileNotFoundError, KeyError) as error:
-        lines += [f"The map is not complete in the committed records ({error}); no world is chosen yet.", ""]
+    except FileNotFoundError:
+        lines += ["The map is not complete in the committed records; no world is chosen yet.", ""]
+        return "\n".join(lines)
+    lines += _choice_lines(stored)
     return "\n".join(lines)
+
+
+def _points_text(points: list[dict]) -> str:
+    return "; ".join(f"`{p['world']}` random {p['random']:.1f} %, best {p['best']:.1f} % (stage {p['stage']})"
+                     for p in points)
+
+
+def _choice_lines(stored: dict) -> list[str]:
+    """The rule's decision as recorded in ``choice.json``, in words."""
+    pending = stored.get("stage2_pending", [])
+    state = "final" if stored.get("final") else (
+        "provisional: stage 2 is still to run at " + ", ".join(f"`{w}`" for w in pending))
+    when = f"commit {stored['git_commit']}, {stored['decided']}"
+    lines = [f"Applied with the paper's replay of 1500: {_points_text(stored['points'])}.", ""]
+    if stored["chosen_world"]:
+        lines += [f"**Chosen world: `{stored['chosen_world']}`** ({when}; {state}).", ""]
+        return lines
+    lines += [f"**The rule chose no world** ({when}; {state}): {stored['reason']}.", ""]
+    axis = stored.get("next_axis") or {}
+    if axis:
+        missing = axis.get("worlds_without_records", [])
+        lines += [(f"**The next axis, a named deviation from the paper: a replay of 100,000 transitions** (the "
+                   f"paper's 1500 is one episode's worth). Stage 1 so far: {_points_text(axis['points']) or 'none'}"
+                   + (f"; no records yet at {', '.join(f'`{w}`' for w in missing)}" if missing else "") + ". "
+                   + (f"Under the same rule it would choose `{axis['chosen_world']}`, provisionally (stage 1 only)."
+                      if axis.get("chosen_world") else f"Under the same rule: {axis['reason']}.")), ""]
+    return lines
 
 
 def headline(out: Path | None = None) -> str:
@@ -227,16 +247,26 @@ def headline(out: Path | None = None) -> str:
             f"{avg['random']:.1f} % (train reading, 25 runs x 100 episodes; the paper: 38-59 %).")
     try:
         choice = json.loads((root / "learnability" / "choice.json").read_text())
-        points = {p["world"]: p for p in choice["points"]}
-        w = choice["chosen_world"]
-        if w:
-            text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
-                     f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
-                     f"{points[w]['random']:.1f} % (map seed 100).")
-        else:
-            text += f" The learnability map chose no world: {choice['reason']}"
-    except (FileNotFoundError, KeyError):
-        text += " The learnability map is not complete in this checkout."
+    except FileNotFoundError:
+        return text + " The learnability map is not complete in this checkout."
+    points = {p["world"]: p for p in choice["points"]}
+    w = choice["chosen_world"]
+    if w:
+        text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
+                 f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
+                 f"{points[w]['random']:.1f} % (map seed 100).")
+        return text
+    eligible = [p for p in points.values() if p["random"] < 20]
+    top = max(eligible, key=lambda p: p["best"] / max(p["random"], 1e-9))
+    text += (f" Along the fingertip's drive, the paper's literal learner (replay 1500, one update per step) beats the "
+             f"random policy, but nowhere by the factor of two the rule asks (at best `{top['world']}`: "
+             f"{top['best']:.1f} % against {top['random']:.1f} %, stage {top['stage']}), so the rule stated before "
+             f"Table I chose no world with the paper's replay.")
+    axis = choice.get("next_axis") or {}
+    if axis.get("chosen_world"):
+        ap = {p["world"]: p for p in axis["points"]}[axis["chosen_world"]]
+        text += (f" On the next axis, a replay of 100,000 (a deviation from the paper), it would choose "
+                 f"`{axis['chosen_world']}` ({ap['best']:.1f} % against {ap['random']:.1f} %; provisional).")
     return text
 
 
@@ -268,8 +298,15 @@ def reproducibility_summary(out: Path | None = None) -> str:
                 rec = load_records(get_setting(n, chosen), "full", out, world=chosen)
                 parts.append(f"{n} {train_reading(rec.scores).mean():.1f} %")
             table_i_state += " So far (train reading): " + ", ".join(parts) + "."
+    elif choice:
+        table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
+                         "but `plausible`; the rule's next axis, the replay size, is being mapped.")
     else:
         table_i_state = "No world has been chosen yet, so Table I has not been rerun anywhere but `plausible`."
+    refusal = ""
+    if choice and not chosen:
+        refusal = (" Along the fingertip's drive, the paper's literal learner beats the random policy but nowhere by a "
+                   "factor of two: " + choice.get("reason", "") + ".")
     lines = [
         "## Reproducibility summary", "",
         ("**Scope.** The claims of Section V (Table I and Figure 4: reward structure, exploration, regularisation) "
@@ -279,8 +316,9 @@ def reproducibility_summary(out: Path | None = None) -> str:
         ("**What reproduced, and where.** In `plausible`, the claims measured outside Table I (C2: ReLU units die "
          "more than ELU units; C3: plain DQN overestimates more than Double DQN), on networks that did not learn the "
          "task; Table I's claims there compare noise at the floor (their verdicts are below). " + table_i_state), "",
-        ("**What did not.** In `plausible`, nothing of Table I: no setting learns beyond chance. Which claims hold "
-         "in the chosen world is open until its Table I is complete."), "",
+        ("**What did not.** In `plausible`, nothing of Table I: no setting learns beyond chance." + refusal
+         + " Which claims of Table I hold in a world where the learner does learn is open until a world is chosen "
+         "and its Table I complete."), "",
         ("**What was easy.** The paper's model is fully specified where it matters to the learner: the network "
          "(Fig. 3), Double DQN (eq. 5), the replay size and batch, the exploration schedules; a batched "
          "implementation of 25 runs in lock-step agrees with a plain autograd one to float precision (tested)."), "",
