@@ -64,9 +64,16 @@ import json
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.experiment import RESULTS_DIR, RecordError, get_protocol
+from famula_lib.experiments.experiment import RESULTS_DIR, get_protocol
 from famula_lib.experiments.learnability import NoLearnableWorld, choose_world, map_points
-from famula_lib.experiments.learnability_map import _choice_lines, map_figure, map_findings, map_rows, map_table, world_checks
+from famula_lib.experiments.learnability_map import (
+    _choice_lines,
+    map_figure,
+    map_findings,
+    map_rows,
+    map_table,
+    world_checks,
+)
 from famula_lib.experiments.plots import figure_path
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
 
