@@ -78,9 +78,20 @@ def test_mismatched_and_corrupt_records_are_reported_with_their_path(tmp_path):
 
 
 def test_random_baseline_uses_the_learners_episodes_and_learns_nothing(tmp_path):
+    """Each random episode starts where the learners' episode (seed, run, episode) starts, with uniform actions from
+    the run's own stream: replayed here by hand through the public env."""
+    from famula_lib.learner.training import env_seed, run_seed
+    from famula_lib.world.env import ClockTableEnv
+
     rec = run_setting("random", "smoke", out=tmp_path, progress=False)
-    np.testing.assert_array_equal(rec.scores, rec.greedy_scores)
     assert rec.scores.shape == (2, 2) and np.all(np.isnan(rec.mean_loss))
+    env = ClockTableEnv(max_steps=100)
+    for r in range(2):
+        for e in range(2):
+            env.reset(seed=env_seed(0, r, e))
+            actions = np.random.default_rng([run_seed(0, r), e]).integers(6, size=100)
+            moving = [env.step(int(a))[4]["moving"] for a in actions]
+            assert rec.scores[r, e] == pytest.approx(100.0 * np.mean(moving))
 
 
 def test_command_line_trains_and_names_bad_input(tmp_path):
