@@ -146,9 +146,9 @@ if stored is not None:
 # %% [markdown]
 # ## Exercises (predict, then run)
 #
-# 1. **The ceiling.** The rule admits only worlds whose random policy scores below 20 %; `drive_100mN`'s scores 19.4 %.
-#    *Predict* which world the rule would choose with a ceiling of 15 %, then check:
-#    `choose_world(map_points(), ceiling=15.0)` in a new cell.
+# 1. **The ceiling.** The rule admits only worlds whose random policy scores below 20 %. *Predict* which world the
+#    next axis (replay 100,000) would choose with a ceiling of 13 %, then check in a new cell:
+#    `choose_world(map_points(variant="replay100k"), ceiling=13.0)`.
 # 2. **The update rate.** The map shows the best setting with one update every 4 steps (variant `tf4`) at 50 and
 #    75 mN beside the paper's one update per step. *Predict* whether the slower learner scores above or below the
 #    random policy there, then read the table's "1 update / 4 steps" column (or train it yourself on a short profile:
@@ -159,10 +159,11 @@ if stored is not None:
 #
 # <details><summary>Answers</summary>
 #
-# 1. `drive_75mN`: `drive_100mN` drops out, and of the rest 75 mN is closest to 59 %. A choice this close to the
-#    ceiling is fragile, which is why the notebook prints the random policy's score beside every point.
-# 2. At 50 mN it stays near the random policy (the first Table I's learner, one update every 4 steps, collapsed in
-#    the plausible world as well). Read the numbers in the table; they come from the records, not from this answer.
+# 1. `drive_75mN`'s random policy (13.7 %) is then above the ceiling, so the rule takes the eligible point closest to
+#    59 % among the slower drives. A choice this close to a ceiling is fragile, which is why the notebook prints the
+#    random policy's score beside every point.
+# 2. Below it at both points: with one update every 4 steps the annealed policy collapses (the first Table I's
+#    learner did the same in `plausible`). Compare the table's "1 update / 4 steps" column with its "random" column.
 # 3. About 0.2. With a replay of only the last 1500 steps, one episode's worth, the network is refitted to the states
 #    the current episode visits. The greedy episode, played after training with learning off, keeps none of that
 #    adaptation, and a deterministic policy that stalls at a wall scores less than random motion does.
