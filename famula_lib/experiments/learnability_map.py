@@ -299,8 +299,13 @@ def reproducibility_summary(out: Path | None = None) -> str:
                 parts.append(f"{n} {train_reading(rec.scores).mean():.1f} %")
             table_i_state += " So far (train reading): " + ", ".join(parts) + "."
     elif choice:
+        axis = choice.get("next_axis") or {}
         table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
-                         "but `plausible`; the rule's next axis, the replay size, is being mapped.")
+                         "but `plausible`.")
+        if axis.get("chosen_world"):
+            table_i_state += (f" On the rule's next axis, a replay of 100,000 (a named deviation), it would choose "
+                              f"`{axis['chosen_world']}` from stage-1 records; once stage 2 confirms it, Table I "
+                              "runs there with that replay.")
     else:
         table_i_state = "No world has been chosen yet, so Table I has not been rerun anywhere but `plausible`."
     refusal = ""
