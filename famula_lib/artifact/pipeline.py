@@ -81,9 +81,14 @@ def _local_kernel_manager():
         def __init__(self, **kwargs):
             kwargs.setdefault("transport", "ipc")
             super().__init__(**kwargs)
-            folder = Path(os.environ.get("JUPYTER_RUNTIME_DIR", BUILD_DIR / "jupyter-runtime"))
+            folder = Path(os.environ.get("JUPYTER_RUNTIME_DIR", BUILD_DIR / "jupyter-runtime")).resolve()
+            name = f"kernel-{os.getpid()}-{id(self) % 10**6}"
+            if len(str(folder / name)) > 90:  # a Unix socket's path must stay short (~107 bytes with its suffix)
+                import tempfile
+
+                folder = Path(tempfile.gettempdir()) / "famula-kernels"
             folder.mkdir(parents=True, exist_ok=True)
-            self.ip = str(folder / f"kernel-{os.getpid()}-{id(self)}")
+            self.ip = str(folder / name)
 
     return LocalKernelManager
 
