@@ -74,7 +74,8 @@ def test_two_chunks_equal_one_chunk_and_the_ordinary_record(tmp_path, reference,
         assert not (two / "res" / "smoke" / name / "chunks").exists()
     log = (two / "sweep.log").read_text()
     assert log.count(" done plausible/smoke/") == 4 and "merged plausible/smoke/goal" in log
-    assert not list((two / "ck").rglob("*.pt"))
+    kept = sorted(p.name for p in (two / "ck").rglob("*.pt"))  # only the finished learning chunks' final networks
+    assert kept == ["goal__runs_000-000.final.pt", "goal__runs_001-001.final.pt"]
 
 
 def test_finished_chunks_are_skipped_and_finished_settings_loaded(tmp_path, reference):

@@ -86,6 +86,12 @@ class Task:
         seed = f"__seed{self.seed}" if self.seed else ""
         return folder / "chunks" / f"{self.resolve().name}{seed}__{self.chunk}.pt"
 
+    def final_checkpoint(self) -> Path:
+        """Where a finished chunk's last checkpoint is kept (the trained networks, for
+        :mod:`famula_lib.experiments.trained_agent`); not a record, never read by a resumed sweep."""
+        ckpt = self.checkpoint()
+        return ckpt.with_name(ckpt.stem + ".final.pt")
+
 
 def _path(p: str | Path | None) -> Path | None:
     return None if p is None else Path(p)
@@ -249,8 +255,8 @@ def run_task(task: Task) -> dict:
                                    "wall_seconds_this_session": wall, "git_commit": git_commit(),
                                    "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
     ckpt = task.checkpoint()
-    if ckpt.exists():
-        ckpt.unlink()  # the chunk's records supersede its checkpoint
+    if ckpt.exists():  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
+        ckpt.replace(task.final_checkpoint())
     return {**info, "skipped": False, "seconds": wall, "resumed_from_episode": resumed}
 
 

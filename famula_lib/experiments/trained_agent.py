@@ -1,0 +1,205 @@
+"""A trained agent, shown: the networks a sweep kept, exported for two runs, played greedily as an animated GIF.
+
+A sweep (:mod:`famula_lib.experiments.sweep_tasks`) keeps each finished chunk's last checkpoint beside its
+checkpoints (``<chunk>.final.pt`` in ``build/``, not committed). :func:`export_agents` picks, by the committed records,
+the **best** and the **median** run of a setting (mean training score of the last ``last`` episodes) and writes just
+their online networks, with the running normalisation statistics, to ``<setting folder>/agents.pt`` (about 0.3 MB,
+committed). :func:`save_agent_gif` plays one of them greedily (eq. 9: ``argmax_a Q(s, a)``, no exploration, no
+learning) for an episode and writes the frames, with the time and the running score drawn on them.
+
+    python -m famula_lib.experiments.trained_agent export --world drive_50mN --profile full --setting goal_tutoring_penalty
+    python -m famula_lib.experiments.trained_agent gif --world drive_50mN --profile full --setting goal_tutoring_penalty
+"""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "greedy_episode", "pick_runs", "save_agent_gif"]
+
+ROLES = ("best", "median")
+CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "build" / "checkpoints"
+
+
+def pick_runs(scores: np.ndarray, last: int = 10) -> dict[str, int]:
+    """Row indices of the best run and of the median run (the lower median for an even count) by the mean of each
+    run's last ``last`` episode scores. ``scores``: (runs, episodes)."""
+    scores = np.asarray(scores, dtype=float)
+    if scores.ndim != 2 or scores.shape[0] < 1 or scores.shape[1] < 1:
+        raise ValueError(f"scores must have shape (runs >= 1, episodes >= 1), got {scores.shape}")
+    if not 1 <= last <= scores.shape[1]:
+        raise ValueError(f"last must lie in 1..{scores.shape[1]}, got {last}")
+    final = scores[:, -last:].mean(axis=1)
+    order = np.argsort(final, kind="stable")
+    return {"best": int(order[-1]), "median": int(order[(len(order) - 1) // 2])}
+
+
+def agents_path(setting: str, profile: str, world: str, out: Path | None = None) -> Path:
+    from famula_lib.experiments.records import setting_dir
+    from famula_lib.experiments.settings import get_setting
+
+    return setting_dir(get_setting(setting, world), profile, out, world) / "agents.pt"
+
+
+def _final_checkpoints(setting: str, profile: str, world: str, seed: int, checkpoint_dir: Path | None) -> list[Path]:
+    root = checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR
+    folder = root / profile if world == "plausible" else root / profile / world
+    suffix = f"__seed{seed}" if seed else ""
+    return sorted((folder / "chunks").glob(f"{setting}{suffix}__runs_*.final.pt"))
+
+
+def export_agents(setting: str, profile: str, world: str, seed: int = 0, last: int = 10,
+                  checkpoint_dir: Path | None = None, out: Path | None = None) -> Path:
+    """Write the best and the median run's trained networks of a finished setting to its ``agents.pt``. The runs are
+    picked from the committed records; the networks come from the sweep's kept final checkpoints, whose identity
+    (fingerprint, world, protocol, seed) must be the records'. Returns the path written."""
+    import torch
+
+    from famula_lib.experiments.records import RecordError, load_records
+
+    records = load_records(setting, profile, out, seed=seed, world=world)
+    picks = pick_runs(records.scores, last)
+    run_ids = list(range(records.scores.shape[0]))
+    found: dict[int, dict] = {}
+    config = None
+    for path in _final_checkpoints(setting, profile, world, seed, checkpoint_dir):
+        state = torch.load(path, weights_only=False)
+        ident = state["identity"]
+        for key in ("fingerprint", "world", "seed", "runs", "episodes", "steps_per_episode"):
+            if key in ident and key in records.meta and ident[key] != records.meta[key]:
+                raise RecordError(f"{path} was written for {key} = {ident[key]!r}, the records say {records.meta[key]!r}")
+        agent = state["trainer"]["agent"]
+        config = agent["config"]
+        online = agent["online"]
+        for i, run in enumerate(state["trainer"]["run_ids"]):
+            found[int(run)] = {k: (v[i].clone() if v.dim() else v.clone()) for k, v in online.items()}
+        obs_dim, n_actions = int(agent["obs_dim"]), int(agent["n_actions"])
+    missing = [run_ids[r] for r in picks.values() if run_ids[r] not in found]
+    if missing:
+        raise RecordError(f"no kept final checkpoint holds run(s) {missing} of {setting!r} ({world}, {profile}): "
+                          f"train it with `python -m famula_lib sweep` (which keeps them) and export again")
+    final = records.scores[:, -last:].mean(axis=1)
+    payload = {
+        "setting": setting, "profile": profile, "world": world, "seed": seed,
+        "fingerprint": records.meta.get("fingerprint"), "git_commit": records.meta.get("git_commit"),
+        "config": config, "obs_dim": obs_dim, "n_actions": n_actions, "last": last,
+        "runs": {role: {"run": run_ids[r], "train_score_last": float(final[r]),
+                        "greedy_score_last": (float(records.greedy_scores[r, -last:].mean())
+                                              if getattr(records, "greedy_scores", None) is not None else None),
+                        "online": found[run_ids[r]]}
+                 for role, r in picks.items()},
+    }
+    path = agents_path(setting, profile, world, out)
+    tmp = path.with_suffix(".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)
+    return path
+
+
+@dataclass
+class TrainedAgent:
+    """One run's trained online network (Fig. 3), acting greedily with its running normalisation statistics."""
+
+    setting: str
+    world: str
+    role: str
+    run: int
+    train_score_last: float
+    greedy_score_last: float | None
+    network: object  # a StackedQNetwork of one net
+
+    @classmethod
+    def load(cls, path: Path, role: str = "best") -> TrainedAgent:
+        import torch
+
+        from famula_lib.learner.network import StackedQNetwork
+
+        if role not in ROLES:
+            raise ValueError(f"role must be one of {', '.join(ROLES)}, got {role!r}")
+        payload = torch.load(Path(path), weights_only=False)
+        c, entry = payload["config"], payload["runs"][role]
+        net = StackedQNetwork(1, payload["obs_dim"], n_actions=payload["n_actions"], hidden=c["hidden"],
+                              layers=c["layers"], activation=c["activation"], bn_eps=c["bn_eps"],
+                              bn_momentum=c["bn_momentum"])
+        net.load_state_dict({k: (v[None] if v.dim() else v) for k, v in entry["online"].items()})
+        net.eval()
+        return cls(payload["setting"], payload["world"], role, entry["run"], entry["train_score_last"],
+                   entry["greedy_score_last"], net)
+
+    def act(self, obs: np.ndarray) -> int:
+        """The greedy action for one observation ``(obs_dim,)``."""
+        import torch
+
+        with torch.no_grad():
+            q = self.network(torch.as_tensor(np.asarray(obs, dtype=np.float32))[None, None, :], mode="running")
+        return int(q[0, 0].argmax())
+
+
+def greedy_episode(agent: TrainedAgent, steps: int = 1500, seed: int = 0, every: int = 5,
+                   size: int = 240) -> tuple[list, float]:
+    """Play ``agent`` greedily for ``steps`` steps in its world from ``reset(seed=seed)``. Returns the frames (every
+    ``every``-th step, ``size`` x ``size`` pixels, the time and the running score written on each) and the episode's
+    score (% of steps with a hand moving, as in training)."""
+    from PIL import Image, ImageDraw
+
+    from famula_lib.experiments.settings import get_setting
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.world.env import ClockTableEnv
+    from famula_lib.world.render import render_scene
+
+    setting = get_setting(agent.setting, agent.world)
+    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, params=get_world(agent.world).params,
+                        max_steps=steps)
+    obs, _ = env.reset(seed=seed)
+    moving, frames = 0, []
+    for t in range(1, steps + 1):
+        obs, _, _, _, info = env.step(agent.act(obs))
+        moving += bool(info["moving"])
+        if t % every == 0 or t == 1:
+            img = Image.fromarray(render_scene(env.world, env.world.scan(env.n_rays))).resize((size, size))
+            draw = ImageDraw.Draw(img)
+            draw.rectangle((0, 0, size, 16), fill=(255, 255, 255))
+            draw.text((4, 3), f"{agent.role} run {agent.run}  t = {t * env.params.step_duration:5.1f} s  "
+                              f"score {100 * moving / t:4.1f} %", fill=(0, 0, 0))
+            frames.append(img)
+    return frames, 100.0 * moving / steps
+
+
+def save_agent_gif(agent: TrainedAgent, path: Path, steps: int = 1500, seed: int = 0, every: int = 5,
+                   frame_ms: int = 100) -> tuple[Path, float]:
+    """:func:`greedy_episode` as an animated GIF (``frame_ms`` per frame). Returns the path and the episode score."""
+    frames, score = greedy_episode(agent, steps, seed, every)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
+    return path, score
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.trained_agent", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=("export", "gif"))
+    parser.add_argument("--world", default="drive_50mN")
+    parser.add_argument("--profile", default="full")
+    parser.add_argument("--setting", default="goal_tutoring_penalty")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--checkpoint-dir", type=Path, default=None)
+    args = parser.parse_args(argv)
+    if args.command == "export":
+        print(export_agents(args.setting, args.profile, args.world, args.seed, checkpoint_dir=args.checkpoint_dir))
+        return 0
+    from famula_lib.experiments.plots import figure_path
+
+    for role in ROLES:
+        agent = TrainedAgent.load(agents_path(args.setting, args.profile, args.world), role)
+        path, score = save_agent_gif(agent, figure_path(f"trained_{role}_{args.world}.gif", args.profile))
+        print(f"{path}: {role} run {agent.run}, greedy episode score {score:.1f} %")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

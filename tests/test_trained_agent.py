@@ -1,0 +1,67 @@
+"""The trained agent shown (famula_lib/experiments/trained_agent.py): a sweep keeps each learning chunk's final
+networks; the best and the median run by the records are exported, reload to the same greedy actions, and play an
+episode into a GIF with the expected frames. Profile smoke (2 runs x 2 episodes x 100 steps)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from famula_lib.experiments import sweep
+from famula_lib.experiments.records import RecordError, load_records
+from famula_lib.experiments.trained_agent import (TrainedAgent, agents_path, export_agents, greedy_episode,
+                                                  pick_runs, save_agent_gif)
+
+
+def test_pick_runs_by_the_last_episodes():
+    scores = np.array([[50.0, 1.0, 1.0], [0.0, 9.0, 9.0], [0.0, 5.0, 4.0], [0.0, 2.0, 3.0]])
+    assert pick_runs(scores, last=2) == {"best": 1, "median": 3}  # means 1, 9, 4.5, 2.5: lower median is 2.5
+    assert pick_runs(scores, last=3)["best"] == 0
+    with pytest.raises(ValueError, match="last must lie"):
+        pick_runs(scores, last=4)
+    with pytest.raises(ValueError, match="shape"):
+        pick_runs(np.zeros(3))
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("agents")
+    tasks = sweep.plan_sweep("smoke", ["goal"], chunk_runs=1, out=tmp / "res", checkpoint_dir=tmp / "ck")
+    assert sweep.run_sweep(tasks, log=tmp / "sweep.log", progress=False).ok
+    return tmp
+
+
+def test_export_reload_and_play(swept, tmp_path):
+    path = export_agents("goal", "smoke", "plausible", checkpoint_dir=swept / "ck", out=swept / "res", last=1)
+    assert path == agents_path("goal", "smoke", "plausible", swept / "res") and path.exists()
+    records = load_records("goal", "smoke", out=swept / "res")
+    picks = pick_runs(records.scores, last=1)
+    best = TrainedAgent.load(path, "best")
+    assert best.run == picks["best"] and best.train_score_last == pytest.approx(records.scores[picks["best"], -1])
+    # the exported network is run r's online network of the kept checkpoint: the same Q-values on any state
+    state = torch.load(swept / "ck" / "smoke" / "chunks" / f"goal__runs_{best.run:03d}-{best.run:03d}.final.pt",
+                       weights_only=False)
+    from famula_lib.learner.network import StackedQNetwork
+
+    c = state["trainer"]["agent"]["config"]
+    d = best.network.obs_dim
+    ref = StackedQNetwork(1, d, hidden=c["hidden"], layers=c["layers"], activation=c["activation"])
+    ref.load_state_dict(state["trainer"]["agent"]["online"])
+    x = torch.randn(1, 7, d)
+    with torch.no_grad():
+        np.testing.assert_array_equal(best.network(x, mode="running").numpy(), ref(x, mode="running").numpy())
+    frames, score = greedy_episode(best, steps=20, every=5, seed=3)
+    assert len(frames) == 5 and frames[0].size == (240, 240) and 0.0 <= score <= 100.0
+    assert greedy_episode(best, steps=20, every=5, seed=3)[1] == score  # deterministic
+    gif, _ = save_agent_gif(best, tmp_path / "agent.gif", steps=20, every=5)
+    with Image.open(gif) as im:
+        assert im.n_frames == 5
+    with pytest.raises(ValueError, match="role"):
+        TrainedAgent.load(path, "worst")
+
+
+def test_export_needs_the_kept_networks(swept, tmp_path):
+    with pytest.raises(RecordError, match="no kept final checkpoint"):
+        export_agents("goal", "smoke", "plausible", checkpoint_dir=tmp_path / "empty", out=swept / "res", last=1)
