@@ -46,7 +46,7 @@ export JUPYTER_RUNTIME_DIR := $(CURDIR)/$(BUILD)/jupyter-runtime
 # in the user's home.
 LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
 
-.PHONY: help setup lock lock-without-torch reproduce sweep test lab bench clean lint
+.PHONY: help setup lock lock-without-torch reproduce sweep test lab bench clean lint site site-browser-check
 
 help:
 	@echo "make setup       .venv from $(LOCK) (re-run when the lock changes)"
@@ -55,6 +55,8 @@ help:
 	@echo "make sweep       train every setting as tasks (BACKEND=local|dask, WORKERS=$(WORKERS), CHUNK_RUNS=runs per task)"
 	@echo "make test        pytest tests/, then nbval over every notebook with PROFILE=$(TEST_PROFILE)"
 	@echo "make lab         JupyterLab on notebooks/"
+	@echo "make site        the executed notebooks, README and paper_results as an offline website in build/site/"
+	@echo "make site-browser-check   open build/site in headless Chromium (system package) and check figures, math"
 	@echo "make bench       run bench/*.py"
 	@echo "make lint        ruff check"
 	@echo "make lock        recompile $(LOCK) from requirements.in (uv)"
@@ -127,6 +129,14 @@ lab: setup
 	@JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupytext-config set-default-viewer python > /dev/null
 	JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupyter lab --allow-root --no-browser --ip=127.0.0.1 \
 	  --LabApp.news_url=None --LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate notebooks/
+
+# The offline site: renders the committed executed notebooks (nothing is executed), README.md and paper_results.md
+# with Sphinx + myst-nb, MathJax from a local copy; then checks every page, image and internal link.
+site: setup
+	$(PY) -m famula_lib.artifact.site build --out $(BUILD)/site
+
+site-browser-check: site
+	$(PY) bench/check_site_browser.py --site $(BUILD)/site
 
 bench: setup
 	@if ! compgen -G "bench/*.py" > /dev/null; then echo "no bench/*.py"; exit 0; fi; \
