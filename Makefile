@@ -120,8 +120,8 @@ test: setup
 	$(PY) -m pytest -p no:cacheprovider tests/
 	$(PY) -m famula_lib.artifact.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
 	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \
-	  echo "$(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env $(BUILD)/nbval"; \
-	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env $(BUILD)/nbval; \
+	  echo "$(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval"; \
+	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
 	else echo "no notebooks/NN_*.py yet: nbval skipped"; fi
 
 lab: setup

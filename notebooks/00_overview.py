@@ -66,6 +66,7 @@ from famula_lib.artifact.notebook import check_parameters
 params = check_parameters(globals(), profile=str)  # stops on an unknown or ill-typed parameter
 
 # %%
+# NBVAL_CHECK_OUTPUT
 from famula_lib.experiments.experiment import PROFILES
 
 for name, protocol in PROFILES.items():
@@ -77,6 +78,7 @@ for name, protocol in PROFILES.items():
 # ## The headline, computed from the committed records
 
 # %%
+# NBVAL_CHECK_OUTPUT
 from famula_lib.experiments.learnability_map import headline
 
 print(headline())

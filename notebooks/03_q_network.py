@@ -111,6 +111,7 @@ print(f"{'total':22s}{'':8s}{'':9s}  {'':30s}{parameter_count(10):11,d}")
 # and after 221 updates finds the same actions, weights and Q-values to float precision.
 
 # %%
+# NBVAL_CHECK_OUTPUT
 import inspect
 
 from famula_lib.learner.reference import ReferenceDQN

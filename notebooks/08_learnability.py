@@ -120,6 +120,7 @@ plt.show()
 # ## The rule, applied
 
 # %%
+# NBVAL_CHECK_OUTPUT
 try:
     stored = json.loads((RESULTS_DIR / "learnability" / "choice.json").read_text())
 except FileNotFoundError:

@@ -246,3 +246,65 @@ def test_relative_links_resolve_from_the_executed_copy(tmp_path):
     assert deeper.cells[0].source == "[r](../../../paper_results.md)"
     same = nbformat.v4.new_notebook(cells=[nbformat.v4.new_markdown_cell("[r](../paper_results.md)")])
     assert pipeline.relink_markdown(same, nbs, nbs) == 0
+
+
+CHECKED = SOURCE + textwrap.dedent(
+    """\
+
+    # %%
+    # NBVAL_CHECK_OUTPUT
+    print(sum(range(10)))
+    """
+)
+
+
+def _executed_copy(notebooks, tmp_path, printed: str, source: str = "print(sum(range(10)))"):
+    """A committed executed copy of 01_first whose checked cell printed ``printed`` (made before the mark existed)."""
+    executed = notebooks / "executed"
+    executed.mkdir(exist_ok=True)
+    nb = pipeline.read_source(notebooks / "01_first.py")
+    cell = nb.cells[-1]
+    cell.source = source
+    cell.execution_count = 7
+    cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text=printed)]
+    nbformat.write(nb, str(executed / "01_first.ipynb"))
+
+
+def test_nbval_prepare_takes_the_checked_cells_outputs_from_the_executed_copy(notebooks, tmp_path):
+    (notebooks / "01_first.py").write_text(CHECKED)
+    _executed_copy(notebooks, tmp_path, "45\n")
+    paths = pipeline.nbval_prepare("smoke", notebooks_dir=notebooks, out_dir=tmp_path / "nbval", only=["01"])
+    nb = nbformat.read(str(paths[0]), as_version=4)
+    checked = nb.cells[-1]
+    assert checked.outputs[0]["text"] == "45\n" and checked.execution_count == 7
+    assert all(not c.get("outputs") for c in nb.cells[:-1] if c.cell_type == "code")  # unmarked cells: no reference
+
+
+def test_a_checked_cell_missing_from_the_executed_copy_is_refused(notebooks, tmp_path, capsys):
+    (notebooks / "01_first.py").write_text(CHECKED)
+    with pytest.raises(pipeline.StaleExecutedCopy, match="no executed copy"):
+        pipeline.nbval_prepare("smoke", notebooks_dir=notebooks, out_dir=tmp_path / "nbval", only=["01"])
+    _executed_copy(notebooks, tmp_path, "45\n", source="print(sum(range(11)))")  # the code changed since
+    with pytest.raises(pipeline.StaleExecutedCopy, match="committed reading is stale"):
+        pipeline.nbval_prepare("smoke", notebooks_dir=notebooks, out_dir=tmp_path / "nbval", only=["01"])
+    assert pipeline.main(["nbval-prepare", "--notebooks-dir", str(notebooks), "--out-dir", str(tmp_path / "nb2"),
+                          "--only", "01"]) == 2
+    assert "stale" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("printed, passes", [("45\n", True), ("46\n", False)])
+def test_nbval_compares_the_checked_cell(notebooks, tmp_path, printed, passes):
+    """End to end: nbval (as `make test` runs it) passes when today's code prints the committed output again and
+    fails when it does not."""
+    import subprocess
+
+    (notebooks / "01_first.py").write_text(CHECKED)
+    _executed_copy(notebooks, tmp_path, printed)
+    paths = pipeline.nbval_prepare("smoke", notebooks_dir=notebooks, out_dir=tmp_path / "nbval", only=["01"])
+    cfg = pipeline.REPO_ROOT / "tests" / "nbval_sanitize.cfg"
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax",
+                           "--nbval-current-env", "--nbval-sanitize-with", str(cfg), str(paths[0])],
+                          capture_output=True, text=True, cwd=tmp_path)
+    assert (proc.returncode == 0) == passes, proc.stdout[-2000:]
+    if not passes:
+        assert "Cell outputs differ" in proc.stdout

@@ -17,7 +17,12 @@ The notebooks' sources are jupytext percent scripts, `notebooks/NN_name.py`, rea
   its executed copy beside this one and is kept.
 
 `nbval-prepare` writes the notebooks for nbval to build/nbval/ with a parameter literal (the profile) replaced in their
-parameters cell, since nbval itself cannot inject parameters.
+parameters cell, since nbval itself cannot inject parameters. A code cell that starts with the line
+`# NBVAL_CHECK_OUTPUT` (its output depends on neither the profile nor the clock: a table computed from committed
+records, a source listing) gets the outputs of the same cell in the committed executed notebook
+(`notebooks/executed/NN_name.ipynb`; the mark line itself is not compared), and nbval (run with `--nbval-lax`, which compares just those cells) checks that
+today's code prints exactly that again; `tests/nbval_sanitize.cfg` lists what may legitimately differ. A marked cell
+with no identical source in the executed copy is an error: the committed reading is stale (`make reproduce ONLY=NN`).
 
     python -m famula_lib.artifact.pipeline run --profile quick [--only 01 --only 03] [-p seed 3]
     python -m famula_lib.artifact.pipeline params [--only 01]
@@ -274,6 +279,41 @@ def run(
 
 # ---------------------------------------------------------------------------------------------------------------------
 # nbval
+CHECK_OUTPUT_MARK = "# NBVAL_CHECK_OUTPUT"
+
+
+class StaleExecutedCopy(RuntimeError):
+    """A cell marked for output checking differs from (or is missing in) the committed executed notebook."""
+
+
+def inject_reference_outputs(nb, executed_path: Path, notebook: str) -> int:
+    """Copy, into every code cell of ``nb`` marked with ``# NBVAL_CHECK_OUTPUT``, the outputs of the code cell with
+    the identical source in the committed executed notebook ``executed_path``. Returns how many cells were marked."""
+    import nbformat
+
+    marked = [c for c in nb.cells if c.cell_type == "code" and c.source.lstrip().startswith(CHECK_OUTPUT_MARK)]
+    if not marked:
+        return 0
+    if not executed_path.exists():
+        raise StaleExecutedCopy(f"{notebook}: {len(marked)} cell(s) are marked {CHECK_OUTPUT_MARK} but there is no "
+                                f"executed copy {_relative(executed_path)}: run `make reproduce ONLY={notebook[:2]}`")
+    def unmarked(source: str) -> str:  # the mark itself may be absent from an executed copy made before it was added
+        return "\n".join(line for line in source.strip().splitlines() if line.strip() != CHECK_OUTPUT_MARK).strip()
+
+    executed = {unmarked(c.source): c for c in nbformat.read(str(executed_path), as_version=4).cells
+                if c.cell_type == "code"}
+    for cell in marked:
+        ref = executed.get(unmarked(cell.source))
+        if ref is None:
+            first = cell.source.strip().splitlines()[1:2] or [""]
+            raise StaleExecutedCopy(f"{notebook}: the cell marked {CHECK_OUTPUT_MARK} that begins {first[0]!r} has no "
+                                    f"identical cell in {_relative(executed_path)}: the committed reading is stale; "
+                                    f"run `make reproduce ONLY={notebook[:2]}`")
+        cell.execution_count = ref.execution_count or 1  # nbval treats a cell without a count as never run
+        cell.outputs = [o for o in ref.outputs if o.get("output_type") != "display_data"
+                        or "text/markdown" in o.get("data", {}) or "text/plain" in o.get("data", {})]
+    return len(marked)
+
 
 
 def nbval_prepare(
@@ -282,8 +322,11 @@ def nbval_prepare(
     notebooks_dir: Path = NOTEBOOKS_DIR,
     out_dir: Path = BUILD_DIR / "nbval",
     only: Sequence[str] | None = None,
+    executed_dir: Path | None = None,
 ) -> list[Path]:
-    """Write `out_dir/NN_name.ipynb` for every notebook, with the given parameter literals set; return the paths.
+    """Write `out_dir/NN_name.ipynb` for every notebook, with the given parameter literals set and the reference
+    outputs of its ``# NBVAL_CHECK_OUTPUT`` cells taken from `executed_dir` (default `notebooks/executed/` beside
+    `notebooks_dir`); return the paths.
 
     Stale .ipynb files in `out_dir` are removed first, so nbval runs exactly the current notebooks.
     """
@@ -301,6 +344,8 @@ def nbval_prepare(
         nb = read_source(src)
         for name, value in given.items():
             set_parameter_literal(nb, name, value, notebook=src.name)
+        executed = (executed_dir if executed_dir is not None else Path(notebooks_dir) / "executed") / f"{src.stem}.ipynb"
+        inject_reference_outputs(nb, executed, src.name)
         notebooks.append((src, nb))
     if out_dir.exists():
         for stale in out_dir.glob("*.ipynb"):
@@ -381,7 +426,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 declared = declared_parameters(ipynb)
                 shown = ", ".join(f"{d.name}: {d.type_name or 'any'} = {d.default}" for d in declared.values())
                 print(f"{src.stem}: {shown or '(no parameters)'}")
-    except (ParameterError, NotebookError) as error:
+    except (ParameterError, NotebookError, StaleExecutedCopy) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     return 0
