@@ -1,0 +1,46 @@
+"""The SB3 row's adapter (famula_lib/experiments/sb3_baseline.py): the paper's values reach SB3's DQN options, a
+few hundred steps train through the public Gymnasium env and record both readings, the same seed gives the same
+scores, and a finished run is kept, not rerun."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch.nn as nn
+
+from famula_lib.experiments.sb3_baseline import load_sb3_records, run_sb3, sb3_options, train_sb3_run
+from famula_lib.experiments.settings import PAPER_SETTINGS
+
+
+def test_the_paper_values_reach_sb3():
+    c = PAPER_SETTINGS["epsilon_greedy"].config()
+    o = sb3_options(episodes=100)
+    assert (o["buffer_size"], o["batch_size"], o["train_freq"], o["gradient_steps"]) == (1500, 32, 1, 1)
+    assert o["target_update_interval"] == c.tau and o["gamma"] == c.gamma and o["learning_rate"] == c.learning_rate
+    assert (o["exploration_initial_eps"], o["exploration_final_eps"]) == (1.0, 0.01)
+    assert o["exploration_fraction"] == pytest.approx(0.1)  # 10 of 100 episodes
+    assert o["policy_kwargs"] == {"net_arch": [96] * 5, "activation_fn": nn.ELU}
+    assert sb3_options(episodes=40)["exploration_fraction"] == pytest.approx(0.25)
+
+
+def test_a_short_run_records_both_readings_deterministically():
+    a = train_sb3_run("drive_50mN", 0, episodes=2, steps_per_episode=150, greedy_last=1)
+    assert a["scores"].shape == (2,) and a["greedy"].shape == (1,) and a["steps"] == 300
+    assert ((0 <= a["scores"]) & (a["scores"] <= 100)).all() and 0 <= a["greedy"][0] <= 100
+    b = train_sb3_run("drive_50mN", 0, episodes=2, steps_per_episode=150, greedy_last=1)
+    np.testing.assert_array_equal(a["scores"], b["scores"])
+    np.testing.assert_array_equal(a["greedy"], b["greedy"])
+
+
+def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
+    folder = run_sb3("drive_50mN", runs=2, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path,
+                     progress=False)
+    arrays, meta = load_sb3_records("drive_50mN", tmp_path)
+    assert arrays["scores"].shape == (2, 1) and arrays["greedy"].shape == (2, 1) and meta["complete"]
+    assert capsys.readouterr().out.count("sb3 run") == 2
+    stamp = (folder / "run_00.npz").stat().st_mtime_ns
+    run_sb3("drive_50mN", runs=2, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
+    assert (folder / "run_00.npz").stat().st_mtime_ns == stamp and "sb3 run" not in capsys.readouterr().out
+    with pytest.raises(RuntimeError, match="another protocol"):
+        run_sb3("drive_50mN", runs=2, episodes=2, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
+    assert load_sb3_records("drive_50mN", tmp_path / "none") is None
