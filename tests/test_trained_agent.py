@@ -65,3 +65,25 @@ def test_export_reload_and_play(swept, tmp_path):
 def test_export_needs_the_kept_networks(swept, tmp_path):
     with pytest.raises(RecordError, match="no kept final checkpoint"):
         export_agents("goal", "smoke", "plausible", checkpoint_dir=tmp_path / "empty", out=swept / "res", last=1)
+
+
+def test_score_reading_modes_from_the_same_starts(swept):
+    """Item 7's four modes, from the kept final networks: (a) "as in training" is exactly the next training episode
+    (a resumed trainer run on gives the same scores), and the frozen modes do not depend on the learning ones."""
+    from famula_lib.experiments.score_reading import MODES, play_modes, reading_path, run_score_reading
+    from famula_lib.experiments.score_reading import _trainer_from
+    from famula_lib.experiments.settings import get_protocol, get_setting
+
+    ckpts = sorted((swept / "ck" / "smoke" / "chunks").glob("goal__runs_*.final.pt"))
+    scores = play_modes(ckpts, "goal", "plausible", "smoke")
+    assert set(scores) == set(MODES) and all(v.shape == (2,) for v in scores.values())
+    resumed = _trainer_from(ckpts[0], get_setting("goal"), "plausible", get_protocol("smoke"), compile=False)
+    assert resumed.run_episode().scores[0] == scores["a"][0]
+    again = play_modes(ckpts[:1], "goal", "plausible", "smoke", modes=("c", "d"))
+    assert again["c"][0] == scores["c"][0] and again["d"][0] == scores["d"][0]
+    path = run_score_reading("goal", "smoke", "plausible", checkpoint_dir=swept / "ck", out=swept / "res")
+    assert path == reading_path("goal", "smoke", "plausible", swept / "res")
+    import json
+
+    data = json.loads(path.read_text())
+    assert data["scores"] == {m: v.tolist() for m, v in scores.items()} and len(data["train_last10"]) == 2

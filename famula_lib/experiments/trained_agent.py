@@ -88,8 +88,8 @@ def export_agents(setting: str, profile: str, world: str, seed: int = 0, last: i
         "fingerprint": records.meta.get("fingerprint"), "git_commit": records.meta.get("git_commit"),
         "config": config, "obs_dim": obs_dim, "n_actions": n_actions, "last": last,
         "runs": {role: {"run": run_ids[r], "train_score_last": float(final[r]),
-                        "greedy_score_last": (float(records.greedy_scores[r, -last:].mean())
-                                              if getattr(records, "greedy_scores", None) is not None else None),
+                        "greedy_score_last": (float(records.arrays["greedy_scores"][r, -last:].mean())
+                                              if "greedy_scores" in records.arrays else None),
                         "online": found[run_ids[r]]}
                  for role, r in picks.items()},
     }

@@ -1,0 +1,143 @@
+"""What the score measures (issue "learnability", item 7): the trained networks of a finished setting, played four ways
+from the same starts.
+
+Table I's *train* reading is the score of the training episodes themselves; with a replay of only the last 1500
+steps (one episode) the network keeps learning inside every episode, so a high training score may measure a learning
+process rather than a policy the network holds. The *greedy* reading (one evaluation episode, no exploration, no
+learning) is far lower in every learnable world of the map. To tell why, each run's network after its last training
+episode (the sweep's kept final checkpoint: weights, replay, Adam moments, random streams) plays one more episode,
+from the same start (the next training episode's reset seed), in four modes:
+
+- **(a) as in training**: Boltzmann at T_end (annealing is over), learning on: exactly the next training episode;
+- **(b) greedy, learning on**: ``argmax_a Q``, with the updates of training going on;
+- **(c) greedy, learning off**: the greedy reading, from a training start;
+- **(d) T_end, learning off**: the training policy's sampling, with the network frozen.
+
+(a) vs (d) isolates learning within the episode at fixed exploration; (b) vs (c) the same for the greedy policy;
+(a) vs (b) and (c) vs (d) isolate exploration at fixed learning.
+
+    python -m famula_lib.experiments.score_reading --world drive_50mN --profile full --setting goal_tutoring_penalty
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["MODES", "play_modes", "reading_path", "run_score_reading"]
+
+MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, label)
+    "a": ("explore", True, "(a) as in training: T_end, learning on"),
+    "b": ("greedy", True, "(b) greedy, learning on"),
+    "c": ("greedy", False, "(c) greedy, learning off"),
+    "d": ("explore", False, "(d) T_end, learning off"),
+}
+
+
+def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool):
+    import torch
+
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import LockstepTrainer
+
+    state = torch.load(checkpoint, weights_only=False)
+    t = state["trainer"]
+    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
+    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=t["seed"], run_ids=list(t["run_ids"]),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=False, compile=compile)
+    trainer.load_state_dict(t)
+    return trainer
+
+
+def _set_mode(trainer, policy: str, learning: bool) -> None:
+    import torch
+
+    agent = trainer.agent
+    if policy == "greedy":
+        def act(obs, progress):  # eq. 9; the entropy record still reads the Q-values acted on
+            q = torch.from_numpy(agent.q_values(obs))
+            agent.last_q = q
+            return q.argmax(dim=-1).numpy(), None
+
+        agent.act = act
+    if not learning:
+        agent.learn = lambda: None
+
+
+def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, modes=tuple(MODES),
+               compile: bool = False) -> dict[str, np.ndarray]:
+    """One episode per run in each mode, every mode from the checkpoint's state; returns mode -> scores (runs,), the
+    runs in the order of ``checkpoints`` and, within one, of its run ids."""
+    from famula_lib.experiments.settings import get_setting, get_protocol
+
+    s, protocol = get_setting(setting, world), get_protocol(profile)
+    out: dict[str, list] = {m: [] for m in modes}
+    for ckpt in checkpoints:
+        for m in modes:
+            policy, learning, _ = MODES[m]
+            trainer = _trainer_from(ckpt, s, world, protocol, compile)
+            _set_mode(trainer, policy, learning)
+            out[m].append(trainer.run_episode().scores)
+    return {m: np.concatenate(v) for m, v in out.items()}
+
+
+def reading_path(setting: str, profile: str, world: str, out: Path | None = None) -> Path:
+    from famula_lib.experiments.records import setting_dir
+    from famula_lib.experiments.settings import get_setting
+
+    return setting_dir(get_setting(setting, world), profile, out, world) / "score_reading.json"
+
+
+def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, checkpoint_dir: Path | None = None,
+                      out: Path | None = None, compile: bool = False) -> Path:
+    """Play every run of a finished setting in the four modes, from the sweep's kept final checkpoints, and write
+    ``score_reading.json`` beside its records (with the records' identity and the code's commit)."""
+    import time
+
+    from famula_lib.artifact.notebook import code_version
+    from famula_lib.experiments.records import RecordError, load_records
+    from famula_lib.experiments.trained_agent import _final_checkpoints
+
+    records = load_records(setting, profile, out, seed=seed, world=world)
+    ckpts = _final_checkpoints(setting, profile, world, seed, checkpoint_dir)
+    if not ckpts:
+        raise RecordError(f"no kept final checkpoint of {setting!r} ({world}, {profile}): train it with "
+                          f"`python -m famula_lib sweep` (which keeps them)")
+    start = time.perf_counter()
+    scores = play_modes(ckpts, setting, world, profile, compile=compile)
+    payload = {"setting": setting, "profile": profile, "world": world, "seed": seed,
+               "fingerprint": records.meta.get("fingerprint"), "git_commit": code_version(),
+               "seconds": time.perf_counter() - start, "update": "compiled" if compile else "eager",
+               "modes": {m: MODES[m][2] for m in scores},
+               "scores": {m: v.tolist() for m, v in scores.items()},
+               "train_last10": records.scores[:, -10:].mean(axis=1).tolist(),
+               "greedy_last10": (records.arrays["greedy_scores"][:, -10:].mean(axis=1).tolist()
+                                 if "greedy_scores" in records.arrays else None)}
+    path = reading_path(setting, profile, world, out)
+    path.write_text(json.dumps(payload, indent=1) + "\n")
+    return path
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.score_reading", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--world", default="drive_50mN")
+    parser.add_argument("--profile", default="full")
+    parser.add_argument("--setting", default="goal_tutoring_penalty")
+    parser.add_argument("--checkpoint-dir", type=Path, default=None)
+    parser.add_argument("--compile", action="store_true")
+    args = parser.parse_args(argv)
+    path = run_score_reading(args.setting, args.profile, args.world, checkpoint_dir=args.checkpoint_dir,
+                             compile=args.compile)
+    data = json.loads(path.read_text())
+    for m, label in data["modes"].items():
+        print(f"{label:40s} {np.mean(data['scores'][m]):5.1f} %")
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
