@@ -53,6 +53,7 @@
 # make reproduce PROFILE=quick   # the same in minutes
 # make test                      # pytest over tests/ and nbval over every notebook (PROFILE=smoke)
 # make lab                       # JupyterLab; the notebooks' .py sources open as notebooks
+# make site                      # the executed notebooks as an offline website, build/site/index.html
 # ```
 #
 # Each notebook has one `parameters` cell; `profile` picks the size of everything it runs.
@@ -82,6 +83,27 @@ for name, protocol in PROFILES.items():
 from famula_lib.experiments.learnability_map import headline
 
 print(headline())
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# 1. **How big is a profile?** *Predict:* how many environment steps does the `full` profile train per setting, and
+#    how many does `quick`? *Check:* runs x episodes x steps from the table of profiles above (25 x 100 x 1500 is
+#    3.75 million); then `python -m famula_lib list`.
+# 2. **Where does a claim live?** Pick C7 (Boltzmann vs epsilon-greedy). *Predict:* which two settings of Table I does
+#    it compare, and which reading decides it? *Check:* `famula_lib/experiments/claims.py` (`TABLE_CLAIMS`), then
+#    its row in `paper_results.md`.
+# 3. **A run of your own.** *Predict:* will `make reproduce PROFILE=quick` change `notebooks/executed/` or
+#    `paper_results.md`? *Check:* run it (about 4 minutes here) and `git status`: a smaller profile writes to
+#    `build/executed/quick/`, `figures/quick/` and `build/paper_results_quick.md`, and leaves the committed reading alone.
+#
+# <details><summary>Worked answers</summary>
+#
+# 1. Full: 3,750,000 steps per setting (25 runs); quick: 5 x 10 x 1500 = 75,000. 2. `goal_tutoring_penalty`
+#    (Boltzmann) against `epsilon_greedy`, both with all rewards and L1; the train reading is the paper's (Figure 4's
+#    caption), and the greedy reading is shown beside it. 3. No: only the full profile writes the committed copies.
+#
+# </details>
 
 # %% [markdown]
 # ## Provenance

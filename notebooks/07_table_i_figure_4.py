@@ -108,6 +108,21 @@ for measure in ("train", "greedy"):
     display(Markdown(markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure))))
 
 # %% [markdown]
+# ## Table I in the chosen world
+#
+# The first world (`plausible`, above) was fixed before any learning, and in it nothing learns. The learnability map
+# of [notebook 08](08_learnability.ipynb) chose, by a rule written down before this table was measured, the world in
+# which the paper's best setting comes closest to its 59 % while the random policy stays below 20 %: there the
+# paper's literal learner (one update per environment step) runs every setting again, 25 runs x 100 episodes. The
+# first world's numbers stay beside it as a second column group. Settings still training are named as pending, and a
+# claim that needs one reads *not run*: nothing is filled in from another world.
+
+# %%
+from famula_lib.experiments.chosen_world import chosen_world_markdown, table_i_findings, with_chosen_world
+
+display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last)[2:])))
+
+# %% [markdown]
 # ## Sensitivity to the paper's open choices
 #
 # The same settings under a smaller profile, once as the paper describes them (replay of the last 1500 transitions)
@@ -156,10 +171,44 @@ search_rows = json.loads(search_path.read_text()) if search_path.exists() else [
 text = paper_results_markdown(records, profile, provenance(profile), calibration, extra, sensitivity, search_rows,
                               wall_seconds(records), last)
 text = with_learnability(text)  # the reproducibility summary first; the learnability map (notebook 08) before Table I
+text = with_chosen_world(text, records, profile, seed, last)  # the chosen world's Table I before the first world's
 target = REPO_ROOT / "paper_results.md" if profile == "full" else REPO_ROOT / "build" / f"paper_results_{profile}.md"
 target.parent.mkdir(parents=True, exist_ok=True)
 target.write_text(text)
 print(f"wrote {target.relative_to(REPO_ROOT)} ({len(text.splitlines())} lines)")
+
+# %% [markdown]
+# ## What we found
+
+# %%
+display(Markdown(table_i_findings(records, profile, seed, last)))
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then check. 1 and 2 read records already loaded (seconds); 3 trains.
+#
+# 1. **Which episodes count?** The paper does not say which episodes a run's score covers; we take the last 10.
+#    *Predict:* with `last = 1`, does Table I's best setting move up or down, and do the verdicts change? *Check:*
+#    `display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records, 1))))`, and the claims with
+#    `claims_rows(records, 1, "train")`.
+# 2. **Train or greedy?** Figure 4 plots both readings of the best setting. *Predict:* in the chosen world, is the
+#    greedy reading above or below the random policy's score? *Check:* the "chosen world: greedy avg" column above,
+#    against the random row; then notebook 08's section on what the score measures.
+# 3. **One update every 4 steps.** The first world's Table I was trained with `train_frequency = 4`. *Predict:* in the
+#    chosen world, does the best setting still beat the random policy with one update every 4 steps? *Check:* the
+#    map's `tf4` records (notebook 08, "train frequency" rows), or train it: `python -m famula_lib train --world
+#    drive_50mN --profile map --variant tf4 --setting goal_tutoring_penalty` (about 40 min on one core).
+#
+# <details><summary>Worked answers</summary>
+#
+# 1. In the first world every score lies within a few points of the random policy's, so the verdicts are noise
+#    either way; one episode is a noisier estimate of the same level, so the intervals widen. 2. Below or at the
+#    random policy in every learnable world of the map: the greedy networks do not hold the policy that the training
+#    episodes show (notebook 08). 3. No: at 50 and 75 mN the tf4 learner ends below the random policy (3.0 % and
+#    6.0 %, map records), which is why the map's learner makes one update per step.
+#
+# </details>
 
 # %%
 provenance(profile)

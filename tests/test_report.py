@@ -310,7 +310,7 @@ def test_outside_table_claims_and_paper_results():
     assert [r.id for r in cl.outside_table_claims(recs)] == ["C8", "C9"]
     search = [{"gamma": 0.99, "learning_rate": 0.001, "tau": 500, "objective_train_score": 2.3844}]
     text = paper_results_markdown(recs, "smoke", "test", {"random": np.array([1.0, 3.0])}, results, None, search)
-    assert "## Table I (profile `smoke`, world `plausible`)" in text
+    assert "## Table I in the first world (`plausible`, profile `smoke`, its learner: one update every 4 steps)" in text
     assert "## Verdict rules" in text and cl.VERDICT_RULES_TEXT in text
     assert markdown_table(cl.EXTRA_CLAIMS_HEADER, [r.row() for r in results]) in text
     assert "| 0.99 | 0.001 | 500 | 2.38 |" in text

@@ -278,6 +278,11 @@ def _sensitivity_block(sensitivity: Mapping[str, Mapping[str, object]], last: in
     return out + [markdown_table(("variant", "setting", "train avg", "sigma", "runs"), avg_rows), ""]
 
 
+def _train_frequency(records_by_setting: Mapping[str, object]) -> str:
+    found = sorted({r.setting.config().train_frequency for r in records_by_setting.values() if r.setting.learner})
+    return "/".join(str(f) for f in found) or "-"
+
+
 def paper_results_markdown(
     records_by_setting: Mapping[str, object],
     profile: str,
@@ -306,7 +311,8 @@ def paper_results_markdown(
         markdown_table(("policy", "episodes", "score mean", "score std"),
                        [[k, len(v), float(np.mean(v)), float(np.std(v))] for k, v in calibration.items()]),
         "",
-        f"## Table I (profile `{profile}`, world `{world}`)",
+        (f"## Table I in the first world (`{world}`, profile `{profile}`, its learner: one update every "
+         f"{_train_frequency(records_by_setting)} steps)"),
         "",
         (f"A run's score is the mean of its last {last} episodes. *train*: the training episodes themselves (with "
         "exploration, learning on); *greedy*: the greedy evaluation episode (no exploration, no learning) played after "

@@ -1,0 +1,193 @@
+"""Table I in the chosen world: the records of every setting in the world the learnability rule chose (notebook 08,
+``results/learnability/choice.json``), with the paper's learner (one update per environment step), beside the first
+world's Table I (``plausible``, one update every 4 steps), and Stable-Baselines3's DQN as one more row.
+
+Settings whose records are not finished yet are listed as pending, and a claim that needs one of them reads
+``not run``: a partial table is labelled as such, never filled in from another world or profile.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.report import (
+    MEASURES,
+    markdown_table,
+    measure_scores,
+    run_scores,
+    table_i_rows,
+    table_row,
+    TABLE_I_HEADER,
+)
+
+__all__ = ["chosen_world", "chosen_world_markdown", "chosen_world_records", "side_by_side_rows", "sb3_row",
+           "table_i_findings", "with_chosen_world"]
+
+FIRST_TABLE_HEADING = "## Table I in the first world"
+
+RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
+
+
+def chosen_world(out: Path | None = None) -> str | None:
+    """The world the rule chose, where its choice is final; else ``None``."""
+    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
+    if not path.exists():
+        return None
+    choice = json.loads(path.read_text())
+    return choice.get("chosen_world") if choice.get("final") else None
+
+
+def chosen_world_records(world: str, profile: str = "full", seed: int = 0, out: Path | None = None
+                         ) -> tuple[dict, list[str]]:
+    """``(records, pending)``: the finished records of every setting of ``world``'s registry, and the names of
+    those not finished."""
+    from famula_lib.experiments.records import RecordError, load_records
+    from famula_lib.experiments.settings import settings_for
+
+    records, pending = {}, []
+    for name in settings_for(world):
+        try:
+            records[name] = load_records(name, profile, out, seed=seed, world=world)
+        except RecordError:
+            pending.append(name)
+    return records, pending
+
+
+def sb3_row(world: str, last: int = 10, out: Path | None = None) -> list[object] | None:
+    """Table I's row for SB3's DQN in ``world`` (train reading from its training episodes, greedy from its evaluation
+    episodes after each of the last ``last``), or ``None`` where it has not run."""
+    from famula_lib.experiments.sb3_baseline import load_sb3_records
+
+    found = load_sb3_records(world, out)
+    if found is None:
+        return None
+    arrays, meta = found
+    row: list[object] = [f"SB3 {meta['sb3']} DQN ({meta['runs']} runs; epsilon-greedy, eq. 4 target, no L1/BN)",
+                         "-", "-", "-"]
+    for values in (run_scores(arrays["scores"], last), arrays["greedy"][:, -last:].mean(axis=1)):
+        r = table_row(values)
+        row += [r.score_max, r.score_avg, r.sigma_avg, f"[{r.ci_low:.1f}, {r.ci_high:.1f}]"]
+    return row
+
+
+SIDE_BY_SIDE_HEADER = ("method", "paper score_avg", "chosen world: train avg [95% CI]", "chosen world: greedy avg",
+                       "plausible (tf 4): train avg [95% CI]", "plausible (tf 4): greedy avg")
+
+
+def side_by_side_rows(chosen: Mapping[str, object], first: Mapping[str, object], last: int = 10) -> list[list[object]]:
+    """One row per setting: the paper's score_avg, then the train and greedy averages in the chosen world and in the
+    first world (``-`` where a setting has no finished record there)."""
+    names = list(dict.fromkeys([*first, *chosen]))
+    rows = []
+    for name in names:
+        rec = chosen.get(name) or first.get(name)
+        paper = rec.setting.paper
+        row: list[object] = [rec.setting.label, "-" if paper is None else f"{paper[1]:g}"]
+        for group in (chosen, first):
+            if name not in group:
+                row += ["pending" if group is chosen else "-", "-"]
+                continue
+            for measure in MEASURES:
+                r = table_row(run_scores(measure_scores(group[name], measure), last))
+                row.append(f"{r.score_avg:.1f} [{r.ci_low:.1f}, {r.ci_high:.1f}]" if measure == "train"
+                           else f"{r.score_avg:.1f}")
+        rows.append(row)
+    return rows
+
+
+def _commits(records: Mapping[str, object]) -> str:
+    commits = sorted({str(r.meta.get("git_commit")) for r in records.values()})
+    updates = sorted({str(r.meta.get("update", "eager")) for r in records.values()})
+    seconds = sum(float(r.meta.get("train_seconds_of_group", r.meta.get("train_seconds", 0.0)) or 0.0)
+                  for r in records.values())
+    return (f"commits {', '.join(commits)}; update {', '.join(updates)}; training time {seconds / 60:.0f} min of one "
+            f"core in total")
+
+
+def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", seed: int = 0, last: int = 10,
+                          out: Path | None = None) -> list[str]:
+    """The chosen world's Table I section of ``paper_results.md`` (lines), with the first world's Table I beside it
+    as a second column group, the claims in both readings and the SB3 row."""
+    from famula_lib.experiments.claims import CLAIMS_HEADER, claims_rows
+
+    world = chosen_world(out)
+    if world is None:
+        return ["## Table I in the chosen world", "", "The learnability rule has not made a final choice yet "
+                "(`results/learnability/choice.json`).", ""]
+    records, pending = chosen_world_records(world, profile, seed, out)
+    lines = [f"## Table I in the chosen world (`{world}`, the paper's learner: one update per environment step)", ""]
+    status = (f"{len(records)} of {len(records) + len(pending)} settings finished (profile `{profile}`, seed {seed})"
+              + (f"; pending: {', '.join(pending)}. A claim that needs a pending setting reads *not run*."
+                 if pending else "."))
+    lines += [status, ""]
+    if records:
+        lines += [f"Records: {_commits(records)}.", ""]
+    lines += ["### Both worlds, side by side", "",
+              ("A run's score is the mean of its last 10 episodes; the averages are over runs. The chosen world's "
+               "learner is the paper's literal one (one update per step); the first world's Table I was measured "
+               "with one update every 4 steps, the committed compute-saving choice of that run."), "",
+              markdown_table(SIDE_BY_SIDE_HEADER, side_by_side_rows(records, first, last)), ""]
+    if records:
+        rows = table_i_rows(records, last)
+        extra = sb3_row(world, last, out)
+        if extra is not None:
+            rows.append(extra)
+        lines += [f"### Table I in `{world}`, in full", "", markdown_table(TABLE_I_HEADER, rows), ""]
+        if extra is None:
+            lines += ["The SB3 row is pending (`python -m famula_lib.experiments.sb3_baseline`).", ""]
+        for measure in MEASURES:
+            lines += [f"### Claims of Section V in `{world}`, *{measure}* reading", "",
+                      markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure)), ""]
+    return lines
+
+
+def with_chosen_world(paper_results: str, first: Mapping[str, object], profile: str = "full", seed: int = 0,
+                      last: int = 10, out: Path | None = None) -> str:
+    """``paper_results.md`` with the chosen world's Table I section just before the first world's."""
+    head, sep, rest = paper_results.partition(FIRST_TABLE_HEADING)
+    if not sep:
+        raise ValueError(f"no {FIRST_TABLE_HEADING!r} section to put the chosen world's Table I before")
+    return head + "\n".join(chosen_world_markdown(first, profile, seed, last, out)) + "\n" + sep + rest
+
+
+def _avg(records: Mapping[str, object], measure: str, last: int) -> dict[str, float]:
+    return {n: float(np.mean(run_scores(measure_scores(r, measure), last))) for n, r in records.items()}
+
+
+def table_i_findings(first: Mapping[str, object], profile: str = "full", seed: int = 0, last: int = 10,
+                     out: Path | None = None) -> str:
+    """Notebook 07's "what we found": in plain sentences, computed from the records, what Table I says in each
+    world, and which claims held in the chosen world's train reading."""
+    from famula_lib.experiments.claims import judge_claims
+
+    def world_sentence(records, world, learner):
+        train, greedy = _avg(records, "train", last), _avg(records, "greedy", last)
+        learners = {n: v for n, v in train.items() if records[n].setting.learner}
+        if not learners:
+            return f"In `{world}` no learning setting has finished records yet."
+        best = max(learners, key=learners.get)
+        text = (f"In `{world}` ({learner}) the best learner, {records[best].setting.label}, ends at "
+                f"{learners[best]:.1f} % in training and {greedy[best]:.1f} % when played greedily")
+        if "random" in train:
+            text += f", against the random policy's {train['random']:.1f} %"
+        return text + " (the paper: 59 % for its best setting)."
+
+    parts = [world_sentence(first, "plausible", "one update every 4 steps")]
+    world = chosen_world(out)
+    if world is None:
+        return " ".join(parts + ["The learnability rule has not made a final choice yet."])
+    chosen, pending = chosen_world_records(world, profile, seed, out)
+    if pending:
+        parts.append(f"In the chosen world, `{world}`, {len(chosen)} of {len(chosen) + len(pending)} settings have "
+                     f"finished ({', '.join(pending)} pending).")
+    if chosen:
+        parts.append(world_sentence(chosen, world, "the paper's learner, one update per step"))
+        judged = [j for j in judge_claims({n: measure_scores(r, "train") for n, r in chosen.items()}, last)
+                  if j.comparison is not None]
+        if judged:
+            parts.append("Its claims, train reading: " + "; ".join(f"{j.claim.id} {j.verdict}" for j in judged) + ".")
+    return " ".join(parts)
