@@ -62,7 +62,7 @@ class Browser:
             [chromium, "--headless=new", "--remote-debugging-pipe", "--no-sandbox", "--disable-gpu",
              "--no-first-run", "--no-default-browser-check", f"--user-data-dir={self.profile}",
              "--allow-file-access-from-files", "--host-resolver-rules=MAP * ~NOTFOUND", "about:blank"],
-            preexec_fn=remap, pass_fds=(3, 4), stdout=subprocess.DEVNULL,
+            preexec_fn=remap, pass_fds=(3, 4),  # noqa: PLW1509 (no threads exist yet in this script) stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL)
         os.close(to_child_r)
         os.close(from_child_w)
@@ -105,8 +105,8 @@ class Browser:
     def close(self) -> None:
         try:
             self.send("Browser.close", timeout=5)
-        except Exception:
-            pass
+        except (RuntimeError, TimeoutError, OSError):  # already gone: nothing to close
+            self.proc.kill()
         self.proc.wait(timeout=10)
         shutil.rmtree(self.profile, ignore_errors=True)
 

@@ -73,6 +73,21 @@ tables = section_tables(records, "V-A")
 display(Markdown(tables["table"]))
 
 # %% [markdown]
+# ## Where the fingertip went
+#
+# The fingertip's position in every step of each setting's last 10 episodes, over all runs, on an 8 x 8 grid over the
+# operating area (the records' histograms), one colour scale for all panels. The fraction of steps in the outer
+# ring of cells says how much of its time a policy spends against the boundary, where no hand can be reached.
+
+# %%
+from famula_lib.experiments.plots import occupancy_figure
+
+last_occupancy = {r.setting.label: r.positions[:, -10:].sum(axis=(0, 1)) for r in records.values()}
+fig = occupancy_figure(last_occupancy, f"fingertip occupancy, last 10 episodes, all runs ({profile})")
+fig.savefig(figure_path("reward_occupancy.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
 # ## The paper's claims against our runs
 #
 # Verdict rules (`famula_lib/experiments/report.py`): *reproduced* when our 95 % bootstrap interval of the difference excludes 0

@@ -123,6 +123,23 @@ from famula_lib.experiments.chosen_world import chosen_world_markdown, table_i_f
 display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last)[2:])))
 
 # %% [markdown]
+# ## A trained agent, played greedily
+#
+# The best and the median run (by their last 10 training episodes) of the paper's best setting in the chosen world,
+# after training: one episode each, greedily (eq. 9, no exploration, no learning), from the same start, with the time
+# and the running score drawn on every frame; and where each fingertip went beside the random policy from that start.
+
+# %%
+from famula_lib.experiments.chosen_world import chosen_world
+from famula_lib.experiments.trained_agent import show_agents
+
+agents_text, gifs, occupancy = show_agents(chosen_world() or "drive_50mN", profile, (BEST, "goal"))
+display(Markdown(agents_text + "".join(f"\n\n![{g.stem}](../../{g.relative_to(REPO_ROOT)})" for g in gifs)))
+if occupancy is not None:
+    occupancy.savefig(figure_path("trained_agent_occupancy.png", profile), dpi=120)
+    plt.show()
+
+# %% [markdown]
 # ## Sensitivity to the paper's open choices
 #
 # The same settings under a smaller profile, once as the paper describes them (replay of the last 1500 transitions)

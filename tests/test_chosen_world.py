@@ -8,8 +8,12 @@ import json
 
 import pytest
 
-from famula_lib.experiments.chosen_world import (chosen_world, chosen_world_markdown, chosen_world_records,
-                                                 side_by_side_rows)
+from famula_lib.experiments.chosen_world import (
+    chosen_world,
+    chosen_world_markdown,
+    chosen_world_records,
+    side_by_side_rows,
+)
 from famula_lib.experiments.records import run_setting
 
 

@@ -304,7 +304,7 @@ def test_nbval_compares_the_checked_cell(notebooks, tmp_path, printed, passes):
     cfg = pipeline.REPO_ROOT / "tests" / "nbval_sanitize.cfg"
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax",
                            "--nbval-current-env", "--nbval-sanitize-with", str(cfg), str(paths[0])],
-                          capture_output=True, text=True, cwd=tmp_path)
+                          capture_output=True, text=True, cwd=tmp_path, check=False)
     assert (proc.returncode == 0) == passes, proc.stdout[-2000:]
     if not passes:
         assert "Cell outputs differ" in proc.stdout

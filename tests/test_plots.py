@@ -239,3 +239,32 @@ def test_regularization_findings_without_steps_near_a_hand():
         r.entropy_near = np.full_like(r.entropy_near, np.nan)  # a smoke run: the fingertip never came near a hand
     text = regularization_findings(records, last=2)
     assert "cannot be judged here" in text and "nan" not in text
+
+
+def test_edge_fraction_and_occupancy_panels(tmp_path):
+    from famula_lib.experiments.plots import edge_fraction, occupancy_figure, trace_histogram
+
+    assert edge_fraction(np.ones((8, 8))) == pytest.approx(28 / 64)
+    inner = np.zeros((8, 8))
+    inner[3, 4] = 5
+    assert edge_fraction(inner) == 0.0 and np.isnan(edge_fraction(np.zeros((8, 8))))
+    with pytest.raises(ValueError, match="B >= 3"):
+        edge_fraction(np.ones((2, 2)))
+    fig = occupancy_figure({"a": np.ones((8, 8)), "b": inner}, "occupancy")
+    images = [ax for ax in fig.axes if ax.images]
+    assert len(images) == 2 and "44 % of steps at the edge" in images[0].get_title()
+    assert "0 % of steps at the edge" in images[1].get_title()
+    assert {im.images[0].get_clim() for im in images} == {(0.0, 1.0)}  # one shared scale: b's single cell is the max
+    fig.savefig(tmp_path / "occ.png")
+    h = trace_histogram(np.array([[0.0, 0.0], [0.99, 0.5], [1.0, 1.0]]), bins=4)
+    assert h.sum() == 3 and h[0, 0] == 1 and h[3, 2] == 1 and h[3, 3] == 1
+
+
+def test_play_positions_traces_a_policy_deterministically():
+    from famula_lib.experiments.trained_agent import play_positions
+    from famula_lib.world.policies import RandomPolicy
+
+    a, score = play_positions(RandomPolicy(3), "drive_50mN", "goal", steps=50, seed=2)
+    b, again = play_positions(RandomPolicy(3), "drive_50mN", "goal", steps=50, seed=2)
+    assert a.shape == (50, 2) and ((0 <= a) & (a <= 1)).all() and score == again
+    np.testing.assert_array_equal(a, b)

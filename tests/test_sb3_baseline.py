@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch.nn as nn
+from torch import nn
 
 from famula_lib.experiments.sb3_baseline import load_sb3_records, run_sb3, sb3_options, train_sb3_run
 from famula_lib.experiments.settings import PAPER_SETTINGS

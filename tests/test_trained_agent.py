@@ -11,8 +11,14 @@ from PIL import Image
 
 from famula_lib.experiments import sweep
 from famula_lib.experiments.records import RecordError, load_records
-from famula_lib.experiments.trained_agent import (TrainedAgent, agents_path, export_agents, greedy_episode,
-                                                  pick_runs, save_agent_gif)
+from famula_lib.experiments.trained_agent import (
+    TrainedAgent,
+    agents_path,
+    export_agents,
+    greedy_episode,
+    pick_runs,
+    save_agent_gif,
+)
 
 
 def test_pick_runs_by_the_last_episodes():
@@ -70,8 +76,7 @@ def test_export_needs_the_kept_networks(swept, tmp_path):
 def test_score_reading_modes_from_the_same_starts(swept):
     """Item 7's four modes, from the kept final networks: (a) "as in training" is exactly the next training episode
     (a resumed trainer run on gives the same scores), and the frozen modes do not depend on the learning ones."""
-    from famula_lib.experiments.score_reading import MODES, play_modes, reading_path, run_score_reading
-    from famula_lib.experiments.score_reading import _trainer_from
+    from famula_lib.experiments.score_reading import MODES, _trainer_from, play_modes, reading_path, run_score_reading
     from famula_lib.experiments.settings import get_protocol, get_setting
 
     ckpts = sorted((swept / "ck" / "smoke" / "chunks").glob("goal__runs_*.final.pt"))
@@ -87,3 +92,21 @@ def test_score_reading_modes_from_the_same_starts(swept):
 
     data = json.loads(path.read_text())
     assert data["scores"] == {m: v.tolist() for m, v in scores.items()} and len(data["train_last10"]) == 2
+
+
+def test_show_agents_gifs_and_occupancy(swept, tmp_path, monkeypatch):
+    from famula_lib.experiments import plots
+    from famula_lib.experiments.trained_agent import show_agents
+
+    monkeypatch.setattr(plots, "REPO_ROOT", tmp_path)  # figures go to tmp_path/figures/smoke
+    text, gifs, fig = show_agents("plausible", "smoke", ("goal_tutoring", "goal"), steps=40, every=10,
+                                  out=tmp_path / "empty")
+    assert "No trained agents" in text and gifs == [] and fig is None  # nothing exported in this results folder
+    export_agents("goal", "smoke", "plausible", checkpoint_dir=swept / "ck", out=swept / "res", last=1)
+    text, gifs, fig = show_agents("plausible", "smoke", ("goal_tutoring", "goal"), steps=40, every=10,
+                                  out=swept / "res")
+    assert [g.name for g in gifs] == ["trained_best_plausible.gif", "trained_median_plausible.gif"]
+    assert all(g.parent == tmp_path / "figures" / "smoke" and g.exists() for g in gifs)
+    assert text.count("run** (run") == 2
+    assert [ax.get_title().split(":")[0] for ax in fig.axes if ax.images][-1] == "random policy"
+    assert len([ax for ax in fig.axes if ax.images]) == 3

@@ -16,16 +16,23 @@ import numpy as np
 
 from famula_lib.experiments.report import (
     MEASURES,
+    TABLE_I_HEADER,
     markdown_table,
     measure_scores,
     run_scores,
     table_i_rows,
     table_row,
-    TABLE_I_HEADER,
 )
 
-__all__ = ["chosen_world", "chosen_world_markdown", "chosen_world_records", "side_by_side_rows", "sb3_row",
-           "table_i_findings", "with_chosen_world"]
+__all__ = [
+    "chosen_world",
+    "chosen_world_markdown",
+    "chosen_world_records",
+    "sb3_row",
+    "side_by_side_rows",
+    "table_i_findings",
+    "with_chosen_world",
+]
 
 FIRST_TABLE_HEADING = "## Table I in the first world"
 
@@ -116,8 +123,8 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
 
     world = chosen_world(out)
     if world is None:
-        return ["## Table I in the chosen world", "", "The learnability rule has not made a final choice yet "
-                "(`results/learnability/choice.json`).", ""]
+        return ["## Table I in the chosen world", "",
+                ("The learnability rule has not made a final choice yet (`results/learnability/choice.json`)."), ""]
     records, pending = chosen_world_records(world, profile, seed, out)
     lines = [f"## Table I in the chosen world (`{world}`, the paper's learner: one update per environment step)", ""]
     status = (f"{len(records)} of {len(records) + len(pending)} settings finished (profile `{profile}`, seed {seed})"

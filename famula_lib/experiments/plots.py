@@ -20,9 +20,9 @@ from famula_lib.world.env import ACTION_ANGLES_DEG, ClockTableEnv
 from famula_lib.world.render import render_scene
 
 __all__ = [
-    "REPO_ROOT", "coast_figure", "entropy_figure", "figure_path", "fitted_ylim", "heatmap_figure",
-    "learning_curve_figure", "lever_figure", "representative_world", "save_rollout_gif", "scene_figure",
-    "scores_figure", "section_curves",
+    "REPO_ROOT", "coast_figure", "edge_fraction", "entropy_figure", "figure_path", "fitted_ylim", "heatmap_figure",
+    "learning_curve_figure", "lever_figure", "occupancy_figure", "representative_world", "save_rollout_gif",
+    "scene_figure", "scores_figure", "section_curves", "trace_histogram",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -317,6 +317,29 @@ def heatmap_figure(maps: dict[str, np.ndarray], title: str, colorbar_label: str 
         fig.colorbar(im, ax=axes[0].tolist(), label=colorbar_label, shrink=0.85)
     fig.suptitle(_wrapped(title, 110))
     return fig
+
+
+def edge_fraction(histogram: np.ndarray) -> float:
+    """The fraction of the visits in the outer ring of cells of a (B, B) histogram (B >= 3): the area's edge."""
+    h = np.asarray(histogram, dtype=float)
+    if h.ndim != 2 or min(h.shape) < 3:
+        raise ValueError(f"need a (B, B) histogram with B >= 3, got shape {h.shape}")
+    total = h.sum()
+    return float((total - h[1:-1, 1:-1].sum()) / total) if total > 0 else float("nan")
+
+
+def occupancy_figure(histograms: dict[str, np.ndarray], title: str) -> Figure:
+    """Where the fingertip spent its steps, one panel per entry on one shared colour scale, each titled with the
+    fraction of its steps in the edge cells (the outer ring)."""
+    labelled = {f"{label}\n({100 * edge_fraction(h):.0f} % of steps at the edge)": h for label, h in histograms.items()}
+    return heatmap_figure(labelled, title)
+
+
+def trace_histogram(positions: np.ndarray, bins: int = 8) -> np.ndarray:
+    """A (bins, bins) visit count of positions (steps, 2) given as fractions of the area, x first (as the records')."""
+    p = np.clip(np.asarray(positions, dtype=float), 0.0, 1.0 - 1e-9)
+    h, _, _ = np.histogram2d(p[:, 0], p[:, 1], bins=bins, range=((0, 1), (0, 1)))
+    return h
 
 
 def section_curves(records: dict, title: str, random_scores=None, random_name: str = "random") -> Figure:

@@ -47,7 +47,7 @@ RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
 def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100) -> dict:
     """The keyword arguments of ``stable_baselines3.DQN`` that carry the paper's values (from ``config``, default: our
     epsilon-greedy setting's :class:`~famula_lib.learner.config.DQNConfig`)."""
-    import torch.nn as nn
+    from torch import nn
 
     if config is None:
         from famula_lib.experiments.settings import PAPER_SETTINGS

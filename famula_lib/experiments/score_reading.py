@@ -71,7 +71,7 @@ def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, 
                compile: bool = False) -> dict[str, np.ndarray]:
     """One episode per run in each mode, every mode from the checkpoint's state; returns mode -> scores (runs,), the
     runs in the order of ``checkpoints`` and, within one, of its run ids."""
-    from famula_lib.experiments.settings import get_setting, get_protocol
+    from famula_lib.experiments.settings import get_protocol, get_setting
 
     s, protocol = get_setting(setting, world), get_protocol(profile)
     out: dict[str, list] = {m: [] for m in modes}

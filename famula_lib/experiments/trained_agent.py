@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "greedy_episode", "pick_runs", "save_agent_gif"]
+__all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "greedy_episode", "pick_runs", "play_positions",
+           "save_agent_gif", "show_agents"]
 
 ROLES = ("best", "median")
 CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "build" / "checkpoints"
@@ -139,6 +140,26 @@ class TrainedAgent:
         return int(q[0, 0].argmax())
 
 
+def play_positions(policy, world: str, setting: str, steps: int = 1500, seed: int = 0) -> tuple[np.ndarray, float]:
+    """Play ``policy(env, obs) -> action`` for one episode in ``world`` (the setting's rays and rewards). Returns the
+    fingertip's positions (steps, 2) as fractions of the operating area and the episode's score (%)."""
+    from famula_lib.experiments.settings import get_setting
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.world.env import ClockTableEnv
+
+    s = get_setting(setting, world)
+    env = ClockTableEnv(n_rays=s.n_rays, rewards=s.rewards, params=get_world(world).params, max_steps=steps)
+    obs, info = env.reset(seed=seed)
+    out, moving = np.empty((steps, 2)), 0
+    width, height = info["area_size"]
+    for t in range(steps):
+        x, y = info["fingertip_position"]
+        out[t] = (x / width, y / height)
+        obs, _, _, _, info = env.step(policy(env, obs))
+        moving += bool(info["moving"])
+    return out, 100.0 * moving / steps
+
+
 def greedy_episode(agent: TrainedAgent, steps: int = 1500, seed: int = 0, every: int = 5,
                    size: int = 240) -> tuple[list, float]:
     """Play ``agent`` greedily for ``steps`` steps in its world from ``reset(seed=seed)``. Returns the frames (every
@@ -177,6 +198,37 @@ def save_agent_gif(agent: TrainedAgent, path: Path, steps: int = 1500, seed: int
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
     return path, score
+
+
+def show_agents(world: str, profile: str, settings: tuple[str, ...], steps: int = 1500, seed: int = 0,
+                every: int = 10, out: Path | None = None):
+    """For the first of ``settings`` whose ``agents.pt`` exists in ``world``: an animated GIF of the best and of the
+    median run's greedy episode (saved under ``figures/``), and a figure of where each went beside the random
+    policy from the same start. Returns ``(markdown, gif paths, figure)``; ``(markdown, [], None)`` where no setting
+    has exported agents yet."""
+    from famula_lib.experiments.plots import figure_path, occupancy_figure, trace_histogram
+    from famula_lib.world.policies import RandomPolicy
+
+    found = next((s for s in settings if agents_path(s, profile, world, out).exists()), None)
+    if found is None:
+        missing = (f"No trained agents are exported in `{world}` (profile `{profile}`) yet: after its sweep, "
+                   f"`python -m famula_lib.experiments.trained_agent export --world {world} --profile {profile} "
+                   f"--setting {settings[0]}`.")
+        return missing, [], None
+    lines, gifs, hists = [], [], {}
+    for role in ROLES:
+        agent = TrainedAgent.load(agents_path(found, profile, world, out), role)
+        path, score = save_agent_gif(agent, figure_path(f"trained_{role}_{world}.gif", profile), steps, seed, every)
+        gifs.append(path)
+        trace, _ = play_positions(lambda env, obs, a=agent: a.act(obs), world, found, steps, seed)
+        hists[f"{role} run {agent.run}: greedy, {score:.1f} %"] = trace_histogram(trace)
+        lines.append(f"- **{role} run** (run {agent.run} of `{found}`): {agent.train_score_last:.1f} % over its last "
+                     f"training episodes, {agent.greedy_score_last:.1f} % in its greedy evaluations; this greedy "
+                     f"episode from `reset(seed={seed})`: {score:.1f} %.")
+    trace, random_score = play_positions(RandomPolicy(seed), world, found, steps, seed)
+    hists[f"random policy: {random_score:.1f} %"] = trace_histogram(trace)
+    fig = occupancy_figure(hists, f"where the fingertip went in one episode of {steps} steps ({world}, same start)")
+    return "\n".join(lines), gifs, fig
 
 
 def main(argv: list[str] | None = None) -> int:
