@@ -1,0 +1,53 @@
+"""The Optuna search (famula_lib/experiments/optuna_search.py): the space is drawn as declared, trials train through
+the real trainer and report each episode, a killed search resumes from its SQLite storage, pruning can stop a trial,
+and the summary ranks trials and parameters. Tiny trials (1 run x 3 episodes x 40 steps)."""
+
+from __future__ import annotations
+
+import json
+
+import optuna
+import pytest
+
+from famula_lib.experiments import optuna_search as os_
+
+
+def test_sample_config_stays_in_the_space():
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(20):
+        cfg = os_.sample_config(study.ask())
+        assert 1e-4 <= cfg["learning_rate"] <= 3e-3 and 0.9 <= cfg["gamma"] <= 0.995
+        assert cfg["tau"] in (250, 500, 1000, 2000) and cfg["train_frequency"] in (1, 2, 4)
+        assert cfg["loss"] in ("huber", "mse") and 1e-3 <= cfg["temperature_end"] <= 0.1
+
+
+def test_a_study_runs_resumes_and_summarises(tmp_path):
+    kw = dict(world="drive_50mN", runs=1, episodes=3, steps=40, n_startup=2, warmup=1, out=tmp_path)
+    first = os_.run_study(trials=2, **kw)
+    assert first["states"]["complete"] + first["states"]["pruned"] == 2
+    assert first["best"] is not None and set(first["best"]["params"]) == set(os_.SPACE)
+    assert all(t["episodes"] >= 1 for t in first["trials"])
+    db = tmp_path / "drive_50mN" / "optuna" / "study.db"
+    assert db.exists()
+    # a trial left running by a killed search is marked failed, and the study goes on to the asked number
+    study = os_._study("drive_50mN", f"sqlite:///{db}", 2, 1)
+    study.ask()
+    second = os_.run_study(trials=3, **kw)
+    assert second["states"]["fail"] == 1 and second["states"]["complete"] + second["states"]["pruned"] == 3
+    assert [t["number"] for t in second["trials"]][:2] == [0, 1]  # the first two trials kept, not rerun
+    saved = json.loads((tmp_path / "drive_50mN" / "optuna" / "summary.json").read_text())
+    assert saved["states"] == second["states"]
+    fig = os_.summary_figure(second)
+    assert len(fig.axes) == 2
+
+
+def test_the_pruner_stops_a_trial_below_the_median():
+    pruner = optuna.pruners.MedianPruner(n_startup_trials=1, n_warmup_steps=0)
+    study = optuna.create_study(direction="maximize", pruner=pruner)
+    good = study.ask()
+    for e in range(3):
+        good.report(50.0, e)
+    study.tell(good, 50.0)
+    bad = study.ask()
+    bad.report(1.0, 0)
+    assert bad.should_prune()
