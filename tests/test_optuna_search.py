@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 
 import optuna
-import pytest
 
 from famula_lib.experiments import optuna_search as os_
 
@@ -22,7 +21,7 @@ def test_sample_config_stays_in_the_space():
 
 
 def test_a_study_runs_resumes_and_summarises(tmp_path):
-    kw = dict(world="drive_50mN", runs=1, episodes=3, steps=40, n_startup=2, warmup=1, out=tmp_path)
+    kw = {"world": "drive_50mN", "runs": 1, "episodes": 3, "steps": 40, "n_startup": 2, "warmup": 1, "out": tmp_path}
     first = os_.run_study(trials=2, **kw)
     assert first["states"]["complete"] + first["states"]["pruned"] == 2
     assert first["best"] is not None and set(first["best"]["params"]) == set(os_.SPACE)
