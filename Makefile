@@ -46,7 +46,7 @@ export JUPYTER_RUNTIME_DIR := $(CURDIR)/$(BUILD)/jupyter-runtime
 # in the user's home.
 LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
 
-.PHONY: help setup lock lock-without-torch reproduce sweep test lab bench clean lint site site-browser-check
+.PHONY: help setup lock lock-without-torch reproduce sweep test lab lab-config bench clean lint site site-browser-check
 
 help:
 	@echo "make setup       .venv from $(LOCK) (re-run when the lock changes)"
@@ -124,9 +124,16 @@ test: setup
 	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
 	else echo "no notebooks/NN_*.py yet: nbval skipped"; fi
 
-lab: setup
-	@mkdir -p $(LAB_CONFIG)
+# JupyterLab's configuration for `make lab`, in build/: jupytext opens the .py sources as notebooks, and the news
+# prompt (JupyterLab 4 asks on first start whether to fetch news) is answered "never" with no update checks.
+LAB_SETTINGS := $(LAB_CONFIG)/lab/user-settings/@jupyterlab/apputils-extension
+lab-config: setup
+	@mkdir -p $(LAB_SETTINGS)
 	@JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupytext-config set-default-viewer python > /dev/null
+	@printf '{"fetchNews": "false", "checkForUpdates": false}\n' > $(LAB_SETTINGS)/notification.jupyterlab-settings
+	@echo "JupyterLab configuration in $(LAB_CONFIG)"
+
+lab: lab-config
 	JUPYTER_CONFIG_DIR=$(LAB_CONFIG) $(VENV)/bin/jupyter lab --allow-root --no-browser --ip=127.0.0.1 \
 	  --LabApp.news_url=None --LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate notebooks/
 

@@ -13,10 +13,10 @@
 # %% [markdown]
 # # 00 · Overview: what the paper asks, what it claims, how to run this artifact
 #
-# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization*. CITEC, Bielefeld
-# University (FAMULA project); the copy this artifact works from (`shared/paper/000_48d230b1ab2420cb.txt`) names
-# Philipp Cimiano (Semantic Computing Group) among its authors and gives neither the venue nor the year, so we cite
-# it by title and institute only. A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep a toy clock's two
+# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization*. Philipp Cimiano, Semantic
+# Computing Group, CITEC, Bielefeld University. The copy this artifact works from
+# (`shared/paper/000_48d230b1ab2420cb.txt`) names that one author and gives neither the venue nor the year, so we
+# cite it by title, author and institute; the FAMULA project is named by this artifact's brief, not by the copy. A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep a toy clock's two
 # hands moving: a model of the infant's "propensity to systematically explore the connection between own actions and
 # their perceptual consequences". The robot sees only star-shaped distance scans, acts with 6 discrete pushes, and
 # is rewarded for *inducing change*.

@@ -56,12 +56,13 @@ from famula_lib.experiments.experiment import (
     run_setting,
     variant_setting,
 )
-from famula_lib.experiments.plots import figure_path, learning_curve_figure
+from famula_lib.experiments.plots import figure_path, learning_curve_figure, section_curves
 from famula_lib.experiments.report import (
     SENSITIVITY_VARIANTS,
     TABLE_I_HEADER,
     markdown_table,
     paper_results_markdown,
+    paper_results_path,
     table_i_rows,
     wall_seconds,
 )
@@ -88,11 +89,11 @@ display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records, last))))
 # %%
 best = records[BEST]
 fig = learning_curve_figure({"training episodes": best.scores, "greedy evaluation": best.greedy_scores},
-                            f"Figure 4: {best.setting.label} ({profile})", {"training episodes": 59.0})
+                            f"Figure 4: {best.setting.label} ({profile})", {"training episodes": 59.0},
+                            random_scores=records["random"].scores)
 fig.savefig(figure_path("fig4_best_setting.png", profile), dpi=120)
 plt.show()
-fig = learning_curve_figure({r.setting.label: r.scores for r in records.values()},
-                            f"every setting, training score per episode ({profile})")
+fig = section_curves(records, f"every setting, training score per episode ({profile})")
 fig.savefig(figure_path("fig4_all_settings.png", profile), dpi=120)
 plt.show()
 
@@ -189,7 +190,7 @@ text = paper_results_markdown(records, profile, provenance(profile), calibration
                               wall_seconds(records), last)
 text = with_learnability(text)  # the reproducibility summary first; the learnability map (notebook 08) before Table I
 text = with_chosen_world(text, records, profile, seed, last)  # the chosen world's Table I before the first world's
-target = REPO_ROOT / "paper_results.md" if profile == "full" else REPO_ROOT / "build" / f"paper_results_{profile}.md"
+target = paper_results_path(profile)  # paper_results.md for the full profile, build/paper_results_<profile>.md else
 target.parent.mkdir(parents=True, exist_ok=True)
 target.write_text(text)
 print(f"wrote {target.relative_to(REPO_ROOT)} ({len(text.splitlines())} lines)")
@@ -219,8 +220,11 @@ display(Markdown(table_i_findings(records, profile, seed, last)))
 #
 # <details><summary>Worked answers</summary>
 #
-# 1. In the first world every score lies within a few points of the random policy's, so the verdicts are noise
-#    either way; one episode is a noisier estimate of the same level, so the intervals widen. 2. Below or at the
+# 1. In the first world the scores barely move: every setting stays within a point or two of the random
+#    policy's, since nothing there is learning, and with one episode per run each interval widens (one episode is a
+#    noisier estimate of the same level), so more claims read *inconclusive*. In the chosen world the training
+#    score of a learning setting varies more from episode to episode, so its last episode alone can sit several
+#    points above or below its mean over ten; a verdict that holds only for one choice of `last` is not a robust one. 2. Below or at the
 #    random policy in every learnable world of the map: the greedy networks do not hold the policy that the training
 #    episodes show (notebook 08). 3. No: at 50 and 75 mN the tf4 learner ends below the random policy (3.0 % and
 #    6.0 %, map records), which is why the map's learner makes one update per step.

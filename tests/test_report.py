@@ -315,3 +315,12 @@ def test_outside_table_claims_and_paper_results():
     assert markdown_table(cl.EXTRA_CLAIMS_HEADER, [r.row() for r in results]) in text
     assert "| 0.99 | 0.001 | 500 | 2.38 |" in text
     assert text.index("## Verdict rules") < text.index("## Claims of Section V, *train* reading")
+
+
+def test_only_the_full_profile_writes_the_committed_paper_results(tmp_path):
+    from famula_lib.experiments.report import paper_results_path
+
+    assert paper_results_path("full", tmp_path) == tmp_path / "paper_results.md"
+    for profile in ("smoke", "quick", "search"):
+        assert paper_results_path(profile, tmp_path) == tmp_path / "build" / f"paper_results_{profile}.md"
+    assert paper_results_path("quick").name == "paper_results_quick.md"  # the default root: this repository

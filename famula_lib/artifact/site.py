@@ -57,7 +57,7 @@ html_show_sourcelink = False
 _INDEX = '''# famula
 
 A literate, executable reproduction of *A Deep Reinforcement Learning Based Model Supporting Object
-Familiarization* (CITEC, Bielefeld; FAMULA project). Read the [README](README.md) first, then the
+Familiarization* (Philipp Cimiano, CITEC, Bielefeld University). Read the [README](README.md) first, then the
 [reproducibility report](paper_results.md), then the notebooks in order. This site was rendered from the committed
 executed notebooks without re-executing them.
 

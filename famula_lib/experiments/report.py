@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -33,6 +34,7 @@ __all__ = [
     "mean_ci",
     "measure_scores",
     "paper_results_markdown",
+    "paper_results_path",
     "records_world",
     "run_means",
     "run_scores",
@@ -278,6 +280,13 @@ def _sensitivity_block(sensitivity: Mapping[str, Mapping[str, object]], last: in
     return out + [markdown_table(("variant", "setting", "train avg", "sigma", "runs"), avg_rows), ""]
 
 
+def paper_results_path(profile: str, root: Path | None = None) -> Path:
+    """Where notebook 07 writes the report of a profile: ``paper_results.md`` (the committed one) only for the paper's
+    ``full`` profile, ``build/paper_results_<profile>.md`` for any other, so a smaller run never overwrites it."""
+    base = root if root is not None else Path(__file__).resolve().parents[2]
+    return base / "paper_results.md" if profile == "full" else base / "build" / f"paper_results_{profile}.md"
+
+
 def _train_frequency(records_by_setting: Mapping[str, object]) -> str:
     found = sorted({r.setting.config().train_frequency for r in records_by_setting.values() if r.setting.learner})
     return "/".join(str(f) for f in found) or "-"
@@ -310,6 +319,10 @@ def paper_results_markdown(
         "",
         markdown_table(("policy", "episodes", "score mean", "score std"),
                        [[k, len(v), float(np.mean(v)), float(np.std(v))] for k, v in calibration.items()]),
+        "",
+        ("These are whole episodes from the calibration's own seeds (one per episode). Table I's *random* row is the "
+         "same policy on other episodes and random streams (each run's last episodes, averaged), so the two means "
+         "differ by sampling: compare each with its own interval, not with each other's digits."),
         "",
         (f"## Table I in the first world (`{world}`, profile `{profile}`, its learner: one update every "
          f"{_train_frequency(records_by_setting)} steps)"),
