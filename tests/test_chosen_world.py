@@ -60,3 +60,13 @@ def test_nothing_before_the_choice_is_final(tmp_path, results):
     (tmp_path / "learnability" / "choice.json").write_text(json.dumps({"chosen_world": "drive_50mN", "final": False}))
     assert chosen_world(tmp_path) is None
     assert "has not made a final choice" in "\n".join(chosen_world_markdown(first, "smoke", out=tmp_path))
+
+
+def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
+    from famula_lib.experiments.chosen_world import sensitivity_markdown, sensitivity_records
+
+    out, _ = results
+    records, pending = sensitivity_records("drive_50mN", out=out)
+    assert records == {} and "random" not in pending and len(pending) == 7
+    text = "\n".join(sensitivity_markdown("drive_50mN", out=out))
+    assert "0 of 7 settings finished" in text and "--profile sensitivity_long --variant replay100k" in text

@@ -64,6 +64,44 @@ def chosen_world_records(world: str, profile: str = "full", seed: int = 0, out: 
     return records, pending
 
 
+SENSITIVITY_LONG = ("sensitivity_long", "replay100k")  # profile, variant: the chosen world's sensitivity study
+
+
+def sensitivity_records(world: str, seed: int = 0, out: Path | None = None) -> tuple[dict, list[str]]:
+    """``(records, pending)`` of the chosen world's sensitivity study: every learning setting under the replay of
+    100,000, profile ``sensitivity_long`` (8 runs x 100 episodes), keyed by the setting's own name."""
+    from famula_lib.experiments.records import RecordError, load_records
+    from famula_lib.experiments.settings import settings_for, variant_setting
+
+    profile, variant = SENSITIVITY_LONG
+    records, pending = {}, []
+    for name, setting in settings_for(world).items():
+        if not setting.learner:
+            continue
+        try:
+            records[name] = load_records(variant_setting(name, variant, world), profile, out, seed=seed, world=world)
+        except RecordError:
+            pending.append(name)
+    return records, pending
+
+
+def sensitivity_markdown(world: str, seed: int = 0, last: int = 10, out: Path | None = None) -> list[str]:
+    """The chosen world's sensitivity section: Table I's settings with a replay of 100,000, their own verdicts."""
+    from famula_lib.experiments.claims import CLAIMS_HEADER, claims_rows
+
+    records, pending = sensitivity_records(world, seed, out)
+    lines = [f"### Sensitivity in `{world}`: a replay of 100,000 instead of 1500 (8 runs x 100 episodes)", "",
+             (f"{len(records)} of {len(records) + len(pending)} settings finished"
+              + (f"; pending: {', '.join(pending)} (`python -m famula_lib sweep --world {world} --profile "
+                 f"{SENSITIVITY_LONG[0]} --variant {SENSITIVITY_LONG[1]}`)." if pending else ".")), ""]
+    if records:
+        lines += [markdown_table(TABLE_I_HEADER, table_i_rows(records, last)), ""]
+        for measure in MEASURES:
+            lines += [f"Claims, *{measure}* reading, replay 100,000:", "",
+                      markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure)), ""]
+    return lines
+
+
 def sb3_row(world: str, last: int = 10, out: Path | None = None) -> list[object] | None:
     """Table I's row for SB3's DQN in ``world`` (train reading from its training episodes, greedy from its evaluation
     episodes after each of the last ``last``), or ``None`` where it has not run."""
@@ -149,6 +187,8 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
         for measure in MEASURES:
             lines += [f"### Claims of Section V in `{world}`, *{measure}* reading", "",
                       markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure)), ""]
+    if profile == "full":
+        lines += sensitivity_markdown(world, seed, last, out)
     return lines
 
 
