@@ -1,12 +1,15 @@
-"""The committed full reproduction: every section of paper_results.md recomputed from the committed records (Table I,
-the verdict rules, both claims tables, the claims outside Table I, the sensitivity study, the search) must be what
-the file says. Only the provenance line and the reference policies (played afresh by notebook 07) are not rebuilt."""
+"""The committed full reproduction: every section of paper_results.md recomputed from the committed records (the
+reproducibility summary, the learnability map and its rule, Table I in the chosen world and in the first, the verdict
+rules, both claims tables, the claims outside Table I, the sensitivity studies, the search, the records' provenance)
+must be what the file says. Only the provenance line and the reference policies (played afresh by notebook 07) are
+not rebuilt."""
 
 import json
 import re
 
 import pytest
 
+from famula_lib.experiments.chosen_world import with_chosen_world
 from famula_lib.experiments.claims import outside_table_claims
 from famula_lib.experiments.experiment import (
     REPO_ROOT,
@@ -15,6 +18,7 @@ from famula_lib.experiments.experiment import (
     load_records,
     variant_setting,
 )
+from famula_lib.experiments.learnability_map import with_learnability
 from famula_lib.experiments.report import SENSITIVITY_VARIANTS, paper_results_markdown, wall_seconds
 
 FULL = RESULTS_DIR / "full"
@@ -47,9 +51,11 @@ def test_paper_results_md_says_what_the_committed_records_say():
     search = json.loads(search_path.read_text()) if search_path.exists() else []
     extra = outside_table_claims(records, qn, first=10, last=10)
     expected = paper_results_markdown(records, "full", "-", {}, extra, sensitivity, search, wall_seconds(records))
+    expected = with_chosen_world(with_learnability(expected), records, "full")
     committed = sections((REPO_ROOT / "paper_results.md").read_text())
     rebuilt = {h: body for h, body in sections(expected).items() if not h.startswith(NOT_REBUILT)}
-    assert len(rebuilt) >= 6
+    assert len(rebuilt) >= 10
+    assert any(h.startswith("## Table I in the chosen world") for h in rebuilt)
     for heading, body in rebuilt.items():
         assert heading in committed, f"paper_results.md lacks the section {heading!r}: rerun notebook 07 (full)"
         assert committed[heading] == body, f"paper_results.md's section {heading!r} is stale: rerun notebook 07"
