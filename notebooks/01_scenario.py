@@ -175,6 +175,17 @@ gif = save_rollout_gif(ClockTableEnv(n_rays=5), ScriptedPolicy(), figure_path("s
 print("saved", gif.relative_to(gif.parents[2]) if profile != "full" else gif.name)
 
 # %% [markdown]
+# ## What we found
+
+# %%
+from IPython.display import Markdown, display
+
+from famula_lib.experiments.findings import scenario_findings
+
+display(Markdown(scenario_findings(impulses[3] / impulses[-1], moves_from, dict(zip(speeds, steps)), P.step_duration,
+                                   random_scores, scripted_scores)))
+
+# %% [markdown]
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell here and run it (every function below is imported above; the

@@ -274,6 +274,18 @@ plt.show()
 # 1 + 0.15 - 1 - 0.15.
 
 # %% [markdown]
+# ## What we found
+
+# %%
+from IPython.display import Markdown, display
+
+from famula_lib.experiments.findings import model_findings
+
+display(Markdown(model_findings(counts, float(probs["T = 0.01"].max()),
+                                bool(np.allclose(printed_boltzmann_probs(q_star, 0.01),
+                                                 printed_boltzmann_probs(q_star, 10.0))))))
+
+# %% [markdown]
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell here and run it; each takes seconds. The functions are those

@@ -355,6 +355,16 @@ for key in ("c2", "c3", "c3_greedy"):
     print(f"verdict {key:10s} {summary[f'verdict_{key}']:15s} difference {diff:+.4f} [{low:+.4f}, {high:+.4f}]")
 
 # %% [markdown]
+# ## What we found
+
+# %%
+from IPython.display import Markdown, display
+
+from famula_lib.experiments.findings import q_network_findings
+
+display(Markdown(q_network_findings(summary)))
+
+# %% [markdown]
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then check. The first takes a second; the other two change one line of the
