@@ -145,6 +145,31 @@ if stored is not None:
 # stated value). Its stage-1 numbers are the "best, replay 100k" column of the table above.
 
 # %% [markdown]
+# ## What the score measures
+#
+# Everywhere on the map the greedy reading lies far below the training reading, although Boltzmann at T = 0.01 is
+# nearly greedy. With a replay of only the last 1500 steps the network keeps learning inside every episode, so the
+# training score may measure the learning process rather than a policy the network holds. To tell which, each run's
+# network after its last training episode of Table I in the chosen world plays one more episode from the same start
+# in four modes (`famula_lib/experiments/score_reading.py`): (a) as in training, (b) greedy with learning on,
+# (c) greedy with learning off, (d) at T_end with learning off.
+
+# %%
+from famula_lib.experiments.chosen_world import chosen_world
+from famula_lib.experiments.score_reading import load_reading, reading_figure, reading_summary
+
+world = chosen_world() or "drive_50mN"
+reading = next((r for r in (load_reading(s, "full", world) for s in ("goal_tutoring_penalty", "goal")) if r), None)
+if reading is None:
+    print(f"no score reading in {world} yet: `python -m famula_lib.experiments.score_reading --world {world}`")
+else:
+    display(Markdown(reading_summary(reading) + f" (code {reading['git_commit']}, {reading['seconds']:.0f} s, "
+                     f"update {reading['update']})"))
+    fig = reading_figure(reading)
+    fig.savefig(figure_path("score_reading.png", profile), dpi=120)
+    plt.show()
+
+# %% [markdown]
 # ## Exercises (predict, then run)
 #
 # 1. **The ceiling.** The rule admits only worlds whose random policy scores below 20 %. *Predict* which world the

@@ -110,3 +110,18 @@ def test_show_agents_gifs_and_occupancy(swept, tmp_path, monkeypatch):
     assert text.count("run** (run") == 2
     assert [ax.get_title().split(":")[0] for ax in fig.axes if ax.images][-1] == "random policy"
     assert len([ax for ax in fig.axes if ax.images]) == 3
+
+
+def test_reading_summary_names_the_cause():
+    from famula_lib.experiments.score_reading import MODES, reading_figure, reading_summary
+
+    base = {"setting": "goal", "world": "drive_50mN", "modes": {m: MODES[m][2] for m in MODES}}
+    adapt = {**base, "scores": {"a": [20, 22, 18, 21], "b": [15, 14, 16, 15], "c": [3, 4, 2, 3], "d": [4, 5, 3, 4]}}
+    text = reading_summary(adapt)
+    assert "(a) as in training 20.2 %" in text and "mostly within-episode adaptation" in text
+    explore = {**base, "scores": {"a": [10, 11, 9, 10], "b": [3, 3, 2, 3], "c": [3, 2, 3, 2], "d": [9, 10, 9, 11]}}
+    assert "mostly exploration" in reading_summary(explore)
+    noise = {**base, "scores": {"a": [5, 1, 9, 3], "b": [4, 6, 2, 8], "c": [3, 7, 5, 1], "d": [6, 2, 8, 4]}}
+    assert "Neither" in reading_summary(noise)
+    fig = reading_figure(adapt)
+    assert len(fig.axes[0].patches) == 4

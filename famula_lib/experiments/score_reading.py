@@ -27,7 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MODES", "play_modes", "reading_path", "run_score_reading"]
+__all__ = ["MODES", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
+           "run_score_reading"]
 
 MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, label)
     "a": ("explore", True, "(a) as in training: T_end, learning on"),
@@ -119,6 +120,55 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
     path = reading_path(setting, profile, world, out)
     path.write_text(json.dumps(payload, indent=1) + "\n")
     return path
+
+
+def load_reading(setting: str, profile: str, world: str, out: Path | None = None) -> dict | None:
+    path = reading_path(setting, profile, world, out)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def reading_summary(data: dict) -> str:
+    """What the four modes say, in sentences with their numbers (means over runs, 95 % bootstrap intervals of the
+    paired per-run differences)."""
+    from famula_lib.experiments.report import compare
+
+    s = {m: np.asarray(v, dtype=float) for m, v in data["scores"].items()}
+    mean = {m: float(v.mean()) for m, v in s.items()}
+
+    def diff(a: str, b: str) -> str:
+        return compare(s[a] - s[b]).text(1)
+
+    text = (f"From the same starts, after {data['setting']}'s last training episode in `{data['world']}` "
+            f"({len(s['a'])} runs): (a) as in training {mean['a']:.1f} %, (b) greedy with learning on {mean['b']:.1f} "
+            f"%, (c) greedy with learning off {mean['c']:.1f} %, (d) T_end with learning off {mean['d']:.1f} %. ")
+    text += (f"Learning within the episode adds {diff('a', 'd')} points at T_end (a - d) and {diff('b', 'c')} points "
+             f"greedily (b - c); exploration at fixed learning adds {diff('a', 'b')} points with learning on (a - b) "
+             f"and {diff('d', 'c')} with learning off (d - c). ")
+    a_d, d_c = compare(s["a"] - s["d"]), compare(s["d"] - s["c"])
+    if a_d.ci_low > 0 and a_d.difference >= abs(d_c.difference):
+        text += ("The training score is mostly within-episode adaptation: frozen, the same networks lose most of it. "
+                 "What Table I's train reading reports is the learning process, not a policy the network holds.")
+    elif d_c.ci_low > 0 and d_c.difference > a_d.difference:
+        text += ("The gap between the readings is mostly exploration: frozen networks sampled at T_end score above "
+                 "their own argmax, so the greedy evaluation measures a policy the sampling does not follow.")
+    else:
+        text += "Neither learning within the episode nor exploration alone accounts for the gap with confidence."
+    return text
+
+
+def reading_figure(data: dict):
+    """The four modes' scores, one bar per mode (mean over runs) with the runs as dots."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), layout="constrained")
+    for k, (m, values) in enumerate(data["scores"].items()):
+        v = np.asarray(values, dtype=float)
+        ax.bar(k, v.mean(), color=f"C{k}", alpha=0.7)
+        ax.plot(np.full(v.size, k) + np.linspace(-0.25, 0.25, v.size), v, ".", color="k", ms=3)
+    ax.set_xticks(range(len(data["scores"])), [data["modes"][m] for m in data["scores"]], fontsize=8, rotation=12)
+    ax.set(ylabel="score of the episode (%)",
+           title=f"{data['setting']} in {data['world']}: one more episode from the same starts, four ways")
+    return fig
 
 
 def main(argv: list[str] | None = None) -> int:
