@@ -110,3 +110,20 @@ def test_a_refusal_and_the_next_axis_are_said_plainly():
     assert "no records yet at `b`" in text
     stored = {**stored, "chosen_world": "a", "final": True, "next_axis": None}
     assert "**Chosen world: `a`** (commit abc, now; final)" in "\n".join(_choice_lines(stored))
+
+
+def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path):
+    import json
+
+    import numpy as np
+
+    from famula_lib.experiments.learnability_map import records_provenance
+
+    for rel in ("full/goal", "smoke/goal", "drive_50mN/quick/goal", "drive_50mN/full/goal"):
+        folder = tmp_path / rel
+        folder.mkdir(parents=True)
+        (folder / "meta.json").write_text(json.dumps({"git_commit": "abc1234", "world": "plausible"}))
+        np.savez(folder / "records.npz", scores=np.zeros((1, 1)))
+    text = records_provenance(tmp_path)
+    assert "`results/full/`" in text and "`results/drive_50mN/full/`" in text
+    assert "smoke" not in text and "quick" not in text

@@ -384,6 +384,9 @@ def map_findings(rows: list[dict]) -> str:
     return " ".join(out)
 
 
+SCRATCH_PROFILES = frozenset({"smoke", "quick"})  # profiles whose records are git-ignored (.gitignore)
+
+
 def records_provenance(out: Path | None = None) -> str:
     """Which code made each block of records: per results folder group, the git commits, the update path and the
     behaviour-fingerprint digests stored with its records (all of them current: ``provenance --check``)."""
@@ -397,6 +400,8 @@ def records_provenance(out: Path | None = None) -> str:
     root = out if out is not None else RESULTS_DIR
     groups: dict[tuple, list] = defaultdict(list)
     for folder in record_folders(root):
+        if SCRATCH_PROFILES & set(folder.relative_to(root).parts[:2]):
+            continue  # a reader's or the tests' smaller runs (git-ignored): not part of the committed reproduction
         meta = json.loads((folder / "meta.json").read_text())
         rel = folder.relative_to(root)
         block = str(rel.parent)
