@@ -156,10 +156,10 @@ if stored is not None:
 
 # %%
 from famula_lib.experiments.chosen_world import chosen_world
-from famula_lib.experiments.score_reading import load_reading, reading_figure, reading_summary
+from famula_lib.experiments.score_reading import first_reading, reading_figure, reading_summary
 
 world = chosen_world() or "drive_50mN"
-reading = next((r for r in (load_reading(s, "full", world) for s in ("goal_tutoring_penalty", "goal")) if r), None)
+reading = first_reading(world)
 if reading is None:
     print(f"no score reading in {world} yet: `python -m famula_lib.experiments.score_reading --world {world}`")
 else:

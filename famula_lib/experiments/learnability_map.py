@@ -336,10 +336,9 @@ def reproducibility_summary(out: Path | None = None) -> str:
          "shown everywhere). Compute: one update per environment step costs ~3x the first Table I's protocol."), "",
     ]
     if chosen:
-        from famula_lib.experiments.score_reading import load_reading, reading_summary
+        from famula_lib.experiments.score_reading import first_reading, reading_summary
 
-        reading = next((r for r in (load_reading(n, "full", chosen, out) for n in ("goal_tutoring_penalty", "goal"))
-                        if r), None)
+        reading = first_reading(chosen, out=out)
         if reading is not None:
             lines += [("**What the score measures.** " + reading_summary(reading) + " This changes what Table I "
                        "reports: the paper's training score is a property of learning inside the episode, and a "

@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["MODES", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
+__all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
            "run_score_reading"]
 
 MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, label)
@@ -100,10 +100,10 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
 
     from famula_lib.artifact.notebook import code_version
     from famula_lib.experiments.records import RecordError, load_records
-    from famula_lib.experiments.trained_agent import _final_checkpoints
+    from famula_lib.experiments.trained_agent import final_checkpoints
 
     records = load_records(setting, profile, out, seed=seed, world=world)
-    ckpts = _final_checkpoints(setting, profile, world, seed, checkpoint_dir)
+    ckpts = final_checkpoints(setting, profile, world, seed, checkpoint_dir)
     if not ckpts:
         raise RecordError(f"no kept final checkpoint of {setting!r} ({world}, {profile}): train it with "
                           f"`python -m famula_lib sweep` (which keeps them)")
@@ -125,6 +125,12 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
 def load_reading(setting: str, profile: str, world: str, out: Path | None = None) -> dict | None:
     path = reading_path(setting, profile, world, out)
     return json.loads(path.read_text()) if path.exists() else None
+
+
+def first_reading(world: str, settings: tuple[str, ...] = ("goal_tutoring_penalty", "goal"), profile: str = "full",
+                  out: Path | None = None) -> dict | None:
+    """The score reading of the first of ``settings`` that has one in ``world`` (the paper's best setting first)."""
+    return next((r for r in (load_reading(s, profile, world, out) for s in settings) if r), None)
 
 
 def reading_summary(data: dict) -> str:

@@ -81,16 +81,22 @@ class Task:
         return chunk_dir(self.resolve(), self.profile, _path(self.out), self.world, self.run_ids)
 
     def checkpoint(self) -> Path:
-        root = _path(self.checkpoint_dir) or CHECKPOINT_DIR
-        folder = root / self.profile if self.world == "plausible" else root / self.profile / self.world
         seed = f"__seed{self.seed}" if self.seed else ""
-        return folder / "chunks" / f"{self.resolve().name}{seed}__{self.chunk}.pt"
+        folder = chunk_checkpoint_dir(self.profile, self.world, _path(self.checkpoint_dir))
+        return folder / f"{self.resolve().name}{seed}__{self.chunk}.pt"
 
     def final_checkpoint(self) -> Path:
         """Where a finished chunk's last checkpoint is kept (the trained networks, for
         :mod:`famula_lib.experiments.trained_agent`); not a record, never read by a resumed sweep."""
         ckpt = self.checkpoint()
         return ckpt.with_name(ckpt.stem + ".final.pt")
+
+
+def chunk_checkpoint_dir(profile: str, world: str = "plausible", checkpoint_dir: Path | None = None) -> Path:
+    """The folder of a sweep's chunk checkpoints (and of the finished chunks' ``.final.pt``) of a profile and world."""
+    root = checkpoint_dir or CHECKPOINT_DIR
+    folder = root / profile if world == "plausible" else root / profile / world
+    return folder / "chunks"
 
 
 def _path(p: str | Path | None) -> Path | None:

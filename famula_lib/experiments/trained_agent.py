@@ -19,11 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "greedy_episode", "pick_runs", "play_positions",
+__all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "final_checkpoints", "greedy_episode", "pick_runs", "play_positions",
            "save_agent_gif", "show_agents"]
 
 ROLES = ("best", "median")
-CHECKPOINT_DIR = Path(__file__).resolve().parents[2] / "build" / "checkpoints"
 
 
 def pick_runs(scores: np.ndarray, last: int = 10) -> dict[str, int]:
@@ -46,11 +45,13 @@ def agents_path(setting: str, profile: str, world: str, out: Path | None = None)
     return setting_dir(get_setting(setting, world), profile, out, world) / "agents.pt"
 
 
-def _final_checkpoints(setting: str, profile: str, world: str, seed: int, checkpoint_dir: Path | None) -> list[Path]:
-    root = checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR
-    folder = root / profile if world == "plausible" else root / profile / world
+def final_checkpoints(setting: str, profile: str, world: str, seed: int = 0,
+                      checkpoint_dir: Path | None = None) -> list[Path]:
+    """The kept final checkpoints (``<chunk>.final.pt``) of a setting's sweep chunks."""
+    from famula_lib.experiments.sweep_tasks import chunk_checkpoint_dir
+
     suffix = f"__seed{seed}" if seed else ""
-    return sorted((folder / "chunks").glob(f"{setting}{suffix}__runs_*.final.pt"))
+    return sorted(chunk_checkpoint_dir(profile, world, checkpoint_dir).glob(f"{setting}{suffix}__runs_*.final.pt"))
 
 
 def export_agents(setting: str, profile: str, world: str, seed: int = 0, last: int = 10,
@@ -67,7 +68,7 @@ def export_agents(setting: str, profile: str, world: str, seed: int = 0, last: i
     run_ids = list(range(records.scores.shape[0]))
     found: dict[int, dict] = {}
     config = None
-    for path in _final_checkpoints(setting, profile, world, seed, checkpoint_dir):
+    for path in final_checkpoints(setting, profile, world, seed, checkpoint_dir):
         state = torch.load(path, weights_only=False)
         ident = state["identity"]
         for key in ("fingerprint", "world", "seed", "runs", "episodes", "steps_per_episode"):
