@@ -135,6 +135,7 @@ def test_the_loop_runs_on_the_clock_table():
 
 @pytest.mark.skipif(bool(__import__("os").environ.get("FAMULA_FAST_TESTS")),
                     reason="~1-2 minutes; skipped when FAMULA_FAST_TESTS=1 (a few episodes do not suffice)")
+@pytest.mark.long
 def test_training_on_the_clock_table_beats_the_random_policy():
     """30 episodes of 1500 steps, 4 runs, every reward: the last 5 episodes' training score is well above a random
     policy's on the same starts. Measured while writing this (replay 100,000, gamma 0.95, tau 250, Boltzmann annealed

@@ -10,13 +10,13 @@ from famula_lib.experiments.records import (
     CHECKPOINT_DIR,
     SettingRecords,
     _identity,
-    _save_records,
     load_records,
     resume_from_checkpoint,
     save_checkpoint,
     setting_dir,
     stack_records,
     update_mode,
+    write_record,
 )
 from famula_lib.experiments.settings import Setting, get_protocol
 
@@ -86,10 +86,9 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
             rows = slice(i * R, (i + 1) * R)
             arrays = stack_records(trainer.records, rows)
             seconds = float(sum(r.seconds for r in trainer.records))
-            _save_records(setting_dir(s, profile, out, w), identity, arrays,
-                          {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
-                           "behaviour": parts_for_world(w), "train_seconds_of_group": seconds,
-                           "trained_in_group": labels, "update": mode})
-        if ckpt.exists():
-            ckpt.unlink()
+            write_record(setting_dir(s, profile, out, w), arrays,
+                         {**identity, "wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
+                          "behaviour": parts_for_world(w), "train_seconds_of_group": seconds,
+                          "trained_in_group": labels, "update": mode})
+        ckpt.unlink(missing_ok=True)
     return [load_records(s, profile, out, seed, world=w) for s, w in tasks]

@@ -9,7 +9,9 @@ update path, and the behaviour fingerprint of the code that made it, :mod:`famul
 from __future__ import annotations
 
 import json
+import os
 import time
+import uuid
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -20,7 +22,7 @@ from famula_lib.experiments.settings import Protocol, Setting, get_protocol, get
 __all__ = [
     "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
     "resume_from_checkpoint", "run_setting", "save_checkpoint", "setting_dir", "stack_records",
-    "update_mode",
+    "update_mode", "write_record",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -113,12 +115,23 @@ def load_records(setting: Setting | str, profile: str, out: Path | None = None, 
     return SettingRecords(setting, protocol, seed, arrays, meta)
 
 
-def _save_records(folder: Path, identity: dict, arrays: dict, extra: dict) -> None:
+def write_record(folder: Path, arrays: dict, meta: dict) -> None:
+    """``records.npz`` then ``meta.json``, each written to a temporary file of this process's own and renamed: a kill
+    leaves the old state or the new, ``meta.json`` (the mark of a finished record) comes last, and two processes that
+    finish the same record at once (two notebooks under ``make test``'s parallel nbval) never share a temporary file."""
     folder.mkdir(parents=True, exist_ok=True)
-    tmp = folder / "records.tmp.npz"
+    tag = _process_tag()
+    tmp = folder / f"records.{tag}.tmp.npz"
     np.savez_compressed(tmp, **arrays)
     tmp.replace(folder / "records.npz")
-    (folder / "meta.json").write_text(json.dumps({**identity, **extra}, indent=1, sort_keys=True) + "\n")
+    tmp_meta = folder / f"meta.{tag}.tmp.json"
+    tmp_meta.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    tmp_meta.replace(folder / "meta.json")
+
+
+def _process_tag() -> str:
+    """A name part no other process (and no other call in this one) uses for its temporary files."""
+    return f"{os.getpid()}-{uuid.uuid4().hex[:6]}"
 
 
 def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
@@ -197,11 +210,9 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     from famula_lib.artifact.notebook import code_version as git_commit
     from famula_lib.experiments.provenance import parts_for_world
 
-    _save_records(folder, identity, arrays,
-                  {"wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
-                   "behaviour": parts_for_world(world), **extra})
-    if ckpt.exists():
-        ckpt.unlink()  # the finished records supersede the checkpoint
+    write_record(folder, arrays, {**identity, "wall_seconds_this_session": wall, "complete": True,
+                                  "git_commit": git_commit(), "behaviour": parts_for_world(world), **extra})
+    ckpt.unlink(missing_ok=True)  # the finished records supersede the checkpoint (another process may have gone first)
     return load_records(setting, profile, out, seed, world=world)
 
 
@@ -243,13 +254,13 @@ def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str
     trainer.load_state_dict(state["trainer"])
 
 
-def save_checkpoint(ckpt: Path, identity: dict | list, trainer, suffix: str = ".tmp") -> None:
-    """Write the trainer's state atomically (a temporary file, then a rename: a kill during the save leaves the
-    previous checkpoint)."""
+def save_checkpoint(ckpt: Path, identity: dict | list, trainer) -> None:
+    """Write the trainer's state atomically (a temporary file of this process's own, then a rename: a kill during the
+    save leaves the previous checkpoint)."""
     import torch
 
     ckpt.parent.mkdir(parents=True, exist_ok=True)
-    tmp = ckpt.with_suffix(suffix)
+    tmp = ckpt.with_name(f"{ckpt.stem}.{_process_tag()}.tmp")
     torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
     tmp.replace(ckpt)
 

@@ -73,7 +73,6 @@ from famula_lib.experiments.sweep_tasks import (  # noqa: F401  (the sweep's pub
     _pause,
     _random_chunk,
     _train_chunk,
-    _write_record,
     check_environment,
     chunk_dir,
     chunk_name,

@@ -10,7 +10,6 @@ import shutil
 import socket
 import sys
 import time
-import uuid
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ from famula_lib.experiments.records import (
     setting_dir,
     stack_records,
     update_mode,
+    write_record,
 )
 from famula_lib.experiments.settings import Setting, get_protocol, settings_for, variant_setting
 
@@ -136,19 +136,6 @@ def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str =
 
 
 # --------------------------------------------------------------------------------------------------- one task
-def _write_record(folder: Path, arrays: dict, meta: dict) -> None:
-    """``records.npz`` then ``meta.json``, each written to a temporary file and renamed (a kill leaves either the
-    old state or the new, and ``meta.json`` -- the mark of a finished record -- comes last)."""
-    folder.mkdir(parents=True, exist_ok=True)
-    tag = f"{os.getpid()}-{uuid.uuid4().hex[:6]}"
-    tmp = folder / f"records.{tag}.tmp.npz"
-    np.savez_compressed(tmp, **arrays)
-    tmp.replace(folder / "records.npz")
-    tmp_meta = folder / f"meta.{tag}.tmp.json"
-    tmp_meta.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
-    tmp_meta.replace(folder / "meta.json")
-
-
 def _random_chunk(setting: Setting, protocol, seed: int, run_ids: Sequence[int], world: str) -> dict:
     """The random baseline for some of its runs: what ``records._random_records`` computes, row by row (each
     episode's state depends only on (seed, run, episode))."""
@@ -204,7 +191,7 @@ def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tupl
     resume_from_checkpoint(ckpt, ckpt_identity, trainer, "chunk")
     resumed = trainer.episode
     for _ in trainer.episodes(protocol.episodes - trainer.episode):
-        save_checkpoint(ckpt, ckpt_identity, trainer, suffix=f".{os.getpid()}.tmp")
+        save_checkpoint(ckpt, ckpt_identity, trainer)
         _pause(task)
     arrays = stack_records(trainer.records)
     seconds = float(sum(r.seconds for r in trainer.records))
@@ -257,7 +244,7 @@ def run_task(task: Task) -> dict:
     from famula_lib.experiments.provenance import parts_for_world
 
     wall = time.perf_counter() - start
-    _write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
+    write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
                                    "wall_seconds_this_session": wall, "git_commit": git_commit(),
                                    "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
     ckpt = task.checkpoint()
@@ -356,7 +343,7 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
     if setting.learner:
         extra["train_seconds"] = float(sum(m.get("train_seconds", 0.0) for m in metas))
         extra["update"] = metas[0].get("update")
-    _write_record(folder, merged, {**identity, **extra})
+    write_record(folder, merged, {**identity, **extra})
     if not keep_chunks:
         shutil.rmtree(folder / "chunks", ignore_errors=True)
     return load_records(setting, profile, out, seed, world=world)

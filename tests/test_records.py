@@ -1,0 +1,45 @@
+"""Records and checkpoints are written safely when two processes finish the same one at once (two notebooks of
+`make test`'s parallel nbval training the same smoke setting, or two users' `make reproduce`)."""
+
+import json
+import multiprocessing as mp
+
+import numpy as np
+import torch
+
+from famula_lib.experiments.records import save_checkpoint, write_record
+
+
+class _Trainer:
+    def __init__(self, value: float):
+        self.value = value
+
+    def state_dict(self) -> dict:
+        return {"weights": torch.full((64, 64), self.value)}
+
+
+def _write_many(folder: str, barrier, n: int) -> None:
+    from pathlib import Path
+
+    barrier.wait()
+    for i in range(n):
+        arrays = {"scores": np.full((3, 200), 7.0), "positions": np.arange(4000.0)}
+        write_record(Path(folder), arrays, {"complete": True, "round": "same for everyone"})
+        save_checkpoint(Path(folder) / "setting.pt", {"setting": "goal"}, _Trainer(1.0))
+
+
+def test_two_processes_writing_the_same_record_and_checkpoint_at_once(tmp_path):
+    ctx = mp.get_context("spawn")
+    barrier = ctx.Barrier(2)
+    procs = [ctx.Process(target=_write_many, args=(str(tmp_path), barrier, 40)) for _ in range(2)]
+    for p in procs:
+        p.start()
+    for p in procs:
+        p.join(120)
+    assert [p.exitcode for p in procs] == [0, 0]  # a shared temporary file makes one rename fail (FileNotFoundError)
+    with np.load(tmp_path / "records.npz") as data:
+        assert (data["scores"] == 7.0).all() and data["positions"].shape == (4000,)
+    assert json.loads((tmp_path / "meta.json").read_text()) == {"complete": True, "round": "same for everyone"}
+    state = torch.load(tmp_path / "setting.pt")
+    assert state["identity"] == {"setting": "goal"} and (state["trainer"]["weights"] == 1.0).all()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["meta.json", "records.npz", "setting.pt"]  # no temporary left
