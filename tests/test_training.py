@@ -133,6 +133,13 @@ def test_the_loop_runs_on_the_clock_table():
     assert np.all(np.isfinite(res.returns)) and np.all(res.mean_entropy > 1.0)
 
 
+def _train_clock_runs(run_ids: list[int]) -> np.ndarray:
+    """The long test's learner on the clock table for the runs ``run_ids`` (seed 1): scores (runs, 30 episodes)."""
+    torch.set_num_threads(1)
+    cfg = DQNConfig(gamma=0.95, tau=250, replay_capacity=100_000, anneal_episodes=3.0)
+    return train(cfg, ALL_REWARDS, run_ids=run_ids, episodes=30, steps_per_episode=1500, seed=1).scores
+
+
 @pytest.mark.skipif(bool(__import__("os").environ.get("FAMULA_FAST_TESTS")),
                     reason="~1-2 minutes; skipped when FAMULA_FAST_TESTS=1 (a few episodes do not suffice)")
 @pytest.mark.long
@@ -141,9 +148,17 @@ def test_training_on_the_clock_table_beats_the_random_policy():
     policy's on the same starts. Measured while writing this (replay 100,000, gamma 0.95, tau 250, Boltzmann annealed
     over 3 episodes): random ~3 %; trained ~3 % for the first 5 episodes, ~5 % at 8, ~9 % at 26-30. A few episodes
     (we tried 4-10, and the paper's replay of 1500) stay at the random level, hence 30 episodes. The greedy
-    policies of these networks score below random (~0.5 %), as in the pilot."""
-    cfg = DQNConfig(gamma=0.95, tau=250, replay_capacity=100_000, anneal_episodes=3.0)
-    res = train(cfg, ALL_REWARDS, n_runs=4, episodes=30, steps_per_episode=1500, seed=1)
-    trained = res.scores[:, -5:].mean()
+    policies of these networks score below random (~0.5 %), as in the pilot.
+
+    The suite's longest test, so its runs train in two processes (runs 0-1 and 2-3): a run trained in a smaller
+    batch is the same run (``test_a_run_trained_alone_equals_the_same_run_in_a_batch``), and `make test`'s second
+    core is not left idle while this test alone still runs."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn")) as pool:
+        scores = np.concatenate(list(pool.map(_train_clock_runs, [[0, 1], [2, 3]])))
+    assert scores.shape == (4, 30)
+    trained = scores[:, -5:].mean()
     random = _random_policy_scores(1, range(4), 5, 1500).mean()
     assert trained > 2 * random and trained > random + 2, (trained, random)
