@@ -18,9 +18,10 @@ PROFILE ?= full
 TEST_PROFILE ?= smoke
 ONLY ?=
 WORKERS ?= 2
-# make test: pytest processes (pytest-xdist), one per core up to 4; TEST_WORKERS=0 runs everything in one process
-TEST_WORKERS ?= $(shell n=$$(nproc 2>/dev/null || echo 1); echo $$(( n < 4 ? n : 4 )))
-XDIST = $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
+# make test: pytest processes (pytest-xdist), one per core up to 4 (nproc without OMP_NUM_THREADS, which it would
+# obey); TEST_WORKERS=0 or 1 runs the tests in one process. Files whole, in collection order (the long test first).
+TEST_WORKERS ?= $(shell n=$$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc 2>/dev/null || echo 1); echo $$(( n < 4 ? n : 4 )))
+XDIST = $(if $(filter-out 0 1,$(or $(strip $(TEST_WORKERS)),1)),-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder)
 BUILD := build
 # TORCH=cpu: torch comes from the lock (torch==2.13.0+cpu). TORCH=preinstalled: you installed torch 2.13.0 for your
 # CUDA into .venv yourself (see README, Dependencies); setup installs the lock without its torch entry and allows the
@@ -123,8 +124,8 @@ test: setup
 	$(PY) -m pytest -p no:cacheprovider $(XDIST) tests/
 	$(PY) -m famula_lib.artifact.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
 	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \
-	  echo "$(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval"; \
-	  $(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
+	  echo "$(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval"; \
+	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
 	else echo "no notebooks/NN_*.py yet: nbval skipped"; fi
 
 # JupyterLab's configuration for `make lab`, in build/: jupytext opens the .py sources as notebooks, and the news

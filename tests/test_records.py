@@ -21,7 +21,7 @@ class _Trainer:
 def _write_many(folder: str, barrier, n: int) -> None:
     from pathlib import Path
 
-    barrier.wait()
+    barrier.wait(timeout=60)
     for i in range(n):
         arrays = {"scores": np.full((3, 200), 7.0), "positions": np.arange(4000.0)}
         write_record(Path(folder), arrays, {"complete": True, "round": "same for everyone"})
@@ -31,11 +31,15 @@ def _write_many(folder: str, barrier, n: int) -> None:
 def test_two_processes_writing_the_same_record_and_checkpoint_at_once(tmp_path):
     ctx = mp.get_context("spawn")
     barrier = ctx.Barrier(2)
-    procs = [ctx.Process(target=_write_many, args=(str(tmp_path), barrier, 40)) for _ in range(2)]
-    for p in procs:
-        p.start()
-    for p in procs:
-        p.join(120)
+    procs = [ctx.Process(target=_write_many, args=(str(tmp_path), barrier, 40), daemon=True) for _ in range(2)]
+    try:
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(120)
+    finally:
+        for p in procs:
+            p.terminate()
     assert [p.exitcode for p in procs] == [0, 0]  # a shared temporary file makes one rename fail (FileNotFoundError)
     with np.load(tmp_path / "records.npz") as data:
         assert (data["scores"] == 7.0).all() and data["positions"].shape == (4000,)

@@ -207,7 +207,9 @@ def stamp(folder: Path, commit: str | None = None) -> None:
     meta["behaviour"] = parts_for_world(meta.get("world", "plausible"))
     if commit is not None:
         meta.setdefault("git_commit", commit)
-    path.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
+    from famula_lib.experiments.records import write_text_atomically
+
+    write_text_atomically(path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -22,7 +22,7 @@ from famula_lib.experiments.settings import Protocol, Setting, get_protocol, get
 __all__ = [
     "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
     "resume_from_checkpoint", "run_setting", "save_checkpoint", "setting_dir", "stack_records",
-    "update_mode", "write_record",
+    "temporary_path", "update_mode", "write_record", "write_text_atomically",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -118,20 +118,27 @@ def load_records(setting: Setting | str, profile: str, out: Path | None = None, 
 def write_record(folder: Path, arrays: dict, meta: dict) -> None:
     """``records.npz`` then ``meta.json``, each written to a temporary file of this process's own and renamed: a kill
     leaves the old state or the new, ``meta.json`` (the mark of a finished record) comes last, and two processes that
-    finish the same record at once (two notebooks under ``make test``'s parallel nbval) never share a temporary file."""
+    finish the same record at once (two notebooks, two users' sweeps) never share a temporary file.
+    Each file is atomic, the pair is not: two writers can leave one's ``records.npz`` beside the other's
+    ``meta.json``, which is harmless only because both computed the same record (training is deterministic)."""
     folder.mkdir(parents=True, exist_ok=True)
-    tag = _process_tag()
-    tmp = folder / f"records.{tag}.tmp.npz"
+    tmp = temporary_path(folder / "records.npz")
     np.savez_compressed(tmp, **arrays)
     tmp.replace(folder / "records.npz")
-    tmp_meta = folder / f"meta.{tag}.tmp.json"
-    tmp_meta.write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n")
-    tmp_meta.replace(folder / "meta.json")
+    write_text_atomically(folder / "meta.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
 
 
-def _process_tag() -> str:
-    """A name part no other process (and no other call in this one) uses for its temporary files."""
-    return f"{os.getpid()}-{uuid.uuid4().hex[:6]}"
+def temporary_path(path: Path) -> Path:
+    """A sibling of ``path`` that no other process (and no other call in this one) writes: write there, then
+    ``tmp.replace(path)``. The suffix stays last, so ``np.savez`` adds nothing to the name."""
+    return path.with_name(f"{path.stem}.{os.getpid()}-{uuid.uuid4().hex[:6]}.tmp{path.suffix}")
+
+
+def write_text_atomically(path: Path, text: str) -> None:
+    """``path.write_text(text)`` through a temporary file and a rename: a reader sees the old text or the new."""
+    tmp = temporary_path(path)
+    tmp.write_text(text)
+    tmp.replace(path)
 
 
 def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
@@ -241,10 +248,10 @@ def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str
     :class:`RecordError` naming it, and a corrupt one too (never silently restarted or overwritten)."""
     import torch
 
-    if not ckpt.exists():
-        return
     try:
         state = torch.load(ckpt, weights_only=False)
+    except FileNotFoundError:  # none yet, or another process finished the setting and removed it a moment ago
+        return
     except Exception as error:
         raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the {what} afresh") from error
     if isinstance(identity, dict):
@@ -260,7 +267,7 @@ def save_checkpoint(ckpt: Path, identity: dict | list, trainer) -> None:
     import torch
 
     ckpt.parent.mkdir(parents=True, exist_ok=True)
-    tmp = ckpt.with_name(f"{ckpt.stem}.{_process_tag()}.tmp")
+    tmp = temporary_path(ckpt)
     torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
     tmp.replace(ckpt)
 

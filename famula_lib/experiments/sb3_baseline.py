@@ -38,6 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.records import temporary_path, write_record
+
 __all__ = ["SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3", "sb3_options", "train_sb3_run"]
 
 SB3_SEED = 500
@@ -165,7 +167,7 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
                     continue
             raise RuntimeError(f"{path} was written for another protocol: move it away")
         res = train_sb3_run(world, r, episodes, steps_per_episode, greedy_last, progress)
-        tmp = folder / f"run_{r:02d}.tmp.npz"
+        tmp = temporary_path(path)
         np.savez(tmp, scores=res["scores"], greedy=res["greedy"], seconds=res["seconds"],
                  identity=json.dumps(identity))
         tmp.replace(path)
@@ -175,9 +177,8 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     scores = np.stack([d["scores"] for d in loaded])
     greedy = np.stack([d["greedy"] for d in loaded])
     seconds = float(sum(float(d["seconds"]) for d in loaded))
-    np.savez(folder / "records.npz", scores=scores, greedy=greedy)
-    (folder / "meta.json").write_text(json.dumps({**identity, "complete": True, "git_commit": code_version(),
-                                                  "train_seconds": seconds}, indent=1) + "\n")
+    write_record(folder, {"scores": scores, "greedy": greedy},
+                 {**identity, "complete": True, "git_commit": code_version(), "train_seconds": seconds})
     return folder
 
 

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.records import write_text_atomically
+
 __all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
            "run_score_reading"]
 
@@ -118,7 +120,7 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
                "greedy_last10": (records.arrays["greedy_scores"][:, -10:].mean(axis=1).tolist()
                                  if "greedy_scores" in records.arrays else None)}
     path = reading_path(setting, profile, world, out)
-    path.write_text(json.dumps(payload, indent=1) + "\n")
+    write_text_atomically(path, json.dumps(payload, indent=1) + "\n")
     return path
 
 

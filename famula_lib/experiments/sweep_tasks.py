@@ -248,8 +248,10 @@ def run_task(task: Task) -> dict:
                                    "wall_seconds_this_session": wall, "git_commit": git_commit(),
                                    "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
     ckpt = task.checkpoint()
-    if ckpt.exists():  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
+    try:  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
         ckpt.replace(task.final_checkpoint())
+    except FileNotFoundError:  # none (a random-policy chunk), or another process of the same task moved it first
+        pass
     return {**info, "skipped": False, "seconds": wall, "resumed_from_episode": resumed}
 
 

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.records import temporary_path
+
 __all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "final_checkpoints", "greedy_episode", "pick_runs", "play_positions",
            "save_agent_gif", "show_agents"]
 
@@ -96,7 +98,7 @@ def export_agents(setting: str, profile: str, world: str, seed: int = 0, last: i
                  for role, r in picks.items()},
     }
     path = agents_path(setting, profile, world, out)
-    tmp = path.with_suffix(".tmp")
+    tmp = temporary_path(path)
     torch.save(payload, tmp)
     tmp.replace(path)
     return path
