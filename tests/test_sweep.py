@@ -235,6 +235,18 @@ def test_a_killed_pool_process_is_replaced_and_its_task_resumes_from_its_checkpo
     assert_same(records(tmp_path), reference["goal"])
 
 
+def test_a_killed_random_policy_task_resumes_from_its_checkpoint(tmp_path, reference):
+    """The random baseline has no networks but costs as much environment time as a learner: it too saves its arrays
+    after every episode, and a killed task goes on from there (then removes its checkpoint)."""
+    tasks = plan(tmp_path, 1, ("random",))
+    result, pid = _pause_and_kill(tmp_path, tasks, lambda ts: run(tmp_path, ts, workers=2), _children)
+    assert result.ok and result.merged == ["plausible/smoke/random"]
+    info = result.done[tasks[1].label]
+    assert info["resumed_from_episode"] == 1 and info["pid"] != pid
+    assert not list((tmp_path / "ck").rglob("*.pt"))  # no checkpoint kept: nothing to keep
+    assert_same(records(tmp_path, "random"), reference["random"])
+
+
 # --------------------------------------------------------------------------------------------------- Dask
 @pytest.fixture(scope="module")
 def client():

@@ -21,8 +21,8 @@ from famula_lib.experiments.settings import Protocol, Setting, get_protocol, get
 
 __all__ = [
     "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
-    "resume_from_checkpoint", "run_setting", "save_checkpoint", "setting_dir", "stack_records",
-    "temporary_path", "update_mode", "write_record", "write_text_atomically",
+    "random_checkpoint_episodes", "random_policy_records", "resume_from_checkpoint", "run_setting", "save_checkpoint",
+    "setting_dir", "stack_records", "temporary_path", "update_mode", "write_record", "write_text_atomically",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -143,29 +143,53 @@ def write_text_atomically(path: Path, text: str) -> None:
 
 def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
     """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
+    return random_policy_records(setting, protocol, seed, range(protocol.runs), world, progress)
+
+
+def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_ids, world: str = "plausible",
+                          progress=None, checkpoint: Path | None = None, identity: dict | None = None) -> dict:
+    """The random-policy baseline for the runs ``run_ids``: each episode's start (its reset seed) and actions depend
+    only on (seed, run, episode), as a learner's starts do. Arrays as the learners' records, (runs, episodes, ...).
+
+    With ``checkpoint``, the arrays so far are saved there (atomically) after every episode and a run restarted with
+    the same ``identity`` goes on from the last saved episode: the records are the same as an uninterrupted run's."""
     from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
     from famula_lib.world.env import ClockTableEnv
 
     env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
                         params=get_world(world).params)
-    R, E, T, B = protocol.runs, protocol.episodes, protocol.steps_per_episode, POSITION_BINS
+    run_ids = list(run_ids)
+    R, E, T, B = len(run_ids), protocol.episodes, protocol.steps_per_episode, POSITION_BINS
     scores, returns = np.zeros((R, E)), np.zeros((R, E))
     positions = np.zeros((R, E, B, B), dtype=np.int64)
+    identity = {**(identity or {}), "random_policy_runs": run_ids}
+    start = 0
+    if checkpoint is not None:
+        start, saved = _load_random_checkpoint(checkpoint, identity)
+        if saved is not None:
+            scores[:, :start], returns[:, :start], positions[:, :start] = saved
     sx, sy = B / env.params.area_width, B / env.params.area_height
-    for e in range(E):
-        for r in range(R):
+    for e in range(start, E):
+        for i, r in enumerate(run_ids):
             rng = np.random.default_rng([run_seed(seed, r), e])
             env.reset(seed=env_seed(seed, r, e))
             moving = np.zeros(T, dtype=bool)
             for t, a in enumerate(rng.integers(6, size=T)):
                 x, y = env.world.fingertip.position  # the state acted in, as the learners record it
-                positions[r, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
+                positions[i, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
                 _, reward, _, _, info = env.step(int(a))
                 moving[t] = info["moving"]
-                returns[r, e] += reward
-            scores[r, e] = 100.0 * moving.mean()
-        progress(e, scores[:, : e + 1])
+                returns[i, e] += reward
+            scores[i, e] = 100.0 * moving.mean()
+        if checkpoint is not None:
+            tmp = temporary_path(checkpoint.with_suffix(".npz"))
+            checkpoint.parent.mkdir(parents=True, exist_ok=True)
+            np.savez(tmp, episodes=e + 1, identity=json.dumps(identity, sort_keys=True), scores=scores[:, : e + 1],
+                     returns=returns[:, : e + 1], positions=positions[:, : e + 1])
+            tmp.replace(checkpoint)
+        if progress is not None:
+            progress(e, scores[:, : e + 1])
     nan = np.full((R, E), np.nan)
     return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
             "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan, "positions": positions}
@@ -241,6 +265,29 @@ def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report
     arrays = stack_records(trainer.records)
     seconds = float(sum(r.seconds for r in trainer.records))
     return arrays, {"train_seconds": seconds, "update": update_mode(trainer.agent)}
+
+
+def random_checkpoint_episodes(checkpoint: Path) -> int:
+    """How many episodes a random-policy checkpoint holds (0 if there is none)."""
+    try:
+        with np.load(checkpoint) as data:
+            return int(data["episodes"])
+    except FileNotFoundError:
+        return 0
+
+
+def _load_random_checkpoint(checkpoint: Path, identity: dict) -> tuple[int, tuple | None]:
+    """(episodes done, their (scores, returns, positions)) from a random-policy checkpoint; (0, None) if none."""
+    try:
+        with np.load(checkpoint) as data:
+            found, episodes = json.loads(str(data["identity"])), int(data["episodes"])
+            saved = (data["scores"], data["returns"], data["positions"])
+    except FileNotFoundError:
+        return 0, None
+    except (OSError, ValueError, KeyError) as error:
+        raise RecordError(f"corrupt checkpoint {checkpoint}: {error}; move it away to start afresh") from error
+    _check_identity(checkpoint, found, json.loads(json.dumps(identity, sort_keys=True)))
+    return episodes, saved
 
 
 def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str = "setting") -> None:

@@ -25,6 +25,8 @@ from famula_lib.experiments.records import (
     _check_identity,
     _identity,
     load_records,
+    random_checkpoint_episodes,
+    random_policy_records,
     resume_from_checkpoint,
     save_checkpoint,
     setting_dir,
@@ -136,36 +138,6 @@ def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str =
 
 
 # --------------------------------------------------------------------------------------------------- one task
-def _random_chunk(setting: Setting, protocol, seed: int, run_ids: Sequence[int], world: str) -> dict:
-    """The random baseline for some of its runs: what ``records._random_records`` computes, row by row (each
-    episode's state depends only on (seed, run, episode))."""
-    from famula_lib.experiments.worlds import get_world
-    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
-    from famula_lib.world.env import ClockTableEnv
-
-    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
-                        params=get_world(world).params)
-    R, E, T, B = len(run_ids), protocol.episodes, protocol.steps_per_episode, POSITION_BINS
-    scores, returns = np.zeros((R, E)), np.zeros((R, E))
-    positions = np.zeros((R, E, B, B), dtype=np.int64)
-    sx, sy = B / env.params.area_width, B / env.params.area_height
-    for e in range(E):
-        for i, r in enumerate(run_ids):
-            rng = np.random.default_rng([run_seed(seed, r), e])
-            env.reset(seed=env_seed(seed, r, e))
-            moving = np.zeros(T, dtype=bool)
-            for t, a in enumerate(rng.integers(6, size=T)):
-                x, y = env.world.fingertip.position
-                positions[i, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
-                _, reward, _, _, info = env.step(int(a))
-                moving[t] = info["moving"]
-                returns[i, e] += reward
-            scores[i, e] = 100.0 * moving.mean()
-    nan = np.full((R, E), np.nan)
-    return {"scores": scores, "greedy_scores": scores.copy(), "returns": returns, "mean_loss": nan,
-            "mean_entropy": nan, "entropy_near": nan, "entropy_far": nan, "positions": positions}
-
-
 def _pause(task: Task) -> None:
     if task.pause_file is None:
         return
@@ -175,6 +147,17 @@ def _pause(task: Task) -> None:
         deadline = time.monotonic() + 60.0
         while flag.exists() and time.monotonic() < deadline:
             time.sleep(0.05)
+
+
+def _random_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
+    """The random baseline for the task's runs, resumable from its checkpoint after every episode (removed once the
+    chunk's records are written: there are no networks to keep)."""
+    ckpt = task.checkpoint()
+    resumed = random_checkpoint_episodes(ckpt)
+    arrays = random_policy_records(setting, protocol, task.seed, task.run_ids, task.world,
+                                   progress=lambda e, scores: _pause(task), checkpoint=ckpt, identity=identity)
+    ckpt.unlink(missing_ok=True)
+    return arrays, {}, resumed
 
 
 def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
@@ -239,7 +222,7 @@ def run_task(task: Task) -> dict:
     if setting.learner:
         arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
     else:
-        arrays, extra, resumed = _random_chunk(setting, protocol, task.seed, task.run_ids, task.world), {}, 0
+        arrays, extra, resumed = _random_chunk(task, setting, protocol, identity)
     from famula_lib.artifact.notebook import code_version as git_commit
     from famula_lib.experiments.provenance import parts_for_world
 
