@@ -44,3 +44,18 @@ def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
     with pytest.raises(RuntimeError, match="another protocol"):
         run_sb3("drive_50mN", runs=2, episodes=2, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert load_sb3_records("drive_50mN", tmp_path / "none") is None
+
+
+def test_the_command_line_runs_as_documented_with_its_progress_bar(tmp_path):
+    """`python -m famula_lib.experiments.sb3_baseline` as a user runs it (progress bar on, the default): SB3's own
+    bar would need `rich`, which the lock does not hold; ours is tqdm's."""
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "famula_lib.experiments.sb3_baseline", "--runs", "1", "--episodes", "1", "--steps",
+           "120", "--out", str(tmp_path)]
+    done = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "sb3 run 0" in done.stderr and "episode" in done.stderr  # the bar, on stderr
+    arrays, meta = load_sb3_records("drive_50mN", tmp_path)
+    assert arrays["scores"].shape == (1, 1) and meta["complete"]

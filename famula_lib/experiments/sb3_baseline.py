@@ -83,10 +83,11 @@ def make_env(world: str, steps_per_episode: int = 1500):
                     rewards=setting.rewards, max_steps=steps_per_episode)
 
 
-def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_env, seed: int):
+def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_env, seed: int, bar=None):
     """An SB3 callback that records each training episode's score and, after each of the last ``greedy_last``
     episodes, plays one greedy evaluation episode on ``eval_env``. Its ``scores`` and ``greedy`` lists fill as
-    training goes."""
+    training goes; ``bar`` (a tqdm bar over the episodes, or None) advances with them. SB3's own progress bar needs
+    ``rich``, which the lock does not hold, so it stays off."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class _ScoreCallback(BaseCallback):
@@ -107,6 +108,9 @@ def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_
                 episode = len(self.scores)
                 if episode > episodes - greedy_last:
                     self.greedy.append(self._evaluate(episode))
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(score=f"{self.scores[-1]:.1f}%")
             return True
 
         def _evaluate(self, episode: int) -> float:
@@ -135,9 +139,18 @@ def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: 
     env.reset(seed=seed)
     model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
                 **sb3_options(steps_per_episode=steps_per_episode, episodes=episodes))
-    callback = ScoreCallback(steps_per_episode, episodes, greedy_last, eval_env, seed)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=episodes, desc=f"sb3 run {run} [{world}]", unit="episode")
+    callback = ScoreCallback(steps_per_episode, episodes, greedy_last, eval_env, seed, bar)
     start = time.perf_counter()
-    model.learn(total_timesteps=episodes * steps_per_episode, callback=callback, progress_bar=progress)
+    try:
+        model.learn(total_timesteps=episodes * steps_per_episode, callback=callback, progress_bar=False)
+    finally:
+        if bar is not None:
+            bar.close()
     seconds = time.perf_counter() - start
     return {"scores": np.asarray(callback.scores), "greedy": np.asarray(callback.greedy), "seconds": seconds,
             "steps": episodes * steps_per_episode}
