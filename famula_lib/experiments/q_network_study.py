@@ -6,7 +6,6 @@ from __future__ import annotations
 import inspect
 import json
 import math
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +15,7 @@ import numpy as np
 import torch
 
 from famula_lib.experiments.model_study import QNetworkStudySize, discounted_returns, value_horizon
+from famula_lib.experiments.records import write_text_atomically
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.losses import double_dqn_target, dqn_target
@@ -278,9 +278,7 @@ def write_results(path: Path, results: Mapping[str, Any]) -> Path:
     path = Path(path)
     text = json.dumps(_jsonable(results), indent=1, sort_keys=True) + "\n"
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(path.suffix + f".tmp{os.getpid()}")
-    tmp.write_text(text)
-    tmp.replace(path)
+    write_text_atomically(path, text)
     return path
 
 

@@ -141,11 +141,6 @@ def write_text_atomically(path: Path, text: str) -> None:
     tmp.replace(path)
 
 
-def _random_records(setting: Setting, protocol: Protocol, seed: int, progress, world: str = "plausible") -> dict:
-    """The random-policy baseline: the same episodes (the same reset seeds) as a learner's, uniform actions."""
-    return random_policy_records(setting, protocol, seed, range(protocol.runs), world, progress)
-
-
 def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_ids, world: str = "plausible",
                           progress=None, checkpoint: Path | None = None, identity: dict | None = None) -> dict:
     """The random-policy baseline for the runs ``run_ids``: each episode's start (its reset seed) and actions depend
@@ -231,7 +226,7 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
             bar.refresh()
 
     if not setting.learner:
-        arrays = _random_records(setting, protocol, seed, report, world)
+        arrays = random_policy_records(setting, protocol, seed, range(protocol.runs), world, report)
         extra = {}
     else:
         arrays, extra = _train_resumably(setting, protocol, seed, ckpt, identity, report, compile, world)
