@@ -40,8 +40,6 @@ import json
 import time
 
 import matplotlib.pyplot as plt
-
-from famula_lib.experiments.learnability_map import with_learnability
 from IPython.display import Markdown, display
 
 from famula_lib.artifact.notebook import provenance
@@ -56,7 +54,8 @@ from famula_lib.experiments.experiment import (
     run_setting,
     variant_setting,
 )
-from famula_lib.experiments.plots import figure_path, learning_curve_figure, section_curves
+from famula_lib.experiments.learnability_map import with_learnability
+from famula_lib.experiments.plots import figure_4, figure_4_names, figure_path
 from famula_lib.experiments.report import (
     SENSITIVITY_VARIANTS,
     TABLE_I_HEADER,
@@ -87,15 +86,10 @@ display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records, last))))
 # > one standard deviation from the average across 25 evaluation runs."*
 
 # %%
-best = records[BEST]
-fig = learning_curve_figure({"training episodes": best.scores, "greedy evaluation": best.greedy_scores},
-                            f"Figure 4: {best.setting.label} ({profile})", {"training episodes": 59.0},
-                            random_scores=records["random"].scores)
-fig.savefig(figure_path("fig4_best_setting.png", profile), dpi=120)
-plt.show()
-fig = section_curves(records, f"every setting, training score per episode ({profile})")
-fig.savefig(figure_path("fig4_all_settings.png", profile), dpi=120)
-plt.show()
+names = figure_4_names("plausible")
+for panel, fig in figure_4(records, BEST, f"plausible, {profile}").items():
+    fig.savefig(figure_path(names[panel], profile), dpi=120)
+    plt.show()
 
 # %% [markdown]
 # ## The claims
@@ -119,9 +113,49 @@ for measure in ("train", "greedy"):
 # claim that needs one reads *not run*: nothing is filled in from another world.
 
 # %%
-from famula_lib.experiments.chosen_world import chosen_world_markdown, table_i_findings, with_chosen_world
+from famula_lib.experiments.chosen_world import (
+    chosen_world,
+    chosen_world_markdown,
+    chosen_world_records,
+    table_i_findings,
+    with_chosen_world,
+)
 
 display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last)[2:])))
+
+# %% [markdown]
+# ### Figure 4 in the chosen world
+#
+# The same two panels as Figure 4 above, from the chosen world's records (settings still pending are left out):
+# the best setting in both readings against the paper's 59 % and the random policy's band, then every setting.
+
+# %%
+world = chosen_world()
+if world is not None:  # before the rule's choice is final there is no chosen world to draw
+    chosen_records, _ = chosen_world_records(world, profile, seed)
+    names = figure_4_names(world)
+    for panel, fig in figure_4(chosen_records, BEST, f"{world}, {profile}").items():
+        fig.savefig(figure_path(names[panel], profile), dpi=120)
+        plt.show()
+
+# %% [markdown]
+# ### The search in the chosen world
+#
+# The paper tuned its model "by a combination of manual optimization and randomized grid search". In the chosen
+# world, Optuna searched the learner's open choices (learning rate, gamma, tau, the temperature's start and end, the
+# train frequency, the loss) on seeds of its own, pruning trials that fall below the median of earlier ones. Its
+# choice is *not* used by Table I above, whose runs began before it (`famula_lib/experiments/optuna_search.py`).
+
+# %%
+from famula_lib.experiments.chosen_world import search_markdown
+from famula_lib.experiments.optuna_search import load_summary, summary_figure
+
+search_summary = load_summary(world) if world is not None else None
+if search_summary is not None:
+    summary_figure(search_summary).savefig(figure_path(f"optuna_{world}.png", profile), dpi=120)
+    plt.show()
+if world is not None:
+    display(Markdown("\n".join(search_markdown(world)[2:])))
 
 # %% [markdown]
 # ## A trained agent, played greedily
@@ -131,7 +165,6 @@ display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last)[2
 # and the running score drawn on every frame; and where each fingertip went beside the random policy from that start.
 
 # %%
-from famula_lib.experiments.chosen_world import chosen_world
 from famula_lib.experiments.trained_agent import show_agents
 
 agents_text, gifs, occupancy = show_agents(chosen_world() or "drive_50mN", profile, (BEST, "goal"))

@@ -52,6 +52,21 @@ def test_markdown_names_what_is_pending_and_never_guesses(results):
     c7 = next(line for line in text.splitlines() if line.startswith("| C7 |"))
     assert "not run" not in c4 and c7.rstrip(" |").endswith("not run")  # C7 needs epsilon_greedy, pending
     assert "The SB3 row is pending" in text
+    assert "### Figure 4" not in text  # the figures' links are the full profile's only (figures/ holds its figures)
+    full = "\n".join(chosen_world_markdown(first, "full", out=out))  # no full records there: all pending, no figure
+    assert "0 of 8 settings finished" in full and "### Figure 4" not in full
+    assert "### The search in `drive_50mN`" in full and "Pending (`python -m famula_lib.experiments.optuna_search" in full
+
+
+def test_figure_4_links_name_the_chosen_world(results):
+    from famula_lib.experiments.chosen_world import figure_4_markdown
+
+    out, _ = results
+    records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
+    text = "\n".join(figure_4_markdown(records, "drive_50mN"))
+    assert "(figures/fig4_best_setting_drive_50mN.png)" in text and "(figures/fig4_all_settings_drive_50mN.png)" in text
+    without_best = "\n".join(figure_4_markdown({"goal": records["goal"]}, "drive_50mN"))
+    assert "fig4_best_setting" not in without_best and "fig4_all_settings_drive_50mN.png" in without_best
 
 
 def test_nothing_before_the_choice_is_final(tmp_path, results):
@@ -70,3 +85,22 @@ def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
     assert records == {} and "random" not in pending and len(pending) == 7
     text = "\n".join(sensitivity_markdown("drive_50mN", out=out))
     assert "0 of 7 settings finished" in text and "--profile sensitivity_long --variant replay100k" in text
+
+
+def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
+    from famula_lib.experiments.claims import judge_claims
+    from famula_lib.experiments.learnability_map import claim_verdicts, reproducibility_summary
+    from famula_lib.experiments.report import measure_scores
+
+    out, _ = results
+    records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
+    judged = [j for j in judge_claims({n: measure_scores(r, "train") for n, r in records.items()})
+              if j.comparison is not None]
+    assert [j.claim.id for j in judged] == ["C4"]  # goal against all three rewards: the only pair recorded here
+    held = claim_verdicts(records, ("reproduced", "direction only"))
+    failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
+    assert (held + failed).startswith(f"C4 {judged[0].verdict} (") and not (held and failed)
+    assert claim_verdicts(records, ()) == ""
+    # the summary reads the full profile's records: none in this folder, so every setting is pending there
+    text = reproducibility_summary(out)
+    assert "0 of 8 settings recorded so far" in text and "hold in `drive_50mN` is open until its Table I is complete" in text

@@ -59,3 +59,11 @@ def test_paper_results_md_says_what_the_committed_records_say():
     for heading, body in rebuilt.items():
         assert heading in committed, f"paper_results.md lacks the section {heading!r}: rerun notebook 07 (full)"
         assert committed[heading] == body, f"paper_results.md's section {heading!r} is stale: rerun notebook 07"
+
+
+def test_every_figure_paper_results_md_shows_is_committed():
+    text = (REPO_ROOT / "paper_results.md").read_text()
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert any(link.startswith("figures/") for link in links)
+    missing = [link for link in links if not (REPO_ROOT / link).is_file()]
+    assert not missing, f"paper_results.md shows figures that are not there: {missing} (rerun notebook 07 or 08, full)"

@@ -36,6 +36,16 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
     assert [t["number"] for t in second["trials"]][:2] == [0, 1]  # the first two trials kept, not rerun
     saved = json.loads((tmp_path / "drive_50mN" / "optuna" / "summary.json").read_text())
     assert saved["states"] == second["states"]
+    assert os_.load_summary("drive_50mN", tmp_path) == saved and os_.load_summary("drive_75mN", tmp_path) is None
+    # paper_results.md's section of the search: the trials, the best trial's value and choices, the importances
+    from famula_lib.experiments.chosen_world import search_markdown
+
+    text = "\n".join(search_markdown("drive_50mN", tmp_path))
+    assert "### The search in `drive_50mN`" in text and f"{saved['best']['value']:.1f} %" in text
+    assert f"{saved['states']['fail']} fail" in text and "figures/optuna_drive_50mN.png" in text
+    assert all(f"{name} = " in text for name in saved["best"]["params"])
+    assert "Pending (`python -m famula_lib.experiments.optuna_search --world drive_75mN`)" in "\n".join(
+        search_markdown("drive_75mN", tmp_path))
     fig = os_.summary_figure(second)
     assert len(fig.axes) == 2
 

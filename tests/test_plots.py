@@ -87,7 +87,8 @@ def test_fitted_ylim():
 def fake_records(rng):
     def rec(name, label, paper, level):
         setting = SimpleNamespace(name=name, label=label, paper=paper)
-        return SimpleNamespace(setting=setting, scores=np.clip(rng.normal(level, 1, (3, 8)), 0, None))
+        return SimpleNamespace(setting=setting, scores=np.clip(rng.normal(level, 1, (3, 8)), 0, None),
+                               greedy_scores=np.clip(rng.normal(level / 2, 1, (3, 8)), 0, None))
 
     return {"goal": rec("goal", "Goal derived reward", (47, 38, 4.0), 1.0),
             "goal_tutoring_penalty": rec("goal_tutoring_penalty", "Goal derived + tutoring + penalty",
@@ -111,6 +112,24 @@ def test_section_curves_take_given_random_scores():
     labels = legend_labels(fig.axes[0])
     assert "random policy: 2.5 ± 0.0 (7 episodes)" in labels
     assert "Uniformly random policy (3 runs)" in labels  # given scores: the random record stays a curve
+
+
+def test_figure_4_draws_the_best_setting_and_every_setting_of_a_world():
+    records = fake_records(np.random.default_rng(4))
+    figures = plots.figure_4(records, "goal_tutoring_penalty", "drive_50mN, full")
+    assert sorted(figures) == ["all", "best"]
+    best = legend_labels(figures["best"].axes[0])
+    assert [label for label in best if "runs)" in label] == ["training episodes (3 runs)",
+                                                             "greedy evaluation (3 runs)"]
+    assert any(label.startswith("random policy:") for label in best)
+    assert "drive_50mN, full" in figures["best"].axes[0].get_title()
+    without_best = plots.figure_4({n: r for n, r in records.items() if n != "goal_tutoring_penalty"},
+                                  "goal_tutoring_penalty", "w")
+    assert sorted(without_best) == ["all"]  # a pending best setting: no panel, nothing drawn from elsewhere
+    assert plots.figure_4({}, "goal_tutoring_penalty", "w") == {}
+    assert plots.figure_4_names() == plots.figure_4_names("plausible") == {
+        "best": "fig4_best_setting.png", "all": "fig4_all_settings.png"}
+    assert plots.figure_4_names("drive_50mN")["best"] == "fig4_best_setting_drive_50mN.png"
 
 
 def test_heatmaps_share_one_scale_and_one_labelled_colour_bar(tmp_path):

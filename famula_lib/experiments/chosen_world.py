@@ -28,7 +28,9 @@ __all__ = [
     "chosen_world",
     "chosen_world_markdown",
     "chosen_world_records",
+    "figure_4_markdown",
     "sb3_row",
+    "search_markdown",
     "side_by_side_rows",
     "table_i_findings",
     "with_chosen_world",
@@ -184,12 +186,53 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
         lines += [f"### Table I in `{world}`, in full", "", markdown_table(TABLE_I_HEADER, rows), ""]
         if extra is None:
             lines += ["The SB3 row is pending (`python -m famula_lib.experiments.sb3_baseline`).", ""]
+        if profile == "full":  # notebook 07 draws them (figures/ holds the full profile's figures only)
+            lines += figure_4_markdown(records, world)
         for measure in MEASURES:
             lines += [f"### Claims of Section V in `{world}`, *{measure}* reading", "",
                       markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure)), ""]
     if profile == "full":
         lines += sensitivity_markdown(world, seed, last, out)
+        lines += search_markdown(world, out)
     return lines
+
+
+def figure_4_markdown(records: Mapping[str, object], world: str) -> list[str]:
+    """Links to the chosen world's Figure 4 (notebook 07 saves it under :func:`plots.figure_4_names`)."""
+    from famula_lib.experiments.plots import figure_4_names
+    from famula_lib.experiments.settings import BEST
+
+    names = figure_4_names(world)
+    lines = [f"### Figure 4 in `{world}`", ""]
+    if BEST in records:
+        lines += [f"![Figure 4 in {world}: {records[BEST].setting.label}](figures/{names['best']})", ""]
+    return lines + [f"![every setting in {world}](figures/{names['all']})", ""]
+
+
+def search_markdown(world: str, out: Path | None = None) -> list[str]:
+    """The Optuna search's summary in ``world`` (``results/<world>/optuna/summary.json``, written by
+    :func:`famula_lib.experiments.optuna_search.run_study`): trials, the best trial, the parameter importances."""
+    from famula_lib.experiments.optuna_search import load_summary
+
+    summary = load_summary(world, out)
+    lines = [f"### The search in `{world}` (Optuna: TPE sampler, median pruner)", ""]
+    command = f"`python -m famula_lib.experiments.optuna_search --world {world}`"
+    if summary is None:
+        return lines + [f"Pending ({command}).", ""]
+    states = ", ".join(f"{n} {k}" for k, n in summary["states"].items() if n)
+    lines += [(f"{command} at {summary['git_commit']}: the best setting, {summary['runs']} runs x "
+               f"{summary['episodes']} episodes x {summary['steps']} steps per trial on seed {summary['seed']} "
+               f"(disjoint from Table I's and the map's), objective the mean training score of the last 5 episodes; "
+               f"trials: {states}. Its choice is not used by Table I here, whose runs began before the search."), ""]
+    best = summary.get("best")
+    if best is not None:
+        lines += [f"Best: trial {best['number']}, {best['value']:.1f} %, with "
+                  + ", ".join(f"{k} = {v:.3g}" if isinstance(v, float) else f"{k} = {v}"
+                              for k, v in sorted(best["params"].items())) + ".", ""]
+    if summary.get("importances"):
+        lines += [markdown_table(("open choice", "importance (PED-ANOVA)"),
+                                 [[k, f"{v:.2f}"] for k, v in summary["importances"].items()]), ""]
+    return lines + [f"![the search in {world}](figures/optuna_{world}.png)", ""]
 
 
 def with_chosen_world(paper_results: str, first: Mapping[str, object], profile: str = "full", seed: int = 0,

@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "with_learnability", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "claim_verdicts", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -270,6 +270,18 @@ def headline(out: Path | None = None) -> str:
     return text
 
 
+def claim_verdicts(records: dict, verdicts: tuple[str, ...], last: int = 10) -> str:
+    """Table I's claims (train reading) whose verdict on ``records`` (name -> SettingRecords of one world) is one of
+    ``verdicts``, as ``"C6 reproduced (All three ...: +6.7 [+3.1, +10.4], paper +6); ..."``; ``""`` where none is."""
+    from famula_lib.experiments.claims import judge_claims
+    from famula_lib.experiments.report import measure_scores
+
+    judged = judge_claims({n: measure_scores(r, "train") for n, r in records.items()}, last)
+    return "; ".join(f"{j.claim.id} {j.verdict} ({j.claim.text}: {j.comparison.text(1)}"
+                     + (f", paper {j.claim.paper_difference:+.0f})" if j.claim.paper_difference is not None else ")")
+                     for j in judged if j.comparison is not None and j.verdict in verdicts)
+
+
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
@@ -284,20 +296,33 @@ def reproducibility_summary(out: Path | None = None) -> str:
     except FileNotFoundError:
         choice = {}
     chosen = choice.get("chosen_world")
+    refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
+                              "world is chosen and its Table I complete.")
     if chosen:
         protocol = get_protocol("full")
         done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
                             "dropout", "l2", "random")
                 if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
+        complete = len(done) == 8
+        open_text = ""
         table_i_state = (f"Table I in `{chosen}` (profile full, {protocol.runs} runs x {protocol.episodes} episodes, "
-                         f"seed 0): {len(done)} of 8 settings recorded so far ({', '.join(done) or 'none'}); the "
-                         "claims of Table I are judged there once all are in.")
+                         f"seed 0): " + ("all 8 settings recorded." if complete else
+                                         f"{len(done)} of 8 settings recorded so far ({', '.join(done) or 'none'}); "
+                                         "the claims that need a pending setting are judged once it is in."))
         if done:
-            parts = []
-            for n in done:
-                rec = load_records(get_setting(n, chosen), "full", out, world=chosen)
-                parts.append(f"{n} {train_reading(rec.scores).mean():.1f} %")
-            table_i_state += " So far (train reading): " + ", ".join(parts) + "."
+            chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
+            table_i_state += (" Train reading: " + ", ".join(f"{n} {train_reading(r.scores).mean():.1f} %"
+                                                            for n, r in chosen_records.items()) + ".")
+            held = claim_verdicts(chosen_records, ("reproduced", "direction only"))
+            failed = claim_verdicts(chosen_records, ("not reproduced", "inconclusive"))
+            judged = "" if complete else " judged so far"
+            if held:
+                table_i_state += f" Of its claims{judged}, these reproduce, fully or in direction (train reading): {held}."
+            if failed:
+                open_text = f" In `{chosen}`, these of its claims{judged} do not (train reading): {failed}."
+        if not complete:
+            open_text += (f" Which of Table I's {'other ' if open_text else ''}claims hold in `{chosen}` is open "
+                          "until its Table I is complete.")
     elif choice:
         axis = choice.get("next_axis") or {}
         table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
@@ -308,7 +333,6 @@ def reproducibility_summary(out: Path | None = None) -> str:
                               "runs there with that replay.")
     else:
         table_i_state = "No world has been chosen yet, so Table I has not been rerun anywhere but `plausible`."
-    refusal = ""
     if choice and not chosen:
         refusal = (" Along the fingertip's drive, the paper's literal learner beats the random policy but nowhere by a "
                    "factor of two: " + choice.get("reason", "") + ".")
@@ -322,8 +346,7 @@ def reproducibility_summary(out: Path | None = None) -> str:
          "more than ELU units; C3: plain DQN overestimates more than Double DQN), on networks that did not learn the "
          "task; Table I's claims there compare noise at the floor (their verdicts are below). " + table_i_state), "",
         ("**What did not.** In `plausible`, nothing of Table I: no setting learns beyond chance." + refusal
-         + " Which claims of Table I hold in a world where the learner does learn is open until a world is chosen "
-         "and its Table I complete."), "",
+         + open_text), "",
         ("**What was easy.** The paper's model is fully specified where it matters to the learner: the network "
          "(Fig. 3), Double DQN (eq. 5), the replay size and batch, the exploration schedules; a batched "
          "implementation of 25 runs in lock-step agrees with a plain autograd one to float precision (tested)."), "",

@@ -28,7 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SEARCH_SEED", "SPACE", "objective", "run_study", "sample_config", "study_summary", "summary_figure"]
+__all__ = ["SEARCH_SEED", "SPACE", "load_summary", "objective", "run_study", "sample_config", "study_summary", "summary_figure"]
 
 SEARCH_SEED = 300
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
@@ -91,6 +91,13 @@ def _study(world: str, storage: str, n_startup: int, warmup: int):
 
 def study_dir(world: str, out: Path | None = None) -> Path:
     return (out if out is not None else RESULTS_DIR) / world / "optuna"
+
+
+def load_summary(world: str, out: Path | None = None) -> dict | None:
+    """The committed summary of the study in ``world`` (``summary.json``), or ``None`` where the study has not
+    finished."""
+    path = study_dir(world, out) / "summary.json"
+    return json.loads(path.read_text()) if path.exists() else None
 
 
 def run_study(world: str = "drive_50mN", trials: int = 24, runs: int = 2, episodes: int = 30, steps: int = 1500,

@@ -20,9 +20,24 @@ from famula_lib.world.env import ACTION_ANGLES_DEG, ClockTableEnv
 from famula_lib.world.render import render_scene
 
 __all__ = [
-    "REPO_ROOT", "coast_figure", "edge_fraction", "entropy_figure", "figure_path", "fitted_ylim", "heatmap_figure",
-    "learning_curve_figure", "lever_figure", "occupancy_figure", "representative_world", "save_rollout_gif",
-    "scene_figure", "scores_figure", "section_curves", "trace_histogram",
+    "REPO_ROOT",
+    "coast_figure",
+    "edge_fraction",
+    "entropy_figure",
+    "figure_4",
+    "figure_4_names",
+    "figure_path",
+    "fitted_ylim",
+    "heatmap_figure",
+    "learning_curve_figure",
+    "lever_figure",
+    "occupancy_figure",
+    "representative_world",
+    "save_rollout_gif",
+    "scene_figure",
+    "scores_figure",
+    "section_curves",
+    "trace_histogram",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
@@ -353,6 +368,32 @@ def section_curves(records: dict, title: str, random_scores=None, random_name: s
     curves = {r.setting.label: r.scores for r in learners.values()}
     paper = {r.setting.label: r.setting.paper[1] for r in learners.values() if r.setting.paper}
     return learning_curve_figure(curves, title, paper, random_scores=random_scores)
+
+
+def figure_4_names(world: str | None = None) -> dict[str, str]:
+    """The file names of Figure 4's two panels (:func:`figure_4`): the best setting (``"best"``) and every setting
+    (``"all"``); the first world's keep their first names, another world's carry its name."""
+    suffix = "" if world in (None, "plausible") else f"_{world}"
+    return {"best": f"fig4_best_setting{suffix}.png", "all": f"fig4_all_settings{suffix}.png"}
+
+
+def figure_4(records: dict, best: str, where: str) -> dict[str, Figure]:
+    """Figure 4 from a world's records (name -> SettingRecords): ``"best"``, the best setting's training and greedy
+    scores per episode (mean +- one standard deviation over runs) against the paper's 59 % and the random policy's
+    band, where both records exist; ``"all"``, every setting's training curve (:func:`section_curves`). ``where``
+    names the world and profile in the titles."""
+    figures = {}
+    if best in records:
+        rec = records[best]
+        random_scores = records["random"].scores if "random" in records else None
+        paper = {"training episodes": rec.setting.paper[1]} if rec.setting.paper else None
+        figures["best"] = learning_curve_figure({"training episodes": rec.scores,
+                                                 "greedy evaluation": rec.greedy_scores},
+                                                f"Figure 4: {rec.setting.label} ({where})", paper,
+                                                random_scores=random_scores)
+    if records:
+        figures["all"] = section_curves(records, f"every setting, training score per episode ({where})")
+    return figures
 
 
 def entropy_figure(near: dict[str, np.ndarray], far: dict[str, np.ndarray], title: str) -> Figure:
