@@ -119,7 +119,8 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 
     from famula_lib.experiments.learnability_map import records_provenance
 
-    for rel in ("full/goal", "smoke/goal", "drive_50mN/quick/goal", "drive_50mN/full/goal"):
+    for rel in ("full/goal", "smoke/goal", "drive_50mN/quick/goal", "drive_50mN/full/goal",
+                "drive_50mN/full/l2/chunks/runs_000-004"):
         folder = tmp_path / rel
         folder.mkdir(parents=True)
         (folder / "meta.json").write_text(json.dumps({"git_commit": "abc1234", "world": "plausible"}))
@@ -127,3 +128,4 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
     text = records_provenance(tmp_path)
     assert "`results/full/`" in text and "`results/drive_50mN/full/`" in text
     assert "smoke" not in text and "quick" not in text
+    assert "chunks" not in text and "| 1 |" in text.splitlines()[-2]  # a committed chunk waits for its merge

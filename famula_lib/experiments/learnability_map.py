@@ -424,8 +424,10 @@ def records_provenance(out: Path | None = None) -> str:
     for folder in record_folders(root):
         if SCRATCH_PROFILES & set(folder.relative_to(root).parts[:2]):
             continue  # a reader's or the tests' smaller runs (git-ignored): not part of the committed reproduction
-        meta = json.loads((folder / "meta.json").read_text())
         rel = folder.relative_to(root)
+        if "chunks" in rel.parts:
+            continue  # a setting's finished chunks, committed before the rest of it has run: listed once merged
+        meta = json.loads((folder / "meta.json").read_text())
         block = str(rel.parent)
         fp = meta.get("behaviour", {})
         world = meta.get("world", "plausible")
