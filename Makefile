@@ -109,13 +109,19 @@ BACKEND ?=
 CHUNK_RUNS ?=
 SWEEP = sweep --backend $(or $(BACKEND),local) $(if $(CHUNK_RUNS),--chunk-runs $(CHUNK_RUNS))
 
+# Both worlds of paper_results.md, each with the sensitivity study that goes with it (`--sensitivity`): the first
+# Table I's world (`--world plausible`), then the world the learnability rule chose (the commands' default world;
+# at PROFILE=full its study is profile sensitivity_long, a replay of 100,000).
 sweep: setup
+	$(PY) -m famula_lib $(SWEEP) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity
 	$(PY) -m famula_lib $(SWEEP) --profile $(PROFILE) --workers $(WORKERS) --sensitivity
 
-# The training runs first, all settings spread over $(WORKERS) processes (the notebooks then load their records;
-# ONLY=NN skips this step and runs just those notebooks, training what they need themselves).
+# The training runs first, all settings spread over $(WORKERS) processes, in both worlds (the notebooks then load
+# their records; what is committed is loaded, not retrained; ONLY=NN skips this step and runs just those notebooks,
+# training what they need themselves).
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
+	$(if $(ONLY),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
 	$(if $(ONLY),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 

@@ -104,3 +104,20 @@ def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
     # the summary reads the full profile's records: none in this folder, so every setting is pending there
     text = reproducibility_summary(out)
     assert "0 of 8 settings recorded so far" in text and "hold in `drive_50mN` is open until its Table I is complete" in text
+
+
+def test_commands_default_to_the_world_the_rule_chose():
+    from famula_lib.experiments.worlds import DEFAULT_WORLD
+
+    assert chosen_world() == DEFAULT_WORLD == "drive_50mN"  # results/learnability/choice.json, final
+
+
+def test_the_sensitivity_study_that_goes_with_each_world_and_profile():
+    from famula_lib.experiments.chosen_world import SENSITIVITY_LONG, sensitivity_plan
+
+    assert sensitivity_plan("drive_50mN", "full") == [SENSITIVITY_LONG] == [("sensitivity_long", "replay100k")]
+    assert sensitivity_plan("drive_50mN", "quick") == []  # the chosen world's study is shown at full only
+    assert sensitivity_plan("plausible", "full") == [("sensitivity", "faithful"), ("sensitivity", "replay100k")]
+    assert sensitivity_plan("drive_75mN", "quick") == [("smoke", "faithful"), ("smoke", "replay100k")]
+    with pytest.raises(ValueError, match="goes with the profiles"):
+        sensitivity_plan("plausible", "map")

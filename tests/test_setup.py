@@ -36,3 +36,19 @@ def test_the_lock_pins_the_cpu_build_with_its_hash():
     lock = (ROOT / "environment.lock").read_text()
     entry = lock[lock.index("torch==") :].split("\n\n")[0]
     assert entry.startswith("torch==2.13.0+cpu") and "--hash=sha256:" in entry
+
+
+def test_make_reproduce_trains_both_worlds_then_runs_the_notebooks():
+    def commands(*variables: str) -> list[str]:
+        args = ["make", "-n", "reproduce", *variables]  # -n: printed, not run (setup's recipe may print too)
+        out = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, check=True).stdout
+        return [line for line in out.splitlines() if "-m famula_lib" in line and "pip install" not in line]
+
+    train = commands("PROFILE=full")
+    assert train[0].endswith("-m famula_lib train --world plausible --profile full --workers 2 --sensitivity")
+    assert train[1].endswith("-m famula_lib train --profile full --workers 2 --sensitivity")  # the chosen world
+    assert "famula_lib.artifact.pipeline run --profile full" in train[2] and len(train) == 3
+    swept = commands("PROFILE=quick", "BACKEND=dask", "CHUNK_RUNS=5")
+    assert "sweep --backend dask --chunk-runs 5 --world plausible --profile quick" in swept[0]
+    only = commands("ONLY=07")
+    assert len(only) == 1 and only[0].endswith("pipeline run --profile full --only 07")  # no training

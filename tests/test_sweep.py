@@ -304,7 +304,7 @@ def test_a_failing_task_is_retried_then_reported_on_dask(tmp_path, client, refer
 
 def test_cli_dask_backend_starts_its_own_cluster(tmp_path, reference, capsys):
     assert main(["sweep", "--profile", "smoke", "--setting", "random", "--chunk-runs", "1", "--backend", "dask",
-                 "--workers", "1", "--out", str(tmp_path / "res"), "--checkpoint-dir", str(tmp_path / "ck"),
+                 "--world", "plausible", "--workers", "1", "--out", str(tmp_path / "res"), "--checkpoint-dir", str(tmp_path / "ck"),
                  "--log", str(tmp_path / "sweep.log")]) == 0
     captured = capsys.readouterr()
     assert "2 tasks done, 0 failed, 1 settings merged" in captured.out and "sweep [smoke]" in captured.err

@@ -31,6 +31,7 @@ __all__ = [
     "figure_4_markdown",
     "sb3_row",
     "search_markdown",
+    "sensitivity_plan",
     "side_by_side_rows",
     "table_i_findings",
     "with_chosen_world",
@@ -67,6 +68,23 @@ def chosen_world_records(world: str, profile: str = "full", seed: int = 0, out: 
 
 
 SENSITIVITY_LONG = ("sensitivity_long", "replay100k")  # profile, variant: the chosen world's sensitivity study
+
+
+def sensitivity_plan(world: str, profile: str) -> list[tuple[str, str]]:
+    """``[(profile, variant), ...]``: the sensitivity records that go with ``world``'s Table I at ``profile`` (what
+    ``train --sensitivity`` and ``sweep --sensitivity`` add). In the chosen world (the project's
+    ``results/learnability/choice.json``): at the full profile, the replay-100,000 study of 8 runs x 100 episodes
+    (:data:`SENSITIVITY_LONG`), at any other none (``paper_results`` shows the chosen world's study at full only).
+    In any other world: each variant that the first world's sensitivity study reports, at the profile that goes
+    with ``profile`` (full -> sensitivity, quick -> smoke)."""
+    from famula_lib.experiments.report import SENSITIVITY_VARIANTS
+    from famula_lib.experiments.settings import SENSITIVITY_PROFILE
+
+    if world == chosen_world():
+        return [SENSITIVITY_LONG] if profile == "full" else []
+    if profile not in SENSITIVITY_PROFILE:
+        raise ValueError(f"--sensitivity goes with the profiles {', '.join(SENSITIVITY_PROFILE)}, not {profile!r}")
+    return [(SENSITIVITY_PROFILE[profile], variant) for variant in SENSITIVITY_VARIANTS]
 
 
 def sensitivity_records(world: str, seed: int = 0, out: Path | None = None) -> tuple[dict, list[str]]:

@@ -19,11 +19,10 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from famula_lib.experiments.chosen_world import sensitivity_plan
 from famula_lib.experiments.experiment import (
     PROFILES,
-    SENSITIVITY_PROFILE,
     SETTINGS,
-    VARIANTS,
     RecordError,
     get_protocol,
     run_setting,
@@ -86,8 +85,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings (sensitivity study)")
     p.add_argument("--sensitivity", action="store_true",
-                   help="then run every learning setting under each variant of the sensitivity study, on the profile "
-                        "that goes with --profile (full -> sensitivity)")
+                   help="then the sensitivity study that goes with --world and --profile: in the chosen world at "
+                        "full, every learning setting with a replay of 100,000 (profile sensitivity_long); elsewhere "
+                        "each reported variant on the profile that goes with --profile (full -> sensitivity)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--compile", action="store_true",
                    help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded differently "
@@ -112,8 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{name}: {s:.1f} s")
         if args.sensitivity:
             learners = [n for n in names if settings_for(args.world)[n].learner]
-            for variant in VARIANTS:
-                profile = SENSITIVITY_PROFILE[args.profile]
+            for profile, variant in sensitivity_plan(args.world, args.profile):
                 seconds = train_settings(learners, profile, args.out, args.seed, args.workers, not args.no_progress,
                                          variant, args.world, args.compile)
                 for name, s in seconds.items():
@@ -152,8 +151,9 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
     p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings")
     p.add_argument("--sensitivity", action="store_true",
-                   help="also every learning setting under each variant of the sensitivity study, on the profile "
-                        "that goes with --profile (full -> sensitivity), in the same sweep")
+                   help="also the sensitivity study that goes with --world and --profile (as train --sensitivity: "
+                        "in the chosen world at full, profile sensitivity_long with a replay of 100,000), in the same "
+                        "sweep")
     p.add_argument("--retries", type=int, default=2, help="retries of a task that raises (default 2)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--compile", action="store_true", help="train with the torch.compile'd update kernel")
@@ -177,9 +177,9 @@ def _sweep(args) -> int:
         if args.sensitivity:
             names = args.setting or list(settings_for(args.world))
             learners = [n for n in names if settings_for(args.world)[n].learner]
-            for variant in VARIANTS:
-                tasks += sweep.plan_sweep(SENSITIVITY_PROFILE[args.profile], learners, args.world, args.seed,
-                                          args.chunk_runs, args.out, args.checkpoint_dir, variant, args.compile)
+            for profile, variant in sensitivity_plan(args.world, args.profile):
+                tasks += sweep.plan_sweep(profile, learners, args.world, args.seed, args.chunk_runs, args.out,
+                                          args.checkpoint_dir, variant, args.compile)
         result = sweep.run_sweep(tasks, args.backend, args.workers, args.scheduler, args.retries,
                                  not args.no_progress, args.log, slurm=slurm)
     except (ValueError, RecordError) as error:

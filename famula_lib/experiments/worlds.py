@@ -63,9 +63,10 @@ WORLDS: dict[str, World] = {
 }
 """Every registered world by name."""
 
-DEFAULT_WORLD = "plausible"
-"""The world a command uses when none is named. It becomes the world chosen by the learnability rule once that rule
-has been applied (notebook 08; :data:`famula_lib.experiments.learnability.CHOSEN_WORLD`)."""
+DEFAULT_WORLD = "drive_50mN"
+"""The world a command uses when none is named: the world the learnability rule chose (notebook 08; its final choice
+is ``results/learnability/choice.json``, and ``tests/test_chosen_world.py`` checks that the two agree). The first
+Table I's world is named explicitly: ``--world plausible``."""
 
 
 def get_world(name: str) -> World:
