@@ -5,6 +5,9 @@
     python -m famula_lib train --profile full --workers 2          # every setting, spread over 2 processes
     python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
 
+Without ``--world``, a command runs in the world the learnability rule chose (:data:`~famula_lib.experiments.worlds.
+DEFAULT_WORLD`, ``drive_50mN``); the first Table I's world is ``--world plausible``.
+
 Settings run as separate processes, one torch thread each (two processes scale 2x on two cores; two threads in one
 process do not). A bad setting or profile name lists the valid ones.
 """
