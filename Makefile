@@ -111,10 +111,13 @@ SWEEP = sweep --backend $(or $(BACKEND),local) $(if $(CHUNK_RUNS),--chunk-runs $
 
 # Both worlds of paper_results.md, each with the sensitivity study that goes with it (`--sensitivity`): the first
 # Table I's world (`--world plausible`), then the world the learnability rule chose (the commands' default world;
-# at PROFILE=full its study is profile sensitivity_long, a replay of 100,000).
+# at PROFILE=full its study is profile sensitivity_long, a replay of 100,000). The chosen world always trains as a
+# sweep with the compiled update, as its committed records and chunks were made: a sweep keeps the finished chunks
+# it finds (committed ones included) and trains only the missing runs.
+CHOSEN_WORLD_TRAINING = $(SWEEP) --compile --profile $(PROFILE) --workers $(WORKERS) --sensitivity
 sweep: setup
 	$(PY) -m famula_lib $(SWEEP) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity
-	$(PY) -m famula_lib $(SWEEP) --profile $(PROFILE) --workers $(WORKERS) --sensitivity
+	$(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING)
 
 # The training runs first, all settings spread over $(WORKERS) processes, in both worlds (the notebooks then load
 # their records; what is committed is loaded, not retrained; ONLY=NN skips this step and runs just those notebooks,
@@ -122,7 +125,7 @@ sweep: setup
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
 	$(if $(ONLY),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
-	$(if $(ONLY),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
+	$(if $(ONLY),,$(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING))
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup

@@ -121,7 +121,7 @@ from famula_lib.experiments.chosen_world import (
     with_chosen_world,
 )
 
-display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last)[2:])))
+display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last, figure_links=False)[2:])))
 
 # %% [markdown]
 # ### Figure 4 in the chosen world
@@ -155,7 +155,7 @@ if search_summary is not None:
     summary_figure(search_summary).savefig(figure_path(f"optuna_{world}.png", profile), dpi=120)
     plt.show()
 if world is not None:
-    display(Markdown("\n".join(search_markdown(world)[2:])))
+    display(Markdown("\n".join(search_markdown(world, figure_links=False)[2:])))
 
 # %% [markdown]
 # ## A trained agent, played greedily

@@ -89,8 +89,13 @@ def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
 
 def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
     from famula_lib.experiments.claims import judge_claims
-    from famula_lib.experiments.learnability_map import claim_verdicts, reproducibility_summary
+    from famula_lib.experiments.learnability_map import (
+        chosen_table_i_sentences,
+        claim_verdicts,
+        reproducibility_summary,
+    )
     from famula_lib.experiments.report import measure_scores
+    from famula_lib.experiments.settings import get_protocol
 
     out, _ = results
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
@@ -101,6 +106,18 @@ def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
     failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
     assert (held + failed).startswith(f"C4 {judged[0].verdict} (") and not (held and failed)
     assert claim_verdicts(records, ()) == ""
+    smoke = get_protocol("smoke")
+    state, not_text = chosen_table_i_sentences("drive_50mN", records, smoke)  # 3 of 8: partial
+    assert "3 of 8 settings recorded so far (goal, goal_tutoring_penalty, random)" in state
+    assert f"goal {records['goal'].scores[:, -10:].mean(axis=1).mean():.1f} %" in state
+    assert ("C4" in state) == bool(held) and ("C4" in not_text) == bool(failed)  # under its verdict's heading only
+    assert not_text.endswith("Which of Table I's other claims hold in `drive_50mN` is open until its Table I is "
+                             "complete.")
+    state, not_text = chosen_table_i_sentences("drive_50mN", records, smoke, total=3)  # complete
+    assert "all 3 settings recorded." in state and "so far" not in state + not_text and "is open" not in not_text
+    state, not_text = chosen_table_i_sentences("drive_50mN", {}, smoke)
+    assert "0 of 8 settings recorded so far (none)" in state
+    assert not_text == " Which of Table I's claims hold in `drive_50mN` is open until its Table I is complete."
     # the summary reads the full profile's records: none in this folder, so every setting is pending there
     text = reproducibility_summary(out)
     assert "0 of 8 settings recorded so far" in text and "hold in `drive_50mN` is open until its Table I is complete" in text
@@ -119,5 +136,6 @@ def test_the_sensitivity_study_that_goes_with_each_world_and_profile():
     assert sensitivity_plan("drive_50mN", "quick") == []  # the chosen world's study is shown at full only
     assert sensitivity_plan("plausible", "full") == [("sensitivity", "faithful"), ("sensitivity", "replay100k")]
     assert sensitivity_plan("drive_75mN", "quick") == [("smoke", "faithful"), ("smoke", "replay100k")]
-    with pytest.raises(ValueError, match="goes with the profiles"):
-        sensitivity_plan("plausible", "map")
+    for world in ("plausible", "drive_50mN"):
+        with pytest.raises(ValueError, match="goes with the profiles"):
+            sensitivity_plan(world, "map")

@@ -65,5 +65,10 @@ def test_every_figure_paper_results_md_shows_is_committed():
     text = (REPO_ROOT / "paper_results.md").read_text()
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
     assert any(link.startswith("figures/") for link in links)
-    missing = [link for link in links if not (REPO_ROOT / link).is_file()]
-    assert not missing, f"paper_results.md shows figures that are not there: {missing} (rerun notebook 07 or 08, full)"
+    import subprocess
+
+    tracked = set(subprocess.run(["git", "ls-files", "figures"], cwd=REPO_ROOT, capture_output=True, text=True,
+                                 check=True).stdout.split())
+    missing = [link for link in links if link not in tracked]
+    assert not missing, f"paper_results.md shows figures that git does not hold: {missing} (rerun notebook 07 or 08 "\
+                        "with profile full, and commit its figures)"

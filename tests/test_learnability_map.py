@@ -128,4 +128,5 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
     text = records_provenance(tmp_path)
     assert "`results/full/`" in text and "`results/drive_50mN/full/`" in text
     assert "smoke" not in text and "quick" not in text
-    assert "chunks" not in text and "| 1 |" in text.splitlines()[-2]  # a committed chunk waits for its merge
+    rows = [line for line in text.splitlines() if line.startswith("| `results/")]
+    assert len(rows) == 2 and "chunks" not in text  # a committed chunk waits for its setting's merge

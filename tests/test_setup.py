@@ -39,16 +39,24 @@ def test_the_lock_pins_the_cpu_build_with_its_hash():
 
 
 def test_make_reproduce_trains_both_worlds_then_runs_the_notebooks():
+    import os
+
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL", "PROFILE", "WORKERS", "BACKEND", "CHUNK_RUNS", "ONLY")}
+
     def commands(*variables: str) -> list[str]:
-        args = ["make", "-n", "reproduce", *variables]  # -n: printed, not run (setup's recipe may print too)
-        out = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, check=True).stdout
+        args = ["make", "-n", "reproduce", "WORKERS=2", *variables]  # -n: printed, not run (setup may print too)
+        out = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, check=True, env=env).stdout
         return [line for line in out.splitlines() if "-m famula_lib" in line and "pip install" not in line]
 
-    train = commands("PROFILE=full")
+    train = commands()  # PROFILE=full by default
     assert train[0].endswith("-m famula_lib train --world plausible --profile full --workers 2 --sensitivity")
-    assert train[1].endswith("-m famula_lib train --profile full --workers 2 --sensitivity")  # the chosen world
+    # the chosen world (the commands' default): always a sweep, compiled, as its committed records were made
+    assert " ".join(train[1].split()).endswith("-m famula_lib sweep --backend local --compile --profile full "
+                                               "--workers 2 --sensitivity")
     assert "famula_lib.artifact.pipeline run --profile full" in train[2] and len(train) == 3
-    swept = commands("PROFILE=quick", "BACKEND=dask", "CHUNK_RUNS=5")
+    swept = [" ".join(line.split()) for line in commands("PROFILE=quick", "BACKEND=dask", "CHUNK_RUNS=5")]
     assert "sweep --backend dask --chunk-runs 5 --world plausible --profile quick" in swept[0]
+    assert "sweep --backend dask --chunk-runs 5 --compile --profile quick" in swept[1]
     only = commands("ONLY=07")
     assert len(only) == 1 and only[0].endswith("pipeline run --profile full --only 07")  # no training

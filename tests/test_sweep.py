@@ -89,6 +89,33 @@ def test_finished_chunks_are_skipped_and_finished_settings_loaded(tmp_path, refe
     assert again.ok and not again.done and not again.merged
 
 
+def test_chunk_plan_keeps_the_finished_chunks_and_cuts_the_rest_at_their_edges():
+    from famula_lib.experiments.sweep_tasks import _chunk_plan
+
+    assert _chunk_plan(25, 25, [range(0, 5), range(5, 10)]) == [tuple(range(0, 5)), tuple(range(5, 10)),
+                                                                 tuple(range(10, 25))]
+    assert _chunk_plan(25, 5, []) == [tuple(range(a, a + 5)) for a in range(0, 25, 5)]
+    assert _chunk_plan(10, 3, [(3, 4)]) == [(0, 1, 2), (3, 4), (5, 6, 7), (8, 9)]
+    assert _chunk_plan(4, 2, [(0, 1), (2, 3)]) == [(0, 1), (2, 3)]
+
+
+def test_a_sweep_finishes_a_setting_around_its_finished_chunks(tmp_path, reference):
+    sweep.run_task(plan(tmp_path, 1)[0])  # runs_000-000, as a sweep with --chunk-runs 1 (or a commit) left it
+    with pytest.raises(RecordError, match=r"finished chunks of a sweep \(runs_000-000\).*famula_lib sweep"):
+        run_setting("goal", "smoke", out=tmp_path / "res", checkpoint_dir=tmp_path / "ck", progress=False)
+    tasks = plan(tmp_path, None)  # one task per setting asked: only the missing run is planned beside the chunk
+    assert [t.run_ids for t in tasks] == [(0,), (1,)]
+    meta_path = tmp_path / "res" / "smoke" / "goal" / "chunks" / "runs_000-000" / "meta.json"
+    good = meta_path.read_text()
+    meta_path.write_text(json.dumps({**json.loads(good), "update": "compiled"}))
+    with pytest.raises(ValueError, match="trained with the compiled update: sweep with --compile"):
+        plan(tmp_path, None)
+    meta_path.write_text(good)
+    result = run(tmp_path, tasks)
+    assert result.ok and list(result.done) == [tasks[1].label] and result.merged == ["plausible/smoke/goal"]
+    assert_same(records(tmp_path), reference["goal"])
+
+
 def test_merge_refuses_gaps_overlaps_and_foreign_chunks(tmp_path, reference):
     tasks = plan(tmp_path, 1)
     for t in tasks:
@@ -99,7 +126,7 @@ def test_merge_refuses_gaps_overlaps_and_foreign_chunks(tmp_path, reference):
     with pytest.raises(RecordError, match=r"leave runs \[1\] out"):
         sweep.merge_setting("goal", "smoke", out=tmp_path / "res")
     shutil.move(aside, chunks / "runs_001-001")
-    both = plan(tmp_path, 2)[0]
+    both = replace(tasks[0], run_ids=(0, 1))  # (plan_sweep itself would keep the finished chunks' edges)
     sweep.run_task(both)  # runs_000-001 beside runs_000-000 and runs_001-001
     with pytest.raises(RecordError, match="overlap"):
         sweep.merge_setting("goal", "smoke", out=tmp_path / "res")

@@ -80,10 +80,10 @@ def sensitivity_plan(world: str, profile: str) -> list[tuple[str, str]]:
     from famula_lib.experiments.report import SENSITIVITY_VARIANTS
     from famula_lib.experiments.settings import SENSITIVITY_PROFILE
 
-    if world == chosen_world():
-        return [SENSITIVITY_LONG] if profile == "full" else []
     if profile not in SENSITIVITY_PROFILE:
         raise ValueError(f"--sensitivity goes with the profiles {', '.join(SENSITIVITY_PROFILE)}, not {profile!r}")
+    if world == chosen_world():
+        return [SENSITIVITY_LONG] if profile == "full" else []
     return [(SENSITIVITY_PROFILE[profile], variant) for variant in SENSITIVITY_VARIANTS]
 
 
@@ -174,9 +174,11 @@ def _commits(records: Mapping[str, object]) -> str:
 
 
 def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", seed: int = 0, last: int = 10,
-                          out: Path | None = None) -> list[str]:
+                          out: Path | None = None, figure_links: bool = True) -> list[str]:
     """The chosen world's Table I section of ``paper_results.md`` (lines), with the first world's Table I beside it
-    as a second column group, the claims in both readings and the SB3 row."""
+    as a second column group, the claims in both readings and the SB3 row. ``figure_links``: the full profile's
+    figures as links relative to the repository's root (as ``paper_results.md`` needs them; a notebook, which draws
+    them itself, passes False)."""
     from famula_lib.experiments.claims import CLAIMS_HEADER, claims_rows
 
     world = chosen_world(out)
@@ -204,14 +206,14 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
         lines += [f"### Table I in `{world}`, in full", "", markdown_table(TABLE_I_HEADER, rows), ""]
         if extra is None:
             lines += ["The SB3 row is pending (`python -m famula_lib.experiments.sb3_baseline`).", ""]
-        if profile == "full":  # notebook 07 draws them (figures/ holds the full profile's figures only)
+        if profile == "full" and figure_links:  # notebook 07 draws them (figures/ holds the full profile's only)
             lines += figure_4_markdown(records, world)
         for measure in MEASURES:
             lines += [f"### Claims of Section V in `{world}`, *{measure}* reading", "",
                       markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure)), ""]
     if profile == "full":
         lines += sensitivity_markdown(world, seed, last, out)
-        lines += search_markdown(world, out)
+        lines += search_markdown(world, out, figure_links)
     return lines
 
 
@@ -227,9 +229,10 @@ def figure_4_markdown(records: Mapping[str, object], world: str) -> list[str]:
     return lines + [f"![every setting in {world}](figures/{names['all']})", ""]
 
 
-def search_markdown(world: str, out: Path | None = None) -> list[str]:
+def search_markdown(world: str, out: Path | None = None, figure_links: bool = True) -> list[str]:
     """The Optuna search's summary in ``world`` (``results/<world>/optuna/summary.json``, written by
-    :func:`famula_lib.experiments.optuna_search.run_study`): trials, the best trial, the parameter importances."""
+    :func:`famula_lib.experiments.optuna_search.run_study`): trials, the best trial, the parameter importances, and
+    (``figure_links``) a link to its figure relative to the repository's root."""
     from famula_lib.experiments.optuna_search import load_summary
 
     summary = load_summary(world, out)
@@ -250,7 +253,7 @@ def search_markdown(world: str, out: Path | None = None) -> list[str]:
     if summary.get("importances"):
         lines += [markdown_table(("open choice", "importance (PED-ANOVA)"),
                                  [[k, f"{v:.2f}"] for k, v in summary["importances"].items()]), ""]
-    return lines + [f"![the search in {world}](figures/optuna_{world}.png)", ""]
+    return lines + ([f"![the search in {world}](figures/optuna_{world}.png)", ""] if figure_links else [])
 
 
 def with_chosen_world(paper_results: str, first: Mapping[str, object], profile: str = "full", seed: int = 0,

@@ -109,13 +109,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"profile {name:6s} {pr.runs} runs x {pr.episodes} episodes x {pr.steps_per_episode} steps")
             return 0
         names = args.setting or list(SETTINGS)
+        plan = sensitivity_plan(args.world, args.profile) if args.sensitivity else []  # bad input: before training
+        if args.sensitivity and not plan:
+            print(f"--sensitivity: no sensitivity study goes with {args.world} at profile {args.profile} "
+                  "(the chosen world's is at full only)", file=sys.stderr)
         seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
                                  args.variant, args.world, args.compile)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
-        if args.sensitivity:
+        if plan:
             learners = [n for n in names if settings_for(args.world)[n].learner]
-            for profile, variant in sensitivity_plan(args.world, args.profile):
+            for profile, variant in plan:
                 seconds = train_settings(learners, profile, args.out, args.seed, args.workers, not args.no_progress,
                                          variant, args.world, args.compile)
                 for name, s in seconds.items():

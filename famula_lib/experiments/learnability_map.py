@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "claim_verdicts", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "with_learnability", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -282,6 +282,35 @@ def claim_verdicts(records: dict, verdicts: tuple[str, ...], last: int = 10) -> 
                      for j in judged if j.comparison is not None and j.verdict in verdicts)
 
 
+def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8) -> tuple[str, str]:
+    """``(what reproduced, what did not)``: the reproducibility summary's sentences on Table I in the chosen world,
+    from its finished records (name -> SettingRecords) of ``total`` settings: how many are in, their train-reading
+    averages, and each judged claim under the heading its verdict belongs to."""
+    complete = len(records) == total
+    state = (f"Table I in `{world}` (profile full, {protocol.runs} runs x {protocol.episodes} episodes, seed 0): "
+             + (f"all {total} settings recorded." if complete else
+                f"{len(records)} of {total} settings recorded so far ({', '.join(records) or 'none'}); the claims "
+                "that need a pending setting are judged once it is in."))
+    held = failed = open_text = ""
+    if records:
+        from famula_lib.experiments.report import run_scores  # a run's score, as Table I and its claims take it
+
+        state += (" Train reading: " + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %"
+                                                 for n, r in records.items()) + ".")
+        held = claim_verdicts(records, ("reproduced", "direction only"))
+        failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
+        judged = "" if complete else " judged so far"
+        if held:
+            state += f" Of its claims{judged}, these reproduce, fully or in direction (train reading): {held}."
+        if failed:
+            open_text = (f" In `{world}`, these of its claims{judged} do not reproduce, or are inconclusive (train "
+                         f"reading): {failed}.")
+    if not complete:
+        open_text += (f" Which of Table I's {'other ' if held or failed else ''}claims hold in `{world}` is open "
+                      "until its Table I is complete.")
+    return state, open_text
+
+
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
@@ -303,26 +332,8 @@ def reproducibility_summary(out: Path | None = None) -> str:
         done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
                             "dropout", "l2", "random")
                 if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
-        complete = len(done) == 8
-        open_text = ""
-        table_i_state = (f"Table I in `{chosen}` (profile full, {protocol.runs} runs x {protocol.episodes} episodes, "
-                         f"seed 0): " + ("all 8 settings recorded." if complete else
-                                         f"{len(done)} of 8 settings recorded so far ({', '.join(done) or 'none'}); "
-                                         "the claims that need a pending setting are judged once it is in."))
-        if done:
-            chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
-            table_i_state += (" Train reading: " + ", ".join(f"{n} {train_reading(r.scores).mean():.1f} %"
-                                                            for n, r in chosen_records.items()) + ".")
-            held = claim_verdicts(chosen_records, ("reproduced", "direction only"))
-            failed = claim_verdicts(chosen_records, ("not reproduced", "inconclusive"))
-            judged = "" if complete else " judged so far"
-            if held:
-                table_i_state += f" Of its claims{judged}, these reproduce, fully or in direction (train reading): {held}."
-            if failed:
-                open_text = f" In `{chosen}`, these of its claims{judged} do not (train reading): {failed}."
-        if not complete:
-            open_text += (f" Which of Table I's {'other ' if open_text else ''}claims hold in `{chosen}` is open "
-                          "until its Table I is complete.")
+        chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
+        table_i_state, open_text = chosen_table_i_sentences(chosen, chosen_records, protocol)
     elif choice:
         axis = choice.get("next_axis") or {}
         table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "

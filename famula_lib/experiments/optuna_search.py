@@ -94,8 +94,8 @@ def study_dir(world: str, out: Path | None = None) -> Path:
 
 
 def load_summary(world: str, out: Path | None = None) -> dict | None:
-    """The committed summary of the study in ``world`` (``summary.json``), or ``None`` where the study has not
-    finished."""
+    """The summary of the study in ``world`` (``summary.json`` under ``out``, default ``results/``: the committed
+    one), or ``None`` where the study has not finished."""
     path = study_dir(world, out) / "summary.json"
     return json.loads(path.read_text()) if path.exists() else None
 

@@ -206,6 +206,11 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     identity = _identity(setting, protocol, seed, world)
     if (folder / "meta.json").exists():
         return load_records(setting, profile, out, seed, world=world)
+    chunks = sorted(p.parent.name for p in (folder / "chunks").glob("*/meta.json"))
+    if chunks:  # a sweep's finished chunks: training every run here would leave them orphaned and waste their runs
+        raise RecordError(f"{folder / 'chunks'} holds finished chunks of a sweep ({', '.join(chunks)}): finish the "
+                          f"setting with `python -m famula_lib sweep --world {world} --profile {profile} --setting "
+                          f"{setting.name.split('__')[0]}` (it trains only the missing runs, then merges)")
     ckpt_folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / profile
     if world != "plausible":
         ckpt_folder = ckpt_folder / world

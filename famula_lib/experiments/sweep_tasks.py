@@ -118,7 +118,11 @@ def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str =
                chunk_runs: int | None = None, out: Path | None = None, checkpoint_dir: Path | None = None,
                variant: str = "faithful", compile: bool = False) -> list[Task]:
     """Every task of a sweep (finished ones included: :func:`run_sweep` skips them), checking every name first.
-    ``chunk_runs``: runs per task (default: all runs of a setting in one task)."""
+    ``chunk_runs``: runs per task (default: all runs of a setting in one task). A setting that already holds finished
+    chunks (e.g. committed by an earlier sweep with another ``--chunk-runs``) keeps them: only its missing runs are
+    planned, cut at the finished chunks' edges, so the merge finds every run once; finished chunks trained on
+    another update path than ``compile`` asks are refused here, before anything trains (the merge would refuse
+    them after)."""
     from famula_lib.checks import check_int
     from famula_lib.experiments.worlds import get_world
 
@@ -132,9 +136,45 @@ def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str =
     check_int(k, "--chunk-runs", 1)
     out_s = None if out is None else str(Path(out).resolve())
     ckpt_s = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
-    return [Task(name, world, profile, seed, tuple(range(a, min(a + k, protocol.runs))), variant, out_s, ckpt_s,
-                 compile)
-            for name in names for a in range(0, protocol.runs, k)]
+    tasks = []
+    for name in names:
+        done = _finished_chunks(variant_setting(name, variant, world), profile, out, world, compile)
+        for run_ids in _chunk_plan(protocol.runs, k, done):
+            tasks.append(Task(name, world, profile, seed, run_ids, variant, out_s, ckpt_s, compile))
+    return tasks
+
+
+def _finished_chunks(setting: Setting, profile: str, out: Path | None, world: str, compile: bool
+                     ) -> list[tuple[int, ...]]:
+    """The run ids of every finished chunk of a setting (its ``chunks/*/meta.json``); a ValueError where one was
+    trained on another update path than ``compile`` gives."""
+    found = []
+    for meta_path in sorted((setting_dir(setting, profile, out, world) / "chunks").glob("*/meta.json")):
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (OSError, ValueError) as error:
+            raise RecordError(f"corrupt chunk {meta_path.parent}: {error}") from error
+        update = meta.get("update")
+        if update is not None and (update == "compiled") != compile:
+            raise ValueError(f"the finished chunk {meta_path.parent} was trained with the {update} update: sweep "
+                             f"{'with' if update == 'compiled' else 'without'} --compile, or move it away")
+        found.append(tuple(meta["run_ids"]))
+    return found
+
+
+def _chunk_plan(runs: int, k: int, done: Sequence[Sequence[int]]) -> list[tuple[int, ...]]:
+    """Chunks of at most ``k`` consecutive run ids covering ``range(runs)``: the finished ones (``done``) as they
+    are, the rest cut into pieces of ``k`` within each gap between them."""
+    covered = {r for chunk in done for r in chunk}
+    plan = [tuple(c) for c in done]
+    gap: list[int] = []
+    for r in [*range(runs), None]:
+        if r is not None and r not in covered:
+            gap.append(r)
+            continue
+        plan += [tuple(gap[i:i + k]) for i in range(0, len(gap), k)]
+        gap = []
+    return sorted(plan)
 
 
 # --------------------------------------------------------------------------------------------------- one task
