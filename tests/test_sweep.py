@@ -92,7 +92,7 @@ def test_finished_chunks_are_skipped_and_finished_settings_loaded(tmp_path, refe
 def test_chunk_plan_keeps_the_finished_chunks_and_cuts_the_rest_at_their_edges():
     from famula_lib.experiments.sweep_tasks import _chunk_plan
 
-    assert _chunk_plan(25, 25, [range(0, 5), range(5, 10)]) == [tuple(range(0, 5)), tuple(range(5, 10)),
+    assert _chunk_plan(25, 25, [range(5), range(5, 10)]) == [tuple(range(5)), tuple(range(5, 10)),
                                                                  tuple(range(10, 25))]
     assert _chunk_plan(25, 5, []) == [tuple(range(a, a + 5)) for a in range(0, 25, 5)]
     assert _chunk_plan(10, 3, [(3, 4)]) == [(0, 1, 2), (3, 4), (5, 6, 7), (8, 9)]
