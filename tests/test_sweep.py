@@ -231,7 +231,7 @@ def _pause_and_kill(tmp_path: Path, tasks: list, target, allowed_pids) -> tuple[
     while _alive(pid):
         time.sleep(0.05)
     flag.unlink()
-    thread.join(timeout=60)
+    thread.join(timeout=300)  # a new worker process imports torch first: slow on a loaded machine (a hang fails)
     assert not thread.is_alive()
     return out["result"], pid
 
