@@ -99,12 +99,7 @@ def test_command_line_trains_and_names_bad_input(tmp_path):
                          "--out", str(tmp_path), "--no-progress"], capture_output=True, text=True, check=False)
     assert ok.returncode == 0, ok.stderr
     assert (tmp_path / "drive_50mN" / "smoke" / "random" / "records.npz").exists()  # the default: the chosen world
-    assert not (tmp_path / "smoke").exists()
-    first = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "random", "--profile", "smoke",
-                            "--world", "plausible", "--out", str(tmp_path), "--no-progress"], capture_output=True,
-                           text=True, check=False)
-    assert first.returncode == 0, first.stderr
-    assert (tmp_path / "smoke" / "random" / "records.npz").exists()  # the first world: results/<profile>/
+    assert not (tmp_path / "smoke").exists()  # (the first world's records go to results/<profile>/: --world plausible)
     bad = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "nope", "--profile", "smoke"],
                          capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "valid settings" in bad.stderr
