@@ -43,11 +43,12 @@
 #
 # **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
 # the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
-# run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. Among the points whose random
-# policy scores below 20 % (so the paper's goal-only 38 % is not trivial), the chosen world is the one closest to the
-# paper's 59 %. It calibrates one number of the paper; every other number of Table I there is a prediction. If no
-# point gets the best setting above twice its random policy, the rule refuses and the replay size becomes the next
-# axis.
+# run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. A point takes part if its
+# random policy scores below 20 % (so the paper's goal-only 38 % is not trivial) **and** its best setting scores above
+# twice its random policy (so the learner learns there); among those, the chosen world is the one closest to the
+# paper's 59 %, and a point nearer 59 % that fails either condition is passed over. It calibrates one number of the
+# paper; every other number of Table I there is a prediction. If no point passes both, the rule refuses and the
+# replay size becomes the next axis.
 
 # %% tags=["parameters"]
 profile = "quick"  # smoke | quick | full: only how many episodes the reference policies play per world here
@@ -130,7 +131,8 @@ if stored is not None:
     points = map_points()
     print("recomputed now from the records, with the paper's replay of 1500:")
     for p in points:
-        print(f"  {p.world:14s} random {p.random:5.1f} %   best setting {p.best:5.1f} % (stage {p.stage})")
+        print(f"  {p.world:14s} random {p.random:5.1f} %   best setting {p.best:5.1f} % (stage {p.stage}) "
+              f"= {p.best / p.random:.1f}x random")
     try:
         print(f"  -> chosen: {choose_world(points)}")
     except NoLearnableWorld as error:

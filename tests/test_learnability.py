@@ -28,6 +28,13 @@ def test_the_rule_uses_distance_not_order():
     assert choose_world(points, target=38.0) == "a"
 
 
+def test_the_rule_passes_over_a_closer_point_that_does_not_learn():
+    # as on the committed map: the faster drive is nearer 59 % but below twice its random policy
+    points = [MapPoint("slow", random=7.8, best=17.9), MapPoint("fast", random=19.4, best=35.3)]
+    assert choose_world(points) == "slow"
+    assert choose_world([MapPoint("slow", random=7.8, best=15.0), MapPoint("fast", random=19.4, best=40.0)]) == "fast"
+
+
 def test_the_rule_excludes_worlds_where_chance_is_high():
     points = [MapPoint("a", random=3, best=5), MapPoint("d", random=25, best=59)]
     with pytest.raises(NoLearnableWorld, match="2x its random"):

@@ -108,6 +108,8 @@ def test_a_refusal_and_the_next_axis_are_said_plainly():
     assert "**The rule chose no world**" in text and "provisional: stage 2 is still to run at `b`" in text
     assert "named deviation from the paper" in text and "would choose `a`, provisionally" in text
     assert "no records yet at `b`" in text
+    assert "best 8.0 % (stage 2; 1.6x random, not above 2x)" in text  # each point says how it fares under the rule
+    assert "best 30.0 % (stage 1; 6.0x random)" in text
     stored = {**stored, "chosen_world": "a", "final": True, "next_axis": None}
     assert "**Chosen world: `a`** (commit abc, now; final)" in "\n".join(_choice_lines(stored))
 

@@ -15,11 +15,13 @@ update per environment step, :data:`famula_lib.experiments.experiment.PAPER_SETT
 
 **The rule** (:func:`choose_world`). A point's number is its best-setting average in the train reading (the mean over
 runs of each run's mean training score over its last 10 episodes), from stage 2 where it ran, else from stage 1.
-Among the points whose random policy scores below :data:`RANDOM_CEILING` % (so that the paper's goal-only 38 % is not
-trivial there), the chosen world is the one whose number comes closest to the paper's 59 %. It calibrates one number
-of the paper; every other number of Table I in that world is a prediction. If no point gets the best setting above
-2x its random policy with the paper's replay of 1500, the rule refuses (:class:`NoLearnableWorld`), and the replay
-size becomes the next axis under the same rule, as a named deviation from the paper.
+A point takes part if its random policy scores below :data:`RANDOM_CEILING` % (so that the paper's goal-only 38 % is
+not trivial there) **and** its best setting scores above twice its random policy (so that the learner learns there);
+among those, the chosen world is the one whose number comes closest to the paper's 59 %. A point nearer 59 % that
+fails the second condition is passed over. It calibrates one number of the paper; every other number of Table I in
+that world is a prediction. If no point passes both conditions with the paper's replay of 1500, the rule refuses
+(:class:`NoLearnableWorld`), and the replay size becomes the next axis under the same rule, as a named deviation
+from the paper.
 """
 
 from __future__ import annotations
@@ -107,9 +109,9 @@ class MapPoint:
 
 
 def choose_world(points: Sequence[MapPoint], target: float = PAPER_BEST_AVG, ceiling: float = RANDOM_CEILING) -> str:
-    """The rule: among the points whose random policy scores below ``ceiling``, the one whose best-setting number is
-    closest to ``target``; ties go to the weaker drive (the earlier point). Raises :class:`NoLearnableWorld` if no
-    eligible point gets its best setting above twice its random policy."""
+    """The rule: among the points whose random policy scores below ``ceiling`` and whose best-setting number is above
+    twice their random policy's, the one whose best-setting number is closest to ``target``; ties go to the weaker
+    drive (the earlier point). Raises :class:`NoLearnableWorld` if no point passes both conditions."""
     eligible = [p for p in points if p.random < ceiling]
     if not eligible:
         raise NoLearnableWorld(f"no point has a random policy below {ceiling} %: {[p.world for p in points]}")
@@ -296,7 +298,7 @@ def run_map(workers: int = 2, out: Path | None = None) -> str | None:
 
 def _apply(points: list[MapPoint]) -> tuple[str | None, str]:
     try:
-        return choose_world(points), "closest to the paper's 59 % among worlds with random < 20 %"
+        return choose_world(points), "closest to the paper's 59 % among worlds with random < 20 % and best > 2x random"
     except NoLearnableWorld as error:
         return None, str(error)
 

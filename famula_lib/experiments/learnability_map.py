@@ -187,10 +187,11 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
              "### The rule, stated before Table I runs in the chosen world", "",
              ("`famula_lib.experiments.learnability.choose_world` (committed with the map's plan before the map ran, "
               "unit-tested on synthetic maps): a point's number is the best setting's train-reading average, from "
-              "stage 2 where it ran, else stage 1; among the points whose random policy scores below 20 %, the "
-              "chosen world is the one closest to the paper's 59 %. It calibrates one number of the paper; every "
-              "other row of Table I in that world is a prediction. If no eligible point gets the best setting above "
-              "twice its random policy, the rule refuses and the replay size becomes the next axis."), ""]
+              "stage 2 where it ran, else stage 1; among the points whose random policy scores below 20 % **and** whose "
+              "best setting scores above twice their random policy, the chosen world is the one closest to the "
+              "paper's 59 % (a point nearer 59 % that fails either condition is passed over). It calibrates one "
+              "number of the paper; every other row of Table I in that world is a prediction. If no point passes "
+              "both conditions, the rule refuses and the replay size becomes the next axis."), ""]
     try:
         stored = json.loads((root / "learnability" / "choice.json").read_text())
     except FileNotFoundError:
@@ -201,8 +202,16 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
 
 
 def _points_text(points: list[dict]) -> str:
-    return "; ".join(f"`{p['world']}` random {p['random']:.1f} %, best {p['best']:.1f} % (stage {p['stage']})"
-                     for p in points)
+    def passes(p: dict) -> str:
+        from famula_lib.experiments.learnability import RANDOM_CEILING
+
+        if p["random"] >= RANDOM_CEILING:
+            return f"random not below {RANDOM_CEILING:g} %"
+        ratio = p["best"] / max(p["random"], 1e-9)
+        return f"{ratio:.1f}x random" + ("" if ratio > 2 else ", not above 2x")
+
+    return "; ".join(f"`{p['world']}` random {p['random']:.1f} %, best {p['best']:.1f} % (stage {p['stage']}; "
+                     f"{passes(p)})" for p in points)
 
 
 def _choice_lines(stored: dict) -> list[str]:
