@@ -139,3 +139,34 @@ def test_the_sensitivity_study_that_goes_with_each_world_and_profile():
     for world in ("plausible", "drive_50mN"):
         with pytest.raises(ValueError, match="goes with the profiles"):
             sensitivity_plan(world, "map")
+
+
+def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
+    """The reproducibility summary's sentences on SB3 and the search: pending without their records; with them,
+    SB3 beside our epsilon-greedy setting and the random policy, and the search's best trial and top choice."""
+    import shutil
+
+    import numpy as np
+
+    from famula_lib.experiments.chosen_world import beside_table_i_summary
+    from famula_lib.experiments.records import write_record
+
+    out, _ = results
+    text = beside_table_i_summary("drive_50mN", "smoke", out=out)
+    assert "Stable-Baselines3) on the same environment is pending" in text and "(Optuna) is pending" in text
+    shutil.copytree(out, tmp_path / "r")
+    out = tmp_path / "r"
+    run_setting("epsilon_greedy", "smoke", out=out, checkpoint_dir=out / "ck", progress=False, world="drive_50mN")
+    scores = np.tile(np.r_[0.0, 0.0, np.full(10, 36.4)], (5, 1))  # every run: 36.4 % over its last 10 episodes
+    write_record(out / "drive_50mN" / "sb3_dqn", {"scores": scores, "greedy": np.full((5, 10), 4.0)},
+                 {"sb3": "9.9", "runs": 5, "episodes": 12})
+    (out / "drive_50mN" / "optuna").mkdir(parents=True)
+    (out / "drive_50mN" / "optuna" / "summary.json").write_text(json.dumps(
+        {"states": {"complete": 3, "pruned": 2, "fail": 1}, "runs": 2, "episodes": 30,
+         "best": {"number": 4, "value": 31.25, "params": {"train_frequency": 1, "gamma": 0.95}},
+         "importances": {"gamma": 0.2, "train_frequency": 0.7}}))
+    text = beside_table_i_summary("drive_50mN", "smoke", out=out)
+    assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
+    assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
+    assert "Optuna, 5 trials" in text and "found at best 31.2 %" in text and "train frequency 1" in text
+    assert "mattered most: train_frequency (PED-ANOVA 0.70)" in text

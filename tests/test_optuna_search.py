@@ -44,6 +44,8 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
     assert "### The search in `drive_50mN`" in text and f"{saved['best']['value']:.1f} %" in text
     assert f"{saved['states']['fail']} fail" in text and "figures/optuna_drive_50mN.png" in text
     assert all(f"{name} = " in text for name in saved["best"]["params"])
+    assert all(t["seconds"] > 0 for t in saved["trials"] if t["state"] == "complete")
+    assert " min of wall time in trials" in text
     assert "figures/" not in "\n".join(search_markdown("drive_50mN", tmp_path, figure_links=False))  # a notebook's
     assert "Pending (`python -m famula_lib.experiments.optuna_search --world drive_75mN`)" in "\n".join(
         search_markdown("drive_75mN", tmp_path))

@@ -17,6 +17,7 @@ import numpy as np
 from famula_lib.experiments.report import (
     MEASURES,
     TABLE_I_HEADER,
+    compare,
     markdown_table,
     measure_scores,
     run_scores,
@@ -25,6 +26,7 @@ from famula_lib.experiments.report import (
 )
 
 __all__ = [
+    "beside_table_i_summary",
     "chosen_world",
     "chosen_world_markdown",
     "chosen_world_records",
@@ -139,6 +141,58 @@ def sb3_row(world: str, last: int = 10, out: Path | None = None) -> list[object]
     return row
 
 
+def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, last: int = 10,
+                           out: Path | None = None) -> str:
+    """The reproducibility summary's sentences on what runs beside Table I in ``world``, from their records: the
+    trusted DQN (SB3) against our closest setting (epsilon-greedy) and the random policy, and the search's best trial
+    and most important open choice. Each says *pending* where its record is not there."""
+    from famula_lib.experiments.optuna_search import load_summary
+    from famula_lib.experiments.records import RecordError, load_records
+    from famula_lib.experiments.sb3_baseline import load_sb3_records
+    from famula_lib.experiments.settings import get_setting
+
+    def ours(name):
+        try:
+            return load_records(get_setting(name, world), profile, out, seed=seed, world=world)
+        except RecordError:
+            return None
+
+    found, eps, rnd = load_sb3_records(world, out), ours("epsilon_greedy"), ours("random")
+    if found is None:
+        text = ("A trusted DQN (Stable-Baselines3) on the same environment is pending "
+                "(`python -m famula_lib.experiments.sb3_baseline`).")
+    else:
+        arrays, meta = found
+        sb3 = {"train": run_scores(arrays["scores"], last), "greedy": arrays["greedy"][:, -last:].mean(axis=1)}
+        text = (f"A trusted DQN, Stable-Baselines3 {meta['sb3']}'s (epsilon-greedy, the eq. 4 target, no L1 or input "
+                f"normalisation; {meta['runs']} runs x {meta['episodes']} episodes on seeds of its own), ends at "
+                f"{sb3['train'].mean():.1f} % in training and {sb3['greedy'].mean():.1f} % greedily in `{world}`")
+        if eps is not None:
+            e = {m: run_scores(measure_scores(eps, m), last) for m in MEASURES}
+            text += (f"; our epsilon-greedy setting, the closest it can express, {e['train'].mean():.1f} % and "
+                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {compare(sb3['train'], e['train']).text(1)}"
+                     f"; greedy: {compare(sb3['greedy'], e['greedy']).text(1)})")
+        if rnd is not None:
+            text += (f"; the random policy {run_scores(measure_scores(rnd, 'train'), last).mean():.1f} % (SB3 minus "
+                     f"random, train: {compare(sb3['train'], run_scores(measure_scores(rnd, 'train'), last)).text(1)})")
+        text += ". It answers whether the method or our code is at fault where a setting falls short of the paper."
+    summary = load_summary(world, out)
+    if summary is None:
+        return text + (" The search over the learner's open choices (Optuna) is pending "
+                       "(`python -m famula_lib.experiments.optuna_search`).")
+    n = summary["states"].get("complete", 0) + summary["states"].get("pruned", 0)
+    text += f" The search over the learner's open choices (Optuna, {n} trials on seeds of its own)"
+    best = summary.get("best")
+    if best is not None:
+        text += (f" found at best {best['value']:.1f} % (train reading, its own shorter protocol: "
+                 f"{summary['runs']} runs x {summary['episodes']} episodes) with train frequency "
+                 f"{best['params'].get('train_frequency')}")
+    if summary.get("importances"):
+        top = max(summary["importances"], key=summary["importances"].get)
+        text += f"; the open choice that mattered most: {top} (PED-ANOVA {summary['importances'][top]:.2f})"
+    return text + ". Table I does not use its choice (Table I began first)."
+
+
 SIDE_BY_SIDE_HEADER = ("method", "paper score_avg", "chosen world: train avg [95% CI]", "chosen world: greedy avg",
                        "plausible (tf 4): train avg [95% CI]", "plausible (tf 4): greedy avg")
 
@@ -241,10 +295,13 @@ def search_markdown(world: str, out: Path | None = None, figure_links: bool = Tr
     if summary is None:
         return lines + [f"Pending ({command}).", ""]
     states = ", ".join(f"{n} {k}" for k, n in summary["states"].items() if n)
-    lines += [(f"{command} at {summary['git_commit']}: the best setting, {summary['runs']} runs x "
+    seconds = [t["seconds"] for t in summary["trials"] if t.get("seconds") is not None]
+    cost = f", {sum(seconds) / 60:.0f} min of wall time in trials" if seconds else ""
+    lines += [(f"{command}, summarised at {summary['git_commit']}: the best setting, {summary['runs']} runs x "
                f"{summary['episodes']} episodes x {summary['steps']} steps per trial on seed {summary['seed']} "
                f"(disjoint from Table I's and the map's), objective the mean training score of the last 5 episodes; "
-               f"trials: {states}. Its choice is not used by Table I here, whose runs began before the search."), ""]
+               f"trials: {states}{cost}. Its choice is not used by Table I here, whose runs began before the "
+               "search."), ""]
     best = summary.get("best")
     if best is not None:
         lines += [f"Best: trial {best['number']}, {best['value']:.1f} %, with "

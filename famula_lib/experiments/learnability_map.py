@@ -379,8 +379,10 @@ def reproducibility_summary(out: Path | None = None) -> str:
          "shown everywhere). Compute: one update per environment step costs ~3x the first Table I's protocol."), "",
     ]
     if chosen:
+        from famula_lib.experiments.chosen_world import beside_table_i_summary
         from famula_lib.experiments.score_reading import first_reading, reading_summary
 
+        lines += ["**Beside Table I.** " + beside_table_i_summary(chosen, out=out), ""]
         reading = first_reading(chosen, out=out)
         if reading is not None:
             lines += [("**What the score measures.** " + reading_summary(reading) + " This changes what Table I "

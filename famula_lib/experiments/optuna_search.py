@@ -144,7 +144,8 @@ def study_summary(study, protocol: dict) -> dict:
         "best": None if best is None else {"number": best.number, "value": best.value, "params": best.params},
         "importances": importances,
         "trials": [{"number": t.number, "state": t.state.name.lower(), "value": t.value, "params": t.params,
-                    "episodes": len(t.intermediate_values)} for t in trials],
+                    "episodes": len(t.intermediate_values),
+                    "seconds": None if t.duration is None else t.duration.total_seconds()} for t in trials],
     }
 
 
