@@ -46,6 +46,11 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
     assert all(f"{name} = " in text for name in saved["best"]["params"])
     assert all(t["seconds"] > 0 for t in saved["trials"] if t["state"] == "complete")
     assert " min of wall time in trials" in text
+    groups = os_.by_category(saved)
+    assert set(groups) == {"tau", "train_frequency", "loss"}
+    n_complete = saved["states"]["complete"]
+    assert all(sum(n for _, n, _ in rows) == n_complete for rows in groups.values())
+    assert f"- loss: {groups['loss'][0][0]}: {groups['loss'][0][1]}, {groups['loss'][0][2]:.1f} %" in text
     assert "figures/" not in "\n".join(search_markdown("drive_50mN", tmp_path, figure_links=False))  # a notebook's
     assert "Pending (`python -m famula_lib.experiments.optuna_search --world drive_75mN`)" in "\n".join(
         search_markdown("drive_75mN", tmp_path))
@@ -63,3 +68,14 @@ def test_the_pruner_stops_a_trial_below_the_median():
     bad = study.ask()
     bad.report(1.0, 0)
     assert bad.should_prune()
+
+
+def test_by_category_averages_complete_trials_only():
+    trial = lambda state, value, **p: {"state": state, "value": value, "params": p}
+    summary = {"trials": [trial("complete", 10.0, train_frequency=1, loss="huber"),
+                          trial("complete", 20.0, train_frequency=1, loss="mse"),
+                          trial("complete", 3.0, train_frequency=4, loss="huber"),
+                          trial("pruned", 1.0, train_frequency=2, loss="huber")]}
+    groups = os_.by_category(summary)
+    assert groups["train_frequency"] == [(1, 2, 15.0), (4, 1, 3.0)]  # 2 left out: only a pruned trial drew it
+    assert groups["loss"] == [("huber", 2, 6.5), ("mse", 1, 20.0)] and groups["tau"] == []

@@ -287,7 +287,7 @@ def search_markdown(world: str, out: Path | None = None, figure_links: bool = Tr
     """The Optuna search's summary in ``world`` (``results/<world>/optuna/summary.json``, written by
     :func:`famula_lib.experiments.optuna_search.run_study`): trials, the best trial, the parameter importances, and
     (``figure_links``) a link to its figure relative to the repository's root."""
-    from famula_lib.experiments.optuna_search import load_summary
+    from famula_lib.experiments.optuna_search import by_category, load_summary
 
     summary = load_summary(world, out)
     lines = [f"### The search in `{world}` (Optuna: TPE sampler, median pruner)", ""]
@@ -310,6 +310,13 @@ def search_markdown(world: str, out: Path | None = None, figure_links: bool = Tr
     if summary.get("importances"):
         lines += [markdown_table(("open choice", "importance (PED-ANOVA)"),
                                  [[k, f"{v:.2f}"] for k, v in summary["importances"].items()]), ""]
+    groups = {k: v for k, v in by_category(summary).items() if v}
+    if groups:
+        lines += [("PED-ANOVA compares the best trials with all trials, so a value the sampler settled on early reads "
+                   "as unimportant even where the few trials away from it scored far lower. The complete trials, by "
+                   "each categorical choice (value: trials, mean objective):"), ""]
+        lines += [f"- {name}: " + "; ".join(f"{v}: {n}, {m:.1f} %" for v, n, m in rows) for name, rows in groups.items()]
+        lines += [""]
     return lines + ([f"![the search in {world}](figures/optuna_{world}.png)", ""] if figure_links else [])
 
 

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SEARCH_SEED", "SPACE", "load_summary", "objective", "run_study", "sample_config", "study_summary", "summary_figure"]
+__all__ = ["SEARCH_SEED", "SPACE", "by_category", "load_summary", "objective", "run_study", "sample_config", "study_summary",
+           "summary_figure"]
 
 SEARCH_SEED = 300
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
@@ -147,6 +148,25 @@ def study_summary(study, protocol: dict) -> dict:
                     "episodes": len(t.intermediate_values),
                     "seconds": None if t.duration is None else t.duration.total_seconds()} for t in trials],
     }
+
+
+def by_category(summary: dict) -> dict[str, list[tuple[object, int, float]]]:
+    """Per categorical choice of :data:`SPACE`: ``[(value, n, mean objective), ...]`` over the complete trials that
+    drew it (values no complete trial drew are left out). A plain reading beside the importances: PED-ANOVA compares
+    the best trials' distribution with all trials', so a value that TPE settled on early reads as unimportant even
+    where the few trials away from it scored far lower."""
+    done = [t for t in summary["trials"] if t["state"] == "complete"]
+    out = {}
+    for name, (kind, *args) in SPACE.items():
+        if kind != "categorical":
+            continue
+        rows = []
+        for value in args[0]:
+            vals = [t["value"] for t in done if t["params"].get(name) == value]
+            if vals:
+                rows.append((value, len(vals), float(np.mean(vals))))
+        out[name] = rows
+    return out
 
 
 def summary_figure(summary: dict):
