@@ -168,5 +168,6 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
     text = beside_table_i_summary("drive_50mN", "smoke", out=out)
     assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
     assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
+    assert "learns more here than ours: that points at our code" in text  # 36.4 % against a smoke run's few %
     assert "Optuna, 5 trials" in text and "found at best 31.2 %" in text and "train frequency 1" in text
     assert "mattered most: train_frequency (PED-ANOVA 0.70)" in text

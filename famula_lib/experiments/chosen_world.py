@@ -164,18 +164,26 @@ def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, las
     else:
         arrays, meta = found
         sb3 = {"train": run_scores(arrays["scores"], last), "greedy": arrays["greedy"][:, -last:].mean(axis=1)}
-        text = (f"A trusted DQN, Stable-Baselines3 {meta['sb3']}'s (epsilon-greedy, the eq. 4 target, no L1 or input "
+        text = (f"A trusted DQN, Stable-Baselines3 {meta['sb3']}'s DQN (epsilon-greedy, the eq. 4 target, no L1 or input "
                 f"normalisation; {meta['runs']} runs x {meta['episodes']} episodes on seeds of its own), ends at "
                 f"{sb3['train'].mean():.1f} % in training and {sb3['greedy'].mean():.1f} % greedily in `{world}`")
+        answer = ""
         if eps is not None:
             e = {m: run_scores(measure_scores(eps, m), last) for m in MEASURES}
+            vs_ours = compare(sb3["train"], e["train"])
             text += (f"; our epsilon-greedy setting, the closest it can express, {e['train'].mean():.1f} % and "
-                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {compare(sb3['train'], e['train']).text(1)}"
+                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {vs_ours.text(1)}"
                      f"; greedy: {compare(sb3['greedy'], e['greedy']).text(1)})")
+            answer = (" So a trusted implementation on the same environment learns less than ours, not more: "
+                      "nothing here points at a defect of our learner's code." if vs_ours.ci_high < 0 else
+                      " So a trusted implementation on the same environment learns more here than ours: that points "
+                      "at our code, not at the method." if vs_ours.ci_low > 0 else
+                      " The two learn alike here (the interval of the difference includes 0): nothing here points at "
+                      "a defect of our learner's code.")
         if rnd is not None:
             text += (f"; the random policy {run_scores(measure_scores(rnd, 'train'), last).mean():.1f} % (SB3 minus "
                      f"random, train: {compare(sb3['train'], run_scores(measure_scores(rnd, 'train'), last)).text(1)})")
-        text += ". It answers whether the method or our code is at fault where a setting falls short of the paper."
+        text += "." + answer
     summary = load_summary(world, out)
     if summary is None:
         return text + (" The search over the learner's open choices (Optuna) is pending "
