@@ -56,6 +56,8 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
         search_markdown("drive_75mN", tmp_path))
     fig = os_.summary_figure(second)
     assert len(fig.axes) == 2
+    drawn = [ln for ln in fig.axes[0].lines if ln.get_marker() == "o"]
+    assert len(drawn) == sum(t["state"] in ("complete", "pruned") and t["value"] is not None for t in second["trials"])
 
 
 def test_the_pruner_stops_a_trial_below_the_median():

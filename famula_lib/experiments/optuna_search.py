@@ -170,30 +170,37 @@ def by_category(summary: dict) -> dict[str, list[tuple[object, int, float]]]:
 
 
 def summary_figure(summary: dict):
-    """Two panels: each finished trial's objective (pruned trials at their last reported score, hollow) with the best
-    so far; and the parameter importances."""
+    """Two panels: each finished trial's objective, coloured by its train frequency (pruned trials hollow, at the
+    last score they reported, which Optuna keeps as their value), with the best so far; and the parameter
+    importances."""
     import matplotlib.pyplot as plt
 
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 3.8), layout="constrained")
-    best, xs, ys = -np.inf, [], []
+    colours = {f: f"C{i}" for i, f in enumerate(SPACE["train_frequency"][1])}
+    best, xs, ys, labelled = -np.inf, [], [], set()
     for t in summary["trials"]:
-        if t["state"] == "complete":
-            ax.plot(t["number"], t["value"], "o", color="C0")
+        if t["state"] not in ("complete", "pruned") or t["value"] is None:
+            continue
+        freq = t["params"].get("train_frequency")
+        label = None if freq in labelled else f"train frequency {freq}"
+        labelled.add(freq)
+        pruned = t["state"] == "pruned"
+        ax.plot(t["number"], t["value"], "o", color=colours.get(freq, "k"), mfc="none" if pruned else None,
+                label=label)
+        if not pruned:
             best = max(best, t["value"])
             xs.append(t["number"])
             ys.append(best)
-        elif t["state"] == "pruned":
-            ax.plot(t["number"], np.nan, "o", mfc="none", color="C1")
     if xs:
-        ax.step(xs, ys, where="post", color="C0", alpha=0.5, label="best so far")
-    pruned = sum(t["state"] == "pruned" for t in summary["trials"])
+        ax.step(xs, ys, where="post", color="0.5", alpha=0.6, label="best so far")
+    n_pruned = sum(t["state"] == "pruned" for t in summary["trials"])
     ax.set(xlabel="trial", ylabel="training score, last 5 episodes (%)",
-           title=f"{summary['world']}: {len(xs)} complete, {pruned} pruned trials")
+           title=f"{summary['world']}: {len(xs)} complete, {n_pruned} pruned (hollow) trials")
     if xs:
-        ax.legend(loc="lower right")
+        ax.legend(loc="lower right", fontsize="small")
     imp = summary.get("importances") or {}
     bx.barh(list(imp)[::-1], list(imp.values())[::-1], color="C2")
-    bx.set(xlabel="importance (PED-ANOVA)", title="which open choices matter")
+    bx.set(xlabel="importance (PED-ANOVA)", title="which open choices matter (PED-ANOVA)")
     return fig
 
 
