@@ -169,5 +169,20 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
     assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
     assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
     assert "learns more here than ours: that points at our code" in text  # 36.4 % against a smoke run's few %
+    from famula_lib.experiments.chosen_world import speed_sentence
+    from famula_lib.experiments.records import load_records
+    from famula_lib.experiments.settings import get_setting
+
+    meta = json.loads((out / "drive_50mN" / "sb3_dqn" / "meta.json").read_text())
+    meta.update(steps_per_episode=1500, train_seconds=300.0)  # 5 x 12 x 1500 steps in 300 s: 300 steps/s
+    (out / "drive_50mN" / "sb3_dqn" / "meta.json").write_text(json.dumps(meta))
+    eps = load_records(get_setting("epsilon_greedy", "drive_50mN"), "smoke", out, world="drive_50mN")
+    pr = eps.meta["protocol"]
+    mine = pr["runs"] * pr["episodes"] * pr["steps_per_episode"] / eps.meta["train_seconds"]
+    speed = speed_sentence("drive_50mN", eps, out)
+    assert "SB3 300 env steps/s" in speed and f"epsilon-greedy, {mine:.0f} env steps/s" in speed
+    assert f"{mine / 300:.1f}x SB3" in speed
+    assert "SB3 300 env steps/s" in speed_sentence("drive_50mN", None, out) and "x SB3" not in speed_sentence(
+        "drive_50mN", None, out)
     assert "Optuna, 5 trials" in text and "found at best 31.2 %" in text and "train frequency 1" in text
     assert "mattered most: train_frequency (PED-ANOVA 0.70)" in text

@@ -35,6 +35,7 @@ __all__ = [
     "search_markdown",
     "sensitivity_plan",
     "side_by_side_rows",
+    "speed_sentence",
     "table_i_findings",
     "with_chosen_world",
 ]
@@ -201,6 +202,24 @@ def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, las
     return text + ". Table I does not use its choice (Table I began first)."
 
 
+def speed_sentence(world: str, ours, out: Path | None = None) -> str:
+    """SB3's env steps per second against ours, from the training times in the two records (``ours``: our
+    epsilon-greedy setting's SettingRecords in ``world``, or None)."""
+    from famula_lib.experiments.sb3_baseline import load_sb3_records
+
+    _, meta = load_sb3_records(world, out)
+    sb3 = meta["runs"] * meta["episodes"] * meta["steps_per_episode"] / meta["train_seconds"]
+    text = (f"Speed, from the records' training times: SB3 {sb3:.0f} env steps/s (its {meta['runs']} runs one at a "
+            "time, one core)")
+    if ours is not None and ours.meta.get("train_seconds"):
+        pr = ours.meta["protocol"]
+        mine = pr["runs"] * pr["episodes"] * pr["steps_per_episode"] / float(ours.meta["train_seconds"])
+        text += (f"; ours, epsilon-greedy, {mine:.0f} env steps/s ({pr['runs']} runs in lock-step, "
+                 f"{ours.meta.get('update', 'eager')} update, one core), {mine / sb3:.1f}x SB3")
+    return text + (". Each ran beside another training process on this 2-core machine; `bench/bench_sb3.py` "
+                   "measures both in one process.")
+
+
 SIDE_BY_SIDE_HEADER = ("method", "paper score_avg", "chosen world: train avg [95% CI]", "chosen world: greedy avg",
                        "plausible (tf 4): train avg [95% CI]", "plausible (tf 4): greedy avg")
 
@@ -268,6 +287,8 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
         lines += [f"### Table I in `{world}`, in full", "", markdown_table(TABLE_I_HEADER, rows), ""]
         if extra is None:
             lines += ["The SB3 row is pending (`python -m famula_lib.experiments.sb3_baseline`).", ""]
+        else:
+            lines += [speed_sentence(world, records.get("epsilon_greedy"), out), ""]
         if profile == "full" and figure_links:  # notebook 07 draws them (figures/ holds the full profile's only)
             lines += figure_4_markdown(records, world)
         for measure in MEASURES:
