@@ -186,3 +186,14 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
         "drive_50mN", None, out)
     assert "Optuna, 5 trials" in text and "found at best 31.2 %" in text and "train frequency 1" in text
     assert "mattered most: train_frequency (PED-ANOVA 0.70)" in text
+
+
+def test_a_claim_not_run_names_the_world_of_its_table(results):
+    """A claim whose settings are both pending is labelled with the world of the records it is judged among, not
+    with the first world's name."""
+    from famula_lib.experiments.claims import claims_rows
+
+    out, _ = results
+    records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
+    rows = claims_rows({"goal": records["goal"]})
+    assert {r[2] for r in rows} == {"drive_50mN"} and any(r[-1] == "not run" for r in rows)

@@ -235,7 +235,8 @@ def claims_rows(records_by_setting: Mapping[str, object], last: int = 10, measur
     rows = []
     for j in judge_claims(scores, last, claims):
         c = j.claim
-        world = records_world([records_by_setting[n] for n in (c.a, c.b) if n in records_by_setting])
+        present = [records_by_setting[n] for n in (c.a, c.b) if n in records_by_setting]
+        world = records_world(present or list(records_by_setting.values()))  # a claim not run: the table's world
         paper = (f"{c.paper_difference:+.0f}" if c.paper_difference is not None
                  else "< 0, minimal" + ("" if j.margin is None else f" (margin +-{j.margin:.2f})"))
         ours = ["-", "-"] if j.comparison is None else [j.comparison.text(1), f"{j.comparison.p_improvement:.2f}"]
