@@ -44,6 +44,10 @@ def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
     with pytest.raises(RuntimeError, match="another protocol"):
         run_sb3("drive_50mN", runs=2, episodes=2, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert load_sb3_records("drive_50mN", tmp_path / "none") is None
+    from famula_lib.experiments.provenance import check_results
+
+    assert set(meta["behaviour"]) == {"world:drive_50mN"} and meta["depends_on"] == []
+    assert check_results(tmp_path) == {}  # current: it depends on the world alone, and the world is unchanged
 
 
 def test_the_command_line_runs_as_documented_with_its_progress_bar(tmp_path):

@@ -12,7 +12,8 @@ deterministic computation through the real code, in parts:
   evaluation -- every array a record holds.
 
 A record of world W is current while the parts ``world:W``, ``learner`` and ``trainer`` of the code's fingerprint
-equal its own. Each part is a list of numbers and a digest of them; two parts are equal when their numbers agree to a
+equal its own; a record made by another learner than ours (Stable-Baselines3's DQN) says so in its meta.json
+(``"depends_on": []``) and depends on ``world:W`` alone. Each part is a list of numbers and a digest of them; two parts are equal when their numbers agree to a
 relative 1e-4 (so a refactor that keeps the numbers keeps the records valid, and a CPU that rounds the last bits of a
 matrix product differently does not invalidate them), while any change of what the code computes moves them by far
 more. ``python -m famula_lib.experiments.provenance`` prints the fingerprint; ``--check`` checks every committed results folder.
@@ -149,10 +150,16 @@ def _trainer_part() -> tuple:
     return tuple(_trainer_values())
 
 
-def parts_for_world(world: str) -> dict[str, dict]:
-    """The fingerprint parts that a record of ``world`` depends on, computed by the code that runs now (seconds)."""
-    return {f"world:{world}": _part(_world_part(world)), "learner": _part(_learner_part()),
-            "trainer": _part(_trainer_part())}
+def parts_for_world(world: str, depends_on: Sequence[str] = PARTS_OF_A_RECORD) -> dict[str, dict]:
+    """The fingerprint parts that a record of ``world`` depends on, computed by the code that runs now (seconds):
+    ``world:<world>`` and those of :data:`PARTS_OF_A_RECORD` named in ``depends_on`` (a record of another learner
+    than ours names none)."""
+    unknown = set(depends_on) - set(PARTS_OF_A_RECORD)
+    if unknown:
+        raise ValueError(f"unknown fingerprint parts {sorted(unknown)}; the parts are {PARTS_OF_A_RECORD}")
+    makers = {"learner": _learner_part, "trainer": _trainer_part}
+    return {f"world:{world}": _part(_world_part(world)),
+            **{name: _part(makers[name]()) for name in PARTS_OF_A_RECORD if name in depends_on}}
 
 
 def behaviour_fingerprint(worlds: Sequence[str] | None = None) -> dict[str, dict]:
@@ -193,7 +200,7 @@ def check_results(root: Path) -> dict[Path, list[str]]:
     for folder in record_folders(root):
         meta = json.loads((folder / "meta.json").read_text())
         world = meta.get("world", "plausible")
-        bad = parts_match(meta.get("behaviour", {}), parts_for_world(world))
+        bad = parts_match(meta.get("behaviour", {}), parts_for_world(world, meta.get("depends_on", PARTS_OF_A_RECORD)))
         if bad:
             problems[folder] = bad
     return problems
@@ -204,7 +211,7 @@ def stamp(folder: Path, commit: str | None = None) -> None:
     provenance by behaviour: only after checking that the code that made them computes the same fingerprint)."""
     path = folder / "meta.json"
     meta = json.loads(path.read_text())
-    meta["behaviour"] = parts_for_world(meta.get("world", "plausible"))
+    meta["behaviour"] = parts_for_world(meta.get("world", "plausible"), meta.get("depends_on", PARTS_OF_A_RECORD))
     if commit is not None:
         meta.setdefault("git_commit", commit)
     from famula_lib.experiments.records import write_text_atomically

@@ -190,8 +190,12 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     scores = np.stack([d["scores"] for d in loaded])
     greedy = np.stack([d["greedy"] for d in loaded])
     seconds = float(sum(float(d["seconds"]) for d in loaded))
+    from famula_lib.experiments.provenance import parts_for_world
+
+    # provenance by behaviour: the record depends on our world (its env), not on our learner or trainer
     write_record(folder, {"scores": scores, "greedy": greedy},
-                 {**identity, "complete": True, "git_commit": code_version(), "train_seconds": seconds})
+                 {**identity, "complete": True, "git_commit": code_version(), "train_seconds": seconds,
+                  "depends_on": [], "behaviour": parts_for_world(world, depends_on=())})
     return folder
 
 
