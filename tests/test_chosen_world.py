@@ -197,3 +197,24 @@ def test_a_claim_not_run_names_the_world_of_its_table(results):
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
     rows = claims_rows({"goal": records["goal"]})
     assert {r[2] for r in rows} == {"drive_50mN"} and any(r[-1] == "not run" for r in rows)
+
+
+def test_the_summary_names_the_sensitivity_claims_under_their_verdicts(results, monkeypatch):
+    """The reproducibility summary's sentences on the replay-100,000 study: pending without records; with some,
+    how many are in, both readings' averages, and the judged claims split by verdict (the study's records are
+    8 runs x 100 episodes, so the fixture's smoke records stand in for them here)."""
+    from famula_lib.experiments import chosen_world as cw
+    from famula_lib.experiments.learnability_map import sensitivity_sentences
+
+    out, _ = results
+    monkeypatch.setattr(cw, "sensitivity_records", lambda world, seed=0, out=None: ({}, ["goal"]))
+    assert sensitivity_sentences("drive_50mN", out) == (
+        " The claims under the sensitivity study in `drive_50mN` (a replay of 100,000 instead of the paper's 1500, a "
+        "named deviation) are pending.", "")
+    records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
+    learners = {n: r for n, r in records.items() if n != "random"}
+    monkeypatch.setattr(cw, "sensitivity_records", lambda world, seed=0, out=None: (learners, ["dropout"]))
+    held, failed = sensitivity_sentences("drive_50mN", out)
+    assert "2 of 3 learning settings so far, dropout pending" in held and "greedy: goal " in held
+    c4 = "C4 " in held or "C4 " in failed  # C4 (goal against all three rewards) is judged: both are in
+    assert c4 and "C7 " not in held + failed  # C7 needs epsilon_greedy: not judged, so in neither list

@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "with_learnability", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "sensitivity_sentences", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -320,6 +320,32 @@ def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8
     return state, open_text
 
 
+def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str]:
+    """``(what reproduced, what did not)`` under the replay of 100,000 in ``world`` (the sensitivity study's finished
+    records, train reading): each judged claim under its verdict; the first says how many settings are in."""
+    from famula_lib.experiments.chosen_world import sensitivity_records
+    from famula_lib.experiments.report import run_scores
+
+    records, pending = sensitivity_records(world, out=out)
+    study = f"the sensitivity study in `{world}` (a replay of 100,000 instead of the paper's 1500, a named deviation"
+    if not records:
+        return f" The claims under {study}) are pending.", ""
+    total = len(records) + len(pending)
+    state = (f" Under {study}; 8 runs x 100 episodes, seed 0; "
+             + (f"all {total} learning settings" if not pending else f"{len(records)} of {total} learning settings so "
+                f"far, {', '.join(pending)} pending") + "), train reading: "
+             + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %" for n, r in records.items()) + "; greedy: "
+             + ", ".join(f"{n} {run_scores(r.greedy_scores).mean():.1f} %" for n, r in records.items()) + ".")
+    held = claim_verdicts(records, ("reproduced", "direction only"))
+    failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
+    judged = " judged so far" if pending else ""
+    if held:
+        state += f" There, these claims{judged} reproduce, fully or in direction (train reading): {held}."
+    not_held = (f" Under the replay of 100,000, these claims{judged} do not reproduce, or are inconclusive (train "
+                f"reading): {failed}." if failed else "")
+    return state, not_held
+
+
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
@@ -343,6 +369,8 @@ def reproducibility_summary(out: Path | None = None) -> str:
                 if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
         chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
         table_i_state, open_text = chosen_table_i_sentences(chosen, chosen_records, protocol)
+        held, not_held = sensitivity_sentences(chosen, out)
+        table_i_state, open_text = table_i_state + held, open_text + not_held
     elif choice:
         axis = choice.get("next_axis") or {}
         table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
