@@ -208,9 +208,9 @@ def test_the_summary_names_the_sensitivity_claims_under_their_verdicts(results, 
 
     out, _ = results
     monkeypatch.setattr(cw, "sensitivity_records", lambda world, seed=0, out=None: ({}, ["goal"]))
-    assert sensitivity_sentences("drive_50mN", out) == (
-        " The claims under the sensitivity study in `drive_50mN` (a replay of 100,000 instead of the paper's 1500, a "
-        "named deviation) are pending.", "")
+    pending = (" The claims under the sensitivity study in `drive_50mN` (a replay of 100,000 instead of the paper's "
+               "1500, a named deviation) are pending.")
+    assert sensitivity_sentences("drive_50mN", out) == (pending, "")
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
     learners = {n: r for n, r in records.items() if n != "random"}
     monkeypatch.setattr(cw, "sensitivity_records", lambda world, seed=0, out=None: (learners, ["dropout"]))
