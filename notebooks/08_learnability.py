@@ -73,6 +73,7 @@ from famula_lib.experiments.learnability_map import (
     map_findings,
     map_rows,
     map_table,
+    save_checks,
     world_checks,
 )
 from famula_lib.experiments.plots import figure_path
@@ -99,6 +100,8 @@ display(Markdown("| world | drive (mN) | top speed (m/s) | lever: middle / end |
                      f"{c.random:.1f} | {c.scripted:.1f} |" for c in checks.values())))
 print(f"reference policies: {episodes} episode(s) of {steps} steps per world, seeds {seed}..{seed + episodes - 1}")
 assert all(c.lever_holds and c.coasts for c in checks.values())
+if profile == "full":  # for paper_results.md's map (notebook 07 reads them: it runs first)
+    save_checks(checks, episodes, seed, steps)
 
 # %% [markdown]
 # ## The map

@@ -132,3 +132,18 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
     assert "smoke" not in text and "quick" not in text
     rows = [line for line in text.splitlines() if line.startswith("| `results/")]
     assert len(rows) == 2 and "chunks" not in text  # a committed chunk waits for its setting's merge
+
+
+def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
+    """Notebook 08 saves its measurements of every point; paper_results' map (notebook 07) reads them back, so its
+    scripted column is filled."""
+    from famula_lib.experiments.learnability_map import WorldChecks, load_checks, save_checks, with_learnability
+
+    assert load_checks(tmp_path) is None
+    c = WorldChecks("drive_50mN", 50.0, 0.5, 2.0, 9, 7.8, 97.5)
+    save_checks({"drive_50mN": c}, episodes=3, seed=100, steps=1500, out=tmp_path)
+    checks, how = load_checks(tmp_path)
+    assert checks == {"drive_50mN": c} and how["episodes"] == 3 and how["seed"] == 100 and "git_commit" in how
+    text = with_learnability("# t\n\nintro\n\n## Table I in the first world\n", out=tmp_path)
+    row = next(line for line in text.splitlines() if line.startswith("| 50 |"))
+    assert row.split("|")[4].strip() == "97.5" and "Scripted: the scripted controller" in text

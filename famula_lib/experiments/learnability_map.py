@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "sensitivity_sentences", "with_learnability", "world_checks"]
+__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -59,6 +59,41 @@ def world_checks(world: str, episodes: int = 4, seed: int = 100, steps: int = 15
     scr = evaluate_policy(lambda s: ScriptedPolicy(), episodes, seed, steps, params=params)
     return WorldChecks(world, params.fingertip_force * 1000, params.top_speed, float(ratio), int(coast),
                        float(rnd.mean()), float(scr.mean()))
+
+
+CHECKS_FILE = "world_checks.json"  # under results/learnability/: notebook 08's measurements at the full profile
+
+
+def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps: int, out: Path | None = None) -> Path:
+    """Write notebook 08's measurements of every point (``results/learnability/world_checks.json``), so that
+    ``paper_results.md``'s map (notebook 07, which runs before 08) shows the scripted policy's score too."""
+    import json
+    from dataclasses import asdict
+
+    from famula_lib.artifact.notebook import code_version
+    from famula_lib.experiments.experiment import RESULTS_DIR
+    from famula_lib.experiments.records import write_text_atomically
+
+    path = (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"episodes": episodes, "seed": seed, "steps": steps, "git_commit": code_version(),
+            "checks": {w: asdict(c) for w, c in checks.items()}}
+    write_text_atomically(path, json.dumps(data, indent=1) + "\n")
+    return path
+
+
+def load_checks(out: Path | None = None) -> tuple[dict[str, WorldChecks], dict] | None:
+    """``(checks, how)`` as :func:`save_checks` wrote them (``how``: episodes, seed, steps, git_commit), or None."""
+    import json
+
+    from famula_lib.experiments.experiment import RESULTS_DIR
+
+    path = (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text())
+    checks = {w: WorldChecks(**c) for w, c in data.pop("checks").items()}
+    return checks, data
 
 
 def _reading(task: MapTask, out: Path | None) -> dict | None:
@@ -182,7 +217,10 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
               "below 20 %) whose stage-1 curve still rose -- first at the top 2 of them by their stage-1 number "
               "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
               "*provisional* until they have run."), "",
-             map_table(rows := map_rows(out), checks), "", map_findings(rows), "",
+             map_table(rows := map_rows(out), checks), "",
+             *(["Scripted: the scripted controller, which reads the true state (tuned at 25 mN), as notebook 08 "
+                "measures every point (`results/learnability/world_checks.json`).", ""] if checks else []),
+             map_findings(rows), "",
              "![the learnability map](figures/learnability_map.png)", "",
              "### The rule, stated before Table I runs in the chosen world", "",
              ("`famula_lib.experiments.learnability.choose_world` (committed with the map's plan before the map ran, "
@@ -424,6 +462,8 @@ def with_learnability(paper_results: str, out: Path | None = None,
     """``paper_results.md`` with the reproducibility summary after its title paragraph and the learnability map's
     section before the first Table I."""
     head, sep, rest = paper_results.partition("\n## ")
+    if checks is None and (saved := load_checks(out)) is not None:
+        checks = saved[0]
     return (head.rstrip() + "\n\n" + reproducibility_summary(out) + "\n" + learnability_markdown(out, checks) + "\n"
             + sep.lstrip("\n") + rest.rstrip() + "\n\n" + records_provenance(out))
 
