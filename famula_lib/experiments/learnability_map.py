@@ -218,8 +218,8 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
               "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
               "*provisional* until they have run."), "",
              map_table(rows := map_rows(out), checks), "",
-             *(["Scripted: the scripted controller, which reads the true state (tuned at 25 mN), as notebook 08 "
-                "measures every point (`results/learnability/world_checks.json`).", ""] if checks else []),
+             *([("Scripted: the scripted controller, which reads the true state (tuned at 25 mN), as notebook 08 "
+                 "measures every point (`results/learnability/world_checks.json`)."), ""] if checks else []),
              map_findings(rows), "",
              "![the learnability map](figures/learnability_map.png)", "",
              "### The rule, stated before Table I runs in the chosen world", "",
