@@ -188,9 +188,10 @@ def stage2_complete(summary: Mapping[str, dict], out: Path | None = None) -> boo
 
 
 def stage2_goal_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
-    """Goal-derived reward alone on ``map_long`` at the stage-2 points, after the rule has chosen (the map's figure
-    shows both settings there; the rule does not use these)."""
-    return [MapTask(t.world, GOAL, "map_long") for t in stage2_tasks(summary)]
+    """Goal-derived reward alone on ``map_long`` at every point where stage 2 runs (all eligible rising points, not
+    only its first cut), after the rule has chosen (the map's figure shows both settings there; the rule does not use
+    these)."""
+    return [MapTask(t.world, GOAL, "map_long") for t in stage2_tasks(summary, keep=None)]
 
 
 def map_points(out: Path | None = None, variant: str = "faithful") -> list[MapPoint]:
@@ -368,9 +369,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(t.label)
         return 0
     if args.command == "goal-long":
-        tasks = stage2_goal_tasks(stage1_summary(args.out))
-        half = (len(tasks) + 1) // 2
-        run_chains([[g] for g in (tasks[:half], tasks[half:]) if g], args.out,
+        # one task per group, so that each point's record lands as it finishes; a point already recorded is skipped
+        tasks = [t for t in stage2_goal_tasks(stage1_summary(args.out)) if not _has(t, args.out)]
+        run_chains([[[t] for t in tasks[i::args.workers]] for i in range(args.workers)], args.out,
                    (args.out or Path("results")) / "learnability" / "tasks.log")
         return 0
     if args.command in ("stage2", "stage2-all"):
