@@ -11,6 +11,7 @@ from famula_lib.experiments.learnability import (
     choose_world,
     is_rising,
     stage1_tasks,
+    stage2_goal_tasks,
     stage2_tasks,
     train_reading,
 )
@@ -67,6 +68,14 @@ def test_stage2_only_where_eligible_and_rising():
     many = {f"w{i}": {"random": 5, "best": b, "rising": True} for i, b in enumerate((3.0, 40.0, 12.0, 30.0, 7.0))}
     assert [t.world for t in stage2_tasks(many)] == ["w1", "w3"]  # successive halving: the top 2, highest first
     assert [t.world for t in stage2_tasks(many, keep=None)] == ["w1", "w3", "w2", "w4", "w0"]
+
+
+def test_goal_long_covers_every_stage2_point_not_only_the_first_cut():
+    many = {f"w{i}": {"random": 5, "best": b, "rising": True} for i, b in enumerate((3.0, 40.0, 12.0, 30.0, 7.0))}
+    many["hi"] = {"random": 25, "best": 50, "rising": True}  # not eligible: its random policy is above 20 %
+    tasks = stage2_goal_tasks(many)
+    assert [t.world for t in tasks] == ["w1", "w3", "w2", "w4", "w0"]
+    assert all(t.profile == "map_long" and t.setting == "goal" for t in tasks)
 
 
 def test_the_plan_covers_every_point_on_the_maps_own_seed():
