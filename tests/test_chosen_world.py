@@ -90,6 +90,8 @@ def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
 def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
     from famula_lib.experiments.claims import judge_claims
     from famula_lib.experiments.learnability_map import (
+        HELD,
+        NOT_HELD,
         chosen_table_i_sentences,
         claim_verdicts,
         reproducibility_summary,
@@ -102,10 +104,10 @@ def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
     judged = [j for j in judge_claims({n: measure_scores(r, "train") for n, r in records.items()})
               if j.comparison is not None]
     assert [j.claim.id for j in judged] == ["C4"]  # goal against all three rewards: the only pair recorded here
-    held = claim_verdicts(records, ("reproduced", "direction only"))
-    failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
+    held, failed = claim_verdicts(records)
     assert (held + failed).startswith(f"C4 {judged[0].verdict} (") and not (held and failed)
-    assert claim_verdicts(records, ()) == ""
+    assert bool(held) == (judged[0].verdict in HELD) and bool(failed) == (judged[0].verdict in NOT_HELD)
+    assert claim_verdicts({}) == ("", "")
     smoke = get_protocol("smoke")
     state, not_text = chosen_table_i_sentences("drive_50mN", records, smoke)  # 3 of 8: partial
     assert "3 of 8 settings recorded so far (goal, goal_tutoring_penalty, random)" in state

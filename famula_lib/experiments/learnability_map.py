@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
+__all__ = ["HELD", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -317,16 +317,27 @@ def headline(out: Path | None = None) -> str:
     return text
 
 
-def claim_verdicts(records: dict, verdicts: tuple[str, ...], last: int = 10) -> str:
-    """Table I's claims (train reading) whose verdict on ``records`` (name -> SettingRecords of one world) is one of
-    ``verdicts``, as ``"C6 reproduced (All three ...: +6.7 [+3.1, +10.4], paper +6); ..."``; ``""`` where none is."""
+HELD = ("reproduced", "direction only")  # the verdicts the summary lists as reproducing
+NOT_HELD = ("not reproduced", "inconclusive")  # and those it lists as not reproducing
+
+
+def claim_verdicts(records: dict, last: int = 10) -> tuple[str, str]:
+    """Table I's claims (train reading) judged once on ``records`` (name -> SettingRecords of one world), split by
+    verdict: ``(held, not held)``, each as ``"C6 reproduced (All three ...: +6.7 [+3.1, +10.4], paper +6); ..."``
+    (``""`` where none is); ``held`` has the verdicts in :data:`HELD`, ``not held`` those in :data:`NOT_HELD`."""
     from famula_lib.experiments.claims import judge_claims
     from famula_lib.experiments.report import measure_scores
 
-    judged = judge_claims({n: measure_scores(r, "train") for n, r in records.items()}, last)
-    return "; ".join(f"{j.claim.id} {j.verdict} ({j.claim.text}: {j.comparison.text(1)}"
-                     + (f", paper {j.claim.paper_difference:+.0f})" if j.claim.paper_difference is not None else ")")
-                     for j in judged if j.comparison is not None and j.verdict in verdicts)
+    judged = [j for j in judge_claims({n: measure_scores(r, "train") for n, r in records.items()}, last)
+              if j.comparison is not None]
+
+    def listed(verdicts: tuple[str, ...]) -> str:
+        return "; ".join(f"{j.claim.id} {j.verdict} ({j.claim.text}: {j.comparison.text(1)}"
+                         + (f", paper {j.claim.paper_difference:+.0f})" if j.claim.paper_difference is not None
+                            else ")")
+                         for j in judged if j.verdict in verdicts)
+
+    return listed(HELD), listed(NOT_HELD)
 
 
 def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8) -> tuple[str, str]:
@@ -344,8 +355,7 @@ def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8
 
         state += (" Train reading: " + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %"
                                                  for n, r in records.items()) + ".")
-        held = claim_verdicts(records, ("reproduced", "direction only"))
-        failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
+        held, failed = claim_verdicts(records)
         judged = "" if complete else " judged so far"
         if held:
             state += f" Of its claims{judged}, these reproduce, fully or in direction (train reading): {held}."
@@ -374,8 +384,7 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
                 f"far, {', '.join(pending)} pending") + "), train reading: "
              + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %" for n, r in records.items()) + "; greedy: "
              + ", ".join(f"{n} {run_scores(r.greedy_scores).mean():.1f} %" for n, r in records.items()) + ".")
-    held = claim_verdicts(records, ("reproduced", "direction only"))
-    failed = claim_verdicts(records, ("not reproduced", "inconclusive"))
+    held, failed = claim_verdicts(records)
     judged = " judged so far" if pending else ""
     if held:
         state += f" There, these claims{judged} reproduce, fully or in direction (train reading): {held}."
