@@ -74,6 +74,19 @@ def test_paper_results_open_with_the_summary_and_show_the_map_before_table_i(tmp
     assert "No world has been chosen yet" in text
 
 
+def test_the_reward_finding_compares_both_settings_at_8x100_and_names_what_is_pending():
+    from famula_lib.experiments.learnability_map import rewards_sentence
+
+    rows = _rows()
+    assert "pending at 50 mN" in rewards_sentence(rows) and "minus" not in rewards_sentence(rows)
+    best, goal = _reading(35.0), _reading(20.0)
+    best["per_run"], goal["per_run"] = np.array([34.0, 35.0, 36.0, 35.0]), np.array([19.0, 21.0, 20.0, 20.0])
+    rows[1]["best_long"], rows[1]["goal_long"] = best, goal
+    text = rewards_sentence(rows)
+    assert "50 mN +15.0 [" in text and "(35.0 % against 20.0 %)" in text and "pending" not in text
+    assert rewards_sentence([{**r, "best_long": None} for r in rows]) == ""
+
+
 def test_map_findings_name_where_it_learns_and_where_greedy_falls_below_random():
     from famula_lib.experiments.learnability_map import map_findings
 

@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["HELD", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
+__all__ = ["HELD", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "rewards_sentence", "reproducibility_summary", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -108,7 +108,8 @@ def _reading(task: MapTask, out: Path | None) -> dict | None:
     train, greedy = table_row(train_reading(rec.scores)), table_row(train_reading(rec.greedy_scores))
     return {"train": train.score_avg, "train_ci": (train.ci_low, train.ci_high), "greedy": greedy.score_avg,
             "greedy_ci": (greedy.ci_low, greedy.ci_high), "runs": rec.scores.shape[0],
-            "episodes": rec.scores.shape[1], "curve": rec.scores.mean(axis=0)}
+            "episodes": rec.scores.shape[1], "curve": rec.scores.mean(axis=0),
+            "per_run": train_reading(rec.scores)}
 
 
 def map_rows(out: Path | None = None) -> list[dict]:
@@ -502,7 +503,35 @@ def map_findings(rows: list[dict]) -> str:
                    "1500 steps, what the training score measures is largely the network adapting within the "
                    "episode, not a policy it holds. The paper's Table I reads like the training score; both are "
                    "shown everywhere here.")
-    return " ".join(out)
+    rewards = rewards_sentence(rows)
+    return " ".join(out + ([rewards] if rewards else []))
+
+
+def rewards_sentence(rows: list[dict]) -> str:
+    """What all three rewards add to the goal-derived reward alone at each point where both ran at 8 runs x 100
+    episodes (train reading, the best setting minus goal-only with its 95 % bootstrap interval; the paper's Table I:
+    59 - 38 = +21 points), and where goal-only is still pending there; ``""`` where stage 2 ran nowhere."""
+    from famula_lib.experiments.report import compare
+
+    both, pending = [], []
+    for r in rows:
+        best, goal = r.get("best_long"), r.get("goal_long")
+        if not best:
+            continue
+        if not goal or "per_run" not in best or "per_run" not in goal:
+            pending.append(f"{r['force_mn']:g} mN")
+            continue
+        c = compare(best["per_run"], goal["per_run"])
+        both.append(f"{r['force_mn']:g} mN {c.text(1)} ({best['train']:.1f} % against {goal['train']:.1f} %)")
+    text = ""
+    if both:
+        text = ("At 8 runs x 100 episodes, all three rewards minus the goal-derived reward alone (same learner "
+                "otherwise; train reading; the paper's Table I: 59 - 38 = +21 points): " + "; ".join(both) + ".")
+    if pending:
+        text += (" " if text else "") + ("Goal-derived reward alone at 8 runs x 100 episodes is pending at "
+                                         + ", ".join(pending) + " (`python -m famula_lib.experiments.learnability "
+                                         "goal-long`).")
+    return text
 
 
 SCRATCH_PROFILES = frozenset({"smoke", "quick"})  # profiles whose records are git-ignored (.gitignore)
