@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["HELD", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "rewards_sentence", "reproducibility_summary", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
+__all__ = ["HELD", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "rewards_sentence", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
