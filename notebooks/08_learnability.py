@@ -36,10 +36,12 @@
 # episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
 # episodes 11-20 by more than one point). All five eligible points rose, and 5 x 8 runs x 100 episodes did not fit
 # the first session's compute; so, decided after stage 1 and before any stage-2 or Table-I record, stage 2 ran first
-# at the top 2 of them by their stage-1 number (eta = 3, `learnability.STAGE2_KEEP`), then at the next one; the rest
-# follow, and **until they have run the choice is provisional** (the cell below says which points are pending). A
-# pending point could change the choice only by climbing from its stage-1 number to nearer 59 % than the chosen
-# point. Goal-derived reward alone on stage 2 is for the figure only and follows as well.
+# at the top 2 of them by their stage-1 number (eta = 3, `learnability.STAGE2_KEEP`), then at the others; **until
+# all had run, the choice was provisional** (the cell below says which points are pending, if any; in the committed
+# records none is, and the choice is final). A pending point could have changed the choice only by climbing from its
+# stage-1 number to nearer 59 % than the chosen point. Goal-derived reward alone on stage 2 ran at the same points
+# after the choice (`python -m famula_lib.experiments.learnability goal-long`): the rule does not use it; it shows
+# what all three rewards add to the goal-derived one in each world (the paper: 59 - 38 = +21 points).
 #
 # **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
 # the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
