@@ -84,6 +84,9 @@ def test_the_reward_finding_compares_both_settings_at_8x100_and_names_what_is_pe
     rows[1]["best_long"], rows[1]["goal_long"] = best, goal
     text = rewards_sentence(rows)
     assert "50 mN +15.0 [" in text and "(35.0 % against 20.0 %)" in text and "pending" not in text
+    assert "Goal-derived reward alone beats the random policy (its interval above the random policy's mean) at 50 mN." in text
+    goal["train_ci"] = (5.0, 8.0)  # below the random policy's 9.0 %
+    assert "nowhere, and ends below it (its interval below) at 50 mN." in rewards_sentence(rows)
     assert rewards_sentence([{**r, "best_long": None} for r in rows]) == ""
 
 

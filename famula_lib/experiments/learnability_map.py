@@ -139,8 +139,13 @@ def map_figure(rows: list[dict]):
     and the paper's 38 % and 59 % as labelled lines."""
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), sharey=True)
     x = np.array([r["force_mn"] for r in rows])
+    top = 70.0  # the y axis reaches the paper's 59 % and every interval drawn
+    for r in rows:
+        for key in ("best", "goal", "best_tf4", "best_replay100k", "best_long", "goal_long"):
+            if r.get(key):
+                top = max(top, r[key]["train_ci"][1] + 5, r[key]["greedy_ci"][1] + 5)
     for ax, stage, title in ((axes[0], "", "stage 1: 4 runs x 40 episodes"),
                              (axes[1], "_long", "stage 2: 8 runs x 100 episodes (eligible points that rose)")):
         rnd = np.array([np.nan if r["random"] is None else r["random"] for r in rows])
@@ -164,14 +169,15 @@ def map_figure(rows: list[dict]):
             ax.axhline(level, color="grey", lw=0.8)
             ax.text(x.min(), level + 1, text, fontsize=8, color="grey")
         ax.axhline(RANDOM_CEILING, color="red", lw=0.6, ls=":")
-        ax.text(x.max(), RANDOM_CEILING + 1, "eligibility: random < 20 %", fontsize=7, color="red", ha="right")
-        ax.set(xscale="log", xlabel="fingertip drive (mN per action)", title=title, ylim=(0, 70))
+        ax.text(x.min(), RANDOM_CEILING + 1, "eligibility: random < 20 %", fontsize=7, color="red")
+        ax.set(xscale="log", xlabel="fingertip drive (mN per action)", title=title, ylim=(0, top))
         ax.set_xticks(x, [f"{v:g}" for v in x])
         ax.xaxis.set_minor_locator(plt.NullLocator())
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("score, mean of each run's last 10 episodes (%)")
-    axes[0].legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()  # below both panels, where it hides no point
+    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=7, frameon=False)
+    fig.tight_layout(rect=(0, 0.13, 1, 1))
     return fig
 
 
@@ -513,11 +519,16 @@ def rewards_sentence(rows: list[dict]) -> str:
     59 - 38 = +21 points), and where goal-only is still pending there; ``""`` where stage 2 ran nowhere."""
     from famula_lib.experiments.report import compare
 
-    both, pending = [], []
+    both, pending, above, below = [], [], [], []
     for r in rows:
         best, goal = r.get("best_long"), r.get("goal_long")
         if not best:
             continue
+        if goal and r["random"] is not None:  # goal-only's interval against the random policy's mean
+            if goal["train_ci"][0] > r["random"]:
+                above.append(f"{r['force_mn']:g} mN")
+            elif goal["train_ci"][1] < r["random"]:
+                below.append(f"{r['force_mn']:g} mN")
         if not goal or "per_run" not in best or "per_run" not in goal:
             pending.append(f"{r['force_mn']:g} mN")
             continue
@@ -527,6 +538,9 @@ def rewards_sentence(rows: list[dict]) -> str:
     if both:
         text = ("At 8 runs x 100 episodes, all three rewards minus the goal-derived reward alone (same learner "
                 "otherwise; train reading; the paper's Table I: 59 - 38 = +21 points): " + "; ".join(both) + ".")
+        text += (" Goal-derived reward alone beats the random policy (its interval above the random policy's mean) "
+                 + (f"at {', '.join(above)}" if above else "nowhere")
+                 + (f", and ends below it (its interval below) at {', '.join(below)}" if below else "") + ".")
     if pending:
         text += (" " if text else "") + ("Goal-derived reward alone at 8 runs x 100 episodes is pending at "
                                          + ", ".join(pending) + " (`python -m famula_lib.experiments.learnability "
