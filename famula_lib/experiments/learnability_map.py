@@ -20,7 +20,7 @@ from famula_lib.experiments.learnability import (
 )
 from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 
-__all__ = ["HELD", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "rewards_sentence", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
+__all__ = ["HELD", "MAP_COLUMNS", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "rewards_sentence", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -64,6 +64,12 @@ def world_checks(world: str, episodes: int = 4, seed: int = 100, steps: int = 15
 CHECKS_FILE = "world_checks.json"  # under results/learnability/: notebook 08's measurements at the full profile
 
 
+def _checks_path(out: Path | None) -> Path:
+    from famula_lib.experiments.experiment import RESULTS_DIR
+
+    return (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
+
+
 def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps: int, out: Path | None = None) -> Path:
     """Write notebook 08's measurements of every point (``results/learnability/world_checks.json``), so that
     ``paper_results.md``'s map (notebook 07, which runs before 08) shows the scripted policy's score too."""
@@ -71,10 +77,9 @@ def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps:
     from dataclasses import asdict
 
     from famula_lib.artifact.notebook import code_version
-    from famula_lib.experiments.experiment import RESULTS_DIR
     from famula_lib.experiments.records import write_text_atomically
 
-    path = (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
+    path = _checks_path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"episodes": episodes, "seed": seed, "steps": steps, "git_commit": code_version(),
             "checks": {w: asdict(c) for w, c in checks.items()}}
@@ -86,9 +91,7 @@ def load_checks(out: Path | None = None) -> tuple[dict[str, WorldChecks], dict] 
     """``(checks, how)`` as :func:`save_checks` wrote them (``how``: episodes, seed, steps, git_commit), or None."""
     import json
 
-    from famula_lib.experiments.experiment import RESULTS_DIR
-
-    path = (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
+    path = _checks_path(out)
     if not path.exists():
         return None
     data = json.loads(path.read_text())
@@ -112,6 +115,9 @@ def _reading(task: MapTask, out: Path | None) -> dict | None:
             "per_run": train_reading(rec.scores)}
 
 
+MAP_COLUMNS = ("best", "goal", "best_tf4", "best_replay100k", "best_long", "goal_long")  # a row's learner readings
+
+
 def map_rows(out: Path | None = None) -> list[dict]:
     """One row per point of the family: the random policy (map records) and every learner record the map holds."""
     rows = []
@@ -124,10 +130,9 @@ def map_rows(out: Path | None = None) -> list[dict]:
             row["random"] = float(_records(MapTask(w, "random", "map"), out).scores.mean())
         except RecordError:
             row["random"] = None
-        for key, task in (("best", MapTask(w, BEST, "map")), ("goal", MapTask(w, GOAL, "map")),
-                          ("best_tf4", MapTask(w, BEST, "map", "tf4")),
-                          ("best_replay100k", MapTask(w, BEST, "map", "replay100k")),
-                          ("best_long", MapTask(w, BEST, "map_long")), ("goal_long", MapTask(w, GOAL, "map_long"))):
+        tasks = (MapTask(w, BEST, "map"), MapTask(w, GOAL, "map"), MapTask(w, BEST, "map", "tf4"),
+                 MapTask(w, BEST, "map", "replay100k"), MapTask(w, BEST, "map_long"), MapTask(w, GOAL, "map_long"))
+        for key, task in zip(MAP_COLUMNS, tasks, strict=True):
             row[key] = _reading(task, out)
         rows.append(row)
     return rows
@@ -143,7 +148,7 @@ def map_figure(rows: list[dict]):
     x = np.array([r["force_mn"] for r in rows])
     top = 70.0  # the y axis reaches the paper's 59 % and every interval drawn
     for r in rows:
-        for key in ("best", "goal", "best_tf4", "best_replay100k", "best_long", "goal_long"):
+        for key in MAP_COLUMNS:
             if r.get(key):
                 top = max(top, r[key]["train_ci"][1] + 5, r[key]["greedy_ci"][1] + 5)
     for ax, stage, title in ((axes[0], "", "stage 1: 4 runs x 40 episodes"),
@@ -200,7 +205,7 @@ def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) ->
         c = (checks or {}).get(r["world"])
         cells = [f"{r['force_mn']:g}", f"{r['top_speed']:.2f}",
                  "-" if r["random"] is None else f"{r['random']:.1f}", "-" if c is None else f"{c.scripted:.1f}"]
-        for key in ("best", "goal", "best_tf4", "best_replay100k", "best_long", "goal_long"):
+        for key in MAP_COLUMNS:
             rd = r.get(key)
             cells.append("-" if not rd else f"{_fmt(rd)} / {_fmt(rd, 'greedy')}")
         body.append(cells)
@@ -529,7 +534,7 @@ def rewards_sentence(rows: list[dict]) -> str:
                 above.append(f"{r['force_mn']:g} mN")
             elif goal["train_ci"][1] < r["random"]:
                 below.append(f"{r['force_mn']:g} mN")
-        if not goal or "per_run" not in best or "per_run" not in goal:
+        if not goal:
             pending.append(f"{r['force_mn']:g} mN")
             continue
         c = compare(best["per_run"], goal["per_run"])
