@@ -159,6 +159,10 @@ VARIANTS: dict[str, dict] = {
     "faithful": {},  # the paper's reading: replay of the last 1500 transitions
     "replay100k": {"replay_capacity": 100_000},  # an open choice that a pilot found to change learning most
     "tf4": {"train_frequency": 4},  # one update every 4 steps (the first Table I's learner), for the map
+    # the memory axis (issue "answer", item 8): between the paper's 1500 and the 100,000 of Table I at the paper's scale
+    "replay5k": {"replay_capacity": 5_000},
+    "replay15k": {"replay_capacity": 15_000},
+    "replay50k": {"replay_capacity": 50_000},
 }
 """The open choices whose effect on the claims the sensitivity study measures (profile ``sensitivity``)."""
 

@@ -363,7 +363,7 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
              "behaviour": parts_for_world(world),
              "chunks": [{"chunk": cf.name, "run_ids": m["run_ids"], "git_commit": m.get("git_commit"),
                          "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session"),
-                         "attempts": _attempts(cf)}
+                         "attempts": _attempts(cf), **({"adopted_from": m["adopted_from"]} if "adopted_from" in m else {})}
                         for cf, m in zip(chunk_folders, metas)]}
     if setting.learner:
         extra["train_seconds"] = float(sum(m.get("train_seconds", 0.0) for m in metas))

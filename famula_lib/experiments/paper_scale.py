@@ -1,0 +1,226 @@
+"""Table I at the paper's scale (issue "answer"): the pre-registered protocol, and the commands that run it.
+
+**The protocol, fixed before any of its records existed** (``docs/preregistration.md`` says it in prose; the verdict
+rules that judge it are :mod:`famula_lib.experiments.relative`):
+
+* world ``drive_50mN`` (the map's choice, ``results/learnability/choice.json``), seed 0 (Table I's seed; the map and
+  every rule were set on seed 100);
+* the paper's literal learner with one open choice changed: the replay holds the last 100,000 transitions
+  (variant ``replay100k``), everything else as in :data:`~famula_lib.experiments.settings.PAPER_SETTINGS`;
+* the full protocol: 25 runs x 100 episodes x 1500 steps (profile ``full``), every learning setting of Table I, each
+  training episode followed by one greedy evaluation episode (both readings, the mean of a run's last 10 episodes);
+* the random policy's row is the committed ``results/drive_50mN/full/random`` (25 runs, seed 0): it has no replay;
+* runs 0-7 of each setting are the committed runs of the sensitivity study (``sensitivity_long``: the same world,
+  seed, learner, episodes and steps; a run's records do not depend on the batch it is trained in, which
+  :func:`check_batch_independence` verifies on the real setting before adopting them); runs 8-24 are trained as sweep
+  chunks of :data:`CHUNK_RUNS` runs, the best setting first, each chunk committed as it finishes, resumable from its
+  checkpoint after every episode.
+
+Commands (from the repository root, ``.venv/bin/python``)::
+
+    python -m famula_lib.experiments.paper_scale status          # what is recorded, what is left
+    python -m famula_lib.experiments.paper_scale check           # is a run's record independent of its batch?
+    python -m famula_lib.experiments.paper_scale adopt           # check, then runs 0-7 from the sensitivity study
+    python -m famula_lib.experiments.paper_scale run --workers 2 # check, adopt, train what is left, merge
+    python -m famula_lib.experiments.paper_scale memory --workers 2   # the memory axis (4 runs x 40, seed 100)
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.records import RecordError, load_records, setting_dir, write_record
+from famula_lib.experiments.settings import BEST, get_protocol, variant_setting
+
+__all__ = [
+    "ADOPT_FROM", "CHUNK_RUNS", "LEARNING_SETTINGS", "MEMORY_PROFILE", "MEMORY_SEED", "MEMORY_VARIANTS", "PROFILE",
+    "SEED", "VARIANT", "WORLD", "adopt_runs", "check_batch_independence", "main", "memory_tasks", "paper_scale_records",
+    "plan", "random_records", "status_lines",
+]
+
+WORLD = "drive_50mN"
+PROFILE = "full"  # 25 runs x 100 episodes x 1500 steps: "we ran each experiment 25 times", "100 episodes", "1500 time-steps"
+VARIANT = "replay100k"  # the one open choice changed from the paper's literal learner
+SEED = 0  # Table I's seed
+ADOPT_FROM = "sensitivity_long"  # its 8 runs x 100 episodes (seed 0, replay100k, drive_50mN) are runs 0-7
+CHUNK_RUNS = 9  # runs 8-16 and 17-24: two tasks per setting, one per core
+LEARNING_SETTINGS: tuple[str, ...] = (BEST, "goal", "goal_tutoring", "epsilon_greedy", "no_regularization", "l2",
+                                      "dropout")
+"""The learning settings of Table I, in the order they are trained (the best setting first: six claims use it)."""
+
+MEMORY_VARIANTS: tuple[str, ...] = ("faithful", "replay5k", "replay15k", "replay50k", "replay100k")
+"""The memory axis: the best setting's replay of 1500 (the paper's), 5,000, 15,000, 50,000 and 100,000 transitions."""
+MEMORY_PROFILE = "map"  # 4 runs x 40 episodes
+MEMORY_SEED = 100  # the map's seed, disjoint from Table I's
+
+
+def _setting(name: str, variant: str = VARIANT):
+    return variant_setting(name, variant, WORLD)
+
+
+def plan(out: Path | None = None, settings: Sequence[str] = LEARNING_SETTINGS, compile: bool = True) -> list:
+    """The sweep's tasks for runs 8-24 (runs already in finished chunks are not planned again), best setting first."""
+    from famula_lib.experiments.sweep_tasks import plan_sweep
+
+    return plan_sweep(PROFILE, list(settings), WORLD, SEED, CHUNK_RUNS, out=out, variant=VARIANT, compile=compile)
+
+
+def memory_tasks(out: Path | None = None, compile: bool = True) -> list:
+    """The memory axis's tasks: the best setting at each of :data:`MEMORY_VARIANTS`, profile ``map`` (4 x 40), seed
+    100. The replays of 1500 and 100,000 are the map's committed records (trained in groups: found done, skipped)."""
+    from famula_lib.experiments.sweep_tasks import plan_sweep
+
+    tasks = []
+    for variant in MEMORY_VARIANTS:
+        tasks += plan_sweep(MEMORY_PROFILE, [BEST], WORLD, MEMORY_SEED, None, out=out, variant=variant,
+                            compile=compile)
+    return tasks
+
+
+# --------------------------------------------------------------------------------------------------- adoption
+def adopt_runs(name: str, out: Path | None = None, source_profile: str = ADOPT_FROM, target_profile: str = PROFILE,
+               variant: str = VARIANT, world: str = WORLD, seed: int = SEED) -> Path | None:
+    """Copy the finished record of ``name`` under ``source_profile`` into the chunk ``runs_000-<R-1>`` of
+    ``target_profile`` (its first R runs), with the target's identity and ``adopted_from`` naming the source.
+    Refused (a :class:`RecordError`) unless both protocols have the same episodes and steps per episode and the
+    source holds fewer runs than the target; the source must carry the current behaviour fingerprint. Returns the
+    chunk's folder, or ``None`` where the target's record or that chunk already exists (nothing is overwritten)."""
+    from famula_lib.experiments.records import _identity
+    from famula_lib.experiments.sweep_tasks import chunk_dir
+
+    setting = variant_setting(name, variant, world)
+    source_p, target_p = get_protocol(source_profile), get_protocol(target_profile)
+    if (source_p.episodes, source_p.steps_per_episode) != (target_p.episodes, target_p.steps_per_episode):
+        raise RecordError(f"cannot adopt {source_profile!r} runs into {target_profile!r}: their episodes x steps differ "
+                          f"({source_p.episodes} x {source_p.steps_per_episode} against {target_p.episodes} x "
+                          f"{target_p.steps_per_episode})")
+    if source_p.runs >= target_p.runs:
+        raise RecordError(f"{source_profile!r} has {source_p.runs} runs, not fewer than {target_profile!r}'s "
+                          f"{target_p.runs}: nothing to adopt into")
+    if (setting_dir(setting, target_profile, out, world) / "meta.json").exists():
+        return None
+    run_ids = list(range(source_p.runs))
+    folder = chunk_dir(setting, target_profile, out, world, run_ids)
+    if (folder / "meta.json").exists():
+        return None
+    source = load_records(setting, source_profile, out, seed, world=world)  # checks identity and fingerprint
+    meta = source.meta
+    write_record(folder, dict(source.arrays), {
+        **_identity(setting, target_p, seed, world), "run_ids": run_ids, "chunk": folder.name, "complete": True,
+        "git_commit": meta.get("git_commit"), "behaviour": meta["behaviour"], "update": meta.get("update"),
+        "train_seconds": meta.get("train_seconds", 0.0), "host": meta.get("chunks", [{}])[0].get("host"),
+        "wall_seconds_this_session": meta.get("wall_seconds_this_session", 0.0),
+        "adopted_from": {"profile": source_profile, "git_commit": meta.get("git_commit"),
+                         "chunks": [c.get("chunk") for c in meta.get("chunks", [])]},
+    })
+    return folder
+
+
+def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile: str = ADOPT_FROM,
+                             out: Path | None = None, compile: bool = True) -> dict:
+    """Retrain the first ``episodes`` of runs 0..R of ``name`` (the source's R runs and one more) in ONE batch, on the
+    update path the source used, and compare every record array of runs 0..R-1 with the committed source record
+    (trained in chunks of 4). Returns ``{"equal": bool, "max_abs_difference": float, "arrays": [...]}``."""
+    from famula_lib.experiments.records import stack_records
+    from famula_lib.experiments.worlds import get_world
+    from famula_lib.learner.training import LockstepTrainer
+
+    setting = _setting(name)
+    source = load_records(setting, source_profile, out, SEED, world=WORLD)
+    protocol = get_protocol(source_profile)
+    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(WORLD).params}
+    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=SEED, run_ids=list(range(protocol.runs + 1)),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile)
+    for _ in trainer.episodes(episodes):
+        pass
+    fresh = stack_records(trainer.records)
+    worst, names = 0.0, []
+    for key, committed in source.arrays.items():
+        if key not in fresh:
+            continue
+        a = np.asarray(fresh[key][: protocol.runs, :episodes], dtype=float)
+        b = np.asarray(committed[:, :episodes], dtype=float)
+        same = np.array_equal(a, b, equal_nan=True)
+        if not same:
+            worst = max(worst, float(np.nanmax(np.abs(a - b))))
+        names.append((key, same))
+    return {"equal": all(s for _, s in names), "max_abs_difference": worst, "arrays": names,
+            "setting": setting.name, "episodes": episodes, "batch": protocol.runs + 1}
+
+
+# --------------------------------------------------------------------------------------------------- reading
+def paper_scale_records(out: Path | None = None, check_code: bool = True) -> dict:
+    """The merged records of every learning setting that has them (keyed by the setting's plain name)."""
+    found = {}
+    for name in LEARNING_SETTINGS:
+        try:
+            found[name] = load_records(_setting(name), PROFILE, out, SEED, check_code=check_code, world=WORLD)
+        except RecordError:
+            continue
+    return found
+
+
+def random_records(out: Path | None = None):
+    """The random policy's row: ``results/drive_50mN/full/random`` (25 runs, seed 0)."""
+    return load_records(variant_setting("random", "faithful", WORLD), PROFILE, out, SEED, world=WORLD)
+
+
+def status_lines(out: Path | None = None) -> list[str]:
+    """One line per learning setting: merged, or which runs its finished chunks hold."""
+    lines = []
+    runs = get_protocol(PROFILE).runs
+    for name in LEARNING_SETTINGS:
+        folder = setting_dir(_setting(name), PROFILE, out, WORLD)
+        if (folder / "meta.json").exists():
+            lines.append(f"{name}: {runs} runs, merged")
+            continue
+        done = []
+        for meta_path in sorted((folder / "chunks").glob("*/meta.json")):
+            done += json.loads(meta_path.read_text())["run_ids"]
+        lines.append(f"{name}: {len(done)} of {runs} runs in finished chunks")
+    return lines
+
+
+# --------------------------------------------------------------------------------------------------- command line
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.paper_scale", description=__doc__.split(
+        "\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("command", choices=("status", "adopt", "check", "run", "memory"))
+    parser.add_argument("--workers", type=int, default=2, help="processes (one torch thread each)")
+    parser.add_argument("--settings", nargs="+", default=list(LEARNING_SETTINGS), choices=LEARNING_SETTINGS)
+    parser.add_argument("--out", type=Path, default=None, help="results folder (default: results/)")
+    parser.add_argument("--no-verify", action="store_true", help="adopt without retraining the check episode")
+    args = parser.parse_args(argv)
+    if args.command == "status":
+        print("\n".join(status_lines(args.out)))
+        return 0
+    if args.command in ("check", "adopt", "run") and not args.no_verify:
+        check = check_batch_independence(out=args.out)
+        print(f"batch independence ({check['setting']}, first {check['episodes']} episode, runs 0-7 in one batch of "
+              f"{check['batch']} against the committed chunks of 4): {'equal' if check['equal'] else 'DIFFERENT'}"
+              + ("" if check["equal"] else f", max |difference| {check['max_abs_difference']:.3g}"))
+        if not check["equal"]:
+            print("refusing to adopt: train runs 0-24 instead", file=sys.stderr)
+            return 1
+    if args.command in ("adopt", "run"):  # runs 0-7 first: a sweep planned without them would train them again
+        for name in args.settings:
+            folder = adopt_runs(name, args.out)
+            print(f"{name}: " + (f"adopted runs 0-7 into {folder}" if folder else "already there"))
+    if args.command in ("adopt", "check"):
+        return 0
+    from famula_lib.experiments.sweep import run_sweep
+
+    tasks = plan(args.out, args.settings) if args.command == "run" else memory_tasks(args.out)
+    result = run_sweep(tasks, backend="local", workers=args.workers)
+    print(f"{len(result.done)} tasks done, {len(result.failed)} failed")
+    return 1 if result.failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
