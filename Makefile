@@ -60,7 +60,8 @@ help:
 	@echo "make test        pytest tests/, then nbval over every notebook with PROFILE=$(TEST_PROFILE)"
 	@echo "make lab         JupyterLab on notebooks/"
 	@echo "make site        the executed notebooks, README and paper_results as an offline website in build/site/"
-	@echo "make site-browser-check   open build/site in headless Chromium (system package) and check figures, math"
+	@echo "make site-browser-check   open build/site in headless Chromium (system package) and check figures, math,"
+	@echo "                 tables (none left as raw markdown) and code lines (wrapped, not clipped) on every page"
 	@echo "make bench       run bench/*.py"
 	@echo "make lint        ruff check"
 	@echo "make lock        recompile $(LOCK) from requirements.in (uv)"
@@ -151,12 +152,15 @@ lab: lab-config
 	  --LabApp.news_url=None --LabApp.check_for_updates_class=jupyterlab.NeverCheckForUpdate notebooks/
 
 # The offline site: renders the committed executed notebooks (nothing is executed), README.md and paper_results.md
-# with Sphinx + myst-nb, MathJax from a local copy; then checks every page, image and internal link.
+# with Sphinx + myst-nb, MathJax from a local copy; then checks every page, image and internal link, and that every
+# markdown table (notebook outputs included) became a <table>.
 site: setup
 	$(PY) -m famula_lib.artifact.site build --out $(BUILD)/site
 
+# Every page in headless Chromium: figures decode, equations typeset, each page shows at least as many <table> as its
+# source has markdown tables and none left as text, no code block is clipped.
 site-browser-check: site
-	$(PY) bench/check_site_browser.py --site $(BUILD)/site
+	$(PY) -m famula_lib.artifact.site_browser --site $(BUILD)/site
 
 bench: setup
 	@if ! compgen -G "bench/*.py" > /dev/null; then echo "no bench/*.py"; exit 0; fi; \

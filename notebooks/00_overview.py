@@ -68,7 +68,7 @@ params = check_parameters(globals(), profile=str)  # stops on an unknown or ill-
 
 # %%
 # NBVAL_CHECK_OUTPUT
-from famula_lib.experiments.experiment import PROFILES
+from famula_lib.experiments.settings import PROFILES
 
 for name, protocol in PROFILES.items():
     marker = "  <- this run" if name == profile else ""

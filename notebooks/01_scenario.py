@@ -22,7 +22,7 @@
 # calibrates its difficulty with two reference policies **before any learning**.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: how many calibration episodes (see famula_lib/experiments/experiment.py)
+profile = "quick"  # smoke | quick | full: how many calibration episodes (see famula_lib/experiments/settings.py)
 seed = 0  # first seed of the calibration episodes
 
 # %%
@@ -37,7 +37,7 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.experiments.experiment import get_protocol
+from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.plots import (
     coast_figure,
     figure_path,
@@ -189,8 +189,8 @@ display(Markdown(scenario_findings(impulses[3] / impulses[-1], moves_from, dict(
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell here and run it (every function below is imported above; the
-# constants are the fields of `ClockParams` printed above, and the
-# [README](../README.md#the-world-section-ii-calibrated-before-any-learning) sums up what they give). Nothing here
+# constants are the fields of `ClockParams` printed above, and
+# [docs/world.md](../docs/world.md) sums up what they give). Nothing here
 # needs more than a few seconds.
 #
 # 1. **The lever.** Predict `impulse_threshold(0.25) / impulse_threshold(1.0)`: how much larger is the smallest impulse

@@ -21,11 +21,11 @@
 # Q (eq. 2) and a **policy** that acts on Q (eqs. 9 and 10 of Section V-B). This notebook shows each of them on
 # recorded episodes of the clock table: the return of a scripted episode, the Q-values that an untrained and a briefly
 # trained network give its states, the action distributions of the two policies, and the four reward terms of
-# Section V-A firing along one rollout. The code lives in `famula_lib/experiments/analysis.py` (tested in
-# `tests/test_analysis.py`), the learner in `famula_lib/learner/agent.py`.
+# Section V-A firing along one rollout. The code lives in `famula_lib/experiments/model_study.py` (tested
+# in `tests/test_analysis.py`), the learner in `famula_lib/learner/agent.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: episode length and how long the network is trained (famula_lib/experiments/analysis.py)
+profile = "quick"  # smoke | quick | full: episode length and how long the network is trained (famula_lib/experiments/model_study.py)
 seed = 0  # seed of the recorded episodes and of the trained network
 
 # %%
@@ -38,7 +38,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from famula_lib.experiments.analysis import (
+from famula_lib.experiments.model_study import (
     EVENT_NAMES,
     constant_policy,
     discounted_return,
@@ -54,7 +54,7 @@ from famula_lib.experiments.analysis import (
     untrained_agent,
 )
 from famula_lib.world.env import ClockTableEnv
-from famula_lib.experiments.experiment import BEST, get_setting
+from famula_lib.experiments.settings import BEST, get_setting
 from famula_lib.learner.exploration import Exploration, q_entropy
 from famula_lib.experiments.plots import figure_path
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy

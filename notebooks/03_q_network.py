@@ -25,10 +25,10 @@
 #   negative"*.
 #
 # Its numbers go to `results/<profile>/q_network.json`, which notebook 07 reads to judge both claims. The learner is
-# `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/analysis.py`.
+# `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/q_network_study.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: runs x episodes of each trained agent (famula_lib/experiments/analysis.py)
+profile = "quick"  # smoke | quick | full: runs x episodes of each trained agent (famula_lib/experiments/model_study.py)
 seed = 0  # the runs' seeds derive from it; every agent below uses the same ones
 
 # %%
@@ -42,18 +42,17 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.experiments.analysis import (
+from famula_lib.experiments.model_study import q_network_study_size, value_horizon
+from famula_lib.experiments.q_network_study import (
     greedy_value_drift,
     layer_table,
     q_network_results_path,
-    q_network_study_size,
     q_network_summary,
     replay_sample_stats,
     train_probed,
-    value_horizon,
     write_results,
 )
-from famula_lib.experiments.experiment import BEST, get_setting
+from famula_lib.experiments.settings import BEST, get_setting
 from famula_lib.learner.network import QNetwork, parameter_count
 from famula_lib.artifact.notebook import code_version
 from famula_lib.experiments.plots import figure_path
@@ -119,12 +118,110 @@ from famula_lib.learner.reference import ReferenceDQN
 print(inspect.getsource(ReferenceDQN.learn))
 
 # %% [markdown]
+# ## Training the reference learner: one run, a few minutes
+#
+# The same learner, trained. `train_reference` (`famula_lib/learner/reference.py`) is its loop, for one run, written
+# in the style of CleanRL's single-file DQN: it reads top to bottom, every hyperparameter is a field of `DQNConfig`
+# (`famula_lib/learner/config.py`, which says for each one whether the paper gives it), and the paper's equation
+# numbers stand beside the lines that implement them. What it learns from:
+#
+# > *"For deterministic policies we can reformulate Q(s, a) (Equation 2) recursively by the so called Bellmann
+# > equation"* (Section IV)
+#
+# $$Q_\pi(s, a) = \mathbb{E}\big[r_t + \gamma\, Q_\pi(s_{t+1}, a_{t+1}) \mid s_t = s, a_t = a\big] \quad (3)$$
+#
+# (the paper prints $Q(s, a)$ inside the expectation; the recursion is on the next state and action). A Q-network
+# turns eq. 3 into a regression: its estimate $Q(S_t, A_t; \theta)$ is pulled towards a target built from the next
+# state's estimate, by the target network $\theta^-$ (a copy of $\theta$ every tau steps):
+#
+# $$Y^{DQN}_t = R_{t+1} + \gamma \max_a Q(S_{t+1}, a; \theta^-_t) \quad (4) \qquad
+# Y^{Double}_t = R_{t+1} + \gamma\, Q\big(S_{t+1}, \arg\max_a Q(S_{t+1}, a; \theta_t); \theta^-_t\big) \quad (5)$$
+#
+# ```text
+# Algorithm: Double DQN, one run (train_reference; its hyperparameters c = DQNConfig)
+#  1: initialise the online network theta (Fig. 3), the target network theta^- <- theta,
+#     and an empty replay D of capacity c.replay_capacity
+#  2: for episode e = 0, 1, ..., E - 1:
+#  3:     reset the world; s_0 = o_0 (+) o_0                                                 (8)
+#  4:     for t = 0, 1, ..., 1499:
+#  5:         T <- T_0 + (T_end - T_0) min(1, (e + t / 1500) / c.anneal_episodes)        linear annealing
+#  6:         a_t ~ softmax((Q(s_t, . ; theta) - max_a Q(s_t, a; theta)) / T)                  (10)
+#  7:         act in the world: observe r_{t+1}, s_{t+1} = o_t (+) o_{t+1}, and whether a hand moved
+#  8:         D <- D + (s_t, a_t, r_{t+1}, s_{t+1}, terminated)        the oldest leaves when D is full
+#  9:         every c.tau steps: theta^- <- theta                                       target copy
+# 10:         once c.learning_starts transitions are stored, every c.train_frequency steps:
+# 11:             sample c.batch_size = 32 transitions (s, a, r, s', d) from D, uniformly
+# 12:             Y <- r + gamma (1 - d) Q(s', argmax_a Q(s', a; theta); theta^-)     (5), no gradient
+# 13:             L <- mean huber(Q(s, a; theta) - Y) + lambda_1 mean |theta|           (L1, Section V-C)
+# 14:             theta <- theta - Adam step on grad_theta L
+# 15:     score_e <- % of the episode's 1500 steps in which a clock hand moved             (Section V)
+# ```
+#
+# Lines 6-9 are `act` and `observe`, lines 11-14 `ReferenceDQN.learn` printed above; the loop itself:
+
+# %%
+from famula_lib.experiments.reference_run import (
+    TEACHING_CHANGES,
+    TEACHING_WORLD,
+    random_band,
+    teaching_config,
+    teaching_run,
+    training_figure,
+    world_env_factory,
+)
+from famula_lib.learner.reference import train_reference
+
+print(inspect.getsource(train_reference))
+
+# %% [markdown]
+# **Where it learns.** Not every world lets one run learn in minutes. Notebook 08's learnability map trained the
+# paper's learner along the fingertip's drive: learning is fastest at high drive with a long replay. At 100 mN
+# (`drive_100mN`) with a replay of 100,000 transitions its 4 runs rose from the random policy's ~19 % to ~37 % at
+# episode 10 and ~77 % at episode 40; in `plausible` (25 mN), the world of the agents below, nothing learned in 100
+# episodes. So the teaching run trains in `drive_100mN`, with the long replay and, so that a run of a few minutes
+# shows the learned policy rather than mostly exploration, Boltzmann's temperature annealed over 5 episodes instead of
+# 10 (`TEACHING_CHANGES`; everything else is the paper's learner). The run's size is set by the profile (`smoke`: a
+# few hundred steps, to check that it runs). The grey band is the random policy's score in the same world, mean +-
+# one standard deviation over a few episodes (`random_band`, with `famula_lib/world/policies.py`'s `RandomPolicy`).
+# From a shell: `python -m famula_lib.experiments.reference_run --world drive_100mN --episodes 14 --replay 100000
+# --anneal-episodes 5 --seed 0` (`--help` lists every hyperparameter).
+
+# %%
+teach_run = teaching_run(profile)
+teach_config = teaching_config()
+print(f"world {TEACHING_WORLD}: {teach_run.episodes} episodes x {teach_run.steps_per_episode} steps, seed {seed}; "
+      f"changes to DQNConfig's defaults: {TEACHING_CHANGES}")
+band = random_band(TEACHING_WORLD, teach_run.random_episodes, teach_run.steps_per_episode, seed=seed)
+print(band)
+t0 = time.perf_counter()
+reference_records = train_reference(teach_config, world_env_factory(TEACHING_WORLD, teach_run.steps_per_episode),
+                                    teach_run.episodes, teach_run.steps_per_episode, seed=seed, verbose=True)
+print(f"{time.perf_counter() - t0:.0f} s of training, {reference_records['updates'][-1]:.0f} gradient updates")
+
+fig = training_figure(reference_records, band, title=f"one run of the reference learner in {TEACHING_WORLD}",
+                      anneal_episodes=teach_config.anneal_episodes)
+fig.savefig(figure_path("q_network_reference_run.png", profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# **How to read it.** When we ran it at the quick profile (seed 0, 14 episodes; 2026-12-17, on one core of a 2-core
+# machine: 18 s of CPU time per episode of 1500 steps, 4.3 minutes in all, though 20 minutes of wall time while other
+# jobs shared the cores), the training score stayed at the random policy's level (14-25 %; the band: 20.2 +- 4.3 %
+# over 5 episodes) for the first 5 episodes, while the temperature fell from 1 to 0.01, and then rose above it: 33 %
+# and 35 % in episodes 6 and 7, 48 % in episode 9, 53 % in episode 14. The TD loss grew meanwhile (0.11 to 0.23): the
+# targets it regresses on grow as rewards come more often, so a rising loss is not a failing learner. With the paper's
+# 10-episode annealing (`teaching_config(anneal_episodes=10.0)`) the same run stayed at 13-32 % for 11 episodes and
+# jumped to 57 % in episode 12 (57 % in episode 14). One run is one draw; notebook 08's map shows the spread over
+# runs. This is the training score, with exploration (after the annealing T = 0.01 is nearly greedy). At the smoke
+# profile the run is a few hundred steps and shows only that the loop runs.
+
+# %% [markdown]
 # ## Training the agents, briefly
 #
 # Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/learner/training.py`), all with the same seeds,
 # hence the same initial weights and the same first episode, and all in the paper's best setting as the Table I runs
 # of notebooks 04-07 train it (all rewards, Boltzmann exploration, L1, replay of 1500, batches of 32, one update every
-# 4 steps: `famula_lib/experiments/experiment.py`) but for one change each:
+# 4 steps: `famula_lib/experiments/settings.py`) but for one change each:
 #
 # | agent | target | activation |
 # |---|---|---|
@@ -353,6 +450,15 @@ for key in ("dead_fraction_relu", "dead_fraction_relu_max", "dead_fraction_elu",
 for key in ("c2", "c3", "c3_greedy"):
     diff, low, high = summary[f"verdict_{key}_difference"]
     print(f"verdict {key:10s} {summary[f'verdict_{key}']:15s} difference {diff:+.4f} [{low:+.4f}, {high:+.4f}]")
+
+# %% [markdown]
+# **A caveat on C2 and C3.** These agents train in `plausible` (25 mN), where the paper's learner learns little: in
+# the committed full-profile run (`results/full/q_network.json`: 10 runs x 20 episodes) the last training episode
+# scored 1.6 % (`elu`), 1.7 % (`dqn`) and 1.0 % (`relu`), below the random policy's 3.1 % in that world (Table I's
+# random row, 25 x 100 episodes), and the greedy rollouts of C3's second reading scored 0.2-0.3 %. So the dead units
+# (C2) and the overestimation (C3) were measured on networks that had learned little about the clock: they show what
+# ReLU and eq. 4's max do to a network under these updates, not what they do to one that has learned the task. The
+# teaching run above shows where this learner does learn (`drive_100mN`, replay 100,000).
 
 # %% [markdown]
 # ## What we found

@@ -39,7 +39,8 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.records import run_setting
+from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.findings import reward_findings
 from famula_lib.experiments.plots import figure_path, section_curves
 from famula_lib.experiments.report import section_tables

@@ -35,10 +35,12 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.records import run_setting
+from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.findings import exploration_findings
 from famula_lib.experiments.plots import figure_path, heatmap_figure, section_curves
-from famula_lib.experiments.report import coverage, coverage_claim, section_tables
+from famula_lib.experiments.claims import area_holding, c8_limited_area
+from famula_lib.experiments.report import section_tables
 
 protocol = get_protocol(profile)
 names = ["goal_tutoring_penalty", "epsilon_greedy", "random"]
@@ -66,9 +68,10 @@ for measure in ("train", "greedy"):
 #
 # Every training step adds the fingertip's position to an 8 x 8 histogram of the operating area (per run and
 # episode). The heatmaps sum the first 10 episodes (the annealing phase) over all runs, each panel as a fraction of
-# its steps, all on one colour scale; *coverage* is the fraction of the 64 cells a run visited at all in that phase.
-# In the committed records coverage is 1.00 for every run, so C8 is judged on the *visit entropy* of the histogram instead (1 = every cell
-# equally often; `famula_lib/experiments/claims.py`).
+# its steps, all on one colour scale. C8 is judged on the share of the 64 cells that holds 90 % of a run's visits
+# in that phase: it falls when the visits gather in part of the area (every run visits every cell at least once, so
+# coverage cannot show a limited area). A tenth less area is the smallest effect that counts
+# (`famula_lib/experiments/claims.py`, `c8_limited_area`).
 
 # %%
 first = min(10, protocol.episodes)
@@ -76,12 +79,12 @@ maps = {records[n].setting.label: records[n].positions[:, :first].sum(axis=(0, 1
 fig = heatmap_figure(maps, f"fingertip positions, first {first} training episodes ({profile})")
 fig.savefig(figure_path("exploration_heatmaps.png", profile), dpi=120)
 plt.show()
-cov = {n: coverage(records[n].positions, first) for n in names}
+area = {n: area_holding(records[n].positions, 0.9, first) for n in names}
 for n in names:
-    print(f"{records[n].setting.label:50s} coverage {cov[n].mean():.2f} +- {cov[n].std():.2f}")
-c8, v8 = coverage_claim(records["epsilon_greedy"], records["goal_tutoring_penalty"], first)
-print(f"C8 epsilon-greedy minus Boltzmann coverage: {c8.difference:+.3f} [{c8.ci_low:+.3f}, {c8.ci_high:+.3f}]"
-      f" -> {v8} (paper: epsilon-greedy explores a more limited area)")
+    print(f"{records[n].setting.label:50s} share of the area holding 90 % of the visits {area[n].mean():.2f} +- "
+          f"{area[n].std():.2f}")
+c8 = c8_limited_area(records["epsilon_greedy"], records["goal_tutoring_penalty"], first)
+print(f"{c8.id}: {c8.evidence} -> {c8.verdict} (paper: epsilon-greedy explores only a limited area)")
 
 # %% [markdown]
 # ## Exercises: predict, then run
@@ -90,9 +93,9 @@ print(f"C8 epsilon-greedy minus Boltzmann coverage: {c8.difference:+.3f} [{c8.ci
 # claims' rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py), the schedules in
 # [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
 #
-# 1. **When to look.** C8 compares the visit entropy of the first 10 episodes. Predict its verdict over the first 3
-#    episodes only: `c8, v8 = coverage_claim(records["epsilon_greedy"], records["goal_tutoring_penalty"], 3)` (full:
-#    over 10 episodes, -0.009 [-0.013, -0.004], reproduced).
+# 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its
+#    verdict over the first 3 episodes only, then check:
+#    `c8_limited_area(records["epsilon_greedy"], records["goal_tutoring_penalty"], 3).verdict`.
 # 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
 #    `from famula_lib.learner.exploration import Exploration`, then
 #    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
@@ -103,11 +106,11 @@ print(f"C8 epsilon-greedy minus Boltzmann coverage: {c8.difference:+.3f} [{c8.ci
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
-# 1. **Inconclusive** (full: -0.007 [-0.016, +0.002]). At the start both schemes explore almost uniformly (epsilon
-#    and T near 1: a random action, or a softmax of nearly equal values), so their fingertips wander alike; the
-#    difference builds up as epsilon and T fall. Over 3 episodes there are also fewer steps per histogram, so the
-#    interval is wider. The verdict depends on the window, which is why the window (10 episodes, the annealing phase)
-#    was fixed before the runs.
+# 1. **Not reproduced** (full, first world). At the start both schemes explore almost uniformly (epsilon and T near
+#    1: a random action, or a softmax of nearly equal values), so their fingertips wander alike over the whole area,
+#    and 90 % of the visits need nearly every cell in both; over 3 episodes there are also fewer steps per
+#    histogram. The verdict can depend on the window, which is why the window (10 episodes, the annealing phase) was
+#    fixed before the runs.
 # 2. **0.505 and 0.01, the same for T.** Both fall linearly from 1 to 0.01 over the first 10 episodes (halfway after
 #    5: 1 - 0.99 x 5/10) and stay at 0.01 after. The schemes differ in what the number does, not in its schedule:
 #    epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.

@@ -39,10 +39,12 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.experiment import get_protocol, run_setting
+from famula_lib.experiments.records import run_setting
+from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.findings import regularization_findings
 from famula_lib.experiments.plots import entropy_figure, figure_path, section_curves
-from famula_lib.experiments.report import entropy_claim, run_means, section_tables
+from famula_lib.experiments.claims import c9_as_stated
+from famula_lib.experiments.report import run_means, section_tables
 
 protocol = get_protocol(profile)
 names = ["goal_tutoring_penalty", "no_regularization", "l2", "dropout"]
@@ -78,9 +80,8 @@ far = {records[n].setting.label: run_means(records[n].entropy_far, last) for n i
 fig = entropy_figure(near, far, f"Q-value differentiation ({profile})")
 fig.savefig(figure_path("q_entropy.png", profile), dpi=120)
 plt.show()
-c9, v9 = entropy_claim(records["goal_tutoring_penalty"], records["no_regularization"], last)
-print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:+.3f}, {c9.ci_high:+.3f}]"
-      f" -> {v9} (paper: L1 sharpens Q-values in opportunistic states)")
+for row in c9_as_stated(records["goal_tutoring_penalty"], records["no_regularization"], last):
+    print(f"{row.id}: {row.evidence} -> {row.verdict} ({row.text})")
 
 # %% [markdown]
 # ## Exercises: predict, then run
@@ -94,9 +95,8 @@ print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:
 #    `from famula_lib.experiments.claims import equivalence_margin`,
 #    `from famula_lib.experiments.report import run_scores` (a run's mean over its last 10 episodes) and
 #    `equivalence_margin(run_scores(records["l2"].scores), run_scores(records["goal_tutoring_penalty"].scores))`.
-# 2. **A longer window for C9.** Predict C9's verdict over the last 50 episodes instead of 10:
-#    `entropy_claim(records["goal_tutoring_penalty"], records["no_regularization"], 50)` (full: over 10,
-#    near-a-hand difference -0.145 [-0.199, -0.089], *not reproduced*).
+# 2. **A longer window for C9.** Predict C9's verdict over the last 50 episodes instead of 10, then check:
+#    `c9_as_stated(records["goal_tutoring_penalty"], records["no_regularization"], 50)[0].verdict`.
 # 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes; `make reproduce PROFILE=quick
 #    ONLY=06` writes it to `build/executed/quick/`). Predict C11's verdict (dropout minus L1; the paper: -54 points).
 #
@@ -105,9 +105,10 @@ print(f"C9 entropy near a hand, L1 minus none: {c9.difference:+.3f} [{c9.ci_low:
 # 1. **0.26 points, and not reproduced** (full). The pooled score_avg is (3.4 + 1.8) / 2 = 2.6 %, a tenth of it 0.26.
 #    L2 minus L1 is +1.6 [+1.2, +2.1]: L2 is *better*, the interval lies wholly above 0, the opposite of "worse".
 #    (In the paper's world, at 59 %, the margin would be about 6 points.)
-# 2. **Still not reproduced** (full: near -0.102 [-0.147, -0.058], contrast +0.018 [+0.010, +0.028]). L1's
-#    Q-values are sharper near a hand, but by less than away from the hands (the near-minus-far contrast lies above
-#    0), so the sharpening is not specific to opportunistic states. The window changes the size, not the sign.
+# 2. **The same sign** (full, first world: the near-a-hand difference stays below 0 over 50 episodes, so C9, as
+#    the paper states it, stays *reproduced*). What the window changes is the size of the effect, not its sign; C9b,
+#    our own question whether the sharpening is larger near the hands than away from them, is a second row and
+#    decides nothing about C9.
 # 3. **Not reproduced, and dropout no worse than L1.** The 10 quick episodes are the annealing phase. As a
 #    stand-in, the full records' runs 0-4 over their first 10 episodes give dropout 2.7 % and L1 2.4 %: C11 +0.3
 #    [-0.6, +1.1], holding 0 and excluding the paper's -54, *not reproduced* by the rule. Dropout's harm, where it

@@ -44,16 +44,8 @@ from IPython.display import Markdown, display
 
 from famula_lib.artifact.notebook import provenance
 from famula_lib.experiments.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, claims_rows, outside_table_claims
-from famula_lib.experiments.experiment import (
-    BEST,
-    REPO_ROOT,
-    RESULTS_DIR,
-    SENSITIVITY_PROFILE,
-    SETTINGS,
-    get_protocol,
-    run_setting,
-    variant_setting,
-)
+from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, run_setting
+from famula_lib.experiments.settings import BEST, SENSITIVITY_PROFILE, SETTINGS, get_protocol, variant_setting
 from famula_lib.experiments.learnability_map import with_learnability
 from famula_lib.experiments.plots import figure_4, figure_4_names, figure_path
 from famula_lib.experiments.report import (
@@ -73,7 +65,60 @@ records = {name: run_setting(name, profile, seed=seed) for name in SETTINGS}
 print(protocol, f"records ready in {time.perf_counter() - start:.0f} s")
 
 # %% [markdown]
-# ## Table I
+# ## The answer
+#
+# One screen, computed from the committed records (it also opens `paper_results.md`, the README and notebook 00):
+# each claim of the paper with the paper's number, ours with the paper's literal learner in the chosen world, and
+# ours at the paper's scale (a replay of 100,000, 25 runs x 100 episodes, pre-registered in
+# `docs/preregistration.md`). A setting of the paper-scale table still training reads *pending*.
+
+# %%
+from famula_lib.experiments.answer import answer_screen, with_answer, write_answer
+
+screen = answer_screen(last=last)
+display(Markdown(screen))
+
+# %% [markdown]
+# ## Table I at the paper's scale
+#
+# The same settings as the paper, with the paper's learner except for one open choice, a replay of the last 100,000
+# transitions instead of 1500, at the full protocol. The claims are judged in the relative reading first (the effect
+# as a fraction of the baseline setting's level, against the paper's own fraction), then in the absolute one; C8
+# and C9 as the paper states them. These are committed records: every profile shows them as they are.
+
+# %%
+from famula_lib.experiments import paper_scale
+from famula_lib.experiments.paper_scale_report import (
+    FIGURE_4_SCALE,
+    MEMORY_FIGURE,
+    memory_markdown,
+    paper_scale_markdown,
+    peer_markdown,
+    with_sections,
+)
+
+display(Markdown("\n".join(paper_scale_markdown(last=last, figure_links=False)[2:] + peer_markdown(last=last))))
+scale = paper_scale.paper_scale_records()
+if paper_scale.BEST in scale:
+    fig = figure_4({**scale, "random": paper_scale.random_records()}, paper_scale.BEST,
+                   "drive_50mN, replay 100,000, full")["best"]
+    fig.savefig(figure_path(FIGURE_4_SCALE, profile), dpi=120)
+    plt.show()
+
+# %% [markdown]
+# ### The memory axis
+#
+# Which replay do the paper's levels need? The best setting at replays of 1500 (the paper's "last 1500 time-steps")
+# to 100,000, on the map's seed, beside the random policy's band.
+
+# %%
+display(Markdown("\n".join(memory_markdown(last=last, figure_links=False)[2:])))
+fig = paper_scale.memory_figure(paper_scale.memory_rows(last=last), paper_scale.memory_random(last=last))
+fig.savefig(figure_path(MEMORY_FIGURE, profile), dpi=120)
+plt.show()
+
+# %% [markdown]
+# ## Table I in the first world
 
 # %%
 display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(records, last))))
@@ -223,6 +268,10 @@ text = paper_results_markdown(records, profile, provenance(profile), calibration
                               wall_seconds(records), last)
 text = with_learnability(text)  # the reproducibility summary first; the learnability map (notebook 08) before Table I
 text = with_chosen_world(text, records, profile, seed, last)  # the chosen world's Table I before the first world's
+text = with_sections(text, last=last)  # Table I at the paper's scale, the peer, the memory axis; the choice told
+text = with_answer(text, screen)  # the answer first
+if profile == "full":  # the README opens with the same screen
+    write_answer(REPO_ROOT / "README.md", screen)
 target = paper_results_path(profile)  # paper_results.md for the full profile, build/paper_results_<profile>.md else
 target.parent.mkdir(parents=True, exist_ok=True)
 target.write_text(text)

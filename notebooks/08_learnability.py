@@ -67,7 +67,8 @@ import json
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.experiment import RESULTS_DIR, get_protocol
+from famula_lib.experiments.records import RESULTS_DIR
+from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.learnability import NoLearnableWorld, choose_world, map_points
 from famula_lib.experiments.learnability_map import (
     _choice_lines,

@@ -179,34 +179,6 @@ def test_adam_equals_torch_adam():
 
 
 # ------------------------------------------------------------------------------------------------- the update
-@pytest.mark.parametrize(
-    "changes",
-    [
-        {},
-        {"regularisation": "l2", "loss": "mse"},
-        {"regularisation": "dropout", "exploration": "epsilon_greedy"},
-        {"regularisation": "none", "target": "dqn", "activation": "relu"},
-    ],
-)
-def test_hand_written_update_equals_autograd(changes):
-    config = DQNConfig(**FAST, **changes)
-    a = DoubleDQN(config, 2, 10, seeds=[3, 4])
-    b = DoubleDQN(config, 2, 10, seeds=[3, 4])
-    rng = np.random.default_rng(0)
-    for _ in range(60):
-        obs, nxt = rng.random((2, 10), dtype=np.float32), rng.random((2, 10), dtype=np.float32)
-        act, rew = rng.integers(0, 6, 2), rng.random(2, dtype=np.float32)
-        for agent in (a, b):
-            agent.observe(obs, act, rew, nxt)
-        la, lb = a.learn(), b.learn_autograd()
-        assert (la is None) == (lb is None)
-    assert a.updates == b.updates == 41
-    for pa, pb in zip(a.online.parameters(), b.online.parameters()):
-        torch.testing.assert_close(pa, pb, atol=2e-5, rtol=1e-4)
-    torch.testing.assert_close(a.online.running_mean, b.online.running_mean)
-    torch.testing.assert_close(a.online.running_var, b.online.running_var)
-
-
 def test_target_network_copies():
     config = DQNConfig(**{**FAST, "tau": 25})
     agent = DoubleDQN(config, 2, 10, seeds=[0, 1])

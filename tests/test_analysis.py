@@ -1,4 +1,5 @@
-"""famula_lib.experiments.analysis: the measurements of notebooks 02 (Section III) and 03 (Section IV), on tiny inputs."""
+"""The measurements of notebooks 02 (Section III, famula_lib.experiments.model_study) and 03 (Section IV,
+famula_lib.experiments.q_network_study), on tiny inputs."""
 
 import json
 import math
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.experiments import analysis as an
+from famula_lib.experiments import model_study as ms
 from famula_lib.experiments import q_network_study as qs
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.network import StackedQNetwork, dead_unit_fraction, parameter_count
@@ -18,60 +19,60 @@ from famula_lib.world.policies import ScriptedPolicy
 torch.set_num_threads(1)
 
 TINY = DQNConfig(hidden=8, layers=2, learning_starts=5, replay_capacity=40, batch_size=4, tau=10)
-TINY_SIZE = an.QNetworkStudySize(runs=2, episodes=2, steps_per_episode=20, eval_steps=5)
+TINY_SIZE = ms.QNetworkStudySize(runs=2, episodes=2, steps_per_episode=20, eval_steps=5)
 
 
 # ------------------------------------------------------------------------------------------- sizes
 def test_sizes_exist_for_every_notebook_profile_and_unknown_is_named():
     for profile in ("smoke", "quick", "full"):
-        assert an.model_study_size(profile).episode_steps >= 1
-        assert an.q_network_study_size(profile).runs >= 1
+        assert ms.model_study_size(profile).episode_steps >= 1
+        assert ms.q_network_study_size(profile).runs >= 1
     with pytest.raises(ValueError, match=r"'huge'.*full.*quick.*smoke"):
-        an.q_network_study_size("huge")
+        ms.q_network_study_size("huge")
     with pytest.raises(ValueError, match="valid profiles"):
-        an.model_study_size("huge")
+        ms.model_study_size("huge")
 
 
 # ------------------------------------------------------------------------------------------- eq. 1
 def test_discounted_return_by_hand():
     # 1 + 0.5 * 0 + 0.25 * 2 = 1.5
-    assert an.discounted_return([1.0, 0.0, 2.0], 0.5) == pytest.approx(1.5)
-    assert an.discounted_return([1.0, 1.0, 1.0], 1.0) == pytest.approx(3.0)
-    assert an.discounted_return([3.0, 5.0], 0.0) == pytest.approx(3.0)
-    assert an.discounted_return([], 0.9) == 0.0
+    assert ms.discounted_return([1.0, 0.0, 2.0], 0.5) == pytest.approx(1.5)
+    assert ms.discounted_return([1.0, 1.0, 1.0], 1.0) == pytest.approx(3.0)
+    assert ms.discounted_return([3.0, 5.0], 0.0) == pytest.approx(3.0)
+    assert ms.discounted_return([], 0.9) == 0.0
 
 
 def test_discounted_returns_by_hand_and_consistent_with_eq1():
-    g = an.discounted_returns([1.0, 0.0, 2.0], 0.5)
+    g = ms.discounted_returns([1.0, 0.0, 2.0], 0.5)
     np.testing.assert_allclose(g, [1.5, 1.0, 2.0])
     rng = np.random.default_rng(0)
     r = rng.normal(size=50)
-    g = an.discounted_returns(r, 0.9)
-    assert g[0] == pytest.approx(an.discounted_return(r, 0.9))
+    g = ms.discounted_returns(r, 0.9)
+    assert g[0] == pytest.approx(ms.discounted_return(r, 0.9))
     np.testing.assert_allclose(g[:-1], r[:-1] + 0.9 * g[1:])  # G_t = r_t + gamma G_{t+1}
     assert g[-1] == pytest.approx(r[-1])
 
 
 def test_discount_checks():
     with pytest.raises(ValueError, match="gamma"):
-        an.discounted_return([1.0], 1.5)
+        ms.discounted_return([1.0], 1.5)
     with pytest.raises(ValueError, match="1-d"):
-        an.discounted_returns([[1.0]], 0.5)
-    assert an.value_horizon(0.5, 0.01) == 7  # 0.5^7 = 0.0078 < 0.01 <= 0.5^6
-    assert 0.99 ** an.value_horizon(0.99) < 1e-3 <= 0.99 ** (an.value_horizon(0.99) - 1)
+        ms.discounted_returns([[1.0]], 0.5)
+    assert ms.value_horizon(0.5, 0.01) == 7  # 0.5^7 = 0.0078 < 0.01 <= 0.5^6
+    assert 0.99 ** ms.value_horizon(0.99) < 1e-3 <= 0.99 ** (ms.value_horizon(0.99) - 1)
     with pytest.raises(ValueError):
-        an.value_horizon(1.0)
+        ms.value_horizon(1.0)
 
 
 # ------------------------------------------------------------------------------------------- rollouts
 def test_record_rollout_phases_and_reward_events():
     env = ClockTableEnv(max_steps=60)
-    phases = [("wall", an.constant_policy(0), 30), ("idle", an.idle_policy, 30)]
-    ro = an.record_rollout(env, phases, seed=1, options={"fingertip_position": (0.28, 0.04)})
+    phases = [("wall", ms.constant_policy(0), 30), ("idle", ms.idle_policy, 30)]
+    ro = ms.record_rollout(env, phases, seed=1, options={"fingertip_position": (0.28, 0.04)})
     assert len(ro) == 60 and ro.states.shape == (60, 10) and ro.next_states.shape == (60, 10)
     np.testing.assert_array_equal(ro.states[1:], ro.next_states[:-1])
     assert (ro.actions[:30] == 0).all() and (ro.actions[30:] == NOTHING).all()
-    counts = an.reward_event_counts(ro)
+    counts = ms.reward_event_counts(ro)
     assert counts["wall"]["boundary_penalty"] > 0  # pushed into the right-hand boundary
     assert counts["idle"]["stall_penalty"] > 0  # at rest for more than 10 steps
     assert counts["idle"]["boundary_penalty"] == 0
@@ -86,20 +87,20 @@ def test_record_rollout_phases_and_reward_events():
 
 def test_record_rollout_refuses_too_many_steps():
     with pytest.raises(ValueError, match="more than the episode"):
-        an.record_rollout(ClockTableEnv(max_steps=5), [("idle", an.idle_policy, 6)])
+        ms.record_rollout(ClockTableEnv(max_steps=5), [("idle", ms.idle_policy, 6)])
     with pytest.raises(ValueError):
-        an.constant_policy(6)
+        ms.constant_policy(6)
 
 
 def test_scripted_rollout_moves_a_hand():
-    ro = an.record_rollout(ClockTableEnv(max_steps=200), [("scripted", ScriptedPolicy(), 200)], seed=0)
+    ro = ms.record_rollout(ClockTableEnv(max_steps=200), [("scripted", ScriptedPolicy(), 200)], seed=0)
     assert ro.events["goal"].sum() > 0 and ro.rewards.max() >= 1.0
 
 
 # ------------------------------------------------------------------------------------------- policies
 def test_policy_probabilities_and_the_printed_formula():
     q = np.array([[1.0, 2.0, 0.0]])
-    p = an.policy_probabilities(q, epsilons=(1.0, 0.0, 0.3), temperatures=(1.0, 0.01, 100.0))
+    p = ms.policy_probabilities(q, epsilons=(1.0, 0.0, 0.3), temperatures=(1.0, 0.01, 100.0))
     np.testing.assert_allclose(p["epsilon = 1"], [[1 / 3] * 3])
     np.testing.assert_allclose(p["epsilon = 0"], [[0, 1, 0]])
     np.testing.assert_allclose(p["epsilon = 0.3"], [[0.1, 0.8, 0.1]])
@@ -108,13 +109,13 @@ def test_policy_probabilities_and_the_printed_formula():
     assert p["T = 0.01"][0, 1] > 0.999  # near greedy
     np.testing.assert_allclose(p["T = 100"], [[1 / 3] * 3], atol=0.01)  # near uniform
     for t in (0.01, 1.0, 100.0):  # as printed, T cancels: always softmax(Q)
-        np.testing.assert_allclose(an.printed_boltzmann_probs(q, t), soft, rtol=1e-9)
+        np.testing.assert_allclose(ms.printed_boltzmann_probs(q, t), soft, rtol=1e-9)
     with pytest.raises(ValueError):
-        an.printed_boltzmann_probs(q, 0.0)
+        ms.printed_boltzmann_probs(q, 0.0)
 
 
 def test_layer_table_adds_up_to_fig3():
-    rows = an.layer_table()
+    rows = qs.layer_table()
     assert [r["outputs"] for r in rows] == [10, 96, 96, 96, 96, 96, 6]
     assert sum(r["parameters"] for r in rows) == parameter_count(10) == 38886
 
@@ -122,11 +123,11 @@ def test_layer_table_adds_up_to_fig3():
 # ------------------------------------------------------------------------------------------- agents
 @pytest.fixture(scope="module")
 def trained():
-    return an.train_briefly(TINY, runs=2, episodes=1, steps=30, seed=0)
+    return ms.train_briefly(TINY, runs=2, episodes=1, steps=30, seed=0)
 
 
 def test_untrained_agent_has_the_trainers_initial_weights():
-    a = an.untrained_agent(TINY, 2, 10, seed=3)
+    a = ms.untrained_agent(TINY, 2, 10, seed=3)
     tr = LockstepTrainer(TINY, {}, n_runs=2, seed=3, steps_per_episode=5)
     for w1, w2 in zip(a.online.weights, tr.agent.online.weights):
         torch.testing.assert_close(w1, w2)
@@ -134,14 +135,14 @@ def test_untrained_agent_has_the_trainers_initial_weights():
 
 def test_q_values_along_shapes(trained):
     states = np.random.default_rng(0).random((7, 10)).astype(np.float32)
-    q = an.q_values_along(trained.agent, states)
+    q = ms.q_values_along(trained.agent, states)
     assert q.shape == (2, 7, 6)
-    np.testing.assert_allclose(q[1], an.q_values_along(trained.agent, np.stack([states, states]))[1])
+    np.testing.assert_allclose(q[1], ms.q_values_along(trained.agent, np.stack([states, states]))[1])
 
 
 def test_target_comparison(trained):
     agent = trained.agent
-    tc = an.target_comparison(agent, batch_size=16, seed=0)
+    tc = qs.target_comparison(agent, batch_size=16, seed=0)
     assert tc.dqn.shape == tc.double.shape == tc.same_action.shape == (2, 16)
     # eq. 4 and eq. 5 by hand on the same batch (the comparison draws it from a generator of its own, seed 0)
     batch = agent.replay.sample(qs._uniforms(agent, 16, 0))
@@ -155,12 +156,12 @@ def test_target_comparison(trained):
                                rtol=1e-5, atol=1e-5)
     np.testing.assert_array_equal(tc.same_action, a_star == q_t.argmax(axis=-1))
     np.testing.assert_allclose(tc.mean_gap(), (tc.dqn - tc.double).mean(axis=1))
-    again = an.target_comparison(agent, batch_size=16, seed=0)
+    again = qs.target_comparison(agent, batch_size=16, seed=0)
     np.testing.assert_array_equal(tc.dqn, again.dqn)  # our own generator: the same batch, the agent untouched
 
 
 def test_replay_sample_stats(trained):
-    st = an.replay_sample_stats(trained.agent, batch_size=8, n_batches=5, seed=0)
+    st = qs.replay_sample_stats(trained.agent, batch_size=8, n_batches=5, seed=0)
     assert st["ages"].shape == (2, 5, 8)
     assert st["ages"].min() >= 0 and st["ages"].max() < st["size"] <= st["capacity"] == 40
     assert 0.0 <= st["successive_fraction"] <= 1.0
@@ -175,14 +176,14 @@ def test_dead_fractions_by_layer_by_hand():
         net.biases[0][0, 0, :2] = 1.0  # network 0: 2 of layer 1's 4 units always on, 2 dead
         net.biases[1][1, 0, :] = 1.0  # network 1: layer 1 dead, layer 2 all on
     states = torch.randn(2, 5, 3)
-    d = an.dead_fractions_by_layer(net, states)
+    d = qs.dead_fractions_by_layer(net, states)
     np.testing.assert_allclose(d, [[0.5, 1.0], [1.0, 0.0]])
     np.testing.assert_allclose(d.mean(axis=1), dead_unit_fraction(net, states).numpy(), atol=1e-7)
-    assert an.dead_fractions_by_layer(net, states[0], mode="batch").shape == (2, 2)  # (B, D) shared by all
+    assert qs.dead_fractions_by_layer(net, states[0], mode="batch").shape == (2, 2)  # (B, D) shared by all
 
 
 def test_train_probed_and_value_drift():
-    study = an.train_probed(TINY, TINY_SIZE, seed=0)
+    study = qs.train_probed(TINY, TINY_SIZE, seed=0)
     assert study.dead.shape == (2, 2, 2) and study.dead_init.shape == (2, 2) and study.scores.shape == (2, 2)
     assert ((study.dead >= 0) & (study.dead <= 1)).all() and study.final_dead().shape == (2,)
     assert study.mean_max_q.shape == (2, 2) and np.isfinite(study.mean_max_q).all()
@@ -190,55 +191,55 @@ def test_train_probed_and_value_drift():
     np.testing.assert_array_equal(study.target_age, [0, 0])
     assert study.stale().size == 0
     np.testing.assert_allclose(study.target_gaps(), 0.0, atol=1e-6)  # equal networks: equal targets
-    odd = an.train_probed(TINY, an.QNetworkStudySize(2, 2, 15, 1), seed=0)
+    odd = qs.train_probed(TINY, ms.QNetworkStudySize(2, 2, 15, 1), seed=0)
     np.testing.assert_array_equal(odd.target_age, [5, 0])
     np.testing.assert_array_equal(odd.stale(), [0])
     np.testing.assert_allclose(odd.target_gaps()[:, 1], 0.0, atol=1e-6)  # fresh copy: equal networks, no gap
-    drift = an.greedy_value_drift(study.agent, eval_steps=5, seed=0, tolerance=0.5)
+    drift = qs.greedy_value_drift(study.agent, eval_steps=5, seed=0, tolerance=0.5)
     assert drift.q_taken.shape == drift.returns.shape == (2, 5) and drift.scores.shape == (2,)
     np.testing.assert_allclose(drift.drift(), (drift.q_taken - drift.returns).mean(axis=1))
 
 
 def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
     elu = LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
-    relu = an.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
+    relu = ms.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
     for w1, w2 in zip(elu.agent.online.weights, relu.online.weights):
         torch.testing.assert_close(w1, w2)
 
 
 # ------------------------------------------------------------------------------------------- results file
 def test_results_path_and_round_trip(tmp_path):
-    from famula_lib.experiments.experiment import RESULTS_DIR
+    from famula_lib.experiments.records import RESULTS_DIR
 
-    assert an.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
-    path = an.q_network_results_path("smoke", root=tmp_path)
+    assert qs.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
+    path = qs.q_network_results_path("smoke", root=tmp_path)
     assert path == tmp_path / "smoke" / "q_network.json"
     data = {"profile": "smoke", "runs": np.int64(2), "dead_fraction_relu": np.float32(0.25),
             "per_layer": np.array([0.1, 0.2]), "flag": np.bool_(True), "t": torch.tensor([1.0, 2.0]), "none": None}
-    an.write_results(path, data)
-    back = an.read_results(path)
+    qs.write_results(path, data)
+    back = qs.read_results(path)
     assert back == {"profile": "smoke", "runs": 2, "dead_fraction_relu": pytest.approx(0.25), "per_layer": [0.1, 0.2],
                     "flag": True, "t": [1.0, 2.0], "none": None}
     assert not list(path.parent.glob("*.tmp*"))
     with pytest.raises(ValueError, match="non-finite"):
-        an.write_results(path, {"x": math.nan})
-    assert an.read_results(path)["runs"] == 2  # a failed write leaves the previous file
+        qs.write_results(path, {"x": math.nan})
+    assert qs.read_results(path)["runs"] == 2  # a failed write leaves the previous file
     path.write_text("{not json")
     with pytest.raises(ValueError, match="corrupt results file"):
-        an.read_results(path)
+        qs.read_results(path)
     with pytest.raises(FileNotFoundError, match="03_q_network"):
-        an.read_results(tmp_path / "nope.json")
+        qs.read_results(tmp_path / "nope.json")
     with pytest.raises(ValueError):
-        an.q_network_results_path("../x")
+        qs.q_network_results_path("../x")
 
 
 def test_q_network_summary_keys(tmp_path):
-    size = an.QNetworkStudySize(runs=2, episodes=2, steps_per_episode=15, eval_steps=3)
-    relu = an.train_probed(TINY.replace(activation="relu"), size, seed=0)
-    elu = an.train_probed(TINY, size, seed=0)
-    dqn = an.train_probed(TINY.replace(target="dqn"), size, seed=0)
-    d = an.greedy_value_drift(elu.agent, eval_steps=3, tolerance=0.5)
-    s = an.q_network_summary("smoke", 0, size, relu, elu, dqn, d, d, code="abc")
+    size = ms.QNetworkStudySize(runs=2, episodes=2, steps_per_episode=15, eval_steps=3)
+    relu = qs.train_probed(TINY.replace(activation="relu"), size, seed=0)
+    elu = qs.train_probed(TINY, size, seed=0)
+    dqn = qs.train_probed(TINY.replace(target="dqn"), size, seed=0)
+    d = qs.greedy_value_drift(elu.agent, eval_steps=3, tolerance=0.5)
+    s = qs.q_network_summary("smoke", 0, size, relu, elu, dqn, d, d, code="abc")
     for key in ("dead_fraction_relu", "dead_fraction_elu", "overestimation_dqn_minus_double", "q_minus_return_double",
                 "q_minus_return_dqn", "mean_max_q_double", "mean_max_q_dqn", "profile", "runs", "episodes", "code"):
         assert key in s
@@ -252,7 +253,7 @@ def test_q_network_summary_keys(tmp_path):
     change = relu_change.mean() - elu_change.mean()
     assert s["verdict_c2_difference"][0] == pytest.approx(change)
     assert s["verdict_c3_difference"][0] == pytest.approx(dqn.mean_max_q[:, -1].mean() - elu.mean_max_q[:, -1].mean())
-    back = an.read_results(an.write_results(tmp_path / "q.json", s))
+    back = qs.read_results(qs.write_results(tmp_path / "q.json", s))
     assert back["dead_fraction_relu"] == pytest.approx(s["dead_fraction_relu"])
     assert back["target_ages"] == [5, 0]
     assert back["verdict_c2"] == s["verdict_c2"] and back["verdict_c2_evidence"].startswith("never-active hidden units")
@@ -274,16 +275,16 @@ def _summary(relu, relu_init, elu, elu_init, dqn, double, q_dqn, q_double):
 def test_q_network_verdicts_by_hand():
     clear = _summary([0.2, 0.25, 0.3], [0.05, 0.06, 0.04], [0.0, 0.01, 0.02], [0.01, 0.01, 0.01],
                      [0.1, 0.2, 0.15], [1.0, 1.2, 1.1], [1.0, -5.0, 9.0], [2.0, -4.0, 7.0])
-    v = an.q_network_verdicts(clear)
+    v = qs.q_network_verdicts(clear)
     assert v["verdict_c2"] == "reproduced"
     assert v["verdict_c2_difference"][0] == pytest.approx((0.25 - 0.05) - (0.01 - 0.01))
     assert v["verdict_c3"] == "not reproduced"  # DQN's values lower: the other way round
     assert v["verdict_c3_greedy"] == "inconclusive"
-    assert set(an.VERDICT_RULES) == {"c2", "c3", "c3_greedy"}
-    assert v["verdict_c2_rule"] == an.VERDICT_RULES["c2"] and "change from initialisation" in v["verdict_c2_rule"]
+    assert set(qs.VERDICT_RULES) == {"c2", "c3", "c3_greedy"}
+    assert v["verdict_c2_rule"] == qs.VERDICT_RULES["c2"] and "change from initialisation" in v["verdict_c2_rule"]
     # ReLU ends with more never-active units than ELU, but had as many at initialisation: not a training effect
     born_dead = _summary([0.2, 0.25, 0.3], [0.2, 0.25, 0.3], [0.0, 0.01, 0.02], [0.0, 0.01, 0.02],
                          [1.0, 1.2, 1.1], [0.1, 0.2, 0.15], [1.0, 2.0, 3.0], [0.0, 0.1, 0.2])
-    v = an.q_network_verdicts(born_dead)
+    v = qs.q_network_verdicts(born_dead)
     assert v["verdict_c2"] == "inconclusive" and v["verdict_c2_difference"][:1] == [pytest.approx(0.0)]
     assert v["verdict_c3"] == "reproduced" and v["verdict_c3_greedy"] == "reproduced"

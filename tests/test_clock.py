@@ -161,25 +161,3 @@ def test_bad_parameters_are_clear_errors():
         ClockWorld().reset((1.0, 0.1), (0.0, 0.0))
     with pytest.raises(ValueError, match="overlaps"):
         ClockWorld().reset((CX + 0.05, CY), (0.0, math.pi))
-
-
-import pytest
-
-from famula_lib.experiments.worlds import get_world
-from famula_lib.world.env import ClockTableEnv
-
-
-@pytest.mark.parametrize("world", ["drive_25mN", "drive_150mN"])
-@pytest.mark.parametrize("actions", [(0,), (2,), (3,), (0, 1), (3, 4)], ids=["+x", "144", "216", "corner+", "corner-"])
-def test_the_fingertip_stays_in_the_area_for_a_whole_episode(world, actions):
-    """Containment by construction (issue 8): at the family's extremes, a policy that drives straight into a wall or a
-    corner for 1500 steps never gets the fingertip's centre past the area's boundary lines."""
-    params = get_world(world).params
-    env = ClockTableEnv(params=params)
-    env.reset(seed=3)
-    inside = True
-    for t in range(1500):
-        env.step(actions[t % len(actions)])
-        x, y = env.world.fingertip.position
-        inside &= 0.0 < x < params.area_width and 0.0 < y < params.area_height
-    assert inside

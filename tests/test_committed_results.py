@@ -11,15 +11,10 @@ import pytest
 
 from famula_lib.experiments.chosen_world import with_chosen_world
 from famula_lib.experiments.claims import outside_table_claims
-from famula_lib.experiments.experiment import (
-    REPO_ROOT,
-    RESULTS_DIR,
-    SETTINGS,
-    load_records,
-    variant_setting,
-)
 from famula_lib.experiments.learnability_map import with_learnability
+from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, load_records
 from famula_lib.experiments.report import SENSITIVITY_VARIANTS, paper_results_markdown, wall_seconds
+from famula_lib.experiments.settings import SETTINGS, variant_setting
 
 FULL = RESULTS_DIR / "full"
 NOT_REBUILT = ("# paper_results", "## Scale")

@@ -7,11 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-from famula_lib.experiments import experiment
-from famula_lib.experiments.experiment import SETTINGS, RecordError, get_setting, load_records, run_setting
+from famula_lib.experiments.records import RecordError, load_records, run_setting
+from famula_lib.experiments.settings import BEST, SETTINGS, get_setting
 from famula_lib.learner.training import LockstepTrainer
-
-BEST = experiment.BEST
 
 
 def test_registry_holds_the_papers_settings_each_one_change_from_the_best():
@@ -113,7 +111,9 @@ def test_command_line_trains_and_names_bad_input(tmp_path):
 def test_a_group_writes_the_records_each_task_would_write_alone(tmp_path):
     """Tasks of two worlds and two reward schemes trained as one lock-step batch give each task's own records: the
     scores, returns and visits exactly, the loss and entropy means to float rounding (the batch sums differently)."""
-    from famula_lib.experiments.experiment import run_group, run_setting, variant_setting
+    from famula_lib.experiments.groups import run_group
+    from famula_lib.experiments.records import run_setting
+    from famula_lib.experiments.settings import variant_setting
 
     a = variant_setting("goal_tutoring_penalty", "faithful", "drive_50mN")
     b = variant_setting("goal", "faithful", "drive_75mN")
@@ -134,7 +134,8 @@ def test_a_group_writes_the_records_each_task_would_write_alone(tmp_path):
 
 
 def test_records_of_one_world_are_never_read_as_another_worlds(tmp_path):
-    from famula_lib.experiments.experiment import RecordError, load_records, run_setting, setting_dir, variant_setting
+    from famula_lib.experiments.records import RecordError, load_records, run_setting, setting_dir
+    from famula_lib.experiments.settings import variant_setting
 
     s = variant_setting("random", "faithful", "drive_50mN")
     run_setting(s, "smoke", out=tmp_path, seed=0, world="drive_50mN", progress=False)

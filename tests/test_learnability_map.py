@@ -26,6 +26,7 @@ def _rows():
     rows = []
     for f, rnd, best in ((25, 3.0, 10.0), (50, 9.0, 30.0), (150, 30.0, 40.0)):
         rows.append({"world": f"drive_{f}mN", "force_mn": float(f), "top_speed": f / 100, "random": rnd,
+                     "random_last10": rnd + 0.5,
                      "best": _reading(best), "goal": _reading(best / 2), "best_tf4": None, "best_replay100k": None,
                      "best_long": _reading(best + 5) if f == 50 else None, "goal_long": None})
     return rows
@@ -42,7 +43,7 @@ def test_map_table_has_one_row_per_point_and_shows_both_readings():
     text = map_table(_rows())
     lines = text.strip().splitlines()
     assert len(lines) == 2 + 3
-    assert "| 50 | 0.50 | 9.0 | - | 30.0 [29.0, 31.0] / 15.0 [14.0, 16.0] |" in text
+    assert "| 50 | 0.50 | 9.0 | 9.5 | - | 30.0 [29.0, 31.0] / 15.0 [14.0, 16.0] |" in text  # all 40, last 10
     assert "35.0 [34.0, 36.0]" in lines[3] and lines[2].count(" - ") >= 4
 
 
@@ -162,4 +163,4 @@ def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
     assert checks == {"drive_50mN": c} and how["episodes"] == 3 and how["seed"] == 100 and "git_commit" in how
     text = with_learnability("# t\n\nintro\n\n## Table I in the first world\n", out=tmp_path)
     row = next(line for line in text.splitlines() if line.startswith("| 50 |"))
-    assert row.split("|")[4].strip() == "97.5" and "Scripted: the scripted controller" in text
+    assert row.split("|")[5].strip() == "97.5" and "Scripted: the scripted controller" in text

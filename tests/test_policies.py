@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from famula_lib.experiments.experiment import PROFILES, Protocol, get_protocol
 from famula_lib.experiments.plots import figure_path
+from famula_lib.experiments.settings import PROFILES, Protocol, get_protocol
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 from famula_lib.world.properties import impulse_threshold
 

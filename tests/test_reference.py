@@ -142,6 +142,7 @@ CASES = {  # changes to BASE, and whether the fast learner keeps its target cach
     "boltzmann-dropout-huber": ({"regularisation": "dropout"}, None),
     "epsilon-dropout-mse": ({"exploration": "epsilon_greedy", "regularisation": "dropout", "loss": "mse"}, None),
     "dqn-target-no-regulariser": ({"target": "dqn", "regularisation": "none"}, None),
+    "dqn-target-relu-no-regulariser": ({"target": "dqn", "activation": "relu", "regularisation": "none"}, None),
 }
 
 
@@ -183,3 +184,119 @@ def test_reference_learner_on_its_own_draws():
 
     first = run(1)
     assert torch.equal(first, run(1)) and not torch.allclose(first, run(2))
+
+
+# ------------------------------------------------------------------------------------------------ the training loop
+def _walk_factory(steps: int):
+    """The Walk above as a Gymnasium-style environment (the loop knows no clock: ``info["moving"]`` is any flag)."""
+    from gymnasium import spaces
+
+    class WalkEnv:
+        action_space = spaces.Discrete(6)
+
+        def reset(self, seed=None):
+            self.walk, self.t = Walk(seed), 0
+            return self.walk.obs(), {}
+
+        def step(self, action):
+            obs, reward = self.walk.step(int(action))
+            self.t += 1
+            return obs, reward, False, self.t >= steps, {"moving": reward > 0}
+
+    return WalkEnv
+
+
+def test_train_reference_records_every_episode_and_knows_no_clock():
+    from famula_lib.learner.reference import RECORD_FIELDS, train_reference
+
+    config = BASE.replace(learning_starts=10, anneal_episodes=3.0)
+    records = train_reference(config, _walk_factory(40), episodes=3, steps_per_episode=40, seed=3)
+    assert set(records) == set(RECORD_FIELDS) and all(v.shape == (3,) for v in records.values())
+    np.testing.assert_array_equal(records["episode"], [1, 2, 3])
+    np.testing.assert_array_equal(records["updates"], [31, 71, 111])  # one per step from step 10 on
+    assert np.isfinite(records["td_loss"]).all() and ((records["score"] >= 0) & (records["score"] <= 100)).all()
+    np.testing.assert_allclose(records["exploration"], [0.67, 0.34, 0.01], atol=1e-9)  # T: 1 -> 0.01 over 3 episodes
+
+
+def test_train_reference_is_deterministic():
+    from famula_lib.experiments.reference_run import world_env_factory
+    from famula_lib.learner.reference import train_reference
+
+    config = DQNConfig(learning_starts=10, anneal_episodes=1.0)
+
+    def run(seed):
+        records = train_reference(config, world_env_factory("drive_100mN", 60), 2, 60, seed=seed)
+        return {k: v for k, v in records.items() if k != "seconds"}
+
+    first, again, other = run(0), run(0), run(1)
+    for key in first:
+        np.testing.assert_array_equal(first[key], again[key], err_msg=key)
+    assert not np.array_equal(first["td_loss"], other["td_loss"])
+
+
+def test_command_line_tiny_run(tmp_path, capsys):
+    import json
+
+    from famula_lib.experiments.reference_run import main
+
+    out = tmp_path / "run.json"
+    argv = ["--world", "drive_100mN", "--episodes", "2", "--steps", "50", "--seed", "0", "--replay", "1000",
+            "--learning-starts", "10", "--anneal-episodes", "1", "--random-episodes", "2", "--no-progress",
+            "--out", str(out)]
+    assert main(argv) == 0
+    printed = capsys.readouterr().out
+    assert "changes to DQNConfig's defaults: {'replay_capacity': 1000, 'learning_starts': 10, 'anneal_episodes': 1.0}" \
+        in printed
+    assert "random policy in drive_100mN:" in printed
+    lines = [line for line in printed.splitlines() if line.startswith("episode ")]
+    assert len(lines) == 2 and all("score" in line and "TD loss" in line for line in lines)
+    doc = json.loads(out.read_text())
+    assert doc["world"] == "drive_100mN" and doc["config"]["replay_capacity"] == 1000
+    records = doc["records"]
+    assert records["episode"] == [1, 2] and records["updates"] == [41, 91]
+    assert all(0 <= s <= 100 for s in records["score"]) and all(loss > 0 for loss in records["td_loss"])
+    assert f"{records['score'][0]:5.1f} %" in lines[0]
+    assert len(doc["random"]["scores"]) == 2
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--episodes", "0"], "--episodes: must be an integer >= 1, got 0"),
+    (["--episodes", "many"], "--episodes: must be an integer >= 1, got 'many'"),
+    (["--world", "moon"], "argument --world: invalid choice: 'moon'"),
+    (["--gamma", "2"], "DQNConfig.gamma must lie in [0, 1], got 2.0"),
+    (["--loss", "l3"], "argument --loss: invalid choice: 'l3'"),
+    (["--out", "run.txt"], "--out must name a .json file"),
+    (["--learning-rate", "fast"], "argument --learning-rate: invalid float value: 'fast'"),
+])
+def test_command_line_bad_arguments_exit_2_with_a_message(argv, message, capsys):
+    from famula_lib.experiments.reference_run import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_teaching_run_sizes_random_band_and_figure():
+    from famula_lib.experiments.reference_run import (
+        TEACHING_RUNS,
+        random_band,
+        teaching_config,
+        teaching_run,
+        training_figure,
+    )
+
+    assert teaching_run("smoke").steps_per_episode * teaching_run("smoke").episodes <= 500  # seconds, for nbval
+    assert set(TEACHING_RUNS) >= {"smoke", "quick", "full"}
+    with pytest.raises(ValueError, match="unknown profile 'huge'.*valid"):
+        teaching_run("huge")
+    assert teaching_config().replay_capacity == 100_000 and teaching_config(gamma=0.9).gamma == 0.9
+    band = random_band("drive_100mN", episodes=2, steps_per_episode=100, seed=0)
+    assert band.scores.shape == (2,) and band.mean == pytest.approx(band.scores.mean()) and band.std >= 0
+    assert "random policy in drive_100mN" in str(band)
+    records = {"episode": np.array([1.0, 2.0]), "score": np.array([10.0, 30.0]), "td_loss": np.array([0.1, np.nan])}
+    fig = training_figure(records, band, title="t", anneal_episodes=1.0)
+    assert len(fig.axes) == 2 and fig.axes[0].get_title() == "t"
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)

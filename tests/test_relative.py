@@ -6,21 +6,17 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from famula_lib.experiments.claims import TABLE_CLAIMS
+from famula_lib.experiments.claims import C8_SMALLEST_EFFECT, TABLE_CLAIMS, area_holding, c8_limited_area, c9_as_stated
 from famula_lib.experiments.relative import (
-    C8_SMALLEST_EFFECT,
     C10B_MARGIN,
-    area_holding,
-    c8_limited_area,
-    c9_as_stated,
     c10b_relative_verdict,
     equivalence_power,
     paper_relative_effect,
     peer_reading,
     relative_claim_verdict,
-    relative_compare,
     relative_rows,
 )
+from famula_lib.experiments.report import relative_compare
 
 
 def runs(mean: float, sd: float, n: int = 25, seed: int = 0) -> np.ndarray:
@@ -145,8 +141,10 @@ def test_c8_inconclusive_when_the_runs_disagree():
 
 def _entropies(near: float, far: float, n: int = 8, seed: int = 0):
     rng = np.random.default_rng(seed)
-    return SimpleNamespace(entropy_near=near + 0.01 * rng.standard_normal((n, 100)),
-                           entropy_far=far + 0.01 * rng.standard_normal((n, 100)), meta={"world": "drive_50mN"})
+    near_ = near + 0.01 * rng.standard_normal((n, 100))
+    near_[:, ::3] = np.nan  # episodes that never came near a hand
+    return SimpleNamespace(entropy_near=near_, entropy_far=far + 0.01 * rng.standard_normal((n, 100)),
+                           meta={"world": "drive_50mN"})
 
 
 @pytest.mark.parametrize("l1, none, expected", [
@@ -158,6 +156,7 @@ def _entropies(near: float, far: float, n: int = 8, seed: int = 0):
 def test_c9_is_judged_on_the_papers_claim_and_the_contrast_is_a_second_row(l1, none, expected):
     rows = c9_as_stated(_entropies(*l1, seed=1), _entropies(*none, seed=2))
     assert [r.id for r in rows] == ["C9", "C9b"] and tuple(r.verdict for r in rows) == expected
+    assert rows[0].comparisons["near"].difference == pytest.approx(l1[0] - none[0], abs=0.01)
 
 
 @pytest.mark.parametrize("peer, expected", [
@@ -169,6 +168,13 @@ def test_c9_is_judged_on_the_papers_claim_and_the_contrast_is_a_second_row(l1, n
 def test_the_peer_sentence_says_what_its_intervals_say(peer, expected):
     _, sentence = peer_reading(peer, runs(50, 3, seed=2), runs(8, 2, seed=3))
     assert all(part in sentence for part in expected)
+
+
+def test_the_rules_text_lists_every_rule_of_the_relative_reading():
+    from famula_lib.experiments.relative import RELATIVE_RULES_TEXT
+
+    for f in (relative_claim_verdict, c10b_relative_verdict, c8_limited_area, c9_as_stated):
+        assert " ".join(f.__doc__.split()) in RELATIVE_RULES_TEXT
 
 
 def test_relative_rows_give_both_readings_and_name_claims_not_run():

@@ -109,20 +109,8 @@ def test_dead_unit_verdict_gives_each_outcome():
     assert cl.dead_unit_verdict(NAN, up) == "no data"
 
 
-def test_opportunistic_verdict_gives_each_outcome():
-    lower, higher, zero = C(-0.2, -0.1), C(0.003, 0.03), C(-0.02, 0.02)
-    assert cl.opportunistic_verdict(lower, lower) == "reproduced"
-    assert cl.opportunistic_verdict(lower, zero) == "direction only"  # sharper everywhere alike
-    assert cl.opportunistic_verdict(lower, higher) == "not reproduced"  # sharper away from the hands (committed)
-    assert cl.opportunistic_verdict(higher, zero) == "not reproduced"
-    assert cl.opportunistic_verdict(zero, zero) == "inconclusive"
-    assert cl.opportunistic_verdict(zero, lower) == "inconclusive"
-    assert cl.opportunistic_verdict(lower, NAN) == "no data"
-
-
 def test_the_rules_text_is_the_rule_functions_docstrings():
-    for f in (cl.verdict, cl.minimally_worse_verdict, cl.direction_verdict, cl.dead_unit_verdict,
-              cl.opportunistic_verdict):
+    for f in (cl.verdict, cl.minimally_worse_verdict, cl.direction_verdict, cl.dead_unit_verdict):
         assert " ".join(f.__doc__.split()) in cl.VERDICT_RULES_TEXT
     for claim_id in ("C2", "C3", "C4", "C8", "C9", "C10a", "C10b", "C11"):
         assert claim_id in cl.VERDICT_RULES_TEXT
@@ -156,7 +144,7 @@ class _FakeRecords:
 
 
 def _records(rng, means, greedy_offset=0.0, world="plausible"):
-    from famula_lib.experiments.experiment import get_setting
+    from famula_lib.experiments.settings import get_setting
 
     return {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (8, 12)), rng.normal(m + greedy_offset, 1, (8, 12)),
                             world=world) for n, m in means.items()}
@@ -201,54 +189,14 @@ def test_c10b_on_records_fails_when_l2_beats_l1():
 
 
 # ------------------------------------------------------------------------------------------- C8 and C9
-def test_visit_entropy_and_coverage_by_hand():
+def test_visit_entropy_and_area_by_hand():
     p = np.zeros((3, 20, 4, 4))
     p[0, 0, 0, 0] = 5  # one cell
     p[1, :10, :2, :] = 1  # half the cells, evenly
     p[1, 15, 3, 3] = 100  # after the first 10 episodes: not counted
     p[2, :10] = 1  # every cell evenly
     np.testing.assert_allclose(cl.visit_entropy(p, episodes=10), [0.0, np.log(8) / np.log(16), 1.0])
-    np.testing.assert_allclose(cl.coverage(p, episodes=10), [1 / 16, 0.5, 1.0])
-
-
-def _histograms(rng, weights, runs=8):
-    """Visit counts (runs, 12, 4, 4) drawn from cell weights (16,)."""
-    w = np.asarray(weights, dtype=float)
-    return rng.multinomial(300, w / w.sum(), size=(runs, 12)).reshape(runs, 12, 4, 4)
-
-
-def test_c8_gives_each_outcome_where_coverage_could_not():
-    rng = np.random.default_rng(4)
-    wide, narrow = _histograms(rng, np.ones(16)), _histograms(rng, [8] + [1] * 15)
-    assert (cl.coverage(narrow) == 1).all() and (cl.coverage(wide) == 1).all()  # every cell visited by both
-    eps, boltz = _FakeRecords(positions=narrow), _FakeRecords(positions=wide)
-    r = cl.c8_exploration(eps, boltz)
-    assert r.verdict == "reproduced" and r.comparisons["difference"].ci_high < 0
-    assert (r.id, r.world, r.reading) == ("C8", "plausible", "train") and "visit entropy" in r.evidence
-    assert cl.c8_exploration(boltz, eps).verdict == "not reproduced"
-    assert cl.c8_exploration(eps, eps).verdict == "inconclusive"
-    assert cl.coverage_claim(eps, boltz) == (r.comparisons["difference"], "reproduced")
-
-
-def _entropies(rng, near, far, runs=10, episodes=12):
-    n, f = rng.normal(near, 0.02, (runs, episodes)), rng.normal(far, 0.02, (runs, episodes))
-    n[:, ::3] = np.nan  # episodes that never came near a hand
-    return _FakeRecords(near=n, far=f)
-
-
-def test_c9_gives_each_outcome():
-    rng = np.random.default_rng(5)
-    none = _entropies(rng, 1.70, 1.70)
-    cases = {"reproduced": (-0.2, 0.0), "direction only": (-0.2, -0.2), "not reproduced": (-0.1, -0.2),
-             "inconclusive": (0.0, 0.0)}  # L1's shift of the entropy near a hand and away from them
-    for expected, (near, far) in cases.items():
-        r = cl.c9_entropy(_FakeRecords(near=none.entropy_near + near, far=none.entropy_far + far), none)
-        assert r.verdict == expected, (expected, r.evidence)
-        assert (r.id, r.reading) == ("C9", "train") and "near-minus-far contrast" in r.evidence
-        assert r.comparisons["contrast"].difference == pytest.approx(near - far)
-    l1 = _entropies(rng, 1.50, 1.70)
-    cmp, v = cl.entropy_claim(l1, none)
-    assert v == "reproduced" and cmp.difference == pytest.approx(-0.2, abs=0.02)
+    np.testing.assert_allclose(cl.area_holding(p, 1.0, episodes=10), [1 / 16, 0.5, 1.0])  # all the visits
 
 
 # ------------------------------------------------------------------------------------------- C2 and C3
@@ -295,6 +243,18 @@ def test_c3_evidence_is_the_overestimation_itself():
     assert g.reading.startswith("greedy") and "Q(s_t, a_t) - G_t" in g.evidence and "medians" in g.evidence
 
 
+def _histograms(rng, weights, runs=8):
+    """Visit counts (runs, 12, 4, 4) drawn from cell weights (16,)."""
+    w = np.asarray(weights, dtype=float)
+    return rng.multinomial(300, w / w.sum(), size=(runs, 12)).reshape(runs, 12, 4, 4)
+
+
+def _entropies(rng, near, far, runs=10, episodes=12):
+    n, f = rng.normal(near, 0.02, (runs, episodes)), rng.normal(far, 0.02, (runs, episodes))
+    n[:, ::3] = np.nan  # episodes that never came near a hand
+    return _FakeRecords(near=n, far=f)
+
+
 def test_outside_table_claims_and_paper_results():
     rng = np.random.default_rng(8)
     recs = _records(rng, {"goal_tutoring_penalty": 3.0, "epsilon_greedy": 2.0, "no_regularization": 3.5})
@@ -306,8 +266,8 @@ def test_outside_table_claims_and_paper_results():
     qn = _q_summary(lo + 0.1, lo, lo, lo, rng.normal(2, 0.1, 10), rng.normal(1, 0.1, 10))
     results = cl.outside_table_claims(recs, qn)
     assert [(r.id, r.reading.split()[0]) for r in results] == [("C2", "train"), ("C3", "train"), ("C3", "greedy"),
-                                                               ("C8", "train"), ("C9", "train")]
-    assert [r.id for r in cl.outside_table_claims(recs)] == ["C8", "C9"]
+                                                               ("C8", "train"), ("C9", "train"), ("C9b", "train")]
+    assert [r.id for r in cl.outside_table_claims(recs)] == ["C8", "C9", "C9b"]
     search = [{"gamma": 0.99, "learning_rate": 0.001, "tau": 500, "objective_train_score": 2.3844}]
     text = paper_results_markdown(recs, "smoke", "test", {"random": np.array([1.0, 3.0])}, results, None, search)
     assert "## Table I in the first world (`plausible`, profile `smoke`, its learner: one update every 4 steps)" in text

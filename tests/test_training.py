@@ -1,12 +1,14 @@
 """The lock-step training loop: shapes, seeds, run subsets, resuming from a checkpoint, and a short training on
 the clock table that beats the random policy."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 import torch
 
 from famula_lib.learner.config import DQNConfig
-from famula_lib.learner.training import LockstepTrainer, env_seed, eval_seed, run_seed, train
+from famula_lib.learner.training import LockstepTrainer, env_seed, eval_seed, run_seed
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
 
@@ -41,6 +43,16 @@ class Chain:
 CONFIG = DQNConfig(gamma=0.9, tau=100, learning_starts=50, anneal_episodes=2.0)
 
 
+def lockstep(config, env_kwargs=None, episodes=1, **trainer_kwargs) -> SimpleNamespace:
+    """``episodes`` episodes of a :class:`LockstepTrainer`: its records' arrays stacked per run and episode
+    ``(R, episodes)``, and the runs' seeds."""
+    trainer = LockstepTrainer(config, env_kwargs, **trainer_kwargs)
+    records = list(trainer.episodes(episodes))
+    assert [r.episode for r in records] == list(range(episodes))
+    names = ("scores", "returns", "mean_loss", "mean_entropy", *(("greedy_scores",) if trainer.eval_greedy else ()))
+    return SimpleNamespace(seeds=trainer.seeds, **{n: np.stack([getattr(r, n) for r in records], axis=1) for n in names})
+
+
 def test_seeds_are_derived_per_run_and_episode():
     assert run_seed(0, 3) == run_seed(0, 3) != run_seed(0, 4) != run_seed(1, 3)
     assert env_seed(0, 3, 1) != env_seed(0, 3, 2) and env_seed(0, 3, 1) != eval_seed(0, 3, 1)
@@ -48,8 +60,8 @@ def test_seeds_are_derived_per_run_and_episode():
         run_seed(-1, 0)
 
 
-def test_train_returns_per_run_per_episode_scores_and_learns_the_chain():
-    res = train(CONFIG, n_runs=2, episodes=5, steps_per_episode=200, seed=0, eval_greedy=True, env_factory=Chain)
+def test_the_trainer_records_per_run_per_episode_scores_and_learns_the_chain():
+    res = lockstep(CONFIG, n_runs=2, episodes=5, steps_per_episode=200, seed=0, eval_greedy=True, env_factory=Chain)
     assert res.scores.shape == res.greedy_scores.shape == res.returns.shape == (2, 5)
     assert res.mean_loss.shape == (2, 5) and np.all(np.isfinite(res.mean_loss))
     # a score here is the % of steps that paid: random ~6 %, optimal 1 step in 2.5 on average (~40 %)
@@ -60,12 +72,12 @@ def test_train_returns_per_run_per_episode_scores_and_learns_the_chain():
 
 
 def test_a_run_trained_alone_equals_the_same_run_in_a_batch():
-    batch = train(CONFIG, n_runs=3, episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
-    alone = train(CONFIG, run_ids=[2], episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
+    batch = lockstep(CONFIG, n_runs=3, episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
+    alone = lockstep(CONFIG, run_ids=[2], episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
     np.testing.assert_array_equal(batch.scores[2], alone.scores[0])
     np.testing.assert_allclose(batch.mean_loss[2], alone.mean_loss[0], rtol=1e-5)
     assert batch.seeds[2] == alone.seeds[0]
-    again = train(CONFIG, n_runs=3, episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
+    again = lockstep(CONFIG, n_runs=3, episodes=2, steps_per_episode=150, seed=4, env_factory=Chain)
     np.testing.assert_array_equal(batch.mean_loss, again.mean_loss)  # determinism
 
 
@@ -89,17 +101,33 @@ def test_resume_from_an_episode_boundary_is_bit_identical():
         other.load_state_dict(state)
 
 
-def test_callback_and_bad_input():
-    seen = []
-    train(CONFIG, n_runs=1, episodes=2, steps_per_episode=60, env_factory=Chain,
-          callback=lambda trainer, rec: seen.append((trainer.episode, rec.episode)))
-    assert seen == [(1, 0), (2, 1)]
+class EndsEarly(Chain):
+    """The chain, truncated after 10 steps."""
+
+    def reset(self, seed=None):
+        self.t = 0
+        return super().reset(seed)
+
+    def step(self, action):
+        self.t += 1
+        obs, reward, terminated, _, info = super().step(action)
+        return obs, reward, terminated, self.t >= 10, info
+
+
+def test_episodes_yield_at_episode_boundaries_and_bad_input():
+    trainer = LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=60, env_factory=Chain)
+    seen = [(trainer.episode, rec.episode) for rec in trainer.episodes(2)]
+    assert seen == [(1, 0), (2, 1)]  # each record is yielded with the trainer at the boundary after it
     with pytest.raises(ValueError, match="R must be an integer >= 1"):
         LockstepTrainer(CONFIG, n_runs=0, env_factory=Chain)
     with pytest.raises(ValueError, match="distinct"):
         LockstepTrainer(CONFIG, run_ids=[1, 1], env_factory=Chain)
     with pytest.raises(ValueError, match="episodes must be"):
-        train(CONFIG, n_runs=1, episodes=-1, env_factory=Chain)
+        list(LockstepTrainer(CONFIG, n_runs=1, env_factory=Chain).episodes(-1))
+    with pytest.raises(RuntimeError, match="ended at step 10 of an episode of 20"):  # the episode is the env's
+        LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=20, env_factory=EndsEarly).run_episode()
+    with pytest.raises(RuntimeError, match="ended at step 10 of an episode of 20"):
+        LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=20, env_factory=EndsEarly, eval_greedy=True).evaluate_greedy()
     with pytest.raises(RuntimeError, match="eval_greedy=True"):
         LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=10, env_factory=Chain).evaluate_greedy()
 
@@ -127,7 +155,7 @@ def test_the_loop_runs_on_the_clock_table():
     finite losses and a greedy evaluation."""
     pytest.importorskip("pymunk")
     cfg = DQNConfig(learning_starts=50)
-    res = train(cfg, ALL_REWARDS, n_runs=2, episodes=1, steps_per_episode=250, seed=0, eval_greedy=True)
+    res = lockstep(cfg, ALL_REWARDS, episodes=1, n_runs=2, steps_per_episode=250, seed=0, eval_greedy=True)
     assert res.scores.shape == res.greedy_scores.shape == (2, 1)
     assert np.all((0 <= res.scores) & (res.scores <= 100)) and np.all(np.isfinite(res.mean_loss))
     assert np.all(np.isfinite(res.returns)) and np.all(res.mean_entropy > 1.0)
@@ -137,7 +165,7 @@ def _train_clock_runs(run_ids: list[int]) -> np.ndarray:
     """The long test's learner on the clock table for the runs ``run_ids`` (seed 1): scores (runs, 30 episodes)."""
     torch.set_num_threads(1)
     cfg = DQNConfig(gamma=0.95, tau=250, replay_capacity=100_000, anneal_episodes=3.0)
-    return train(cfg, ALL_REWARDS, run_ids=run_ids, episodes=30, steps_per_episode=1500, seed=1).scores
+    return lockstep(cfg, ALL_REWARDS, episodes=30, run_ids=run_ids, steps_per_episode=1500, seed=1).scores
 
 
 @pytest.mark.skipif(bool(__import__("os").environ.get("FAMULA_FAST_TESTS")),

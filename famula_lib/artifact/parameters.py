@@ -113,16 +113,16 @@ def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], note
 
 
 def known_profiles() -> tuple[str, ...] | None:
-    """The profile names that famula_lib.experiments.experiment defines as PROFILES, if it does (None: not checked here)."""
+    """The profile names that famula_lib.experiments.settings defines as PROFILES, if it does (None: not checked here)."""
     import importlib
 
     try:
-        experiment = importlib.import_module("famula_lib.experiments.experiment")
+        settings = importlib.import_module("famula_lib.experiments.settings")
     except ModuleNotFoundError as error:
-        if error.name == "famula_lib.experiments.experiment":
+        if error.name == "famula_lib.experiments.settings":
             return None
         raise
-    profiles = getattr(experiment, "PROFILES", None)
+    profiles = getattr(settings, "PROFILES", None)
     return tuple(profiles) if profiles else None
 
 

@@ -24,16 +24,17 @@ from famula_lib.experiments.report import (
     compare,
     measure_scores,
     records_world,
+    relative_compare,
     run_means,
     run_scores,
 )
 
 __all__ = [
-    "CLAIMS_HEADER", "EXTRA_CLAIMS_HEADER", "MARGIN_FLOOR", "MARGIN_FRACTION", "TABLE_CLAIMS", "VERDICT_RULES_TEXT",
-    "Claim", "ClaimResult", "Judged", "c2_dead_units", "c3_overestimation", "c8_exploration", "c9_entropy",
-    "claim_verdict", "claims_rows", "coverage", "coverage_claim", "dead_unit_verdict", "direction_verdict",
-    "entropy_claim", "equivalence_margin", "judge_claims", "minimally_worse_verdict", "opportunistic_verdict",
-    "outside_table_claims", "verdict", "visit_entropy",
+    "C8_SMALLEST_EFFECT", "CLAIMS_HEADER", "EXTRA_CLAIMS_HEADER", "MARGIN_FLOOR", "MARGIN_FRACTION", "TABLE_CLAIMS",
+    "VERDICT_RULES_TEXT", "VISIT_SHARE", "Claim", "ClaimResult", "Judged", "area_holding", "c2_dead_units",
+    "c3_overestimation", "c8_limited_area", "c9_as_stated", "claim_verdict", "claims_rows", "dead_unit_verdict",
+    "direction_verdict", "equivalence_margin", "judge_claims", "minimally_worse_verdict", "outside_table_claims",
+    "verdict", "visit_entropy",
 ]
 
 MARGIN_FRACTION = 0.10
@@ -56,15 +57,6 @@ def visit_entropy(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
         return stats.entropy(h, axis=1) / np.log(h.shape[1])
 
 
-def coverage(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
-    """Fraction of the histogram's cells a run visited at all during its first ``episodes`` episodes (runs,). In the
-    committed records it is 1.00 for every run of every setting, so it cannot judge C8 (see :func:`visit_entropy`)."""
-    p = np.asarray(positions)
-    if p.ndim != 4:
-        raise ValueError(f"positions must have shape (runs, episodes, B, B), got {p.shape}")
-    return (p[:, :episodes].sum(axis=1) > 0).reshape(len(p), -1).mean(axis=1)
-
-
 def _side(c: Comparison) -> int:
     """+1 when the interval lies above 0, -1 below, 0 when it holds 0."""
     return 1 if c.ci_low > 0 else -1 if c.ci_high < 0 else 0
@@ -72,7 +64,8 @@ def _side(c: Comparison) -> int:
 
 # --------------------------------------------------------------------------------------------------- verdict rules
 def verdict(comparison: Comparison, paper_difference: float) -> str:
-    """A claimed difference A - B with the paper's number (C4-C7, C10a, C11), score_avg of a run's last episodes:
+    """A claimed difference A - B with the paper's number (C4-C7, C10a, C11; C8 with its smallest effect that counts
+    in place of a number), score_avg of a run's last episodes:
     reproduced when the interval excludes 0 on the paper's side and reaches the paper's difference; direction only
     when it excludes 0 on the paper's side but falls wholly short of the paper's difference; not reproduced when it
     excludes 0 on the other side, or holds 0 but excludes the paper's difference (our runs rule out an effect as
@@ -114,7 +107,7 @@ def minimally_worse_verdict(comparison: Comparison, margin: float) -> str:
 
 
 def direction_verdict(comparison: Comparison, sign: int) -> str:
-    """A claimed direction without a number (C3, C8), one value per run of each side: reproduced when the interval
+    """A claimed direction without a number (C3, C9, C9b), one value per run of each side: reproduced when the interval
     of the difference excludes 0 on the claimed side, not reproduced when it excludes 0 on the other side,
     inconclusive when it holds 0."""
     if np.isnan(comparison.difference):
@@ -136,28 +129,12 @@ def dead_unit_verdict(relu_change: Comparison, contrast: Comparison) -> str:
     return "reproduced" if _side(relu_change) > 0 and _side(contrast) > 0 else "inconclusive"
 
 
-def opportunistic_verdict(near: Comparison, contrast: Comparison) -> str:
-    """C9, L1 sharpens Q-values in opportunistic states: per run, the entropy of softmax(Q) (eq. 11) over the last
-    training episodes' steps within 3 cm of a hand (near) and elsewhere (far), L1 minus no regularisation. Reproduced
-    when the near difference and the (near - far) contrast both lie below 0 (sharper near the hands, and more so than
-    away from them); direction only when the near difference lies below 0 but the contrast holds 0 (sharper
-    everywhere, not specifically in opportunistic states); not reproduced when the near difference lies above 0 or
-    the contrast does (the sharpening is smaller near the hands than away from them); inconclusive otherwise."""
-    if np.isnan(near.difference) or np.isnan(contrast.difference):
-        return "no data"
-    if _side(near) > 0 or _side(contrast) > 0:
-        return "not reproduced"
-    if _side(near) < 0:
-        return "reproduced" if _side(contrast) < 0 else "direction only"
-    return "inconclusive"
-
-
 def _rule(f) -> str:
     return " ".join(inspect.cleandoc(f.__doc__).split())
 
 
 VERDICT_RULES_TEXT = "\n".join(f"* {_rule(f)}" for f in (verdict, minimally_worse_verdict, direction_verdict,
-                                                        dead_unit_verdict, opportunistic_verdict))
+                                                        dead_unit_verdict))
 """The verdict rules as a markdown list: the rule functions' docstrings (``paper_results.md``, "Verdict rules")."""
 
 
@@ -301,62 +278,82 @@ def c3_overestimation(summary: Mapping, reading: str = "train") -> ClaimResult:
                        f"{evidence}; difference {c.text(2)}", direction_verdict(c, +1), {"difference": c})
 
 
-def c8_exploration(epsilon_records, boltzmann_records, first: int = 10) -> ClaimResult:
-    """C8 by :func:`direction_verdict` (claimed sign -1) on :func:`visit_entropy` of the first ``first`` training
-    episodes, epsilon-greedy minus Boltzmann: a more limited area is a more concentrated visit histogram."""
-    e, b = (visit_entropy(r.positions, first) for r in (epsilon_records, boltzmann_records))
-    c, e, b = compare(e[~np.isnan(e)], b[~np.isnan(b)]), np.nanmean(e), np.nanmean(b)
-    cells = np.shape(epsilon_records.positions)[-1]
-    evidence = (f"visit entropy of the fingertip's {cells}x{cells} histogram, first {first} episodes (1 = uniform): "
-                f"epsilon {e:.3f}, Boltzmann {b:.3f}; difference {c.text(3)}, P(A>B) "
-                f"{c.p_improvement:.2f}")
+VISIT_SHARE = 0.90
+"""C8's area: the smallest share of the histogram's cells that holds this share of a run's visits."""
+C8_SMALLEST_EFFECT = -0.10
+"""C8's smallest effect that counts: epsilon-greedy's area at least a tenth smaller than Boltzmann's, relative."""
+
+def area_holding(positions: np.ndarray, share: float = VISIT_SHARE, episodes: int = 10) -> np.ndarray:
+    """Per run, the smallest fraction of the histogram's cells that holds ``share`` of its visits during the first
+    ``episodes`` episodes: 1 when visits are spread evenly, 1/cells when one cell holds them. ``positions``: visit
+    counts (runs, episodes, B, B). Returns (runs,); a run without visits gives nan."""
+    p = np.asarray(positions, dtype=float)
+    if p.ndim != 4:
+        raise ValueError(f"positions must have shape (runs, episodes, B, B), got {p.shape}")
+    if not 0 < share <= 1:
+        raise ValueError(f"share must lie in (0, 1], got {share}")
+    h = np.sort(p[:, :episodes].sum(axis=1).reshape(len(p), -1), axis=1)[:, ::-1]
+    total = h.sum(axis=1, keepdims=True)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cum = np.cumsum(h, axis=1) / total
+    cells = (cum < share - 1e-12).sum(axis=1) + 1
+    out = cells / h.shape[1]
+    return np.where(total[:, 0] > 0, out, np.nan)
+
+
+def _pct(c: Comparison) -> str:
+    return "-" if np.isnan(c.difference) else f"{c.difference:+.0%} [{c.ci_low:+.0%}, {c.ci_high:+.0%}]"
+
+
+def c8_limited_area(epsilon_records, boltzmann_records, first: int = 10) -> ClaimResult:
+    """C8, "epsilon-greedy explores only a limited area": per run, the share of the 8 x 8 cells that holds 90 % of
+    the fingertip's visits in the first ``first`` training episodes (:func:`area_holding`), epsilon-greedy relative to
+    Boltzmann, judged by :func:`verdict` (the rule of the relative reading, :mod:`famula_lib.experiments.relative`) with the smallest effect that counts (-0.10, a tenth less
+    area) in place of a paper's number."""
+    e, b = (area_holding(r.positions, VISIT_SHARE, first) for r in (epsilon_records, boltzmann_records))
+    c = relative_compare(e[~np.isnan(e)], b[~np.isnan(b)])
+    evidence = (f"share of the 8x8 cells holding 90 % of the visits, first {first} episodes: epsilon "
+                f"{np.nanmean(e):.3f}, Boltzmann {np.nanmean(b):.3f}; epsilon / Boltzmann - 1 = {_pct(c)} "
+                f"(smallest effect that counts: {C8_SMALLEST_EFFECT:+.0%})")
     return ClaimResult("C8", "epsilon-greedy explores only a limited area of the operating space",
                        records_world([epsilon_records, boltzmann_records]), "train", evidence,
-                       direction_verdict(c, -1), {"difference": c})
+                       verdict(c, C8_SMALLEST_EFFECT), {"relative": c})
 
 
-def _near_minus_far(records, last: int) -> np.ndarray:
-    near = np.asarray(records.entropy_near, dtype=float)[:, -last:]
-    far = np.asarray(records.entropy_far, dtype=float)[:, -last:]
-    keep = ~np.all(np.isnan(near), axis=1) & ~np.all(np.isnan(far), axis=1)
-    with np.errstate(invalid="ignore"):
-        return np.nanmean(near[keep], axis=1) - np.nanmean(far[keep], axis=1)
-
-
-def c9_entropy(l1_records, none_records, last: int = 10) -> ClaimResult:
-    """C9 by :func:`opportunistic_verdict` over the last ``last`` training episodes, L1 minus no regularisation."""
+def c9_as_stated(l1_records, none_records, last: int = 10) -> list[ClaimResult]:
+    """C9 as the paper states it ("L1 improved differentiation of Q values in opportunistic states"): the entropy of
+    softmax(Q) (eq. 11) over the last ``last`` training episodes' steps within 3 cm of a hand, L1 minus no
+    regularisation, by :func:`~famula_lib.experiments.claims.direction_verdict` (claimed sign -1). A second row, C9b,
+    judges the project's own specificity contrast (near minus far) by the same rule; it is not the paper's claim."""
     near = compare(run_means(l1_records.entropy_near, last), run_means(none_records.entropy_near, last))
-    far = compare(run_means(l1_records.entropy_far, last), run_means(none_records.entropy_far, last))
-    contrast = compare(_near_minus_far(l1_records, last), _near_minus_far(none_records, last))
-    evidence = (f"entropy of softmax(Q), last {last} episodes, L1 minus none: near a hand {near.text(3)}, away "
-                f"{far.text(3)}; near-minus-far contrast {contrast.text(3)}")
-    return ClaimResult("C9", "L1 improves the differentiation of Q-values in opportunistic states (lower entropy)",
-                       records_world([l1_records, none_records]), "train", evidence,
-                       opportunistic_verdict(near, contrast), {"near": near, "far": far, "contrast": contrast})
 
+    def near_minus_far(r):
+        n, f = (np.asarray(x, dtype=float)[:, -last:] for x in (r.entropy_near, r.entropy_far))
+        with np.errstate(invalid="ignore"):
+            return np.nanmean(n, axis=1) - np.nanmean(f, axis=1)
 
-def coverage_claim(epsilon_records, boltzmann_records, first: int = 10) -> tuple[Comparison, str]:
-    """C8 as (comparison, verdict), for notebook 05: the visit-entropy difference of :func:`c8_exploration` (the name
-    is historical: cell coverage is 1.00 everywhere and decides nothing)."""
-    r = c8_exploration(epsilon_records, boltzmann_records, first)
-    return r.comparisons["difference"], r.verdict
-
-
-def entropy_claim(l1_records, none_records, last: int = 10) -> tuple[Comparison, str]:
-    """C9 as (the near-a-hand comparison, the verdict of :func:`c9_entropy`, which also weighs the contrast)."""
-    r = c9_entropy(l1_records, none_records, last)
-    return r.comparisons["near"], r.verdict
+    a, b = near_minus_far(l1_records), near_minus_far(none_records)
+    contrast = compare(a[~np.isnan(a)], b[~np.isnan(b)])
+    world = records_world([l1_records, none_records])
+    return [
+        ClaimResult("C9", "L1 improves the differentiation of Q-values in opportunistic states (lower entropy near a "
+                    "hand)", world, "train", f"entropy of softmax(Q) within 3 cm of a hand, last {last} episodes, L1 "
+                    f"minus none: {near.text(3)}", direction_verdict(near, -1), {"near": near}),
+        ClaimResult("C9b", "(ours, not the paper's) the sharpening is larger near a hand than away from it", world,
+                    "train", f"(near - far) entropy, L1 minus none: {contrast.text(3)}",
+                    direction_verdict(contrast, -1), {"contrast": contrast}),
+    ]
 
 
 def outside_table_claims(records: Mapping[str, object], q_network: Mapping | None = None, first: int = 10,
                          last: int = 10, epsilon: str = "epsilon_greedy", best: str = "goal_tutoring_penalty",
                          no_regularization: str = "no_regularization") -> list[ClaimResult]:
-    """C2 and C3 (both readings) from notebook 03's summary where given, C8 and C9 from the records."""
+    """C2 and C3 (both readings) from notebook 03's summary where given, C8, C9 and C9b from the records."""
     out = []
     if q_network is not None:
         out += [c2_dead_units(q_network), c3_overestimation(q_network, "train"), c3_overestimation(q_network, "greedy")]
     if epsilon in records and best in records:
-        out.append(c8_exploration(records[epsilon], records[best], first))
+        out.append(c8_limited_area(records[epsilon], records[best], first))
     if no_regularization in records and best in records:
-        out.append(c9_entropy(records[best], records[no_regularization], last))
+        out += c9_as_stated(records[best], records[no_regularization], last)
     return out

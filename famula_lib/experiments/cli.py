@@ -23,15 +23,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from famula_lib.experiments.chosen_world import sensitivity_plan
-from famula_lib.experiments.experiment import (
-    PROFILES,
-    SETTINGS,
-    RecordError,
-    get_protocol,
-    run_setting,
-    settings_for,
-    variant_setting,
-)
+from famula_lib.experiments.records import RecordError, run_setting
+from famula_lib.experiments.settings import PROFILES, SETTINGS, get_protocol, settings_for, variant_setting
 from famula_lib.experiments.worlds import DEFAULT_WORLD, WORLDS, get_world
 
 __all__ = ["main", "train_settings"]

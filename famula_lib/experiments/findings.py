@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from famula_lib.experiments.claims import TABLE_CLAIMS, c8_exploration, c9_entropy, judge_claims
+from famula_lib.experiments.claims import TABLE_CLAIMS, c8_limited_area, c9_as_stated, judge_claims
 from famula_lib.experiments.report import Comparison, compare, mean_ci, measure_scores, run_scores
 
 __all__ = ["exploration_findings", "model_findings", "q_network_findings", "regularization_findings", "reward_findings",
@@ -85,39 +85,34 @@ def reward_findings(records: Mapping[str, object], last: int = 10) -> str:
 
 def exploration_findings(records: Mapping[str, object], first: int = 10, last: int = 10,
                          epsilon: str = "epsilon_greedy", boltzmann: str = "goal_tutoring_penalty") -> str:
-    """Notebook 05 (Section V-B, exploration): :func:`section_findings` of C7 and a sentence on C8, the visit
-    entropy of the first ``first`` episodes (1 = every cell of the area visited equally often)."""
+    """Notebook 05 (Section V-B, exploration): :func:`section_findings` of C7 and a sentence on C8, the share of the
+    area holding 90 % of the fingertip's visits in the first ``first`` episodes."""
     text = section_findings(records, "V-B", last)
     if epsilon in records and boltzmann in records:
-        r = c8_exploration(records[epsilon], records[boltzmann], first)
-        c = r.comparisons["difference"]
-        text += (f" Over the first {first} episodes epsilon-greedy's visits were "
-                 f"{'less' if c.difference < 0 else 'more'} evenly spread than Boltzmann's (visit entropy, "
-                 f"epsilon minus Boltzmann, {c.text(3)}), so the paper's C8, that epsilon-greedy explores a more "
-                 f"limited area, is {r.verdict}.")
+        r = c8_limited_area(records[epsilon], records[boltzmann], first)
+        c = r.comparisons["relative"]
+        text += (f" Over the first {first} episodes, 90 % of epsilon-greedy's visits lay in "
+                 f"{'less' if c.difference < 0 else 'more'} of the area than Boltzmann's (epsilon / Boltzmann - 1: "
+                 f"{c.difference:+.0%} [{c.ci_low:+.0%}, {c.ci_high:+.0%}]; a tenth less is the smallest effect that "
+                 f"counts), so the paper's C8, that epsilon-greedy explores only a limited area, is {r.verdict}.")
     return text
 
 
 def regularization_findings(records: Mapping[str, object], last: int = 10, l1: str = "goal_tutoring_penalty",
                             none: str = "no_regularization") -> str:
     """Notebook 06 (Section V-C, regularisation): :func:`section_findings` of C10a, C10b, C11 and a sentence on C9,
-    the Q-value entropy near a hand over the last ``last`` episodes."""
+    the Q-value entropy near a hand over the last ``last`` episodes (and C9b, our near-minus-far contrast)."""
     text = section_findings(records, "V-C", last)
     if l1 in records and none in records:
-        r = c9_entropy(records[l1], records[none], last)
-        near, contrast = r.comparisons["near"], r.comparisons["contrast"]
-        if r.verdict == "no data":
+        c9, c9b = c9_as_stated(records[l1], records[none], last)
+        near, contrast = c9.comparisons["near"], c9b.comparisons["contrast"]
+        if c9.verdict == "no data":
             return text + (f" No run of L1 or of no regularisation recorded a step near a hand in its last {last} "
                            "episodes, so C9, that L1 sharpens Q-values in opportunistic states, cannot be judged here.")
-        why = {"reproduced": "sharper near the hands, and more so than away from them",
-               "direction only": "sharper near the hands, but not more so than away from them",
-               "inconclusive": "the intervals hold 0"}.get(r.verdict)
-        if why is None:  # not reproduced
-            why = ("less sharp near the hands" if near.ci_low > 0
-                   else "the sharpening is smaller near the hands than away from them")
         text += (f" Near a hand, L1's Q-values had {'lower' if near.difference < 0 else 'higher'} entropy than "
-                 f"those without regularisation ({near.text(3)}; near-minus-far contrast {contrast.text(3)}): {why}, "
-                 f"so C9, that L1 sharpens Q-values in opportunistic states, is {r.verdict}.")
+                 f"those without regularisation ({near.text(3)}), so C9, that L1 sharpens Q-values in opportunistic "
+                 f"states, is {c9.verdict}. Whether it sharpens them more near the hands than away from them (our "
+                 f"question, not the paper's: near-minus-far {contrast.text(3)}) is {c9b.verdict}.")
     return text
 
 

@@ -3,7 +3,7 @@ the rule that chooses the world in which Table I is measured -- written down her
 
 **The map.** Every point of the family :data:`famula_lib.experiments.worlds.DRIVE_FORCES_MN` is trained on the map's own seed
 (:data:`MAP_SEED`, disjoint from Table I's seed 0) with the paper's literal learner (replay of the last 1500 steps, one
-update per environment step, :data:`famula_lib.experiments.experiment.PAPER_SETTINGS`):
+update per environment step, :data:`famula_lib.experiments.settings.PAPER_SETTINGS`):
 
 * stage 1, profile ``map`` (4 runs x 40 episodes): the paper's best setting and goal-derived reward alone at every
   point; the random policy at every point; beside them, one update every 4 steps (variant ``tf4``) at 50 and 75 mN
@@ -138,7 +138,8 @@ def stage1_tasks() -> list[MapTask]:
 
 
 def _records(task: MapTask, out: Path | None = None):
-    from famula_lib.experiments.experiment import load_records, variant_setting
+    from famula_lib.experiments.records import load_records
+    from famula_lib.experiments.settings import variant_setting
 
     return load_records(variant_setting(task.setting, task.variant, task.world), task.profile, out, task.seed,
                         world=task.world)
@@ -177,7 +178,7 @@ def stage2_tasks(summary: Mapping[str, dict], keep: int | None = STAGE2_KEEP) ->
 
 def stage2_complete(summary: Mapping[str, dict], out: Path | None = None) -> bool:
     """Whether stage 2 has run at every eligible rising point (the choice is final only then)."""
-    from famula_lib.experiments.experiment import RecordError
+    from famula_lib.experiments.records import RecordError
 
     try:
         for t in stage2_tasks(summary, keep=None):
@@ -198,7 +199,7 @@ def map_points(out: Path | None = None, variant: str = "faithful") -> list[MapPo
     """The rule's input from the records: stage 2 where it ran (and finished), else stage 1. ``variant="replay100k"``
     is the next axis (a replay of 100,000 instead of the paper's 1500): its points are the worlds that have a
     stage-1 record of that variant."""
-    from famula_lib.experiments.experiment import RecordError
+    from famula_lib.experiments.records import RecordError
 
     points = []
     for w, s in stage1_summary(out).items():
@@ -223,17 +224,18 @@ NEXT_AXIS = "replay100k"
 
 # --------------------------------------------------------------------------------------------------- running
 def _setting(task: MapTask):
-    from famula_lib.experiments.experiment import variant_setting
+    from famula_lib.experiments.settings import variant_setting
 
     return variant_setting(task.setting, task.variant, task.world)
 
 
 def _run_chain(groups: Sequence[Sequence[MapTask]], out: str | None, position: int, log: str | None) -> float:
-    """One process: each group in turn, as one lock-step batch (:func:`famula_lib.experiments.experiment.run_group`); a group of
+    """One process: each group in turn, as one lock-step batch (:func:`famula_lib.experiments.groups.run_group`); a group of
     random-policy tasks runs them one by one."""
     import torch
 
-    from famula_lib.experiments.experiment import run_group, run_setting
+    from famula_lib.experiments.groups import run_group
+    from famula_lib.experiments.records import run_setting
 
     torch.set_num_threads(1)
     total = 0.0
@@ -329,12 +331,13 @@ def decide(out: Path | None = None) -> str | None:
         "next_axis": next_axis, "stage1": summary,
         "points": [p.__dict__ for p in points], "git_commit": code_version(),
         "rule": "famula_lib.experiments.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
+        "conditions": choice_conditions(out),
     }, indent=1) + "\n")
     return chosen if chosen is not None else (next_axis or {}).get("chosen_world")
 
 
 def _has(task: MapTask, out: Path | None) -> bool:
-    from famula_lib.experiments.experiment import RecordError
+    from famula_lib.experiments.records import RecordError
 
     try:
         _records(task, out)
@@ -350,6 +353,54 @@ def run_stage2(workers: int = 2, out: Path | None = None, keep: int | None = STA
     chains = [[[t] for t in tasks[i::workers]] for i in range(workers)]
     run_chains(chains, out, root / "learnability" / "tasks.log")
     return decide(out)
+
+
+# --------------------------------------------------------------------------------------------------- how sure
+def condition_probabilities(out: Path | None = None, n_boot: int = 10_000, seed: int = 0) -> list[dict]:
+    """Per point of the map, the rule's two conditions and how sure the records make them: the bootstrap
+    probability (runs resampled within each record) that the random policy's mean lies below 20 % and that the
+    best setting's number lies above twice it, on the numbers the rule read (stage 2 where it ran)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for p in map_points(out):
+        rnd_runs = _records(MapTask(p.world, "random", "map"), out).scores.mean(axis=1)
+        profile = "map_long" if p.stage == 2 else "map"
+        best_runs = train_reading(_records(MapTask(p.world, BEST, profile), out).scores)
+        rnd_boot = rng.choice(rnd_runs, (n_boot, rnd_runs.size)).mean(axis=1)
+        best_boot = rng.choice(best_runs, (n_boot, best_runs.size)).mean(axis=1)
+        rows.append({"world": p.world, "random": p.random, "best": p.best, "stage": p.stage,
+                     "p_random_below": float((rnd_boot < RANDOM_CEILING).mean()),
+                     "p_best_above_2x": float((best_boot > 2 * rnd_boot).mean()),
+                     "eligible": p.random < RANDOM_CEILING, "learnable": p.best > 2 * p.random})
+    return rows
+
+
+def first_statement_choice(rows: list[dict], target: float = 59.0) -> str | None:
+    """The world the rule picks as it was first stated (until 5ffaad0 in ``paper_results.md``, and in
+    ``choose_world``'s docstring at 0571067): 2x random only a condition for refusing, not for each point --
+    the eligible point closest to the paper's 59 %."""
+    eligible = [r for r in rows if r["eligible"]]
+    return min(eligible, key=lambda r: abs(r["best"] - target))["world"] if eligible else None
+
+
+def choice_conditions(out: Path | None = None) -> dict:
+    """Both conditions of the rule, in words, each with its bootstrap probability at each point, and the world the
+    rule as first stated picks (written into ``choice.json``)."""
+    rows = condition_probabilities(out)
+    return {"text": ("eligible: the random policy's mean below 20 %; learnable: the best setting's number (stage 2 "
+                     "where it ran) above twice the random policy's; the choice: the learnable eligible point closest "
+                     "to 59 %"),
+            "points": rows, "first_statement_picks": first_statement_choice(rows)}
+
+
+def write_choice_conditions(path: Path | None = None, out: Path | None = None) -> dict:
+    """Add both conditions, each with its probability, to ``results/learnability/choice.json`` (the choice itself is
+    left as the rule wrote it; ``conditions`` is computed from the same records)."""
+    path = path if path is not None else (out or Path("results")) / "learnability" / "choice.json"
+    choice = json.loads(path.read_text())
+    choice["conditions"] = choice_conditions(out)
+    path.write_text(json.dumps(choice, indent=1) + "\n")
+    return choice
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -65,7 +65,7 @@ CHECKS_FILE = "world_checks.json"  # under results/learnability/: notebook 08's 
 
 
 def _checks_path(out: Path | None) -> Path:
-    from famula_lib.experiments.experiment import RESULTS_DIR
+    from famula_lib.experiments.records import RESULTS_DIR
 
     return (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
 
@@ -101,7 +101,7 @@ def load_checks(out: Path | None = None) -> tuple[dict[str, WorldChecks], dict] 
 
 def _reading(task: MapTask, out: Path | None) -> dict | None:
     """Train and greedy readings (mean over runs of the last-10 means) with 95 % bootstrap CIs, or None if absent."""
-    from famula_lib.experiments.experiment import RecordError
+    from famula_lib.experiments.records import RecordError
     from famula_lib.experiments.report import table_row
 
     try:
@@ -124,12 +124,14 @@ def map_rows(out: Path | None = None) -> list[dict]:
     for f in DRIVE_FORCES_MN:
         w = drive_world_name(f)
         row = {"world": w, "force_mn": f, "top_speed": get_world(w).params.top_speed}
-        from famula_lib.experiments.experiment import RecordError
+        from famula_lib.experiments.records import RecordError
 
-        try:  # as the rule reads it: the mean over all the map's random episodes
-            row["random"] = float(_records(MapTask(w, "random", "map"), out).scores.mean())
+        try:  # as the rule reads it: the mean over all the map's random episodes; beside it, the last 10
+            random_scores = _records(MapTask(w, "random", "map"), out).scores
+            row["random"] = float(random_scores.mean())
+            row["random_last10"] = float(train_reading(random_scores).mean())
         except RecordError:
-            row["random"] = None
+            row["random"] = row["random_last10"] = None
         tasks = (MapTask(w, BEST, "map"), MapTask(w, GOAL, "map"), MapTask(w, BEST, "map", "tf4"),
                  MapTask(w, BEST, "map", "replay100k"), MapTask(w, BEST, "map_long"), MapTask(w, GOAL, "map_long"))
         for key, task in zip(MAP_COLUMNS, tasks, strict=True):
@@ -198,13 +200,16 @@ def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) ->
     over runs of each run's last-10-episode mean, 95 % bootstrap CI) and, after a slash, the greedy reading."""
     from famula_lib.experiments.report import markdown_table
 
-    header = ["drive (mN)", "top speed (m/s)", "random", "scripted", "best (4 x 40)", "goal only (4 x 40)",
+    header = ["drive (mN)", "top speed (m/s)", "random (all 40)", "random (last 10)", "scripted", "best (4 x 40)",
+              "goal only (4 x 40)",
               "best, 1 update / 4 steps", "best, replay 100k", "best (8 x 100)", "goal only (8 x 100)"]
     body = []
     for r in rows:
         c = (checks or {}).get(r["world"])
         cells = [f"{r['force_mn']:g}", f"{r['top_speed']:.2f}",
-                 "-" if r["random"] is None else f"{r['random']:.1f}", "-" if c is None else f"{c.scripted:.1f}"]
+                 "-" if r["random"] is None else f"{r['random']:.1f}",
+                 "-" if r.get("random_last10") is None else f"{r['random_last10']:.1f}",
+                 "-" if c is None else f"{c.scripted:.1f}"]
         for key in MAP_COLUMNS:
             rd = r.get(key)
             cells.append("-" if not rd else f"{_fmt(rd)} / {_fmt(rd, 'greedy')}")
@@ -217,14 +222,15 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
     ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete."""
     import json
 
-    from famula_lib.experiments.experiment import RESULTS_DIR
+    from famula_lib.experiments.records import RESULTS_DIR
 
     root = out if out is not None else RESULTS_DIR
     lines = ["## The learnability map (notebook 08)", "",
              ("The paper's literal learner (replay 1500, one update per environment step, Boltzmann, L1, all rewards "
               "for the best setting) along the fingertip's drive, everything else as in `plausible`, on the map's "
-              "own seed 100. Cells: train reading / greedy reading, each the mean over runs of each run's mean "
-              "score over its last 10 episodes, with 95 % bootstrap intervals. Stage 1: 4 runs x 40 episodes at "
+              "own seed 100. Learner cells: train reading / greedy reading, each the mean over runs of each run's "
+              "mean score over its last 10 episodes, with 95 % bootstrap intervals. The random policy: the mean over "
+              "all 40 episodes of its 4 runs, as the rule reads it, and beside it the mean of its last 10. Stage 1: 4 runs x 40 episodes at "
               "every point; stage 2: 8 runs x 100 episodes for the best setting at the eligible points (random "
               "below 20 %) whose stage-1 curve still rose -- first at the top 2 of them by their stage-1 number "
               "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
@@ -291,8 +297,9 @@ def headline(out: Path | None = None) -> str:
     (``plausible``, profile ``full``) and, where the map is complete, the world its rule chose."""
     import json
 
-    from famula_lib.experiments.experiment import RESULTS_DIR, SETTINGS, RecordError, load_records
     from famula_lib.experiments.learnability import train_reading
+    from famula_lib.experiments.records import RESULTS_DIR, RecordError, load_records
+    from famula_lib.experiments.settings import SETTINGS
 
     root = out if out is not None else RESULTS_DIR
     try:
@@ -410,8 +417,8 @@ def reproducibility_summary(out: Path | None = None) -> str:
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
     import json
 
-    from famula_lib.experiments.experiment import RESULTS_DIR, get_protocol, load_records, setting_dir
-    from famula_lib.experiments.settings import get_setting
+    from famula_lib.experiments.records import RESULTS_DIR, load_records, setting_dir
+    from famula_lib.experiments.settings import get_protocol, get_setting
 
     root = out if out is not None else RESULTS_DIR
     try:
@@ -562,8 +569,8 @@ def records_provenance(out: Path | None = None) -> str:
     import json
     from collections import defaultdict
 
-    from famula_lib.experiments.experiment import RESULTS_DIR
     from famula_lib.experiments.provenance import record_folders
+    from famula_lib.experiments.records import RESULTS_DIR
     from famula_lib.experiments.report import markdown_table
 
     root = out if out is not None else RESULTS_DIR

@@ -206,19 +206,6 @@ def check_results(root: Path) -> dict[Path, list[str]]:
     return problems
 
 
-def stamp(folder: Path, commit: str | None = None) -> None:
-    """Write the current fingerprint parts into a record's meta.json (the migration of records made before
-    provenance by behaviour: only after checking that the code that made them computes the same fingerprint)."""
-    path = folder / "meta.json"
-    meta = json.loads(path.read_text())
-    meta["behaviour"] = parts_for_world(meta.get("world", "plausible"), meta.get("depends_on", PARTS_OF_A_RECORD))
-    if commit is not None:
-        meta.setdefault("git_commit", commit)
-    from famula_lib.experiments.records import write_text_atomically
-
-    write_text_atomically(path, json.dumps(meta, indent=1, sort_keys=True) + "\n")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.provenance", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)

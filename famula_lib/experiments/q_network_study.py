@@ -241,8 +241,8 @@ def _rule_text(name: str) -> str:
 
 def q_network_results_path(profile: str, root: Path | None = None) -> Path:
     """Where notebook 03 writes its numbers: ``results/<profile>/q_network.json`` (under ``root`` instead of
-    :data:`famula_lib.experiments.experiment.RESULTS_DIR` if given)."""
-    from famula_lib.experiments.experiment import RESULTS_DIR
+    :data:`famula_lib.experiments.records.RESULTS_DIR` if given)."""
+    from famula_lib.experiments.records import RESULTS_DIR
 
     if not isinstance(profile, str) or not profile or "/" in profile or profile.startswith("."):
         raise ValueError(f"not a profile name: {profile!r}")

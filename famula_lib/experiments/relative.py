@@ -1,6 +1,7 @@
-"""Verdicts that read an effect relative to the world's level (issue "answer", item 2), and C8 / C9 as the paper
-states them (item 5). Committed, with their tests on synthetic data, before the records of Table I at the paper's
-scale existed (:mod:`famula_lib.experiments.paper_scale`).
+"""Verdicts that read an effect relative to the world's level (issue "answer", item 2), committed with their tests
+on synthetic data before the records of Table I at the paper's scale existed (:mod:`famula_lib.experiments.
+paper_scale`). C8 and C9 as the paper states them (item 5) are in :mod:`famula_lib.experiments.claims`; this
+module's rule text lists them too.
 
 **Why a relative reading.** The world's level is a constant we had to choose (the fingertip's drive, by the map's
 rule), so a difference in score points scales with it: in a world whose levels are a quarter of the paper's, a claimed
@@ -24,18 +25,17 @@ from scipy import stats
 from famula_lib.experiments.claims import (
     TABLE_CLAIMS,
     Claim,
-    ClaimResult,
-    direction_verdict,
+    c8_limited_area,
+    c9_as_stated,
     minimally_worse_verdict,
     verdict,
 )
-from famula_lib.experiments.report import Comparison, compare, measure_scores, records_world, run_means, run_scores
+from famula_lib.experiments.report import Comparison, compare, measure_scores, relative_compare, run_scores
 
 __all__ = [
-    "C8_SMALLEST_EFFECT", "C10B_CONFIDENCE", "C10B_MARGIN", "PAPER_SCORE_AVG", "PRIMARY_READING",
-    "RELATIVE_HEADER", "RELATIVE_RULES_TEXT", "VISIT_SHARE", "area_holding", "c8_limited_area", "c9_as_stated",
+    "C10B_CONFIDENCE", "C10B_MARGIN", "PAPER_SCORE_AVG", "PRIMARY_READING", "RELATIVE_HEADER", "RELATIVE_RULES_TEXT",
     "c10b_relative_verdict", "equivalence_power", "paper_relative_effect", "peer_reading", "relative_claim_verdict",
-    "relative_compare", "relative_rows",
+    "relative_rows",
 ]
 
 PAPER_SCORE_AVG: dict[str, float] = {"goal": 38, "goal_tutoring": 53, "goal_tutoring_penalty": 59,
@@ -50,11 +50,6 @@ C10B_CONFIDENCE = 0.90
 margin (the standard TOST reading). With a 95 % interval "reproduced" would be out of reach at 25 runs for the
 paper's own spread (see :func:`equivalence_power`)."""
 
-VISIT_SHARE = 0.90
-"""C8's area: the smallest share of the histogram's cells that holds this share of a run's visits."""
-C8_SMALLEST_EFFECT = -0.10
-"""C8's smallest effect that counts: epsilon-greedy's area at least a tenth smaller than Boltzmann's, relative."""
-
 PRIMARY_READING = (
     "The relative reading is primary: the world's level is a constant we chose (the fingertip's drive, by the map's "
     "rule), an absolute difference in score points scales with that level and a ratio does not, so a claim is judged "
@@ -64,28 +59,6 @@ PRIMARY_READING = (
 
 
 # --------------------------------------------------------------------------------------------------- readings
-def relative_compare(a: np.ndarray, b: np.ndarray, seed: int = 0, confidence: float = 0.95) -> Comparison:
-    """``mean(a) / mean(b) - 1`` (one value per run on each side) with a percentile bootstrap interval (each side
-    resampled independently) and P(A > B); nan where either side is empty or B's mean is 0."""
-    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
-    nan = Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
-    if a.size < 1 or b.size < 1 or b.mean() == 0:
-        return nan
-    effect = float(a.mean() / b.mean() - 1)
-    if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
-        low = high = effect
-    else:
-        def ratio(x, y, axis=-1):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                return np.mean(x, axis=axis) / np.mean(y, axis=axis) - 1
-
-        res = stats.bootstrap((a, b), ratio, confidence_level=confidence, n_resamples=9999, method="percentile",
-                              vectorized=True, random_state=np.random.default_rng(seed))
-        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    greater = (a[:, None] > b[None, :]).mean() + 0.5 * (a[:, None] == b[None, :]).mean()
-    return Comparison(effect, low, high, float(greater))
-
-
 def paper_relative_effect(claim: Claim) -> float | None:
     """The paper's ``score_avg(A) / score_avg(B) - 1`` of a Table I claim; ``None`` where A has no number (C10b)."""
     if claim.a not in PAPER_SCORE_AVG or claim.b not in PAPER_SCORE_AVG:
@@ -122,64 +95,6 @@ def equivalence_power(cv_a: float, cv_b: float, runs: int = 25, true_effect: flo
     upper = stats.norm.cdf((margin - z * se - true_effect) / se)
     lower = stats.norm.cdf((-margin + z * se - true_effect) / se)
     return float(max(0.0, upper - lower))
-
-
-def area_holding(positions: np.ndarray, share: float = VISIT_SHARE, episodes: int = 10) -> np.ndarray:
-    """Per run, the smallest fraction of the histogram's cells that holds ``share`` of its visits during the first
-    ``episodes`` episodes: 1 when visits are spread evenly, 1/cells when one cell holds them. ``positions``: visit
-    counts (runs, episodes, B, B). Returns (runs,); a run without visits gives nan."""
-    p = np.asarray(positions, dtype=float)
-    if p.ndim != 4:
-        raise ValueError(f"positions must have shape (runs, episodes, B, B), got {p.shape}")
-    if not 0 < share <= 1:
-        raise ValueError(f"share must lie in (0, 1], got {share}")
-    h = np.sort(p[:, :episodes].sum(axis=1).reshape(len(p), -1), axis=1)[:, ::-1]
-    total = h.sum(axis=1, keepdims=True)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cum = np.cumsum(h, axis=1) / total
-    cells = (cum < share - 1e-12).sum(axis=1) + 1
-    out = cells / h.shape[1]
-    return np.where(total[:, 0] > 0, out, np.nan)
-
-
-def c8_limited_area(epsilon_records, boltzmann_records, first: int = 10) -> ClaimResult:
-    """C8, "epsilon-greedy explores only a limited area": per run, the share of the 8 x 8 cells that holds 90 % of
-    the fingertip's visits in the first ``first`` training episodes (:func:`area_holding`), epsilon-greedy relative to
-    Boltzmann, judged by :func:`relative_claim_verdict` with the smallest effect that counts (-0.10, a tenth less
-    area) in place of a paper's number."""
-    e, b = (area_holding(r.positions, VISIT_SHARE, first) for r in (epsilon_records, boltzmann_records))
-    c = relative_compare(e[~np.isnan(e)], b[~np.isnan(b)])
-    evidence = (f"share of the 8x8 cells holding 90 % of the visits, first {first} episodes: epsilon "
-                f"{np.nanmean(e):.3f}, Boltzmann {np.nanmean(b):.3f}; epsilon / Boltzmann - 1 = {_pct(c)} "
-                f"(smallest effect that counts: {C8_SMALLEST_EFFECT:+.0%})")
-    return ClaimResult("C8", "epsilon-greedy explores only a limited area of the operating space",
-                       records_world([epsilon_records, boltzmann_records]), "train", evidence,
-                       relative_claim_verdict(c, C8_SMALLEST_EFFECT), {"relative": c})
-
-
-def c9_as_stated(l1_records, none_records, last: int = 10) -> list[ClaimResult]:
-    """C9 as the paper states it ("L1 improved differentiation of Q values in opportunistic states"): the entropy of
-    softmax(Q) (eq. 11) over the last ``last`` training episodes' steps within 3 cm of a hand, L1 minus no
-    regularisation, by :func:`~famula_lib.experiments.claims.direction_verdict` (claimed sign -1). A second row, C9b,
-    judges the project's own specificity contrast (near minus far) by the same rule; it is not the paper's claim."""
-    near = compare(run_means(l1_records.entropy_near, last), run_means(none_records.entropy_near, last))
-
-    def near_minus_far(r):
-        n, f = (np.asarray(x, dtype=float)[:, -last:] for x in (r.entropy_near, r.entropy_far))
-        with np.errstate(invalid="ignore"):
-            return np.nanmean(n, axis=1) - np.nanmean(f, axis=1)
-
-    a, b = near_minus_far(l1_records), near_minus_far(none_records)
-    contrast = compare(a[~np.isnan(a)], b[~np.isnan(b)])
-    world = records_world([l1_records, none_records])
-    return [
-        ClaimResult("C9", "L1 improves the differentiation of Q-values in opportunistic states (lower entropy near a "
-                    "hand)", world, "train", f"entropy of softmax(Q) within 3 cm of a hand, last {last} episodes, L1 "
-                    f"minus none: {near.text(3)}", direction_verdict(near, -1), {"near": near}),
-        ClaimResult("C9b", "(ours, not the paper's) the sharpening is larger near a hand than away from it", world,
-                    "train", f"(near - far) entropy, L1 minus none: {contrast.text(3)}",
-                    direction_verdict(contrast, -1), {"contrast": contrast}),
-    ]
 
 
 def _rule(f) -> str:

@@ -9,8 +9,7 @@ training episode; Table I shows both column groups.
 
 The claims, their verdict rules (stated in prose, one function each) and the evidence rows live in
 :mod:`famula_lib.experiments.claims`; this module holds the readings and statistics they share and writes the
-markdown. The claims' names (``claims_rows``, ``CLAIMS_HEADER``, ``verdict``, ``coverage_claim``, ...) can still be
-imported from here.
+markdown.
 """
 
 from __future__ import annotations
@@ -36,6 +35,7 @@ __all__ = [
     "paper_results_markdown",
     "paper_results_path",
     "records_world",
+    "relative_compare",
     "run_means",
     "run_scores",
     "search_table_rows",
@@ -62,22 +62,7 @@ MEASURES = ("train", "greedy")
 """Table I's two readings: the training episodes' scores (with exploration) and the greedy evaluation episodes'."""
 
 SENSITIVITY_VARIANTS = ("faithful", "replay100k")
-"""The variants of :data:`famula_lib.experiments.experiment.VARIANTS` that the sensitivity study reports."""
-
-_FROM_CLAIMS = frozenset({
-    "CLAIMS_HEADER", "EXTRA_CLAIMS_HEADER", "TABLE_CLAIMS", "Claim", "ClaimResult", "claim_verdict", "claims_rows",
-    "coverage", "coverage_claim", "direction_verdict", "entropy_claim", "judge_claims", "verdict", "visit_entropy",
-})
-
-
-def __getattr__(name: str):
-    """The claims' names, re-exported from :mod:`famula_lib.experiments.claims` (which imports this module)."""
-    if name in _FROM_CLAIMS:
-        from famula_lib.experiments import claims
-
-        return getattr(claims, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+"""The variants of :data:`famula_lib.experiments.settings.VARIANTS` that the sensitivity study reports."""
 
 # --------------------------------------------------------------------------------------------------- readings
 def run_scores(episode_scores: np.ndarray, last: int = 10) -> np.ndarray:
@@ -163,6 +148,28 @@ def compare(a: np.ndarray, b: np.ndarray | None = None, seed: int = 0) -> Compar
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     greater = (a[:, None] > b[None, :]).mean() + 0.5 * (a[:, None] == b[None, :]).mean()
     return Comparison(diff, low, high, float(greater))
+
+
+def relative_compare(a: np.ndarray, b: np.ndarray, seed: int = 0, confidence: float = 0.95) -> Comparison:
+    """``mean(a) / mean(b) - 1`` (one value per run on each side) with a percentile bootstrap interval (each side
+    resampled independently) and P(A > B); nan where either side is empty or B's mean is 0."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    nan = Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
+    if a.size < 1 or b.size < 1 or b.mean() == 0:
+        return nan
+    effect = float(a.mean() / b.mean() - 1)
+    if a.size < 2 or b.size < 2 or (np.ptp(a) == 0 and np.ptp(b) == 0):
+        low = high = effect
+    else:
+        def ratio(x, y, axis=-1):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                return np.mean(x, axis=axis) / np.mean(y, axis=axis) - 1
+
+        res = stats.bootstrap((a, b), ratio, confidence_level=confidence, n_resamples=9999, method="percentile",
+                              vectorized=True, random_state=np.random.default_rng(seed))
+        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    greater = (a[:, None] > b[None, :]).mean() + 0.5 * (a[:, None] == b[None, :]).mean()
+    return Comparison(effect, low, high, float(greater))
 
 
 @dataclass(frozen=True)

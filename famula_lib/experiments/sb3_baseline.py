@@ -128,8 +128,9 @@ def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_
 
 
 def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: int = 1500, greedy_last: int = 10,
-                  progress: bool = False) -> dict:
-    """Train one SB3 DQN run; returns ``scores`` (episodes,), ``greedy`` (greedy_last,), ``seconds`` and ``steps``."""
+                  progress: bool = False, replay: int | None = None) -> dict:
+    """Train one SB3 DQN run; returns ``scores`` (episodes,), ``greedy`` (greedy_last,), ``seconds`` and ``steps``.
+    ``replay``: SB3's ``buffer_size`` (default: the paper's 1500, from our config)."""
     import torch
     from stable_baselines3 import DQN
 
@@ -137,8 +138,10 @@ def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: 
     torch.set_num_threads(1)
     env, eval_env = make_env(world, steps_per_episode), make_env(world, steps_per_episode)
     env.reset(seed=seed)
-    model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
-                **sb3_options(steps_per_episode=steps_per_episode, episodes=episodes))
+    options = sb3_options(steps_per_episode=steps_per_episode, episodes=episodes)
+    if replay is not None:
+        options["buffer_size"] = int(replay)
+    model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **options)
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -156,22 +159,25 @@ def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: 
             "steps": episodes * steps_per_episode}
 
 
-def _folder(world: str, out: Path | None) -> Path:
-    return (out if out is not None else RESULTS_DIR) / world / "sb3_dqn"
+def _folder(world: str, out: Path | None, replay: int | None = None) -> Path:
+    """``results/<world>/sb3_dqn`` (the paper's replay of 1500), ``sb3_dqn_replay<N>`` for another ``buffer_size``."""
+    name = "sb3_dqn" if replay is None else f"sb3_dqn_replay{int(replay)}"
+    return (out if out is not None else RESULTS_DIR) / world / name
 
 
 def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps_per_episode: int = 1500,
-            greedy_last: int = 10, out: Path | None = None, progress: bool = True) -> Path:
+            greedy_last: int = 10, out: Path | None = None, progress: bool = True, replay: int | None = None) -> Path:
     """Train ``runs`` SB3 runs, each saved as it finishes (``run_NN.npz``; a finished run is not rerun), then write the
     setting's ``meta.json`` and ``records.npz`` (scores (runs, episodes); greedy (runs, greedy_last))."""
     import stable_baselines3
 
     from famula_lib.artifact.notebook import code_version
 
-    folder = _folder(world, out)
+    folder = _folder(world, out, replay)
     folder.mkdir(parents=True, exist_ok=True)
     identity = {"world": world, "runs": runs, "episodes": episodes, "steps_per_episode": steps_per_episode,
-                "greedy_last": greedy_last, "seed": SB3_SEED, "sb3": stable_baselines3.__version__}
+                "greedy_last": greedy_last, "seed": SB3_SEED, "sb3": stable_baselines3.__version__,
+                **({} if replay is None else {"buffer_size": int(replay)})}
     for r in range(runs):
         path = folder / f"run_{r:02d}.npz"
         if path.exists():
@@ -179,7 +185,7 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
                 if json.loads(str(d["identity"])) == identity:
                     continue
             raise RuntimeError(f"{path} was written for another protocol: move it away")
-        res = train_sb3_run(world, r, episodes, steps_per_episode, greedy_last, progress)
+        res = train_sb3_run(world, r, episodes, steps_per_episode, greedy_last, progress, replay)
         tmp = temporary_path(path)
         np.savez(tmp, scores=res["scores"], greedy=res["greedy"], seconds=res["seconds"],
                  identity=json.dumps(identity))
@@ -199,9 +205,11 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     return folder
 
 
-def load_sb3_records(world: str = "drive_50mN", out: Path | None = None) -> tuple[dict, dict] | None:
-    """``(arrays, meta)`` of a finished SB3 record in ``world``, or ``None`` where there is none."""
-    folder = _folder(world, out)
+def load_sb3_records(world: str = "drive_50mN", out: Path | None = None, replay: int | None = None
+                     ) -> tuple[dict, dict] | None:
+    """``(arrays, meta)`` of a finished SB3 record in ``world`` (with ``buffer_size=replay``; default 1500), or
+    ``None`` where there is none."""
+    folder = _folder(world, out, replay)
     if not (folder / "meta.json").exists():
         return None
     meta = json.loads((folder / "meta.json").read_text())
@@ -217,14 +225,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--steps", type=int, default=1500)
     parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--replay", type=int, default=None,
+                        help="SB3's buffer_size (default: the paper's 1500); e.g. 100000 for the peer with the same "
+                             "memory as Table I at the paper's scale")
     args = parser.parse_args(argv)
     from famula_lib.experiments.worlds import get_world
 
     get_world(args.world)  # an unknown world lists the valid ones
-    for name in ("runs", "episodes", "steps"):
-        if getattr(args, name) < 1:
+    for name in ("runs", "episodes", "steps", "replay"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             parser.error(f"--{name} must be >= 1")
-    print(run_sb3(args.world, args.runs, args.episodes, args.steps, min(10, args.episodes), args.out))
+    print(run_sb3(args.world, args.runs, args.episodes, args.steps, min(10, args.episodes), args.out,
+                  replay=args.replay))
     return 0
 
 

@@ -71,12 +71,12 @@ def _set_mode(trainer, policy: str, learning: bool) -> None:
 
 
 def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, modes=tuple(MODES),
-               compile: bool = False) -> dict[str, np.ndarray]:
+               compile: bool = False, variant: str = "faithful") -> dict[str, np.ndarray]:
     """One episode per run in each mode, every mode from the checkpoint's state; returns mode -> scores (runs,), the
     runs in the order of ``checkpoints`` and, within one, of its run ids."""
-    from famula_lib.experiments.settings import get_protocol, get_setting
+    from famula_lib.experiments.settings import get_protocol, variant_setting
 
-    s, protocol = get_setting(setting, world), get_protocol(profile)
+    s, protocol = variant_setting(setting, variant, world), get_protocol(profile)
     out: dict[str, list] = {m: [] for m in modes}
     for ckpt in checkpoints:
         for m in modes:
@@ -87,45 +87,52 @@ def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, 
     return {m: np.concatenate(v) for m, v in out.items()}
 
 
-def reading_path(setting: str, profile: str, world: str, out: Path | None = None) -> Path:
+def reading_path(setting: str, profile: str, world: str, out: Path | None = None, variant: str = "faithful") -> Path:
     from famula_lib.experiments.records import setting_dir
-    from famula_lib.experiments.settings import get_setting
+    from famula_lib.experiments.settings import variant_setting
 
-    return setting_dir(get_setting(setting, world), profile, out, world) / "score_reading.json"
+    return setting_dir(variant_setting(setting, variant, world), profile, out, world) / "score_reading.json"
 
 
 def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, checkpoint_dir: Path | None = None,
-                      out: Path | None = None, compile: bool = False) -> Path:
-    """Play every run of a finished setting in the four modes, from the sweep's kept final checkpoints, and write
-    ``score_reading.json`` beside its records (with the records' identity and the code's commit)."""
+                      out: Path | None = None, compile: bool = False, variant: str = "faithful") -> Path:
+    """Play every run of a finished setting whose final networks are kept (the sweep's final checkpoints) in the
+    four modes, and write ``score_reading.json`` beside its records (with the records' identity, the runs played
+    and the code's commit)."""
     import time
+
+    import torch
 
     from famula_lib.artifact.notebook import code_version
     from famula_lib.experiments.records import RecordError, load_records
+    from famula_lib.experiments.settings import variant_setting
     from famula_lib.experiments.trained_agent import final_checkpoints
 
-    records = load_records(setting, profile, out, seed=seed, world=world)
-    ckpts = final_checkpoints(setting, profile, world, seed, checkpoint_dir)
+    resolved = variant_setting(setting, variant, world)
+    records = load_records(resolved, profile, out, seed=seed, world=world)
+    ckpts = final_checkpoints(resolved.name, profile, world, seed, checkpoint_dir)
     if not ckpts:
         raise RecordError(f"no kept final checkpoint of {setting!r} ({world}, {profile}): train it with "
                           f"`python -m famula_lib sweep` (which keeps them)")
     start = time.perf_counter()
-    scores = play_modes(ckpts, setting, world, profile, compile=compile)
-    payload = {"setting": setting, "profile": profile, "world": world, "seed": seed,
+    scores = play_modes(ckpts, setting, world, profile, compile=compile, variant=variant)
+    runs = [int(r) for c in ckpts for r in torch.load(c, weights_only=False, mmap=True)["trainer"]["run_ids"]]
+    payload = {"setting": resolved.name, "profile": profile, "world": world, "seed": seed, "run_ids": runs,
                "fingerprint": records.meta.get("fingerprint"), "git_commit": code_version(),
                "seconds": time.perf_counter() - start, "update": "compiled" if compile else "eager",
                "modes": {m: MODES[m][2] for m in scores},
                "scores": {m: v.tolist() for m, v in scores.items()},
-               "train_last10": records.scores[:, -10:].mean(axis=1).tolist(),
-               "greedy_last10": (records.arrays["greedy_scores"][:, -10:].mean(axis=1).tolist()
+               "train_last10": records.scores[runs, -10:].mean(axis=1).tolist(),
+               "greedy_last10": (records.arrays["greedy_scores"][runs, -10:].mean(axis=1).tolist()
                                  if "greedy_scores" in records.arrays else None)}
-    path = reading_path(setting, profile, world, out)
+    path = reading_path(setting, profile, world, out, variant)
     write_text_atomically(path, json.dumps(payload, indent=1) + "\n")
     return path
 
 
-def load_reading(setting: str, profile: str, world: str, out: Path | None = None) -> dict | None:
-    path = reading_path(setting, profile, world, out)
+def load_reading(setting: str, profile: str, world: str, out: Path | None = None,
+                 variant: str = "faithful") -> dict | None:
+    path = reading_path(setting, profile, world, out, variant)
     return json.loads(path.read_text()) if path.exists() else None
 
 
@@ -187,9 +194,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--setting", default="goal_tutoring_penalty")
     parser.add_argument("--checkpoint-dir", type=Path, default=None)
     parser.add_argument("--compile", action="store_true")
+    parser.add_argument("--variant", default="faithful", help="e.g. replay100k (Table I at the paper's scale)")
     args = parser.parse_args(argv)
     path = run_score_reading(args.setting, args.profile, args.world, checkpoint_dir=args.checkpoint_dir,
-                             compile=args.compile)
+                             compile=args.compile, variant=args.variant)
     data = json.loads(path.read_text())
     for m, label in data["modes"].items():
         print(f"{label:40s} {np.mean(data['scores'][m]):5.1f} %")

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.experiment import BEST, RESULTS_DIR, Setting, get_setting, load_records, run_setting
+from famula_lib.experiments.records import RESULTS_DIR, load_records, run_setting
+from famula_lib.experiments.settings import BEST, Setting, get_setting
 
 __all__ = ["GRID", "SEARCH_SEED", "candidate_setting", "candidates", "run_search", "summarise"]
 

@@ -7,8 +7,8 @@ trajectory is the same whether it is trained alone or inside a batch of R (teste
 1. each run draws its own 32 replay indices (uniformly, :mod:`famula_lib.learner.replay`);
 2. targets, eq. 5 (Double DQN): ``Y = r + gamma * Q(s', argmax_a Q(s', a; theta); theta^-)`` -- the online network
    selects the next action, the target network evaluates it (eq. 4, plain DQN, ``Y = r + gamma max_a Q(s', a;
-   theta^-)``, is the ``target="dqn"`` option); both are pure functions here, :func:`double_dqn_target` and
-   :func:`dqn_target`;
+   theta^-)``, is the ``target="dqn"`` option); both are pure functions in :mod:`famula_lib.learner.losses`,
+   :func:`~famula_lib.learner.losses.double_dqn_target` and :func:`~famula_lib.learner.losses.dqn_target`;
 3. loss of run r: the mean over its batch of Huber(Q(s, a; theta) - Y) (or squared error), plus its regulariser;
 4. one Adam step on the stacked parameters for the *sum* of the R losses. Adam is elementwise, so this is exactly R
    separate Adam steps, each on its own loss (a mean over runs would scale every gradient by 1/R, and Adam's epsilon
@@ -40,9 +40,10 @@ pass, the next states whose action eq. 5 selects. The target network's values of
 (``target_cache``): between two copies the target network is a fixed function, so each transition's target values
 are computed once (the newest one's inside its first update, all of them again after a copy).
 
-**What a pilot outside this project found** (DESIGN.md): with the paper's replay of 1500 transitions training scores
-stayed near random; with 100,000 they reached 40-50 % in 100 episodes. ``replay_capacity`` is therefore a parameter.
-Greedy evaluation of the networks scored far below the training episodes.
+**What a pilot outside this project found** (the project's design notes, kept outside this repository): with the
+paper's replay of 1500 transitions training scores stayed near random; with 100,000 they reached 40-50 % in 100
+episodes. ``replay_capacity`` is therefore a parameter. Greedy evaluation of the networks scored far below the training
+episodes. This project's own measurements of both are in README.md (the learnability map and what the score measures).
 """
 
 from __future__ import annotations
@@ -59,16 +60,8 @@ from torch import Tensor
 
 from famula_lib.checks import check_int
 from famula_lib.learner.config import DQNConfig
-from famula_lib.learner.exploration import Exploration, q_entropy, sample_actions
-from famula_lib.learner.kernel import (
-    _HAS_FUSED_ADAM,
-    StackedAdam,
-    _adam_,
-    _make_update_step,
-    _running_q,
-    compile_available,
-)
-from famula_lib.learner.losses import double_dqn_target, dqn_target, regularisation_penalty, td_loss
+from famula_lib.learner.exploration import Exploration, sample_actions
+from famula_lib.learner.kernel import _HAS_FUSED_ADAM, StackedAdam, _make_update_step, _running_q, compile_available
 from famula_lib.learner.network import StackedQNetwork
 from famula_lib.learner.replay import BatchedReplay
 from famula_lib.learner.streams import CounterStreams, run_stream_seeds
@@ -218,11 +211,6 @@ class DoubleDQN:
         self._compiled_step = None
         self.compiled = False
 
-    @torch.no_grad()
-    def q_entropy(self, obs) -> np.ndarray:
-        """Eq. 11 per run for states ``(R, obs_dim)`` or ``(R, B, obs_dim)``."""
-        return q_entropy(torch.from_numpy(self.q_values(obs))).numpy()
-
     def observe(self, obs, actions, rewards, next_obs, terminated=None) -> None:
         """Store one transition per run; copies the target network when ``steps`` reaches a multiple of tau."""
         s, s2 = self._states(obs, "obs"), self._states(next_obs, "next_obs")
@@ -260,26 +248,11 @@ class DoubleDQN:
             torch.rand(c.layers, batch, c.hidden, generator=g, out=u[r])
         return (u >= c.dropout_rate).to(torch.float32) * (1.0 / (1.0 - c.dropout_rate))
 
-    def sample_batch(self):
-        """The next replay batch of every run (draws from the runs' replay streams)."""
-        u = torch.from_numpy(self._replay_rng.uniforms(self.config.batch_size))
-        return self.replay.sample(u)
-
-    @torch.no_grad()
-    def targets(self, batch) -> Tensor:
-        """Eq. 5 (or eq. 4) targets ``(R, B)`` for a replay batch; next states use the running statistics."""
-        c = self.config
-        q2_target = self.target(batch.next_states, mode="running")
-        if c.target == "dqn":
-            return dqn_target(batch.rewards, q2_target, c.gamma, batch.terminated)
-        q2_online = self.online(batch.next_states, mode="running")
-        return double_dqn_target(batch.rewards, q2_online, q2_target, c.gamma, batch.terminated)
-
     def learn(self) -> np.ndarray | None:
         """One update of every run, if due (see :meth:`ready`): targets, loss, hand-written gradients, the
         regulariser's gradient and Adam, in one function (``torch.compile``d when the agent was built with
-        ``compile=True``). Returns the TD loss per run ``(R,)`` (without the regulariser, which :meth:`penalty`
-        gives), or ``None`` when no update was due."""
+        ``compile=True``). Returns the TD loss per run ``(R,)`` (without the regulariser), or ``None`` when no update
+        was due."""
         if not self.ready():
             return None
         c = self.config
@@ -348,36 +321,6 @@ class DoubleDQN:
         q = self._eager_q(list(tg.weights), list(tg.biases), tg.running_mean, tg.running_var, s2)
         self._tq.index_copy_(1, idx, q)
         self._tq_stale[stale] = False
-
-    def learn_autograd(self) -> np.ndarray | None:
-        """:meth:`learn` through autograd and the module's forward pass: the reference the hand-written gradients are
-        tested against (same random draws; the same result to float precision). Returns TD loss + penalty per run."""
-        if not self.ready():
-            return None
-        c = self.config
-        batch = self.sample_batch()
-        y = self.targets(batch)
-        masks = self._dropout_masks(c.batch_size)
-        q = self.online(batch.states, mode="batch", update_stats=True,
-                        dropout_masks=None if masks is None else [masks[:, i] for i in range(c.layers)])
-        q_taken = q.gather(-1, batch.actions[..., None]).squeeze(-1)
-        per_run = td_loss(q_taken, y, c.loss, c.huber_delta)
-        penalty = regularisation_penalty(self.online, c.regularisation, c.l1_lambda, c.l2_lambda)
-        total = per_run + penalty
-        params = list(self.online.parameters())
-        grads = torch.autograd.grad(total.sum(), params)
-        _, step_size, bc2_sqrt = self.optimizer.next_step_scalars()
-        with torch.no_grad():
-            _adam_([p.detach() for p in params], list(grads), self.optimizer.exp_avg, self.optimizer.exp_avg_sq,
-                   step_size, bc2_sqrt, *self.optimizer.betas, self.optimizer.eps)
-        self.updates += 1
-        return total.detach().numpy()
-
-    def penalty(self) -> np.ndarray:
-        """The regularisation term of every run's loss now, ``(R,)``."""
-        c = self.config
-        with torch.no_grad():
-            return regularisation_penalty(self.online, c.regularisation, c.l1_lambda, c.l2_lambda).numpy()
 
     # ------------------------------------------------------------------------------------------------ state
     def state_dict(self) -> dict:

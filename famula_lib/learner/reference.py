@@ -39,21 +39,31 @@ rho)``; acting and the targets use the full network, normalised with the running
 (:mod:`famula_lib.learner.network`). The random draws (replay indices, the exploration uniform, dropout masks) come
 from the learner's own generator, or are given to :meth:`ReferenceDQN.act` and :meth:`ReferenceDQN.learn`: that is how
 the test shares the fast learner's draws.
+
+:func:`train_reference` is the training loop around it, for one run, in the style of CleanRL's single-file DQN: it
+reads top to bottom (act, step, store, learn, record) and returns per-episode arrays. It knows the environment only
+through Gymnasium's API and ``info["moving"]`` (the score); ``python -m famula_lib.experiments.reference_run`` runs
+it on the clock table of a named world.
 """
 
 from __future__ import annotations
 
 import copy
+import time
+from collections.abc import Callable
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from famula_lib.checks import check_int
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import Exploration, q_entropy, sample_actions
 from famula_lib.learner.network import QNetwork
+from famula_lib.learner.training import env_seed, run_seed
 
-__all__ = ["MaskDropout", "ReferenceDQN"]
+__all__ = ["RECORD_FIELDS", "MaskDropout", "ReferenceDQN", "train_reference"]
 
 
 class MaskDropout(nn.Module):
@@ -185,3 +195,91 @@ class ReferenceDQN:
         (td + penalty).backward()
         self.optimizer.step()
         return td.item()
+
+
+# ---------------------------------------------------------------------------------------------------- the loop
+RECORD_FIELDS: tuple[str, ...] = ("episode", "score", "td_loss", "return", "exploration", "updates", "seconds")
+"""What :func:`train_reference` records per episode (one array each): the episode's number (1-based), its training
+score (% of its steps in which a hand moved, ``info["moving"]``), its mean TD loss (nan before the first update), its
+undiscounted return, eps or T at its end, the gradient updates made so far, and its wall-clock seconds."""
+
+
+def train_reference(config: DQNConfig, make_env: Callable[[], object], episodes: int, steps_per_episode: int = 1500,
+                    seed: int = 0, progress: bool = False, verbose: bool = False) -> dict[str, np.ndarray]:
+    """Train one run of :class:`ReferenceDQN` for ``episodes`` episodes of ``steps_per_episode`` steps; returns the
+    per-episode records of :data:`RECORD_FIELDS`, each an array of length ``episodes``.
+
+    ``make_env()`` builds the environment (Gymnasium's ``reset(seed=...)`` and ``step(action)``; its ``info["moving"]``
+    says whether a clock hand moved). Seeds: the learner gets ``run_seed(seed, 0)`` and episode e resets the environment
+    with ``env_seed(seed, 0, e)``, as run 0 of :class:`~famula_lib.learner.training.LockstepTrainer` does (the two
+    learners' initial weights differ). ``progress``: a tqdm bar over the episodes; ``verbose``: one line per episode.
+    """
+    check_int(episodes, "episodes", 1)
+    check_int(steps_per_episode, "steps_per_episode", 1)
+    c = config  # every hyperparameter, each named once: famula_lib/learner/config.py
+    T = int(steps_per_episode)
+    env = make_env()
+    obs, _ = env.reset(seed=env_seed(seed, 0, 0))
+    agent = ReferenceDQN(c, obs_dim=int(np.asarray(obs).shape[-1]), n_actions=int(env.action_space.n),
+                         seed=run_seed(seed, 0))  # theta random, theta^- <- theta, D empty (capacity N)
+    records = {name: np.zeros(episodes) for name in RECORD_FIELDS}
+    updates = 0
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm  # imported here: in a notebook, tqdm.auto's import writes to stderr
+
+        bar = tqdm(total=episodes, desc="reference DQN", unit="episode")
+    write = bar.write if bar is not None else print  # one line per episode, beside the bar if there is one
+
+    for episode in range(episodes):
+        start = time.perf_counter()
+        obs, _ = env.reset(seed=env_seed(seed, 0, episode))  # s_0 = o_0 (+) o_0, eq. 8 (the env stacks the frames)
+        moved, losses, episode_return, resets = 0, [], 0.0, 0
+        for t in range(T):
+            # act: a_t ~ pi(. | s_t), eq. 9 (epsilon-greedy) or eq. 10 (Boltzmann); eps or T anneals linearly over
+            # the first c.anneal_episodes episodes (progress counts episodes, fractionally)
+            action, _ = agent.act(obs, progress=episode + t / T)
+
+            # environment step: r_{t+1}, s_{t+1}; info["moving"] is what the paper's score counts
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            moved += bool(info["moving"])
+            episode_return += float(reward)
+
+            # store (s_t, a_t, r_{t+1}, s_{t+1}) in the replay D of the last c.replay_capacity transitions; only
+            # `terminated` stops the bootstrap (a time limit, `truncated`, is not the end of the task). Every c.tau
+            # steps the target network becomes a copy: theta^- <- theta
+            agent.observe(obs, action, reward, next_obs, terminated)
+
+            # learn, once c.learning_starts transitions are stored and every c.train_frequency steps: sample
+            # c.batch_size transitions uniformly; Y = r + gamma Q(s', argmax_a Q(s', a; theta); theta^-) without
+            # gradients (eq. 5; eq. 4 if c.target == "dqn"); loss = huber(Q(s, a; theta) - Y) + lambda_1 mean |theta|;
+            # one Adam step (ReferenceDQN.learn above, line by line)
+            loss = agent.learn()
+            if loss is not None:
+                losses.append(loss)
+                updates += 1
+
+            obs = next_obs
+            if (terminated or truncated) and t + 1 < T:  # an episode that ends early starts again (the clock's doesn't)
+                resets += 1
+                obs, _ = env.reset(seed=env_seed(seed, 0, episode, resets))
+
+        # record the episode
+        records["episode"][episode] = episode + 1
+        records["score"][episode] = 100.0 * moved / T
+        records["td_loss"][episode] = float(np.mean(losses)) if losses else float("nan")
+        records["return"][episode] = episode_return
+        records["exploration"][episode] = agent.exploration.parameter(episode + 1)
+        records["updates"][episode] = updates
+        records["seconds"][episode] = time.perf_counter() - start
+        if verbose:
+            write(f"episode {episode + 1:4d}  score {records['score'][episode]:5.1f} %  TD loss "
+                  f"{records['td_loss'][episode]:.4f}  return {episode_return:8.1f}  "
+                  f"{agent.exploration.name} {records['exploration'][episode]:.3f}  "
+                  f"{records['seconds'][episode]:.1f} s")
+        if bar is not None:
+            bar.set_postfix(score=f"{records['score'][episode]:.1f}%", loss=f"{records['td_loss'][episode]:.3f}")
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return records

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -31,7 +31,7 @@ from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import q_entropy
 
-__all__ = ["EpisodeRecord", "LockstepTrainer", "TrainingResult", "env_seed", "eval_seed", "run_seed", "train"]
+__all__ = ["EpisodeRecord", "LockstepTrainer", "env_seed", "eval_seed", "run_seed"]
 
 _STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
 POSITION_BINS = 8  # the fingertip-position histogram is POSITION_BINS x POSITION_BINS cells over the operating area
@@ -49,13 +49,14 @@ def run_seed(seed: int, run_id: int) -> int:
 
 def env_seed(seed: int, run_id: int, episode: int, reset: int = 0) -> int:
     """The reset seed of run ``run_id``'s environment at training episode ``episode`` (``reset`` > 0 only for an
-    environment that terminates within an episode and is reset again)."""
+    environment that ends within an episode and is reset again, as the reference learner's may; the lock-step
+    trainer's episodes are its environments' own)."""
     return _derive(seed, run_id, _STREAM_ENV, episode, reset)
 
 
-def eval_seed(seed: int, run_id: int, episode: int, reset: int = 0) -> int:
+def eval_seed(seed: int, run_id: int, episode: int) -> int:
     """The reset seed of run ``run_id``'s greedy evaluation episode after training episode ``episode``."""
-    return _derive(seed, run_id, _STREAM_EVAL, episode, reset)
+    return _derive(seed, run_id, _STREAM_EVAL, episode, 0)  # the key's 0: the first (and only) reset of the episode
 
 
 @dataclass
@@ -81,22 +82,6 @@ class EpisodeRecord:
             v = getattr(self, name)
             out[name] = None if v is None else v.tolist()
         return out
-
-
-@dataclass
-class TrainingResult:
-    """Per-run, per-episode arrays ``(R, episodes)`` of a :func:`train` call."""
-
-    config: DQNConfig
-    run_ids: list[int]
-    seeds: list[int]
-    scores: np.ndarray
-    returns: np.ndarray
-    mean_loss: np.ndarray
-    mean_entropy: np.ndarray
-    greedy_scores: np.ndarray | None
-    seconds: float
-    records: list[EpisodeRecord] = field(repr=False, default_factory=list)
 
 
 def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[], object]:
@@ -207,7 +192,6 @@ class LockstepTrainer:
         agent, envs, n, T = self.agent, self.envs, self.n_runs, self.steps_per_episode
         e = self.episode
         obs = self._reset(envs, [env_seed(self.seed, r, e) for r in self.run_ids])
-        resets = [0] * n
         next_obs = np.empty_like(obs)
         rewards = np.empty(n, dtype=np.float32)
         terminated = np.zeros(n, dtype=np.float32)
@@ -265,10 +249,8 @@ class LockstepTrainer:
                 loss_n += 1
             returns += rewards
             obs, next_obs = next_obs, obs
-            if t + 1 < T and ended.any():  # an env that ends within the episode starts again (the clock table doesn't)
-                for i in np.flatnonzero(ended):
-                    resets[i] += 1
-                    obs[i], infos[i] = envs[i].reset(seed=env_seed(self.seed, self.run_ids[i], e, resets[i]))
+            if t + 1 < T and ended.any():
+                self._ended_early(int(np.flatnonzero(ended)[0]), t)
             if tm is not None:
                 tm["act"] = tm.get("act", 0.0) + (t1 - t0)
                 tm["env"] = tm.get("env", 0.0) + (t2 - t1)
@@ -300,7 +282,6 @@ class LockstepTrainer:
         n, T = self.n_runs, self.steps_per_episode
         obs = self._reset(self.eval_envs, [eval_seed(self.seed, r, e) for r in self.run_ids])
         moving = np.zeros((n, T), dtype=bool)
-        resets = [0] * n
         for t in range(T):
             actions = self.agent.greedy(obs)
             for i, env in enumerate(self.eval_envs):
@@ -308,13 +289,19 @@ class LockstepTrainer:
                 obs[i] = o
                 moving[i, t] = bool(info.get("moving", False))
                 if (term or trunc) and t + 1 < T:
-                    resets[i] += 1
-                    obs[i] = env.reset(seed=eval_seed(self.seed, self.run_ids[i], e, resets[i]))[0]
+                    self._ended_early(i, t)
         return 100.0 * moving.mean(axis=1)
+
+    def _ended_early(self, i: int, t: int) -> None:
+        raise RuntimeError(
+            f"run {self.run_ids[i]}'s environment ended at step {t + 1} of an episode of {self.steps_per_episode}: "
+            f"the trainer's episode is the environment's, so it must last steps_per_episode steps (the clock table: "
+            f"max_steps = steps_per_episode, which the default factory sets)")
 
     def episodes(self, n: int) -> Iterator[EpisodeRecord]:
         """Train ``n`` more episodes, yielding each record; between two yields the trainer is at an episode boundary,
-        where :meth:`state_dict` may be taken."""
+        where :meth:`state_dict` may be taken (a checkpoint, a progress bar)."""
+        check_int(n, "episodes", 0)
         for _ in range(int(n)):
             yield self.run_episode()
 
@@ -347,59 +334,3 @@ class LockstepTrainer:
             for d in state["records"]
         ]
 
-
-def train(
-    config: DQNConfig,
-    env_kwargs: dict | None = None,
-    n_runs: int | None = None,
-    episodes: int = 100,
-    steps_per_episode: int = 1500,
-    seed: int = 0,
-    run_ids: Sequence[int] | None = None,
-    eval_greedy: bool = False,
-    verbose: bool = False,
-    callback: Callable[[LockstepTrainer, EpisodeRecord], None] | None = None,
-    env_factory: Callable[[], object] | None = None,
-    compile: bool = False,
-    target_cache: bool | None = None,
-    torch_threads: int | None = 1,
-) -> TrainingResult:
-    """Train R runs for ``episodes`` episodes; ``callback(trainer, record)`` after each (e.g. to checkpoint).
-
-    Returns per-run, per-episode training scores (and greedy scores if ``eval_greedy``). ``verbose`` shows a tqdm
-    progress bar with the mean training score.
-    """
-    check_int(episodes, "episodes", 0)
-    t0 = time.perf_counter()
-    trainer = LockstepTrainer(config, env_kwargs, n_runs, seed, run_ids, steps_per_episode, eval_greedy, env_factory,
-                              compile=compile, target_cache=target_cache, torch_threads=torch_threads)
-    iterator = trainer.episodes(episodes)
-    bar = None
-    if verbose:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=episodes, desc=f"{trainer.n_runs} runs", unit="episode")
-    for record in iterator:
-        if bar is not None:
-            bar.set_postfix(score=f"{record.scores.mean():.1f}%")
-            bar.update(1)
-        if callback is not None:
-            callback(trainer, record)
-    if bar is not None:
-        bar.close()
-    return _result(trainer, time.perf_counter() - t0)
-
-
-def _result(trainer: LockstepTrainer, seconds: float) -> TrainingResult:
-    recs = trainer.records
-    n = trainer.n_runs
-
-    def stack(name):
-        return np.stack([getattr(r, name) for r in recs], axis=1) if recs else np.zeros((n, 0))
-
-    greedy = stack("greedy_scores") if recs and recs[0].greedy_scores is not None else None
-    return TrainingResult(
-        config=trainer.config, run_ids=list(trainer.run_ids), seeds=list(trainer.seeds), scores=stack("scores"),
-        returns=stack("returns"), mean_loss=stack("mean_loss"), mean_entropy=stack("mean_entropy"),
-        greedy_scores=greedy, seconds=seconds, records=list(recs),
-    )

@@ -1,0 +1,118 @@
+"""The answer first (issue "answer", item 6) and the sections it adds to paper_results.md, read from the committed
+records (the paper-scale table's records stand in from the sensitivity study where they are not complete)."""
+
+import numpy as np
+import pytest
+
+from famula_lib.experiments import paper_scale as ps
+from famula_lib.experiments import paper_scale_report as psr
+from famula_lib.experiments.answer import (
+    ANSWER_END,
+    ANSWER_START,
+    CLAIM_NAMES,
+    answer_screen,
+    main,
+    with_answer,
+)
+from famula_lib.experiments.records import REPO_ROOT, load_records
+from famula_lib.experiments.settings import variant_setting
+
+VERDICTS = ("reproduced", "direction only", "not reproduced", "inconclusive")
+
+
+@pytest.fixture(scope="module")
+def screen():
+    return answer_screen()
+
+
+def test_the_answer_screen_has_at_most_three_sentences_and_a_row_per_claim(screen):
+    body = screen.split(ANSWER_START)[1].split(ANSWER_END)[0].strip()
+    sentences, table = body.split("\n\n")[0], [line for line in body.splitlines() if line.startswith("| C")]
+    assert sentences.count(". ") + 1 <= 3 and "59 %" in sentences
+    assert [row.split()[1] for row in table] == list(CLAIM_NAMES)
+    for row in table:
+        literal = row.split("|")[3].strip()
+        assert literal.endswith(VERDICTS), row  # every claim of the literal learner has a verdict
+
+
+def test_the_paper_scale_column_reads_pending_until_a_setting_has_its_25_runs(screen):
+    counts = ps.runs_recorded()
+    incomplete = [n for n, k in counts.items() if k < 25]
+    cells = [row.split("|")[4].strip() for row in screen.splitlines() if row.startswith("| C4 ")]
+    if "goal" in incomplete or "goal_tutoring_penalty" in incomplete:
+        assert cells[0].startswith("pending")
+    else:
+        assert cells[0].endswith(VERDICTS)
+
+
+def test_with_answer_inserts_once_then_replaces_in_place():
+    text = "# Title\n\nIntro.\n\n## First section\n\nbody\n"
+    once = with_answer(text, f"{ANSWER_START}\nA\n{ANSWER_END}")
+    assert once.index("A\n") < once.index("## First section") and once.startswith("# Title")
+    twice = with_answer(once, f"{ANSWER_START}\nB\n{ANSWER_END}")
+    assert "A\n" not in twice and twice.count(ANSWER_START) == 1 and "B\n" in twice
+
+
+def test_readme_and_paper_results_open_with_the_generated_answer(screen):
+    for name, within in (("README.md", 80), ("paper_results.md", 12)):
+        text = (REPO_ROOT / name).read_text()
+        assert screen in text, f"{name}: run `make reproduce ONLY=07` / `python -m famula_lib.experiments.answer --write`"
+        assert text[: text.index(ANSWER_START)].count("\n") < within
+
+
+def test_the_answer_command_prints_the_screen_and_refuses_a_missing_file(capsys, tmp_path):
+    assert main([]) == 0 and ANSWER_START in capsys.readouterr().out
+    with pytest.raises(SystemExit) as e:
+        main(["--write", str(tmp_path / "missing.md")])
+    assert e.value.code == 2
+
+
+def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypatch):
+    """With the sensitivity study's 8 runs standing in for the 25 (the section's layout, not its numbers)."""
+    stand_in = {n: load_records(variant_setting(n, "replay100k", ps.WORLD), "sensitivity_long", None, 0,
+                                world=ps.WORLD) for n in ps.LEARNING_SETTINGS}
+    monkeypatch.setattr(ps, "paper_scale_records", lambda out=None, check_code=True: stand_in)
+    text = "\n".join(psr.paper_scale_markdown(figure_links=False))
+    assert "Random policy" in text and "| Goal derived reward |" in text
+    assert "*train* reading" in text and "*greedy* reading" in text
+    assert "| C9b |" in text and "| C8 |" in text and "relative reading is primary" in text
+
+
+def test_the_choice_is_told_with_each_conditions_probability():
+    from famula_lib.experiments.learnability import condition_probabilities, first_statement_choice
+
+    rows = condition_probabilities(n_boot=2000)
+    by = {r["world"]: r for r in rows}
+    assert all(0 <= r["p_random_below"] <= 1 and 0 <= r["p_best_above_2x"] <= 1 for r in rows)
+    assert by["drive_50mN"]["learnable"] and not by["drive_100mN"]["learnable"]
+    assert first_statement_choice(rows) == "drive_100mN"  # the rule as first stated
+    text = "\n".join(psr.choice_markdown())
+    assert "`drive_50mN`" in text and "`drive_100mN`" in text and "P(best > 2x random)" in text
+
+
+def test_the_memory_axis_and_the_peer_say_what_is_missing(tmp_path):
+    text = "\n".join(psr.memory_markdown(figure_links=False))
+    assert "| 1,500 |" in text and "| 100,000 |" in text
+    rows = ps.memory_rows()
+    assert [r["replay"] for r in rows] == [1500, 5000, 15000, 50000, 100000]
+    assert rows[0]["train"] is not None and rows[-1]["train"] is not None  # the map's committed points
+    assert "Not run yet" in "\n".join(psr.peer_markdown(out=tmp_path))
+
+
+def test_the_memory_figure_draws_what_is_there():
+    rows = ps.memory_rows()
+    fig = ps.memory_figure(rows, ps.memory_random())
+    ax = fig.axes[0]
+    assert ax.get_xscale() == "log" and len(ax.containers) >= 1
+    assert np.isclose(ax.get_ylim()[1], 100)
+
+
+def test_choice_json_gives_both_conditions_with_their_probabilities():
+    import json
+
+    from famula_lib.experiments.learnability import choice_conditions
+
+    stored = json.loads((REPO_ROOT / "results" / "learnability" / "choice.json").read_text())
+    assert stored["chosen_world"] == "drive_50mN" and stored["conditions"]["first_statement_picks"] == "drive_100mN"
+    assert "twice the random policy" in stored["conditions"]["text"]
+    assert stored["conditions"] == json.loads(json.dumps(choice_conditions()))  # what the records give now

@@ -1,0 +1,149 @@
+"""The house's import graph, read from the source (issue "house, second pass", item 1): every import of our own
+modules, those inside functions included, and the package ``__init__`` modules that a dotted import runs. The
+graph has no circle; the learner reaches neither the world nor anything above it (not even through the package
+``famula_lib``, whose ``__init__`` registers the environment); the world reaches nothing above it; the experiments
+never reach ``artifact/`` (the notebook runner)."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+PKG = "famula_lib"
+
+
+def module_name(path: Path, root: Path = ROOT) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _resolve(name: str, modules: set[str]) -> str | None:
+    """The module a dotted name imports (``a.b.c`` may be the module ``a.b.c`` or a name in ``a.b``)."""
+    while name and name not in modules:
+        name = name.rpartition(".")[0]
+    return name or None
+
+
+def import_graph(root: Path = ROOT, package: str = PKG) -> dict[str, set[str]]:
+    """Module -> the modules of ``package`` it imports (anywhere in its body), each with the package ``__init__``
+    modules that the import runs on the way (``import a.b.c`` runs ``a``, ``a.b`` and ``a.b.c``)."""
+    files = {module_name(p, root): p for p in (root / package).rglob("*.py")}
+    modules = set(files)
+    graph: dict[str, set[str]] = {}
+    for mod, path in files.items():
+        targets: set[str] = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = node.module or ""
+                if node.level:  # relative import
+                    anchor = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
+                    anchor = anchor[: len(anchor) - node.level + 1]
+                    base = ".".join([*anchor, base] if base else anchor)
+                names = [f"{base}.{a.name}" for a in node.names] + [base]
+            for name in names:
+                if not name.startswith(package):
+                    continue
+                target = _resolve(name, modules)
+                if target is None:
+                    continue
+                parts = target.split(".")
+                targets |= {".".join(parts[:i]) for i in range(1, len(parts) + 1)} & modules
+        graph[mod] = targets - {mod}
+    return graph
+
+
+def reachable(graph: dict[str, set[str]], start: str) -> set[str]:
+    seen, todo = set(), [start]
+    while todo:
+        for nxt in graph.get(todo.pop(), ()):
+            if nxt not in seen:
+                seen.add(nxt)
+                todo.append(nxt)
+    return seen
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """One circle per strongly connected component of more than one module (Tarjan)."""
+    index, low, stack, on, out, counter = {}, {}, [], set(), [], [0]
+
+    def visit(v):
+        index[v] = low[v] = counter[0]
+        counter[0] += 1
+        stack.append(v)
+        on.add(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                out.append(sorted(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return out
+
+
+def _layer(mod: str) -> str:
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else "famula_lib"
+
+
+GRAPH = import_graph()
+
+
+def test_the_graph_was_read():
+    assert len(GRAPH) > 40 and "famula_lib.experiments.records" in GRAPH["famula_lib.experiments.sweep_tasks"]
+
+
+def test_there_is_no_circle():
+    assert cycles(GRAPH) == []
+
+
+def test_the_learner_reaches_neither_the_world_nor_anything_above_it():
+    bad = {m: sorted(t for t in reachable(GRAPH, m) if _layer(t) in ("world", "experiments", "artifact", PKG))
+           for m in GRAPH if _layer(m) == "learner"}
+    assert not any(bad.values()), {m: b for m, b in bad.items() if b}
+
+
+def test_the_world_reaches_nothing_above_it():
+    bad = {m: sorted(t for t in reachable(GRAPH, m) if _layer(t) in ("learner", "experiments", "artifact", PKG))
+           for m in GRAPH if _layer(m) == "world"}
+    assert not any(bad.values()), {m: b for m, b in bad.items() if b}
+
+
+def test_the_experiments_never_reach_the_notebook_runner():
+    bad = {m: sorted(t for t in reachable(GRAPH, m) if _layer(t) == "artifact")
+           for m in GRAPH if _layer(m) == "experiments"}
+    assert not any(bad.values()), {m: b for m, b in bad.items() if b}
+
+
+def test_the_checks_can_fail(tmp_path):
+    pkg = tmp_path / "famula_lib"
+    for sub in ("learner", "world"):
+        (pkg / sub).mkdir(parents=True)
+        (pkg / sub / "__init__.py").write_text("")
+    (pkg / "__init__.py").write_text("from famula_lib.world import env\n")
+    (pkg / "world" / "env.py").write_text("def f():\n    from famula_lib.learner.agent import A\n")
+    (pkg / "learner" / "agent.py").write_text("import famula_lib.learner.net\nA = 1\n")
+    (pkg / "learner" / "net.py").write_text("from ..world import env\n")
+    graph = import_graph(tmp_path)
+    assert graph["famula_lib.learner.agent"] == {"famula_lib", "famula_lib.learner", "famula_lib.learner.net"}
+    assert "famula_lib.world.env" in graph["famula_lib.learner.net"]  # relative import, resolved
+    assert "famula_lib.learner.agent" in graph["famula_lib.world.env"]  # an import inside a function counts
+    assert cycles(graph)  # learner.net -> world.env -> learner.agent -> learner.net
+    assert "famula_lib.world.env" in reachable(graph, "famula_lib.learner.agent")
