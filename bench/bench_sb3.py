@@ -40,13 +40,11 @@ def sb3_steps_per_second(world: str, steps: int) -> float:
 
 def ours_steps_per_second(world: str, steps: int, runs: int, compile: bool) -> float:
     from famula_lib.experiments.settings import PAPER_SETTINGS
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
 
     setting = PAPER_SETTINGS["epsilon_greedy"]
-    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
-    trainer = LockstepTrainer(setting.config(), env_kwargs, n_runs=runs, seed=0, steps_per_episode=steps,
-                              compile=compile)
+    trainer = LockstepTrainer(setting.config(), n_runs=runs, seed=0, steps_per_episode=steps, compile=compile,
+                              env_factory=setting.env_factory(world, steps))
     trainer.run_episode()
     t0 = time.perf_counter()
     trainer.run_episode()

@@ -13,17 +13,32 @@
 # %% [markdown]
 # # 00 · Overview: what the paper asks, what it claims, how to run this artifact
 #
-# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization*. Philipp Cimiano, Semantic
-# Computing Group, CITEC, Bielefeld University. The copy this artifact works from
-# (`shared/paper/000_48d230b1ab2420cb.txt`) names that one author and gives neither the venue nor the year, so we
-# cite it by title, author and institute; the FAMULA project is named by this artifact's brief, not by the copy. A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep a toy clock's two
-# hands moving: a model of the infant's "propensity to systematically explore the connection between own actions and
-# their perceptual consequences". The robot sees only star-shaped distance scans, acts with 6 discrete pushes, and
-# is rewarded for *inducing change*.
+# **Paper.** *A Deep Reinforcement Learning Based Model Supporting Object Familiarization*, by Philipp Cimiano
+# (Semantic Computing Group, CITEC, Bielefeld University), written within the FAMULA project ("This research is
+# embedded in the FAMULA [2] project", Section II). The text we work from gives no venue and no year, so we cite it by
+# title, author and institute. A simulated fingertip slides over a table and learns, by deep Q-learning alone, to keep
+# a toy clock's two hands moving: a model of the infant's "propensity to systematically explore the connection between
+# own actions and their perceptual consequences". The robot sees only star-shaped distance scans, acts with 6 discrete
+# pushes, and is rewarded for *inducing change*.
 #
 # **The question.** Which reward structure, exploration strategy and regularisation let a Double DQN learn to keep the
 # clock moving, measured as the percentage of time-steps in which a clock hand moves?
 #
+# ## The answer
+#
+# The screen that opens the README and `paper_results.md`, computed here from the committed records: each claim of the
+# paper, the paper's number, ours with the paper's literal learner in the world the learnability rule chose, and ours
+# at the paper's scale (a replay of 100,000 instead of 1500, 25 runs x 100 episodes, pre-registered in
+# `docs/preregistration.md`).
+
+# %%
+from IPython.display import Markdown, display
+
+from famula_lib.experiments.answer import answer_screen
+
+display(Markdown(answer_screen()))
+
+# %% [markdown]
 # ## The paper's claims, one per line, and where this artifact tests each
 #
 # | # | claim (section) | tested in |
@@ -85,27 +100,38 @@ from famula_lib.experiments.learnability_map import headline
 print(headline())
 
 # %% [markdown]
+# ## What each profile can show, and what it costs
+#
+# | profile | size | what it can show | time here (2 cores) |
+# |---|---|---|---|
+# | `smoke` | 2 runs x 2 episodes x 100 steps | that every cell runs (the tests and nbval use it); nothing is learned | seconds per notebook |
+# | `quick` | 5 runs x 10 episodes x 1500 steps | the annealing phase only: scores stay at the random band | about 4 min for the first world's notebooks (measured 2026-12-12) |
+# | `full` | 25 runs x 100 episodes x 1500 steps, the paper's | the committed records: Table I in every world, at the paper's scale, the claims | about 5 min of notebooks on a clone (every record is committed); about 9 h of training from nothing, plus the paper-scale table |
+#
+# Notebook 03 also trains the reference learner once on the clock, where it visibly learns (world `drive_100mN`, a
+# replay of 100,000: 14 episodes, about 4.3 minutes of one core measured on 2026-12-17).
+#
 # ## Exercises: predict, then run
 #
 # 1. **How big is a profile?** *Predict:* how many environment steps does the `full` profile train per setting, and
-#    how many does `quick`? *Check:* runs x episodes x steps from the table of profiles above (25 x 100 x 1500 is
-#    3.75 million); then `python -m famula_lib list`.
-# 2. **Where does a claim live?** Pick C7 (Boltzmann vs epsilon-greedy). *Predict:* which two settings of Table I does
-#    it compare, and which reading decides it? *Check:* `famula_lib/experiments/claims.py` (`TABLE_CLAIMS`), then
-#    its row in `paper_results.md`.
+#    how many does `quick`? *Check:* the table of profiles printed above; then `python -m famula_lib list`.
+# 2. **Where does a claim live?** Pick C7 (Boltzmann against epsilon-greedy). *Predict:* which two settings of Table I
+#    does it compare, and which reading decides it? *Check:* `famula_lib/experiments/claims.py` (`TABLE_CLAIMS`) and
+#    `famula_lib/experiments/relative.py` (`PRIMARY_READING`), then its row in `paper_results.md`.
 # 3. **A run of your own.** *Predict:* will `make reproduce PROFILE=quick` change `notebooks/executed/` or
-#    `paper_results.md`? *Check:* run it (about 4 minutes here) and `git status`: a smaller profile writes to
-#    `build/executed/quick/`, `figures/quick/` and `build/paper_results_quick.md`, and leaves the committed reading alone.
+#    `paper_results.md`? *Check:* run it (about 4 minutes here), then `git status`.
 #
 # <details><summary>Worked answers</summary>
 #
-# 1. Full: 3,750,000 steps per setting (25 runs); quick: 5 x 10 x 1500 = 75,000. 2. `goal_tutoring_penalty`
-#    (Boltzmann) against `epsilon_greedy`, both with all rewards and L1; the train reading is the paper's (Figure 4's
-#    caption), and the greedy reading is shown beside it. 3. No: only the full profile writes the committed copies.
+# 1. Full: 25 x 100 x 1500 = 3,750,000 steps per setting; quick: 5 x 10 x 1500 = 75,000.
+# 2. `goal_tutoring_penalty` (Boltzmann) against `epsilon_greedy`, both with all rewards and L1. The train reading
+#    is the paper's (Figure 4's caption), and the relative reading decides (the effect as a fraction of
+#    epsilon-greedy's level); the greedy and absolute readings are shown beside it.
+# 3. No. A smaller profile writes to `build/executed/quick/`, `figures/quick/` and `build/paper_results_quick.md`;
+#    only the full profile writes the committed copies.
 #
 # </details>
 
-# %% [markdown]
 # ## Provenance
 
 # %%

@@ -167,12 +167,16 @@ print(f"scripted policy: {scripted_scores.mean():5.1f} +- {scripted_scores.std()
 #
 # ## A scripted rollout
 #
-# The animation (`figures/scripted_rollout.gif`) shows 15 s of the scripted policy with its 5-ray scan.
+# The animation below (saved as `figures/scripted_rollout.gif`) shows 15 s of the scripted policy with its 5-ray
+# scan: watch the fingertip go round behind the long hand's outer end and push it along its circle.
 
 # %%
+from IPython.display import Image
+
 gif = save_rollout_gif(ClockTableEnv(n_rays=5), ScriptedPolicy(), figure_path("scripted_rollout.gif", profile),
                        steps=150 if profile != "smoke" else 10, seed=seed)
 print("saved", gif.relative_to(gif.parents[2]) if profile != "full" else gif.name)
+Image(filename=str(gif))
 
 # %% [markdown]
 # ## What we found

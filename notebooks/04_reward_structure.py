@@ -23,12 +23,18 @@
 # > maximum score of all models. [...] the average score [...] is best when all three reward signals are combined."*
 #
 # The three settings differ only in their reward signals (`famula_lib/world/rewards.py`; "towards" and "stalled" are
-# defined there); all use Boltzmann exploration and L1 regularisation, the paper's best configuration. Each is trained
-# under the profile's protocol (the paper: 25 runs x 100 episodes x 1500 steps), or loaded when its records exist.
+# defined there); all use Boltzmann exploration and L1 regularisation, the paper's best configuration.
+#
+# The comparison is taught where the learner learns: first in the **chosen world** (`drive_50mN`, the world the
+# learnability rule chose in notebook 08) with the paper's literal learner, then there with a **long memory** (a replay
+# of 100,000 instead of 1500: Table I at the paper's scale where it is complete, else the sensitivity study's runs of
+# the same learner). Both are committed records, read in seconds at every profile
+# (`famula_lib/experiments/sections.py`). The **first world** (`plausible`), where no setting rises above the
+# random policy's level, is a short aside at the end, and the part you can train yourself.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full
-seed = 0  # the settings' seed; every run's streams derive from (seed, run)
+profile = "quick"  # smoke | quick | full: the first world's aside (full: read committed records; smoke, quick: train)
+seed = 0  # the first world's seed; every run's streams derive from (seed, run)
 
 # %%
 from famula_lib.artifact.notebook import check_parameters
@@ -39,16 +45,28 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.records import run_setting
-from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.findings import reward_findings
-from famula_lib.experiments.plots import figure_path, section_curves
+from famula_lib.experiments.plots import figure_path, occupancy_figure, section_curves
+from famula_lib.experiments.relative import PRIMARY_READING
 from famula_lib.experiments.report import section_tables
+from famula_lib.experiments.sections import claims_markdown, first_world_group, section_groups
 
-protocol = get_protocol(profile)
-names = ["goal", "goal_tutoring", "goal_tutoring_penalty", "random"]
-records = {n: run_setting(n, profile, seed=seed) for n in names}
-print(protocol)
+chosen, long_memory = section_groups("V-A")
+groups = (chosen, long_memory)
+for g in groups:
+    print(f"{g.title}: {g.description}")
+
+# %% [markdown]
+# ## What we find
+#
+# Computed from the records by `reward_findings` (`famula_lib/experiments/findings.py`): each setting's score with
+# its 95 % interval, the best learner against the random policy, and C4-C6 beside the paper's differences with their
+# verdicts (absolute reading, in points). Read the chosen world first, then what a long memory changes: whether the
+# settings leave the random policy's level, and whether their order is the paper's.
+
+# %%
+for g in groups:
+    display(Markdown(f"**{g.title}.** {reward_findings(g.records)}"))
 
 # %% [markdown]
 # ## Learning curves
@@ -56,94 +74,122 @@ print(protocol)
 # The score after every training episode (the percentage of its steps in which a hand moved), mean +- one standard
 # deviation over runs. The grey band is the random policy (mean +- one standard deviation of its episodes), the dashed
 # lines the paper's score_avg (named at the top edge when they lie above our range); the y axis fits our curves, and
-# the narrow right-hand panel shows the same on the paper's 0-100 scale.
+# the narrow right-hand panel shows the same on the paper's 0-100 scale. Look at where the curves part from the grey
+# band, and whether they part from each other.
 
 # %%
-fig = section_curves(records, f"reward structure: training score per episode ({profile})")
-fig.savefig(figure_path("reward_structure_curves.png", profile), dpi=120)
-plt.show()
+for g in groups:
+    fig = section_curves(g.records, f"reward structure, {g.title}: training score per episode")
+    fig.savefig(figure_path(f"reward_structure_curves{g.figure_suffix}.png", profile), dpi=120)
+    plt.show()
 
 # %% [markdown]
 # ## Table I rows of this section
 #
 # A run's score is the mean over its last 10 episodes (the paper does not say which episodes; see notebook 07), read
-# on the training episodes and on the greedy evaluation episode played after each one.
+# on the training episodes (*train*, the paper's reading) and on the greedy evaluation episode played after each one
+# (*greedy*: no exploration, no learning).
 
 # %%
-tables = section_tables(records, "V-A")
-display(Markdown(tables["table"]))
+for g in groups:
+    display(Markdown(f"**{g.title}**\n\n" + section_tables(g.records, "V-A")["table"]))
+
+# %% [markdown]
+# ## The paper's claims, relative and absolute
+#
+# Each claim compares two settings. The *relative* reading divides the difference by the baseline's level (ours
+# A / B - 1 against the paper's own ratio), the *absolute* one keeps it in points against the paper's points. The
+# verdict rules are the same (`famula_lib/experiments/claims.py`): *reproduced* when the 95 % bootstrap interval
+# excludes 0 on the paper's side and reaches the paper's effect; *direction only* when it excludes 0 on the paper's
+# side but falls short; *not reproduced* when it excludes 0 on the other side or excludes the paper's effect;
+# *inconclusive* otherwise. Which reading decides:
+
+# %%
+display(Markdown(PRIMARY_READING))
+for g in groups:
+    for measure in ("train", "greedy"):
+        display(Markdown(f"**{g.title}, {measure} reading**\n\n" + claims_markdown(g.records, "V-A", measure)))
 
 # %% [markdown]
 # ## Where the fingertip went
 #
 # The fingertip's position in every step of each setting's last 10 episodes, over all runs, on an 8 x 8 grid over the
-# operating area (the records' histograms), one colour scale for all panels. The fraction of steps in the outer
-# ring of cells says how much of its time a policy spends against the boundary, where no hand can be reached.
+# operating area (the records' histograms), one colour scale per figure. The fraction of steps in the outer ring of
+# cells says how much of its time a policy spends against the boundary, where no hand can be reached; the penalty
+# reward is the one that punishes trying to leave the area.
 
 # %%
-from famula_lib.experiments.plots import occupancy_figure
-
-last_occupancy = {r.setting.label: r.positions[:, -10:].sum(axis=(0, 1)) for r in records.values()}
-fig = occupancy_figure(last_occupancy, f"fingertip occupancy, last 10 episodes, all runs ({profile})")
-fig.savefig(figure_path("reward_occupancy.png", profile), dpi=120)
-plt.show()
-
-# %% [markdown]
-# ## The paper's claims against our runs
-#
-# Verdict rules (`famula_lib/experiments/report.py`): *reproduced* when our 95 % bootstrap interval of the difference excludes 0
-# on the paper's side and reaches the paper's difference; *direction only* when it excludes 0 on the paper's side but
-# falls short of the paper's difference; *not reproduced* when it excludes 0 on the other side or excludes the paper's
-# own difference; *inconclusive* otherwise.
-
-# %%
-for measure in ("train", "greedy"):
-    print(f"reading: {measure} episodes")
-    display(Markdown(tables[measure]))
+for g in groups:
+    last_occupancy = {r.setting.label: r.positions[:, -10:].sum(axis=(0, 1)) for r in g.records.values()}
+    fig = occupancy_figure(last_occupancy, f"fingertip occupancy, last 10 episodes, all runs ({g.title})")
+    fig.savefig(figure_path(f"reward_occupancy{g.figure_suffix}.png", profile), dpi=120)
+    plt.show()
 
 # %% [markdown]
 # ## Exercises: predict, then run
 #
-# Write your prediction down first, then check. Exercises 1 and 2 read the records already loaded (seconds); 3 trains.
-# The readings are `famula_lib/experiments/report.py`'s, the rules
+# Write your prediction down first, then add a cell and check. Exercises 1 and 2 read the records already loaded
+# (seconds); 3 trains. The readings are `famula_lib/experiments/report.py`'s, the rules
 # [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py)'s.
 #
-# 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C6 (all three rewards
-#    minus goal + tutoring) moves if it is the mean of *all* the episodes: run
-#    `display(Markdown(section_tables(records, "V-A", last=100)["train"]))` (profile full: 100 episodes) and compare
-#    with the table above (full: +1.4 [+1.0, +1.8], direction only).
-# 2. **What would reproduce C6.** The paper's C6 is +6 points. With our interval +1.0 to +1.8 (25 runs, full), predict
-#    the verdict if we had four times as many runs and the same mean: the interval about halves in width. Check by
-#    rule: `verdict(Comparison(1.4, 1.2, 1.6, 0.9), 6)` (both from `famula_lib.experiments.report`).
-# 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes, a few minutes here;
-#    `make reproduce PROFILE=quick ONLY=04` writes it to `build/executed/quick/`, the committed copy stays). Predict
-#    where the three reward settings lie against the random band, and whether C4-C6 keep their verdicts.
+# 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C4-C6 move in the
+#    chosen world if it is the mean of *all* its episodes, in points and as a ratio, and whether any verdict
+#    changes: run `display(Markdown(claims_markdown(chosen.records, "V-A", last=100)))` and compare with the
+#    chosen world's train table above.
+# 2. **What more runs would do.** C4 reads *direction only* in points in the chosen world. Predict its verdict if we
+#    had four times as many runs with the same mean, so that the interval is about half as wide. Check by the rule:
+#
+#    ```python
+#    from famula_lib.experiments.claims import judge_claims, verdict
+#    from famula_lib.experiments.report import Comparison, measure_scores
+#    scores = {n: measure_scores(r, "train") for n, r in chosen.records.items()}
+#    c4 = next(j for j in judge_claims(scores) if j.claim.id == "C4")
+#    d, low, high = c4.comparison.difference, c4.comparison.ci_low, c4.comparison.ci_high
+#    verdict(Comparison(d, d - (d - low) / 2, d + (high - d) / 2, c4.comparison.p_improvement), c4.claim.paper_difference)
+#    ```
+# 3. **Train it yourself.** Run this notebook with `profile="quick"` (5 runs x 10 episodes in the first world, a
+#    few minutes here; `make reproduce PROFILE=quick ONLY=04` writes it to `build/executed/quick/`, the committed
+#    copy stays). Predict where the three reward settings lie against the random band in the aside below, and
+#    whether C4-C6 keep the verdicts that the committed copy of this notebook (profile full) shows in its aside.
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
-# 1. **Smaller, still direction only** (full: +0.9 [+0.8, +1.1]). The first episodes, while the temperature anneals
-#    from 1 to 0.01, score near the random policy's 3 % for every setting; the settings part only as their policies
-#    settle, so averaging in the early episodes pulls every setting towards 3 % and the differences towards 0.
-# 2. **Still direction only.** The rule (`verdict`) asks for an interval that excludes 0 on the paper's side *and*
-#    reaches the paper's difference; more runs narrow the interval around +1.4 and take it further from +6. More runs
-#    cannot turn a small effect into the paper's large one; only a different result could.
-# 3. **All at the random band, and not reproduced.** The quick profile's 10 episodes are the annealing phase, in
-#    which every policy is still close to random. As a stand-in, the full records' runs 0-4 over their first 10
-#    episodes give 3.2 % (goal), 3.1 % (+ tutoring), 2.4 % (all three) against random's 2.8 %. C4 even turns round
-#    (+0.8 [+0.1, +1.4], goal alone ahead: *not reproduced*, the other side), and C5 and C6 hold 0 but exclude the
-#    paper's +15 and +6: *not reproduced* too, by the rule's "excludes the paper's own difference". A verdict from 10
-#    annealing episodes says little about learning; that is what the full profile is for.
+# 1. **Smaller in points, and the verdicts of C4 and C6 stay.** The first 10 episodes, while the temperature anneals
+#    from 1 to 0.01, score near the random policy's level for every setting; the settings part only as their
+#    policies settle, so averaging in the early episodes pulls every setting towards the random level and the
+#    differences towards 0. Look at C5 too: with 100 episodes in each run's mean its relative interval is narrower,
+#    and whether it still reaches the paper's +39 % decides between *inconclusive* and *not reproduced*.
+# 2. **Still direction only.** The rule asks for an interval that excludes 0 on the paper's side *and* reaches the
+#    paper's difference; more runs narrow the interval around our difference and take its far end further from the
+#    paper's -21 points. More runs cannot turn a small effect into the paper's large one. The relative reading of
+#    the same records (the table above) is the other way to ask: it compares C4's ratio with the paper's ratio, which
+#    does not depend on the world's level.
+# 3. **At the random band, and verdicts that say little.** The quick profile's 10 episodes are the annealing phase
+#    (`DQNConfig.anneal_episodes`), in which every policy is still close to random, in a world where even the full
+#    protocol's settings stay at or below the random policy's level. Look at the aside's curves against the grey
+#    band and at how wide the claims' intervals are: a verdict from 10 annealing episodes (it may even turn round)
+#    says little about learning.
 #
 # </details>
 
 # %% [markdown]
-# ## What we found
+# ## Aside: the first world (`plausible`)
 #
-# Computed from the records above by `reward_findings` (`famula_lib/experiments/findings.py`), on the same readings
-# and rules as the tables.
+# The world we built first (notebook 01), where the first Table I was run with one update every 4 steps. At the full
+# protocol every setting there scores at the floor, at or below the random policy's level, so its comparisons are
+# between policies that barely learned; notebook 08 tells how the chosen world replaced it. At profile `full` this
+# reads the committed records; at `smoke` and `quick` it trains them here (the "train it yourself" part).
 
 # %%
-display(Markdown(reward_findings(records)))
+first = first_world_group("V-A", profile, seed)
+print(first.description)
+fig = section_curves(first.records, f"reward structure, first world: training score per episode ({profile})")
+fig.savefig(figure_path("reward_structure_curves.png", profile), dpi=120)
+plt.show()
+tables = section_tables(first.records, "V-A")
+display(Markdown(tables["table"]))
+display(Markdown(tables["train"]))
+display(Markdown(f"**{first.title}.** {reward_findings(first.records)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -21,113 +21,201 @@
 # > *"the Boltzmann exploration scheme clearly outperforms the epsilon-greedy exploration strategy in this setting.
 # > One observation from visually inspecting the simulation is that epsilon-greedy explores only a limited area of the
 # > operation space because actions are contradictory and selecting them randomly cancels their effect in average."*
+#
+# The two settings differ only in the exploration scheme; both use all three rewards and L1. As in notebook 04, the
+# comparison is taught where the learner learns: the **chosen world** (`drive_50mN`) with the paper's literal learner,
+# then with a **long memory** (a replay of 100,000), both committed records read in seconds at every profile
+# (`famula_lib/experiments/sections.py`). Then a trained agent of the chosen world **plays** in front of you, and the
+# **first world** (`plausible`) comes last, as an aside you can train yourself.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full
-seed = 0
+profile = "quick"  # smoke | quick | full: the first world's aside (full: read committed records; smoke, quick: train)
+seed = 0  # the first world's seed
+play_seed = 0  # the seed of the trained agent's two episodes: their start and its learner's random streams
 
 # %%
 from famula_lib.artifact.notebook import check_parameters
 
-params = check_parameters(globals(), profile=str, seed=int)
+params = check_parameters(globals(), profile=str, seed=int, play_seed=int)
 
 # %%
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.records import run_setting
-from famula_lib.experiments.settings import get_protocol
+from famula_lib.experiments.claims import area_holding
 from famula_lib.experiments.findings import exploration_findings
 from famula_lib.experiments.plots import figure_path, heatmap_figure, section_curves
-from famula_lib.experiments.claims import area_holding, c8_limited_area
+from famula_lib.experiments.relative import PRIMARY_READING
 from famula_lib.experiments.report import section_tables
+from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, first_world_group, section_groups
 
-protocol = get_protocol(profile)
-names = ["goal_tutoring_penalty", "epsilon_greedy", "random"]
-records = {n: run_setting(n, profile, seed=seed) for n in names}
-print(protocol)
+first = 10  # C8's window: the annealing phase, the first 10 training episodes
+chosen, long_memory = section_groups("V-B")
+groups = (chosen, long_memory)
+for g in groups:
+    print(f"{g.title}: {g.description}")
+
+# %% [markdown]
+# ## What we find
+#
+# Computed from the records by `exploration_findings` (`famula_lib/experiments/findings.py`): each scheme's score
+# with its 95 % interval, the best learner against the random policy, C7 beside the paper's difference (absolute
+# reading, in points) and C8, the area the fingertip explores, in the chosen world and with the long memory. Read
+# which scheme ends higher, and by how much against the paper's "clearly outperforms".
+
+# %%
+for g in groups:
+    display(Markdown(f"**{g.title}.** {exploration_findings(g.records, first=first)}"))
 
 # %% [markdown]
 # ## Learning curves and Table I rows
 #
 # Mean +- one standard deviation over runs; the grey band is the random policy, the dashed lines the paper's
 # score_avg (named at the top edge when they lie above our range; the right-hand panel is the paper's 0-100 scale).
+# Look at the first 10 episodes, where epsilon and T anneal, and at where the two curves end.
 
 # %%
-fig = section_curves(records, f"exploration: training score per episode ({profile})")
-fig.savefig(figure_path("exploration_curves.png", profile), dpi=120)
-plt.show()
-tables = section_tables(records, "V-B")
-display(Markdown(tables["table"]))
-for measure in ("train", "greedy"):
-    print(f"reading: {measure} episodes")
-    display(Markdown(tables[measure]))
+for g in groups:
+    fig = section_curves(g.records, f"exploration, {g.title}: training score per episode")
+    fig.savefig(figure_path(f"exploration_curves{g.figure_suffix}.png", profile), dpi=120)
+    plt.show()
+    display(Markdown(f"**{g.title}**\n\n" + section_tables(g.records, "V-B")["table"]))
+
+# %% [markdown]
+# ## The paper's claims, relative and absolute
+#
+# C7 in the relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both
+# readings of the score; the rules are `famula_lib/experiments/claims.py`'s (notebook 04 states them). C8 has no
+# number in the paper: it is judged on the share of the 8 x 8 cells of the operating area that holds 90 % of a run's
+# visits in the first 10 episodes, epsilon-greedy relative to Boltzmann, and a tenth less area is the smallest effect
+# that counts (`c8_limited_area`).
+
+# %%
+display(Markdown(PRIMARY_READING))
+for g in groups:
+    for measure in ("train", "greedy"):
+        display(Markdown(f"**{g.title}, {measure} reading**\n\n" + claims_markdown(g.records, "V-B", measure)))
+display(Markdown("**C8 as the paper states it**\n\n" + extra_claims_markdown(groups, "V-B", first=first)))
 
 # %% [markdown]
 # ## Where does each scheme take the fingertip during the first 10 episodes?
 #
 # Every training step adds the fingertip's position to an 8 x 8 histogram of the operating area (per run and
 # episode). The heatmaps sum the first 10 episodes (the annealing phase) over all runs, each panel as a fraction of
-# its steps, all on one colour scale. C8 is judged on the share of the 64 cells that holds 90 % of a run's visits
-# in that phase: it falls when the visits gather in part of the area (every run visits every cell at least once, so
-# coverage cannot show a limited area). A tenth less area is the smallest effect that counts
-# (`famula_lib/experiments/claims.py`, `c8_limited_area`).
+# its steps, all on one colour scale. A limited area would show as visits gathered in part of the grid; coverage
+# alone cannot show it (every run visits every cell at least once), which is why C8 reads the share that holds 90 %
+# of the visits.
 
 # %%
-first = min(10, protocol.episodes)
-maps = {records[n].setting.label: records[n].positions[:, :first].sum(axis=(0, 1)) for n in names}
-fig = heatmap_figure(maps, f"fingertip positions, first {first} training episodes ({profile})")
-fig.savefig(figure_path("exploration_heatmaps.png", profile), dpi=120)
+maps = {f"{g.title}:\n{r.setting.label}": r.positions[:, :first].sum(axis=(0, 1))
+        for g in groups for n, r in g.records.items() if n != "random"}
+maps["Random policy (no learning)"] = chosen.records["random"].positions[:, :first].sum(axis=(0, 1))
+fig = heatmap_figure(maps, f"fingertip positions, first {first} training episodes")
+fig.savefig(figure_path("exploration_heatmaps_drive_50mN.png", profile), dpi=120)
 plt.show()
-area = {n: area_holding(records[n].positions, 0.9, first) for n in names}
-for n in names:
-    print(f"{records[n].setting.label:50s} share of the area holding 90 % of the visits {area[n].mean():.2f} +- "
-          f"{area[n].std():.2f}")
-c8 = c8_limited_area(records["epsilon_greedy"], records["goal_tutoring_penalty"], first)
-print(f"{c8.id}: {c8.evidence} -> {c8.verdict} (paper: epsilon-greedy explores only a limited area)")
+for g in groups:
+    for r in g.records.values():
+        area = area_holding(r.positions, 0.9, first)
+        print(f"{g.title:45s} {r.setting.label:50s} share of the area holding 90 % of the visits "
+              f"{area.mean():.2f} +- {area.std():.2f}")
+
+# %% [markdown]
+# ## Play with a trained agent
+#
+# The sweep of the chosen world kept the trained networks of the best and of the median run of the paper's best
+# setting (all three rewards, Boltzmann, L1; `results/drive_50mN/full/goal_tutoring_penalty/agents.pt`,
+# `famula_lib/experiments/trained_agent.py`). Below, the best run plays two episodes of 1500 steps from the same
+# start (`reset(seed=play_seed)`): once **greedily with learning off** (argmax Q, the frozen network: what the
+# *greedy* reading measures), once **greedily with learning on** (every transition stored and one update per step,
+# as in training). `agents.pt` keeps the network only, so the second episode's replay starts empty and Adam's moments
+# at zero; its updates begin after the config's `learning_starts` steps. Each frame's title gives the time and the
+# score so far.
+#
+# **Predict first**: which of the two episodes ends with the higher score, and where in the episode do they part?
+# Then run the next two cells; change `play_seed` (a parameter) and run them again.
+
+# %%
+from famula_lib.experiments.trained_agent import load_committed_agent, play_episode, play_figure, running_score_figure
+
+agent = load_committed_agent(chosen.records["goal_tutoring_penalty"].meta["world"])
+print(f"{agent.setting} in {agent.world}: the {agent.role} run (run {agent.run}); over its last 10 training episodes "
+      f"{agent.train_score_last:.1f} %, in its greedy evaluations {agent.greedy_score_last:.1f} %")
+plays = [play_episode(agent, "greedy", learning=False, seed=play_seed),
+         play_episode(agent, "greedy", learning=True, seed=play_seed)]
+for play in plays:
+    play_figure(play)
+    plt.show()
+
+# %%
+running_score_figure(plays, f"the {agent.role} run of {agent.setting} from reset(seed={play_seed}), two ways")
+plt.show()
+for play in plays:
+    print(f"{play.label}: {play.score:.1f} % ({play.updates} updates)")
+
+# %% [markdown]
+# One episode of one run is an example, not a measurement. The score reading (`famula_lib/experiments/
+# score_reading.py`) played every run's network after its last training episode, with its replay and optimiser state
+# kept, one more episode from the same starts in four ways; what it found:
+
+# %%
+from famula_lib.experiments.score_reading import first_reading, reading_summary
+
+reading = first_reading(agent.world)
+display(Markdown(reading_summary(reading) if reading else "No score reading is recorded in this world yet."))
 
 # %% [markdown]
 # ## Exercises: predict, then run
 #
-# Write your prediction down first, then check; 1 and 2 take seconds on the records loaded above, 3 trains. The
-# claims' rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py), the schedules in
-# [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
+# Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
+# trains. The claims' rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py), the
+# schedules in [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
 #
 # 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its
-#    verdict over the first 3 episodes only, then check:
-#    `c8_limited_area(records["epsilon_greedy"], records["goal_tutoring_penalty"], 3).verdict`.
+#    verdict in the chosen world over the first 3 episodes only, then check:
+#    `from famula_lib.experiments.sections import extra_claims`, then
+#    `extra_claims(chosen.records, "V-B", first=3)[0].verdict`.
 # 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
 #    `from famula_lib.learner.exploration import Exploration`, then
 #    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
 #    at the same episodes (`"boltzmann"`, same numbers).
-# 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes; `make reproduce PROFILE=quick
-#    ONLY=05` writes it to `build/executed/quick/`). Predict C7's verdict (Boltzmann minus epsilon-greedy; the paper:
-#    +20 points) and whether the two schemes' curves separate.
+# 3. **Train it yourself.** Run this notebook with `profile="quick"` (5 runs x 10 episodes in the first world;
+#    `make reproduce PROFILE=quick ONLY=05` writes it to `build/executed/quick/`). Predict C7's verdict in the aside
+#    (Boltzmann minus epsilon-greedy; the paper: +20 points) and whether the two schemes' curves separate.
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
-# 1. **Not reproduced** (full, first world). At the start both schemes explore almost uniformly (epsilon and T near
+# 1. **Not reproduced, as over 10 episodes.** At the start both schemes explore almost uniformly (epsilon and T near
 #    1: a random action, or a softmax of nearly equal values), so their fingertips wander alike over the whole area,
-#    and 90 % of the visits need nearly every cell in both; over 3 episodes there are also fewer steps per
-#    histogram. The verdict can depend on the window, which is why the window (10 episodes, the annealing phase) was
-#    fixed before the runs.
-# 2. **0.505 and 0.01, the same for T.** Both fall linearly from 1 to 0.01 over the first 10 episodes (halfway after
-#    5: 1 - 0.99 x 5/10) and stay at 0.01 after. The schemes differ in what the number does, not in its schedule:
-#    epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
-# 3. **Not reproduced, no separation.** The 10 quick episodes are the annealing phase. As a stand-in, the full
-#    records' runs 0-4 over their first 10 episodes give 2.4 % (Boltzmann) and 2.1 % (epsilon-greedy), C7 +0.3
-#    [-0.4, +1.0]: the interval holds 0 and excludes the paper's +20, *not reproduced* by the rule.
+#    and 90 % of the visits need nearly the same share of the cells in both; in the chosen world the two stay alike
+#    through the whole annealing phase (the C8 table above). The window was fixed before the runs because a verdict
+#    can depend on it.
+# 2. **Halfway, then the end value, and the same for T.** Both fall linearly from 1 to 0.01 over the first 10
+#    episodes (after 5: 1 - 0.99 x 5 / 10) and stay at 0.01 after. The schemes differ in what the number does, not in
+#    its schedule: epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
+# 3. **No separation, and a verdict that says little.** The 10 quick episodes are the annealing phase, in which both
+#    schemes are still close to random, in a world where even the full protocol's settings stay at or below the
+#    random policy's level. Look at the aside's curves against the grey band and at C7's interval: where it holds 0
+#    and excludes the paper's +20, the rule reads *not reproduced*.
 #
 # </details>
 
 # %% [markdown]
-# ## What we found
+# ## Aside: the first world (`plausible`)
 #
-# Computed from the records above by `exploration_findings` (`famula_lib/experiments/findings.py`), on the same
-# readings and rules as the tables.
+# The world we built first (notebook 01), where the first Table I was run with one update every 4 steps. At the full
+# protocol both schemes there score at the floor, below the random policy's level; notebook 08 tells how the chosen
+# world replaced it. At profile `full` this reads the committed records; at `smoke` and `quick` it trains them here.
 
 # %%
-display(Markdown(exploration_findings(records, first=first)))
+first_world = first_world_group("V-B", profile, seed)
+print(first_world.description)
+fig = section_curves(first_world.records, f"exploration, first world: training score per episode ({profile})")
+fig.savefig(figure_path("exploration_curves.png", profile), dpi=120)
+plt.show()
+tables = section_tables(first_world.records, "V-B")
+display(Markdown(tables["table"]))
+display(Markdown(tables["train"]))
+display(Markdown(f"**{first_world.title}.** {exploration_findings(first_world.records, first=first)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -18,17 +18,22 @@
 # > performed minimally worse than L1. [...] applying dropout with rho = 0.5 in this setting lowered the performance of
 # > the robot drastically."*
 #
-# L1 here is lambda = 0.1 times the *mean* |theta| over all weights and biases (0.1 times their sum, ~38,900 terms,
-# crushes the network within one episode; see `famula_lib/learner/agent.py`). L2 is 0.1 times the mean theta^2. Dropout
-# drops hidden units with probability 0.5 during training updates.
+# L1 here is lambda = 0.1 times the *mean* |theta| over all weights and biases (0.1 times their sum, tens of thousands
+# of terms, crushes the network within one episode; see `famula_lib/learner/agent.py`). L2 is 0.1 times the mean
+# theta^2. Dropout drops hidden units with probability 0.5 during training updates.
 #
 # The paper measures the "differentiation" of Q-values by the entropy of softmax(Q) (eq. 11): low entropy, clear
 # peaks. Every training step records that entropy, split by whether the fingertip is within 3 cm of a hand
 # (*opportunistic* states, where pushing pays) or not.
+#
+# As in notebooks 04 and 05, the comparison is taught where the learner learns: the **chosen world** (`drive_50mN`)
+# with the paper's literal learner, then with a **long memory** (a replay of 100,000), both committed records read in
+# seconds at every profile (`famula_lib/experiments/sections.py`); the **first world** (`plausible`) is a short aside
+# at the end, the part you can train yourself.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full
-seed = 0
+profile = "quick"  # smoke | quick | full: the first world's aside (full: read committed records; smoke, quick: train)
+seed = 0  # the first world's seed
 
 # %%
 from famula_lib.artifact.notebook import check_parameters
@@ -39,91 +44,131 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.records import run_setting
-from famula_lib.experiments.settings import get_protocol
 from famula_lib.experiments.findings import regularization_findings
 from famula_lib.experiments.plots import entropy_figure, figure_path, section_curves
-from famula_lib.experiments.claims import c9_as_stated
+from famula_lib.experiments.relative import PRIMARY_READING
 from famula_lib.experiments.report import run_means, section_tables
+from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, first_world_group, section_groups
 
-protocol = get_protocol(profile)
-names = ["goal_tutoring_penalty", "no_regularization", "l2", "dropout"]
-records = {n: run_setting(n, profile, seed=seed) for n in names}
-print(protocol)
-
-# %% [markdown]
-# ## Learning curves, Table I rows, claims
-#
-# Mean +- one standard deviation over runs; the dashed lines are the paper's score_avg (named at the top edge when
-# they lie above our range; the right-hand panel is the paper's 0-100 scale). This section trains no random policy:
-# notebooks 04 and 05 show its band.
-
-# %%
-fig = section_curves(records, f"regularisation: training score per episode ({profile})")
-fig.savefig(figure_path("regularization_curves.png", profile), dpi=120)
-plt.show()
-tables = section_tables(records, "V-C")
-display(Markdown(tables["table"]))
-for measure in ("train", "greedy"):
-    print(f"reading: {measure} episodes")
-    display(Markdown(tables[measure]))
+last = 10  # C9's window and a run's Table I score: its last 10 episodes
+chosen, long_memory = section_groups("V-C")
+groups = (chosen, long_memory)
+for g in groups:
+    print(f"{g.title}: {g.description}")
 
 # %% [markdown]
-# ## Q-value entropy (eq. 11) in opportunistic states and elsewhere
+# ## What we find
 #
-# Per run: the mean entropy over its last 10 episodes. The maximum, uniform Q-values, is log 6 = 1.79.
+# Computed from the records by `regularization_findings` (`famula_lib/experiments/findings.py`): each setting's
+# score with its 95 % interval, C10a, C10b and C11 beside the paper's differences (absolute reading, in points), and
+# C9, L1's Q-value entropy near a hand, in the chosen world and with the long memory. Read which regulariser hurts,
+# and whether "minimally worse" and "drastically" describe what the records show.
 
 # %%
-last = min(10, protocol.episodes)
-near = {records[n].setting.label: run_means(records[n].entropy_near, last) for n in names}
-far = {records[n].setting.label: run_means(records[n].entropy_far, last) for n in names}
-fig = entropy_figure(near, far, f"Q-value differentiation ({profile})")
-fig.savefig(figure_path("q_entropy.png", profile), dpi=120)
-plt.show()
-for row in c9_as_stated(records["goal_tutoring_penalty"], records["no_regularization"], last):
-    print(f"{row.id}: {row.evidence} -> {row.verdict} ({row.text})")
+for g in groups:
+    display(Markdown(f"**{g.title}.** {regularization_findings(g.records, last=last)}"))
+
+# %% [markdown]
+# ## Learning curves and Table I rows
+#
+# Mean +- one standard deviation over runs; the grey band is the random policy, the dashed lines the paper's
+# score_avg (named at the top edge when they lie above our range; the right-hand panel is the paper's 0-100 scale).
+# Look at when dropout's curve parts from the others, and whether L1, L2 and no regularisation part at all.
+
+# %%
+for g in groups:
+    fig = section_curves(g.records, f"regularisation, {g.title}: training score per episode")
+    fig.savefig(figure_path(f"regularization_curves{g.figure_suffix}.png", profile), dpi=120)
+    plt.show()
+    display(Markdown(f"**{g.title}**\n\n" + section_tables(g.records, "V-C")["table"]))
+
+# %% [markdown]
+# ## The paper's claims, relative and absolute
+#
+# C10a (L1 beats none), C10b (L2 "minimally worse" than L1) and C11 (dropout lowers performance drastically) in the
+# relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both readings of
+# the score; the rules are `famula_lib/experiments/claims.py`'s (notebook 04 states them). C10b has no number in the
+# paper: in points it is judged against a margin of a tenth of the two settings' pooled score_avg, as a ratio
+# against a tenth of L1's level with a 90 % interval (two one-sided tests; `famula_lib/experiments/relative.py`).
+
+# %%
+display(Markdown(PRIMARY_READING))
+for g in groups:
+    for measure in ("train", "greedy"):
+        display(Markdown(f"**{g.title}, {measure} reading**\n\n" + claims_markdown(g.records, "V-C", measure)))
+
+# %% [markdown]
+# ## Q-value entropy (eq. 11) in opportunistic states and elsewhere: C9 and C9b
+#
+# Per run: the mean entropy over its last 10 episodes. The maximum, uniform Q-values, is log 6. C9 is the paper's
+# claim as it states it (L1's entropy near a hand below no regularisation's); C9b is our own question, not the
+# paper's, whether the sharpening is larger near the hands than away from them.
+
+# %%
+for g in groups:
+    learners = {n: r for n, r in g.records.items() if n != "random"}
+    near = {r.setting.label: run_means(r.entropy_near, last) for r in learners.values()}
+    far = {r.setting.label: run_means(r.entropy_far, last) for r in learners.values()}
+    fig = entropy_figure(near, far, f"Q-value differentiation ({g.title})")
+    fig.savefig(figure_path(f"q_entropy{g.figure_suffix}.png", profile), dpi=120)
+    plt.show()
+display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", last=last)))
 
 # %% [markdown]
 # ## Exercises: predict, then run
 #
-# Write your prediction down first, then check; 1 and 2 take seconds on the records loaded above, 3 trains. The
-# rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py).
+# Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
+# trains. The rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py).
 #
-# 1. **How much worse is "minimally worse"?** C10b (L2 against L1) has no number in the paper; our rule gives it an
-#    equivalence margin of a tenth of the two settings' pooled score_avg, at least 0.1 points. Predict the margin and
-#    the verdict from the Table I rows above, then check:
+# 1. **How much worse is "minimally worse"?** In points, C10b (L2 against L1) is judged against an equivalence
+#    margin of a tenth of the two settings' pooled score_avg, at least 0.1 points. Predict the chosen world's margin
+#    and the verdict from its Table I rows above, then check:
 #    `from famula_lib.experiments.claims import equivalence_margin`,
 #    `from famula_lib.experiments.report import run_scores` (a run's mean over its last 10 episodes) and
-#    `equivalence_margin(run_scores(records["l2"].scores), run_scores(records["goal_tutoring_penalty"].scores))`.
-# 2. **A longer window for C9.** Predict C9's verdict over the last 50 episodes instead of 10, then check:
-#    `c9_as_stated(records["goal_tutoring_penalty"], records["no_regularization"], 50)[0].verdict`.
-# 3. **A quick run.** Run this notebook with `profile="quick"` (5 runs x 10 episodes; `make reproduce PROFILE=quick
-#    ONLY=06` writes it to `build/executed/quick/`). Predict C11's verdict (dropout minus L1; the paper: -54 points).
+#    `equivalence_margin(run_scores(chosen.records["l2"].scores), run_scores(chosen.records["goal_tutoring_penalty"].scores))`.
+# 2. **A longer window for C9.** Predict C9's verdict in the chosen world over the last 50 episodes instead of 10,
+#    then check: `from famula_lib.experiments.sections import extra_claims`, then
+#    `extra_claims(chosen.records, "V-C", last=50)[0].verdict`.
+# 3. **Train it yourself.** Run this notebook with `profile="quick"` (5 runs x 10 episodes in the first world;
+#    `make reproduce PROFILE=quick ONLY=06` writes it to `build/executed/quick/`). Predict C11's verdict in the aside
+#    (dropout minus L1; the paper: -54 points).
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
-# 1. **0.26 points, and not reproduced** (full). The pooled score_avg is (3.4 + 1.8) / 2 = 2.6 %, a tenth of it 0.26.
-#    L2 minus L1 is +1.6 [+1.2, +2.1]: L2 is *better*, the interval lies wholly above 0, the opposite of "worse".
-#    (In the paper's world, at 59 %, the margin would be about 6 points.)
-# 2. **The same sign** (full, first world: the near-a-hand difference stays below 0 over 50 episodes, so C9, as
-#    the paper states it, stays *reproduced*). What the window changes is the size of the effect, not its sign; C9b,
-#    our own question whether the sharpening is larger near the hands than away from them, is a second row and
-#    decides nothing about C9.
-# 3. **Not reproduced, and dropout no worse than L1.** The 10 quick episodes are the annealing phase. As a
-#    stand-in, the full records' runs 0-4 over their first 10 episodes give dropout 2.7 % and L1 2.4 %: C11 +0.3
-#    [-0.6, +1.1], holding 0 and excluding the paper's -54, *not reproduced* by the rule. Dropout's harm, where it
-#    shows (the full run: 1.3 % against L1's 1.8 %), comes later, once the policies settle.
+# 1. **A tenth of the mean of the two train avg values, and inconclusive.** The margin is 0.1 x (L2's score_avg +
+#    L1's score_avg) / 2: read both off the chosen world's Table I rows. L2 minus L1's interval reaches past the
+#    margin, so the records show neither "within the margin" nor "worse by more than the margin"; compare the C10b
+#    row of each group, and the long memory's relative reading, whose 90 % interval is judged against a tenth of
+#    L1's level.
+# 2. **The same verdict.** Over 50 episodes the near-a-hand difference keeps its sign and its interval stays below 0
+#    (check the evidence too: `extra_claims(chosen.records, "V-C", last=50)[0].evidence`). What the window changes is
+#    the size of the effect and the width of its interval; C9b, our own contrast, is a second row and decides nothing
+#    about C9.
+# 3. **Not reproduced, and dropout no worse than L1.** The 10 quick episodes are the annealing phase, in which every
+#    setting is still close to random; dropout's harm, where it shows, comes later, once the policies settle (look
+#    at when dropout's curve parts from L1's in the chosen world's figure above). An interval that holds 0 and
+#    excludes the paper's -54 reads *not reproduced* by the rule.
 #
 # </details>
 
 # %% [markdown]
-# ## What we found
+# ## Aside: the first world (`plausible`)
 #
-# Computed from the records above by `regularization_findings` (`famula_lib/experiments/findings.py`), on the same
-# readings and rules as the tables.
+# The world we built first (notebook 01), where the first Table I was run with one update every 4 steps. At the full
+# protocol every setting there scores at the floor; notebook 08 tells how the chosen world replaced it. This section
+# trains no random policy in the first world: notebooks 04 and 05 show its band. At profile `full` this reads the
+# committed records; at `smoke` and `quick` it trains them here.
 
 # %%
-display(Markdown(regularization_findings(records, last=last)))
+first_world = first_world_group("V-C", profile, seed)
+print(first_world.description)
+fig = section_curves(first_world.records, f"regularisation, first world: training score per episode ({profile})")
+fig.savefig(figure_path("regularization_curves.png", profile), dpi=120)
+plt.show()
+tables = section_tables(first_world.records, "V-C")
+display(Markdown(tables["table"]))
+display(Markdown(tables["train"]))
+display(Markdown(f"**{first_world.title}.** {regularization_findings(first_world.records, last=last)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -47,13 +47,12 @@ from famula_lib.experiments.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, cl
 from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, run_setting
 from famula_lib.experiments.settings import BEST, SENSITIVITY_PROFILE, SETTINGS, get_protocol, variant_setting
 from famula_lib.experiments.learnability_map import with_learnability
+from famula_lib.experiments.paper_results import paper_results_markdown, paper_results_path
 from famula_lib.experiments.plots import figure_4, figure_4_names, figure_path
 from famula_lib.experiments.report import (
     SENSITIVITY_VARIANTS,
     TABLE_I_HEADER,
     markdown_table,
-    paper_results_markdown,
-    paper_results_path,
     table_i_rows,
     wall_seconds,
 )

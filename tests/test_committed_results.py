@@ -12,8 +12,9 @@ import pytest
 from famula_lib.experiments.chosen_world import with_chosen_world
 from famula_lib.experiments.claims import outside_table_claims
 from famula_lib.experiments.learnability_map import with_learnability
+from famula_lib.experiments.paper_results import paper_results_markdown
 from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, load_records
-from famula_lib.experiments.report import SENSITIVITY_VARIANTS, paper_results_markdown, wall_seconds
+from famula_lib.experiments.report import SENSITIVITY_VARIANTS, wall_seconds
 from famula_lib.experiments.settings import SETTINGS, variant_setting
 
 FULL = RESULTS_DIR / "full"

@@ -1,8 +1,12 @@
 """The house's import graph, read from the source (issue "house, second pass", item 1): every import of our own
 modules, those inside functions included, and the package ``__init__`` modules that a dotted import runs. The
-graph has no circle; the learner reaches neither the world nor anything above it (not even through the package
-``famula_lib``, whose ``__init__`` registers the environment); the world reaches nothing above it; the experiments
-never reach ``artifact/`` (the notebook runner)."""
+graph has no circle; the root package ``famula_lib`` (whose ``__init__`` registers the environment by a string entry
+point) imports none of our modules; the learner reaches neither the world nor anything above it; the world reaches
+nothing above it; the experiments never reach ``artifact/`` (the notebook runner).
+
+Every import of a submodule runs the root package's ``__init__``, so every module reaches ``famula_lib``. That is
+harmless exactly while the root imports none of ours (it is then a leaf, as ``famula_lib.checks`` is); a root that
+imports one of our modules is a way up, and :func:`upward` counts it, and all it reaches, as above every layer."""
 
 from __future__ import annotations
 
@@ -103,6 +107,24 @@ def _layer(mod: str) -> str:
     return parts[1] if len(parts) > 1 else "famula_lib"
 
 
+ABOVE = {
+    "learner": ("world", "experiments", "artifact", PKG),
+    "world": ("learner", "experiments", "artifact", PKG),
+    "experiments": ("artifact",),
+}
+"""Per layer, the layers it must not reach (``PKG``: the root package, while it is not a leaf)."""
+
+
+def upward(graph: dict[str, set[str]], layer: str) -> dict[str, list[str]]:
+    """The modules of ``layer`` that reach a module of a layer in ``ABOVE[layer]``, each with the modules it reaches
+    there. The root package is left out only while it imports none of our modules (a leaf that every submodule import
+    runs); once it imports one, reaching it counts, as does everything it reaches."""
+    neutral = set() if graph.get(PKG) else {PKG}
+    bad = {m: sorted(t for t in reachable(graph, m) if _layer(t) in ABOVE[layer] and t not in neutral)
+           for m in graph if _layer(m) == layer}
+    return {m: b for m, b in bad.items() if b}
+
+
 GRAPH = import_graph()
 
 
@@ -114,22 +136,20 @@ def test_there_is_no_circle():
     assert cycles(GRAPH) == []
 
 
+def test_the_root_package_imports_none_of_ours():
+    assert GRAPH[PKG] == set()
+
+
 def test_the_learner_reaches_neither_the_world_nor_anything_above_it():
-    bad = {m: sorted(t for t in reachable(GRAPH, m) if _layer(t) in ("world", "experiments", "artifact", PKG))
-           for m in GRAPH if _layer(m) == "learner"}
-    assert not any(bad.values()), {m: b for m, b in bad.items() if b}
+    assert upward(GRAPH, "learner") == {}
 
 
 def test_the_world_reaches_nothing_above_it():
-    bad = {m: sorted(t for t in reachable(GRAPH, m) if _layer(t) in ("learner", "experiments", "artifact", PKG))
-           for m in GRAPH if _layer(m) == "world"}
-    assert not any(bad.values()), {m: b for m, b in bad.items() if b}
+    assert upward(GRAPH, "world") == {}
 
 
 def test_the_experiments_never_reach_the_notebook_runner():
-    bad = {m: sorted(t for t in reachable(GRAPH, m) if _layer(t) == "artifact")
-           for m in GRAPH if _layer(m) == "experiments"}
-    assert not any(bad.values()), {m: b for m, b in bad.items() if b}
+    assert upward(GRAPH, "experiments") == {}
 
 
 def test_the_checks_can_fail(tmp_path):
@@ -147,3 +167,18 @@ def test_the_checks_can_fail(tmp_path):
     assert "famula_lib.learner.agent" in graph["famula_lib.world.env"]  # an import inside a function counts
     assert cycles(graph)  # learner.net -> world.env -> learner.agent -> learner.net
     assert "famula_lib.world.env" in reachable(graph, "famula_lib.learner.agent")
+    # a root that imports one of ours is a way up: every learner module reaches it, and the world through it
+    assert graph[PKG] and set(upward(graph, "learner")) == {"famula_lib.learner.agent", "famula_lib.learner.net"}
+    assert {PKG, "famula_lib.world.env"} <= set(upward(graph, "learner")["famula_lib.learner.agent"])
+    assert PKG in upward(graph, "world")["famula_lib.world.env"]
+
+    # a root that imports none of ours is a leaf: reaching it is no violation, reaching the world still is
+    (pkg / "__init__.py").write_text("import gymnasium\nENV_ID = 'x'\n")
+    (pkg / "world" / "env.py").write_text("from famula_lib import ENV_ID\n")
+    (pkg / "world" / "scan.py").write_text("def f():\n    import famula_lib.learner\n")
+    graph = import_graph(tmp_path)
+    assert graph[PKG] == set() and graph["famula_lib.world.env"] == {PKG}
+    assert not cycles(graph)
+    assert upward(graph, "learner") == {"famula_lib.learner.agent": ["famula_lib.world", "famula_lib.world.env"],
+                                        "famula_lib.learner.net": ["famula_lib.world", "famula_lib.world.env"]}
+    assert upward(graph, "world") == {"famula_lib.world.scan": ["famula_lib.learner"]}

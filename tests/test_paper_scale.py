@@ -72,3 +72,36 @@ def test_the_command_line_reports_status_and_refuses_a_bad_setting(capsys):
     with pytest.raises(SystemExit) as e:
         paper_scale.main(["run", "--settings", "nonsense"])
     assert e.value.code == 2
+
+
+def test_long_memory_records_are_the_paper_scale_where_complete_else_the_sensitivity_study(tmp_path, profiles):
+    """Notebooks 04-06's long memory: Table I at the paper's scale where every named setting is complete, otherwise
+    the sensitivity study's runs of the same learner (all or nothing, never 4 runs of one setting against 2 of
+    another), saying which; the random policy's row beside either."""
+    out, ck = tmp_path / "res", tmp_path / "ck"
+    names = ["goal", "goal_tutoring"]
+    kw = {"out": out, "profile": "t_dst", "fallback": "t_src"}
+
+    def train(name, profile, variant=paper_scale.VARIANT):
+        run_setting(variant_setting(name, variant, WORLD), profile, out=out, world=WORLD, progress=False,
+                    checkpoint_dir=ck)
+
+    with pytest.raises(ValueError, match="not a learning setting"):
+        paper_scale.long_memory_records(["random"], **kw)
+    empty = paper_scale.long_memory_records(names, **kw)
+    assert empty.records == {} and empty.pending == tuple(names) and empty.runs == 0
+    assert empty.source == "sensitivity study" and "Pending: goal, goal_tutoring" in empty.description
+    for name in names:
+        train(name, "t_src")
+    train("random", "t_dst", "faithful")
+    fallback = paper_scale.long_memory_records(names, **kw)
+    assert (fallback.source, fallback.profile, fallback.runs, fallback.pending) == ("sensitivity study", "t_src", 2, ())
+    assert set(fallback.records) == {*names, "random"} and fallback.records["random"].scores.shape[0] == 4
+    assert "not complete yet" in fallback.description and "runs 0-1" in fallback.description
+    train("goal", "t_dst")
+    assert paper_scale.long_memory_records(names, **kw).source == "sensitivity study"  # goal_tutoring is not complete
+    complete = paper_scale.long_memory_records(["goal"], **kw)
+    assert (complete.source, complete.profile, complete.runs) == ("paper scale", "t_dst", 4)
+    assert "every setting complete" in complete.description
+    assert complete.records["goal"].setting.name == f"goal__{paper_scale.VARIANT}"
+    assert set(paper_scale.long_memory_records(["goal"], random=False, **kw).records) == {"goal"}

@@ -240,7 +240,7 @@ def test_exploration_and_regularization_findings_add_c8_and_c9():
 
     text = exploration_findings(synthetic_records({"goal_tutoring_penalty": 5, "epsilon_greedy": 2, "random": 3}))
     assert 3 <= sentences(text) <= 4
-    assert "C7 (" in text and "the paper's +20" in text and "C8" in text and "visit entropy" in text
+    assert "C7 (" in text and "the paper's +20" in text and "C8" in text and "90 % of epsilon-greedy's visits" in text
     text = regularization_findings(synthetic_records({"goal_tutoring_penalty": 5, "no_regularization": 4,
                                                       "l2": 4.9, "dropout": 0.5}))
     assert 2 <= sentences(text) <= 4

@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 
 from famula_lib.experiments import claims as cl
+from famula_lib.experiments.paper_results import paper_results_markdown
 from famula_lib.experiments.report import (
     Comparison,
     compare,
     markdown_table,
-    paper_results_markdown,
     records_world,
     run_scores,
     search_table_rows,
@@ -278,7 +278,7 @@ def test_outside_table_claims_and_paper_results():
 
 
 def test_only_the_full_profile_writes_the_committed_paper_results(tmp_path):
-    from famula_lib.experiments.report import paper_results_path
+    from famula_lib.experiments.paper_results import paper_results_path
 
     assert paper_results_path("full", tmp_path) == tmp_path / "paper_results.md"
     for profile in ("smoke", "quick", "search"):

@@ -16,7 +16,12 @@ from famula_lib.experiments.trained_agent import (
     agents_path,
     export_agents,
     greedy_episode,
+    learner_from,
+    load_committed_agent,
     pick_runs,
+    play_episode,
+    play_figure,
+    running_score_figure,
     save_agent_gif,
 )
 
@@ -125,3 +130,48 @@ def test_reading_summary_names_the_cause():
     assert "Neither" in reading_summary(noise)
     fig = reading_figure(adapt)
     assert len(fig.axes[0].patches) == 4
+
+
+def test_play_episode_greedily_and_with_learning_on(swept):
+    """Item 6: a trained agent plays one episode greedily (learning off: the greedy reading's episode, the same score
+    as greedy_episode's) and one with learning on (updates as in training once the replay holds learning_starts
+    steps), with the score so far after every step and frames at evenly spaced steps; the agent itself is not
+    changed by playing."""
+    path = export_agents("goal", "smoke", "plausible", checkpoint_dir=swept / "ck", out=swept / "res", last=1)
+    agent = TrainedAgent.load(path, "best")
+    before = {k: v.clone() for k, v in agent.network.state_dict().items()}
+    frozen = play_episode(agent, steps=30, seed=2, frames=4)
+    assert frozen.frame_steps == [1, 11, 20, 30] and len(frozen.frames) == 4
+    assert frozen.frames[0].shape == (384, 384, 3) and frozen.frames[0].dtype == np.uint8
+    assert frozen.running.shape == (30,) and frozen.updates == 0 and not frozen.learning
+    assert np.all((frozen.running >= 0) & (frozen.running <= 100))
+    assert frozen.score == pytest.approx(greedy_episode(agent, steps=30, seed=2, every=10)[1])
+    c = agent.config
+    learning = play_episode(agent, learning=True, steps=120, seed=2, frames=3)
+    due = sum(1 for s in range(1, 121) if s >= c["learning_starts"] and s % c["train_frequency"] == 0)
+    assert learning.updates == due > 0 and learning.frame_steps == [1, 60, 120] and learning.label.endswith("on")
+    again = play_episode(agent, learning=True, steps=120, seed=2, frames=3)
+    np.testing.assert_array_equal(again.running, learning.running)  # deterministic from (agent, seed)
+    for k, v in agent.network.state_dict().items():
+        assert torch.equal(v, before[k]), k
+    explore = play_episode(agent, policy="explore", steps=20, seed=2, frames=2)
+    assert explore.policy == "explore" and explore.updates == 0
+    dqn = learner_from(agent, seed=2)
+    x = np.random.default_rng(0).normal(size=(1, agent.network.obs_dim)).astype(np.float32)
+    assert dqn.greedy(x)[0] == agent.act(x[0])  # the learner starts from the trained network
+    fig = play_figure(frozen, columns=2)
+    titled = [ax.get_title() for ax in fig.axes if ax.images]
+    assert len(titled) == 4 and all("score so far" in t for t in titled)
+    assert fig.get_size_inches()[0] * fig.dpi / 2 >= 320  # each panel at least 320 pixels wide
+    assert len(running_score_figure([frozen, learning]).axes[0].lines) == 4
+    with pytest.raises(ValueError, match="policy"):
+        play_episode(agent, policy="random")
+
+
+def test_the_committed_agent_of_the_chosen_world_plays(tmp_path):
+    agent = load_committed_agent()  # results/drive_50mN/full/goal_tutoring_penalty/agents.pt
+    assert (agent.world, agent.setting, agent.role) == ("drive_50mN", "goal_tutoring_penalty", "best")
+    play = play_episode(agent, steps=25, seed=0, frames=2)
+    assert play.running.shape == (25,) and len(play.frames) == 2
+    with pytest.raises(FileNotFoundError, match="export"):
+        load_committed_agent(out=tmp_path)

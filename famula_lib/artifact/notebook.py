@@ -14,12 +14,12 @@ from __future__ import annotations
 
 import builtins
 import inspect
-import subprocess
 import time
 from collections.abc import Mapping
 from datetime import UTC, datetime
-from pathlib import Path
 from typing import Any
+
+from famula_lib.experiments.records import code_version  # the records' stamp (notebooks import it from here too)
 
 # Names that IPython / ipykernel put into a kernel's user namespace. Anything else that is a plain value and was not
 # declared is a parameter that somebody injected (or a typo in the parameters cell).
@@ -118,20 +118,6 @@ def check_parameters(namespace: Mapping[str, Any], **declared_types: type | tupl
 
 
 _STARTED = time.perf_counter()
-
-
-def code_version(repo: Path | None = None) -> str:
-    """The git commit of the code that runs (short hash), with ``+dirty`` when famula_lib or the notebooks differ
-    from it; ``unknown`` outside a git checkout."""
-    root = repo if repo is not None else Path(__file__).resolve().parents[2]
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                                check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "famula_lib", "notebooks/*.py"], cwd=root,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
 
 
 def provenance(profile: str) -> str:

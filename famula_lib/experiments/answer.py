@@ -193,9 +193,9 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
 
     literal, _ = chosen_world_records(paper_scale.WORLD, "full", 0, out)
     scale = paper_scale.paper_scale_records(out)
-    counts = paper_scale.runs_recorded(out)
-    status = paper_scale.scale_status(out)
-    pending = f"pending ({min(counts.values())}-{max(counts.values())} of 25 runs)"
+    complete = len(scale)
+    status = f"{complete} of {len(paper_scale.LEARNING_SETTINGS)} settings complete"
+    pending = "pending"  # a setting's cells change only when all its 25 runs are in (not with every chunk)
     rnd = literal.get("random")
     random_level = None if rnd is None else float(np.mean(run_scores(rnd.scores, last)))
     q = (out if out is not None else RESULTS_DIR) / "full" / "q_network.json"

@@ -1,12 +1,13 @@
 """The claims of Section V and how our records judge them: the verdict rules, the claims, their evidence rows.
 
-A claim compares two settings (or two agents) through one number per run: :func:`famula_lib.experiments.report.compare`
-gives the difference of the means with a 95 % bootstrap interval (runs resampled within each side) and P(A > B), the
-chance that a random run of A scores above one of B. Each kind of claim has its rule, a function below whose
-docstring states it; :data:`VERDICT_RULES_TEXT` collects those docstrings for ``paper_results.md``, so the prose there
-is the prose here. Every verdict is one of ``reproduced``, ``direction only``, ``not reproduced``, ``inconclusive``
-(or ``no data`` / ``not run`` where the records are missing), and every claim row names the world of its records and
-its reading: *train* (the training episodes) or *greedy* (the greedy evaluation episodes, or greedy rollouts).
+A claim compares two settings (or two agents) through one number per run:
+:func:`famula_lib.experiments.statistics.compare` gives the difference of the means with a 95 % bootstrap interval
+(runs resampled within each side) and P(A > B), the chance that a random run of A scores above one of B. Each kind
+of claim has its rule, a function below whose docstring states it; :data:`VERDICT_RULES_TEXT` collects those
+docstrings for ``paper_results.md``, so the prose there is the prose here. Every verdict is one of ``reproduced``,
+``direction only``, ``not reproduced``, ``inconclusive`` (or ``no data`` / ``not run`` where the records are missing),
+and every claim row names the world of its records and its reading: *train* (the training episodes) or *greedy* (the
+greedy evaluation episodes, or greedy rollouts).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
-from famula_lib.experiments.report import (
+from famula_lib.experiments.statistics import (
     Comparison,
     compare,
     measure_scores,

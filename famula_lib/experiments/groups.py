@@ -10,6 +10,7 @@ from famula_lib.experiments.records import (
     CHECKPOINT_DIR,
     SettingRecords,
     _identity,
+    code_version,
     load_records,
     resume_from_checkpoint,
     save_checkpoint,
@@ -33,9 +34,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
     one setting of 25 runs does. Finished tasks are loaded, not rerun."""
     import hashlib as _hashlib
 
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
-    from famula_lib.world.env import ClockTableEnv
 
     protocol = get_protocol(profile)
     todo = [(s, w) for s, w in tasks if not (setting_dir(s, profile, out, w) / "meta.json").exists()]
@@ -50,11 +49,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         identities = [_identity(s, protocol, seed, w) for s, w in todo]
         R, T = protocol.runs, protocol.steps_per_episode
 
-        def factory(setting: Setting, world: str):
-            params = get_world(world).params
-            return lambda: ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=T, params=params)
-
-        factories = [factory(s, w) for s, w in todo for _ in range(R)]
+        factories = [s.env_factory(w, T) for s, w in todo for _ in range(R)]
         run_ids = [r for _ in todo for r in range(R)]
         trainer = LockstepTrainer(next(iter(configs)), None, seed=seed, run_ids=run_ids, steps_per_episode=T,
                                   eval_greedy=True, env_factories=factories, compile=compile)
@@ -78,7 +73,6 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         if bar is not None:
             bar.close()
         wall = time.perf_counter() - start
-        from famula_lib.artifact.notebook import code_version as git_commit
         from famula_lib.experiments.provenance import parts_for_world
 
         labels = [f"{s.name} in {w}" for s, w in todo]
@@ -87,7 +81,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
             arrays = stack_records(trainer.records, rows)
             seconds = float(sum(r.seconds for r in trainer.records))
             write_record(setting_dir(s, profile, out, w), arrays,
-                         {**identity, "wall_seconds_this_session": wall, "complete": True, "git_commit": git_commit(),
+                         {**identity, "wall_seconds_this_session": wall, "complete": True, "git_commit": code_version(),
                           "behaviour": parts_for_world(w), "train_seconds_of_group": seconds,
                           "trained_in_group": labels, "update": mode})
         ckpt.unlink(missing_ok=True)

@@ -76,8 +76,7 @@ def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps:
     import json
     from dataclasses import asdict
 
-    from famula_lib.artifact.notebook import code_version
-    from famula_lib.experiments.records import write_text_atomically
+    from famula_lib.experiments.records import code_version, write_text_atomically
 
     path = _checks_path(out)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from famula_lib.experiments.worlds import clock_env_factory
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import boltzmann_probs, epsilon_greedy_probs
@@ -218,7 +219,8 @@ def reward_event_counts(rollout: Rollout) -> dict[str, dict[str, int]]:
 def train_briefly(config: DQNConfig, runs: int, episodes: int, steps: int, seed: int = 0,
                   env_kwargs: dict | None = None) -> LockstepTrainer:
     """Train ``runs`` runs for ``episodes`` episodes of ``steps`` steps; returns the trainer (``.agent``, ``.records``)."""
-    trainer = LockstepTrainer(config, env_kwargs or {}, n_runs=runs, seed=seed, steps_per_episode=steps)
+    trainer = LockstepTrainer(config, n_runs=runs, seed=seed, steps_per_episode=steps,
+                              env_factory=clock_env_factory(None, steps, **(env_kwargs or {})))
     for _ in trainer.episodes(episodes):
         pass
     return trainer

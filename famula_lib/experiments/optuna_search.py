@@ -64,14 +64,12 @@ def objective(trial, world: str, runs: int, episodes: int, steps: int, setting: 
     import optuna
 
     from famula_lib.experiments.settings import get_setting
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
 
     changes = sample_config(trial)
     s = get_setting(setting, world).with_dqn(**changes)
-    env_kwargs = {"n_rays": s.n_rays, "rewards": s.rewards, "params": get_world(world).params}
-    trainer = LockstepTrainer(s.config(), env_kwargs, n_runs=runs, seed=SEARCH_SEED, steps_per_episode=steps,
-                              compile=compile)
+    trainer = LockstepTrainer(s.config(), n_runs=runs, seed=SEARCH_SEED, steps_per_episode=steps, compile=compile,
+                              env_factory=s.env_factory(world, steps))
     scores = []
     for e in range(episodes):
         scores.append(float(np.mean(trainer.run_episode().scores)))
@@ -130,7 +128,7 @@ def study_summary(study, protocol: dict) -> dict:
     than 2)."""
     import optuna
 
-    from famula_lib.artifact.notebook import code_version
+    from famula_lib.experiments.records import code_version
 
     trials = study.get_trials(deepcopy=False)
     states = {s.name.lower(): sum(t.state == s for t in trials) for s in optuna.trial.TrialState}

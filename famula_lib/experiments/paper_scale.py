@@ -31,6 +31,7 @@ import argparse
 import json
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -49,8 +50,10 @@ __all__ = [
     "SEED",
     "VARIANT",
     "WORLD",
+    "LongMemory",
     "adopt_runs",
     "check_batch_independence",
+    "long_memory_records",
     "main",
     "memory_figure",
     "memory_random",
@@ -148,15 +151,14 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
     update path the source used, and compare every record array of runs 0..R-1 with the committed source record
     (trained in chunks of 4). Returns ``{"equal": bool, "max_abs_difference": float, "arrays": [...]}``."""
     from famula_lib.experiments.records import stack_records
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
 
     setting = _setting(name)
     source = load_records(setting, source_profile, out, SEED, world=WORLD)
     protocol = get_protocol(source_profile)
-    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(WORLD).params}
-    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=SEED, run_ids=list(range(protocol.runs + 1)),
-                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile)
+    trainer = LockstepTrainer(setting.config(), seed=SEED, run_ids=list(range(protocol.runs + 1)),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile,
+                              env_factory=setting.env_factory(WORLD, protocol.steps_per_episode))
     for _ in trainer.episodes(episodes):
         pass
     fresh = stack_records(trainer.records)
@@ -189,6 +191,71 @@ def paper_scale_records(out: Path | None = None, check_code: bool = True) -> dic
 def random_records(out: Path | None = None):
     """The random policy's row: ``results/drive_50mN/full/random`` (25 runs, seed 0)."""
     return load_records(variant_setting("random", "faithful", WORLD), PROFILE, out, SEED, world=WORLD)
+
+
+@dataclass(frozen=True)
+class LongMemory:
+    """The long-memory records of some learning settings (:func:`long_memory_records`) and which records they are."""
+
+    records: dict  # plain setting name -> SettingRecords; "random" too where it was asked for and is recorded
+    source: str  # "paper scale" (profile full, 25 runs) or "sensitivity study" (profile sensitivity_long, 8 runs)
+    profile: str  # the learning settings' profile
+    pending: tuple[str, ...]  # named settings with no finished record in the source read
+    description: str  # one sentence: which records, and why these
+
+    @property
+    def runs(self) -> int:
+        """Runs per learning setting (0 where none is recorded)."""
+        learners = [r for n, r in self.records.items() if n != "random"]
+        return int(learners[0].scores.shape[0]) if learners else 0
+
+
+def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | None = None, random: bool = True,
+                        profile: str = PROFILE, fallback: str = ADOPT_FROM, check_code: bool = True) -> LongMemory:
+    """The records of ``names`` with the paper's learner and a replay of 100,000 in ``drive_50mN``: Table I at the
+    paper's scale (``profile``, 25 runs x 100 episodes) where *every* named setting has all its runs there, otherwise
+    the sensitivity study's (``fallback``, 8 runs x 100 episodes of the same learner, seed and world; they are the
+    paper-scale table's runs 0-7). All or nothing: the claims of a section compare its settings on one protocol,
+    never 25 runs of one setting against 8 of another. ``random``: add the random policy's row
+    (:func:`random_records`, 25 runs; it has no replay, so both sources share it; at ``profile``)."""
+    unknown = [n for n in names if n not in LEARNING_SETTINGS]
+    if unknown:
+        raise ValueError(f"not a learning setting of Table I: {', '.join(map(repr, unknown))}; valid: "
+                         f"{', '.join(LEARNING_SETTINGS)}")
+
+    def read(source_profile: str) -> tuple[dict, list[str]]:
+        found, missing = {}, []
+        for name in names:
+            try:
+                found[name] = load_records(_setting(name), source_profile, out, SEED, check_code=check_code,
+                                           world=WORLD)
+            except RecordError:
+                missing.append(name)
+        return found, missing
+
+    records, missing = read(profile)
+    source, used = "paper scale", profile
+    if missing:
+        source, used = "sensitivity study", fallback
+        records, missing = read(fallback)
+    runs = get_protocol(used).runs
+    episodes = get_protocol(used).episodes
+    if source == "paper scale":
+        description = (f"Table I at the paper's scale: `{WORLD}`, replay 100,000, {runs} runs x {episodes} episodes "
+                       f"(profile `{used}`), every setting complete.")
+    else:
+        description = (f"The sensitivity study's records, {runs} runs x {episodes} episodes (profile `{used}`) of "
+                       f"the same learner in `{WORLD}` (replay 100,000): Table I at the paper's scale is not "
+                       f"complete yet for these settings ({scale_status(out)}), and these are its runs 0-{runs - 1}.")
+    if missing:
+        description += f" Pending: {', '.join(missing)}."
+    if random:
+        try:
+            records["random"] = load_records(variant_setting("random", "faithful", WORLD), profile, out, SEED,
+                                             check_code=check_code, world=WORLD)
+        except RecordError:
+            pass
+    return LongMemory(records, source, used, tuple(missing), description)
 
 
 def status_lines(out: Path | None = None) -> list[str]:

@@ -117,11 +117,12 @@ def _learner_values() -> list[float]:
 
 
 def _trainer_values() -> list[float]:
+    from famula_lib.experiments.worlds import clock_env_factory
     from famula_lib.learner.config import DQNConfig
     from famula_lib.learner.training import LockstepTrainer
 
-    trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), {"max_steps": 150}, n_runs=2,
-                              seed=3, steps_per_episode=150, eval_greedy=True)
+    trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), n_runs=2, seed=3,
+                              steps_per_episode=150, eval_greedy=True, env_factory=clock_env_factory(None, 150))
     out: list[float] = []
     for record in trainer.episodes(2):
         for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores", "entropy_near",

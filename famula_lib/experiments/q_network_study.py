@@ -16,12 +16,12 @@ import torch
 
 from famula_lib.experiments.model_study import QNetworkStudySize, discounted_returns, value_horizon
 from famula_lib.experiments.records import write_text_atomically
+from famula_lib.experiments.worlds import clock_env_factory
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.losses import double_dqn_target, dqn_target
 from famula_lib.learner.network import StackedQNetwork, parameter_count
 from famula_lib.learner.training import LockstepTrainer, eval_seed
-from famula_lib.world.env import ClockTableEnv
 
 __all__ = ["VERDICT_RULES", "ProbedTraining", "TargetComparison", "ValueDrift", "dead_fractions_by_layer", "greedy_value_drift", "layer_table", "q_network_results_path", "q_network_summary", "q_network_verdicts", "read_results", "replay_sample_stats", "target_comparison", "train_probed", "visited_states", "write_results"]
 
@@ -162,8 +162,8 @@ def train_probed(config: DQNConfig, size: QNetworkStudySize, seed: int = 0, env_
     The runs' seeds derive from (seed, run) only, so agents of different configurations trained with the same seed
     start from the same initial weights (the architecture is the same) and the same first episode.
     """
-    trainer = LockstepTrainer(config, env_kwargs or {}, n_runs=size.runs, seed=seed,
-                              steps_per_episode=size.steps_per_episode)
+    trainer = LockstepTrainer(config, n_runs=size.runs, seed=seed, steps_per_episode=size.steps_per_episode,
+                              env_factory=clock_env_factory(None, size.steps_per_episode, **(env_kwargs or {})))
     agent = trainer.agent
     init = StackedQNetwork(size.runs, agent.obs_dim, agent.n_actions, config.hidden, config.layers,
                            config.activation, bn_eps=config.bn_eps, bn_momentum=config.bn_momentum)
@@ -212,7 +212,8 @@ def greedy_value_drift(agent: DoubleDQN, eval_steps: int, seed: int = 0, env_kwa
     gamma = agent.config.gamma
     total = int(eval_steps) + value_horizon(gamma, tolerance)
     R = agent.n_runs
-    envs = [ClockTableEnv(**{**(env_kwargs or {}), "max_steps": total}) for _ in range(R)]
+    make = clock_env_factory(None, total, **{**(env_kwargs or {}), "max_steps": total})
+    envs = [make() for _ in range(R)]
     obs = np.stack([env.reset(seed=eval_seed(seed, r, episode))[0] for r, env in enumerate(envs)])
     q_taken = np.empty((R, total))
     rewards = np.empty((R, total))

@@ -4,12 +4,14 @@ A record lives in ``results/<profile>/<setting>/`` (world ``plausible``) or ``re
 (every other world): ``records.npz`` (arrays of shape (runs, episodes, ...)) and ``meta.json`` (its identity --
 setting fingerprint, protocol, seed, world and the world's constants' fingerprint -- the git commit that made it, the
 update path, and the behaviour fingerprint of the code that made it, :mod:`famula_lib.experiments.provenance`).
+Every record and summary the experiments write is stamped with :func:`code_version`.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import subprocess
 import time
 import uuid
 from dataclasses import asdict, dataclass
@@ -20,7 +22,8 @@ import numpy as np
 from famula_lib.experiments.settings import Protocol, Setting, get_protocol, get_setting
 
 __all__ = [
-    "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
+    "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "code_version",
+    "load_records",
     "random_checkpoint_episodes", "random_policy_records", "resume_from_checkpoint", "run_setting", "save_checkpoint",
     "setting_dir", "stack_records", "temporary_path", "update_mode", "write_record", "write_text_atomically",
 ]
@@ -30,6 +33,20 @@ RESULTS_DIR = REPO_ROOT / "results"
 CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
 RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
                  "positions")
+
+
+def code_version(repo: Path | None = None) -> str:
+    """The git commit of the code that runs (short hash), with ``+dirty`` when famula_lib or the notebooks differ
+    from it; ``unknown`` outside a git checkout. The stamp (``git_commit``) of every record."""
+    root = repo if repo is not None else REPO_ROOT
+    try:
+        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
+                                check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--", "famula_lib", "notebooks/*.py"], cwd=root,
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return commit + ("+dirty" if dirty else "")
 
 
 class RecordError(RuntimeError):
@@ -148,12 +165,9 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
 
     With ``checkpoint``, the arrays so far are saved there (atomically) after every episode and a run restarted with
     the same ``identity`` goes on from the last saved episode: the records are the same as an uninterrupted run's."""
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
-    from famula_lib.world.env import ClockTableEnv
 
-    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, max_steps=protocol.steps_per_episode,
-                        params=get_world(world).params)
+    env = setting.make_env(world, protocol.steps_per_episode)
     run_ids = list(run_ids)
     R, E, T, B = len(run_ids), protocol.episodes, protocol.steps_per_episode, POSITION_BINS
     scores, returns = np.zeros((R, E)), np.zeros((R, E))
@@ -238,11 +252,10 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     wall = time.perf_counter() - start
     if bar is not None:
         bar.close()
-    from famula_lib.artifact.notebook import code_version as git_commit
     from famula_lib.experiments.provenance import parts_for_world
 
     write_record(folder, arrays, {**identity, "wall_seconds_this_session": wall, "complete": True,
-                                  "git_commit": git_commit(), "behaviour": parts_for_world(world), **extra})
+                                  "git_commit": code_version(), "behaviour": parts_for_world(world), **extra})
     ckpt.unlink(missing_ok=True)  # the finished records supersede the checkpoint (another process may have gone first)
     return load_records(setting, profile, out, seed, world=world)
 
@@ -250,13 +263,11 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
 def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool,
                      world: str = "plausible"):
 
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
 
-    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
-    trainer = LockstepTrainer(setting.config(), env_kwargs,
-                              n_runs=protocol.runs, seed=seed, steps_per_episode=protocol.steps_per_episode,
-                              eval_greedy=True, compile=compile)
+    trainer = LockstepTrainer(setting.config(), n_runs=protocol.runs, seed=seed,
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile,
+                              env_factory=setting.env_factory(world, protocol.steps_per_episode))
     identity = {**identity, "update": update_mode(trainer.agent)}  # a checkpoint resumes only the same update path
     resume_from_checkpoint(ckpt, identity, trainer)
     for record in trainer.episodes(protocol.episodes - trainer.episode):

@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib import ENV_ID
 from famula_lib.learner.config import LOSSES, REGULARISATIONS, TARGETS, DQNConfig
 from famula_lib.learner.exploration import EXPLORATIONS
 from famula_lib.learner.network import ACTIVATIONS
 from famula_lib.learner.reference import train_reference
-from famula_lib.world.env import ENV_ID
 from famula_lib.world.rewards import REWARD_TERMS
 
 __all__ = [
@@ -86,11 +86,9 @@ def world_env_factory(world: str, steps_per_episode: int = 1500, rewards: Sequen
     ``steps_per_episode`` steps (an unknown world lists the valid ones, now rather than when the factory is called)."""
     import gymnasium as gym
 
-    import famula_lib  # noqa: F401  (registers famula/ClockTable-v0)
-    from famula_lib.experiments.worlds import get_world
+    from famula_lib.experiments.worlds import clock_env_kwargs
 
-    params = get_world(world).params
-    kwargs = {"params": params, "max_steps": int(steps_per_episode), "rewards": tuple(rewards), "n_rays": int(n_rays)}
+    kwargs = clock_env_kwargs(world, steps_per_episode, rewards=tuple(rewards), n_rays=int(n_rays))
 
     def make():
         return gym.make(ENV_ID, disable_env_checker=True, **kwargs)

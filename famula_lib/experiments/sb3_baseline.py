@@ -38,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.records import temporary_path, write_record
+from famula_lib.experiments.records import code_version, temporary_path, write_record
 
 __all__ = ["SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3", "sb3_options", "train_sb3_run"]
 
@@ -75,12 +75,10 @@ def make_env(world: str, steps_per_episode: int = 1500):
     """``gymnasium.make("famula/ClockTable-v0")`` in ``world``, with all the rewards and the Table I rays."""
     import gymnasium as gym
 
+    from famula_lib import ENV_ID
     from famula_lib.experiments.settings import PAPER_SETTINGS
-    from famula_lib.experiments.worlds import get_world
 
-    setting = PAPER_SETTINGS["epsilon_greedy"]
-    return gym.make("famula/ClockTable-v0", params=get_world(world).params, n_rays=setting.n_rays,
-                    rewards=setting.rewards, max_steps=steps_per_episode)
+    return gym.make(ENV_ID, **PAPER_SETTINGS["epsilon_greedy"].env_kwargs(world, steps_per_episode))
 
 
 def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_env, seed: int, bar=None):
@@ -170,8 +168,6 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     """Train ``runs`` SB3 runs, each saved as it finishes (``run_NN.npz``; a finished run is not rerun), then write the
     setting's ``meta.json`` and ``records.npz`` (scores (runs, episodes); greedy (runs, greedy_last))."""
     import stable_baselines3
-
-    from famula_lib.artifact.notebook import code_version
 
     folder = _folder(world, out, replay)
     folder.mkdir(parents=True, exist_ok=True)

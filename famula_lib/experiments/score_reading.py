@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.records import write_text_atomically
+from famula_lib.experiments.records import code_version, write_text_atomically
 
 __all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
            "run_score_reading"]
@@ -43,14 +43,13 @@ MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, lab
 def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool):
     import torch
 
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
 
     state = torch.load(checkpoint, weights_only=False)
     t = state["trainer"]
-    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(world).params}
-    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=t["seed"], run_ids=list(t["run_ids"]),
-                              steps_per_episode=protocol.steps_per_episode, eval_greedy=False, compile=compile)
+    trainer = LockstepTrainer(setting.config(), seed=t["seed"], run_ids=list(t["run_ids"]),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=False, compile=compile,
+                              env_factory=setting.env_factory(world, protocol.steps_per_episode))
     trainer.load_state_dict(t)
     return trainer
 
@@ -103,7 +102,6 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
 
     import torch
 
-    from famula_lib.artifact.notebook import code_version
     from famula_lib.experiments.records import RecordError, load_records
     from famula_lib.experiments.settings import variant_setting
     from famula_lib.experiments.trained_agent import final_checkpoints

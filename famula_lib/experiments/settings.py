@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from famula_lib.checks import check_int
@@ -84,6 +85,23 @@ class Setting:
         from famula_lib.learner.config import DQNConfig
 
         return DQNConfig().replace(**{**overrides, **dict(self.dqn)})
+
+    def env_kwargs(self, world: str, steps_per_episode: int, **extra) -> dict:
+        """The clock table's keyword arguments for this setting (its rays and rewards) in the registered ``world``,
+        episodes of ``steps_per_episode`` steps (:func:`famula_lib.experiments.worlds.clock_env_kwargs`)."""
+        from famula_lib.experiments.worlds import clock_env_kwargs
+
+        return clock_env_kwargs(world, steps_per_episode, n_rays=self.n_rays, rewards=self.rewards, **extra)
+
+    def env_factory(self, world: str, steps_per_episode: int, **extra) -> Callable[[], object]:
+        """``() -> ClockTableEnv`` of :meth:`env_kwargs`: what a trainer of this setting is given."""
+        from famula_lib.experiments.worlds import clock_env_factory
+
+        return clock_env_factory(world, steps_per_episode, n_rays=self.n_rays, rewards=self.rewards, **extra)
+
+    def make_env(self, world: str, steps_per_episode: int, **extra):
+        """One :class:`~famula_lib.world.env.ClockTableEnv` of :meth:`env_kwargs` (``extra``: e.g. ``render_mode``)."""
+        return self.env_factory(world, steps_per_episode, **extra)()
 
     def with_dqn(self, name: str | None = None, **changes) -> Setting:
         """A variant with more DQNConfig changes (used by the sensitivity study and the hyperparameter search)."""

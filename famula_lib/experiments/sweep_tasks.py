@@ -24,6 +24,7 @@ from famula_lib.experiments.records import (
     _check_behaviour,
     _check_identity,
     _identity,
+    code_version,
     load_records,
     random_checkpoint_episodes,
     random_policy_records,
@@ -202,12 +203,11 @@ def _random_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tup
 
 def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
 
-    from famula_lib.experiments.worlds import get_world
     from famula_lib.learner.training import LockstepTrainer
 
-    env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards, "params": get_world(task.world).params}
-    trainer = LockstepTrainer(setting.config(), env_kwargs, seed=task.seed, run_ids=list(task.run_ids),
-                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=task.compile)
+    trainer = LockstepTrainer(setting.config(), seed=task.seed, run_ids=list(task.run_ids),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=task.compile,
+                              env_factory=setting.env_factory(task.world, protocol.steps_per_episode))
     mode = update_mode(trainer.agent)
     ckpt_identity = {**identity, "update": mode, "run_ids": list(task.run_ids)}
     ckpt = task.checkpoint()
@@ -263,12 +263,11 @@ def run_task(task: Task) -> dict:
         arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
     else:
         arrays, extra, resumed = _random_chunk(task, setting, protocol, identity)
-    from famula_lib.artifact.notebook import code_version as git_commit
     from famula_lib.experiments.provenance import parts_for_world
 
     wall = time.perf_counter() - start
     write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
-                                   "wall_seconds_this_session": wall, "git_commit": git_commit(),
+                                   "wall_seconds_this_session": wall, "git_commit": code_version(),
                                    "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
     ckpt = task.checkpoint()
     try:  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
@@ -354,7 +353,6 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
         merged[n] = np.empty((R, *first.shape[1:]), dtype=first.dtype)
         for meta, d in zip(metas, datas):
             merged[n][meta["run_ids"]] = d[n]
-    from famula_lib.artifact.notebook import code_version
     from famula_lib.experiments.provenance import parts_for_world
 
     commits = sorted({m.get("git_commit", "unknown") for m in metas})

@@ -21,8 +21,9 @@ import numpy as np
 
 from famula_lib.experiments.records import temporary_path
 
-__all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "final_checkpoints", "greedy_episode", "pick_runs", "play_positions",
-           "save_agent_gif", "show_agents"]
+__all__ = ["PLAY_POLICIES", "ROLES", "Play", "TrainedAgent", "agents_path", "export_agents", "final_checkpoints",
+           "greedy_episode", "learner_from", "load_committed_agent", "pick_runs", "play_episode", "play_figure",
+           "play_positions", "running_score_figure", "save_agent_gif", "show_agents"]
 
 ROLES = ("best", "median")
 
@@ -115,6 +116,7 @@ class TrainedAgent:
     train_score_last: float
     greedy_score_last: float | None
     network: object  # a StackedQNetwork of one net
+    config: dict | None = None  # the DQNConfig it was trained with (as a dict), what playing with learning on needs
 
     @classmethod
     def load(cls, path: Path, role: str = "best") -> TrainedAgent:
@@ -132,7 +134,7 @@ class TrainedAgent:
         net.load_state_dict({k: (v[None] if v.dim() else v) for k, v in entry["online"].items()})
         net.eval()
         return cls(payload["setting"], payload["world"], role, entry["run"], entry["train_score_last"],
-                   entry["greedy_score_last"], net)
+                   entry["greedy_score_last"], net, dict(c))
 
     def act(self, obs: np.ndarray) -> int:
         """The greedy action for one observation ``(obs_dim,)``."""
@@ -147,11 +149,8 @@ def play_positions(policy, world: str, setting: str, steps: int = 1500, seed: in
     """Play ``policy(env, obs) -> action`` for one episode in ``world`` (the setting's rays and rewards). Returns the
     fingertip's positions (steps, 2) as fractions of the operating area and the episode's score (%)."""
     from famula_lib.experiments.settings import get_setting
-    from famula_lib.experiments.worlds import get_world
-    from famula_lib.world.env import ClockTableEnv
 
-    s = get_setting(setting, world)
-    env = ClockTableEnv(n_rays=s.n_rays, rewards=s.rewards, params=get_world(world).params, max_steps=steps)
+    env = get_setting(setting, world).make_env(world, steps)
     obs, info = env.reset(seed=seed)
     out, moving = np.empty((steps, 2)), 0
     width, height = info["area_size"]
@@ -171,13 +170,9 @@ def greedy_episode(agent: TrainedAgent, steps: int = 1500, seed: int = 0, every:
     from PIL import Image, ImageDraw
 
     from famula_lib.experiments.settings import get_setting
-    from famula_lib.experiments.worlds import get_world
-    from famula_lib.world.env import ClockTableEnv
     from famula_lib.world.render import render_scene
 
-    setting = get_setting(agent.setting, agent.world)
-    env = ClockTableEnv(n_rays=setting.n_rays, rewards=setting.rewards, params=get_world(agent.world).params,
-                        max_steps=steps)
+    env = get_setting(agent.setting, agent.world).make_env(agent.world, steps)
     obs, _ = env.reset(seed=seed)
     moving, frames = 0, []
     for t in range(1, steps + 1):
@@ -201,6 +196,150 @@ def save_agent_gif(agent: TrainedAgent, path: Path, steps: int = 1500, seed: int
     path.parent.mkdir(parents=True, exist_ok=True)
     frames[0].save(path, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
     return path, score
+
+
+PLAY_POLICIES = ("greedy", "explore")
+"""How :func:`play_episode` picks an action: ``"greedy"``, ``argmax_a Q(s, a)`` (eq. 9); ``"explore"``, the training
+policy once its annealing is over (Boltzmann at T_end, or epsilon_end for epsilon-greedy)."""
+
+
+def load_committed_agent(world: str = "drive_50mN", settings: tuple[str, ...] = ("goal_tutoring_penalty", "goal"),
+                         role: str = "best", profile: str = "full", out: Path | None = None) -> TrainedAgent:
+    """The ``role`` run of the first of ``settings`` whose trained agents are committed in ``world``
+    (``results/<world>/<profile>/<setting>/agents.pt``). The default prefers the paper's best setting (all three
+    rewards, Boltzmann, L1) in the chosen world. A world with none exported is a :class:`FileNotFoundError` that
+    names the command that exports them."""
+    for setting in settings:
+        path = agents_path(setting, profile, world, out)
+        if path.exists():
+            return TrainedAgent.load(path, role)
+    raise FileNotFoundError(f"no trained agents of {', '.join(settings)} are exported in {world} (profile {profile}): "
+                            f"`python -m famula_lib.experiments.trained_agent export --world {world} --profile "
+                            f"{profile} --setting {settings[0]}` after its sweep")
+
+
+def learner_from(agent: TrainedAgent, seed: int = 0):
+    """A one-run :class:`~famula_lib.learner.agent.DoubleDQN` that starts from ``agent``'s trained network (online
+    and target), configured as it was trained, its random streams from ``seed``. The replay starts empty and Adam's
+    moments at zero: ``agents.pt`` keeps the network, not the replay and optimiser state of the end of training (the
+    sweep's kept checkpoints, :mod:`famula_lib.experiments.score_reading`, do), so learning restarts after the
+    config's ``learning_starts`` steps."""
+    from famula_lib.learner.agent import DoubleDQN
+    from famula_lib.learner.config import DQNConfig
+
+    if agent.config is None:
+        raise ValueError("this TrainedAgent carries no config: load it with TrainedAgent.load")
+    config = DQNConfig(**{**agent.config, "adam_betas": tuple(agent.config["adam_betas"])})
+    net = agent.network
+    dqn = DoubleDQN(config, 1, net.obs_dim, int(net.n_actions), seeds=[seed])
+    dqn.online.load_state_dict(net.state_dict())
+    dqn.update_target()
+    dqn.target_copies = 0
+    return dqn
+
+
+@dataclass
+class Play:
+    """One episode of a trained agent (:func:`play_episode`): the running score and the frames shown."""
+
+    setting: str
+    world: str
+    role: str
+    run: int
+    policy: str  # one of PLAY_POLICIES
+    learning: bool
+    seed: int  # the episode's start, reset(seed=seed), and the learner's random streams
+    step_duration: float  # seconds per time-step
+    running: np.ndarray  # (steps,): after each step, the score so far (% of the steps until then with a hand moving)
+    frame_steps: list[int]  # the steps (1-based) after which the frames were drawn
+    frames: list[np.ndarray]  # one (H, W, 3) uint8 image per frame step
+    updates: int  # gradient updates made during the episode (0 with learning off)
+
+    @property
+    def score(self) -> float:
+        """The episode's score, as in training: % of its steps in which a hand moved."""
+        return float(self.running[-1])
+
+    @property
+    def label(self) -> str:
+        how = "greedy (argmax Q)" if self.policy == "greedy" else "T_end (the training policy after annealing)"
+        return f"{how}, learning {'on' if self.learning else 'off'}"
+
+
+def play_episode(agent: TrainedAgent, policy: str = "greedy", learning: bool = False, steps: int = 1500,
+                 seed: int = 0, frames: int = 8, pixels_per_metre: float = 1200.0) -> Play:
+    """Play ``agent`` for one episode of ``steps`` steps in its world from ``reset(seed=seed)``, choosing actions by
+    ``policy`` (:data:`PLAY_POLICIES`) and, with ``learning``, training on as in training (every transition stored,
+    an update whenever one is due; :func:`learner_from` says from which state). Keeps the score so far after every
+    step and ``frames`` frames, evenly spaced from the first step to the last (``pixels_per_metre``: 1200 draws the
+    32 cm area at 384 pixels)."""
+    from famula_lib.checks import check_int
+    from famula_lib.experiments.settings import get_setting
+    from famula_lib.world.render import render_scene
+
+    if policy not in PLAY_POLICIES:
+        raise ValueError(f"policy must be one of {', '.join(PLAY_POLICIES)}, got {policy!r}")
+    check_int(steps, "steps", 1)
+    check_int(frames, "frames", 1)
+    check_int(seed, "seed", 0)
+    env = get_setting(agent.setting, agent.world).make_env(agent.world, steps)
+    dqn = learner_from(agent, seed)
+    progress = float(dqn.config.anneal_episodes)  # the annealing is over: T_end (or epsilon_end)
+    shown = sorted({int(t) for t in np.linspace(1, steps, min(frames, steps)).round()})
+    obs, _ = env.reset(seed=seed)
+    obs = np.asarray(obs, dtype=np.float32)[None]
+    moving = np.zeros(steps, dtype=bool)
+    images = []
+    for t in range(1, steps + 1):
+        action = dqn.greedy(obs) if policy == "greedy" else dqn.act(obs, progress)[0]
+        next_obs, reward, terminated, _, info = env.step(int(action[0]))
+        next_obs = np.asarray(next_obs, dtype=np.float32)[None]
+        moving[t - 1] = bool(info["moving"])
+        if learning:
+            dqn.observe(obs, np.asarray(action, dtype=np.int64), np.array([reward], dtype=np.float32), next_obs,
+                        np.array([float(terminated)], dtype=np.float32))
+            dqn.learn()
+        obs = next_obs
+        if t in shown:
+            images.append(render_scene(env.world, env.world.scan(env.n_rays), pixels_per_metre))
+    running = 100.0 * np.cumsum(moving) / np.arange(1, steps + 1)
+    return Play(agent.setting, agent.world, agent.role, agent.run, policy, bool(learning), seed,
+                float(env.params.step_duration), running, shown, images, int(dqn.updates))
+
+
+def play_figure(play: Play, columns: int = 4, panel_inches: float = 3.6, dpi: int = 100, title: str | None = None):
+    """The frames of ``play`` as a grid (``columns`` wide, each panel ``panel_inches`` at ``dpi``: 360 pixels by
+    default), each titled with its time and the score so far."""
+    import matplotlib.pyplot as plt
+
+    rows = -(-len(play.frames) // columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(columns * panel_inches, rows * (panel_inches + 0.3) + 0.4),
+                             dpi=dpi, squeeze=False, layout="constrained")
+    for ax in axes.flat:
+        ax.axis("off")
+    for ax, t, image in zip(axes.flat, play.frame_steps, play.frames):
+        ax.imshow(image)
+        ax.set_title(f"t = {t * play.step_duration:.1f} s: score so far {play.running[t - 1]:.1f} %", fontsize=10)
+    fig.suptitle(title or (f"{play.setting} in {play.world}, {play.role} run {play.run}: {play.label}; "
+                           f"play_seed {play.seed}; episode score {play.score:.1f} %"), fontsize=11)
+    return fig
+
+
+def running_score_figure(plays: list[Play], title: str | None = None):
+    """The score so far against time, one line per play, a dot where each frame was drawn."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 3.4), layout="constrained")
+    for k, play in enumerate(plays):
+        seconds = np.arange(1, play.running.size + 1) * play.step_duration
+        ax.plot(seconds, play.running, color=f"C{k}", label=f"{play.label}: {play.score:.1f} %")
+        ax.plot(np.asarray(play.frame_steps) * play.step_duration, play.running[np.asarray(play.frame_steps) - 1],
+                "o", color=f"C{k}", ms=4)
+    ax.set(xlabel="time in the episode (s)", ylabel="score so far (%)",
+           title=title or "the same trained network from the same start, two ways")
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=8)
+    return fig
 
 
 def show_agents(world: str, profile: str, settings: tuple[str, ...], steps: int = 1500, seed: int = 0,

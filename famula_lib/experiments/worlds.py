@@ -13,11 +13,17 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
+from functools import partial
 
 from famula_lib.world.clock import ClockParams
+from famula_lib.world.env import ClockTableEnv
 
-__all__ = ["DEFAULT_WORLD", "DRIVE_FORCES_MN", "WORLDS", "World", "drive_world_name", "get_world"]
+__all__ = [
+    "DEFAULT_WORLD", "DRIVE_FORCES_MN", "WORLDS", "World", "clock_env_factory", "clock_env_kwargs", "drive_world_name",
+    "get_world",
+]
 
 
 @dataclass(frozen=True)
@@ -75,3 +81,23 @@ def get_world(name: str) -> World:
         return WORLDS[name]
     except KeyError:
         raise ValueError(f"unknown world {name!r}; valid worlds are {sorted(WORLDS)}") from None
+
+
+def clock_env_kwargs(world: str | None, steps_per_episode: int, **env_kwargs) -> dict:
+    """The keyword arguments of :class:`~famula_lib.world.env.ClockTableEnv` (and of ``gymnasium.make(famula_lib.
+    ENV_ID, ...)``) for the clock table in the registered ``world``: its constants as ``params`` (``None``: the
+    ``params`` that ``env_kwargs`` give, else ``ClockParams()``), ``env_kwargs`` (``n_rays``, ``rewards``, ...) as
+    given, and ``max_steps`` = ``steps_per_episode`` unless ``env_kwargs`` names it. Every clock environment of the
+    experiments is made from these (:meth:`~famula_lib.experiments.settings.Setting.make_env`,
+    :func:`clock_env_factory`)."""
+    kwargs = dict(env_kwargs)
+    if world is not None:
+        kwargs["params"] = get_world(world).params
+    kwargs.setdefault("max_steps", int(steps_per_episode))
+    return kwargs
+
+
+def clock_env_factory(world: str | None, steps_per_episode: int, **env_kwargs) -> Callable[[], ClockTableEnv]:
+    """``() -> ClockTableEnv`` of :func:`clock_env_kwargs` (an unknown world lists the valid ones now, not when the
+    factory is called): what the experiments hand the learner, which needs a factory and knows no clock."""
+    return partial(ClockTableEnv, **clock_env_kwargs(world, steps_per_episode, **env_kwargs))

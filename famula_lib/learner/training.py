@@ -85,8 +85,9 @@ class EpisodeRecord:
 
 
 def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[], object]:
-    """``gymnasium.make(ENV_ID, **env_kwargs)`` without wrappers: the learner knows the environment by its registered
-    id only (``famula/ClockTable-v0`` unless ``env_kwargs`` names another under ``"id"``)."""
+    """``gymnasium.make(env_id, **env_kwargs)`` without wrappers: the learner knows the environment by its registered
+    id only (``famula/ClockTable-v0`` unless ``env_kwargs`` names another under ``"id"``), which whoever made the
+    ``env_kwargs`` has registered (``import famula_lib`` registers the clock table; the experiments pass a factory)."""
     import gymnasium as gym
 
     kwargs = dict(env_kwargs)
@@ -94,8 +95,6 @@ def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[
     kwargs.setdefault("max_steps", steps_per_episode)
 
     def make():
-        import famula_lib  # noqa: F401  (registers famula/ClockTable-v0)
-
         return gym.make(env_id, disable_env_checker=True, **kwargs).unwrapped
 
     return make
@@ -112,8 +111,9 @@ class LockstepTrainer:
         run_ids: which runs of the setting these are (to train a subset, e.g. run 7 alone: ``[7]``).
         steps_per_episode: time-steps per episode (the paper: 1500).
         eval_greedy: after each training episode, also play one greedy episode per run (not learned from).
-        env_factory: ``() -> env`` building one environment (default: ``ClockTableEnv(**env_kwargs)``); any object
-            with Gymnasium's ``reset(seed=...)`` and ``step(action)``; ``info["moving"]`` feeds the score.
+        env_factory: ``() -> env`` building one environment (default: the registered ``famula/ClockTable-v0`` made
+            with ``env_kwargs``, see ``_default_env_factory``); any object with Gymnasium's ``reset(seed=...)`` and
+            ``step(action)``; ``info["moving"]`` feeds the score.
         compile, target_cache: passed to :class:`~famula_lib.learner.agent.DoubleDQN`.
         torch_threads: ``torch.set_num_threads`` for this process (default 1: the update's small matmuls do not scale
             over threads, and runs scale over processes instead); ``None`` leaves torch's setting alone.

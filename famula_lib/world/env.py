@@ -1,4 +1,5 @@
-"""The clock table of Section II as a Gymnasium environment, ``famula/ClockTable-v0``.
+"""The clock table of Section II as a Gymnasium environment, ``famula/ClockTable-v0`` (:data:`famula_lib.ENV_ID`,
+registered by ``import famula_lib``).
 
 * **Actions** (Section II-A), ``Discrete(6)``: actions 0..4 accelerate the fingertip with the force
   ``ClockParams.fingertip_force`` towards 0, 72, 144, 216 and 288 degrees; action 5 does nothing.
@@ -25,9 +26,8 @@ from famula_lib.checks import check_int
 from famula_lib.world.clock import ClockParams, ClockWorld
 from famula_lib.world.rewards import REWARD_TERMS, RewardEvents, RewardParams, normalise_terms, reward_from_events
 
-__all__ = ["ACTION_ANGLES_DEG", "ENV_ID", "NOTHING", "N_ACTIONS", "ClockTableEnv", "episode_score"]
+__all__ = ["ACTION_ANGLES_DEG", "NOTHING", "N_ACTIONS", "ClockTableEnv", "episode_score"]
 
-ENV_ID = "famula/ClockTable-v0"
 ACTION_ANGLES_DEG: tuple[int, ...] = (0, 72, 144, 216, 288)  # Section II-A, "5 equally partitioned directions"
 NOTHING = 5  # the sixth action "does nothing"
 N_ACTIONS = 6

@@ -1,0 +1,68 @@
+"""What notebooks 04-06 show of a section (famula_lib/experiments/sections.py): the chosen world's and the long
+memory's committed records first, each section's claims in both readings and C8 / C9 per group; the first world at
+the notebook's profile, read at full (never trained), trained at smoke and quick."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from famula_lib.experiments import sections
+from famula_lib.experiments.records import RecordError
+
+
+@pytest.fixture(scope="module")
+def groups():
+    return {s: sections.section_groups(s) for s in ("V-B", "V-C")}
+
+
+def test_the_committed_groups_of_a_section(groups):
+    chosen, long = groups["V-B"]
+    assert set(chosen.records) == {"goal_tutoring_penalty", "epsilon_greedy", "random"}
+    assert "25 runs x 100 episodes" in chosen.description and chosen.figure_suffix == "_drive_50mN"
+    assert {r.meta["world"] for r in chosen.records.values()} == {"drive_50mN"}
+    assert {"goal_tutoring_penalty", "epsilon_greedy", "random"} <= set(long.records)
+    assert long.figure_suffix == "_drive_50mN_replay100k" and "replay 100,000" in long.description
+    learners = [r for n, r in long.records.items() if n != "random"]
+    assert {r.setting.config().replay_capacity for r in learners} == {100_000}
+    assert ("paper scale" in long.title) == ({r.scores.shape[0] for r in learners} == {25})
+
+
+def test_claims_of_the_section_only_in_both_readings(groups):
+    chosen, _ = groups["V-B"]
+    text = sections.claims_markdown(chosen.records, "V-B", "greedy")
+    assert "| C7 |" in text and "| C4 |" not in text and "verdict (rel.)" in text and "| greedy |" in text
+    c = groups["V-C"][0].records
+    rows = [line for line in sections.claims_markdown(c, "V-C").splitlines() if line.startswith("| C")]
+    assert [r.split("|")[1].strip() for r in rows] == ["C10a", "C10b", "C11"]
+
+
+def test_c8_and_c9_one_row_per_group(groups):
+    b = sections.extra_claims_markdown(groups["V-B"], "V-B")
+    assert b.count("| C8 |") == 2 and all(g.title in b for g in groups["V-B"])
+    c = sections.extra_claims_markdown(groups["V-C"], "V-C")
+    assert c.count("| C9 |") == 2 and c.count("| C9b |") == 2
+    assert sections.extra_claims_markdown(groups["V-B"], "V-A") == ""
+    assert sections.extra_claims({"goal": None}, "V-C") == []  # a setting it needs is missing
+
+
+def test_the_first_world_is_read_at_full_and_trained_only_at_small_profiles(tmp_path, monkeypatch):
+    with pytest.raises(RecordError, match="no finished records"):
+        sections.first_world_group("V-C", "full", out=tmp_path)  # nothing there: an error, never a training run
+    calls = []
+
+    def fake_run_setting(name, profile, out=None, seed=0, progress=True):
+        calls.append((name, profile, seed))
+        return SimpleNamespace(scores=np.zeros((2, 2)))
+
+    monkeypatch.setattr(sections, "run_setting", fake_run_setting)
+    group = sections.first_world_group("V-B", "smoke", seed=3, out=tmp_path)
+    assert calls == [("goal_tutoring_penalty", "smoke", 3), ("epsilon_greedy", "smoke", 3), ("random", "smoke", 3)]
+    assert group.figure_suffix == "" and "2 runs x 2 episodes" in group.description and "trained" in group.description
+    calls.clear()
+    assert "random" not in sections.first_world_group("V-C", "quick", out=tmp_path).records  # 06 trains no random
+    assert [c[0] for c in calls] == ["goal_tutoring_penalty", "no_regularization", "l2", "dropout"]
+    with pytest.raises(ValueError, match="not 'sensitivity'"):
+        sections.first_world_group("V-A", "sensitivity")
+    with pytest.raises(ValueError, match="unknown section"):
+        sections.chosen_group("V-D")
