@@ -13,44 +13,13 @@
 # %% [markdown]
 # # 08 · The learnability map: in which world can the paper's learner learn?
 #
-# The paper gives none of the world's physical constants. The world fixed before any learning (`plausible`, notebook
-# 01) turned out to be one where **no** setting of Table I learns (notebook 07: every learner ends at 0.3-3.6 %
-# against the random policy's 3.3 %), so the first Table I compares noise at the floor. Two choices that are not the
-# paper's decide that: how fast the fingertip explores relative to the clock (its *drive*, a force per action the
-# paper never gives) and how often the learner updates. This notebook maps the paper's learner along the drive and
-# chooses one world by a rule written down **before** Table I runs there.
+# **What this notebook finds** (the numbers are computed in "What we found" at the end): the paper gives none of the
+# world's physical constants, and one of them, how fast the fingertip explores (its *drive*), decides whether the
+# paper's learner learns at all. In the world fixed before any learning (`plausible`) nothing learns. Along the drive
+# the learner learns, and a rule written down before Table I ran there chose `drive_50mN`. With a replay of 100,000
+# instead of the paper's 1500 the same learner reaches the paper's levels.
 #
-# **The family** (`famula_lib/experiments/worlds.py`): the fingertip's force per action at 25, 37.5, 50, 75, 100 and
-# 150 mN; its top speed F tau / m follows from the drag. Everything else is `plausible`'s, *including the clock's
-# clutch torques*: it is the same toy clock whatever pushes it, so the law of the lever and the coasting of a pushed
-# hand hold at every point (measured below). Walls are backed by thick blocks, so the fastest fingertip cannot tunnel
-# out of the area (tested at 150 mN driving into a wall and a corner for a whole episode).
-#
-# **The map's learner** is the paper's literal one: replay of the last 1500 steps, batches of 32, the Fig. 3 network,
-# Boltzmann exploration annealed over 10 episodes, L1, and one update per environment step (DQN's usual reading; the
-# paper gives no other). Beside it: one update every 4 steps (the first Table I's learner) at two points, and a
-# replay of 100,000 (the paper's most doubtful stated value is one episode's worth) at three. All on the map's own
-# seed, 100, disjoint from Table I's seed 0.
-#
-# **Successive halving** (the compute budget): stage 1, 4 runs x 40 episodes everywhere; stage 2, 8 runs x 100
-# episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
-# episodes 11-20 by more than one point). All five eligible points rose, and 5 x 8 runs x 100 episodes did not fit
-# the first session's compute; so, decided after stage 1 and before any stage-2 or Table-I record, stage 2 ran first
-# at the top 2 of them by their stage-1 number (eta = 3, `learnability.STAGE2_KEEP`), then at the others; **until
-# all had run, the choice was provisional** (the cell below says which points are pending, if any; in the committed
-# records none is, and the choice is final). A pending point could have changed the choice only by climbing from its
-# stage-1 number to nearer 59 % than the chosen point. Goal-derived reward alone on stage 2 ran at the same points
-# after the choice (`python -m famula_lib.experiments.learnability goal-long`): the rule does not use it; it shows
-# what all three rewards add to the goal-derived one in each world (the paper: 59 - 38 = +21 points).
-#
-# **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
-# the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
-# run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. A point takes part if its
-# random policy scores below 20 % (so the paper's goal-only 38 % is not trivial) **and** its best setting scores above
-# twice its random policy (so the learner learns there); among those, the chosen world is the one closest to the
-# paper's 59 %, and a point nearer 59 % that fails either condition is passed over. It calibrates one number of the
-# paper; every other number of Table I there is a prediction. If no point passes both, the rule refuses and the
-# replay size becomes the next axis.
+# The map first, then how it was made and the rule, then what the score measures.
 
 # %% tags=["parameters"]
 profile = "quick"  # smoke | quick | full: only how many episodes the reference policies play per world here
@@ -122,6 +91,51 @@ display(Markdown("**What the map shows.** " + map_findings(rows)))
 fig = map_figure(rows)
 fig.savefig(figure_path("learnability_map.png", profile), dpi=120)
 plt.show()
+
+# %% [markdown]
+# ## How the map was made
+#
+# The paper gives none of the world's physical constants. The world fixed before any learning (`plausible`, notebook
+# 01) turned out to be one where **no** setting of Table I learns (notebook 07: every learner ends at 0.3-3.6 %
+# against the random policy's 3.3 %), so the first Table I compares noise at the floor. Two choices that are not the
+# paper's decide that: how fast the fingertip explores relative to the clock (its *drive*, a force per action the
+# paper never gives) and how often the learner updates. This notebook maps the paper's learner along the drive and
+# chooses one world by a rule written down **before** Table I runs there.
+#
+# **The family** (`famula_lib/experiments/worlds.py`): the fingertip's force per action at 25, 37.5, 50, 75, 100 and
+# 150 mN; its top speed F tau / m follows from the drag. Everything else is `plausible`'s, *including the clock's
+# clutch torques*: it is the same toy clock whatever pushes it, so the law of the lever and the coasting of a pushed
+# hand hold at every point (measured below). Walls are backed by thick blocks, but at 100 and 150 mN the fingertip
+# can still leave the area: a wall contact is found only after a 25 ms physics step, and above about 0.68 m/s the
+# fingertip's centre can cross the wall's centre line within one step (`tests/test_walls.py` measures it: escapes
+# from 2 and 14 of 60 straight drives into a wall). The chosen world, 50 mN, and every slower point stay inside.
+#
+# **The map's learner** is the paper's literal one: replay of the last 1500 steps, batches of 32, the Fig. 3 network,
+# Boltzmann exploration annealed over 10 episodes, L1, and one update per environment step (DQN's usual reading; the
+# paper gives no other). Beside it: one update every 4 steps (the first Table I's learner) at two points, and a
+# replay of 100,000 (the paper's most doubtful stated value is one episode's worth) at three. All on the map's own
+# seed, 100, disjoint from Table I's seed 0.
+#
+# **Successive halving** (the compute budget): stage 1, 4 runs x 40 episodes everywhere; stage 2, 8 runs x 100
+# episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
+# episodes 11-20 by more than one point). All five eligible points rose, and 5 x 8 runs x 100 episodes did not fit
+# the first session's compute; so, decided after stage 1 and before any stage-2 or Table-I record, stage 2 ran first
+# at the top 2 of them by their stage-1 number (eta = 3, `learnability.STAGE2_KEEP`), then at the others; **until
+# all had run, the choice was provisional** (the cell below says which points are pending, if any; in the committed
+# records none is, and the choice is final). A pending point could have changed the choice only by climbing from its
+# stage-1 number to nearer 59 % than the chosen point. Goal-derived reward alone on stage 2 ran at the same points
+# after the choice (`python -m famula_lib.experiments.learnability goal-long`): the rule does not use it; it shows
+# what all three rewards add to the goal-derived one in each world (the paper: 59 - 38 = +21 points).
+#
+# **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
+# the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
+# run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. A point takes part if its
+# random policy scores below 20 % (so the paper's goal-only 38 % is not trivial) **and** its best setting scores above
+# twice its random policy (so the learner learns there); among those, the chosen world is the one closest to the
+# paper's 59 %, and a point nearer 59 % that fails either condition is passed over. It calibrates one number of the
+# paper; every other number of Table I there is a prediction. If no point passes both, the rule refuses and the
+# replay size becomes the next axis.
+
 
 # %% [markdown]
 # ## The rule, applied
@@ -203,6 +217,19 @@ else:
 #    adaptation, and a deterministic policy that stalls at a wall scores less than random motion does.
 #
 # </details>
+
+# %% [markdown]
+# ## What we found
+#
+# Computed from the committed records: what the map shows, how sure the records make the choice, and which memory
+# the paper's levels need.
+
+# %%
+from famula_lib.experiments.paper_scale_report import choice_markdown, memory_markdown
+
+display(Markdown("**The map.** " + map_findings(rows)))
+display(Markdown("\n".join(choice_markdown()[2:])))
+display(Markdown("\n".join(memory_markdown(figure_links=False)[2:])))
 
 # %%
 from famula_lib.artifact.notebook import provenance

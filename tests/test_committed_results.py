@@ -13,6 +13,7 @@ from famula_lib.experiments.chosen_world import with_chosen_world
 from famula_lib.experiments.claims import outside_table_claims
 from famula_lib.experiments.learnability_map import with_learnability
 from famula_lib.experiments.paper_results import paper_results_markdown
+from famula_lib.experiments.paper_scale_report import with_sections
 from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, load_records
 from famula_lib.experiments.report import SENSITIVITY_VARIANTS, wall_seconds
 from famula_lib.experiments.settings import SETTINGS, variant_setting
@@ -47,11 +48,12 @@ def test_paper_results_md_says_what_the_committed_records_say():
     search = json.loads(search_path.read_text()) if search_path.exists() else []
     extra = outside_table_claims(records, qn, first=10, last=10)
     expected = paper_results_markdown(records, "full", "-", {}, extra, sensitivity, search, wall_seconds(records))
-    expected = with_chosen_world(with_learnability(expected), records, "full")
+    expected = with_sections(with_chosen_world(with_learnability(expected), records, "full"))
     committed = sections((REPO_ROOT / "paper_results.md").read_text())
     rebuilt = {h: body for h, body in sections(expected).items() if not h.startswith(NOT_REBUILT)}
     assert len(rebuilt) >= 10
     assert any(h.startswith("## Table I in the chosen world") for h in rebuilt)
+    assert any(h.startswith("## Table I at the paper's scale") for h in rebuilt)
     for heading, body in rebuilt.items():
         assert heading in committed, f"paper_results.md lacks the section {heading!r}: rerun notebook 07 (full)"
         assert committed[heading] == body, f"paper_results.md's section {heading!r} is stale: rerun notebook 07"
