@@ -150,13 +150,17 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
                      f"still being recorded ({scale_status}).")
     else:
         n, m = _count(big_cells)
+        judged = (f"{n} of the {m} claims judged reproduce" if m else
+                  "no claim can be judged until a setting it compares with is complete")
         parts.append(f"With a replay of 100,000 (25 runs x 100 episodes, pre-registered; {scale_status}) the best "
-                     f"setting reaches the paper's level, {best_big:.1f} %, and {n} of the {m} claims judged "
-                     f"reproduce.")
+                     f"setting ends at {best_big:.1f} % (the paper: 59 %), and {judged}.")
     greedy = _level(scale, BEST, "greedy", last) if best_big is not None else _level(literal, BEST, "greedy", last)
-    if greedy is not None:
-        parts.append(f"Played greedily with learning off, the same best networks score {greedy:.1f} %: the training "
-                     f"score measures learning within the episode more than a policy the network holds.")
+    train = best_big if best_big is not None else best
+    if greedy is not None and train:
+        reading = ("the training score measures learning within the episode more than a policy the network holds"
+                   if greedy < 0.5 * train else "most of the training score is a policy the network holds")
+        parts.append(f"Played greedily with learning off, the same best networks score {greedy:.1f} % against "
+                     f"{train:.1f} % in training: {reading}.")
     return " ".join(parts[:3])
 
 
