@@ -66,10 +66,6 @@ ANSWER_START = "<!-- answer: generated from the records; do not edit -->"
 ANSWER_END = "<!-- /answer -->"
 
 
-def _pct(c) -> str:
-    return f"{c.difference:+.0%} [{c.ci_low:+.0%}, {c.ci_high:+.0%}]"
-
-
 def answer_cells(records: Mapping[str, object], pending: str | None = None, last: int = 10) -> dict[str, str]:
     """Per claim C4-C11, ``"<effect [95 % CI]>: <verdict>"`` in the relative reading (train) from ``records``
     (setting name -> records); a claim whose settings are missing reads ``pending`` (or ``not run``)."""
@@ -81,13 +77,13 @@ def answer_cells(records: Mapping[str, object], pending: str | None = None, last
             cells[c.id] = missing
         elif c.kind == "minimally_worse":
             rel = relative_compare(scores[c.a], scores[c.b], confidence=C10B_CONFIDENCE)
-            cells[c.id] = f"{_pct(rel)} (90 %): {c10b_relative_verdict(rel)}"
+            cells[c.id] = f"{rel.percent()} (90 %): {c10b_relative_verdict(rel)}"
         else:
             rel = relative_compare(scores[c.a], scores[c.b])
-            cells[c.id] = f"{_pct(rel)}: {relative_claim_verdict(rel, paper_relative_effect(c))}"
+            cells[c.id] = f"{rel.percent()}: {relative_claim_verdict(rel, paper_relative_effect(c))}"
     if "epsilon_greedy" in records and BEST in records:
         r = c8_limited_area(records["epsilon_greedy"], records[BEST])
-        cells["C8"] = f"area {_pct(r.comparisons['relative'])}: {r.verdict}"
+        cells["C8"] = f"area {r.comparisons['relative'].percent()}: {r.verdict}"
     else:
         cells["C8"] = missing
     if "no_regularization" in records and BEST in records:

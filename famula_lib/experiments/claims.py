@@ -302,10 +302,6 @@ def area_holding(positions: np.ndarray, share: float = VISIT_SHARE, episodes: in
     return np.where(total[:, 0] > 0, out, np.nan)
 
 
-def _pct(c: Comparison) -> str:
-    return "-" if np.isnan(c.difference) else f"{c.difference:+.0%} [{c.ci_low:+.0%}, {c.ci_high:+.0%}]"
-
-
 def c8_limited_area(epsilon_records, boltzmann_records, first: int = 10) -> ClaimResult:
     """C8, "epsilon-greedy explores only a limited area": per run, the share of the 8 x 8 cells that holds 90 % of
     the fingertip's visits in the first ``first`` training episodes (:func:`area_holding`), epsilon-greedy relative to
@@ -314,7 +310,7 @@ def c8_limited_area(epsilon_records, boltzmann_records, first: int = 10) -> Clai
     e, b = (area_holding(r.positions, VISIT_SHARE, first) for r in (epsilon_records, boltzmann_records))
     c = relative_compare(e[~np.isnan(e)], b[~np.isnan(b)])
     evidence = (f"share of the 8x8 cells holding 90 % of the visits, first {first} episodes: epsilon "
-                f"{np.nanmean(e):.3f}, Boltzmann {np.nanmean(b):.3f}; epsilon / Boltzmann - 1 = {_pct(c)} "
+                f"{np.nanmean(e):.3f}, Boltzmann {np.nanmean(b):.3f}; epsilon / Boltzmann - 1 = {c.percent()} "
                 f"(smallest effect that counts: {C8_SMALLEST_EFFECT:+.0%})")
     return ClaimResult("C8", "epsilon-greedy explores only a limited area of the operating space",
                        records_world([epsilon_records, boltzmann_records]), "train", evidence,

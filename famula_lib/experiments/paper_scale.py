@@ -259,19 +259,11 @@ def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | No
 
 
 def status_lines(out: Path | None = None) -> list[str]:
-    """One line per learning setting: merged, or which runs its finished chunks hold."""
-    lines = []
+    """One line per learning setting: merged, or how many runs its finished chunks hold."""
     runs = get_protocol(PROFILE).runs
-    for name in LEARNING_SETTINGS:
-        folder = setting_dir(_setting(name), PROFILE, out, WORLD)
-        if (folder / "meta.json").exists():
-            lines.append(f"{name}: {runs} runs, merged")
-            continue
-        done = []
-        for meta_path in sorted((folder / "chunks").glob("*/meta.json")):
-            done += json.loads(meta_path.read_text())["run_ids"]
-        lines.append(f"{name}: {len(done)} of {runs} runs in finished chunks")
-    return lines
+    return [f"{name}: {runs} runs, merged" if k == runs and (setting_dir(_setting(name), PROFILE, out, WORLD)
+                                                          / "meta.json").exists()
+            else f"{name}: {k} of {runs} runs in finished chunks" for name, k in runs_recorded(out).items()]
 
 
 # --------------------------------------------------------------------------------------------------- command line
@@ -308,9 +300,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"{len(result.done)} tasks done, {len(result.failed)} failed")
     return 1 if result.failed else 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())
 
 
 def runs_recorded(out: Path | None = None) -> dict[str, int]:
@@ -397,3 +386,7 @@ def memory_figure(rows: list[dict], random_band: tuple[float, float, float] | No
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
     return fig
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -111,10 +111,6 @@ RELATIVE_HEADER = ("id", "claim (paper)", "reading", "paper: rel. (abs.)", "ours
                    "ours: abs. [95% CI]", "verdict (abs.)")
 
 
-def _pct(c: Comparison) -> str:
-    return "-" if np.isnan(c.difference) else f"{c.difference:+.0%} [{c.ci_low:+.0%}, {c.ci_high:+.0%}]"
-
-
 def relative_rows(records_by_setting: Mapping[str, object], measure: str = "train", last: int = 10,
                   claims: Sequence[Claim] = TABLE_CLAIMS) -> list[list[object]]:
     """One row per Table I claim (:data:`RELATIVE_HEADER`): both readings and both verdicts. C10b's relative
@@ -136,10 +132,10 @@ def relative_rows(records_by_setting: Mapping[str, object], measure: str = "trai
         if c.kind == "minimally_worse":
             rel = relative_compare(a, b, confidence=C10B_CONFIDENCE)
             rel_verdict = c10b_relative_verdict(rel)
-            rel_text = _pct(rel).replace("]", "] (90%)")
+            rel_text = rel.percent().replace("]", "] (90%)")
         else:
             rel = relative_compare(a, b)
-            rel_verdict, rel_text = relative_claim_verdict(rel, paper), _pct(rel)
+            rel_verdict, rel_text = relative_claim_verdict(rel, paper), rel.percent()
         rows.append([c.id, c.text, measure, paper_text, rel_text, rel_verdict, j.comparison.text(1), j.verdict])
     return rows
 

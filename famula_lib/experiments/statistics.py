@@ -70,6 +70,12 @@ class Comparison:
         """``+d [+low, +high]``."""
         return f"{self.difference:+.{digits}f} [{self.ci_low:+.{digits}f}, {self.ci_high:+.{digits}f}]"
 
+    def percent(self) -> str:
+        """``+d% [+low%, +high%]`` of a relative effect (``-`` where there is none)."""
+        if np.isnan(self.difference):
+            return "-"
+        return f"{self.difference:+.0%} [{self.ci_low:+.0%}, {self.ci_high:+.0%}]"
+
 
 def mean_ci(values: np.ndarray, seed: int = 0) -> tuple[float, float]:
     """95 % percentile bootstrap interval of a mean (the mean itself, twice, for fewer than 2 or equal values)."""
