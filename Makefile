@@ -1,6 +1,6 @@
 # famula: build, run and test. `make help` lists the targets.
 #
-#   make reproduce [PROFILE=full|quick|smoke] [ONLY=03]   execute the notebooks into notebooks/executed/ (full) or
+#   make reproduce [PROFILE=full|teach|quick|smoke] [ONLY=03]  execute the notebooks into notebooks/executed/ (full) or
 #                                                       build/executed/<profile>/ (any other profile)
 #   make test                                           pytest tests/, then nbval over every notebook (smoke profile)
 #   make lab                                            JupyterLab on notebooks/ (the .py sources open as notebooks)
@@ -123,10 +123,17 @@ sweep: setup
 # The training runs first, all settings spread over $(WORKERS) processes, in both worlds (the notebooks then load
 # their records; what is committed is loaded, not retrained; ONLY=NN skips this step and runs just those notebooks,
 # training what they need themselves).
+# PROFILE=teach trains only what notebooks 04-06 show at that profile: every setting small in TEACH_WORLD with the
+# teach variant (famula_lib.experiments.settings.TEACH; a test holds the two equal), and reads the committed rest.
+TEACH_WORLD := drive_100mN
+ifeq ($(PROFILE),teach)
+REPRODUCE_TRAINING = $(PY) -m famula_lib train --world $(TEACH_WORLD) --profile teach --variant teach --batch --workers $(WORKERS)
+else
+REPRODUCE_TRAINING = $(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity && $(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING)
+endif
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
-	$(if $(ONLY),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
-	$(if $(ONLY),,$(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING))
+	$(if $(ONLY),,$(REPRODUCE_TRAINING))
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup

@@ -74,7 +74,7 @@ display(Markdown(answer_screen()))
 # Each notebook has one `parameters` cell; `profile` picks the size of everything it runs.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full
+profile = "quick"  # smoke | quick | teach | full
 
 # %%
 from famula_lib.artifact.notebook import check_parameters

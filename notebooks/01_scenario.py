@@ -22,7 +22,7 @@
 # calibrates its difficulty with two reference policies **before any learning**.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: how many calibration episodes (see famula_lib/experiments/settings.py)
+profile = "quick"  # smoke | quick | teach | full: how many calibration episodes (see famula_lib/experiments/settings.py)
 seed = 0  # first seed of the calibration episodes
 
 # %%

@@ -25,7 +25,7 @@
 # in `tests/test_analysis.py`), the learner in `famula_lib/learner/agent.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: episode length and how long the network is trained (famula_lib/experiments/model_study.py)
+profile = "quick"  # smoke | quick | teach | full: episode length and how long the network is trained (famula_lib/experiments/model_study.py)
 seed = 0  # seed of the recorded episodes and of the trained network
 
 # %%

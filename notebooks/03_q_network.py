@@ -28,7 +28,7 @@
 # `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/q_network_study.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: runs x episodes of each trained agent (famula_lib/experiments/model_study.py)
+profile = "quick"  # smoke | quick | teach | full: runs x episodes of each trained agent (famula_lib/experiments/model_study.py)
 seed = 0  # the runs' seeds derive from it; every agent below uses the same ones
 
 # %%

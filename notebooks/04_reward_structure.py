@@ -29,12 +29,15 @@
 # learnability rule chose in notebook 08) with the paper's literal learner, then there with a **long memory** (a replay
 # of 100,000 instead of 1500: Table I at the paper's scale where it is complete, else the sensitivity study's runs of
 # the same learner). Both are committed records, read in seconds at every profile
-# (`famula_lib/experiments/sections.py`). The **first world** (`plausible`), where no setting rises above the
-# random policy's level, is a short aside at the end, and the part you can train yourself.
+# (`famula_lib/experiments/sections.py`). The last part, **train it yourself**, depends on the profile: at `teach`
+# it trains every setting small (2 runs x 12 episodes) with the long memory in `drive_100mN`, the map's fastest
+# learner, where the curves leave the random band within minutes; at `full` it reads the **first world**
+# (`plausible`, where no setting rises above the random policy's level) as a short aside, and trains it small at
+# `smoke` and `quick`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: the first world's aside (full: read committed records; smoke, quick: train)
-seed = 0  # the first world's seed; every run's streams derive from (seed, run)
+profile = "quick"  # smoke | quick | teach | full: what "train it yourself" shows (see below)
+seed = 0  # the seed of what this notebook trains; every run's streams derive from (seed, run)
 
 # %%
 from famula_lib.artifact.notebook import check_parameters
@@ -49,7 +52,7 @@ from famula_lib.experiments.findings import reward_findings
 from famula_lib.experiments.plots import figure_path, occupancy_figure, section_curves
 from famula_lib.experiments.relative import PRIMARY_READING
 from famula_lib.experiments.report import section_tables
-from famula_lib.experiments.sections import claims_markdown, first_world_group, section_groups
+from famula_lib.experiments.sections import claims_markdown, profile_group, section_groups
 
 chosen, long_memory = section_groups("V-A")
 groups = (chosen, long_memory)
@@ -147,10 +150,11 @@ for g in groups:
 #    d, low, high = c4.comparison.difference, c4.comparison.ci_low, c4.comparison.ci_high
 #    verdict(Comparison(d, d - (d - low) / 2, d + (high - d) / 2, c4.comparison.p_improvement), c4.claim.paper_difference)
 #    ```
-# 3. **Train it yourself.** Run this notebook with `profile="quick"` (5 runs x 10 episodes in the first world, a
-#    few minutes here; `make reproduce PROFILE=quick ONLY=04` writes it to `build/executed/quick/`, the committed
-#    copy stays). Predict where the three reward settings lie against the random band in the aside below, and
-#    whether C4-C6 keep the verdicts that the committed copy of this notebook (profile full) shows in its aside.
+# 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook; it first trains every setting of
+#    04-06 small on both cores, minutes here; the outputs go to `build/executed/teach/`, the committed copy stays) or
+#    this notebook alone with `profile="teach"` (it then trains its own settings, one after the other). Predict the
+#    episode at which the curves of the last part leave the grey band, and whether 2 runs per setting can tell the
+#    three reward settings apart.
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
@@ -173,23 +177,26 @@ for g in groups:
 # </details>
 
 # %% [markdown]
-# ## Aside: the first world (`plausible`)
+# ## Train it yourself, or the first world
 #
-# The world we built first (notebook 01), where the first Table I was run with one update every 4 steps. At the full
-# protocol every setting there scores at the floor, at or below the random policy's level, so its comparisons are
-# between policies that barely learned; notebook 08 tells how the chosen world replaced it. At profile `full` this
-# reads the committed records; at `smoke` and `quick` it trains them here (the "train it yourself" part).
+# At profile `teach` this trains the three reward settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
+# (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
+# the temperature annealed over 5 episodes (`famula_lib.experiments.settings.TEACH`): minutes, and the curves leave
+# the random band after 6-8 episodes. At every other profile it shows the world we built first (notebook 01,
+# `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
+# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# records, at `smoke` and `quick` it trains them small.
 
 # %%
-first = first_world_group("V-A", profile, seed)
-print(first.description)
-fig = section_curves(first.records, f"reward structure, first world: training score per episode ({profile})")
-fig.savefig(figure_path("reward_structure_curves.png", profile), dpi=120)
+own = profile_group("V-A", profile, seed)
+print(own.description)
+fig = section_curves(own.records, f"reward structure, {own.title}: training score per episode")
+fig.savefig(figure_path(f"reward_structure_curves{own.figure_suffix}.png", profile), dpi=120)
 plt.show()
-tables = section_tables(first.records, "V-A")
+tables = section_tables(own.records, "V-A")
 display(Markdown(tables["table"]))
 display(Markdown(tables["train"]))
-display(Markdown(f"**{first.title}.** {reward_findings(first.records)}"))
+display(Markdown(f"**{own.title}.** {reward_findings(own.records)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -29,8 +29,8 @@
 # **first world** (`plausible`) comes last, as an aside you can train yourself.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: the first world's aside (full: read committed records; smoke, quick: train)
-seed = 0  # the first world's seed
+profile = "quick"  # smoke | quick | teach | full: what "train it yourself" shows (see the end)
+seed = 0  # the seed of what this notebook trains
 play_seed = 0  # the seed of the trained agent's two episodes: their start and its learner's random streams
 
 # %%
@@ -47,7 +47,7 @@ from famula_lib.experiments.findings import exploration_findings
 from famula_lib.experiments.plots import figure_path, heatmap_figure, section_curves
 from famula_lib.experiments.relative import PRIMARY_READING
 from famula_lib.experiments.report import section_tables
-from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, first_world_group, section_groups
+from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
 
 first = 10  # C8's window: the annealing phase, the first 10 training episodes
 chosen, long_memory = section_groups("V-B")
@@ -178,9 +178,10 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 #    `from famula_lib.learner.exploration import Exploration`, then
 #    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
 #    at the same episodes (`"boltzmann"`, same numbers).
-# 3. **Train it yourself.** Run this notebook with `profile="quick"` (5 runs x 10 episodes in the first world;
-#    `make reproduce PROFILE=quick ONLY=05` writes it to `build/executed/quick/`). Predict C7's verdict in the aside
-#    (Boltzmann minus epsilon-greedy; the paper: +20 points) and whether the two schemes' curves separate.
+# 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook, minutes here; outputs in
+#    `build/executed/teach/`) or this notebook alone with `profile="teach"`. Predict whether the two schemes' curves
+#    in the last part separate within 12 episodes, and C7's verdict there (Boltzmann minus epsilon-greedy; the
+#    paper: +20 points).
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
@@ -200,22 +201,26 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 # </details>
 
 # %% [markdown]
-# ## Aside: the first world (`plausible`)
+# ## Train it yourself, or the first world
 #
-# The world we built first (notebook 01), where the first Table I was run with one update every 4 steps. At the full
-# protocol both schemes there score at the floor, below the random policy's level; notebook 08 tells how the chosen
-# world replaced it. At profile `full` this reads the committed records; at `smoke` and `quick` it trains them here.
+# At profile `teach` this trains the two exploration schemes and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
+# (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
+# the temperature annealed over 5 episodes (`famula_lib.experiments.settings.TEACH`): minutes, and the curves leave
+# the random band after 6-8 episodes. At every other profile it shows the world we built first (notebook 01,
+# `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
+# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# records, at `smoke` and `quick` it trains them small.
 
 # %%
-first_world = first_world_group("V-B", profile, seed)
-print(first_world.description)
-fig = section_curves(first_world.records, f"exploration, first world: training score per episode ({profile})")
-fig.savefig(figure_path("exploration_curves.png", profile), dpi=120)
+own = profile_group("V-B", profile, seed)
+print(own.description)
+fig = section_curves(own.records, f"exploration, {own.title}: training score per episode")
+fig.savefig(figure_path(f"exploration_curves{own.figure_suffix}.png", profile), dpi=120)
 plt.show()
-tables = section_tables(first_world.records, "V-B")
+tables = section_tables(own.records, "V-B")
 display(Markdown(tables["table"]))
 display(Markdown(tables["train"]))
-display(Markdown(f"**{first_world.title}.** {exploration_findings(first_world.records, first=first)}"))
+display(Markdown(f"**{own.title}.** {exploration_findings(own.records, first=first)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -32,8 +32,8 @@
 # at the end, the part you can train yourself.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: the first world's aside (full: read committed records; smoke, quick: train)
-seed = 0  # the first world's seed
+profile = "quick"  # smoke | quick | teach | full: what "train it yourself" shows (see the end)
+seed = 0  # the seed of what this notebook trains
 
 # %%
 from famula_lib.artifact.notebook import check_parameters
@@ -48,7 +48,7 @@ from famula_lib.experiments.findings import regularization_findings
 from famula_lib.experiments.plots import entropy_figure, figure_path, section_curves
 from famula_lib.experiments.relative import PRIMARY_READING
 from famula_lib.experiments.report import run_means, section_tables
-from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, first_world_group, section_groups
+from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
 
 last = 10  # C9's window and a run's Table I score: its last 10 episodes
 chosen, long_memory = section_groups("V-C")
@@ -129,9 +129,10 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 # 2. **A longer window for C9.** Predict C9's verdict in the chosen world over the last 50 episodes instead of 10,
 #    then check: `from famula_lib.experiments.sections import extra_claims`, then
 #    `extra_claims(chosen.records, "V-C", last=50)[0].verdict`.
-# 3. **Train it yourself.** Run this notebook with `profile="quick"` (5 runs x 10 episodes in the first world;
-#    `make reproduce PROFILE=quick ONLY=06` writes it to `build/executed/quick/`). Predict C11's verdict in the aside
-#    (dropout minus L1; the paper: -54 points).
+# 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook, minutes here; outputs in
+#    `build/executed/teach/`) or this notebook alone with `profile="teach"`. Predict which of the four settings'
+#    curves in the last part leave the grey band within 12 episodes, and C11's verdict there (dropout minus L1; the
+#    paper: -54 points).
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
@@ -152,23 +153,26 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 # </details>
 
 # %% [markdown]
-# ## Aside: the first world (`plausible`)
+# ## Train it yourself, or the first world
 #
-# The world we built first (notebook 01), where the first Table I was run with one update every 4 steps. At the full
-# protocol every setting there scores at the floor; notebook 08 tells how the chosen world replaced it. This section
-# trains no random policy in the first world: notebooks 04 and 05 show its band. At profile `full` this reads the
-# committed records; at `smoke` and `quick` it trains them here.
+# At profile `teach` this trains the four regularisation settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
+# (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
+# the temperature annealed over 5 episodes (`famula_lib.experiments.settings.TEACH`): minutes, and the curves leave
+# the random band after 6-8 episodes. At every other profile it shows the world we built first (notebook 01,
+# `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
+# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# records, at `smoke` and `quick` it trains them small.
 
 # %%
-first_world = first_world_group("V-C", profile, seed)
-print(first_world.description)
-fig = section_curves(first_world.records, f"regularisation, first world: training score per episode ({profile})")
-fig.savefig(figure_path("regularization_curves.png", profile), dpi=120)
+own = profile_group("V-C", profile, seed)
+print(own.description)
+fig = section_curves(own.records, f"regularisation, {own.title}: training score per episode")
+fig.savefig(figure_path(f"regularization_curves{own.figure_suffix}.png", profile), dpi=120)
 plt.show()
-tables = section_tables(first_world.records, "V-C")
+tables = section_tables(own.records, "V-C")
 display(Markdown(tables["table"]))
 display(Markdown(tables["train"]))
-display(Markdown(f"**{first_world.title}.** {regularization_findings(first_world.records, last=last)}"))
+display(Markdown(f"**{own.title}.** {regularization_findings(own.records, last=last)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -26,7 +26,7 @@
 # episodes (`last` below; the raw per-episode records are kept, so another choice is one parameter away).
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full
+profile = "quick"  # smoke | quick | teach | full (teach reads the committed records here, as full does)
 seed = 0
 last = 10  # a run's Table I score: the mean of its last `last` episodes
 
@@ -45,7 +45,7 @@ from IPython.display import Markdown, display
 from famula_lib.artifact.notebook import provenance
 from famula_lib.experiments.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, claims_rows, outside_table_claims
 from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, run_setting
-from famula_lib.experiments.settings import BEST, SENSITIVITY_PROFILE, SETTINGS, get_protocol, variant_setting
+from famula_lib.experiments.settings import BEST, SENSITIVITY_PROFILE, SETTINGS, get_protocol, records_profile, variant_setting
 from famula_lib.experiments.learnability_map import with_learnability
 from famula_lib.experiments.paper_results import paper_results_markdown, paper_results_path
 from famula_lib.experiments.plots import figure_4, figure_4_names, figure_path
@@ -58,9 +58,10 @@ from famula_lib.experiments.report import (
 )
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 
-protocol = get_protocol(profile)
+reads = records_profile(profile)  # teach trains only notebooks 04-06's small records, and reads the committed ones here
+protocol = get_protocol(reads)
 start = time.perf_counter()
-records = {name: run_setting(name, profile, seed=seed) for name in SETTINGS}
+records = {name: run_setting(name, reads, seed=seed) for name in SETTINGS}
 print(protocol, f"records ready in {time.perf_counter() - start:.0f} s")
 
 # %% [markdown]
@@ -165,7 +166,7 @@ from famula_lib.experiments.chosen_world import (
     with_chosen_world,
 )
 
-display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last, figure_links=False)[2:])))
+display(Markdown("\n".join(chosen_world_markdown(records, reads, seed, last, figure_links=False)[2:])))
 
 # %% [markdown]
 # ### Figure 4 in the chosen world
@@ -176,7 +177,7 @@ display(Markdown("\n".join(chosen_world_markdown(records, profile, seed, last, f
 # %%
 world = chosen_world()
 if world is not None:  # before the rule's choice is final there is no chosen world to draw
-    chosen_records, _ = chosen_world_records(world, profile, seed)
+    chosen_records, _ = chosen_world_records(world, reads, seed)
     names = figure_4_names(world)
     for panel, fig in figure_4(chosen_records, BEST, f"{world}, {profile}").items():
         fig.savefig(figure_path(names[panel], profile), dpi=120)
@@ -211,7 +212,7 @@ if world is not None:
 # %%
 from famula_lib.experiments.trained_agent import show_agents
 
-agents_text, gifs, occupancy = show_agents(chosen_world() or "drive_50mN", profile, (BEST, "goal"))
+agents_text, gifs, occupancy = show_agents(chosen_world() or "drive_50mN", reads, (BEST, "goal"), figures=profile)
 display(Markdown(agents_text + "".join(f"\n\n![{g.stem}](../../{g.relative_to(REPO_ROOT)})" for g in gifs)))
 if occupancy is not None:
     occupancy.savefig(figure_path("trained_agent_occupancy.png", profile), dpi=120)
@@ -224,7 +225,7 @@ if occupancy is not None:
 # and once with a replay of 100,000 transitions, the open choice that an outside pilot found to change learning most.
 
 # %%
-sens_profile = SENSITIVITY_PROFILE[profile]
+sens_profile = SENSITIVITY_PROFILE[reads]
 learners = [n for n, s in SETTINGS.items() if s.learner]
 sensitivity = {
     variant: {n: run_setting(variant_setting(n, variant), sens_profile, seed=seed) for n in learners}
@@ -242,7 +243,7 @@ for variant, recs in sensitivity.items():
 # position histograms and Q-value entropies (notebooks 05 and 06).
 
 # %%
-qn_path = RESULTS_DIR / profile / "q_network.json"
+qn_path = RESULTS_DIR / reads / "q_network.json"
 qn = json.loads(qn_path.read_text()) if qn_path.exists() else None
 extra = outside_table_claims(records, qn, first=min(10, protocol.episodes), last=last, best=BEST)
 display(Markdown(markdown_table(EXTRA_CLAIMS_HEADER, [r.row() for r in extra])))
@@ -263,10 +264,10 @@ calibration = {
 }
 search_path = RESULTS_DIR / "search" / "summary.json"
 search_rows = json.loads(search_path.read_text()) if search_path.exists() else []
-text = paper_results_markdown(records, profile, provenance(profile), calibration, extra, sensitivity, search_rows,
+text = paper_results_markdown(records, reads, provenance(profile), calibration, extra, sensitivity, search_rows,
                               wall_seconds(records), last)
 text = with_learnability(text)  # the reproducibility summary first; the learnability map (notebook 08) before Table I
-text = with_chosen_world(text, records, profile, seed, last)  # the chosen world's Table I before the first world's
+text = with_chosen_world(text, records, reads, seed, last)  # the chosen world's Table I before the first world's
 text = with_sections(text, last=last)  # Table I at the paper's scale, the peer, the memory axis; the choice told
 text = with_answer(text, screen)  # the answer first
 if profile == "full":  # the README opens with the same screen
@@ -280,7 +281,7 @@ print(f"wrote {target.relative_to(REPO_ROOT)} ({len(text.splitlines())} lines)")
 # ## What we found
 
 # %%
-display(Markdown(table_i_findings(records, profile, seed, last)))
+display(Markdown(table_i_findings(records, reads, seed, last)))
 
 # %% [markdown]
 # ## Exercises: predict, then run

@@ -22,7 +22,7 @@
 # The map first, then how it was made and the rule, then what the score measures.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | full: only how many episodes the reference policies play per world here
+profile = "quick"  # smoke | quick | teach | full: only how many episodes the reference policies play per world here
 seed = 100  # the reference policies' first seed (the map's seed)
 
 # %%

@@ -146,3 +146,32 @@ def test_records_of_one_world_are_never_read_as_another_worlds(tmp_path):
     shutil.copytree(setting_dir(s, "smoke", tmp_path, "drive_50mN"), folder)
     with pytest.raises(RecordError, match="world"):
         load_records(s, "smoke", tmp_path, 0, world="drive_75mN")
+
+
+def test_settings_that_share_the_learners_config_train_as_one_batch():
+    from famula_lib.experiments.cli import batches
+
+    names = ["goal", "epsilon_greedy", "goal_tutoring", "random", "goal_tutoring_penalty", "l2"]
+    assert batches(names, "teach", "drive_50mN") == [("goal", "goal_tutoring", "goal_tutoring_penalty"),
+                                                     ("epsilon_greedy",), ("random",), ("l2",)]
+    assert batches(["random", "goal"]) == [("random",), ("goal",)]
+
+
+def test_the_command_lines_batch_writes_each_settings_records_as_alone(tmp_path):
+    """``python -m famula_lib train --batch`` (in process): the three reward settings as one batch give the records
+    that each trained alone gives (scores, returns, visits exactly; the loss and entropy means to rounding)."""
+    from famula_lib.experiments.cli import main
+    from famula_lib.experiments.records import load_records, run_setting
+
+    args = ["train", "--world", "drive_50mN", "--profile", "smoke", "--variant", "teach", "--seed", "5",
+            "--no-progress", "--setting", "goal", "--setting", "goal_tutoring", "--out"]
+    assert main([*args, str(tmp_path / "batch"), "--batch"]) == 0
+    from famula_lib.experiments.settings import variant_setting
+
+    for name in ("goal", "goal_tutoring"):
+        s = variant_setting(name, "teach", "drive_50mN")
+        got = load_records(s, "smoke", tmp_path / "batch", seed=5, world="drive_50mN")
+        alone = run_setting(s, "smoke", tmp_path / "alone", seed=5, progress=False, world="drive_50mN")
+        for key in ("scores", "greedy_scores", "returns", "positions"):
+            np.testing.assert_array_equal(got.arrays[key], alone.arrays[key])
+        np.testing.assert_allclose(got.arrays["mean_loss"], alone.arrays["mean_loss"], rtol=1e-6, atol=1e-9)

@@ -100,8 +100,10 @@ def test_a_notebook_without_the_parameter_stops_all_of_them(notebooks, tmp_path)
 
 
 def test_unknown_profile_is_refused(notebooks, tmp_path, monkeypatch):
-    monkeypatch.setattr(pipeline, "known_profiles", lambda: ("smoke", "quick", "full"))
-    with pytest.raises(ParameterError, match="unknown profile 'fast'; valid profiles: smoke, quick, full"):
+    from famula_lib.artifact import parameters
+
+    monkeypatch.setattr(parameters, "known_profiles", lambda: ("smoke", "quick", "full"))  # where it is called
+    with pytest.raises(ParameterError, match="unknown profile 'fast'; valid profiles: smoke, quick, full$"):
         run(notebooks, tmp_path, profile="fast")
     with pytest.raises(ParameterError, match="unknown profile 'fast'"):
         pipeline.nbval_prepare("fast", notebooks_dir=notebooks, out_dir=tmp_path / "nbval")

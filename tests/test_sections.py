@@ -66,3 +66,38 @@ def test_the_first_world_is_read_at_full_and_trained_only_at_small_profiles(tmp_
         sections.first_world_group("V-A", "sensitivity")
     with pytest.raises(ValueError, match="unknown section"):
         sections.chosen_group("V-D")
+
+
+def test_the_teach_profile_trains_every_setting_small_in_its_world_with_its_learner(tmp_path, monkeypatch):
+    from famula_lib.experiments.settings import TEACH, get_protocol
+
+    calls = []
+
+    def fake_run_setting(setting, profile, out=None, seed=0, progress=True, world="plausible"):
+        calls.append((setting.name, profile, seed, world, setting.config().replay_capacity, setting.learner))
+        return SimpleNamespace(scores=np.zeros((2, 12)))
+
+    monkeypatch.setattr(sections, "run_setting", fake_run_setting)
+    group = sections.profile_group("V-C", "teach", seed=1, out=tmp_path)
+    assert [c[0] for c in calls] == ["goal_tutoring_penalty__teach", "no_regularization__teach", "l2__teach",
+                                     "dropout__teach", "random__teach"]
+    assert {c[1:4] for c in calls} == {("teach", 1, TEACH.world)}
+    assert {c[4] for c in calls if c[5]} == {100_000}
+    assert group.key == "teach" and group.figure_suffix == f"_{TEACH.world}_teach" and "2 runs x 12" in group.description
+    assert (get_protocol("teach").runs, get_protocol("teach").episodes) == (2, 12)
+    calls.clear()
+    monkeypatch.setattr(sections, "first_world_group", lambda *a, **k: "first world")
+    assert sections.profile_group("V-A", "quick") == "first world" and calls == []  # every other profile: the aside
+
+
+def test_the_makefile_trains_the_teach_profile_where_the_registry_says():
+    from pathlib import Path
+
+    from famula_lib.experiments.settings import TEACH, VARIANTS, records_profile
+
+    make = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
+    assert f"TEACH_WORLD := {TEACH.world}\n" in make and f"--variant {TEACH.variant}" in make
+    assert VARIANTS[TEACH.variant] == {"replay_capacity": 100_000, "anneal_episodes": 5.0}
+    assert records_profile("teach") == "full" and records_profile("quick") == "quick"
+    with pytest.raises(ValueError, match="unknown profile"):
+        records_profile("teech")

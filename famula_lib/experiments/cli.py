@@ -3,13 +3,15 @@
     python -m famula_lib list                                      # settings and profiles
     python -m famula_lib train --setting goal --profile quick      # one setting (resumes, skips what is done)
     python -m famula_lib train --profile full --workers 2          # every setting, spread over 2 processes
+    python -m famula_lib train --profile teach --variant teach --batch --workers 2   # what PROFILE=teach trains
     python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
 
 Without ``--world``, a command runs in the world the learnability rule chose (:data:`~famula_lib.experiments.worlds.
 DEFAULT_WORLD`, ``drive_50mN``); the first Table I's world is ``--world plausible``.
 
 Settings run as separate processes, one torch thread each (two processes scale 2x on two cores; two threads in one
-process do not). A bad setting or profile name lists the valid ones.
+process do not); with ``--batch``, settings that share the learner's config (goal, goal + tutoring, all three
+rewards) train as one lock-step batch. A bad setting or profile name lists the valid ones.
 """
 
 from __future__ import annotations
@@ -27,25 +29,47 @@ from famula_lib.experiments.records import RecordError, run_setting
 from famula_lib.experiments.settings import PROFILES, SETTINGS, get_protocol, settings_for, variant_setting
 from famula_lib.experiments.worlds import DEFAULT_WORLD, WORLDS, get_world
 
-__all__ = ["main", "train_settings"]
+__all__ = ["batches", "main", "train_settings"]
 
 
-def _one(name: str, profile: str, out: str | None, seed: int, position: int, progress: bool,
-         variant: str = "faithful", world: str = "plausible", compile: bool = False) -> tuple[str, float]:
+def _one(names: tuple[str, ...], profile: str, out: str | None, seed: int, position: int, progress: bool,
+         variant: str = "faithful", world: str = "plausible", compile: bool = False) -> tuple[tuple[str, ...], float]:
+    """Train (or load) one setting, or several that share the learner's config as one lock-step batch
+    (:func:`~famula_lib.experiments.groups.run_group`: each setting's records exactly as it alone would make them)."""
     import torch
+
+    from famula_lib.experiments.groups import run_group
 
     torch.set_num_threads(1)
     start = time.perf_counter()
-    setting = variant_setting(name, variant, world)
-    run_setting(setting, profile, out=Path(out) if out else None, seed=seed, progress=progress, position=position,
-                world=world, compile=compile)
-    return name, time.perf_counter() - start
+    settings = [variant_setting(n, variant, world) for n in names]
+    out_p = Path(out) if out else None
+    if len(settings) == 1:
+        run_setting(settings[0], profile, out=out_p, seed=seed, progress=progress, position=position, world=world,
+                    compile=compile)
+    else:
+        run_group([(s, world) for s in settings], profile, out_p, seed, progress, position=position, compile=compile)
+    return names, time.perf_counter() - start
+
+
+def batches(names: Sequence[str], variant: str = "faithful", world: str = "plausible") -> list[tuple[str, ...]]:
+    """The settings ``names`` as the batches that train together: learners that share the learner's config and ray
+    count form one batch (in the order of their first name), the random policy and every other learner one each."""
+    groups: dict[object, list[str]] = {}
+    for name in names:
+        s = variant_setting(name, variant, world)
+        key = (s.config(), s.n_rays) if s.learner else ("random", name)
+        groups.setdefault(key, []).append(name)
+    return [tuple(g) for g in groups.values()]
 
 
 def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
                    progress: bool = True, variant: str = "faithful", world: str = "plausible",
-                   compile: bool = False) -> dict[str, float]:
-    """Run (or load) several settings of one world, ``workers`` processes at a time; returns seconds per setting."""
+                   compile: bool = False, batch: bool = False) -> dict[str, float]:
+    """Run (or load) several settings of one world, ``workers`` processes at a time; returns seconds per setting.
+    ``batch``: the settings that share the learner's config train as one lock-step batch each (:func:`batches`; the
+    batch costs little more than one setting; scores, returns and visits exactly as alone, the mean loss and entropy
+    to float rounding), and each setting's seconds are its batch's."""
     get_world(world)
     for name in names:
         variant_setting(name, variant, world)
@@ -53,17 +77,19 @@ def train_settings(names: Sequence[str], profile: str, out: Path | None = None, 
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     out_s = str(out) if out is not None else None
+    todo = sorted(batches(names, variant, world), key=len, reverse=True) if batch else [(n,) for n in names]
+    seconds: dict[str, float] = {}
     if workers == 1:
-        return dict(_one(n, profile, out_s, seed, 0, progress, variant, world, compile) for n in names)
-    seconds = {}
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = [pool.submit(_one, n, profile, out_s, seed, i % workers, progress, variant, world, compile)
-                   for i, n in enumerate(names)]
-        for future in as_completed(futures):
-            name, s = future.result()
-            seconds[name] = s
-    return seconds
+        done = [_one(b, profile, out_s, seed, 0, progress, variant, world, compile) for b in todo]
+    else:
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_one, b, profile, out_s, seed, i % workers, progress, variant, world, compile)
+                       for i, b in enumerate(todo)]
+            done = [future.result() for future in as_completed(futures)]
+    for trained, s in done:
+        seconds.update(dict.fromkeys(trained, s))
+    return {n: seconds[n] for n in names}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -88,6 +114,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--compile", action="store_true",
                    help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded differently "
                         "in the last bits, so its records say update: compiled)")
+    p.add_argument("--batch", action="store_true",
+                   help="train the settings that share the learner's config (goal, goal + tutoring, all three "
+                        "rewards) as one lock-step batch: little more than one setting's cost; scores, returns and "
+                        "visits exactly as alone, the mean loss and entropy to float rounding")
     _add_sweep_parser(sub)
     args = parser.parse_args(argv)
     if args.command == "sweep":
@@ -107,7 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"--sensitivity: no sensitivity study goes with {args.world} at profile {args.profile} "
                   "(the chosen world's is at full only)", file=sys.stderr)
         seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
-                                 args.variant, args.world, args.compile)
+                                 args.variant, args.world, args.compile, args.batch)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
         if plan:

@@ -559,9 +559,6 @@ def rewards_sentence(rows: list[dict]) -> str:
     return text
 
 
-SCRATCH_PROFILES = frozenset({"smoke", "quick"})  # profiles whose records are git-ignored (.gitignore)
-
-
 def records_provenance(out: Path | None = None) -> str:
     """Which code made each block of records: per results folder group, the git commits, the update path and the
     behaviour-fingerprint digests stored with its records (all of them current: ``provenance --check``)."""
@@ -571,6 +568,7 @@ def records_provenance(out: Path | None = None) -> str:
     from famula_lib.experiments.provenance import record_folders
     from famula_lib.experiments.records import RESULTS_DIR
     from famula_lib.experiments.report import markdown_table
+    from famula_lib.experiments.settings import SCRATCH_PROFILES
 
     root = out if out is not None else RESULTS_DIR
     groups: dict[tuple, list] = defaultdict(list)

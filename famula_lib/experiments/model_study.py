@@ -50,12 +50,15 @@ class QNetworkStudySize:
 MODEL_SIZES: dict[str, ModelStudySize] = {
     "smoke": ModelStudySize(episode_steps=100, train_episodes=1, train_steps=150, phase_steps=(40, 40, 30, 30)),
     "quick": ModelStudySize(episode_steps=1500, train_episodes=2, train_steps=1500, phase_steps=(300, 300, 100, 100)),
+    "teach": ModelStudySize(episode_steps=1500, train_episodes=2, train_steps=1500, phase_steps=(300, 300, 100, 100)),
     "full": ModelStudySize(episode_steps=1500, train_episodes=5, train_steps=1500, phase_steps=(300, 300, 100, 100)),
 }
 
 Q_NETWORK_SIZES: dict[str, QNetworkStudySize] = {
     "smoke": QNetworkStudySize(runs=2, episodes=2, steps_per_episode=150, eval_steps=50),
     "quick": QNetworkStudySize(runs=4, episodes=5, steps_per_episode=1500, eval_steps=500),
+    # teach spends its minutes on the reference run and notebooks 04-06: the study at smoke's size, the full one read
+    "teach": QNetworkStudySize(runs=2, episodes=2, steps_per_episode=150, eval_steps=50),
     # ~3 x 60 s of training on one CPU core (one update every 4 steps): 10 runs x 20 episodes, the paper's 25 x 100
     # scaled by 2/5 x 1/5
     "full": QNetworkStudySize(runs=10, episodes=20, steps_per_episode=1500, eval_steps=1500),
@@ -70,12 +73,12 @@ def _size(table: Mapping[str, Any], profile: str, what: str):
 
 
 def model_study_size(profile: str) -> ModelStudySize:
-    """Notebook 02's sizes under ``profile`` (smoke, quick or full)."""
+    """Notebook 02's sizes under ``profile`` (smoke, quick, teach or full)."""
     return _size(MODEL_SIZES, profile, "notebook 02")
 
 
 def q_network_study_size(profile: str) -> QNetworkStudySize:
-    """Notebook 03's sizes under ``profile`` (smoke, quick or full)."""
+    """Notebook 03's sizes under ``profile`` (smoke, quick, teach or full)."""
     return _size(Q_NETWORK_SIZES, profile, "notebook 03")
 
 

@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib import ENV_ID
+from famula_lib.experiments.settings import TEACH
 from famula_lib.learner.config import LOSSES, REGULARISATIONS, TARGETS, DQNConfig
 from famula_lib.learner.exploration import EXPLORATIONS
 from famula_lib.learner.network import ACTIVATIONS
@@ -39,7 +40,7 @@ __all__ = [
     "random_band", "teaching_config", "teaching_run", "training_figure", "world_env_factory",
 ]
 
-TEACHING_WORLD = "drive_100mN"
+TEACHING_WORLD = TEACH.world
 """The world of the teaching run: the learnability map's fastest learner (notebook 08: at 100 mN with a replay of
 100,000 its 4 runs rose from the random policy's ~19 % to ~37 % at episode 10 and ~77 % at episode 40)."""
 
@@ -63,6 +64,7 @@ TEACHING_RUNS: dict[str, TeachingRun] = {
     "smoke": TeachingRun(episodes=2, steps_per_episode=100, random_episodes=2),  # seconds: the tests and nbval
     "quick": TeachingRun(episodes=14, steps_per_episode=1500, random_episodes=5),  # ~4.3 minutes of one core
     "full": TeachingRun(episodes=14, steps_per_episode=1500, random_episodes=5),  # the same: one run, a few minutes
+    "teach": TeachingRun(episodes=10, steps_per_episode=1500, random_episodes=3),  # ~2.5 minutes of one core
 }
 """Sizes by profile (data, not code paths). quick and full: the measured few-minute run of notebook 03."""
 

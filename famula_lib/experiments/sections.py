@@ -9,10 +9,15 @@ Three groups of records per section, each a :class:`Group`:
   paper's scale where every setting of the section is complete, else the sensitivity study's 8 runs x 100 episodes
   (:func:`famula_lib.experiments.paper_scale.long_memory_records` says which);
 * **the first world** (:func:`first_world_group`): ``plausible``, at the notebook's profile: read from the committed
-  records at ``full`` (never trained: a missing record is an error), trained at any smaller profile (seconds to
-  minutes), for the notebooks' "train it yourself" part.
+  records at ``full`` (never trained: a missing record is an error), trained at ``smoke`` or ``quick`` (seconds to
+  minutes);
+* **the teach profile's** (:func:`teach_group`): every setting of the section and the random policy trained small
+  (2 runs x 12 episodes) in :data:`~famula_lib.experiments.settings.TEACH`'s world with its learner, where the curves
+  leave the random policy's band within minutes.
 
-The first two are committed records, read in seconds at every profile. :func:`claims_markdown` gives a section's
+:func:`profile_group` is the last part of a section notebook, "train it yourself": the teach profile's group at
+``teach``, the first world's at every other profile. The first two groups are committed records, read in seconds at
+every profile. :func:`claims_markdown` gives a section's
 claims in the relative reading beside the absolute one (:func:`famula_lib.experiments.relative.relative_rows`),
 :func:`extra_claims_markdown` C8 (V-B) and C9 / C9b (V-C) as the paper states them, one row per group.
 """
@@ -28,7 +33,7 @@ from famula_lib.experiments.records import RecordError, load_records, run_settin
 from famula_lib.experiments.report import markdown_table
 
 __all__ = ["SECTIONS", "Group", "chosen_group", "claims_markdown", "extra_claims", "extra_claims_markdown",
-           "first_world_group", "long_memory_group", "section_groups"]
+           "first_world_group", "long_memory_group", "profile_group", "section_groups", "teach_group"]
 
 SECTIONS: dict[str, tuple[str, ...]] = {
     "V-A": ("goal", "goal_tutoring", "goal_tutoring_penalty"),
@@ -119,6 +124,31 @@ def first_world_group(section: str, profile: str, seed: int = 0, out: Path | Non
     return Group("first_world", f"{FIRST_WORLD}, {profile}",
                  (f"The first world `{FIRST_WORLD}` (one update every 4 steps), profile `{profile}`: "
                   f"{_runs(records)} per setting, {how}."), records, "")
+
+
+def teach_group(section: str, seed: int = 0, out: Path | None = None, progress: bool = True) -> Group:
+    """The section's settings and the random policy at the ``teach`` profile, in :data:`~famula_lib.experiments.
+    settings.TEACH`'s world with its learner (variant ``teach``: a replay of 100,000, the temperature annealed over 5
+    episodes): trained here where not recorded yet (``make reproduce PROFILE=teach`` trains all of them first, on
+    every core: ``python -m famula_lib train --world drive_50mN --profile teach --variant teach``)."""
+    from famula_lib.experiments.settings import TEACH, variant_setting
+
+    names = (*_section(section), "random")
+    records = {n: run_setting(variant_setting(n, TEACH.variant, TEACH.world), "teach", out, seed=seed,
+                              progress=progress, world=TEACH.world) for n in names}
+    return Group("teach", f"{TEACH.world}, teach",
+                 (f"The teach profile: `{TEACH.world}` with a replay of 100,000 and the temperature annealed over 5 "
+                  f"episodes, {_runs(records)} per setting (seed {seed}), trained here where not recorded yet; "
+                  f"{TEACH.reason}."), records, f"_{TEACH.world}_teach")
+
+
+def profile_group(section: str, profile: str, seed: int = 0, out: Path | None = None,
+                  progress: bool = True) -> Group:
+    """What a section notebook trains or reads at its profile, "train it yourself": the teach profile's group at
+    ``teach`` (:func:`teach_group`), the first world's at every other profile (:func:`first_world_group`)."""
+    if profile == "teach":
+        return teach_group(section, seed, out, progress)
+    return first_world_group(section, profile, seed, out, progress)
 
 
 def section_groups(section: str, out: Path | None = None) -> tuple[Group, Group]:

@@ -4,7 +4,9 @@ A *profile* names the size of a protocol. It is data, not a code path: every not
 name and reads its sizes from :data:`PROFILES`.
 
 * ``smoke``: seconds; what the tests and nbval run.
-* ``quick``: minutes; the notebooks' defaults for reading and teaching.
+* ``quick``: minutes; the notebooks' defaults for reading, training the first world small.
+* ``teach``: minutes; the profile that shows learning: notebooks 04-06 train every setting small in the world where
+  the learner learns fast, with the long memory (:data:`TEACH`; ``make reproduce PROFILE=teach``).
 * ``full``: the paper's protocol, "each experiment 25 times", "100 episodes", "1500 time-steps".
 """
 
@@ -18,8 +20,9 @@ from dataclasses import asdict, dataclass
 from famula_lib.checks import check_int
 
 __all__ = [
-    "BEST", "PAPER_SETTINGS", "PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TUNED", "VARIANTS", "Protocol",
-    "Setting", "get_protocol", "get_setting", "settings_for", "variant_setting",
+    "BEST", "PAPER_SETTINGS", "PROFILES", "SCRATCH_PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TEACH", "TUNED",
+    "VARIANTS", "Protocol", "Setting", "Teach", "get_protocol", "get_setting", "records_profile", "settings_for",
+    "variant_setting",
 ]
 
 
@@ -42,6 +45,8 @@ class Protocol:
 PROFILES: dict[str, Protocol] = {
     "smoke": Protocol("smoke", runs=2, episodes=2, steps_per_episode=100, calibration_episodes=2),
     "quick": Protocol("quick", runs=5, episodes=10, steps_per_episode=1500, calibration_episodes=5),
+    # the profile that shows learning (TEACH: where and with which learner it trains): 2 runs x 12 episodes
+    "teach": Protocol("teach", runs=2, episodes=12, steps_per_episode=1500, calibration_episodes=2),
     "full": Protocol("full", runs=25, episodes=100, steps_per_episode=1500, calibration_episodes=25),
     # the hyperparameter search (famula_lib/experiments/search.py) and the sensitivity study: smaller, on their own seeds
     "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
@@ -55,6 +60,34 @@ PROFILES: dict[str, Protocol] = {
 }
 SENSITIVITY_PROFILE: dict[str, str] = {"full": "sensitivity", "quick": "smoke", "smoke": "smoke"}
 """The (smaller) profile of the sensitivity study that goes with a main profile."""
+
+SCRATCH_PROFILES: frozenset[str] = frozenset({"smoke", "quick", "teach"})
+"""Profiles whose records a reader makes and git ignores (``.gitignore``): never part of the committed reproduction."""
+
+
+@dataclass(frozen=True)
+class Teach:
+    """Where the ``teach`` profile trains the section notebooks' settings (04-06), and with which learner: the
+    world and the variant of :data:`VARIANTS` (the learner's changes to the paper's)."""
+
+    world: str
+    variant: str
+    reason: str
+
+
+TEACH = Teach("drive_100mN", "teach",
+              "the learnability map's fastest learner (notebook 08), the world of notebook 03's reference run, with "
+              "the long memory under which the paper's levels appear and the temperature annealed over 5 episodes "
+              "instead of 10: the curves leave the random policy's band (about 20 % there) after 6-8 episodes")
+"""The ``teach`` profile's world and learner (:class:`Teach`)."""
+
+
+def records_profile(profile: str) -> str:
+    """The profile whose records a notebook reads for the tables that it does not train at ``profile``: ``full`` for
+    ``teach`` (which trains only :data:`TEACH`'s small records and reads the committed ones beside them), else
+    ``profile`` itself. An unknown profile lists the valid ones."""
+    get_protocol(profile)
+    return "full" if profile == "teach" else profile
 
 
 def get_protocol(profile: str) -> Protocol:
@@ -181,6 +214,8 @@ VARIANTS: dict[str, dict] = {
     "replay5k": {"replay_capacity": 5_000},
     "replay15k": {"replay_capacity": 15_000},
     "replay50k": {"replay_capacity": 50_000},
+    # the teach profile's learner (TEACH): the long memory, and Boltzmann's temperature annealed over 5 episodes
+    "teach": {"replay_capacity": 100_000, "anneal_episodes": 5.0},
 }
 """The open choices whose effect on the claims the sensitivity study measures (profile ``sensitivity``)."""
 

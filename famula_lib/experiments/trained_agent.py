@@ -343,11 +343,11 @@ def running_score_figure(plays: list[Play], title: str | None = None):
 
 
 def show_agents(world: str, profile: str, settings: tuple[str, ...], steps: int = 1500, seed: int = 0,
-                every: int = 10, out: Path | None = None):
-    """For the first of ``settings`` whose ``agents.pt`` exists in ``world``: an animated GIF of the best and of the
-    median run's greedy episode (saved under ``figures/``), and a figure of where each went beside the random
-    policy from the same start. Returns ``(markdown, gif paths, figure)``; ``(markdown, [], None)`` where no setting
-    has exported agents yet."""
+                every: int = 10, out: Path | None = None, figures: str | None = None):
+    """For the first of ``settings`` whose ``agents.pt`` exists in ``world`` at ``profile``: an animated GIF of the
+    best and of the median run's greedy episode (saved under the figures of profile ``figures``, default
+    ``profile``), and a figure of where each went beside the random policy from the same start. Returns
+    ``(markdown, gif paths, figure)``; ``(markdown, [], None)`` where no setting has exported agents yet."""
     from famula_lib.experiments.plots import figure_path, occupancy_figure, trace_histogram
     from famula_lib.world.policies import RandomPolicy
 
@@ -360,7 +360,8 @@ def show_agents(world: str, profile: str, settings: tuple[str, ...], steps: int 
     lines, gifs, hists = [], [], {}
     for role in ROLES:
         agent = TrainedAgent.load(agents_path(found, profile, world, out), role)
-        path, score = save_agent_gif(agent, figure_path(f"trained_{role}_{world}.gif", profile), steps, seed, every)
+        path, score = save_agent_gif(agent, figure_path(f"trained_{role}_{world}.gif", figures or profile), steps, seed,
+                                     every)
         gifs.append(path)
         trace, _ = play_positions(lambda env, obs, a=agent: a.act(obs), world, found, steps, seed)
         hists[f"{role} run {agent.run}: greedy, {score:.1f} %"] = trace_histogram(trace)
