@@ -103,7 +103,7 @@ lock-without-torch:
 lock:
 	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)
 
-# BACKEND=local|dask: train as a sweep of tasks (famula_lib/experiments/sweep.py) of CHUNK_RUNS runs each (default: a
+# BACKEND=local|dask: train as a sweep of tasks (famula_lib/experiments/runs/sweep.py) of CHUNK_RUNS runs each (default: a
 # setting per task) on a process pool or a Dask LocalCluster (127.0.0.1 only) of $(WORKERS) processes; `make sweep`
 # runs just that training step. Unset (the default), `make reproduce` trains with `famula_lib train` as before.
 BACKEND ?=
@@ -124,16 +124,14 @@ sweep: setup
 # their records; what is committed is loaded, not retrained; ONLY=NN skips this step and runs just those notebooks,
 # training what they need themselves).
 # PROFILE=teach trains only what notebooks 04-06 show at that profile: every setting small in TEACH_WORLD with the
-# teach variant (famula_lib.experiments.settings.TEACH; a test holds the two equal), and reads the committed rest.
+# teach variant (famula_lib.experiments.registry.settings.TEACH; a test holds the two equal), and reads the rest.
 TEACH_WORLD := drive_100mN
-ifeq ($(PROFILE),teach)
-REPRODUCE_TRAINING = $(PY) -m famula_lib train --world $(TEACH_WORLD) --profile teach --variant teach --batch --workers $(WORKERS)
-else
-REPRODUCE_TRAINING = $(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity && $(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING)
-endif
+TEACH = $(filter teach,$(PROFILE))
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
-	$(if $(ONLY),,$(REPRODUCE_TRAINING))
+	$(if $(ONLY)$(TEACH),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
+	$(if $(ONLY)$(TEACH),,$(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING))
+	$(if $(ONLY),,$(if $(TEACH),$(PY) -m famula_lib train --world $(TEACH_WORLD) --profile teach --variant teach --batch --workers $(WORKERS)))
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup

@@ -5,7 +5,7 @@ Usage (from the repository root)::
     .venv/bin/python bench/bench_sb3.py [--world drive_50mN] [--steps 1500] [--runs 5]
 
 Both learn on ``famula/ClockTable-v0`` in the same world with one gradient update per environment step, one torch
-thread. SB3 (``famula_lib.experiments.sb3_baseline``, the paper's values mapped to its options) trains one run at a
+thread. SB3 (``famula_lib.experiments.studies.sb3_baseline``, the paper's values mapped to its options) trains one run at a
 time, as SB3 does; ours trains the same number of runs in lock-step (``LockstepTrainer``, our epsilon-greedy setting,
 compiled update where available) and, for reference, one run alone. Each is timed over one episode of ``--steps``
 steps after a warm-up episode (the replay filled, the first updates made, compilation done). On a shared machine
@@ -28,7 +28,7 @@ import torch
 def sb3_steps_per_second(world: str, steps: int) -> float:
     from stable_baselines3 import DQN
 
-    from famula_lib.experiments.sb3_baseline import make_env, sb3_options
+    from famula_lib.experiments.studies.sb3_baseline import make_env, sb3_options
 
     env = make_env(world, steps)
     model = DQN("MlpPolicy", env, seed=0, device="cpu", verbose=0, **sb3_options(steps_per_episode=steps))
@@ -39,7 +39,7 @@ def sb3_steps_per_second(world: str, steps: int) -> float:
 
 
 def ours_steps_per_second(world: str, steps: int, runs: int, compile: bool) -> float:
-    from famula_lib.experiments.settings import PAPER_SETTINGS
+    from famula_lib.experiments.registry.settings import PAPER_SETTINGS
     from famula_lib.learner.training import LockstepTrainer
 
     setting = PAPER_SETTINGS["epsilon_greedy"]

@@ -1,5 +1,5 @@
 import sys
 
-from famula_lib.experiments.cli import main
+from famula_lib.experiments.command.cli import main
 
 sys.exit(main())

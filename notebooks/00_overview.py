@@ -34,7 +34,7 @@
 # %%
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.answer import answer_screen
+from famula_lib.experiments.paper.answer import answer_screen
 
 display(Markdown(answer_screen()))
 
@@ -83,7 +83,7 @@ params = check_parameters(globals(), profile=str)  # stops on an unknown or ill-
 
 # %%
 # NBVAL_CHECK_OUTPUT
-from famula_lib.experiments.settings import PROFILES
+from famula_lib.experiments.registry.settings import PROFILES
 
 for name, protocol in PROFILES.items():
     marker = "  <- this run" if name == profile else ""
@@ -95,7 +95,7 @@ for name, protocol in PROFILES.items():
 
 # %%
 # NBVAL_CHECK_OUTPUT
-from famula_lib.experiments.learnability_map import headline
+from famula_lib.experiments.paper.learnability_map import headline
 
 print(headline())
 
@@ -116,8 +116,8 @@ print(headline())
 # 1. **How big is a profile?** *Predict:* how many environment steps does the `full` profile train per setting, and
 #    how many does `quick`? *Check:* the table of profiles printed above; then `python -m famula_lib list`.
 # 2. **Where does a claim live?** Pick C7 (Boltzmann against epsilon-greedy). *Predict:* which two settings of Table I
-#    does it compare, and which reading decides it? *Check:* `famula_lib/experiments/claims.py` (`TABLE_CLAIMS`) and
-#    `famula_lib/experiments/relative.py` (`PRIMARY_READING`), then its row in `paper_results.md`.
+#    does it compare, and which reading decides it? *Check:* `famula_lib/experiments/reading/claims.py` (`TABLE_CLAIMS`) and
+#    `famula_lib/experiments/reading/relative.py` (`PRIMARY_READING`), then its row in `paper_results.md`.
 # 3. **A run of your own.** *Predict:* will `make reproduce PROFILE=quick` change `notebooks/executed/` or
 #    `paper_results.md`? *Check:* run it (about 4 minutes here), then `git status`.
 #

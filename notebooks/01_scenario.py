@@ -22,7 +22,7 @@
 # calibrates its difficulty with two reference policies **before any learning**.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | teach | full: how many calibration episodes (see famula_lib/experiments/settings.py)
+profile = "quick"  # smoke | quick | teach | full: how many calibration episodes (see famula_lib/experiments/registry/settings.py)
 seed = 0  # first seed of the calibration episodes
 
 # %%
@@ -37,8 +37,8 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.experiments.settings import get_protocol
-from famula_lib.experiments.plots import (
+from famula_lib.experiments.registry.settings import get_protocol
+from famula_lib.experiments.reading.plots import (
     coast_figure,
     figure_path,
     lever_figure,
@@ -86,7 +86,7 @@ for f in dataclasses.fields(P):
 # rays by default (`n_rays` is a parameter of the environment; 10 works too). Each ray reads the distance from the
 # fingertip's *rim* to the first hand or boundary, so "having contact with an object would [...] correspond to at
 # least one of the distance scans being zero". Below: a 10-ray scan as in Fig. 2, the distances it reads, and the 6
-# actions. The scene is posed as in Fig. 2 (`representative_world` in `famula_lib/experiments/plots.py`): the fingertip
+# actions. The scene is posed as in Fig. 2 (`representative_world` in `famula_lib/experiments/reading/plots.py`): the fingertip
 # in open space beside the long hand's outer part, so that its rays meet a hand, the other hand and the boundary; an
 # episode's own start (`env.reset(seed=...)`) may put it anywhere.
 
@@ -184,7 +184,7 @@ Image(filename=str(gif))
 # %%
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.findings import scenario_findings
+from famula_lib.experiments.reading.findings import scenario_findings
 
 display(Markdown(scenario_findings(impulses[3] / impulses[-1], moves_from, dict(zip(speeds, steps)), P.step_duration,
                                    random_scores, scripted_scores)))

@@ -21,11 +21,11 @@
 # Q (eq. 2) and a **policy** that acts on Q (eqs. 9 and 10 of Section V-B). This notebook shows each of them on
 # recorded episodes of the clock table: the return of a scripted episode, the Q-values that an untrained and a briefly
 # trained network give its states, the action distributions of the two policies, and the four reward terms of
-# Section V-A firing along one rollout. The code lives in `famula_lib/experiments/model_study.py` (tested
+# Section V-A firing along one rollout. The code lives in `famula_lib/experiments/studies/model_study.py` (tested
 # in `tests/test_analysis.py`), the learner in `famula_lib/learner/agent.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | teach | full: episode length and how long the network is trained (famula_lib/experiments/model_study.py)
+profile = "quick"  # smoke | quick | teach | full: episode length and how long the network is trained (famula_lib/experiments/studies/model_study.py)
 seed = 0  # seed of the recorded episodes and of the trained network
 
 # %%
@@ -38,7 +38,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-from famula_lib.experiments.model_study import (
+from famula_lib.experiments.studies.model_study import (
     EVENT_NAMES,
     constant_policy,
     discounted_return,
@@ -54,9 +54,9 @@ from famula_lib.experiments.model_study import (
     untrained_agent,
 )
 from famula_lib.world.env import ClockTableEnv
-from famula_lib.experiments.settings import BEST, get_setting
+from famula_lib.experiments.registry.settings import BEST, get_setting
 from famula_lib.learner.exploration import Exploration, q_entropy
-from famula_lib.experiments.plots import figure_path
+from famula_lib.experiments.reading.plots import figure_path
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy
 from famula_lib.world.rewards import RewardParams
 
@@ -279,7 +279,7 @@ plt.show()
 # %%
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.findings import model_findings
+from famula_lib.experiments.reading.findings import model_findings
 
 display(Markdown(model_findings(counts, float(probs["T = 0.01"].max()),
                                 bool(np.allclose(printed_boltzmann_probs(q_star, 0.01),

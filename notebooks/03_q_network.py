@@ -25,10 +25,10 @@
 #   negative"*.
 #
 # Its numbers go to `results/<profile>/q_network.json`, which notebook 07 reads to judge both claims. The learner is
-# `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/q_network_study.py`.
+# `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/studies/q_network_study.py`.
 
 # %% tags=["parameters"]
-profile = "quick"  # smoke | quick | teach | full: runs x episodes of each trained agent (famula_lib/experiments/model_study.py)
+profile = "quick"  # smoke | quick | teach | full: runs x episodes of each trained agent (famula_lib/experiments/studies/model_study.py)
 seed = 0  # the runs' seeds derive from it; every agent below uses the same ones
 
 # %%
@@ -42,8 +42,8 @@ import time
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.experiments.model_study import q_network_study_size, value_horizon
-from famula_lib.experiments.q_network_study import (
+from famula_lib.experiments.studies.model_study import q_network_study_size, value_horizon
+from famula_lib.experiments.studies.q_network_study import (
     greedy_value_drift,
     layer_table,
     q_network_results_path,
@@ -52,10 +52,10 @@ from famula_lib.experiments.q_network_study import (
     train_probed,
     write_results,
 )
-from famula_lib.experiments.settings import BEST, get_setting
+from famula_lib.experiments.registry.settings import BEST, get_setting
 from famula_lib.learner.network import QNetwork, parameter_count
 from famula_lib.artifact.notebook import code_version
-from famula_lib.experiments.plots import figure_path
+from famula_lib.experiments.reading.plots import figure_path
 
 size = q_network_study_size(profile)
 setting = get_setting(BEST)  # the paper's best configuration, as notebooks 04-07 train it
@@ -160,7 +160,7 @@ print(inspect.getsource(ReferenceDQN.learn))
 # Lines 6-9 are `act` and `observe`, lines 11-14 `ReferenceDQN.learn` printed above; the loop itself:
 
 # %%
-from famula_lib.experiments.reference_run import (
+from famula_lib.experiments.studies.reference_run import (
     TEACHING_CHANGES,
     TEACHING_WORLD,
     random_band,
@@ -183,7 +183,7 @@ print(inspect.getsource(train_reference))
 # 10 (`TEACHING_CHANGES`; everything else is the paper's learner). The run's size is set by the profile (`smoke`: a
 # few hundred steps, to check that it runs). The grey band is the random policy's score in the same world, mean +-
 # one standard deviation over a few episodes (`random_band`, with `famula_lib/world/policies.py`'s `RandomPolicy`).
-# From a shell: `python -m famula_lib.experiments.reference_run --world drive_100mN --episodes 14 --replay 100000
+# From a shell: `python -m famula_lib.experiments.studies.reference_run --world drive_100mN --episodes 14 --replay 100000
 # --anneal-episodes 5 --seed 0` (`--help` lists every hyperparameter).
 
 # %%
@@ -221,7 +221,7 @@ plt.show()
 # Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/learner/training.py`), all with the same seeds,
 # hence the same initial weights and the same first episode, and all in the paper's best setting as the Table I runs
 # of notebooks 04-07 train it (all rewards, Boltzmann exploration, L1, replay of 1500, batches of 32, one update every
-# 4 steps: `famula_lib/experiments/settings.py`) but for one change each:
+# 4 steps: `famula_lib/experiments/registry/settings.py`) but for one change each:
 #
 # | agent | target | activation |
 # |---|---|---|
@@ -429,7 +429,7 @@ plt.show()
 # ## The numbers for the report
 #
 # Notebook 07 reports claims C2 and C3 from this file, with the sizes and the code version that made them. The
-# verdicts follow the report's rule for a claimed direction (`famula_lib/experiments/report.py`): *reproduced* when the 95 %
+# verdicts follow the report's rule for a claimed direction (`famula_lib/experiments/reading/tables.py`): *reproduced* when the 95 %
 # bootstrap interval of the per-run difference excludes 0 on the claimed side, *not reproduced* when it excludes 0 on
 # the other, *inconclusive* otherwise.
 #
@@ -466,7 +466,7 @@ for key in ("c2", "c3", "c3_greedy"):
 # %%
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.findings import q_network_findings
+from famula_lib.experiments.reading.findings import q_network_findings
 
 display(Markdown(q_network_findings(summary)))
 

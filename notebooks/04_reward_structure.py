@@ -29,7 +29,7 @@
 # learnability rule chose in notebook 08) with the paper's literal learner, then there with a **long memory** (a replay
 # of 100,000 instead of 1500: Table I at the paper's scale where it is complete, else the sensitivity study's runs of
 # the same learner). Both are committed records, read in seconds at every profile
-# (`famula_lib/experiments/sections.py`). The last part, **train it yourself**, depends on the profile: at `teach`
+# (`famula_lib/experiments/paper/sections.py`). The last part, **train it yourself**, depends on the profile: at `teach`
 # it trains every setting small (2 runs x 12 episodes) with the long memory in `drive_100mN`, the map's fastest
 # learner, where the curves leave the random band within minutes; at `full` it reads the **first world**
 # (`plausible`, where no setting rises above the random policy's level) as a short aside, and trains it small at
@@ -48,11 +48,11 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.findings import reward_findings
-from famula_lib.experiments.plots import figure_path, occupancy_figure, section_curves
-from famula_lib.experiments.relative import PRIMARY_READING
-from famula_lib.experiments.report import section_tables
-from famula_lib.experiments.sections import claims_markdown, profile_group, section_groups
+from famula_lib.experiments.reading.findings import reward_findings
+from famula_lib.experiments.reading.plots import figure_path, occupancy_figure, section_curves
+from famula_lib.experiments.reading.relative import PRIMARY_READING
+from famula_lib.experiments.reading.tables import section_tables
+from famula_lib.experiments.paper.sections import claims_markdown, profile_group, section_groups
 
 chosen, long_memory = section_groups("V-A")
 groups = (chosen, long_memory)
@@ -62,7 +62,7 @@ for g in groups:
 # %% [markdown]
 # ## What we find
 #
-# Computed from the records by `reward_findings` (`famula_lib/experiments/findings.py`): each setting's score with
+# Computed from the records by `reward_findings` (`famula_lib/experiments/reading/findings.py`): each setting's score with
 # its 95 % interval, the best learner against the random policy, and C4-C6 beside the paper's differences with their
 # verdicts (absolute reading, in points). Read the chosen world first, then what a long memory changes: whether the
 # settings leave the random policy's level, and whether their order is the paper's.
@@ -102,7 +102,7 @@ for g in groups:
 #
 # Each claim compares two settings. The *relative* reading divides the difference by the baseline's level (ours
 # A / B - 1 against the paper's own ratio), the *absolute* one keeps it in points against the paper's points. The
-# verdict rules are the same (`famula_lib/experiments/claims.py`): *reproduced* when the 95 % bootstrap interval
+# verdict rules are the same (`famula_lib/experiments/reading/claims.py`): *reproduced* when the 95 % bootstrap interval
 # excludes 0 on the paper's side and reaches the paper's effect; *direction only* when it excludes 0 on the paper's
 # side but falls short; *not reproduced* when it excludes 0 on the other side or excludes the paper's effect;
 # *inconclusive* otherwise. Which reading decides:
@@ -132,8 +132,8 @@ for g in groups:
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell and check. Exercises 1 and 2 read the records already loaded
-# (seconds); 3 trains. The readings are `famula_lib/experiments/report.py`'s, the rules
-# [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py)'s.
+# (seconds); 3 trains. The readings are `famula_lib/experiments/reading/tables.py`'s, the rules
+# [famula_lib/experiments/reading/claims.py](../famula_lib/experiments/reading/claims.py)'s.
 #
 # 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C4-C6 move in the
 #    chosen world if it is the mean of *all* its episodes, in points and as a ratio, and whether any verdict
@@ -143,8 +143,8 @@ for g in groups:
 #    had four times as many runs with the same mean, so that the interval is about half as wide. Check by the rule:
 #
 #    ```python
-#    from famula_lib.experiments.claims import judge_claims, verdict
-#    from famula_lib.experiments.report import Comparison, measure_scores
+#    from famula_lib.experiments.reading.claims import judge_claims, verdict
+#    from famula_lib.experiments.reading.tables import Comparison, measure_scores
 #    scores = {n: measure_scores(r, "train") for n, r in chosen.records.items()}
 #    c4 = next(j for j in judge_claims(scores) if j.claim.id == "C4")
 #    d, low, high = c4.comparison.difference, c4.comparison.ci_low, c4.comparison.ci_high
@@ -181,7 +181,7 @@ for g in groups:
 #
 # At profile `teach` this trains the three reward settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
 # (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
-# the temperature annealed over 5 episodes (`famula_lib.experiments.settings.TEACH`): minutes, and the curves leave
+# the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
 # the random band after 6-8 episodes. At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
 # the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed

@@ -25,7 +25,7 @@
 # The two settings differ only in the exploration scheme; both use all three rewards and L1. As in notebook 04, the
 # comparison is taught where the learner learns: the **chosen world** (`drive_50mN`) with the paper's literal learner,
 # then with a **long memory** (a replay of 100,000), both committed records read in seconds at every profile
-# (`famula_lib/experiments/sections.py`). Then a trained agent of the chosen world **plays** in front of you, and the
+# (`famula_lib/experiments/paper/sections.py`). Then a trained agent of the chosen world **plays** in front of you, and the
 # **first world** (`plausible`) comes last, as an aside you can train yourself.
 
 # %% tags=["parameters"]
@@ -42,12 +42,12 @@ params = check_parameters(globals(), profile=str, seed=int, play_seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.claims import area_holding
-from famula_lib.experiments.findings import exploration_findings
-from famula_lib.experiments.plots import figure_path, heatmap_figure, section_curves
-from famula_lib.experiments.relative import PRIMARY_READING
-from famula_lib.experiments.report import section_tables
-from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
+from famula_lib.experiments.reading.claims import area_holding
+from famula_lib.experiments.reading.findings import exploration_findings
+from famula_lib.experiments.reading.plots import figure_path, heatmap_figure, section_curves
+from famula_lib.experiments.reading.relative import PRIMARY_READING
+from famula_lib.experiments.reading.tables import section_tables
+from famula_lib.experiments.paper.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
 
 first = 10  # C8's window: the annealing phase, the first 10 training episodes
 chosen, long_memory = section_groups("V-B")
@@ -58,7 +58,7 @@ for g in groups:
 # %% [markdown]
 # ## What we find
 #
-# Computed from the records by `exploration_findings` (`famula_lib/experiments/findings.py`): each scheme's score
+# Computed from the records by `exploration_findings` (`famula_lib/experiments/reading/findings.py`): each scheme's score
 # with its 95 % interval, the best learner against the random policy, C7 beside the paper's difference (absolute
 # reading, in points) and C8, the area the fingertip explores, in the chosen world and with the long memory. Read
 # which scheme ends higher, and by how much against the paper's "clearly outperforms".
@@ -85,7 +85,7 @@ for g in groups:
 # ## The paper's claims, relative and absolute
 #
 # C7 in the relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both
-# readings of the score; the rules are `famula_lib/experiments/claims.py`'s (notebook 04 states them). C8 has no
+# readings of the score; the rules are `famula_lib/experiments/reading/claims.py`'s (notebook 04 states them). C8 has no
 # number in the paper: it is judged on the share of the 8 x 8 cells of the operating area that holds 90 % of a run's
 # visits in the first 10 episodes, epsilon-greedy relative to Boltzmann, and a tenth less area is the smallest effect
 # that counts (`c8_limited_area`).
@@ -124,7 +124,7 @@ for g in groups:
 #
 # The sweep of the chosen world kept the trained networks of the best and of the median run of the paper's best
 # setting (all three rewards, Boltzmann, L1; `results/drive_50mN/full/goal_tutoring_penalty/agents.pt`,
-# `famula_lib/experiments/trained_agent.py`). Below, the best run plays two episodes of 1500 steps from the same
+# `famula_lib/experiments/studies/trained_agent.py`). Below, the best run plays two episodes of 1500 steps from the same
 # start (`reset(seed=play_seed)`): once **greedily with learning off** (argmax Q, the frozen network: what the
 # *greedy* reading measures), once **greedily with learning on** (every transition stored and one update per step,
 # as in training). `agents.pt` keeps the network only, so the second episode's replay starts empty and Adam's moments
@@ -135,7 +135,12 @@ for g in groups:
 # Then run the next two cells; change `play_seed` (a parameter) and run them again.
 
 # %%
-from famula_lib.experiments.trained_agent import load_committed_agent, play_episode, play_figure, running_score_figure
+from famula_lib.experiments.studies.trained_agent import (
+    load_committed_agent,
+    play_episode,
+    play_figure,
+    running_score_figure,
+)
 
 agent = load_committed_agent(chosen.records["goal_tutoring_penalty"].meta["world"])
 print(f"{agent.setting} in {agent.world}: the {agent.role} run (run {agent.run}); over its last 10 training episodes "
@@ -153,12 +158,12 @@ for play in plays:
     print(f"{play.label}: {play.score:.1f} % ({play.updates} updates)")
 
 # %% [markdown]
-# One episode of one run is an example, not a measurement. The score reading (`famula_lib/experiments/
+# One episode of one run is an example, not a measurement. The score reading (`famula_lib/experiments/studies/
 # score_reading.py`) played every run's network after its last training episode, with its replay and optimiser state
 # kept, one more episode from the same starts in four ways; what it found:
 
 # %%
-from famula_lib.experiments.score_reading import first_reading, reading_summary
+from famula_lib.experiments.studies.score_reading import first_reading, reading_summary
 
 reading = first_reading(agent.world)
 display(Markdown(reading_summary(reading) if reading else "No score reading is recorded in this world yet."))
@@ -167,12 +172,12 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
-# trains. The claims' rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py), the
+# trains. The claims' rules are in [famula_lib/experiments/reading/claims.py](../famula_lib/experiments/reading/claims.py), the
 # schedules in [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
 #
 # 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its
 #    verdict in the chosen world over the first 3 episodes only, then check:
-#    `from famula_lib.experiments.sections import extra_claims`, then
+#    `from famula_lib.experiments.paper.sections import extra_claims`, then
 #    `extra_claims(chosen.records, "V-B", first=3)[0].verdict`.
 # 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
 #    `from famula_lib.learner.exploration import Exploration`, then
@@ -205,7 +210,7 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 #
 # At profile `teach` this trains the two exploration schemes and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
 # (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
-# the temperature annealed over 5 episodes (`famula_lib.experiments.settings.TEACH`): minutes, and the curves leave
+# the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
 # the random band after 6-8 episodes. At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
 # the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed

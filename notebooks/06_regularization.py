@@ -28,7 +28,7 @@
 #
 # As in notebooks 04 and 05, the comparison is taught where the learner learns: the **chosen world** (`drive_50mN`)
 # with the paper's literal learner, then with a **long memory** (a replay of 100,000), both committed records read in
-# seconds at every profile (`famula_lib/experiments/sections.py`); the **first world** (`plausible`) is a short aside
+# seconds at every profile (`famula_lib/experiments/paper/sections.py`); the **first world** (`plausible`) is a short aside
 # at the end, the part you can train yourself.
 
 # %% tags=["parameters"]
@@ -44,11 +44,11 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.findings import regularization_findings
-from famula_lib.experiments.plots import entropy_figure, figure_path, section_curves
-from famula_lib.experiments.relative import PRIMARY_READING
-from famula_lib.experiments.report import run_means, section_tables
-from famula_lib.experiments.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
+from famula_lib.experiments.reading.findings import regularization_findings
+from famula_lib.experiments.reading.plots import entropy_figure, figure_path, section_curves
+from famula_lib.experiments.reading.relative import PRIMARY_READING
+from famula_lib.experiments.reading.tables import run_means, section_tables
+from famula_lib.experiments.paper.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
 
 last = 10  # C9's window and a run's Table I score: its last 10 episodes
 chosen, long_memory = section_groups("V-C")
@@ -59,7 +59,7 @@ for g in groups:
 # %% [markdown]
 # ## What we find
 #
-# Computed from the records by `regularization_findings` (`famula_lib/experiments/findings.py`): each setting's
+# Computed from the records by `regularization_findings` (`famula_lib/experiments/reading/findings.py`): each setting's
 # score with its 95 % interval, C10a, C10b and C11 beside the paper's differences (absolute reading, in points), and
 # C9, L1's Q-value entropy near a hand, in the chosen world and with the long memory. Read which regulariser hurts,
 # and whether "minimally worse" and "drastically" describe what the records show.
@@ -87,9 +87,9 @@ for g in groups:
 #
 # C10a (L1 beats none), C10b (L2 "minimally worse" than L1) and C11 (dropout lowers performance drastically) in the
 # relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both readings of
-# the score; the rules are `famula_lib/experiments/claims.py`'s (notebook 04 states them). C10b has no number in the
+# the score; the rules are `famula_lib/experiments/reading/claims.py`'s (notebook 04 states them). C10b has no number in the
 # paper: in points it is judged against a margin of a tenth of the two settings' pooled score_avg, as a ratio
-# against a tenth of L1's level with a 90 % interval (two one-sided tests; `famula_lib/experiments/relative.py`).
+# against a tenth of L1's level with a 90 % interval (two one-sided tests; `famula_lib/experiments/reading/relative.py`).
 
 # %%
 display(Markdown(PRIMARY_READING))
@@ -118,16 +118,16 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
-# trains. The rules are in [famula_lib/experiments/claims.py](../famula_lib/experiments/claims.py).
+# trains. The rules are in [famula_lib/experiments/reading/claims.py](../famula_lib/experiments/reading/claims.py).
 #
 # 1. **How much worse is "minimally worse"?** In points, C10b (L2 against L1) is judged against an equivalence
 #    margin of a tenth of the two settings' pooled score_avg, at least 0.1 points. Predict the chosen world's margin
 #    and the verdict from its Table I rows above, then check:
-#    `from famula_lib.experiments.claims import equivalence_margin`,
-#    `from famula_lib.experiments.report import run_scores` (a run's mean over its last 10 episodes) and
+#    `from famula_lib.experiments.reading.claims import equivalence_margin`,
+#    `from famula_lib.experiments.reading.tables import run_scores` (a run's mean over its last 10 episodes) and
 #    `equivalence_margin(run_scores(chosen.records["l2"].scores), run_scores(chosen.records["goal_tutoring_penalty"].scores))`.
 # 2. **A longer window for C9.** Predict C9's verdict in the chosen world over the last 50 episodes instead of 10,
-#    then check: `from famula_lib.experiments.sections import extra_claims`, then
+#    then check: `from famula_lib.experiments.paper.sections import extra_claims`, then
 #    `extra_claims(chosen.records, "V-C", last=50)[0].verdict`.
 # 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook, minutes here; outputs in
 #    `build/executed/teach/`) or this notebook alone with `profile="teach"`. Predict which of the four settings'
@@ -157,7 +157,7 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 #
 # At profile `teach` this trains the four regularisation settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
 # (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
-# the temperature annealed over 5 episodes (`famula_lib.experiments.settings.TEACH`): minutes, and the curves leave
+# the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
 # the random band after 6-8 episodes. At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
 # the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed

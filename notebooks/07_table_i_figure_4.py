@@ -43,13 +43,20 @@ import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
 from famula_lib.artifact.notebook import provenance
-from famula_lib.experiments.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, claims_rows, outside_table_claims
-from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, run_setting
-from famula_lib.experiments.settings import BEST, SENSITIVITY_PROFILE, SETTINGS, get_protocol, records_profile, variant_setting
-from famula_lib.experiments.learnability_map import with_learnability
-from famula_lib.experiments.paper_results import paper_results_markdown, paper_results_path
-from famula_lib.experiments.plots import figure_4, figure_4_names, figure_path
-from famula_lib.experiments.report import (
+from famula_lib.experiments.reading.claims import CLAIMS_HEADER, EXTRA_CLAIMS_HEADER, claims_rows, outside_table_claims
+from famula_lib.experiments.runs.records import REPO_ROOT, RESULTS_DIR, run_setting
+from famula_lib.experiments.registry.settings import (
+    BEST,
+    SENSITIVITY_PROFILE,
+    SETTINGS,
+    get_protocol,
+    records_profile,
+    variant_setting,
+)
+from famula_lib.experiments.paper.learnability_map import with_learnability
+from famula_lib.experiments.paper.paper_results import paper_results_markdown, paper_results_path
+from famula_lib.experiments.reading.plots import figure_4, figure_4_names, figure_path
+from famula_lib.experiments.reading.tables import (
     SENSITIVITY_VARIANTS,
     TABLE_I_HEADER,
     markdown_table,
@@ -73,7 +80,7 @@ print(protocol, f"records ready in {time.perf_counter() - start:.0f} s")
 # `docs/preregistration.md`). A setting of the paper-scale table still training reads *pending*.
 
 # %%
-from famula_lib.experiments.answer import answer_screen, with_answer, write_answer
+from famula_lib.experiments.paper.answer import answer_screen, with_answer, write_answer
 
 screen = answer_screen(last=last)
 display(Markdown(screen))
@@ -87,8 +94,8 @@ display(Markdown(screen))
 # and C9 as the paper states them. These are committed records: every profile shows them as they are.
 
 # %%
-from famula_lib.experiments import paper_scale
-from famula_lib.experiments.paper_scale_report import (
+from famula_lib.experiments.studies import paper_scale
+from famula_lib.experiments.paper.paper_scale_report import (
     FIGURE_4_SCALE,
     MEMORY_FIGURE,
     memory_markdown,
@@ -139,7 +146,7 @@ for panel, fig in figure_4(records, BEST, f"plausible, {profile}").items():
 # %% [markdown]
 # ## The claims
 #
-# Each claim's verdict follows its rule, stated in `famula_lib/experiments/claims.py` and in `paper_results.md`'s
+# Each claim's verdict follows its rule, stated in `famula_lib/experiments/reading/claims.py` and in `paper_results.md`'s
 # "Verdict rules" section; every row names the world of its records and its reading.
 
 # %%
@@ -158,7 +165,7 @@ for measure in ("train", "greedy"):
 # claim that needs one reads *not run*: nothing is filled in from another world.
 
 # %%
-from famula_lib.experiments.chosen_world import (
+from famula_lib.experiments.studies.chosen_world import (
     chosen_world,
     chosen_world_markdown,
     chosen_world_records,
@@ -189,11 +196,11 @@ if world is not None:  # before the rule's choice is final there is no chosen wo
 # The paper tuned its model "by a combination of manual optimization and randomized grid search". In the chosen
 # world, Optuna searched the learner's open choices (learning rate, gamma, tau, the temperature's start and end, the
 # train frequency, the loss) on seeds of its own, pruning trials that fall below the median of earlier ones. Its
-# choice is *not* used by Table I above, whose runs began before it (`famula_lib/experiments/optuna_search.py`).
+# choice is *not* used by Table I above, whose runs began before it (`famula_lib/experiments/studies/optuna_search.py`).
 
 # %%
-from famula_lib.experiments.chosen_world import search_markdown
-from famula_lib.experiments.optuna_search import load_summary, summary_figure
+from famula_lib.experiments.studies.chosen_world import search_markdown
+from famula_lib.experiments.studies.optuna_search import load_summary, summary_figure
 
 search_summary = load_summary(world) if world is not None else None
 if search_summary is not None:
@@ -210,7 +217,7 @@ if world is not None:
 # and the running score drawn on every frame; and where each fingertip went beside the random policy from that start.
 
 # %%
-from famula_lib.experiments.trained_agent import show_agents
+from famula_lib.experiments.studies.trained_agent import show_agents
 
 agents_text, gifs, occupancy = show_agents(chosen_world() or "drive_50mN", reads, (BEST, "goal"), figures=profile)
 display(Markdown(agents_text + "".join(f"\n\n![{g.stem}](../../{g.relative_to(REPO_ROOT)})" for g in gifs)))
@@ -239,7 +246,7 @@ for variant, recs in sensitivity.items():
 # ## Claims measured outside Table I
 #
 # C2 and C3 come from notebook 03's measurements (`results/<profile>/q_network.json`; their verdicts are recomputed
-# here from its per-run numbers by the rules of `famula_lib/experiments/claims.py`), C8 and C9 from the records'
+# here from its per-run numbers by the rules of `famula_lib/experiments/reading/claims.py`), C8 and C9 from the records'
 # position histograms and Q-value entropies (notebooks 05 and 06).
 
 # %%

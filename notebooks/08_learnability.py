@@ -36,10 +36,10 @@ import json
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.records import RESULTS_DIR
-from famula_lib.experiments.settings import get_protocol
-from famula_lib.experiments.learnability import NoLearnableWorld, choose_world, map_points
-from famula_lib.experiments.learnability_map import (
+from famula_lib.experiments.runs.records import RESULTS_DIR
+from famula_lib.experiments.registry.settings import get_protocol
+from famula_lib.experiments.studies.learnability import NoLearnableWorld, choose_world, map_points
+from famula_lib.experiments.paper.learnability_map import (
     _choice_lines,
     map_figure,
     map_findings,
@@ -48,8 +48,8 @@ from famula_lib.experiments.learnability_map import (
     save_checks,
     world_checks,
 )
-from famula_lib.experiments.plots import figure_path
-from famula_lib.experiments.worlds import DRIVE_FORCES_MN, drive_world_name
+from famula_lib.experiments.reading.plots import figure_path
+from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
 
 protocol = get_protocol(profile)
 worlds = [drive_world_name(f) for f in DRIVE_FORCES_MN]
@@ -102,7 +102,7 @@ plt.show()
 # paper never gives) and how often the learner updates. This notebook maps the paper's learner along the drive and
 # chooses one world by a rule written down **before** Table I runs there.
 #
-# **The family** (`famula_lib/experiments/worlds.py`): the fingertip's force per action at 25, 37.5, 50, 75, 100 and
+# **The family** (`famula_lib/experiments/registry/worlds.py`): the fingertip's force per action at 25, 37.5, 50, 75, 100 and
 # 150 mN; its top speed F tau / m follows from the drag. Everything else is `plausible`'s, *including the clock's
 # clutch torques*: it is the same toy clock whatever pushes it, so the law of the lever and the coasting of a pushed
 # hand hold at every point (measured below). Walls are backed by thick blocks, but at 100 and 150 mN the fingertip
@@ -124,10 +124,10 @@ plt.show()
 # all had run, the choice was provisional** (the cell below says which points are pending, if any; in the committed
 # records none is, and the choice is final). A pending point could have changed the choice only by climbing from its
 # stage-1 number to nearer 59 % than the chosen point. Goal-derived reward alone on stage 2 ran at the same points
-# after the choice (`python -m famula_lib.experiments.learnability goal-long`): the rule does not use it; it shows
+# after the choice (`python -m famula_lib.experiments.studies.learnability goal-long`): the rule does not use it; it shows
 # what all three rewards add to the goal-derived one in each world (the paper: 59 - 38 = +21 points).
 #
-# **The rule** (`famula_lib.experiments.learnability.choose_world`, unit-tested on synthetic maps; committed before
+# **The rule** (`famula_lib.experiments.studies.learnability.choose_world`, unit-tested on synthetic maps; committed before
 # the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
 # run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. A point takes part if its
 # random policy scores below 20 % (so the paper's goal-only 38 % is not trivial) **and** its best setting scores above
@@ -173,17 +173,17 @@ if stored is not None:
 # nearly greedy. With a replay of only the last 1500 steps the network keeps learning inside every episode, so the
 # training score may measure the learning process rather than a policy the network holds. To tell which, each run's
 # network after its last training episode of Table I in the chosen world plays one more episode from the same start
-# in four modes (`famula_lib/experiments/score_reading.py`): (a) as in training, (b) greedy with learning on,
+# in four modes (`famula_lib/experiments/studies/score_reading.py`): (a) as in training, (b) greedy with learning on,
 # (c) greedy with learning off, (d) at T_end with learning off.
 
 # %%
-from famula_lib.experiments.chosen_world import chosen_world
-from famula_lib.experiments.score_reading import first_reading, reading_figure, reading_summary
+from famula_lib.experiments.studies.chosen_world import chosen_world
+from famula_lib.experiments.studies.score_reading import first_reading, reading_figure, reading_summary
 
 world = chosen_world() or "drive_50mN"
 reading = first_reading(world)
 if reading is None:
-    print(f"no score reading in {world} yet: `python -m famula_lib.experiments.score_reading --world {world}`")
+    print(f"no score reading in {world} yet: `python -m famula_lib.experiments.studies.score_reading --world {world}`")
 else:
     display(Markdown(reading_summary(reading) + f" (code {reading['git_commit']}, {reading['seconds']:.0f} s, "
                      f"update {reading['update']})"))
@@ -225,7 +225,7 @@ else:
 # the paper's levels need.
 
 # %%
-from famula_lib.experiments.paper_scale_report import choice_markdown, memory_markdown
+from famula_lib.experiments.paper.paper_scale_report import choice_markdown, memory_markdown
 
 display(Markdown("**The map.** " + map_findings(rows)))
 display(Markdown("\n".join(choice_markdown()[2:])))

@@ -1,5 +1,5 @@
-"""The measurements of notebooks 02 (Section III, famula_lib.experiments.model_study) and 03 (Section IV,
-famula_lib.experiments.q_network_study), on tiny inputs."""
+"""The measurements of notebooks 02 (Section III, famula_lib.experiments.studies.model_study) and 03 (Section IV,
+famula_lib.experiments.studies.q_network_study), on tiny inputs."""
 
 import json
 import math
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.experiments import model_study as ms
-from famula_lib.experiments import q_network_study as qs
+from famula_lib.experiments.studies import model_study as ms
+from famula_lib.experiments.studies import q_network_study as qs
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.network import StackedQNetwork, dead_unit_fraction, parameter_count
 from famula_lib.learner.training import LockstepTrainer
@@ -209,7 +209,7 @@ def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
 
 # ------------------------------------------------------------------------------------------- results file
 def test_results_path_and_round_trip(tmp_path):
-    from famula_lib.experiments.records import RESULTS_DIR
+    from famula_lib.experiments.runs.records import RESULTS_DIR
 
     assert qs.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
     path = qs.q_network_results_path("smoke", root=tmp_path)

@@ -4,9 +4,8 @@ records (the paper-scale table's records stand in from the sensitivity study whe
 import numpy as np
 import pytest
 
-from famula_lib.experiments import paper_scale as ps
-from famula_lib.experiments import paper_scale_report as psr
-from famula_lib.experiments.answer import (
+from famula_lib.experiments.paper import paper_scale_report as psr
+from famula_lib.experiments.paper.answer import (
     ANSWER_END,
     ANSWER_START,
     CLAIM_NAMES,
@@ -14,8 +13,9 @@ from famula_lib.experiments.answer import (
     main,
     with_answer,
 )
-from famula_lib.experiments.records import REPO_ROOT, load_records
-from famula_lib.experiments.settings import variant_setting
+from famula_lib.experiments.registry.settings import variant_setting
+from famula_lib.experiments.runs.records import REPO_ROOT, load_records
+from famula_lib.experiments.studies import paper_scale as ps
 
 VERDICTS = ("reproduced", "direction only", "not reproduced", "inconclusive")
 
@@ -56,7 +56,7 @@ def test_with_answer_inserts_once_then_replaces_in_place():
 def test_readme_and_paper_results_open_with_the_generated_answer(screen):
     for name, within in (("README.md", 80), ("paper_results.md", 12)):
         text = (REPO_ROOT / name).read_text()
-        assert screen in text, f"{name}: run `make reproduce ONLY=07` / `python -m famula_lib.experiments.answer --write`"
+        assert screen in text, f"{name}: run `make reproduce ONLY=07` / `python -m famula_lib.experiments.paper.answer --write`"
         assert text[: text.index(ANSWER_START)].count("\n") < within
 
 
@@ -79,7 +79,7 @@ def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypat
 
 
 def test_the_choice_is_told_with_each_conditions_probability():
-    from famula_lib.experiments.learnability import condition_probabilities, first_statement_choice
+    from famula_lib.experiments.studies.learnability import condition_probabilities, first_statement_choice
 
     rows = condition_probabilities(n_boot=2000)
     by = {r["world"]: r for r in rows}
@@ -110,7 +110,7 @@ def test_the_memory_figure_draws_what_is_there():
 def test_choice_json_gives_both_conditions_with_their_probabilities():
     import json
 
-    from famula_lib.experiments.learnability import choice_conditions
+    from famula_lib.experiments.studies.learnability import choice_conditions
 
     stored = json.loads((REPO_ROOT / "results" / "learnability" / "choice.json").read_text())
     assert stored["chosen_world"] == "drive_50mN" and stored["conditions"]["first_statement_picks"] == "drive_100mN"

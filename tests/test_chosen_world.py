@@ -1,4 +1,4 @@
-"""Table I in the chosen world (famula_lib/experiments/chosen_world.py): finished settings are shown, pending ones
+"""Table I in the chosen world (famula_lib/experiments/studies/chosen_world.py): finished settings are shown, pending ones
 are named and their claims read "not run", the first world's column group sits beside it, and nothing is shown
 before the rule's choice is final. Profile smoke in a temporary results folder."""
 
@@ -8,13 +8,13 @@ import json
 
 import pytest
 
-from famula_lib.experiments.chosen_world import (
+from famula_lib.experiments.runs.records import run_setting
+from famula_lib.experiments.studies.chosen_world import (
     chosen_world,
     chosen_world_markdown,
     chosen_world_records,
     side_by_side_rows,
 )
-from famula_lib.experiments.records import run_setting
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +55,11 @@ def test_markdown_names_what_is_pending_and_never_guesses(results):
     assert "### Figure 4" not in text  # the figures' links are the full profile's only (figures/ holds its figures)
     full = "\n".join(chosen_world_markdown(first, "full", out=out))  # no full records there: all pending, no figure
     assert "0 of 8 settings finished" in full and "### Figure 4" not in full
-    assert "### The search in `drive_50mN`" in full and "Pending (`python -m famula_lib.experiments.optuna_search" in full
+    assert "### The search in `drive_50mN`" in full and "Pending (`python -m famula_lib.experiments.studies.optuna_search" in full
 
 
 def test_figure_4_links_name_the_chosen_world(results):
-    from famula_lib.experiments.chosen_world import figure_4_markdown
+    from famula_lib.experiments.studies.chosen_world import figure_4_markdown
 
     out, _ = results
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
@@ -78,7 +78,7 @@ def test_nothing_before_the_choice_is_final(tmp_path, results):
 
 
 def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
-    from famula_lib.experiments.chosen_world import sensitivity_markdown, sensitivity_records
+    from famula_lib.experiments.studies.chosen_world import sensitivity_markdown, sensitivity_records
 
     out, _ = results
     records, pending = sensitivity_records("drive_50mN", out=out)
@@ -88,16 +88,16 @@ def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
 
 
 def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
-    from famula_lib.experiments.claims import judge_claims
-    from famula_lib.experiments.learnability_map import (
+    from famula_lib.experiments.paper.learnability_map import (
         HELD,
         NOT_HELD,
         chosen_table_i_sentences,
         claim_verdicts,
         reproducibility_summary,
     )
-    from famula_lib.experiments.report import measure_scores
-    from famula_lib.experiments.settings import get_protocol
+    from famula_lib.experiments.reading.claims import judge_claims
+    from famula_lib.experiments.reading.tables import measure_scores
+    from famula_lib.experiments.registry.settings import get_protocol
 
     out, _ = results
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
@@ -126,13 +126,13 @@ def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
 
 
 def test_commands_default_to_the_world_the_rule_chose():
-    from famula_lib.experiments.worlds import DEFAULT_WORLD
+    from famula_lib.experiments.registry.worlds import DEFAULT_WORLD
 
     assert chosen_world() == DEFAULT_WORLD == "drive_50mN"  # results/learnability/choice.json, final
 
 
 def test_the_sensitivity_study_that_goes_with_each_world_and_profile():
-    from famula_lib.experiments.chosen_world import SENSITIVITY_LONG, sensitivity_plan
+    from famula_lib.experiments.studies.chosen_world import SENSITIVITY_LONG, sensitivity_plan
 
     assert sensitivity_plan("drive_50mN", "full") == [SENSITIVITY_LONG] == [("sensitivity_long", "replay100k")]
     assert sensitivity_plan("drive_50mN", "quick") == []  # the chosen world's study is shown at full only
@@ -150,8 +150,8 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
 
     import numpy as np
 
-    from famula_lib.experiments.chosen_world import beside_table_i_summary
-    from famula_lib.experiments.records import write_record
+    from famula_lib.experiments.runs.records import write_record
+    from famula_lib.experiments.studies.chosen_world import beside_table_i_summary
 
     out, _ = results
     text = beside_table_i_summary("drive_50mN", "smoke", out=out)
@@ -171,9 +171,9 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
     assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
     assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
     assert "learns more here than ours: that points at our code" in text  # 36.4 % against a smoke run's few %
-    from famula_lib.experiments.chosen_world import speed_sentence
-    from famula_lib.experiments.records import load_records
-    from famula_lib.experiments.settings import get_setting
+    from famula_lib.experiments.registry.settings import get_setting
+    from famula_lib.experiments.runs.records import load_records
+    from famula_lib.experiments.studies.chosen_world import speed_sentence
 
     meta = json.loads((out / "drive_50mN" / "sb3_dqn" / "meta.json").read_text())
     meta.update(steps_per_episode=1500, train_seconds=300.0)  # 5 x 12 x 1500 steps in 300 s: 300 steps/s
@@ -193,7 +193,7 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
 def test_a_claim_not_run_names_the_world_of_its_table(results):
     """A claim whose settings are both pending is labelled with the world of the records it is judged among, not
     with the first world's name."""
-    from famula_lib.experiments.claims import claims_rows
+    from famula_lib.experiments.reading.claims import claims_rows
 
     out, _ = results
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
@@ -205,8 +205,8 @@ def test_the_summary_names_the_sensitivity_claims_under_their_verdicts(results, 
     """The reproducibility summary's sentences on the replay-100,000 study: pending without records; with some,
     how many are in, both readings' averages, and the judged claims split by verdict (the study's records are
     8 runs x 100 episodes, so the fixture's smoke records stand in for them here)."""
-    from famula_lib.experiments import chosen_world as cw
-    from famula_lib.experiments.learnability_map import sensitivity_sentences
+    from famula_lib.experiments.paper.learnability_map import sensitivity_sentences
+    from famula_lib.experiments.studies import chosen_world as cw
 
     out, _ = results
     monkeypatch.setattr(cw, "sensitivity_records", lambda world, seed=0, out=None: ({}, ["goal"]))

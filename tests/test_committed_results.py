@@ -9,14 +9,14 @@ import re
 
 import pytest
 
-from famula_lib.experiments.chosen_world import with_chosen_world
-from famula_lib.experiments.claims import outside_table_claims
-from famula_lib.experiments.learnability_map import with_learnability
-from famula_lib.experiments.paper_results import paper_results_markdown
-from famula_lib.experiments.paper_scale_report import with_sections
-from famula_lib.experiments.records import REPO_ROOT, RESULTS_DIR, load_records
-from famula_lib.experiments.report import SENSITIVITY_VARIANTS, wall_seconds
-from famula_lib.experiments.settings import SETTINGS, variant_setting
+from famula_lib.experiments.paper.learnability_map import with_learnability
+from famula_lib.experiments.paper.paper_results import paper_results_markdown
+from famula_lib.experiments.paper.paper_scale_report import with_sections
+from famula_lib.experiments.reading.claims import outside_table_claims
+from famula_lib.experiments.reading.tables import SENSITIVITY_VARIANTS, wall_seconds
+from famula_lib.experiments.registry.settings import SETTINGS, variant_setting
+from famula_lib.experiments.runs.records import REPO_ROOT, RESULTS_DIR, load_records
+from famula_lib.experiments.studies.chosen_world import with_chosen_world
 
 FULL = RESULTS_DIR / "full"
 NOT_REBUILT = ("# paper_results", "## Scale")

@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from famula_lib.experiments.records import RecordError, load_records, run_setting
-from famula_lib.experiments.settings import BEST, SETTINGS, get_setting
+from famula_lib.experiments.registry.settings import BEST, SETTINGS, get_setting
+from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
 from famula_lib.learner.training import LockstepTrainer
 
 
@@ -111,9 +111,9 @@ def test_command_line_trains_and_names_bad_input(tmp_path):
 def test_a_group_writes_the_records_each_task_would_write_alone(tmp_path):
     """Tasks of two worlds and two reward schemes trained as one lock-step batch give each task's own records: the
     scores, returns and visits exactly, the loss and entropy means to float rounding (the batch sums differently)."""
-    from famula_lib.experiments.groups import run_group
-    from famula_lib.experiments.records import run_setting
-    from famula_lib.experiments.settings import variant_setting
+    from famula_lib.experiments.registry.settings import variant_setting
+    from famula_lib.experiments.runs.groups import run_group
+    from famula_lib.experiments.runs.records import run_setting
 
     a = variant_setting("goal_tutoring_penalty", "faithful", "drive_50mN")
     b = variant_setting("goal", "faithful", "drive_75mN")
@@ -134,8 +134,8 @@ def test_a_group_writes_the_records_each_task_would_write_alone(tmp_path):
 
 
 def test_records_of_one_world_are_never_read_as_another_worlds(tmp_path):
-    from famula_lib.experiments.records import RecordError, load_records, run_setting, setting_dir
-    from famula_lib.experiments.settings import variant_setting
+    from famula_lib.experiments.registry.settings import variant_setting
+    from famula_lib.experiments.runs.records import RecordError, load_records, run_setting, setting_dir
 
     s = variant_setting("random", "faithful", "drive_50mN")
     run_setting(s, "smoke", out=tmp_path, seed=0, world="drive_50mN", progress=False)
@@ -149,7 +149,7 @@ def test_records_of_one_world_are_never_read_as_another_worlds(tmp_path):
 
 
 def test_settings_that_share_the_learners_config_train_as_one_batch():
-    from famula_lib.experiments.cli import batches
+    from famula_lib.experiments.command.cli import batches
 
     names = ["goal", "epsilon_greedy", "goal_tutoring", "random", "goal_tutoring_penalty", "l2"]
     assert batches(names, "teach", "drive_50mN") == [("goal", "goal_tutoring", "goal_tutoring_penalty"),
@@ -160,13 +160,13 @@ def test_settings_that_share_the_learners_config_train_as_one_batch():
 def test_the_command_lines_batch_writes_each_settings_records_as_alone(tmp_path):
     """``python -m famula_lib train --batch`` (in process): the three reward settings as one batch give the records
     that each trained alone gives (scores, returns, visits exactly; the loss and entropy means to rounding)."""
-    from famula_lib.experiments.cli import main
-    from famula_lib.experiments.records import load_records, run_setting
+    from famula_lib.experiments.command.cli import main
+    from famula_lib.experiments.runs.records import load_records, run_setting
 
     args = ["train", "--world", "drive_50mN", "--profile", "smoke", "--variant", "teach", "--seed", "5",
             "--no-progress", "--setting", "goal", "--setting", "goal_tutoring", "--out"]
     assert main([*args, str(tmp_path / "batch"), "--batch"]) == 0
-    from famula_lib.experiments.settings import variant_setting
+    from famula_lib.experiments.registry.settings import variant_setting
 
     for name in ("goal", "goal_tutoring"):
         s = variant_setting(name, "teach", "drive_50mN")

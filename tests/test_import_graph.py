@@ -129,7 +129,7 @@ GRAPH = import_graph()
 
 
 def test_the_graph_was_read():
-    assert len(GRAPH) > 40 and "famula_lib.experiments.records" in GRAPH["famula_lib.experiments.sweep_tasks"]
+    assert len(GRAPH) > 40 and "famula_lib.experiments.runs.records" in GRAPH["famula_lib.experiments.runs.sweep_tasks"]
 
 
 def test_there_is_no_circle():
@@ -182,3 +182,70 @@ def test_the_checks_can_fail(tmp_path):
     assert upward(graph, "learner") == {"famula_lib.learner.agent": ["famula_lib.world", "famula_lib.world.env"],
                                         "famula_lib.learner.net": ["famula_lib.world", "famula_lib.world.env"]}
     assert upward(graph, "world") == {"famula_lib.world.scan": ["famula_lib.learner"]}
+
+
+# The rooms of experiments/ (issue "house, second pass"): each room imports only the rooms below it.
+
+ROOMS = ["registry", "runs", "reading", "studies", "paper", "command"]
+"""The rooms of ``famula_lib.experiments``, lowest first: a module of room i imports rooms <= i only."""
+
+MAX_MODULES_PER_FOLDER = 12
+
+
+def _room(mod: str) -> str | None:
+    """The room of a module under ``famula_lib.experiments`` (``None``: not under a room, or not in experiments)."""
+    parts = mod.split(".")
+    return parts[2] if len(parts) > 2 and parts[:2] == [PKG, "experiments"] else None
+
+
+def uphill(graph: dict[str, set[str]], rooms: list[str] = ROOMS) -> dict[str, list[str]]:
+    """Module -> the modules of a room above its own that it imports (anywhere in its body)."""
+    bad = {m: sorted(t for t in targets if _room(t) in rooms and rooms.index(_room(t)) > rooms.index(_room(m)))
+           for m, targets in graph.items() if _room(m) in rooms}
+    return {m: b for m, b in bad.items() if b}
+
+
+def crowded(root: Path = ROOT, package: str = PKG, most: int = MAX_MODULES_PER_FOLDER) -> dict[str, int]:
+    """Folder -> its number of modules (``__init__`` not counted), for each folder holding more than ``most``."""
+    counts = {str(d.relative_to(root)): len([p for p in d.glob("*.py") if p.name != "__init__.py"])
+              for d in [root / package, *(root / package).rglob("*")] if d.is_dir() and d.name != "__pycache__"}
+    return {d: n for d, n in counts.items() if n > most}
+
+
+def test_every_experiment_module_lives_in_a_room():
+    experiments = {m for m in GRAPH if m.startswith(f"{PKG}.experiments.")}
+    assert experiments and {_room(m) for m in experiments} == set(ROOMS)
+    assert all(len(m.split(".")) == 4 or m == f"{PKG}.experiments.{_room(m)}" for m in experiments)
+
+
+def test_the_rooms_import_only_downward():
+    assert uphill(GRAPH) == {}
+
+
+def test_a_room_imports_nothing_when_imported():
+    for room in ["", *(f"/{r}" for r in ROOMS)]:
+        tree = ast.parse((ROOT / PKG / f"experiments{room}" / "__init__.py").read_text())
+        assert [type(n) for n in tree.body] == [ast.Expr] and ast.get_docstring(tree), room
+
+
+def test_no_folder_holds_more_than_twelve_modules():
+    assert crowded() == {}
+
+
+def test_the_room_checks_can_fail(tmp_path):
+    exp = tmp_path / PKG / "experiments"
+    for room in ("low", "high"):
+        (exp / room).mkdir(parents=True)
+        (exp / room / "__init__.py").write_text('"""A room."""\n')
+    (tmp_path / PKG / "__init__.py").write_text("")
+    (exp / "__init__.py").write_text("")
+    (exp / "high" / "top.py").write_text("from famula_lib.experiments.low.base import X\n")
+    (exp / "low" / "base.py").write_text("X = 1\ndef f():\n    from famula_lib.experiments.high import top\n")
+    graph = import_graph(tmp_path)
+    assert uphill(graph, ["low", "high"]) == {"famula_lib.experiments.low.base": ["famula_lib.experiments.high",
+                                                                                 "famula_lib.experiments.high.top"]}
+    assert uphill(graph, ["high", "low"]) == {"famula_lib.experiments.high.top": ["famula_lib.experiments.low",
+                                                                                 "famula_lib.experiments.low.base"]}
+    for i in range(3):
+        (exp / "low" / f"m{i}.py").write_text("")
+    assert crowded(tmp_path, most=3) == {"famula_lib/experiments/low": 4}

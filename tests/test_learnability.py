@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from famula_lib.experiments.learnability import (
+from famula_lib.experiments.registry.worlds import WORLDS, get_world
+from famula_lib.experiments.studies.learnability import (
     MapPoint,
     NoLearnableWorld,
     choose_world,
@@ -15,7 +16,6 @@ from famula_lib.experiments.learnability import (
     stage2_tasks,
     train_reading,
 )
-from famula_lib.experiments.worlds import WORLDS, get_world
 
 
 def test_the_rule_picks_the_eligible_point_closest_to_59():

@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 
 import numpy as np
 
-from famula_lib.experiments.learnability_map import (
+from famula_lib.experiments.paper.learnability_map import (
     learnability_markdown,
     map_figure,
     map_rows,
@@ -66,7 +66,7 @@ def test_without_map_records_the_section_says_so(tmp_path):
 
 
 def test_paper_results_open_with_the_summary_and_show_the_map_before_table_i(tmp_path):
-    from famula_lib.experiments.learnability_map import with_learnability
+    from famula_lib.experiments.paper.learnability_map import with_learnability
 
     text = with_learnability("# paper_results\n\nGenerated.\n\n## Table I\n\nrows\n", out=tmp_path)
     order = [text.index(h) for h in ("# paper_results", "## Reproducibility summary", "**What was hard.**",
@@ -76,7 +76,7 @@ def test_paper_results_open_with_the_summary_and_show_the_map_before_table_i(tmp
 
 
 def test_the_reward_finding_compares_both_settings_at_8x100_and_names_what_is_pending():
-    from famula_lib.experiments.learnability_map import rewards_sentence
+    from famula_lib.experiments.paper.learnability_map import rewards_sentence
 
     rows = _rows()
     assert "pending at 50 mN" in rewards_sentence(rows) and "minus" not in rewards_sentence(rows)
@@ -92,7 +92,7 @@ def test_the_reward_finding_compares_both_settings_at_8x100_and_names_what_is_pe
 
 
 def test_map_findings_name_where_it_learns_and_where_greedy_falls_below_random():
-    from famula_lib.experiments.learnability_map import map_findings
+    from famula_lib.experiments.paper.learnability_map import map_findings
 
     text = map_findings(_rows())
     assert "beats the random policy" in text and "50 mN (35.0 % against 9.0 %)" in text  # stage 2 where it ran
@@ -105,7 +105,7 @@ def test_map_findings_name_where_it_learns_and_where_greedy_falls_below_random()
 
 
 def test_the_provenance_section_names_each_block_of_committed_records():
-    from famula_lib.experiments.learnability_map import records_provenance
+    from famula_lib.experiments.paper.learnability_map import records_provenance
 
     text = records_provenance()
     assert "| `results/full/` | plausible | source hash b72ffe870e09" in text
@@ -113,7 +113,7 @@ def test_the_provenance_section_names_each_block_of_committed_records():
 
 
 def test_a_refusal_and_the_next_axis_are_said_plainly():
-    from famula_lib.experiments.learnability_map import _choice_lines
+    from famula_lib.experiments.paper.learnability_map import _choice_lines
 
     pts = [{"world": "a", "random": 5.0, "best": 8.0, "stage": 2}]
     stored = {"chosen_world": None, "reason": "no eligible point gets the best setting above 2x", "final": False,
@@ -136,7 +136,7 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 
     import numpy as np
 
-    from famula_lib.experiments.learnability_map import records_provenance
+    from famula_lib.experiments.paper.learnability_map import records_provenance
 
     for rel in ("full/goal", "smoke/goal", "drive_50mN/quick/goal", "drive_50mN/full/goal",
                 "drive_50mN/full/l2/chunks/runs_000-004"):
@@ -154,7 +154,7 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
     """Notebook 08 saves its measurements of every point; paper_results' map (notebook 07) reads them back, so its
     scripted column is filled."""
-    from famula_lib.experiments.learnability_map import WorldChecks, load_checks, save_checks, with_learnability
+    from famula_lib.experiments.paper.learnability_map import WorldChecks, load_checks, save_checks, with_learnability
 
     assert load_checks(tmp_path) is None
     c = WorldChecks("drive_50mN", 50.0, 0.5, 2.0, 9, 7.8, 97.5)

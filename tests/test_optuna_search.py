@@ -1,4 +1,4 @@
-"""The Optuna search (famula_lib/experiments/optuna_search.py): the space is drawn as declared, trials train through
+"""The Optuna search (famula_lib/experiments/studies/optuna_search.py): the space is drawn as declared, trials train through
 the real trainer and report each episode, a killed search resumes from its SQLite storage, pruning can stop a trial,
 and the summary ranks trials and parameters. Tiny trials (1 run x 3 episodes x 40 steps)."""
 
@@ -8,7 +8,7 @@ import json
 
 import optuna
 
-from famula_lib.experiments import optuna_search as os_
+from famula_lib.experiments.studies import optuna_search as os_
 
 
 def test_sample_config_stays_in_the_space():
@@ -38,7 +38,7 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
     assert saved["states"] == second["states"]
     assert os_.load_summary("drive_50mN", tmp_path) == saved and os_.load_summary("drive_75mN", tmp_path) is None
     # paper_results.md's section of the search: the trials, the best trial's value and choices, the importances
-    from famula_lib.experiments.chosen_world import search_markdown
+    from famula_lib.experiments.studies.chosen_world import search_markdown
 
     text = "\n".join(search_markdown("drive_50mN", tmp_path))
     assert "### The search in `drive_50mN`" in text and f"{saved['best']['value']:.1f} %" in text
@@ -52,7 +52,7 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
     assert all(sum(n for _, n, _ in rows) == n_complete for rows in groups.values())
     assert f"- loss: {groups['loss'][0][0]}: {groups['loss'][0][1]}, {groups['loss'][0][2]:.1f} %" in text
     assert "figures/" not in "\n".join(search_markdown("drive_50mN", tmp_path, figure_links=False))  # a notebook's
-    assert "Pending (`python -m famula_lib.experiments.optuna_search --world drive_75mN`)" in "\n".join(
+    assert "Pending (`python -m famula_lib.experiments.studies.optuna_search --world drive_75mN`)" in "\n".join(
         search_markdown("drive_75mN", tmp_path))
     fig = os_.summary_figure(second)
     assert len(fig.axes) == 2

@@ -4,11 +4,11 @@ as runs 0-7, and with runs trained after them they make the record that one batc
 import numpy as np
 import pytest
 
-from famula_lib.experiments import paper_scale
-from famula_lib.experiments.records import RecordError, load_records, run_setting
-from famula_lib.experiments.settings import BEST, PROFILES, Protocol, variant_setting
-from famula_lib.experiments.sweep import run_sweep
-from famula_lib.experiments.sweep_tasks import plan_sweep
+from famula_lib.experiments.registry.settings import BEST, PROFILES, Protocol, variant_setting
+from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
+from famula_lib.experiments.runs.sweep import run_sweep
+from famula_lib.experiments.runs.sweep_tasks import plan_sweep
+from famula_lib.experiments.studies import paper_scale
 
 WORLD = paper_scale.WORLD
 

@@ -35,7 +35,7 @@ SOURCE = textwrap.dedent(
 
 @pytest.fixture(autouse=True)
 def no_profile_registry(monkeypatch):
-    """These tests are about the pipeline, not about famula_lib.experiments.settings's profiles."""
+    """These tests are about the pipeline, not about famula_lib.experiments.registry.settings's profiles."""
     monkeypatch.setattr(pipeline, "known_profiles", lambda: None)
 
 

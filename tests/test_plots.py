@@ -1,4 +1,4 @@
-"""famula_lib.experiments.plots: each figure has the panels, axes and labels that show the result."""
+"""famula_lib.experiments.reading.plots: each figure has the panels, axes and labels that show the result."""
 
 import matplotlib
 
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from matplotlib.text import Text
 
-from famula_lib.experiments import plots
+from famula_lib.experiments.reading import plots
 from famula_lib.world.clock import ClockWorld
 
 
@@ -190,11 +190,11 @@ def test_scene_of_any_world_keeps_its_ray_labels_apart():
 
 
 # ---------------------------------------------------------------------------------------------------------------------
-# famula_lib.experiments.findings: the "What we found" prose of notebooks 04-06 (pure functions of the records)
+# famula_lib.experiments.reading.findings: the "What we found" prose of notebooks 04-06 (pure functions of the records)
 
 
 def synthetic_records(levels: dict[str, float], runs: int = 8, episodes: int = 12, seed: int = 0):
-    from famula_lib.experiments.settings import SETTINGS
+    from famula_lib.experiments.registry.settings import SETTINGS
 
     rng = np.random.default_rng(seed)
     out = {}
@@ -213,7 +213,7 @@ def sentences(text: str) -> int:
 
 
 def test_reward_findings_name_the_numbers_and_the_verdicts():
-    from famula_lib.experiments.findings import reward_findings
+    from famula_lib.experiments.reading.findings import reward_findings
 
     text = reward_findings(synthetic_records({"goal": 30, "goal_tutoring": 53, "goal_tutoring_penalty": 65,
                                               "random": 3}))
@@ -227,7 +227,7 @@ def test_reward_findings_name_the_numbers_and_the_verdicts():
 
 
 def test_reward_findings_say_below_random_and_not_reproduced():
-    from famula_lib.experiments.findings import reward_findings
+    from famula_lib.experiments.reading.findings import reward_findings
 
     text = reward_findings(synthetic_records({"goal": 2, "goal_tutoring": 1, "goal_tutoring_penalty": 1,
                                               "random": 3}))
@@ -236,7 +236,7 @@ def test_reward_findings_say_below_random_and_not_reproduced():
 
 
 def test_exploration_and_regularization_findings_add_c8_and_c9():
-    from famula_lib.experiments.findings import exploration_findings, regularization_findings
+    from famula_lib.experiments.reading.findings import exploration_findings, regularization_findings
 
     text = exploration_findings(synthetic_records({"goal_tutoring_penalty": 5, "epsilon_greedy": 2, "random": 3}))
     assert 3 <= sentences(text) <= 4
@@ -250,7 +250,7 @@ def test_exploration_and_regularization_findings_add_c8_and_c9():
 
 
 def test_regularization_findings_without_steps_near_a_hand():
-    from famula_lib.experiments.findings import regularization_findings
+    from famula_lib.experiments.reading.findings import regularization_findings
 
     records = synthetic_records({"goal_tutoring_penalty": 1, "no_regularization": 1, "l2": 1, "dropout": 1},
                                 runs=2, episodes=2)
@@ -261,7 +261,7 @@ def test_regularization_findings_without_steps_near_a_hand():
 
 
 def test_edge_fraction_and_occupancy_panels(tmp_path):
-    from famula_lib.experiments.plots import edge_fraction, occupancy_figure, trace_histogram
+    from famula_lib.experiments.reading.plots import edge_fraction, occupancy_figure, trace_histogram
 
     assert edge_fraction(np.ones((8, 8))) == pytest.approx(28 / 64)
     inner = np.zeros((8, 8))
@@ -280,7 +280,7 @@ def test_edge_fraction_and_occupancy_panels(tmp_path):
 
 
 def test_play_positions_traces_a_policy_deterministically():
-    from famula_lib.experiments.trained_agent import play_positions
+    from famula_lib.experiments.studies.trained_agent import play_positions
     from famula_lib.world.policies import RandomPolicy
 
     a, score = play_positions(RandomPolicy(3), "drive_50mN", "goal", steps=50, seed=2)

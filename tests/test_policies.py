@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from famula_lib.experiments.plots import figure_path
-from famula_lib.experiments.settings import PROFILES, Protocol, get_protocol
+from famula_lib.experiments.reading.plots import figure_path
+from famula_lib.experiments.registry.settings import PROFILES, Protocol, get_protocol
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 from famula_lib.world.properties import impulse_threshold
 
@@ -46,7 +46,7 @@ def test_property_measurements_check_their_input():
 
 
 def test_entropy_figure_draws_one_pair_of_bars_per_setting():
-    from famula_lib.experiments.plots import entropy_figure
+    from famula_lib.experiments.reading.plots import entropy_figure
 
     fig = entropy_figure({"a": np.array([1.0, 1.2]), "b": np.array([1.5])}, {"a": np.array([1.7]), "b": np.array([1.6])},
                          "t")

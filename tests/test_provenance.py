@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments import provenance as pv
-from famula_lib.experiments.worlds import get_world
+from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs import provenance as pv
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
 

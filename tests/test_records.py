@@ -7,7 +7,7 @@ import multiprocessing as mp
 import numpy as np
 import torch
 
-from famula_lib.experiments.records import save_checkpoint, write_record
+from famula_lib.experiments.runs.records import save_checkpoint, write_record
 
 
 class _Trainer:

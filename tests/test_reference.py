@@ -219,7 +219,7 @@ def test_train_reference_records_every_episode_and_knows_no_clock():
 
 
 def test_train_reference_is_deterministic():
-    from famula_lib.experiments.reference_run import world_env_factory
+    from famula_lib.experiments.studies.reference_run import world_env_factory
     from famula_lib.learner.reference import train_reference
 
     config = DQNConfig(learning_starts=10, anneal_episodes=1.0)
@@ -237,7 +237,7 @@ def test_train_reference_is_deterministic():
 def test_command_line_tiny_run(tmp_path, capsys):
     import json
 
-    from famula_lib.experiments.reference_run import main
+    from famula_lib.experiments.studies.reference_run import main
 
     out = tmp_path / "run.json"
     argv = ["--world", "drive_100mN", "--episodes", "2", "--steps", "50", "--seed", "0", "--replay", "1000",
@@ -269,7 +269,7 @@ def test_command_line_tiny_run(tmp_path, capsys):
     (["--learning-rate", "fast"], "argument --learning-rate: invalid float value: 'fast'"),
 ])
 def test_command_line_bad_arguments_exit_2_with_a_message(argv, message, capsys):
-    from famula_lib.experiments.reference_run import main
+    from famula_lib.experiments.studies.reference_run import main
 
     with pytest.raises(SystemExit) as exit_:
         main(argv)
@@ -278,7 +278,7 @@ def test_command_line_bad_arguments_exit_2_with_a_message(argv, message, capsys)
 
 
 def test_teaching_run_sizes_random_band_and_figure():
-    from famula_lib.experiments.reference_run import (
+    from famula_lib.experiments.studies.reference_run import (
         TEACHING_RUNS,
         random_band,
         teaching_config,

@@ -6,8 +6,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from famula_lib.experiments.claims import C8_SMALLEST_EFFECT, TABLE_CLAIMS, area_holding, c8_limited_area, c9_as_stated
-from famula_lib.experiments.relative import (
+from famula_lib.experiments.reading.claims import (
+    C8_SMALLEST_EFFECT,
+    TABLE_CLAIMS,
+    area_holding,
+    c8_limited_area,
+    c9_as_stated,
+)
+from famula_lib.experiments.reading.relative import (
     C10B_MARGIN,
     c10b_relative_verdict,
     equivalence_power,
@@ -16,7 +22,7 @@ from famula_lib.experiments.relative import (
     relative_claim_verdict,
     relative_rows,
 )
-from famula_lib.experiments.report import relative_compare
+from famula_lib.experiments.reading.tables import relative_compare
 
 
 def runs(mean: float, sd: float, n: int = 25, seed: int = 0) -> np.ndarray:
@@ -62,8 +68,8 @@ def test_relative_claim_verdict_every_outcome(a, b, expected):
 
 def test_the_relative_reading_reproduces_where_the_absolute_one_cannot():
     """C4 in a world at a quarter of the paper's level: -36 % of B's level is -5.4 points, never -21."""
-    from famula_lib.experiments.claims import verdict
-    from famula_lib.experiments.report import compare
+    from famula_lib.experiments.reading.claims import verdict
+    from famula_lib.experiments.reading.tables import compare
 
     a, b = runs(9.6, 0.5, seed=3), runs(15.0, 0.5, seed=4)
     assert relative_claim_verdict(relative_compare(a, b), PAPER_C4) == "reproduced"
@@ -171,7 +177,7 @@ def test_the_peer_sentence_says_what_its_intervals_say(peer, expected):
 
 
 def test_the_rules_text_lists_every_rule_of_the_relative_reading():
-    from famula_lib.experiments.relative import RELATIVE_RULES_TEXT
+    from famula_lib.experiments.reading.relative import RELATIVE_RULES_TEXT
 
     for f in (relative_claim_verdict, c10b_relative_verdict, c8_limited_area, c9_as_stated):
         assert " ".join(f.__doc__.split()) in RELATIVE_RULES_TEXT

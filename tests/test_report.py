@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from famula_lib.experiments import claims as cl
-from famula_lib.experiments.paper_results import paper_results_markdown
-from famula_lib.experiments.report import (
+from famula_lib.experiments.paper.paper_results import paper_results_markdown
+from famula_lib.experiments.reading import claims as cl
+from famula_lib.experiments.reading.tables import (
     Comparison,
     compare,
     markdown_table,
@@ -144,7 +144,7 @@ class _FakeRecords:
 
 
 def _records(rng, means, greedy_offset=0.0, world="plausible"):
-    from famula_lib.experiments.settings import get_setting
+    from famula_lib.experiments.registry.settings import get_setting
 
     return {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (8, 12)), rng.normal(m + greedy_offset, 1, (8, 12)),
                             world=world) for n, m in means.items()}
@@ -164,7 +164,7 @@ def test_claims_rows_name_world_and_reading_and_pin_the_verdicts():
     assert train["C7"][-1] == "not run" and train["C7"][5] == "-"
     greedy = {r[0]: r for r in cl.claims_rows(recs, measure="greedy")}
     assert greedy["C5"][3] == "greedy"
-    from famula_lib.experiments.report import section_tables
+    from famula_lib.experiments.reading.tables import section_tables
 
     tables = section_tables(recs, "V-A")
     assert "Goal derived reward" in tables["table"]
@@ -278,7 +278,7 @@ def test_outside_table_claims_and_paper_results():
 
 
 def test_only_the_full_profile_writes_the_committed_paper_results(tmp_path):
-    from famula_lib.experiments.paper_results import paper_results_path
+    from famula_lib.experiments.paper.paper_results import paper_results_path
 
     assert paper_results_path("full", tmp_path) == tmp_path / "paper_results.md"
     for profile in ("smoke", "quick", "search"):
@@ -287,7 +287,7 @@ def test_only_the_full_profile_writes_the_committed_paper_results(tmp_path):
 
 
 def test_findings_of_notebooks_01_to_03_follow_their_numbers():
-    from famula_lib.experiments.findings import model_findings, q_network_findings, scenario_findings
+    from famula_lib.experiments.reading.findings import model_findings, q_network_findings, scenario_findings
 
     good = scenario_findings(2.0, 0.6, {2.0: 7, 3.0: 11}, 0.1, np.array([2.0, 3.0]), np.array([20.0, 30.0]))
     assert "2.00 times larger" in good and "11 steps (1.1 s)" in good and "C1 holds" in good

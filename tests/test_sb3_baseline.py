@@ -1,4 +1,4 @@
-"""The SB3 row's adapter (famula_lib/experiments/sb3_baseline.py): the paper's values reach SB3's DQN options, a
+"""The SB3 row's adapter (famula_lib/experiments/studies/sb3_baseline.py): the paper's values reach SB3's DQN options, a
 few hundred steps train through the public Gymnasium env and record both readings, the same seed gives the same
 scores, and a finished run is kept, not rerun."""
 
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from torch import nn
 
-from famula_lib.experiments.sb3_baseline import load_sb3_records, run_sb3, sb3_options, train_sb3_run
-from famula_lib.experiments.settings import PAPER_SETTINGS
+from famula_lib.experiments.registry.settings import PAPER_SETTINGS
+from famula_lib.experiments.studies.sb3_baseline import load_sb3_records, run_sb3, sb3_options, train_sb3_run
 
 
 def test_the_paper_values_reach_sb3():
@@ -44,19 +44,19 @@ def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
     with pytest.raises(RuntimeError, match="another protocol"):
         run_sb3("drive_50mN", runs=2, episodes=2, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert load_sb3_records("drive_50mN", tmp_path / "none") is None
-    from famula_lib.experiments.provenance import check_results
+    from famula_lib.experiments.runs.provenance import check_results
 
     assert set(meta["behaviour"]) == {"world:drive_50mN"} and meta["depends_on"] == []
     assert check_results(tmp_path) == {}  # current: it depends on the world alone, and the world is unchanged
 
 
 def test_the_command_line_runs_as_documented_with_its_progress_bar(tmp_path):
-    """`python -m famula_lib.experiments.sb3_baseline` as a user runs it (progress bar on, the default): SB3's own
+    """`python -m famula_lib.experiments.studies.sb3_baseline` as a user runs it (progress bar on, the default): SB3's own
     bar would need `rich`, which the lock does not hold; ours is tqdm's."""
     import subprocess
     import sys
 
-    cmd = [sys.executable, "-m", "famula_lib.experiments.sb3_baseline", "--runs", "1", "--episodes", "1", "--steps",
+    cmd = [sys.executable, "-m", "famula_lib.experiments.studies.sb3_baseline", "--runs", "1", "--episodes", "1", "--steps",
            "120", "--out", str(tmp_path)]
     done = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]

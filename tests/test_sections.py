@@ -1,4 +1,4 @@
-"""What notebooks 04-06 show of a section (famula_lib/experiments/sections.py): the chosen world's and the long
+"""What notebooks 04-06 show of a section (famula_lib/experiments/paper/sections.py): the chosen world's and the long
 memory's committed records first, each section's claims in both readings and C8 / C9 per group; the first world at
 the notebook's profile, read at full (never trained), trained at smoke and quick."""
 
@@ -7,8 +7,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from famula_lib.experiments import sections
-from famula_lib.experiments.records import RecordError
+from famula_lib.experiments.paper import sections
+from famula_lib.experiments.runs.records import RecordError
 
 
 @pytest.fixture(scope="module")
@@ -69,7 +69,7 @@ def test_the_first_world_is_read_at_full_and_trained_only_at_small_profiles(tmp_
 
 
 def test_the_teach_profile_trains_every_setting_small_in_its_world_with_its_learner(tmp_path, monkeypatch):
-    from famula_lib.experiments.settings import TEACH, get_protocol
+    from famula_lib.experiments.registry.settings import TEACH, get_protocol
 
     calls = []
 
@@ -93,7 +93,7 @@ def test_the_teach_profile_trains_every_setting_small_in_its_world_with_its_lear
 def test_the_makefile_trains_the_teach_profile_where_the_registry_says():
     from pathlib import Path
 
-    from famula_lib.experiments.settings import TEACH, VARIANTS, records_profile
+    from famula_lib.experiments.registry.settings import TEACH, VARIANTS, records_profile
 
     make = (Path(__file__).resolve().parents[1] / "Makefile").read_text()
     assert f"TEACH_WORLD := {TEACH.world}\n" in make and f"--variant {TEACH.variant}" in make

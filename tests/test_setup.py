@@ -58,5 +58,9 @@ def test_make_reproduce_trains_both_worlds_then_runs_the_notebooks():
     swept = [" ".join(line.split()) for line in commands("PROFILE=quick", "BACKEND=dask", "CHUNK_RUNS=5")]
     assert "sweep --backend dask --chunk-runs 5 --world plausible --profile quick" in swept[0]
     assert "sweep --backend dask --chunk-runs 5 --compile --profile quick" in swept[1]
+    teach = [" ".join(line.split()) for line in commands("PROFILE=teach")]  # only notebooks 04-06's small records
+    assert len(teach) == 2 and teach[0].endswith("-m famula_lib train --world drive_100mN --profile teach --variant "
+                                                 "teach --batch --workers 2")
+    assert "pipeline run --profile teach" in teach[1]
     only = commands("ONLY=07")
     assert len(only) == 1 and only[0].endswith("pipeline run --profile full --only 07")  # no training

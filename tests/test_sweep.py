@@ -1,4 +1,4 @@
-"""Sweeps as tasks (famula_lib/experiments/sweep.py): chunks merge into the ordinary record, finished chunks are
+"""Sweeps as tasks (famula_lib/experiments/runs/sweep.py): chunks merge into the ordinary record, finished chunks are
 skipped, bad input is refused before training, and on a Dask LocalCluster a killed worker's task resumes from its
 checkpoint while a failing task is retried and then reported. Profile ``smoke`` throughout (2 runs x 2 episodes x
 100 steps)."""
@@ -19,9 +19,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from famula_lib.experiments import sweep
-from famula_lib.experiments.cli import main
-from famula_lib.experiments.records import RecordError, load_records, run_setting
+from famula_lib.experiments.command.cli import main
+from famula_lib.experiments.runs import sweep
+from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
 
 EXACT = ("scores", "greedy_scores", "returns", "positions")
 FLOATS = ("mean_loss", "mean_entropy", "entropy_near", "entropy_far")
@@ -90,7 +90,7 @@ def test_finished_chunks_are_skipped_and_finished_settings_loaded(tmp_path, refe
 
 
 def test_chunk_plan_keeps_the_finished_chunks_and_cuts_the_rest_at_their_edges():
-    from famula_lib.experiments.sweep_tasks import _chunk_plan
+    from famula_lib.experiments.runs.sweep_tasks import _chunk_plan
 
     assert _chunk_plan(25, 25, [range(5), range(5, 10)]) == [tuple(range(5)), tuple(range(5, 10)),
                                                                  tuple(range(10, 25))]
@@ -341,7 +341,7 @@ def test_cli_dask_backend_starts_its_own_cluster(tmp_path, reference, capsys):
 def test_a_worker_refuses_an_environment_other_than_the_locks(tmp_path):
     import hashlib
 
-    from famula_lib.experiments.sweep import EnvironmentMismatch, check_environment
+    from famula_lib.experiments.runs.sweep import EnvironmentMismatch, check_environment
 
     (tmp_path / "environment.lock").write_text("numpy==1\n")
     venv = tmp_path / "venv"

@@ -1,4 +1,4 @@
-"""The trained agent shown (famula_lib/experiments/trained_agent.py): a sweep keeps each learning chunk's final
+"""The trained agent shown (famula_lib/experiments/studies/trained_agent.py): a sweep keeps each learning chunk's final
 networks; the best and the median run by the records are exported, reload to the same greedy actions, and play an
 episode into a GIF with the expected frames. Profile smoke (2 runs x 2 episodes x 100 steps)."""
 
@@ -9,9 +9,9 @@ import pytest
 import torch
 from PIL import Image
 
-from famula_lib.experiments import sweep
-from famula_lib.experiments.records import RecordError, load_records
-from famula_lib.experiments.trained_agent import (
+from famula_lib.experiments.runs import sweep
+from famula_lib.experiments.runs.records import RecordError, load_records
+from famula_lib.experiments.studies.trained_agent import (
     TrainedAgent,
     agents_path,
     export_agents,
@@ -81,8 +81,14 @@ def test_export_needs_the_kept_networks(swept, tmp_path):
 def test_score_reading_modes_from_the_same_starts(swept):
     """Item 7's four modes, from the kept final networks: (a) "as in training" is exactly the next training episode
     (a resumed trainer run on gives the same scores), and the frozen modes do not depend on the learning ones."""
-    from famula_lib.experiments.score_reading import MODES, _trainer_from, play_modes, reading_path, run_score_reading
-    from famula_lib.experiments.settings import get_protocol, get_setting
+    from famula_lib.experiments.registry.settings import get_protocol, get_setting
+    from famula_lib.experiments.studies.score_reading import (
+        MODES,
+        _trainer_from,
+        play_modes,
+        reading_path,
+        run_score_reading,
+    )
 
     ckpts = sorted((swept / "ck" / "smoke" / "chunks").glob("goal__runs_*.final.pt"))
     scores = play_modes(ckpts, "goal", "plausible", "smoke")
@@ -100,8 +106,8 @@ def test_score_reading_modes_from_the_same_starts(swept):
 
 
 def test_show_agents_gifs_and_occupancy(swept, tmp_path, monkeypatch):
-    from famula_lib.experiments import plots
-    from famula_lib.experiments.trained_agent import show_agents
+    from famula_lib.experiments.reading import plots
+    from famula_lib.experiments.studies.trained_agent import show_agents
 
     monkeypatch.setattr(plots, "REPO_ROOT", tmp_path)  # figures go to tmp_path/figures/smoke
     text, gifs, fig = show_agents("plausible", "smoke", ("goal_tutoring", "goal"), steps=40, every=10,
@@ -118,7 +124,7 @@ def test_show_agents_gifs_and_occupancy(swept, tmp_path, monkeypatch):
 
 
 def test_reading_summary_names_the_cause():
-    from famula_lib.experiments.score_reading import MODES, reading_figure, reading_summary
+    from famula_lib.experiments.studies.score_reading import MODES, reading_figure, reading_summary
 
     base = {"setting": "goal", "world": "drive_50mN", "modes": {m: MODES[m][2] for m in MODES}}
     adapt = {**base, "scores": {"a": [20, 22, 18, 21], "b": [15, 14, 16, 15], "c": [3, 4, 2, 3], "d": [4, 5, 3, 4]}}

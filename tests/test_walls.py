@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 import famula_lib  # noqa: F401  (registers famula/ClockTable-v0)
-from famula_lib.experiments.worlds import WORLDS, get_world
+from famula_lib.experiments.registry.worlds import WORLDS, get_world
 from famula_lib.world.clock import ClockParams
 
 WALLS_AND_CORNERS = [(0,), (2,), (3,), (0, 1), (3, 4)]  # +x, 144 and 216 degrees, two corners (from a seeded start)

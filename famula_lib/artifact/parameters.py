@@ -113,13 +113,13 @@ def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], note
 
 
 def known_profiles() -> tuple[str, ...] | None:
-    """The profile names that famula_lib.experiments.settings defines as PROFILES, if it does (None: not checked here)."""
+    """The profile names that famula_lib.experiments.registry.settings defines as PROFILES, if it does (None: not checked here)."""
     import importlib
 
     try:
-        settings = importlib.import_module("famula_lib.experiments.settings")
+        settings = importlib.import_module("famula_lib.experiments.registry.settings")
     except ModuleNotFoundError as error:
-        if error.name == "famula_lib.experiments.settings":
+        if error.name == "famula_lib.experiments.registry.settings":
             return None
         raise
     profiles = getattr(settings, "PROFILES", None)

@@ -42,7 +42,7 @@ the test shares the fast learner's draws.
 
 :func:`train_reference` is the training loop around it, for one run, in the style of CleanRL's single-file DQN: it
 reads top to bottom (act, step, store, learn, record) and returns per-episode arrays. It knows the environment only
-through Gymnasium's API and ``info["moving"]`` (the score); ``python -m famula_lib.experiments.reference_run`` runs
+through Gymnasium's API and ``info["moving"]`` (the score); ``python -m famula_lib.experiments.studies.reference_run`` runs
 it on the clock table of a named world.
 """
 

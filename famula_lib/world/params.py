@@ -1,7 +1,7 @@
 """The world's physical constants, in SI units: one frozen dataclass, :class:`ClockParams` (Section II).
 
 The paper gives none of them. ``ClockParams()`` is the world fixed before any learning (``plausible``); the worlds of
-:mod:`famula_lib.experiments.worlds` are variants of it.
+:mod:`famula_lib.experiments.registry.worlds` are variants of it.
 """
 
 from __future__ import annotations

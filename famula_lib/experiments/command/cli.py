@@ -1,0 +1,228 @@
+"""The command line: ``python -m famula_lib <command>``.
+
+    python -m famula_lib list                                      # settings and profiles
+    python -m famula_lib train --setting goal --profile quick      # one setting (resumes, skips what is done)
+    python -m famula_lib train --profile full --workers 2          # every setting, spread over 2 processes
+    python -m famula_lib train --profile teach --variant teach --batch --workers 2   # what PROFILE=teach trains
+    python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
+
+Without ``--world``, a command runs in the world the learnability rule chose (:data:`~famula_lib.experiments.registry.worlds.
+DEFAULT_WORLD`, ``drive_50mN``); the first Table I's world is ``--world plausible``.
+
+Settings run as separate processes, one torch thread each (two processes scale 2x on two cores; two threads in one
+process do not); with ``--batch``, settings that share the learner's config (goal, goal + tutoring, all three
+rewards) train as one lock-step batch. A bad setting or profile name lists the valid ones.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from famula_lib.experiments.registry.settings import PROFILES, SETTINGS, get_protocol, settings_for, variant_setting
+from famula_lib.experiments.registry.worlds import DEFAULT_WORLD, WORLDS, get_world
+from famula_lib.experiments.runs.records import RecordError, run_setting
+from famula_lib.experiments.studies.chosen_world import sensitivity_plan
+
+__all__ = ["batches", "main", "train_settings"]
+
+
+def _one(names: tuple[str, ...], profile: str, out: str | None, seed: int, position: int, progress: bool,
+         variant: str = "faithful", world: str = "plausible", compile: bool = False) -> tuple[tuple[str, ...], float]:
+    """Train (or load) one setting, or several that share the learner's config as one lock-step batch
+    (:func:`~famula_lib.experiments.runs.groups.run_group`: each setting's records exactly as it alone would make them)."""
+    import torch
+
+    from famula_lib.experiments.runs.groups import run_group
+
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    settings = [variant_setting(n, variant, world) for n in names]
+    out_p = Path(out) if out else None
+    if len(settings) == 1:
+        run_setting(settings[0], profile, out=out_p, seed=seed, progress=progress, position=position, world=world,
+                    compile=compile)
+    else:
+        run_group([(s, world) for s in settings], profile, out_p, seed, progress, position=position, compile=compile)
+    return names, time.perf_counter() - start
+
+
+def batches(names: Sequence[str], variant: str = "faithful", world: str = "plausible") -> list[tuple[str, ...]]:
+    """The settings ``names`` as the batches that train together: learners that share the learner's config and ray
+    count form one batch (in the order of their first name), the random policy and every other learner one each."""
+    groups: dict[object, list[str]] = {}
+    for name in names:
+        s = variant_setting(name, variant, world)
+        key = (s.config(), s.n_rays) if s.learner else ("random", name)
+        groups.setdefault(key, []).append(name)
+    return [tuple(g) for g in groups.values()]
+
+
+def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
+                   progress: bool = True, variant: str = "faithful", world: str = "plausible",
+                   compile: bool = False, batch: bool = False) -> dict[str, float]:
+    """Run (or load) several settings of one world, ``workers`` processes at a time; returns seconds per setting.
+    ``batch``: the settings that share the learner's config train as one lock-step batch each (:func:`batches`; the
+    batch costs little more than one setting; scores, returns and visits exactly as alone, the mean loss and entropy
+    to float rounding), and each setting's seconds are its batch's."""
+    get_world(world)
+    for name in names:
+        variant_setting(name, variant, world)
+    get_protocol(profile)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    out_s = str(out) if out is not None else None
+    todo = sorted(batches(names, variant, world), key=len, reverse=True) if batch else [(n,) for n in names]
+    seconds: dict[str, float] = {}
+    if workers == 1:
+        done = [_one(b, profile, out_s, seed, 0, progress, variant, world, compile) for b in todo]
+    else:
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_one, b, profile, out_s, seed, i % workers, progress, variant, world, compile)
+                       for i, b in enumerate(todo)]
+            done = [future.result() for future in as_completed(futures)]
+    for trained, s in done:
+        seconds.update(dict.fromkeys(trained, s))
+    return {n: seconds[n] for n in names}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="the registered settings and profiles")
+    p = sub.add_parser("train", help="train settings (resumable; finished settings are loaded, not rerun)")
+    p.add_argument("--setting", action="append", help=f"a setting (repeatable; default: all): {', '.join(SETTINGS)}")
+    p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
+    p.add_argument("--world", default=DEFAULT_WORLD, help=f"a registered world (default {DEFAULT_WORLD}): "
+                                                          f"{', '.join(WORLDS)}")
+    p.add_argument("--out", type=Path, default=None, help="results directory (default: results/)")
+    p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
+    p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings (sensitivity study)")
+    p.add_argument("--sensitivity", action="store_true",
+                   help="then the sensitivity study that goes with --world and --profile: in the chosen world at "
+                        "full, every learning setting with a replay of 100,000 (profile sensitivity_long); elsewhere "
+                        "each reported variant on the profile that goes with --profile (full -> sensitivity)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--compile", action="store_true",
+                   help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded differently "
+                        "in the last bits, so its records say update: compiled)")
+    p.add_argument("--batch", action="store_true",
+                   help="train the settings that share the learner's config (goal, goal + tutoring, all three "
+                        "rewards) as one lock-step batch: little more than one setting's cost; scores, returns and "
+                        "visits exactly as alone, the mean loss and entropy to float rounding")
+    _add_sweep_parser(sub)
+    args = parser.parse_args(argv)
+    if args.command == "sweep":
+        return _sweep(args)
+    try:
+        if args.command == "list":
+            for s in SETTINGS.values():
+                print(f"{s.name:22s} {s.label}")
+            for w in WORLDS.values():
+                print(f"world {w.name:16s} {w.reason}")
+            for name, pr in PROFILES.items():
+                print(f"profile {name:6s} {pr.runs} runs x {pr.episodes} episodes x {pr.steps_per_episode} steps")
+            return 0
+        names = args.setting or list(SETTINGS)
+        plan = sensitivity_plan(args.world, args.profile) if args.sensitivity else []  # bad input: before training
+        if args.sensitivity and not plan:
+            print(f"--sensitivity: no sensitivity study goes with {args.world} at profile {args.profile} "
+                  "(the chosen world's is at full only)", file=sys.stderr)
+        seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
+                                 args.variant, args.world, args.compile, args.batch)
+        for name, s in seconds.items():
+            print(f"{name}: {s:.1f} s")
+        if plan:
+            learners = [n for n in names if settings_for(args.world)[n].learner]
+            for profile, variant in plan:
+                seconds = train_settings(learners, profile, args.out, args.seed, args.workers, not args.no_progress,
+                                         variant, args.world, args.compile)
+                for name, s in seconds.items():
+                    print(f"{name} [{variant}, {profile}]: {s:.1f} s")
+        return 0
+    except (ValueError, RecordError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+
+
+def _add_sweep_parser(sub) -> None:
+    p = sub.add_parser("sweep", help="train settings as tasks of chunks of runs, on a process pool or a Dask cluster "
+                                     "(famula_lib/experiments/runs/sweep.py)")
+    p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
+    p.add_argument("--world", default=DEFAULT_WORLD, help=f"a registered world (default {DEFAULT_WORLD})")
+    p.add_argument("--setting", action="append", help="a setting (repeatable; default: all)")
+    p.add_argument("--chunk-runs", type=int, default=None,
+                   help="runs per task (default: all runs of a setting in one task)")
+    p.add_argument("--backend", default="local",
+                   help="local (a process pool, default), dask (a LocalCluster on 127.0.0.1, or --scheduler), slurm")
+    p.add_argument("--workers", type=int, default=1, help="worker processes, or SLURM jobs (default 1)")
+    p.add_argument("--scheduler", default=None, help="the address of an existing Dask scheduler (with --backend dask)")
+    p.add_argument("--print-job-script", action="store_true",
+                   help="with --backend slurm: print the job script that would be submitted, and stop")
+    p.add_argument("--listen", default="127.0.0.1",
+                   help="with --backend slurm: the address the scheduler listens on (default 127.0.0.1, loopback "
+                        "only; see docs/more_than_one_machine.md before opening it)")
+    p.add_argument("--slurm-walltime", default="04:00:00", help="with --backend slurm: each job's walltime")
+    p.add_argument("--slurm-memory", default="2GB", help="with --backend slurm: each job's memory")
+    p.add_argument("--slurm-queue", default=None, help="with --backend slurm: the partition")
+    p.add_argument("--slurm-account", default=None, help="with --backend slurm: the account")
+    p.add_argument("--out", type=Path, default=None, help="results directory (default: results/), shared by workers")
+    p.add_argument("--checkpoint-dir", type=Path, default=None,
+                   help="checkpoint directory (default: build/checkpoints), shared by workers")
+    p.add_argument("--log", type=Path, default=None, help="the per-task log (default: build/sweeps/sweep.log)")
+    p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
+    p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings")
+    p.add_argument("--sensitivity", action="store_true",
+                   help="also the sensitivity study that goes with --world and --profile (as train --sensitivity: "
+                        "in the chosen world at full, profile sensitivity_long with a replay of 100,000), in the same "
+                        "sweep")
+    p.add_argument("--retries", type=int, default=2, help="retries of a task that raises (default 2)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--compile", action="store_true", help="train with the torch.compile'd update kernel")
+
+
+def _sweep(args) -> int:
+    from famula_lib.experiments.runs import sweep
+
+    try:
+        sweep.check_backend(args.backend, args.workers)
+        slurm = {"listen": args.listen, "walltime": args.slurm_walltime, "memory": args.slurm_memory,
+                 "queue": args.slurm_queue, "account": args.slurm_account}
+        if args.print_job_script:
+            if args.backend != "slurm":
+                raise ValueError("--print-job-script needs --backend slurm")
+            with sweep.slurm_cluster(**slurm) as cluster:
+                print(cluster.job_script())
+            return 0
+        tasks = sweep.plan_sweep(args.profile, args.setting, args.world, args.seed, args.chunk_runs, args.out,
+                                 args.checkpoint_dir, args.variant, args.compile)
+        if args.sensitivity:
+            names = args.setting or list(settings_for(args.world))
+            learners = [n for n in names if settings_for(args.world)[n].learner]
+            for profile, variant in sensitivity_plan(args.world, args.profile):
+                tasks += sweep.plan_sweep(profile, learners, args.world, args.seed, args.chunk_runs, args.out,
+                                          args.checkpoint_dir, variant, args.compile)
+        result = sweep.run_sweep(tasks, args.backend, args.workers, args.scheduler, args.retries,
+                                 not args.no_progress, args.log, slurm=slurm)
+    except (ValueError, RecordError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    for label in result.merged:
+        print(f"merged {label}")
+    for label, error in result.failed.items():
+        print(f"FAILED {label}: {error}", file=sys.stderr)
+    print(f"{len(result.done)} tasks done, {len(result.failed)} failed, {len(result.merged)} settings merged "
+          f"in {result.seconds:.1f} s")
+    return 0 if result.ok else 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

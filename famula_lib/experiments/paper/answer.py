@@ -1,0 +1,235 @@
+"""The answer first (issue "answer", item 6): one screen that opens ``paper_results.md``, the README, notebook 00 and
+the site's index -- at most three sentences and one table, a row per claim (C2-C11): the paper's number, ours with
+the paper's literal learner in the chosen world, ours at the paper's scale, each with its verdict. Everything is
+computed from the committed records; a setting not yet recorded reads *pending*.
+
+The verdicts are the pre-registered relative reading (:mod:`famula_lib.experiments.reading.relative`), train reading (the
+paper's). The literal learner's records existed before those rules were written (they were stated for the table at
+the paper's scale); the absolute reading of the same records, under the rules that preceded them, is in the sections
+below the answer.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.reading.claims import TABLE_CLAIMS, c2_dead_units, c3_overestimation
+from famula_lib.experiments.reading.relative import (
+    C10B_CONFIDENCE,
+    c8_limited_area,
+    c9_as_stated,
+    c10b_relative_verdict,
+    paper_relative_effect,
+    relative_claim_verdict,
+    relative_compare,
+)
+from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
+from famula_lib.experiments.registry.settings import BEST
+
+__all__ = [
+    "ANSWER_END",
+    "ANSWER_HEADER",
+    "ANSWER_START",
+    "CLAIM_NAMES",
+    "answer_cells",
+    "answer_markdown",
+    "answer_rows",
+    "answer_screen",
+    "answer_sentences",
+    "main",
+    "with_answer",
+    "write_answer",
+]
+
+RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+
+CLAIM_NAMES: dict[str, tuple[str, str]] = {  # id -> (the claim in a few words, the paper's number)
+    "C2": ("ELU, not ReLU: ReLU units die in training", "up to 1/4 of the units"),
+    "C3": ("Double DQN limits DQN's overestimation", "direction"),
+    "C4": ("goal-derived reward alone is insufficient", "38 vs 59: -36 %"),
+    "C5": ("tutoring improves on goal-derived alone", "53 vs 38: +39 %"),
+    "C6": ("all three rewards give the best average", "59 vs 53: +11 %"),
+    "C7": ("Boltzmann clearly beats epsilon-greedy", "59 vs 39: +51 %"),
+    "C8": ("epsilon-greedy explores a limited area", "seen, no number (ours: >= 10 % less area)"),
+    "C9": ("L1 sharpens Q-values near the hands", "seen, no number"),
+    "C10a": ("L1 beats no regularisation", "59 vs 53: +11 %"),
+    "C10b": ("L2 is minimally worse than L1", "no number (ours: within +-10 %)"),
+    "C11": ("dropout lowers performance drastically", "5 vs 59: -92 %"),
+}
+ANSWER_HEADER = ("claim", "the paper", "ours: the paper's learner, `drive_50mN`", ("ours: the paper's scale (replay "
+                 "100,000)"))
+ANSWER_START = "<!-- answer: generated from the records; do not edit -->"
+ANSWER_END = "<!-- /answer -->"
+
+
+def answer_cells(records: Mapping[str, object], pending: str | None = None, last: int = 10) -> dict[str, str]:
+    """Per claim C4-C11, ``"<effect [95 % CI]>: <verdict>"`` in the relative reading (train) from ``records``
+    (setting name -> records); a claim whose settings are missing reads ``pending`` (or ``not run``)."""
+    missing = pending or "not run"
+    scores = {n: run_scores(measure_scores(r, "train"), last) for n, r in records.items()}
+    cells = {}
+    for c in TABLE_CLAIMS:
+        if c.a not in scores or c.b not in scores:
+            cells[c.id] = missing
+        elif c.kind == "minimally_worse":
+            rel = relative_compare(scores[c.a], scores[c.b], confidence=C10B_CONFIDENCE)
+            cells[c.id] = f"{rel.percent()} (90 %): {c10b_relative_verdict(rel)}"
+        else:
+            rel = relative_compare(scores[c.a], scores[c.b])
+            cells[c.id] = f"{rel.percent()}: {relative_claim_verdict(rel, paper_relative_effect(c))}"
+    if "epsilon_greedy" in records and BEST in records:
+        r = c8_limited_area(records["epsilon_greedy"], records[BEST])
+        cells["C8"] = f"area {r.comparisons['relative'].percent()}: {r.verdict}"
+    else:
+        cells["C8"] = missing
+    if "no_regularization" in records and BEST in records:
+        r = c9_as_stated(records[BEST], records["no_regularization"], last)[0]
+        cells["C9"] = f"entropy {r.comparisons['near'].text(2)}: {r.verdict}"
+    else:
+        cells["C9"] = missing
+    return cells
+
+
+def _q_network_cells(path: Path) -> dict[str, str]:
+    """C2 and C3 (train reading) from notebook 03's summary, which was measured in the first world only."""
+    if not path.exists():
+        return {"C2": "not run", "C3": "not run"}
+    summary = json.loads(path.read_text())
+    c2, c3 = c2_dead_units(summary), c3_overestimation(summary, "train")
+    return {"C2": f"first world: {c2.verdict}", "C3": f"first world: {c3.verdict}"}
+
+
+def answer_rows(literal: Mapping[str, object], scale: Mapping[str, object], scale_pending: str,
+                q_network: Path | None = None, last: int = 10) -> list[list[str]]:
+    """The answer table's rows (:data:`ANSWER_HEADER`), C2-C11 in order."""
+    q = _q_network_cells(q_network if q_network is not None else RESULTS_DIR / "full" / "q_network.json")
+    lit, big = answer_cells(literal, None, last), answer_cells(scale, scale_pending, last)
+    rows = []
+    for cid, (text, paper) in CLAIM_NAMES.items():
+        if cid in q:
+            rows.append([f"{cid} {text}", paper, q[cid], "not measured"])
+        else:
+            rows.append([f"{cid} {text}", paper, lit[cid], big[cid]])
+    return rows
+
+
+def _level(records: Mapping[str, object], name: str, measure: str, last: int) -> float | None:
+    if name not in records:
+        return None
+    return float(np.mean(run_scores(measure_scores(records[name], measure), last)))
+
+
+def _count(cells: Mapping[str, str]) -> tuple[int, int]:
+    judged = [v for k, v in cells.items() if k not in ("C2", "C3") and ":" in v]
+    return sum(v.endswith(": reproduced") for v in judged), len(judged)
+
+
+def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
+                     scale_status: str, last: int = 10) -> str:
+    """The screen's (at most) three sentences, every number from the records."""
+    lit_cells, big_cells = answer_cells(literal, None, last), answer_cells(scale, "pending", last)
+    rnd = "" if random_level is None else f" against the random policy's {random_level:.1f} %"
+    parts = []
+    best = _level(literal, BEST, "train", last)
+    if best is not None:
+        n, m = _count(lit_cells)
+        parts.append(f"With the paper's literal learner (replay of the last 1500 steps) in the chosen world "
+                     f"`drive_50mN`, the best setting ends at {best:.1f} % of the steps with a moving hand (train "
+                     f"reading; the paper: 59 %){rnd}, and {n} of the {m} claims judged reproduce.")
+    best_big = _level(scale, BEST, "train", last)
+    if best_big is None:
+        parts.append(f"At the paper's scale (replay 100,000, 25 runs x 100 episodes, pre-registered) the table is "
+                     f"still being recorded ({scale_status}).")
+    else:
+        n, m = _count(big_cells)
+        judged = (f"{n} of the {m} claims judged reproduce" if m else
+                  "no claim can be judged until a setting it compares with is complete")
+        parts.append(f"With a replay of 100,000 (25 runs x 100 episodes, pre-registered; {scale_status}) the best "
+                     f"setting ends at {best_big:.1f} % (the paper: 59 %), and {judged}.")
+    greedy = _level(scale, BEST, "greedy", last) if best_big is not None else _level(literal, BEST, "greedy", last)
+    train = best_big if best_big is not None else best
+    if greedy is not None and train:
+        reading = ("the training score measures learning within the episode more than a policy the network holds"
+                   if greedy < 0.5 * train else "most of the training score is a policy the network holds")
+        parts.append(f"Played greedily with learning off, the same best networks score {greedy:.1f} % against "
+                     f"{train:.1f} % in training: {reading}.")
+    return " ".join(parts[:3])
+
+
+def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
+                    scale_status: str, scale_pending: str = "pending", q_network: Path | None = None,
+                    last: int = 10) -> str:
+    """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place)."""
+    table = markdown_table(ANSWER_HEADER, answer_rows(literal, scale, scale_pending, q_network, last))
+    note = ("Cells: the effect as a fraction of the baseline setting's level (A / B - 1) with its 95 % bootstrap "
+            "interval, train reading, then the verdict by the rules committed before the paper-scale records "
+            "(`docs/preregistration.md`). C2 and C3 were measured in the first world only (notebook 03). "
+            "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules.")
+    return "\n".join([ANSWER_START, "", answer_sentences(literal, scale, random_level, scale_status, last), "",
+                      table, "", note, "", ANSWER_END])
+
+
+def with_answer(text: str, screen: str) -> str:
+    """``text`` with its answer screen replaced by ``screen``, or (where it has none) inserted after its title and
+    first paragraph."""
+    if ANSWER_START in text and ANSWER_END in text:
+        head, _, rest = text.partition(ANSWER_START)
+        _, _, tail = rest.partition(ANSWER_END)
+        return head + screen + tail
+    lines = text.split("\n")
+    cut = next((i for i, line in enumerate(lines) if line.startswith("## ")), len(lines))
+    return "\n".join(lines[:cut]) + "\n" + screen + "\n\n" + "\n".join(lines[cut:])
+
+
+def answer_screen(out: Path | None = None, last: int = 10) -> str:
+    """The answer screen from the committed records: the chosen world's Table I with the paper's learner, Table I at
+    the paper's scale (what of it is recorded), the random policy, notebook 03's C2/C3."""
+    from famula_lib.experiments.studies import paper_scale
+    from famula_lib.experiments.studies.chosen_world import chosen_world_records
+
+    literal, _ = chosen_world_records(paper_scale.WORLD, "full", 0, out)
+    scale = paper_scale.paper_scale_records(out)
+    complete = len(scale)
+    status = f"{complete} of {len(paper_scale.LEARNING_SETTINGS)} settings complete"
+    pending = "pending"  # a setting's cells change only when all its 25 runs are in (not with every chunk)
+    rnd = literal.get("random")
+    random_level = None if rnd is None else float(np.mean(run_scores(rnd.scores, last)))
+    q = (out if out is not None else RESULTS_DIR) / "full" / "q_network.json"
+    return answer_markdown(literal, scale, random_level, status, pending, q, last)
+
+
+def write_answer(path: Path, screen: str) -> bool:
+    """Put ``screen`` into the file at ``path`` (replacing its answer block, or after its first paragraph block);
+    returns whether the file changed."""
+    text = path.read_text()
+    new = with_answer(text, screen)
+    if new != text:
+        path.write_text(new)
+    return new != text
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.paper.answer",
+                                     description="Print the answer screen, or write it into files (README.md).")
+    parser.add_argument("--write", nargs="*", type=Path, default=None, metavar="FILE",
+                        help="files whose answer block to replace (default with no FILE: README.md)")
+    args = parser.parse_args(argv)
+    screen = answer_screen()
+    if args.write is None:
+        print(screen)
+        return 0
+    for path in args.write or [Path(__file__).resolve().parents[3] / "README.md"]:
+        if not path.exists():
+            parser.error(f"no such file: {path}")
+        print(f"{path}: {'rewritten' if write_answer(path, screen) else 'unchanged'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,186 @@
+"""The sections of ``paper_results.md`` that issue "answer" adds: Table I at the paper's scale (pre-registered;
+:mod:`famula_lib.experiments.studies.paper_scale`), the memory axis, the peer given the same memory, and the world's choice
+told with the bootstrap probability of each of its conditions. Every number is computed from committed records."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER
+from famula_lib.experiments.reading.relative import (
+    PRIMARY_READING,
+    RELATIVE_HEADER,
+    RELATIVE_RULES_TEXT,
+    c8_limited_area,
+    c9_as_stated,
+    peer_reading,
+    relative_rows,
+)
+from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
+from famula_lib.experiments.registry.settings import BEST
+from famula_lib.experiments.runs.records import RecordError
+from famula_lib.experiments.studies import paper_scale as ps
+
+__all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "memory_markdown", "paper_scale_markdown", "peer_markdown", "with_sections"]
+
+PAPER_SCALE_HEADING = "## Table I at the paper's scale"
+MEMORY_FIGURE = "memory_axis_drive_50mN.png"
+FIGURE_4_SCALE = "figure_4_drive_50mN_replay100k.png"
+SB3_REPLAY = 100_000
+
+
+def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True) -> list[str]:
+    """Table I at the paper's scale: its status, Table I (both readings), the claims in the relative reading beside
+    the absolute one (both readings), C8 and C9 as the paper states them, Figure 4 and the score reading."""
+    records = ps.paper_scale_records(out)
+    status = ps.scale_status(out)
+    lines = [f"{PAPER_SCALE_HEADING} (`{ps.WORLD}`, replay 100,000, 25 runs x 100 episodes, pre-registered)", "",
+             ("The paper's literal learner with one open choice changed, a replay of the last 100,000 transitions "
+              "instead of 1500, at the full protocol (seed 0, both readings). Protocol and rules were committed "
+              "before its records (`docs/preregistration.md`); runs 0-7 of each setting are the sensitivity "
+              f"study's, adopted after a check that a run's records do not depend on its batch. Status: {status}."),
+             ""]
+    try:
+        random = ps.random_records(out)
+    except RecordError:
+        random = None
+    if not records:
+        return lines + ["No setting has all 25 runs yet: the table appears here as each setting completes.", ""]
+    table = dict(records)
+    if random is not None:
+        table["random"] = random
+    lines += [markdown_table(TABLE_I_HEADER, table_i_rows(table, last)), ""]
+    lines += ["**Which reading decides.** " + PRIMARY_READING, "", "The rules:", "", RELATIVE_RULES_TEXT, ""]
+    for measure in MEASURES:
+        lines += [f"### Claims at the paper's scale, *{measure}* reading", "",
+                  markdown_table(RELATIVE_HEADER, relative_rows(records, measure, last)), ""]
+    extra = []
+    if "epsilon_greedy" in records and BEST in records:
+        extra.append(c8_limited_area(records["epsilon_greedy"], records[BEST]))
+    if "no_regularization" in records and BEST in records:
+        extra += c9_as_stated(records[BEST], records["no_regularization"], last)
+    if extra:
+        lines += ["### C8 and C9 as the paper states them", "",
+                  markdown_table(EXTRA_CLAIMS_HEADER, [r.row() for r in extra]), ""]
+    if BEST in records and figure_links:
+        lines += [f"![Figure 4 at the paper's scale](figures/{FIGURE_4_SCALE})", ""]
+    lines += _score_reading_lines(out)
+    return lines
+
+
+def _score_reading_lines(out: Path | None) -> list[str]:
+    from famula_lib.experiments.studies.score_reading import load_reading, reading_summary
+
+    data = load_reading(BEST, ps.PROFILE, ps.WORLD, out, ps.VARIANT)
+    if data is None:
+        return []
+    return ["### What the score measures at the paper's scale", "", reading_summary(data), ""]
+
+
+def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True) -> list[str]:
+    """The memory axis: the best setting at five replay capacities, both readings, beside the random band."""
+    rows = ps.memory_rows(out, last)
+    band = ps.memory_random(out, last)
+
+    def cell(v):
+        return "-" if v is None else f"{v[0]:.1f} [{v[1]:.1f}, {v[2]:.1f}]"
+
+    lines = ["## The memory axis: which replay do the paper's levels need?", "",
+             (f"The best setting in `{ps.WORLD}` at replays of 1500 (the paper's \"last 1500 time-steps\") to "
+              f"100,000 transitions, {ps.get_protocol(ps.MEMORY_PROFILE).runs} runs x "
+              f"{ps.get_protocol(ps.MEMORY_PROFILE).episodes} episodes on the map's seed {ps.MEMORY_SEED}; a "
+              f"run's score is the mean of its last {last} episodes. "
+              + ("" if band is None else f"The random policy there: {cell(band)} %.")), "",
+             markdown_table(("replay", "train [95% CI]", "greedy [95% CI]"),
+                            [[f"{r['replay']:,}", cell(r["train"]), cell(r["greedy"])] for r in rows]), ""]
+    missing = [f"{r['replay']:,}" for r in rows if r["train"] is None]
+    if missing:
+        lines += [(f"Not yet run: replays of {', '.join(missing)} (`python -m famula_lib.experiments.studies.paper_scale "
+                  "memory`)."), ""]
+    if figure_links:
+        lines += [f"![the memory axis](figures/{MEMORY_FIGURE})", ""]
+    return lines
+
+
+def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
+    """SB3's DQN with the same memory as Table I at the paper's scale, read by the pre-registered sentence rule
+    beside our epsilon-greedy setting there and the random policy; nothing where it has not run."""
+    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
+
+    found = load_sb3_records(ps.WORLD, out, replay=SB3_REPLAY)
+    lines = [f"### The peer with the same memory (SB3's DQN, `buffer_size={SB3_REPLAY}`)", ""]
+    if found is None:
+        return lines + [("Not run yet (`python -m famula_lib.experiments.studies.sb3_baseline --world drive_50mN --replay "
+                        "100000`)."), ""]
+    arrays, meta = found
+    peer = run_scores(arrays["scores"], last)
+    records = ps.paper_scale_records(out)
+    try:
+        random = run_scores(ps.random_records(out).scores, last)
+    except RecordError:
+        return lines + ["The random policy's record is missing.", ""]
+    if "epsilon_greedy" not in records:
+        return lines + [(f"SB3 ({meta['runs']} runs): {np.mean(peer):.1f} % (train reading); our epsilon-greedy "
+                        "setting at the same replay is not complete yet."), ""]
+    ours = run_scores(records["epsilon_greedy"].scores, last)
+    _, sentence = peer_reading(peer, ours, random, f"SB3's DQN ({meta['runs']} runs, replay {SB3_REPLAY:,})",
+                               "our epsilon-greedy setting (25 runs, replay 100,000)")
+    return lines + [(f"Train reading: SB3 {np.mean(peer):.1f} %, ours {np.mean(ours):.1f} %, random "
+                    f"{np.mean(random):.1f} %. {sentence}"), ""]
+
+
+# --------------------------------------------------------------------------------------------------- the choice
+def choice_markdown(out: Path | None = None) -> list[str]:
+    """The choice, honestly told: each condition's bootstrap probability at each point, the chosen world, and what
+    the rule as first stated would have picked."""
+    from famula_lib.experiments.studies.learnability import (
+        choose_world,
+        condition_probabilities,
+        first_statement_choice,
+        map_points,
+    )
+
+    rows = condition_probabilities(out)
+    chosen = choose_world(map_points(out))
+    first = first_statement_choice(rows)
+    table = markdown_table(
+        ("point", "random", "best (stage)", "random < 20 %", "P(random < 20 %)", "best > 2x random",
+         "P(best > 2x random)"),
+        [[r["world"], f"{r['random']:.1f}", f"{r['best']:.1f} ({r['stage']})", "yes" if r["eligible"] else "no",
+          f"{r['p_random_below']:.2f}", "yes" if r["learnable"] else "no", f"{r['p_best_above_2x']:.2f}"]
+         for r in rows])
+    decisive = [r for r in rows if r["eligible"] and r["world"] != chosen]
+    return ["### The choice, and how sure the records make it", "",
+            (f"The rule chose `{chosen}`: among the points whose random policy scores below 20 %, the only one whose "
+             "best setting scores above twice its random policy. The second condition decides the choice, and the "
+             "records do not settle it. The bootstrap probability (resampling runs) that it holds is "
+             + ", ".join(f"{r['p_best_above_2x']:.2f} at {r['world']}" for r in rows if r["eligible"]) + ". "
+             "The rule was first stated without that condition for each point: until 5ffaad0 `paper_results.md`, "
+             "and `choose_world`'s docstring at 0571067, made 2x random only a reason to refuse every world. As "
+             f"stated then, it picks `{first}`, the eligible point closest to 59 %."
+             + (f" Table I stays in `{chosen}`, where it ran: the code that chose applied both conditions from the "
+                "first, and nothing found since is a reason to choose again." if first != chosen else "")), "",
+            table, "",
+            (f"The other eligible points: {', '.join(r['world'] for r in decisive)}."
+             if decisive else ""), ""]
+
+
+def with_sections(text: str, out: Path | None = None, last: int = 10, figure_links: bool = True) -> str:
+    """``paper_results.md`` with issue "answer"'s sections: Table I at the paper's scale, the memory axis and the
+    peer just before the chosen world's Table I, and the choice's probabilities after the map's rule."""
+    from famula_lib.experiments.studies.chosen_world import FIRST_TABLE_HEADING
+
+    block = (paper_scale_markdown(out, last, figure_links) + peer_markdown(out, last)
+             + memory_markdown(out, last, figure_links))
+    anchor = "## Table I in the chosen world"
+    if anchor not in text:
+        anchor = FIRST_TABLE_HEADING
+    head, sep, rest = text.partition(anchor)
+    text = head + "\n".join(block) + "\n" + sep + rest
+    rule = "## Scale: reference policies"
+    if rule in text:
+        head, sep, rest = text.partition(rule)
+        text = head + "\n".join(choice_markdown(out)) + "\n" + sep + rest
+    return text

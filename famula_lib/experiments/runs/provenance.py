@@ -1,0 +1,233 @@
+"""Provenance by behaviour: a record is current while the code still computes what produced it.
+
+A record names the git commit that produced it, and a *behaviour fingerprint*: the results of a short, fixed,
+deterministic computation through the real code, in parts:
+
+* ``world:<name>``: a few episodes of fixed actions in that registered world (random actions, a straight drive into
+  the clock and a wall, a drive into a corner; 5 and 10 rays) -- observations, rewards, moving/active counts, where
+  the fingertip and the hands end;
+* ``learner``: a few hundred Double-DQN updates of two runs on synthetic transitions, under every exploration,
+  regularisation, loss and target the settings use -- Q-values of fixed states afterwards;
+* ``trainer``: the lock-step trainer for two runs x two short episodes in the ``plausible`` world, with greedy
+  evaluation -- every array a record holds.
+
+A record of world W is current while the parts ``world:W``, ``learner`` and ``trainer`` of the code's fingerprint
+equal its own; a record made by another learner than ours (Stable-Baselines3's DQN) says so in its meta.json
+(``"depends_on": []``) and depends on ``world:W`` alone. Each part is a list of numbers and a digest of them; two parts are equal when their numbers agree to a
+relative 1e-4 (so a refactor that keeps the numbers keeps the records valid, and a CPU that rounds the last bits of a
+matrix product differently does not invalidate them), while any change of what the code computes moves them by far
+more. ``python -m famula_lib.experiments.runs.provenance`` prints the fingerprint; ``--check`` checks every committed results folder.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import math
+import sys
+from collections.abc import Iterable, Sequence
+from functools import cache, lru_cache
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["PARTS_OF_A_RECORD", "behaviour_fingerprint", "check_results", "parts_for_world", "parts_match"]
+
+RTOL = 1e-4
+ATOL = 1e-9
+PARTS_OF_A_RECORD = ("learner", "trainer")  # besides the record's own world:<name>
+
+
+def _digest(values: Sequence[float]) -> str:
+    text = ",".join(f"{v:.6g}" for v in values)
+    return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _part(values: Iterable[float]) -> dict:
+    vals = [float(v) for v in values]
+    return {"digest": _digest(vals), "values": vals}
+
+
+# --------------------------------------------------------------------------------------------------- the parts
+def _world_values(params) -> list[float]:
+    from famula_lib.world.env import ClockTableEnv
+
+    out: list[float] = []
+    p = params
+    cases = [
+        (5, {"seed": 12345}, np.random.default_rng(0).integers(6, size=300)),  # random actions from a random start
+        (5, {"seed": 7, "options": {"fingertip_position": (0.04, p.area_height / 2), "hand_angles": (0.0, 0.3)}},
+         np.zeros(300, dtype=int)),  # straight along +x: into the long hand, then the far wall
+        (5, {"seed": 8, "options": {"fingertip_position": (0.04, 0.04), "hand_angles": (1.0, 2.0)}},
+         np.array([0, 1] * 150)),  # +x and 72 degrees in turn: towards the far corner
+        (10, {"seed": 9}, np.random.default_rng(1).integers(6, size=200)),  # 10 rays (Fig. 2)
+    ]
+    for n_rays, reset, actions in cases:
+        env = ClockTableEnv(n_rays=n_rays, max_steps=len(actions), params=params)
+        obs, _ = env.reset(**reset)
+        obs_sum, reward_sum, moving, active = float(np.sum(obs, dtype=np.float64)), 0.0, 0, 0
+        for a in actions:
+            obs, r, _, _, info = env.step(int(a))
+            obs_sum += float(np.sum(obs, dtype=np.float64))
+            reward_sum += r
+            moving += bool(info["moving"])
+            active += bool(info["active"])
+        x, y = env.world.fingertip.position
+        a0, a1 = env.world.hand_angles
+        out += [obs_sum, reward_sum, moving, active, x, y, a0, a1]
+    return out
+
+
+_LEARNER_CASES: tuple[dict, ...] = (
+    {},  # the paper's best: Boltzmann, L1, Huber, Double DQN
+    {"exploration": "epsilon_greedy"},
+    {"regularisation": "none", "loss": "mse"},
+    {"regularisation": "l2"},
+    {"regularisation": "dropout"},
+    {"target": "dqn", "activation": "relu"},
+    {"replay_capacity": 100_000, "tau": 50},
+)
+
+
+def _learner_values() -> list[float]:
+    import torch
+
+    from famula_lib.learner.agent import DoubleDQN
+    from famula_lib.learner.config import DQNConfig
+
+    torch.set_num_threads(1)
+    out: list[float] = []
+    rng = np.random.default_rng(2026)
+    obs_dim, R, steps = 10, 2, 260
+    states = rng.uniform(0, 0.4, size=(steps + 1, R, obs_dim)).astype(np.float32)
+    probe = rng.uniform(0, 0.4, size=(8, obs_dim)).astype(np.float32)
+    for changes in _LEARNER_CASES:
+        config = DQNConfig(learning_starts=40, **changes)
+        agent = DoubleDQN(config, R, obs_dim, 6, seeds=[11, 12])
+        for t in range(steps):
+            actions, _ = agent.act(states[t], t / 26.0)
+            rewards = (states[t + 1, :, 0] > 0.2).astype(np.float32)
+            agent.observe(states[t], actions, rewards, states[t + 1], np.zeros(R, dtype=np.float32))
+            agent.learn()
+        q = agent.q_values(np.repeat(probe[None], R, axis=0))  # (R, 8, 6), running statistics
+        q = np.asarray(q, dtype=np.float64)
+        out += [float(q.sum()), float(np.abs(q).sum()), float(q.std()), float(q.reshape(R, -1)[:, 0].sum())]
+    return out
+
+
+def _trainer_values() -> list[float]:
+    from famula_lib.experiments.registry.worlds import clock_env_factory
+    from famula_lib.learner.config import DQNConfig
+    from famula_lib.learner.training import LockstepTrainer
+
+    trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), n_runs=2, seed=3,
+                              steps_per_episode=150, eval_greedy=True, env_factory=clock_env_factory(None, 150))
+    out: list[float] = []
+    for record in trainer.episodes(2):
+        for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores", "entropy_near",
+                     "entropy_far"):
+            v = np.asarray(getattr(record, name), dtype=np.float64)
+            out += [0.0 if math.isnan(x) else x for x in v.tolist()]
+        pos = np.asarray(record.positions, dtype=np.float64)
+        out += [float(pos.sum()), float((pos * np.arange(pos.size).reshape(pos.shape)).sum())]
+    return out
+
+
+@cache
+def _world_part(name: str) -> tuple:
+    from famula_lib.experiments.registry.worlds import get_world
+
+    return tuple(_world_values(get_world(name).params))
+
+
+@lru_cache(maxsize=1)
+def _learner_part() -> tuple:
+    return tuple(_learner_values())
+
+
+@lru_cache(maxsize=1)
+def _trainer_part() -> tuple:
+    return tuple(_trainer_values())
+
+
+def parts_for_world(world: str, depends_on: Sequence[str] = PARTS_OF_A_RECORD) -> dict[str, dict]:
+    """The fingerprint parts that a record of ``world`` depends on, computed by the code that runs now (seconds):
+    ``world:<world>`` and those of :data:`PARTS_OF_A_RECORD` named in ``depends_on`` (a record of another learner
+    than ours names none)."""
+    unknown = set(depends_on) - set(PARTS_OF_A_RECORD)
+    if unknown:
+        raise ValueError(f"unknown fingerprint parts {sorted(unknown)}; the parts are {PARTS_OF_A_RECORD}")
+    makers = {"learner": _learner_part, "trainer": _trainer_part}
+    return {f"world:{world}": _part(_world_part(world)),
+            **{name: _part(makers[name]()) for name in PARTS_OF_A_RECORD if name in depends_on}}
+
+
+def behaviour_fingerprint(worlds: Sequence[str] | None = None) -> dict[str, dict]:
+    """Every part: one per registered world (or the ``worlds`` named), ``learner`` and ``trainer``."""
+    from famula_lib.experiments.registry.worlds import WORLDS
+
+    out = {}
+    for w in worlds if worlds is not None else WORLDS:
+        out.update(parts_for_world(w))
+    return out
+
+
+def parts_match(found: dict, current: dict) -> list[str]:
+    """The names of the parts of ``current`` that ``found`` lacks or that differ (empty: the record is current)."""
+    bad = []
+    for name, part in current.items():
+        other = found.get(name) if isinstance(found, dict) else None
+        if not isinstance(other, dict) or "values" not in other:
+            bad.append(name)
+            continue
+        if other.get("digest") == part["digest"]:
+            continue
+        a, b = np.asarray(other["values"], dtype=float), np.asarray(part["values"], dtype=float)
+        if a.shape != b.shape or not np.allclose(a, b, rtol=RTOL, atol=ATOL):
+            bad.append(name)
+    return bad
+
+
+# --------------------------------------------------------------------------------------------------- the folders
+def record_folders(root: Path) -> list[Path]:
+    """Every folder under ``root`` that holds a record (``meta.json`` beside ``records.npz``)."""
+    return sorted(p.parent for p in root.rglob("meta.json") if (p.parent / "records.npz").exists())
+
+
+def check_results(root: Path) -> dict[Path, list[str]]:
+    """For every record under ``root``: the fingerprint parts in which it differs from the code that runs now."""
+    problems = {}
+    for folder in record_folders(root):
+        meta = json.loads((folder / "meta.json").read_text())
+        world = meta.get("world", "plausible")
+        bad = parts_match(meta.get("behaviour", {}), parts_for_world(world, meta.get("depends_on", PARTS_OF_A_RECORD)))
+        if bad:
+            problems[folder] = bad
+    return problems
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.runs.provenance", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--check", type=Path, nargs="?", const=Path("results"), default=None,
+                        help="check every record under this folder (default results/) against the code")
+    parser.add_argument("--json", action="store_true", help="print the whole fingerprint as JSON")
+    args = parser.parse_args(argv)
+    if args.check is not None:
+        problems = check_results(args.check)
+        for folder, bad in problems.items():
+            print(f"stale: {folder} ({', '.join(bad)})")
+        print(f"{len(record_folders(args.check))} records, {len(problems)} stale")
+        return 1 if problems else 0
+    fp = behaviour_fingerprint()
+    if args.json:
+        print(json.dumps(fp, indent=1))
+    else:
+        for name, part in fp.items():
+            print(f"{name:24s} {part['digest']}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,375 @@
+"""Sweeps, part 1: tasks and their records -- a task is (world, setting, profile, seed, a chunk of run ids); it
+trains its chunk with its own checkpoints and writes the chunk's records; :func:`merge_setting` joins a setting's
+chunks into its ordinary record. The backends that run tasks are in :mod:`famula_lib.experiments.runs.sweep`."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.registry.settings import Setting, get_protocol, settings_for, variant_setting
+from famula_lib.experiments.runs.records import (
+    CHECKPOINT_DIR,
+    RECORD_ARRAYS,
+    RecordError,
+    SettingRecords,
+    _check_behaviour,
+    _check_identity,
+    _identity,
+    code_version,
+    load_records,
+    random_checkpoint_episodes,
+    random_policy_records,
+    resume_from_checkpoint,
+    save_checkpoint,
+    setting_dir,
+    stack_records,
+    update_mode,
+    write_record,
+)
+
+__all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_dir", "chunk_name", "merge_setting",
+           "plan_sweep", "run_task"]
+
+
+# --------------------------------------------------------------------------------------------------- tasks
+@dataclass(frozen=True)
+class Task:
+    """One unit of a sweep: the runs ``run_ids`` (consecutive) of one setting, in one world, profile and seed.
+
+    ``out`` and ``checkpoint_dir`` are absolute paths (``None``: ``results/`` and ``build/checkpoints``) that every
+    worker must see. ``pause_file`` is a test hook: after each episode's checkpoint the task waits (up to a minute)
+    while that file exists, having written its process id to ``<pause_file>.pid``.
+    """
+
+    setting: str
+    world: str
+    profile: str
+    seed: int
+    run_ids: tuple[int, ...]
+    variant: str = "faithful"
+    out: str | None = None
+    checkpoint_dir: str | None = None
+    compile: bool = False
+    pause_file: str | None = None
+
+    def __post_init__(self) -> None:
+        ids = tuple(int(r) for r in self.run_ids)
+        if not ids or min(ids) < 0 or list(ids) != list(range(ids[0], ids[0] + len(ids))):
+            raise ValueError(f"a task's run ids must be consecutive integers >= 0, got {self.run_ids}")
+        object.__setattr__(self, "run_ids", ids)
+
+    @property
+    def chunk(self) -> str:
+        return chunk_name(self.run_ids)
+
+    def resolve(self) -> Setting:
+        return variant_setting(self.setting, self.variant, self.world)
+
+    @property
+    def label(self) -> str:
+        seed = f"/seed{self.seed}" if self.seed else ""
+        return f"{self.world}/{self.profile}/{self.resolve().name}{seed}/{self.chunk}"
+
+    def folder(self) -> Path:
+        return chunk_dir(self.resolve(), self.profile, _path(self.out), self.world, self.run_ids)
+
+    def checkpoint(self) -> Path:
+        seed = f"__seed{self.seed}" if self.seed else ""
+        folder = chunk_checkpoint_dir(self.profile, self.world, _path(self.checkpoint_dir))
+        return folder / f"{self.resolve().name}{seed}__{self.chunk}.pt"
+
+    def final_checkpoint(self) -> Path:
+        """Where a finished chunk's last checkpoint is kept (the trained networks, for
+        :mod:`famula_lib.experiments.studies.trained_agent`); not a record, never read by a resumed sweep."""
+        ckpt = self.checkpoint()
+        return ckpt.with_name(ckpt.stem + ".final.pt")
+
+
+def chunk_checkpoint_dir(profile: str, world: str = "plausible", checkpoint_dir: Path | None = None) -> Path:
+    """The folder of a sweep's chunk checkpoints (and of the finished chunks' ``.final.pt``) of a profile and world."""
+    root = checkpoint_dir or CHECKPOINT_DIR
+    folder = root / profile if world == "plausible" else root / profile / world
+    return folder / "chunks"
+
+
+def _path(p: str | Path | None) -> Path | None:
+    return None if p is None else Path(p)
+
+
+def chunk_name(run_ids: Sequence[int]) -> str:
+    return f"runs_{run_ids[0]:03d}-{run_ids[-1]:03d}"
+
+
+def chunk_dir(setting: Setting, profile: str, out: Path | None, world: str, run_ids: Sequence[int]) -> Path:
+    """``<setting folder>/chunks/runs_AAA-BBB`` (first and last run id, inclusive)."""
+    return setting_dir(setting, profile, out, world) / "chunks" / chunk_name(run_ids)
+
+
+def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str = "plausible", seed: int = 0,
+               chunk_runs: int | None = None, out: Path | None = None, checkpoint_dir: Path | None = None,
+               variant: str = "faithful", compile: bool = False) -> list[Task]:
+    """Every task of a sweep (finished ones included: :func:`run_sweep` skips them), checking every name first.
+    ``chunk_runs``: runs per task (default: all runs of a setting in one task). A setting that already holds finished
+    chunks (e.g. committed by an earlier sweep with another ``--chunk-runs``) keeps them: only its missing runs are
+    planned, cut at the finished chunks' edges, so the merge finds every run once; finished chunks trained on
+    another update path than ``compile`` asks are refused here, before anything trains (the merge would refuse
+    them after)."""
+    from famula_lib.checks import check_int
+    from famula_lib.experiments.registry.worlds import get_world
+
+    get_world(world)
+    protocol = get_protocol(profile)
+    names = list(settings) if settings else list(settings_for(world))
+    for name in names:
+        variant_setting(name, variant, world)
+    check_int(seed, "seed", 0)
+    k = protocol.runs if chunk_runs is None else chunk_runs
+    check_int(k, "--chunk-runs", 1)
+    out_s = None if out is None else str(Path(out).resolve())
+    ckpt_s = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
+    tasks = []
+    for name in names:
+        done = _finished_chunks(variant_setting(name, variant, world), profile, out, world, compile)
+        for run_ids in _chunk_plan(protocol.runs, k, done):
+            tasks.append(Task(name, world, profile, seed, run_ids, variant, out_s, ckpt_s, compile))
+    return tasks
+
+
+def _finished_chunks(setting: Setting, profile: str, out: Path | None, world: str, compile: bool
+                     ) -> list[tuple[int, ...]]:
+    """The run ids of every finished chunk of a setting (its ``chunks/*/meta.json``); a ValueError where one was
+    trained on another update path than ``compile`` gives."""
+    found = []
+    for meta_path in sorted((setting_dir(setting, profile, out, world) / "chunks").glob("*/meta.json")):
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (OSError, ValueError) as error:
+            raise RecordError(f"corrupt chunk {meta_path.parent}: {error}") from error
+        update = meta.get("update")
+        if update is not None and (update == "compiled") != compile:
+            raise ValueError(f"the finished chunk {meta_path.parent} was trained with the {update} update: sweep "
+                             f"{'with' if update == 'compiled' else 'without'} --compile, or move it away")
+        found.append(tuple(meta["run_ids"]))
+    return found
+
+
+def _chunk_plan(runs: int, k: int, done: Sequence[Sequence[int]]) -> list[tuple[int, ...]]:
+    """Chunks of at most ``k`` consecutive run ids covering ``range(runs)``: the finished ones (``done``) as they
+    are, the rest cut into pieces of ``k`` within each gap between them."""
+    covered = {r for chunk in done for r in chunk}
+    plan = [tuple(c) for c in done]
+    gap: list[int] = []
+    for r in [*range(runs), None]:
+        if r is not None and r not in covered:
+            gap.append(r)
+            continue
+        plan += [tuple(gap[i:i + k]) for i in range(0, len(gap), k)]
+        gap = []
+    return sorted(plan)
+
+
+# --------------------------------------------------------------------------------------------------- one task
+def _pause(task: Task) -> None:
+    if task.pause_file is None:
+        return
+    flag = Path(task.pause_file)
+    if flag.exists():
+        Path(f"{flag}.pid").write_text(str(os.getpid()))
+        deadline = time.monotonic() + 60.0
+        while flag.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+
+
+def _random_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
+    """The random baseline for the task's runs, resumable from its checkpoint after every episode (removed once the
+    chunk's records are written: there are no networks to keep)."""
+    ckpt = task.checkpoint()
+    resumed = random_checkpoint_episodes(ckpt)
+    arrays = random_policy_records(setting, protocol, task.seed, task.run_ids, task.world,
+                                   progress=lambda e, scores: _pause(task), checkpoint=ckpt, identity=identity)
+    ckpt.unlink(missing_ok=True)
+    return arrays, {}, resumed
+
+
+def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
+
+    from famula_lib.learner.training import LockstepTrainer
+
+    trainer = LockstepTrainer(setting.config(), seed=task.seed, run_ids=list(task.run_ids),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=task.compile,
+                              env_factory=setting.env_factory(task.world, protocol.steps_per_episode))
+    mode = update_mode(trainer.agent)
+    ckpt_identity = {**identity, "update": mode, "run_ids": list(task.run_ids)}
+    ckpt = task.checkpoint()
+    resume_from_checkpoint(ckpt, ckpt_identity, trainer, "chunk")
+    resumed = trainer.episode
+    for _ in trainer.episodes(protocol.episodes - trainer.episode):
+        save_checkpoint(ckpt, ckpt_identity, trainer)
+        _pause(task)
+    arrays = stack_records(trainer.records)
+    seconds = float(sum(r.seconds for r in trainer.records))
+    return arrays, {"train_seconds": seconds, "update": mode}, resumed
+
+
+class EnvironmentMismatch(RuntimeError):
+    """A worker's installed environment is not the one its checkout's ``environment.lock`` describes."""
+
+
+def check_environment(root: Path | None = None, prefix: Path | None = None) -> str:
+    """Refuse to work in an environment other than the lock's: ``make setup`` writes the lock's sha256 into the
+    venv's stamp (``<venv>/.stamp``); a worker compares it with the lock of its checkout. Returns the hash."""
+    import hashlib
+
+    root = root if root is not None else Path(__file__).resolve().parents[3]
+    stamp = (prefix if prefix is not None else Path(sys.prefix)) / ".stamp"
+    lock = hashlib.sha256((root / "environment.lock").read_bytes()).hexdigest()
+    installed = stamp.read_text().split()[0] if stamp.exists() and stamp.read_text().strip() else None
+    if installed != lock:
+        raise EnvironmentMismatch(
+            f"this worker's environment ({stamp}: {installed or 'no hash'}) is not the one environment.lock of "
+            f"{root} describes ({lock[:12]}...): run `make setup` on this machine, then start the worker again")
+    return lock
+
+
+def run_task(task: Task) -> dict:
+    """Train one chunk (or find it done) and write its records; returns what happened (``skipped``, ``seconds``,
+    ``resumed_from_episode``, ``host``, ``pid``). Runs in a worker: one torch thread, in the lock's environment."""
+    import torch
+
+    check_environment()
+    torch.set_num_threads(1)
+    setting, protocol = task.resolve(), get_protocol(task.profile)
+    identity = _identity(setting, protocol, task.seed, task.world)
+    folder = task.folder()
+    info = {"task": task.label, "host": socket.gethostname(), "pid": os.getpid()}
+    if (folder / "meta.json").exists():
+        _check_chunk(folder, identity, task.run_ids, check_code=False)
+        return {**info, "skipped": True, "seconds": 0.0, "resumed_from_episode": None}
+    folder.mkdir(parents=True, exist_ok=True)
+    with open(folder / "attempts.log", "a") as log:
+        log.write(f"{_now()} start host={info['host']} pid={info['pid']}\n")
+    start = time.perf_counter()
+    if setting.learner:
+        arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
+    else:
+        arrays, extra, resumed = _random_chunk(task, setting, protocol, identity)
+    from famula_lib.experiments.runs.provenance import parts_for_world
+
+    wall = time.perf_counter() - start
+    write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
+                                   "wall_seconds_this_session": wall, "git_commit": code_version(),
+                                   "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
+    ckpt = task.checkpoint()
+    try:  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
+        ckpt.replace(task.final_checkpoint())
+    except FileNotFoundError:  # none (a random-policy chunk), or another process of the same task moved it first
+        pass
+    return {**info, "skipped": False, "seconds": wall, "resumed_from_episode": resumed}
+
+
+def _now() -> str:
+    return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+
+
+# --------------------------------------------------------------------------------------------------- merging
+def _check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, check_code: bool = True) -> dict:
+    meta_path = folder / "meta.json"
+    try:
+        meta = json.loads(meta_path.read_text())
+    except (OSError, ValueError) as error:
+        raise RecordError(f"corrupt chunk {folder}: {error}") from error
+    _check_identity(meta_path, meta, identity)
+    if run_ids is not None and meta.get("run_ids") != list(run_ids):
+        raise RecordError(f"chunk {folder} holds runs {meta.get('run_ids')}, its name says {list(run_ids)}")
+    if check_code:
+        _check_behaviour(meta_path, meta)
+    return meta
+
+
+def _attempts(folder: Path) -> int:
+    try:
+        return len((folder / "attempts.log").read_text().splitlines())
+    except OSError:
+        return 0
+
+
+def merge_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+                  world: str = "plausible", variant: str = "faithful", keep_chunks: bool = False) -> SettingRecords:
+    """Merge the chunks of a setting (``<setting folder>/chunks/*``) into its ordinary record, as
+    :func:`~famula_lib.experiments.runs.records.run_setting` writes it (plus the list of chunks). Every chunk must carry
+    the setting's identity and the current code's behaviour fingerprint, and together they must hold every run once:
+    otherwise a :class:`RecordError` names the chunk (or the runs missing). The chunk folders are removed afterwards
+    unless ``keep_chunks``."""
+    setting = variant_setting(setting, variant, world) if isinstance(setting, str) else setting
+    protocol = get_protocol(profile)
+    folder = setting_dir(setting, profile, out, world)
+    identity = _identity(setting, protocol, seed, world)
+    R, E = protocol.runs, protocol.episodes
+    chunk_folders = sorted(p.parent for p in (folder / "chunks").glob("*/meta.json"))
+    if not chunk_folders:
+        raise RecordError(f"no finished chunks of setting {setting.name!r} (profile {profile!r}) in {folder / 'chunks'}")
+    owner: dict[int, Path] = {}
+    metas, datas = [], []
+    for cf in chunk_folders:
+        meta = _check_chunk(cf, identity, None)
+        ids = meta.get("run_ids")
+        if not isinstance(ids, list) or not ids or cf.name != chunk_name(ids):
+            raise RecordError(f"chunk {cf} names no run ids matching its folder name (run_ids: {ids!r})")
+        for r in ids:
+            if r in owner:
+                raise RecordError(f"chunks overlap: run {r} is in both {owner[r]} and {cf}; move one away")
+            if not 0 <= r < R:
+                raise RecordError(f"chunk {cf} holds run {r}, outside the protocol's runs 0..{R - 1}")
+            owner[r] = cf
+        try:
+            with np.load(cf / "records.npz") as data:
+                arrays = {k: data[k] for k in data.files}
+        except (OSError, ValueError) as error:
+            raise RecordError(f"corrupt chunk {cf}: {error}") from error
+        if "scores" not in arrays or arrays["scores"].shape != (len(ids), E):
+            raise RecordError(f"corrupt chunk {cf}: scores should have shape {(len(ids), E)}")
+        metas.append(meta)
+        datas.append(arrays)
+    missing = sorted(set(range(R)) - set(owner))
+    if missing:
+        raise RecordError(f"the chunks in {folder / 'chunks'} leave runs {missing} out: run them before merging")
+    updates = {m.get("update") for m in metas}
+    if len(updates) > 1:
+        raise RecordError(f"the chunks in {folder / 'chunks'} were trained on different update paths {sorted(map(str, updates))}")
+    names = [n for n in RECORD_ARRAYS if all(n in d for d in datas)]
+    merged = {}
+    for n in names:
+        first = datas[0][n]
+        merged[n] = np.empty((R, *first.shape[1:]), dtype=first.dtype)
+        for meta, d in zip(metas, datas):
+            merged[n][meta["run_ids"]] = d[n]
+    from famula_lib.experiments.runs.provenance import parts_for_world
+
+    commits = sorted({m.get("git_commit", "unknown") for m in metas})
+    extra = {"wall_seconds_this_session": float(sum(m.get("wall_seconds_this_session", 0.0) for m in metas)),
+             "complete": True, "git_commit": commits[0] if len(commits) == 1 else code_version(),
+             "behaviour": parts_for_world(world),
+             "chunks": [{"chunk": cf.name, "run_ids": m["run_ids"], "git_commit": m.get("git_commit"),
+                         "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session"),
+                         "attempts": _attempts(cf), **({"adopted_from": m["adopted_from"]} if "adopted_from" in m else {})}
+                        for cf, m in zip(chunk_folders, metas)]}
+    if setting.learner:
+        extra["train_seconds"] = float(sum(m.get("train_seconds", 0.0) for m in metas))
+        extra["update"] = metas[0].get("update")
+    write_record(folder, merged, {**identity, **extra})
+    if not keep_chunks:
+        shutil.rmtree(folder / "chunks", ignore_errors=True)
+    return load_records(setting, profile, out, seed, world=world)
+
+
+# --------------------------------------------------------------------------------------------------- backends

@@ -1,0 +1,240 @@
+"""A trusted DQN beside ours: Stable-Baselines3's ``DQN`` on the same Gymnasium environment, in the same world.
+
+It answers a reader's first question about a reproduction that does not learn: is it the method or our code? SB3 gets
+the paper's values where it has an option for them (:func:`sb3_options`), taken from our epsilon-greedy setting (the
+closest of Table I's settings to what SB3 can express):
+
+====================  ==================================  ==============================================
+paper / ours          SB3 option                          value
+====================  ==================================  ==============================================
+replay, last 1500     ``buffer_size``                     1500
+batch of 32           ``batch_size``                      32
+Fig. 3: 5 x 96 ELU    ``policy_kwargs``                   ``net_arch=[96]*5, activation_fn=nn.ELU``
+one update per step   ``train_freq``, ``gradient_steps``  1, 1
+target copy / tau     ``target_update_interval``          tau (1000 steps)
+epsilon 1 -> 0.01     ``exploration_*``                   linear over the first 10 of 100 episodes
+gamma, Adam lr        ``gamma``, ``learning_rate``        0.99, 1e-3 (Adam is SB3's default optimiser)
+Huber loss            (SB3's loss)                        smooth L1 = Huber with delta 1 (SB3's fixed loss)
+====================  ==================================  ==============================================
+
+What cannot be mapped, and so differs: **Double DQN** (eq. 5; SB3's DQN bootstraps with ``max_a Q_target``, eq. 4),
+**Boltzmann** exploration (eq. 10), the **L1 penalty**, the **per-batch input normalisation** of Fig. 3 (SB3 feeds the
+raw distances), and SB3's gradient-norm clipping at 10 (``max_grad_norm``), which ours does not do.
+
+Readings, as in Table I: the **train** reading is the score (% of steps with a hand moving) of each training episode;
+the **greedy** reading plays one evaluation episode with ``predict(deterministic=True)`` (no exploration, no
+learning) after each of the last ``greedy_last`` training episodes. Seeds: the run's seed is ``SB3_SEED + run``
+(disjoint from Table I's 0-24 and the map's 100+).
+
+    python -m famula_lib.experiments.studies.sb3_baseline --world drive_50mN --runs 5 --episodes 100   # resumable per run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.runs.records import code_version, temporary_path, write_record
+
+__all__ = ["SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3", "sb3_options", "train_sb3_run"]
+
+SB3_SEED = 500
+RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+
+
+def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100) -> dict:
+    """The keyword arguments of ``stable_baselines3.DQN`` that carry the paper's values (from ``config``, default: our
+    epsilon-greedy setting's :class:`~famula_lib.learner.config.DQNConfig`)."""
+    from torch import nn
+
+    if config is None:
+        from famula_lib.experiments.registry.settings import PAPER_SETTINGS
+
+        config = PAPER_SETTINGS["epsilon_greedy"].config()
+    return {
+        "buffer_size": config.replay_capacity,
+        "batch_size": config.batch_size,
+        "learning_rate": config.learning_rate,
+        "gamma": config.gamma,
+        "train_freq": config.train_frequency,
+        "gradient_steps": 1,
+        "target_update_interval": config.tau,
+        "learning_starts": config.learning_starts,
+        "exploration_initial_eps": config.epsilon_start,
+        "exploration_final_eps": config.epsilon_end,
+        "exploration_fraction": config.anneal_episodes / episodes,
+        "policy_kwargs": {"net_arch": [config.hidden] * config.layers, "activation_fn": nn.ELU},
+    }
+
+
+def make_env(world: str, steps_per_episode: int = 1500):
+    """``gymnasium.make("famula/ClockTable-v0")`` in ``world``, with all the rewards and the Table I rays."""
+    import gymnasium as gym
+
+    from famula_lib import ENV_ID
+    from famula_lib.experiments.registry.settings import PAPER_SETTINGS
+
+    return gym.make(ENV_ID, **PAPER_SETTINGS["epsilon_greedy"].env_kwargs(world, steps_per_episode))
+
+
+def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_env, seed: int, bar=None):
+    """An SB3 callback that records each training episode's score and, after each of the last ``greedy_last``
+    episodes, plays one greedy evaluation episode on ``eval_env``. Its ``scores`` and ``greedy`` lists fill as
+    training goes; ``bar`` (a tqdm bar over the episodes, or None) advances with them. SB3's own progress bar needs
+    ``rich``, which the lock does not hold, so it stays off."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class _ScoreCallback(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.scores: list[float] = []
+            self.greedy: list[float] = []
+            self._moving = 0
+            self._steps = 0
+
+        def _on_step(self) -> bool:
+            info = self.locals["infos"][0]
+            self._moving += bool(info.get("moving", False))
+            self._steps += 1
+            if self.locals["dones"][0]:
+                self.scores.append(100.0 * self._moving / self._steps)
+                self._moving = self._steps = 0
+                episode = len(self.scores)
+                if episode > episodes - greedy_last:
+                    self.greedy.append(self._evaluate(episode))
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(score=f"{self.scores[-1]:.1f}%")
+            return True
+
+        def _evaluate(self, episode: int) -> float:
+            obs, _ = eval_env.reset(seed=seed * 1000 + episode)
+            moving = 0
+            for _ in range(steps_per_episode):
+                action, _ = self.model.predict(obs, deterministic=True)
+                obs, _, term, trunc, info = eval_env.step(int(action))
+                moving += bool(info.get("moving", False))
+                if term or trunc:
+                    break
+            return 100.0 * moving / steps_per_episode
+
+    return _ScoreCallback()
+
+
+def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: int = 1500, greedy_last: int = 10,
+                  progress: bool = False, replay: int | None = None) -> dict:
+    """Train one SB3 DQN run; returns ``scores`` (episodes,), ``greedy`` (greedy_last,), ``seconds`` and ``steps``.
+    ``replay``: SB3's ``buffer_size`` (default: the paper's 1500, from our config)."""
+    import torch
+    from stable_baselines3 import DQN
+
+    seed = SB3_SEED + run
+    torch.set_num_threads(1)
+    env, eval_env = make_env(world, steps_per_episode), make_env(world, steps_per_episode)
+    env.reset(seed=seed)
+    options = sb3_options(steps_per_episode=steps_per_episode, episodes=episodes)
+    if replay is not None:
+        options["buffer_size"] = int(replay)
+    model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **options)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=episodes, desc=f"sb3 run {run} [{world}]", unit="episode")
+    callback = ScoreCallback(steps_per_episode, episodes, greedy_last, eval_env, seed, bar)
+    start = time.perf_counter()
+    try:
+        model.learn(total_timesteps=episodes * steps_per_episode, callback=callback, progress_bar=False)
+    finally:
+        if bar is not None:
+            bar.close()
+    seconds = time.perf_counter() - start
+    return {"scores": np.asarray(callback.scores), "greedy": np.asarray(callback.greedy), "seconds": seconds,
+            "steps": episodes * steps_per_episode}
+
+
+def _folder(world: str, out: Path | None, replay: int | None = None) -> Path:
+    """``results/<world>/sb3_dqn`` (the paper's replay of 1500), ``sb3_dqn_replay<N>`` for another ``buffer_size``."""
+    name = "sb3_dqn" if replay is None else f"sb3_dqn_replay{int(replay)}"
+    return (out if out is not None else RESULTS_DIR) / world / name
+
+
+def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps_per_episode: int = 1500,
+            greedy_last: int = 10, out: Path | None = None, progress: bool = True, replay: int | None = None) -> Path:
+    """Train ``runs`` SB3 runs, each saved as it finishes (``run_NN.npz``; a finished run is not rerun), then write the
+    setting's ``meta.json`` and ``records.npz`` (scores (runs, episodes); greedy (runs, greedy_last))."""
+    import stable_baselines3
+
+    folder = _folder(world, out, replay)
+    folder.mkdir(parents=True, exist_ok=True)
+    identity = {"world": world, "runs": runs, "episodes": episodes, "steps_per_episode": steps_per_episode,
+                "greedy_last": greedy_last, "seed": SB3_SEED, "sb3": stable_baselines3.__version__,
+                **({} if replay is None else {"buffer_size": int(replay)})}
+    for r in range(runs):
+        path = folder / f"run_{r:02d}.npz"
+        if path.exists():
+            with np.load(path) as d:
+                if json.loads(str(d["identity"])) == identity:
+                    continue
+            raise RuntimeError(f"{path} was written for another protocol: move it away")
+        res = train_sb3_run(world, r, episodes, steps_per_episode, greedy_last, progress, replay)
+        tmp = temporary_path(path)
+        np.savez(tmp, scores=res["scores"], greedy=res["greedy"], seconds=res["seconds"],
+                 identity=json.dumps(identity))
+        tmp.replace(path)
+        print(f"sb3 run {r}: last-{greedy_last} train {res['scores'][-greedy_last:].mean():.1f} %, greedy "
+              f"{res['greedy'].mean():.1f} %, {res['seconds']:.0f} s ({res['steps'] / res['seconds']:.0f} steps/s)")
+    loaded = [np.load(folder / f"run_{r:02d}.npz") for r in range(runs)]
+    scores = np.stack([d["scores"] for d in loaded])
+    greedy = np.stack([d["greedy"] for d in loaded])
+    seconds = float(sum(float(d["seconds"]) for d in loaded))
+    from famula_lib.experiments.runs.provenance import parts_for_world
+
+    # provenance by behaviour: the record depends on our world (its env), not on our learner or trainer
+    write_record(folder, {"scores": scores, "greedy": greedy},
+                 {**identity, "complete": True, "git_commit": code_version(), "train_seconds": seconds,
+                  "depends_on": [], "behaviour": parts_for_world(world, depends_on=())})
+    return folder
+
+
+def load_sb3_records(world: str = "drive_50mN", out: Path | None = None, replay: int | None = None
+                     ) -> tuple[dict, dict] | None:
+    """``(arrays, meta)`` of a finished SB3 record in ``world`` (with ``buffer_size=replay``; default 1500), or
+    ``None`` where there is none."""
+    folder = _folder(world, out, replay)
+    if not (folder / "meta.json").exists():
+        return None
+    meta = json.loads((folder / "meta.json").read_text())
+    with np.load(folder / "records.npz") as d:
+        return {k: d[k] for k in d.files}, meta
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.studies.sb3_baseline", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--world", default="drive_50mN")
+    parser.add_argument("--runs", type=int, default=5)
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--steps", type=int, default=1500)
+    parser.add_argument("--out", type=Path, default=None)
+    parser.add_argument("--replay", type=int, default=None,
+                        help="SB3's buffer_size (default: the paper's 1500); e.g. 100000 for the peer with the same "
+                             "memory as Table I at the paper's scale")
+    args = parser.parse_args(argv)
+    from famula_lib.experiments.registry.worlds import get_world
+
+    get_world(args.world)  # an unknown world lists the valid ones
+    for name in ("runs", "episodes", "steps", "replay"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
+            parser.error(f"--{name} must be >= 1")
+    print(run_sb3(args.world, args.runs, args.episodes, args.steps, min(10, args.episodes), args.out,
+                  replay=args.replay))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

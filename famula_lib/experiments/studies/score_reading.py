@@ -1,0 +1,207 @@
+"""What the score measures (issue "learnability", item 7): the trained networks of a finished setting, played four ways
+from the same starts.
+
+Table I's *train* reading is the score of the training episodes themselves; with a replay of only the last 1500
+steps (one episode) the network keeps learning inside every episode, so a high training score may measure a learning
+process rather than a policy the network holds. The *greedy* reading (one evaluation episode, no exploration, no
+learning) is far lower in every learnable world of the map. To tell why, each run's network after its last training
+episode (the sweep's kept final checkpoint: weights, replay, Adam moments, random streams) plays one more episode,
+from the same start (the next training episode's reset seed), in four modes:
+
+- **(a) as in training**: Boltzmann at T_end (annealing is over), learning on: exactly the next training episode;
+- **(b) greedy, learning on**: ``argmax_a Q``, with the updates of training going on;
+- **(c) greedy, learning off**: the greedy reading, from a training start;
+- **(d) T_end, learning off**: the training policy's sampling, with the network frozen.
+
+(a) vs (d) isolates learning within the episode at fixed exploration; (b) vs (c) the same for the greedy policy;
+(a) vs (b) and (c) vs (d) isolate exploration at fixed learning.
+
+    python -m famula_lib.experiments.studies.score_reading --world drive_50mN --profile full --setting goal_tutoring_penalty
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.runs.records import code_version, write_text_atomically
+
+__all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
+           "run_score_reading"]
+
+MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, label)
+    "a": ("explore", True, "(a) as in training: T_end, learning on"),
+    "b": ("greedy", True, "(b) greedy, learning on"),
+    "c": ("greedy", False, "(c) greedy, learning off"),
+    "d": ("explore", False, "(d) T_end, learning off"),
+}
+
+
+def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool):
+    import torch
+
+    from famula_lib.learner.training import LockstepTrainer
+
+    state = torch.load(checkpoint, weights_only=False)
+    t = state["trainer"]
+    trainer = LockstepTrainer(setting.config(), seed=t["seed"], run_ids=list(t["run_ids"]),
+                              steps_per_episode=protocol.steps_per_episode, eval_greedy=False, compile=compile,
+                              env_factory=setting.env_factory(world, protocol.steps_per_episode))
+    trainer.load_state_dict(t)
+    return trainer
+
+
+def _set_mode(trainer, policy: str, learning: bool) -> None:
+    import torch
+
+    agent = trainer.agent
+    if policy == "greedy":
+        def act(obs, progress):  # eq. 9; the entropy record still reads the Q-values acted on
+            q = torch.from_numpy(agent.q_values(obs))
+            agent.last_q = q
+            return q.argmax(dim=-1).numpy(), None
+
+        agent.act = act
+    if not learning:
+        agent.learn = lambda: None
+
+
+def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, modes=tuple(MODES),
+               compile: bool = False, variant: str = "faithful") -> dict[str, np.ndarray]:
+    """One episode per run in each mode, every mode from the checkpoint's state; returns mode -> scores (runs,), the
+    runs in the order of ``checkpoints`` and, within one, of its run ids."""
+    from famula_lib.experiments.registry.settings import get_protocol, variant_setting
+
+    s, protocol = variant_setting(setting, variant, world), get_protocol(profile)
+    out: dict[str, list] = {m: [] for m in modes}
+    for ckpt in checkpoints:
+        for m in modes:
+            policy, learning, _ = MODES[m]
+            trainer = _trainer_from(ckpt, s, world, protocol, compile)
+            _set_mode(trainer, policy, learning)
+            out[m].append(trainer.run_episode().scores)
+    return {m: np.concatenate(v) for m, v in out.items()}
+
+
+def reading_path(setting: str, profile: str, world: str, out: Path | None = None, variant: str = "faithful") -> Path:
+    from famula_lib.experiments.registry.settings import variant_setting
+    from famula_lib.experiments.runs.records import setting_dir
+
+    return setting_dir(variant_setting(setting, variant, world), profile, out, world) / "score_reading.json"
+
+
+def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, checkpoint_dir: Path | None = None,
+                      out: Path | None = None, compile: bool = False, variant: str = "faithful") -> Path:
+    """Play every run of a finished setting whose final networks are kept (the sweep's final checkpoints) in the
+    four modes, and write ``score_reading.json`` beside its records (with the records' identity, the runs played
+    and the code's commit)."""
+    import time
+
+    import torch
+
+    from famula_lib.experiments.registry.settings import variant_setting
+    from famula_lib.experiments.runs.records import RecordError, load_records
+    from famula_lib.experiments.studies.trained_agent import final_checkpoints
+
+    resolved = variant_setting(setting, variant, world)
+    records = load_records(resolved, profile, out, seed=seed, world=world)
+    ckpts = final_checkpoints(resolved.name, profile, world, seed, checkpoint_dir)
+    if not ckpts:
+        raise RecordError(f"no kept final checkpoint of {setting!r} ({world}, {profile}): train it with "
+                          f"`python -m famula_lib sweep` (which keeps them)")
+    start = time.perf_counter()
+    scores = play_modes(ckpts, setting, world, profile, compile=compile, variant=variant)
+    runs = [int(r) for c in ckpts for r in torch.load(c, weights_only=False, mmap=True)["trainer"]["run_ids"]]
+    payload = {"setting": resolved.name, "profile": profile, "world": world, "seed": seed, "run_ids": runs,
+               "fingerprint": records.meta.get("fingerprint"), "git_commit": code_version(),
+               "seconds": time.perf_counter() - start, "update": "compiled" if compile else "eager",
+               "modes": {m: MODES[m][2] for m in scores},
+               "scores": {m: v.tolist() for m, v in scores.items()},
+               "train_last10": records.scores[runs, -10:].mean(axis=1).tolist(),
+               "greedy_last10": (records.arrays["greedy_scores"][runs, -10:].mean(axis=1).tolist()
+                                 if "greedy_scores" in records.arrays else None)}
+    path = reading_path(setting, profile, world, out, variant)
+    write_text_atomically(path, json.dumps(payload, indent=1) + "\n")
+    return path
+
+
+def load_reading(setting: str, profile: str, world: str, out: Path | None = None,
+                 variant: str = "faithful") -> dict | None:
+    path = reading_path(setting, profile, world, out, variant)
+    return json.loads(path.read_text()) if path.exists() else None
+
+
+def first_reading(world: str, settings: tuple[str, ...] = ("goal_tutoring_penalty", "goal"), profile: str = "full",
+                  out: Path | None = None) -> dict | None:
+    """The score reading of the first of ``settings`` that has one in ``world`` (the paper's best setting first)."""
+    return next((r for r in (load_reading(s, profile, world, out) for s in settings) if r), None)
+
+
+def reading_summary(data: dict) -> str:
+    """What the four modes say, in sentences with their numbers (means over runs, 95 % bootstrap intervals of the
+    paired per-run differences)."""
+    from famula_lib.experiments.reading.tables import compare
+
+    s = {m: np.asarray(v, dtype=float) for m, v in data["scores"].items()}
+    mean = {m: float(v.mean()) for m, v in s.items()}
+
+    def diff(a: str, b: str) -> str:
+        return compare(s[a] - s[b]).text(1)
+
+    text = (f"From the same starts, after {data['setting']}'s last training episode in `{data['world']}` "
+            f"({len(s['a'])} runs): (a) as in training {mean['a']:.1f} %, (b) greedy with learning on {mean['b']:.1f} "
+            f"%, (c) greedy with learning off {mean['c']:.1f} %, (d) T_end with learning off {mean['d']:.1f} %. ")
+    text += (f"Learning within the episode adds {diff('a', 'd')} points at T_end (a - d) and {diff('b', 'c')} points "
+             f"greedily (b - c); exploration at fixed learning adds {diff('a', 'b')} points with learning on (a - b) "
+             f"and {diff('d', 'c')} with learning off (d - c). ")
+    a_d, d_c = compare(s["a"] - s["d"]), compare(s["d"] - s["c"])
+    if a_d.ci_low > 0 and a_d.difference >= abs(d_c.difference):
+        text += ("The training score is mostly within-episode adaptation: frozen, the same networks lose most of it. "
+                 "What Table I's train reading reports is the learning process, not a policy the network holds.")
+    elif d_c.ci_low > 0 and d_c.difference > a_d.difference:
+        text += ("The gap between the readings is mostly exploration: frozen networks sampled at T_end score above "
+                 "their own argmax, so the greedy evaluation measures a policy the sampling does not follow.")
+    else:
+        text += "Neither learning within the episode nor exploration alone accounts for the gap with confidence."
+    return text
+
+
+def reading_figure(data: dict):
+    """The four modes' scores, one bar per mode (mean over runs) with the runs as dots."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 3.6), layout="constrained")
+    for k, (m, values) in enumerate(data["scores"].items()):
+        v = np.asarray(values, dtype=float)
+        ax.bar(k, v.mean(), color=f"C{k}", alpha=0.7)
+        ax.plot(np.full(v.size, k) + np.linspace(-0.25, 0.25, v.size), v, ".", color="k", ms=3)
+    ax.set_xticks(range(len(data["scores"])), [data["modes"][m] for m in data["scores"]], fontsize=8, rotation=12)
+    ax.set(ylabel="score of the episode (%)",
+           title=f"{data['setting']} in {data['world']}: one more episode from the same starts, four ways")
+    return fig
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.studies.score_reading", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--world", default="drive_50mN")
+    parser.add_argument("--profile", default="full")
+    parser.add_argument("--setting", default="goal_tutoring_penalty")
+    parser.add_argument("--checkpoint-dir", type=Path, default=None)
+    parser.add_argument("--compile", action="store_true")
+    parser.add_argument("--variant", default="faithful", help="e.g. replay100k (Table I at the paper's scale)")
+    args = parser.parse_args(argv)
+    path = run_score_reading(args.setting, args.profile, args.world, checkpoint_dir=args.checkpoint_dir,
+                             compile=args.compile, variant=args.variant)
+    data = json.loads(path.read_text())
+    for m, label in data["modes"].items():
+        print(f"{label:40s} {np.mean(data['scores'][m]):5.1f} %")
+    print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
