@@ -65,7 +65,8 @@ display(Markdown(answer_screen()))
 #
 # ```
 # make reproduce                 # every notebook, headless (papermill), PROFILE=full: the paper's protocol
-# make reproduce PROFILE=quick   # the same in minutes
+# make reproduce PROFILE=teach   # about 11 minutes: every setting trained small where the learner learns fast
+# make reproduce PROFILE=quick   # the first world small: minutes, at the random band
 # make test                      # pytest over tests/ and nbval over every notebook (PROFILE=smoke)
 # make lab                       # JupyterLab; the notebooks' .py sources open as notebooks
 # make site                      # the executed notebooks as an offline website, build/site/index.html
@@ -105,11 +106,13 @@ print(headline())
 # | profile | size | what it can show | time here (2 cores) |
 # |---|---|---|---|
 # | `smoke` | 2 runs x 2 episodes x 100 steps | that every cell runs (the tests and nbval use it); nothing is learned | seconds per notebook |
-# | `quick` | 5 runs x 10 episodes x 1500 steps | the annealing phase only: scores stay at the random band | about 4 min for the first world's notebooks (measured 2026-12-12) |
+# | `quick` | 5 runs x 10 episodes x 1500 steps in the first world | the annealing phase only: scores stay at the random band | about 4 min for the first world's notebooks (measured 2026-12-12) |
+# | `teach` | 2 runs x 12 episodes x 1500 steps of every setting in `drive_100mN`, a replay of 100,000, the temperature annealed over 5 episodes | learning: in notebooks 04-06 the curves leave the random band after 6-8 episodes and end at 30-55 % by episode 12 (the random policy: 20 %), dropout's below it; notebook 03's reference run the same. Not which setting is better: 2 runs cannot say. Everything else is read from the committed records | 655 s for `make reproduce PROFILE=teach` from a fresh clone of d27e947 (after 154 s of `make setup`): about 5 min of training on both cores, then 342 s of notebooks, 03's reference run included (measured 2026-12-17, nothing else running) |
 # | `full` | 25 runs x 100 episodes x 1500 steps, the paper's | the committed records: Table I in every world, at the paper's scale, the claims | about 5 min of notebooks on a clone (every record is committed); about 9 h of training from nothing, plus the paper-scale table |
 #
 # Notebook 03 also trains the reference learner once on the clock, where it visibly learns (world `drive_100mN`, a
-# replay of 100,000: 14 episodes, about 4.3 minutes of one core measured on 2026-12-17).
+# replay of 100,000: 14 episodes at `quick` and `full`, about 4.3 minutes of one core measured on 2026-12-17; 10 at
+# `teach`).
 #
 # ## Exercises: predict, then run
 #

@@ -168,11 +168,12 @@ for g in groups:
 #    paper's -21 points. More runs cannot turn a small effect into the paper's large one. The relative reading of
 #    the same records (the table above) is the other way to ask: it compares C4's ratio with the paper's ratio, which
 #    does not depend on the world's level.
-# 3. **At the random band, and verdicts that say little.** The quick profile's 10 episodes are the annealing phase
-#    (`DQNConfig.anneal_episodes`), in which every policy is still close to random, in a world where even the full
-#    protocol's settings stay at or below the random policy's level. Look at the aside's curves against the grey
-#    band and at how wide the claims' intervals are: a verdict from 10 annealing episodes (it may even turn round)
-#    says little about learning.
+# 3. **After the temperature has annealed, and not with 2 runs.** For the first 5 episodes the temperature falls
+#    from 1 to 0.01 and every policy is close to random; the curves leave the grey band after 6-8 episodes, once the
+#    policies act on what the network has learned. Whether the settings differ, 2 runs cannot say: a bootstrap
+#    interval over 2 runs only spans the two values, so it looks narrow and means little, and a verdict drawn from
+#    it is not evidence. Compare the order you see with the chosen world's 25 runs above. (At `quick`, the part
+#    shows the first world instead: 10 annealing episodes at the random band.)
 #
 # </details>
 

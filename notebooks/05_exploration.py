@@ -198,10 +198,11 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 # 2. **Halfway, then the end value, and the same for T.** Both fall linearly from 1 to 0.01 over the first 10
 #    episodes (after 5: 1 - 0.99 x 5 / 10) and stay at 0.01 after. The schemes differ in what the number does, not in
 #    its schedule: epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
-# 3. **No separation, and a verdict that says little.** The 10 quick episodes are the annealing phase, in which both
-#    schemes are still close to random, in a world where even the full protocol's settings stay at or below the
-#    random policy's level. Look at the aside's curves against the grey band and at C7's interval: where it holds 0
-#    and excludes the paper's +20, the rule reads *not reproduced*.
+# 3. **Both leave the band; 2 runs cannot separate them.** Both schemes anneal over the first 5 episodes and then
+#    act on what the network learned, so both curves leave the grey band after 6-8 episodes. A bootstrap interval
+#    over 2 runs only spans the two values: it looks narrow and means little, so C7's verdict there is not evidence
+#    either way; the chosen world's 25 runs above are. (At `quick`, the part shows the first world instead: 10
+#    annealing episodes at the random band.)
 #
 # </details>
 

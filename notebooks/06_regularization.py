@@ -145,10 +145,12 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 #    (check the evidence too: `extra_claims(chosen.records, "V-C", last=50)[0].evidence`). What the window changes is
 #    the size of the effect and the width of its interval; C9b, our own contrast, is a second row and decides nothing
 #    about C9.
-# 3. **Not reproduced, and dropout no worse than L1.** The 10 quick episodes are the annealing phase, in which every
-#    setting is still close to random; dropout's harm, where it shows, comes later, once the policies settle (look
-#    at when dropout's curve parts from L1's in the chosen world's figure above). An interval that holds 0 and
-#    excludes the paper's -54 reads *not reproduced* by the rule.
+# 3. **Every setting but dropout.** After the temperature has annealed (5 episodes) L1, L2 and no regularisation
+#    climb out of the grey band together; dropout's network, which drops half of its units in every update, does not
+#    learn in 12 episodes and its policy ends below the random one. So C11's direction shows even at this size,
+#    while the differences among the other three are for 2 runs to hide: a bootstrap interval over 2 runs only spans
+#    the two values. (At `quick`, the part shows the first world instead: 10 annealing episodes at the random
+#    band.)
 #
 # </details>
 
