@@ -136,20 +136,6 @@ def test_episodes_yield_at_episode_boundaries_and_bad_input():
 ALL_REWARDS = {"n_rays": 5, "rewards": ("goal", "tutoring", "penalty")}
 
 
-def _random_policy_scores(seed, run_ids, episodes, steps):
-    """The paper's score of a uniformly random policy on the same environment starts as training's."""
-    from famula_lib.world.env import ClockTableEnv
-
-    out = []
-    for r in run_ids:
-        for e in range(episodes):
-            env = ClockTableEnv(**ALL_REWARDS, max_steps=steps)
-            env.reset(seed=env_seed(seed, r, e))
-            rng = np.random.default_rng([seed, r, e])
-            out.append(100 * np.mean([env.step(int(rng.integers(6)))[4]["moving"] for _ in range(steps)]))
-    return np.array(out)
-
-
 def test_the_loop_runs_on_the_clock_table():
     """One short episode with every reward on famula/ClockTable-v0 (the raw env class, 2 runs): shapes, bounds,
     finite losses and a greedy evaluation."""
@@ -161,32 +147,24 @@ def test_the_loop_runs_on_the_clock_table():
     assert np.all(np.isfinite(res.returns)) and np.all(res.mean_entropy > 1.0)
 
 
-def _train_clock_runs(run_ids: list[int]) -> np.ndarray:
-    """The long test's learner on the clock table for the runs ``run_ids`` (seed 1): scores (runs, 30 episodes)."""
-    torch.set_num_threads(1)
-    cfg = DQNConfig(gamma=0.95, tau=250, replay_capacity=100_000, anneal_episodes=3.0)
-    return lockstep(cfg, ALL_REWARDS, episodes=30, run_ids=run_ids, steps_per_episode=1500, seed=1).scores
-
-
 @pytest.mark.skipif(bool(__import__("os").environ.get("FAMULA_FAST_TESTS")),
                     reason="~1-2 minutes; skipped when FAMULA_FAST_TESTS=1 (a few episodes do not suffice)")
 @pytest.mark.long
 def test_training_on_the_clock_table_beats_the_random_policy():
-    """30 episodes of 1500 steps, 4 runs, every reward: the last 5 episodes' training score is well above a random
-    policy's on the same starts. Measured while writing this (replay 100,000, gamma 0.95, tau 250, Boltzmann annealed
-    over 3 episodes): random ~3 %; trained ~3 % for the first 5 episodes, ~5 % at 8, ~9 % at 26-30. A few episodes
-    (we tried 4-10, and the paper's replay of 1500) stay at the random level, hence 30 episodes. The greedy
-    policies of these networks score below random (~0.5 %), as in the pilot.
+    """The teach profile's learner (a replay of 100,000, the temperature annealed over 5 episodes; everything else
+    the paper's) with every reward in ``drive_100mN``, 2 runs x 10 episodes of 1500 steps, built as the experiments
+    build it (the registry's setting and env factory): the last 3 episodes' training score is far above the random
+    policy's. Measured while writing this (seed 1, 2026-12-17, 99 s on 2 busy cores): the runs left the random
+    policy's ~19 % after 5-7 episodes and scored 44 % over episodes 8-10. The suite's longest test; it replaced one of
+    4 runs x 30 episodes in the first world (where learning shows only after ~25 episodes), ~10x its cost."""
+    from famula_lib.experiments.registry.settings import TEACH, variant_setting
+    from famula_lib.experiments.studies.reference_run import random_band
 
-    The suite's longest test, so its runs train in two processes (runs 0-1 and 2-3): a run trained in a smaller
-    batch is the same run (``test_a_run_trained_alone_equals_the_same_run_in_a_batch``), and `make test`'s second
-    core is not left idle while this test alone still runs."""
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("spawn")) as pool:
-        scores = np.concatenate(list(pool.map(_train_clock_runs, [[0, 1], [2, 3]])))
-    assert scores.shape == (4, 30)
-    trained = scores[:, -5:].mean()
-    random = _random_policy_scores(1, range(4), 5, 1500).mean()
-    assert trained > 2 * random and trained > random + 2, (trained, random)
+    setting = variant_setting("goal_tutoring_penalty", TEACH.variant, TEACH.world)
+    make = setting.env_factory(TEACH.world, 1500)
+    trainer = LockstepTrainer(setting.config(), None, seed=1, run_ids=[0, 1], steps_per_episode=1500,
+                              env_factories=[make, make])
+    scores = np.stack([r.scores for r in trainer.episodes(10)], axis=1)
+    assert scores.shape == (2, 10)
+    trained, random = scores[:, -3:].mean(), random_band(TEACH.world, episodes=5, seed=1).mean
+    assert trained > 1.5 * random and trained > random + 10, (trained, random)
