@@ -38,9 +38,9 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from famula_lib.experiments.registry.settings import get_protocol
-from famula_lib.experiments.reading.plots import (
+from famula_lib.experiments.reading.plots import figure_path
+from famula_lib.experiments.reading.world_figures import (
     coast_figure,
-    figure_path,
     lever_figure,
     representative_world,
     save_rollout_gif,
@@ -86,7 +86,7 @@ for f in dataclasses.fields(P):
 # rays by default (`n_rays` is a parameter of the environment; 10 works too). Each ray reads the distance from the
 # fingertip's *rim* to the first hand or boundary, so "having contact with an object would [...] correspond to at
 # least one of the distance scans being zero". Below: a 10-ray scan as in Fig. 2, the distances it reads, and the 6
-# actions. The scene is posed as in Fig. 2 (`representative_world` in `famula_lib/experiments/reading/plots.py`): the fingertip
+# actions. The scene is posed as in Fig. 2 (`representative_world` in `famula_lib/experiments/reading/world_figures.py`): the fingertip
 # in open space beside the long hand's outer part, so that its rays meet a hand, the other hand and the boundary; an
 # episode's own start (`env.reset(seed=...)`) may put it anywhere.
 

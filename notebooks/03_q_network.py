@@ -43,14 +43,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from famula_lib.experiments.studies.model_study import q_network_study_size, value_horizon
+from famula_lib.experiments.runs.results_file import q_network_results_path, write_results
 from famula_lib.experiments.studies.q_network_study import (
     greedy_value_drift,
     layer_table,
-    q_network_results_path,
     q_network_summary,
     replay_sample_stats,
     train_probed,
-    write_results,
 )
 from famula_lib.experiments.registry.settings import BEST, get_setting
 from famula_lib.learner.network import QNetwork, parameter_count

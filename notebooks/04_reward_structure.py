@@ -102,7 +102,7 @@ for g in groups:
 #
 # Each claim compares two settings. The *relative* reading divides the difference by the baseline's level (ours
 # A / B - 1 against the paper's own ratio), the *absolute* one keeps it in points against the paper's points. The
-# verdict rules are the same (`famula_lib/experiments/reading/claims.py`): *reproduced* when the 95 % bootstrap interval
+# verdict rules are the same (`famula_lib/experiments/reading/verdicts.py`): *reproduced* when the 95 % bootstrap interval
 # excludes 0 on the paper's side and reaches the paper's effect; *direction only* when it excludes 0 on the paper's
 # side but falls short; *not reproduced* when it excludes 0 on the other side or excludes the paper's effect;
 # *inconclusive* otherwise. Which reading decides:
@@ -133,7 +133,7 @@ for g in groups:
 #
 # Write your prediction down first, then add a cell and check. Exercises 1 and 2 read the records already loaded
 # (seconds); 3 trains. The readings are `famula_lib/experiments/reading/tables.py`'s, the rules
-# [famula_lib/experiments/reading/claims.py](../famula_lib/experiments/reading/claims.py)'s.
+# [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py)'s.
 #
 # 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C4-C6 move in the
 #    chosen world if it is the mean of *all* its episodes, in points and as a ratio, and whether any verdict

@@ -85,7 +85,7 @@ for g in groups:
 # ## The paper's claims, relative and absolute
 #
 # C7 in the relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both
-# readings of the score; the rules are `famula_lib/experiments/reading/claims.py`'s (notebook 04 states them). C8 has no
+# readings of the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 04 states them). C8 has no
 # number in the paper: it is judged on the share of the 8 x 8 cells of the operating area that holds 90 % of a run's
 # visits in the first 10 episodes, epsilon-greedy relative to Boltzmann, and a tenth less area is the smallest effect
 # that counts (`c8_limited_area`).
@@ -124,7 +124,8 @@ for g in groups:
 #
 # The sweep of the chosen world kept the trained networks of the best and of the median run of the paper's best
 # setting (all three rewards, Boltzmann, L1; `results/drive_50mN/full/goal_tutoring_penalty/agents.pt`,
-# `famula_lib/experiments/studies/trained_agent.py`). Below, the best run plays two episodes of 1500 steps from the same
+# `famula_lib/experiments/runs/agents.py` exports them, `famula_lib/experiments/studies/trained_agent.py` plays
+# them). Below, the best run plays two episodes of 1500 steps from the same
 # start (`reset(seed=play_seed)`): once **greedily with learning off** (argmax Q, the frozen network: what the
 # *greedy* reading measures), once **greedily with learning on** (every transition stored and one update per step,
 # as in training). `agents.pt` keeps the network only, so the second episode's replay starts empty and Adam's moments
@@ -135,12 +136,8 @@ for g in groups:
 # Then run the next two cells; change `play_seed` (a parameter) and run them again.
 
 # %%
-from famula_lib.experiments.studies.trained_agent import (
-    load_committed_agent,
-    play_episode,
-    play_figure,
-    running_score_figure,
-)
+from famula_lib.experiments.runs.agents import load_committed_agent
+from famula_lib.experiments.studies.trained_agent import play_episode, play_figure, running_score_figure
 
 agent = load_committed_agent(chosen.records["goal_tutoring_penalty"].meta["world"])
 print(f"{agent.setting} in {agent.world}: the {agent.role} run (run {agent.run}); over its last 10 training episodes "
@@ -172,7 +169,7 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
-# trains. The claims' rules are in [famula_lib/experiments/reading/claims.py](../famula_lib/experiments/reading/claims.py), the
+# trains. The claims' rules are in [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py), the
 # schedules in [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
 #
 # 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its

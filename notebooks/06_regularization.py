@@ -87,7 +87,7 @@ for g in groups:
 #
 # C10a (L1 beats none), C10b (L2 "minimally worse" than L1) and C11 (dropout lowers performance drastically) in the
 # relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both readings of
-# the score; the rules are `famula_lib/experiments/reading/claims.py`'s (notebook 04 states them). C10b has no number in the
+# the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 04 states them). C10b has no number in the
 # paper: in points it is judged against a margin of a tenth of the two settings' pooled score_avg, as a ratio
 # against a tenth of L1's level with a 90 % interval (two one-sided tests; `famula_lib/experiments/reading/relative.py`).
 
@@ -118,7 +118,7 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 # ## Exercises: predict, then run
 #
 # Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
-# trains. The rules are in [famula_lib/experiments/reading/claims.py](../famula_lib/experiments/reading/claims.py).
+# trains. The rules are in [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py).
 #
 # 1. **How much worse is "minimally worse"?** In points, C10b (L2 against L1) is judged against an equivalence
 #    margin of a tenth of the two settings' pooled score_avg, at least 0.1 points. Predict the chosen world's margin

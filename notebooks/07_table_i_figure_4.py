@@ -53,8 +53,7 @@ from famula_lib.experiments.registry.settings import (
     records_profile,
     variant_setting,
 )
-from famula_lib.experiments.paper.learnability_map import with_learnability
-from famula_lib.experiments.paper.paper_results import paper_results_markdown, paper_results_path
+from famula_lib.experiments.paper.paper_results import paper_results_path, paper_results_sections
 from famula_lib.experiments.reading.plots import figure_4, figure_4_names, figure_path
 from famula_lib.experiments.reading.tables import (
     SENSITIVITY_VARIANTS,
@@ -80,7 +79,7 @@ print(protocol, f"records ready in {time.perf_counter() - start:.0f} s")
 # `docs/preregistration.md`). A setting of the paper-scale table still training reads *pending*.
 
 # %%
-from famula_lib.experiments.paper.answer import answer_screen, with_answer, write_answer
+from famula_lib.experiments.paper.answer import answer_screen, write_answer
 
 screen = answer_screen(last=last)
 display(Markdown(screen))
@@ -94,14 +93,13 @@ display(Markdown(screen))
 # and C9 as the paper states them. These are committed records: every profile shows them as they are.
 
 # %%
-from famula_lib.experiments.studies import paper_scale
+from famula_lib.experiments.studies import memory_axis, paper_scale
 from famula_lib.experiments.paper.paper_scale_report import (
     FIGURE_4_SCALE,
     MEMORY_FIGURE,
     memory_markdown,
     paper_scale_markdown,
     peer_markdown,
-    with_sections,
 )
 
 display(Markdown("\n".join(paper_scale_markdown(last=last, figure_links=False)[2:] + peer_markdown(last=last))))
@@ -120,7 +118,7 @@ if paper_scale.BEST in scale:
 
 # %%
 display(Markdown("\n".join(memory_markdown(last=last, figure_links=False)[2:])))
-fig = paper_scale.memory_figure(paper_scale.memory_rows(last=last), paper_scale.memory_random(last=last))
+fig = memory_axis.memory_figure(memory_axis.memory_rows(last=last), memory_axis.memory_random(last=last))
 fig.savefig(figure_path(MEMORY_FIGURE, profile), dpi=120)
 plt.show()
 
@@ -146,7 +144,7 @@ for panel, fig in figure_4(records, BEST, f"plausible, {profile}").items():
 # %% [markdown]
 # ## The claims
 #
-# Each claim's verdict follows its rule, stated in `famula_lib/experiments/reading/claims.py` and in `paper_results.md`'s
+# Each claim's verdict follows its rule, stated in `famula_lib/experiments/reading/verdicts.py` and in `paper_results.md`'s
 # "Verdict rules" section; every row names the world of its records and its reading.
 
 # %%
@@ -170,7 +168,6 @@ from famula_lib.experiments.studies.chosen_world import (
     chosen_world_markdown,
     chosen_world_records,
     table_i_findings,
-    with_chosen_world,
 )
 
 display(Markdown("\n".join(chosen_world_markdown(records, reads, seed, last, figure_links=False)[2:])))
@@ -246,7 +243,7 @@ for variant, recs in sensitivity.items():
 # ## Claims measured outside Table I
 #
 # C2 and C3 come from notebook 03's measurements (`results/<profile>/q_network.json`; their verdicts are recomputed
-# here from its per-run numbers by the rules of `famula_lib/experiments/reading/claims.py`), C8 and C9 from the records'
+# here from its per-run numbers by the rules of `famula_lib/experiments/reading/verdicts.py`), C8 and C9 from the records'
 # position histograms and Q-value entropies (notebooks 05 and 06).
 
 # %%
@@ -271,12 +268,10 @@ calibration = {
 }
 search_path = RESULTS_DIR / "search" / "summary.json"
 search_rows = json.loads(search_path.read_text()) if search_path.exists() else []
-text = paper_results_markdown(records, reads, provenance(profile), calibration, extra, sensitivity, search_rows,
-                              wall_seconds(records), last)
-text = with_learnability(text)  # the reproducibility summary first; the learnability map (notebook 08) before Table I
-text = with_chosen_world(text, records, reads, seed, last)  # the chosen world's Table I before the first world's
-text = with_sections(text, last=last)  # Table I at the paper's scale, the peer, the memory axis; the choice told
-text = with_answer(text, screen)  # the answer first
+# its sections in reading order: the answer, the summary, the map, the paper's scale, the chosen world, the first world
+sections = paper_results_sections(records, reads, provenance(profile), calibration, extra, sensitivity, search_rows,
+                                  wall_seconds(records), last, seed=seed, screen=screen)
+text = "\n".join(sections)
 if profile == "full":  # the README opens with the same screen
     write_answer(REPO_ROOT / "README.md", screen)
 target = paper_results_path(profile)  # paper_results.md for the full profile, build/paper_results_<profile>.md else

@@ -38,7 +38,8 @@ from IPython.display import Markdown, display
 
 from famula_lib.experiments.runs.records import RESULTS_DIR
 from famula_lib.experiments.registry.settings import get_protocol
-from famula_lib.experiments.studies.learnability import NoLearnableWorld, choose_world, map_points
+from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world
+from famula_lib.experiments.studies.learnability import map_points
 from famula_lib.experiments.paper.learnability_map import (
     _choice_lines,
     map_figure,
@@ -120,7 +121,7 @@ plt.show()
 # episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
 # episodes 11-20 by more than one point). All five eligible points rose, and 5 x 8 runs x 100 episodes did not fit
 # the first session's compute; so, decided after stage 1 and before any stage-2 or Table-I record, stage 2 ran first
-# at the top 2 of them by their stage-1 number (eta = 3, `learnability.STAGE2_KEEP`), then at the others; **until
+# at the top 2 of them by their stage-1 number (eta = 3, `registry/learnability_plan.STAGE2_KEEP`), then at the others; **until
 # all had run, the choice was provisional** (the cell below says which points are pending, if any; in the committed
 # records none is, and the choice is final). A pending point could have changed the choice only by climbing from its
 # stage-1 number to nearer 59 % than the chosen point. Goal-derived reward alone on stage 2 ran at the same points

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 import torch
 
+from famula_lib.experiments.reading import claims
+from famula_lib.experiments.runs import results_file
 from famula_lib.experiments.studies import model_study as ms
 from famula_lib.experiments.studies import q_network_study as qs
 from famula_lib.learner.config import DQNConfig
@@ -211,26 +213,26 @@ def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
 def test_results_path_and_round_trip(tmp_path):
     from famula_lib.experiments.runs.records import RESULTS_DIR
 
-    assert qs.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
-    path = qs.q_network_results_path("smoke", root=tmp_path)
+    assert results_file.q_network_results_path("full") == RESULTS_DIR / "full" / "q_network.json"
+    path = results_file.q_network_results_path("smoke", root=tmp_path)
     assert path == tmp_path / "smoke" / "q_network.json"
     data = {"profile": "smoke", "runs": np.int64(2), "dead_fraction_relu": np.float32(0.25),
             "per_layer": np.array([0.1, 0.2]), "flag": np.bool_(True), "t": torch.tensor([1.0, 2.0]), "none": None}
-    qs.write_results(path, data)
-    back = qs.read_results(path)
+    results_file.write_results(path, data)
+    back = results_file.read_results(path)
     assert back == {"profile": "smoke", "runs": 2, "dead_fraction_relu": pytest.approx(0.25), "per_layer": [0.1, 0.2],
                     "flag": True, "t": [1.0, 2.0], "none": None}
     assert not list(path.parent.glob("*.tmp*"))
     with pytest.raises(ValueError, match="non-finite"):
-        qs.write_results(path, {"x": math.nan})
-    assert qs.read_results(path)["runs"] == 2  # a failed write leaves the previous file
+        results_file.write_results(path, {"x": math.nan})
+    assert results_file.read_results(path)["runs"] == 2  # a failed write leaves the previous file
     path.write_text("{not json")
     with pytest.raises(ValueError, match="corrupt results file"):
-        qs.read_results(path)
+        results_file.read_results(path)
     with pytest.raises(FileNotFoundError, match="03_q_network"):
-        qs.read_results(tmp_path / "nope.json")
+        results_file.read_results(tmp_path / "nope.json")
     with pytest.raises(ValueError):
-        qs.q_network_results_path("../x")
+        results_file.q_network_results_path("../x")
 
 
 def test_q_network_summary_keys(tmp_path):
@@ -253,7 +255,7 @@ def test_q_network_summary_keys(tmp_path):
     change = relu_change.mean() - elu_change.mean()
     assert s["verdict_c2_difference"][0] == pytest.approx(change)
     assert s["verdict_c3_difference"][0] == pytest.approx(dqn.mean_max_q[:, -1].mean() - elu.mean_max_q[:, -1].mean())
-    back = qs.read_results(qs.write_results(tmp_path / "q.json", s))
+    back = results_file.read_results(results_file.write_results(tmp_path / "q.json", s))
     assert back["dead_fraction_relu"] == pytest.approx(s["dead_fraction_relu"])
     assert back["target_ages"] == [5, 0]
     assert back["verdict_c2"] == s["verdict_c2"] and back["verdict_c2_evidence"].startswith("never-active hidden units")
@@ -275,16 +277,16 @@ def _summary(relu, relu_init, elu, elu_init, dqn, double, q_dqn, q_double):
 def test_q_network_verdicts_by_hand():
     clear = _summary([0.2, 0.25, 0.3], [0.05, 0.06, 0.04], [0.0, 0.01, 0.02], [0.01, 0.01, 0.01],
                      [0.1, 0.2, 0.15], [1.0, 1.2, 1.1], [1.0, -5.0, 9.0], [2.0, -4.0, 7.0])
-    v = qs.q_network_verdicts(clear)
+    v = claims.q_network_verdicts(clear)
     assert v["verdict_c2"] == "reproduced"
     assert v["verdict_c2_difference"][0] == pytest.approx((0.25 - 0.05) - (0.01 - 0.01))
     assert v["verdict_c3"] == "not reproduced"  # DQN's values lower: the other way round
     assert v["verdict_c3_greedy"] == "inconclusive"
-    assert set(qs.VERDICT_RULES) == {"c2", "c3", "c3_greedy"}
-    assert v["verdict_c2_rule"] == qs.VERDICT_RULES["c2"] and "change from initialisation" in v["verdict_c2_rule"]
+    assert set(claims.VERDICT_RULES) == {"c2", "c3", "c3_greedy"}
+    assert v["verdict_c2_rule"] == claims.VERDICT_RULES["c2"] and "change from initialisation" in v["verdict_c2_rule"]
     # ReLU ends with more never-active units than ELU, but had as many at initialisation: not a training effect
     born_dead = _summary([0.2, 0.25, 0.3], [0.2, 0.25, 0.3], [0.0, 0.01, 0.02], [0.0, 0.01, 0.02],
                          [1.0, 1.2, 1.1], [0.1, 0.2, 0.15], [1.0, 2.0, 3.0], [0.0, 0.1, 0.2])
-    v = qs.q_network_verdicts(born_dead)
+    v = claims.q_network_verdicts(born_dead)
     assert v["verdict_c2"] == "inconclusive" and v["verdict_c2_difference"][:1] == [pytest.approx(0.0)]
     assert v["verdict_c3"] == "reproduced" and v["verdict_c3_greedy"] == "reproduced"

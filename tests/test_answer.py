@@ -15,6 +15,7 @@ from famula_lib.experiments.paper.answer import (
 )
 from famula_lib.experiments.registry.settings import variant_setting
 from famula_lib.experiments.runs.records import REPO_ROOT, load_records
+from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
 
 VERDICTS = ("reproduced", "direction only", "not reproduced", "inconclusive")
@@ -79,7 +80,8 @@ def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypat
 
 
 def test_the_choice_is_told_with_each_conditions_probability():
-    from famula_lib.experiments.studies.learnability import condition_probabilities, first_statement_choice
+    from famula_lib.experiments.reading.learnability_rule import first_statement_choice
+    from famula_lib.experiments.studies.learnability import condition_probabilities
 
     rows = condition_probabilities(n_boot=2000)
     by = {r["world"]: r for r in rows}
@@ -93,15 +95,15 @@ def test_the_choice_is_told_with_each_conditions_probability():
 def test_the_memory_axis_and_the_peer_say_what_is_missing(tmp_path):
     text = "\n".join(psr.memory_markdown(figure_links=False))
     assert "| 1,500 |" in text and "| 100,000 |" in text
-    rows = ps.memory_rows()
+    rows = memory_axis.memory_rows()
     assert [r["replay"] for r in rows] == [1500, 5000, 15000, 50000, 100000]
     assert rows[0]["train"] is not None and rows[-1]["train"] is not None  # the map's committed points
     assert "Not run yet" in "\n".join(psr.peer_markdown(out=tmp_path))
 
 
 def test_the_memory_figure_draws_what_is_there():
-    rows = ps.memory_rows()
-    fig = ps.memory_figure(rows, ps.memory_random())
+    rows = memory_axis.memory_rows()
+    fig = memory_axis.memory_figure(rows, memory_axis.memory_random())
     ax = fig.axes[0]
     assert ax.get_xscale() == "log" and len(ax.containers) >= 1
     assert np.isclose(ax.get_ylim()[1], 100)

@@ -5,17 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from famula_lib.experiments.registry.worlds import WORLDS, get_world
-from famula_lib.experiments.studies.learnability import (
+from famula_lib.experiments.reading.learnability_rule import (
     MapPoint,
     NoLearnableWorld,
     choose_world,
     is_rising,
-    stage1_tasks,
-    stage2_goal_tasks,
-    stage2_tasks,
     train_reading,
 )
+from famula_lib.experiments.registry.learnability_plan import stage1_tasks, stage2_goal_tasks, stage2_tasks
+from famula_lib.experiments.registry.worlds import WORLDS, get_world
 
 
 def test_the_rule_picks_the_eligible_point_closest_to_59():

@@ -65,14 +65,12 @@ def test_without_map_records_the_section_says_so(tmp_path):
     assert "not complete" in text and "Chosen world" not in text
 
 
-def test_paper_results_open_with_the_summary_and_show_the_map_before_table_i(tmp_path):
-    from famula_lib.experiments.paper.learnability_map import with_learnability
+def test_without_a_choice_the_summary_says_so(tmp_path):
+    from famula_lib.experiments.paper.learnability_map import reproducibility_summary
 
-    text = with_learnability("# paper_results\n\nGenerated.\n\n## Table I\n\nrows\n", out=tmp_path)
-    order = [text.index(h) for h in ("# paper_results", "## Reproducibility summary", "**What was hard.**",
-                                     "## The learnability map", "## Table I")]
-    assert order == sorted(order) and text.count("## Table I") == 1
-    assert "No world has been chosen yet" in text
+    text = reproducibility_summary(tmp_path)
+    order = [text.index(h) for h in ("## Reproducibility summary", "**The headline.**", "**What was hard.**")]
+    assert order == sorted(order) and text.endswith("\n") and "No world has been chosen yet" in text
 
 
 def test_the_reward_finding_compares_both_settings_at_8x100_and_names_what_is_pending():
@@ -154,13 +152,13 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
     """Notebook 08 saves its measurements of every point; paper_results' map (notebook 07) reads them back, so its
     scripted column is filled."""
-    from famula_lib.experiments.paper.learnability_map import WorldChecks, load_checks, save_checks, with_learnability
+    from famula_lib.experiments.paper.learnability_map import WorldChecks, load_checks, save_checks
 
     assert load_checks(tmp_path) is None
     c = WorldChecks("drive_50mN", 50.0, 0.5, 2.0, 9, 7.8, 97.5)
     save_checks({"drive_50mN": c}, episodes=3, seed=100, steps=1500, out=tmp_path)
     checks, how = load_checks(tmp_path)
     assert checks == {"drive_50mN": c} and how["episodes"] == 3 and how["seed"] == 100 and "git_commit" in how
-    text = with_learnability("# t\n\nintro\n\n## Table I in the first world\n", out=tmp_path)
+    text = learnability_markdown(tmp_path)  # the saved checks, unless others are given
     row = next(line for line in text.splitlines() if line.startswith("| 50 |"))
     assert row.split("|")[5].strip() == "97.5" and "Scripted: the scripted controller" in text

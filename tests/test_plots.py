@@ -1,4 +1,5 @@
-"""famula_lib.experiments.reading.plots: each figure has the panels, axes and labels that show the result."""
+"""famula_lib.experiments.reading.plots and .world_figures: each figure has the panels, axes and labels that show the
+result."""
 
 import matplotlib
 
@@ -13,7 +14,7 @@ import numpy as np
 import pytest
 from matplotlib.text import Text
 
-from famula_lib.experiments.reading import plots
+from famula_lib.experiments.reading import plots, world_figures
 from famula_lib.world.clock import ClockWorld
 
 
@@ -155,7 +156,7 @@ def test_heatmaps_share_one_scale_and_one_labelled_colour_bar(tmp_path):
 
 
 def test_representative_scene_is_open_and_its_labels_do_not_pile_up(tmp_path):
-    world = plots.representative_world()
+    world = world_figures.representative_world()
     p = world.params
     fx, fy = world.fingertip_position
     margin = 0.2 * p.area_width
@@ -163,7 +164,7 @@ def test_representative_scene_is_open_and_its_labels_do_not_pile_up(tmp_path):
     assert min(world.surface_distance_to_hand(h) for h in (0, 1)) > 0  # not touching
     scan = world.scan(10)
     assert scan.min() < 0.05 and scan.max() > 0.1  # a hand near, the boundary far
-    fig = plots.scene_figure(world, n_rays=10)
+    fig = world_figures.scene_figure(world, n_rays=10)
     scene, bars, actions = fig.axes
     assert scene.get_xlabel() == "x (cm)" and scene.get_ylabel() == "y (cm)"
     assert "distance" in bars.get_xlabel() and len(bars.patches) == 10
@@ -182,7 +183,7 @@ def test_scene_of_any_world_keeps_its_ray_labels_apart():
     world = ClockWorld()
     p = world.params
     world.reset((p.fingertip_radius + p.wall_radius + 0.001,) * 2, (math.radians(45), math.radians(200)))
-    fig = plots.scene_figure(world, n_rays=10)  # the fingertip in a corner: still readable
+    fig = world_figures.scene_figure(world, n_rays=10)  # the fingertip in a corner: still readable
     fig.canvas.draw()
     renderer = fig.canvas.get_renderer()
     boxes = [Text.get_window_extent(t, renderer) for t in fig.axes[0].texts]

@@ -68,8 +68,8 @@ def test_relative_claim_verdict_every_outcome(a, b, expected):
 
 def test_the_relative_reading_reproduces_where_the_absolute_one_cannot():
     """C4 in a world at a quarter of the paper's level: -36 % of B's level is -5.4 points, never -21."""
-    from famula_lib.experiments.reading.claims import verdict
     from famula_lib.experiments.reading.tables import compare
+    from famula_lib.experiments.reading.verdicts import verdict
 
     a, b = runs(9.6, 0.5, seed=3), runs(15.0, 0.5, seed=4)
     assert relative_claim_verdict(relative_compare(a, b), PAPER_C4) == "reproduced"

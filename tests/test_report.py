@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
-from famula_lib.experiments.paper.paper_results import paper_results_markdown
+from famula_lib.experiments.paper import paper_results as pr
 from famula_lib.experiments.reading import claims as cl
+from famula_lib.experiments.reading import verdicts as vd
 from famula_lib.experiments.reading.tables import (
     Comparison,
     compare,
@@ -72,7 +73,7 @@ def test_verdict_for_a_claimed_difference_gives_each_outcome():
 def test_equivalence_margin_scales_with_the_scores():
     assert cl.equivalence_margin(np.full(5, 2.0), np.full(5, 4.0)) == pytest.approx(0.3)  # 0.1 of the pooled 3
     assert cl.equivalence_margin(np.full(5, 50.0), np.full(5, 60.0)) == pytest.approx(5.5)
-    assert cl.equivalence_margin(np.full(5, 0.2), np.full(5, 0.4)) == cl.MARGIN_FLOOR  # near 0: the floor
+    assert cl.equivalence_margin(np.full(5, 0.2), np.full(5, 0.4)) == vd.MARGIN_FLOOR  # near 0: the floor
 
 
 def test_minimally_worse_gives_each_outcome():
@@ -111,9 +112,9 @@ def test_dead_unit_verdict_gives_each_outcome():
 
 def test_the_rules_text_is_the_rule_functions_docstrings():
     for f in (cl.verdict, cl.minimally_worse_verdict, cl.direction_verdict, cl.dead_unit_verdict):
-        assert " ".join(f.__doc__.split()) in cl.VERDICT_RULES_TEXT
+        assert " ".join(f.__doc__.split()) in vd.VERDICT_RULES_TEXT
     for claim_id in ("C2", "C3", "C4", "C8", "C9", "C10a", "C10b", "C11"):
-        assert claim_id in cl.VERDICT_RULES_TEXT
+        assert claim_id in vd.VERDICT_RULES_TEXT
 
 
 # ------------------------------------------------------------------------------------------- tables
@@ -269,12 +270,12 @@ def test_outside_table_claims_and_paper_results():
                                                                ("C8", "train"), ("C9", "train"), ("C9b", "train")]
     assert [r.id for r in cl.outside_table_claims(recs)] == ["C8", "C9", "C9b"]
     search = [{"gamma": 0.99, "learning_rate": 0.001, "tau": 500, "objective_train_score": 2.3844}]
-    text = paper_results_markdown(recs, "smoke", "test", {"random": np.array([1.0, 3.0])}, results, None, search)
-    assert "## Table I in the first world (`plausible`, profile `smoke`, its learner: one update every 4 steps)" in text
-    assert "## Verdict rules" in text and cl.VERDICT_RULES_TEXT in text
-    assert markdown_table(cl.EXTRA_CLAIMS_HEADER, [r.row() for r in results]) in text
-    assert "| 0.99 | 0.001 | 500 | 2.38 |" in text
-    assert text.index("## Verdict rules") < text.index("## Claims of Section V, *train* reading")
+    assert pr.first_world_markdown(recs, "smoke").startswith(
+        "## Table I in the first world (`plausible`, profile `smoke`, its learner: one update every 4 steps)")
+    assert vd.VERDICT_RULES_TEXT in pr.verdict_rules_markdown()
+    assert markdown_table(cl.EXTRA_CLAIMS_HEADER, [r.row() for r in results]) in pr.extra_claims_markdown(results)
+    assert "| 0.99 | 0.001 | 500 | 2.38 |" in pr.search_rows_markdown(search)
+    assert "| random | 2 | 2.0 | 1.0 |" in pr.reference_policies_markdown({"random": np.array([1.0, 3.0])})
 
 
 def test_only_the_full_profile_writes_the_committed_paper_results(tmp_path):

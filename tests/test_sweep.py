@@ -1,4 +1,4 @@
-"""Sweeps as tasks (famula_lib/experiments/runs/sweep.py): chunks merge into the ordinary record, finished chunks are
+"""Sweeps as tasks (famula_lib/experiments/runs/sweep*.py): chunks merge into the ordinary record, finished chunks are
 skipped, bad input is refused before training, and on a Dask LocalCluster a killed worker's task resumes from its
 checkpoint while a failing task is retried and then reported. Profile ``smoke`` throughout (2 runs x 2 episodes x
 100 steps)."""
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from famula_lib.experiments.command.cli import main
-from famula_lib.experiments.runs import sweep
+from famula_lib.experiments.runs import sweep, sweep_backends, sweep_merge, sweep_tasks
 from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
 
 EXACT = ("scores", "greedy_scores", "returns", "positions")
@@ -35,9 +35,9 @@ def assert_same(a, b) -> None:
         np.testing.assert_allclose(a.arrays[name], b.arrays[name], rtol=1e-6, equal_nan=True, err_msg=name)
 
 
-def plan(tmp: Path, chunk_runs: int | None, settings=("goal",)) -> list[sweep.Task]:
-    return sweep.plan_sweep("smoke", list(settings), chunk_runs=chunk_runs, out=tmp / "res",
-                            checkpoint_dir=tmp / "ck")
+def plan(tmp: Path, chunk_runs: int | None, settings=("goal",)) -> list[sweep_tasks.Task]:
+    return sweep_tasks.plan_sweep("smoke", list(settings), chunk_runs=chunk_runs, out=tmp / "res",
+                                  checkpoint_dir=tmp / "ck")
 
 
 def run(tmp: Path, tasks, **kwargs) -> sweep.SweepResult:
@@ -80,7 +80,7 @@ def test_two_chunks_equal_one_chunk_and_the_ordinary_record(tmp_path, reference,
 
 def test_finished_chunks_are_skipped_and_finished_settings_loaded(tmp_path, reference):
     tasks = plan(tmp_path, 1)
-    info = sweep.run_task(tasks[0])  # chunk 0 done before the sweep
+    info = sweep_tasks.run_task(tasks[0])  # chunk 0 done before the sweep
     assert not info["skipped"] and info["resumed_from_episode"] == 0
     result = run(tmp_path, tasks)
     assert list(result.done) == [tasks[1].label] and result.merged == ["plausible/smoke/goal"]
@@ -100,7 +100,7 @@ def test_chunk_plan_keeps_the_finished_chunks_and_cuts_the_rest_at_their_edges()
 
 
 def test_a_sweep_finishes_a_setting_around_its_finished_chunks(tmp_path, reference):
-    sweep.run_task(plan(tmp_path, 1)[0])  # runs_000-000, as a sweep with --chunk-runs 1 (or a commit) left it
+    sweep_tasks.run_task(plan(tmp_path, 1)[0])  # runs_000-000, as a sweep with --chunk-runs 1 (or a commit) left it
     with pytest.raises(RecordError, match=r"finished chunks of a sweep \(runs_000-000\).*famula_lib sweep"):
         run_setting("goal", "smoke", out=tmp_path / "res", checkpoint_dir=tmp_path / "ck", progress=False)
     tasks = plan(tmp_path, None)  # one task per setting asked: only the missing run is planned beside the chunk
@@ -119,30 +119,30 @@ def test_a_sweep_finishes_a_setting_around_its_finished_chunks(tmp_path, referen
 def test_merge_refuses_gaps_overlaps_and_foreign_chunks(tmp_path, reference):
     tasks = plan(tmp_path, 1)
     for t in tasks:
-        sweep.run_task(t)
+        sweep_tasks.run_task(t)
     chunks = tmp_path / "res" / "smoke" / "goal" / "chunks"
     aside = tmp_path / "aside"
     shutil.move(chunks / "runs_001-001", aside)
     with pytest.raises(RecordError, match=r"leave runs \[1\] out"):
-        sweep.merge_setting("goal", "smoke", out=tmp_path / "res")
+        sweep_merge.merge_setting("goal", "smoke", out=tmp_path / "res")
     shutil.move(aside, chunks / "runs_001-001")
     both = replace(tasks[0], run_ids=(0, 1))  # (plan_sweep itself would keep the finished chunks' edges)
-    sweep.run_task(both)  # runs_000-001 beside runs_000-000 and runs_001-001
+    sweep_tasks.run_task(both)  # runs_000-001 beside runs_000-000 and runs_001-001
     with pytest.raises(RecordError, match="overlap"):
-        sweep.merge_setting("goal", "smoke", out=tmp_path / "res")
+        sweep_merge.merge_setting("goal", "smoke", out=tmp_path / "res")
     shutil.move(chunks / "runs_000-001", aside)
     meta_path = chunks / "runs_000-000" / "meta.json"
     good = meta_path.read_text()
     meta_path.write_text(json.dumps({**json.loads(good), "seed": 1}))
     with pytest.raises(RecordError, match=f"{meta_path}.*seed"):
-        sweep.merge_setting("goal", "smoke", out=tmp_path / "res")
+        sweep_merge.merge_setting("goal", "smoke", out=tmp_path / "res")
     with pytest.raises(RecordError, match="runs_000-000"):  # the sweep checks a finished chunk before training
         run(tmp_path, tasks)
     meta_path.write_text(json.dumps({**json.loads(good), "behaviour": {}}))
     with pytest.raises(RecordError, match="behaviour"):
-        sweep.merge_setting("goal", "smoke", out=tmp_path / "res")
+        sweep_merge.merge_setting("goal", "smoke", out=tmp_path / "res")
     meta_path.write_text(good)
-    assert_same(sweep.merge_setting("goal", "smoke", out=tmp_path / "res"), reference["goal"])
+    assert_same(sweep_merge.merge_setting("goal", "smoke", out=tmp_path / "res"), reference["goal"])
 
 
 def test_a_failing_task_is_retried_then_reported_on_the_local_backend(tmp_path):
@@ -192,13 +192,13 @@ def test_print_job_script_for_slurm(capsys):
                  "--slurm-walltime", "01:30:00", "--slurm-memory", "3GB"]) == 0
     script = capsys.readouterr().out
     assert script.startswith("#!/usr/bin/env bash") and "#SBATCH -p cpu" in script and "#SBATCH -t 01:30:00" in script
-    assert "export OMP_NUM_THREADS=1" in script and f"cd {sweep.REPO_ROOT}" in script
+    assert "export OMP_NUM_THREADS=1" in script and f"cd {sweep_backends.REPO_ROOT}" in script
     assert f"{sys.executable} -m distributed.cli.dask_worker tcp://127.0.0.1:" in script and "--nthreads 1" in script
 
 
 def test_slurm_scheduler_listens_where_asked_and_its_dashboard_on_loopback():
     before = _sockets(os.getpid())
-    with sweep.slurm_cluster(listen="127.0.0.2") as cluster:  # another loopback address stands for a node's own
+    with sweep_backends.slurm_cluster(listen="127.0.0.2") as cluster:  # another loopback address stands for a node's own
         assert cluster.scheduler_address.startswith("tcp://127.0.0.2:")
         assert "dask_worker tcp://127.0.0.2:" in cluster.job_script()
         assert {ip for ip, _ in _sockets(os.getpid()) - before} == {"127.0.0.1", "127.0.0.2"}  # HTTP on loopback
@@ -278,7 +278,7 @@ def test_a_killed_random_policy_task_resumes_from_its_checkpoint(tmp_path, refer
 @pytest.fixture(scope="module")
 def client():
     distributed = pytest.importorskip("distributed")
-    with sweep.local_cluster(2) as cluster, distributed.Client(cluster) as c:
+    with sweep_backends.local_cluster(2) as cluster, distributed.Client(cluster) as c:
         c.wait_for_workers(2, timeout=60)
         yield c
 
@@ -341,7 +341,7 @@ def test_cli_dask_backend_starts_its_own_cluster(tmp_path, reference, capsys):
 def test_a_worker_refuses_an_environment_other_than_the_locks(tmp_path):
     import hashlib
 
-    from famula_lib.experiments.runs.sweep import EnvironmentMismatch, check_environment
+    from famula_lib.experiments.runs.sweep_tasks import EnvironmentMismatch, check_environment
 
     (tmp_path / "environment.lock").write_text("numpy==1\n")
     venv = tmp_path / "venv"

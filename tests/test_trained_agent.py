@@ -1,6 +1,6 @@
-"""The trained agent shown (famula_lib/experiments/studies/trained_agent.py): a sweep keeps each learning chunk's final
-networks; the best and the median run by the records are exported, reload to the same greedy actions, and play an
-episode into a GIF with the expected frames. Profile smoke (2 runs x 2 episodes x 100 steps)."""
+"""The trained agent shown (famula_lib/experiments/runs/agents.py, studies/trained_agent.py): a sweep keeps each
+learning chunk's final networks; the best and the median run by the records are exported, reload to the same greedy
+actions, and play an episode into a GIF with the expected frames. Profile smoke (2 runs x 2 episodes x 100 steps)."""
 
 from __future__ import annotations
 
@@ -9,16 +9,12 @@ import pytest
 import torch
 from PIL import Image
 
-from famula_lib.experiments.runs import sweep
+from famula_lib.experiments.runs import sweep, sweep_tasks
+from famula_lib.experiments.runs.agents import TrainedAgent, agents_path, export_agents, load_committed_agent, pick_runs
 from famula_lib.experiments.runs.records import RecordError, load_records
 from famula_lib.experiments.studies.trained_agent import (
-    TrainedAgent,
-    agents_path,
-    export_agents,
     greedy_episode,
     learner_from,
-    load_committed_agent,
-    pick_runs,
     play_episode,
     play_figure,
     running_score_figure,
@@ -39,7 +35,7 @@ def test_pick_runs_by_the_last_episodes():
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("agents")
-    tasks = sweep.plan_sweep("smoke", ["goal"], chunk_runs=1, out=tmp / "res", checkpoint_dir=tmp / "ck")
+    tasks = sweep_tasks.plan_sweep("smoke", ["goal"], chunk_runs=1, out=tmp / "res", checkpoint_dir=tmp / "ck")
     assert sweep.run_sweep(tasks, log=tmp / "sweep.log", progress=False).ok
     return tmp
 

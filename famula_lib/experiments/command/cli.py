@@ -190,26 +190,26 @@ def _add_sweep_parser(sub) -> None:
 
 
 def _sweep(args) -> int:
-    from famula_lib.experiments.runs import sweep
+    from famula_lib.experiments.runs import sweep, sweep_backends, sweep_tasks
 
     try:
-        sweep.check_backend(args.backend, args.workers)
+        sweep_backends.check_backend(args.backend, args.workers)
         slurm = {"listen": args.listen, "walltime": args.slurm_walltime, "memory": args.slurm_memory,
                  "queue": args.slurm_queue, "account": args.slurm_account}
         if args.print_job_script:
             if args.backend != "slurm":
                 raise ValueError("--print-job-script needs --backend slurm")
-            with sweep.slurm_cluster(**slurm) as cluster:
+            with sweep_backends.slurm_cluster(**slurm) as cluster:
                 print(cluster.job_script())
             return 0
-        tasks = sweep.plan_sweep(args.profile, args.setting, args.world, args.seed, args.chunk_runs, args.out,
-                                 args.checkpoint_dir, args.variant, args.compile)
+        tasks = sweep_tasks.plan_sweep(args.profile, args.setting, args.world, args.seed, args.chunk_runs, args.out,
+                                       args.checkpoint_dir, args.variant, args.compile)
         if args.sensitivity:
             names = args.setting or list(settings_for(args.world))
             learners = [n for n in names if settings_for(args.world)[n].learner]
             for profile, variant in sensitivity_plan(args.world, args.profile):
-                tasks += sweep.plan_sweep(profile, learners, args.world, args.seed, args.chunk_runs, args.out,
-                                          args.checkpoint_dir, variant, args.compile)
+                tasks += sweep_tasks.plan_sweep(profile, learners, args.world, args.seed, args.chunk_runs, args.out,
+                                                args.checkpoint_dir, variant, args.compile)
         result = sweep.run_sweep(tasks, args.backend, args.workers, args.scheduler, args.retries,
                                  not args.no_progress, args.log, slurm=slurm)
     except (ValueError, RecordError) as error:

@@ -6,10 +6,10 @@ imports nothing: this file holds only its docstring.
 
 Modules:
 
-* :mod:`famula_lib.experiments.paper.learnability_map`: what notebook 08 shows of the map; its paper_results.md section
+* :mod:`famula_lib.experiments.paper.learnability_map`: what notebook 08 shows of the map; its paper_results.md sections
 * :mod:`famula_lib.experiments.paper.sections`: what notebooks 04-06 show of a section of Table I
 * :mod:`famula_lib.experiments.paper.paper_scale_report`: the paper's scale, the memory axis, the peer, the choice told
 * :mod:`famula_lib.experiments.paper.answer`: the answer first: one screen for paper_results.md, the README and notebook
   00
-* :mod:`famula_lib.experiments.paper.paper_results`: paper_results.md's first world's Table I, rules, claims, search
+* :mod:`famula_lib.experiments.paper.paper_results`: paper_results.md, composed section by section in reading order
 """

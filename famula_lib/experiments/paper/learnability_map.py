@@ -9,18 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.reading.learnability_rule import PAPER_BEST_AVG, train_reading
+from famula_lib.experiments.registry.learnability_plan import BEST, GOAL, RANDOM_CEILING, MapTask
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
-from famula_lib.experiments.studies.learnability import (
-    BEST,
-    GOAL,
-    PAPER_BEST_AVG,
-    RANDOM_CEILING,
-    MapTask,
-    _records,
-    train_reading,
-)
+from famula_lib.experiments.studies.learnability import _records
 
-__all__ = ["HELD", "MAP_COLUMNS", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "rewards_sentence", "save_checks", "sensitivity_sentences", "with_learnability", "world_checks"]
+__all__ = ["HELD", "MAP_COLUMNS", "NOT_HELD", "PAPER_GOAL_AVG", "WorldChecks", "chosen_table_i_sentences", "claim_verdicts", "headline", "learnability_markdown", "load_checks", "map_figure", "map_findings", "map_rows", "map_table", "records_provenance", "reproducibility_summary", "rewards_sentence", "save_checks", "sensitivity_sentences", "world_checks"]
 
 PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
@@ -218,12 +212,15 @@ def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) ->
 
 def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks] | None = None) -> str:
     """The map, the rule and the world it chose, for ``paper_results.md`` (from the committed records and
-    ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete."""
+    ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete. ``checks``
+    (default: notebook 08's saved measurements, where there are any) fill the scripted policy's column."""
     import json
 
     from famula_lib.experiments.runs.records import RESULTS_DIR
 
     root = out if out is not None else RESULTS_DIR
+    if checks is None and (saved := load_checks(out)) is not None:
+        checks = saved[0]
     lines = ["## The learnability map (notebook 08)", "",
              ("The paper's literal learner (replay 1500, one update per environment step, Boltzmann, L1, all rewards "
               "for the best setting) along the fingertip's drive, everything else as in `plausible`, on the map's "
@@ -258,7 +255,7 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
 
 def _points_text(points: list[dict]) -> str:
     def passes(p: dict) -> str:
-        from famula_lib.experiments.studies.learnability import RANDOM_CEILING
+        from famula_lib.experiments.registry.learnability_plan import RANDOM_CEILING
 
         if p["random"] >= RANDOM_CEILING:
             return f"random not below {RANDOM_CEILING:g} %"
@@ -296,9 +293,9 @@ def headline(out: Path | None = None) -> str:
     (``plausible``, profile ``full``) and, where the map is complete, the world its rule chose."""
     import json
 
+    from famula_lib.experiments.reading.learnability_rule import train_reading
     from famula_lib.experiments.registry.settings import SETTINGS
     from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, load_records
-    from famula_lib.experiments.studies.learnability import train_reading
 
     root = out if out is not None else RESULTS_DIR
     try:
@@ -482,17 +479,6 @@ def reproducibility_summary(out: Path | None = None) -> str:
                        "reports: the paper's training score is a property of learning inside the episode, and a "
                        "reader should not take it for the score of a policy (notebook 08)."), ""]
     return "\n".join(lines)
-
-
-def with_learnability(paper_results: str, out: Path | None = None,
-                      checks: dict[str, WorldChecks] | None = None) -> str:
-    """``paper_results.md`` with the reproducibility summary after its title paragraph and the learnability map's
-    section before the first Table I."""
-    head, sep, rest = paper_results.partition("\n## ")
-    if checks is None and (saved := load_checks(out)) is not None:
-        checks = saved[0]
-    return (head.rstrip() + "\n\n" + reproducibility_summary(out) + "\n" + learnability_markdown(out, checks) + "\n"
-            + sep.lstrip("\n") + rest.rstrip() + "\n\n" + records_provenance(out))
 
 
 def map_findings(rows: list[dict]) -> str:

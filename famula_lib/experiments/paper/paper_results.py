@@ -1,9 +1,21 @@
-"""``paper_results.md``: the module that composes it from the records (notebook 07 writes it; ``tests/
-test_committed_results.py`` rebuilds it from the committed records and compares section by section). Its first world's
-Table I and the verdict rules, the claims of Section V under both readings, the claims outside Table I, the
-sensitivity study and the hyperparameter search come from :func:`paper_results_markdown`; the sections that open it
-(the reproducibility summary, the learnability map, the chosen world's Table I, the paper's scale, the answer) are
-added by the ``with_*`` functions of the modules that measure them.
+"""``paper_results.md``, composed section by section in reading order (notebook 07 writes it; ``tests/
+test_committed_results.py`` rebuilds it from the committed records and finds every section in the committed file).
+
+:func:`paper_results_sections` is the document as a list of sections, each the markdown of one function;
+the file is the list joined by newlines (one blank line between sections). In reading order:
+
+1. the title and the provenance stamp (:func:`title_markdown`);
+2. the answer: one screen (:func:`famula_lib.experiments.paper.answer.answer_screen`);
+3. the reproducibility summary and the learnability map (:mod:`famula_lib.experiments.paper.learnability_map`), and
+   the choice told with how sure the records make it (:mod:`famula_lib.experiments.paper.paper_scale_report`);
+4. the reference policies (:func:`reference_policies_markdown`);
+5. Table I at the paper's scale, its peer and the memory axis (:mod:`famula_lib.experiments.paper.paper_scale_report`);
+6. Table I in the chosen world (:func:`famula_lib.experiments.studies.chosen_world.chosen_world_markdown`);
+7. the first world's Table I, the verdict rules, the claims of Section V in both readings, the claims outside Table
+   I, the sensitivity study and the hyperparameter search (the functions below);
+8. the records' provenance (:func:`famula_lib.experiments.paper.learnability_map.records_provenance`).
+
+Every section ends with a newline; no section looks into another's text.
 """
 
 from __future__ import annotations
@@ -13,11 +25,22 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.paper.answer import answer_screen
+from famula_lib.experiments.paper.learnability_map import (
+    learnability_markdown,
+    records_provenance,
+    reproducibility_summary,
+)
+from famula_lib.experiments.paper.paper_scale_report import (
+    choice_markdown,
+    memory_markdown,
+    paper_scale_markdown,
+    peer_markdown,
+)
 from famula_lib.experiments.reading.claims import (
     CLAIMS_HEADER,
     EXTRA_CLAIMS_HEADER,
     TABLE_CLAIMS,
-    VERDICT_RULES_TEXT,
     claims_rows,
     judge_claims,
 )
@@ -29,28 +52,26 @@ from famula_lib.experiments.reading.tables import (
     table_i_rows,
     table_row,
 )
+from famula_lib.experiments.reading.verdicts import VERDICT_RULES_TEXT
+from famula_lib.experiments.studies.chosen_world import chosen_world_markdown
 
-__all__ = ["paper_results_markdown", "paper_results_path"]
+__all__ = [
+    "claims_markdown",
+    "extra_claims_markdown",
+    "first_world_markdown",
+    "paper_results_path",
+    "paper_results_sections",
+    "reference_policies_markdown",
+    "search_rows_markdown",
+    "sensitivity_markdown",
+    "title_markdown",
+    "verdict_rules_markdown",
+]
 
 
-def _sensitivity_block(sensitivity: Mapping[str, Mapping[str, object]], last: int) -> list[str]:
-    world = records_world([r for recs in sensitivity.values() for r in recs.values()])
-    out = ["## Sensitivity: the verdicts under the paper's open choices", "",
-           (f"Profile `sensitivity` (fewer runs and episodes than the paper's), world `{world}`, *train* reading. "
-            "Each column is one reading of an open choice; each cell is our difference [95 % CI] and the verdict."), ""]
-    cells: dict[str, list[str]] = {c.id: [] for c in TABLE_CLAIMS}
-    for variant_records in sensitivity.values():
-        scores = {n: measure_scores(r, "train") for n, r in variant_records.items()}
-        for j in judge_claims(scores, last):
-            cells[j.claim.id].append("-" if j.comparison is None else f"{j.comparison.text(1)}: **{j.verdict}**")
-    out += [markdown_table(("id", "claim", *sensitivity.keys()),
-                           [[c.id, c.text, *cells[c.id]] for c in TABLE_CLAIMS]), ""]
-    avg_rows = []
-    for variant, variant_records in sensitivity.items():
-        for rec in variant_records.values():
-            r = table_row(run_scores(rec.scores, last))
-            avg_rows.append([variant, rec.setting.label, r.score_avg, r.sigma_avg, r.runs])
-    return out + [markdown_table(("variant", "setting", "train avg", "sigma", "runs"), avg_rows), ""]
+def _text(lines: Sequence[str]) -> str:
+    """A section's lines as its markdown: each line ends with a newline (``lines`` ends with ``""``)."""
+    return "\n".join(lines)
 
 
 def paper_results_path(profile: str, root: Path | None = None) -> Path:
@@ -60,12 +81,7 @@ def paper_results_path(profile: str, root: Path | None = None) -> Path:
     return base / "paper_results.md" if profile == "full" else base / "build" / f"paper_results_{profile}.md"
 
 
-def _train_frequency(records_by_setting: Mapping[str, object]) -> str:
-    found = sorted({r.setting.config().train_frequency for r in records_by_setting.values() if r.setting.learner})
-    return "/".join(str(f) for f in found) or "-"
-
-
-def paper_results_markdown(
+def paper_results_sections(
     records_by_setting: Mapping[str, object],
     profile: str,
     provenance_line: str,
@@ -75,17 +91,59 @@ def paper_results_markdown(
     search_rows: Sequence[Mapping[str, object]] = (),
     wall_seconds: Mapping[str, float] | None = None,
     last: int = 10,
-) -> str:
-    """The whole of ``paper_results.md``: Table I beside the paper's, the verdict rules, the claims' verdicts, the
-    sensitivity study and the hyperparameter search. Everything in it is computed from the arguments (the records of
-    committed runs); ``extra_claims`` are :class:`~famula_lib.experiments.reading.claims.ClaimResult` (or rows)."""
-    world = records_world(list(records_by_setting.values()))
-    out = [
+    *,
+    seed: int = 0,
+    screen: str | None = None,
+    out: Path | None = None,
+) -> list[str]:
+    """``paper_results.md`` as its sections in reading order (each a markdown block ending with a newline).
+
+    ``records_by_setting``: the first world's Table I (setting name -> records, profile ``profile``, seed ``seed``);
+    ``extra_claims``: :class:`~famula_lib.experiments.reading.claims.ClaimResult` (or rows); ``sensitivity``: variant
+    -> setting name -> records; ``search_rows``: the hyperparameter search's summary rows; ``screen``: the answer (by
+    default :func:`~famula_lib.experiments.paper.answer.answer_screen` of ``out``); ``out``: the results folder that
+    the sections read their other records from (default ``results/``)."""
+    if screen is None:
+        screen = answer_screen(out, last)
+    sections = [
+        title_markdown(provenance_line),
+        screen + "\n",
+        reproducibility_summary(out),
+        learnability_markdown(out),
+        _text(choice_markdown(out)),
+        reference_policies_markdown(calibration),
+        _text(paper_scale_markdown(out, last)),
+        _text(peer_markdown(out, last)),
+        _text(memory_markdown(out, last)),
+        _text(chosen_world_markdown(records_by_setting, profile, seed, last, out)),
+        first_world_markdown(records_by_setting, profile, last, wall_seconds),
+        verdict_rules_markdown(),
+        *(claims_markdown(records_by_setting, measure, last) for measure in MEASURES),
+    ]
+    if extra_claims:
+        sections.append(extra_claims_markdown(extra_claims))
+    if sensitivity:
+        sections.append(sensitivity_markdown(sensitivity, last))
+    if search_rows:
+        sections.append(search_rows_markdown(search_rows))
+    return [*sections, records_provenance(out)]
+
+
+# ------------------------------------------------------------------------------------------------------- sections
+def title_markdown(provenance_line: str) -> str:
+    """The title and the stamp: which notebook wrote the file, at which commit and when."""
+    return _text([
         "# paper_results: the paper's numbers beside ours",
         "",
         (f"Generated by `notebooks/07_table_i_figure_4.py` ({provenance_line}). Do not edit by hand: "
-        "`make reproduce` rewrites it from the records in `results/`."),
+         "`make reproduce` rewrites it from the records in `results/`."),
         "",
+    ])
+
+
+def reference_policies_markdown(calibration: Mapping[str, np.ndarray]) -> str:
+    """The reference policies' scores (not learned), from the calibration's episodes (policy -> scores)."""
+    return _text([
         "## Scale: reference policies (not learned)",
         "",
         markdown_table(("policy", "episodes", "score mean", "score std"),
@@ -95,40 +153,86 @@ def paper_results_markdown(
          "same policy on other episodes and random streams (each run's last episodes, averaged), so the two means "
          "differ by sampling: compare each with its own interval, not with each other's digits."),
         "",
+    ])
+
+
+def _train_frequency(records_by_setting: Mapping[str, object]) -> str:
+    found = sorted({r.setting.config().train_frequency for r in records_by_setting.values() if r.setting.learner})
+    return "/".join(str(f) for f in found) or "-"
+
+
+def first_world_markdown(records_by_setting: Mapping[str, object], profile: str, last: int = 10,
+                         wall_seconds: Mapping[str, float] | None = None) -> str:
+    """Table I in the first world, both readings, beside the paper's; with each setting's training wall time."""
+    world = records_world(list(records_by_setting.values()))
+    lines = [
         (f"## Table I in the first world (`{world}`, profile `{profile}`, its learner: one update every "
          f"{_train_frequency(records_by_setting)} steps)"),
         "",
         (f"A run's score is the mean of its last {last} episodes. *train*: the training episodes themselves (with "
-        "exploration, learning on); *greedy*: the greedy evaluation episode (no exploration, no learning) played after "
-        "each training episode. Figure 4's caption (\"evaluation of the system's score after every training episode\", "
-        "\"25 evaluation runs\") reads most naturally as the training score logged after each episode; the paper never "
-        "describes a separate evaluation policy, so we take the *train* reading as the paper's and show both. "
-        "sigma is the population standard deviation over runs; the CI is a 95 % bootstrap interval of the average."),
+         "exploration, learning on); *greedy*: the greedy evaluation episode (no exploration, no learning) played after "
+         "each training episode. Figure 4's caption (\"evaluation of the system's score after every training episode\", "
+         "\"25 evaluation runs\") reads most naturally as the training score logged after each episode; the paper never "
+         "describes a separate evaluation policy, so we take the *train* reading as the paper's and show both. "
+         "sigma is the population standard deviation over runs; the CI is a 95 % bootstrap interval of the average."),
         "",
         markdown_table(TABLE_I_HEADER, table_i_rows(records_by_setting, last)),
         "",
     ]
     if wall_seconds:
-        out += ["Training wall time per setting (seconds, one process each, two at a time on 2 cores): "
-                + ", ".join(f"{k} {v:.0f}" for k, v in wall_seconds.items()) + ".", ""]
-    out += ["## Verdict rules", "",
-            ("Each claim compares one number per run of two settings (or agents): the difference of the means with a "
-             "95 % bootstrap interval (runs resampled within each side) and P(A > B), the chance that a random run of "
-             "A beats one of B. Each row names the world of its records and its reading (*train* or *greedy*). The "
-             "rules:"), "", VERDICT_RULES_TEXT, ""]
-    for measure in MEASURES:
-        out += [f"## Claims of Section V, *{measure}* reading", "",
-                markdown_table(CLAIMS_HEADER, claims_rows(records_by_setting, last, measure)), ""]
-    if extra_claims:
-        rows = [r.row() if hasattr(r, "row") else list(r) for r in extra_claims]
-        out += ["## Claims measured outside Table I", "", markdown_table(EXTRA_CLAIMS_HEADER, rows), ""]
-    if sensitivity:
-        out += _sensitivity_block(sensitivity, last)
-    if search_rows:
-        keys, rows = search_table_rows(search_rows)
-        out += ["## Hyperparameter search", "",
-                ("Randomized grid search (`python -m famula_lib.experiments.studies.search`) on the best setting, profile "
-                 "`search`, seeds disjoint from the evaluation runs; ranked by the training score of the last 5 "
-                 "episodes."), "",
-                markdown_table(keys, rows), ""]
-    return "\n".join(out) + "\n"
+        lines += ["Training wall time per setting (seconds, one process each, two at a time on 2 cores): "
+                  + ", ".join(f"{k} {v:.0f}" for k, v in wall_seconds.items()) + ".", ""]
+    return _text(lines)
+
+
+def verdict_rules_markdown() -> str:
+    """How each claim is judged (:data:`~famula_lib.experiments.reading.verdicts.VERDICT_RULES_TEXT`)."""
+    return _text(["## Verdict rules", "",
+                  ("Each claim compares one number per run of two settings (or agents): the difference of the means "
+                   "with a 95 % bootstrap interval (runs resampled within each side) and P(A > B), the chance that a "
+                   "random run of A beats one of B. Each row names the world of its records and its reading (*train* "
+                   "or *greedy*). The rules:"), "", VERDICT_RULES_TEXT, ""])
+
+
+def claims_markdown(records_by_setting: Mapping[str, object], measure: str, last: int = 10) -> str:
+    """The claims of Section V judged on the first world's records in one reading (``train`` or ``greedy``)."""
+    return _text([f"## Claims of Section V, *{measure}* reading", "",
+                  markdown_table(CLAIMS_HEADER, claims_rows(records_by_setting, last, measure)), ""])
+
+
+def extra_claims_markdown(extra_claims: Sequence[object]) -> str:
+    """The claims measured outside Table I (ClaimResults or rows)."""
+    rows = [r.row() if hasattr(r, "row") else list(r) for r in extra_claims]
+    return _text(["## Claims measured outside Table I", "", markdown_table(EXTRA_CLAIMS_HEADER, rows), ""])
+
+
+def sensitivity_markdown(sensitivity: Mapping[str, Mapping[str, object]], last: int = 10) -> str:
+    """The first world's verdicts under each reading of an open choice (variant -> setting name -> records)."""
+    world = records_world([r for recs in sensitivity.values() for r in recs.values()])
+    lines = ["## Sensitivity: the verdicts under the paper's open choices", "",
+             (f"Profile `sensitivity` (fewer runs and episodes than the paper's), world `{world}`, *train* reading. "
+              "Each column is one reading of an open choice; each cell is our difference [95 % CI] and the verdict."),
+             ""]
+    cells: dict[str, list[str]] = {c.id: [] for c in TABLE_CLAIMS}
+    for variant_records in sensitivity.values():
+        scores = {n: measure_scores(r, "train") for n, r in variant_records.items()}
+        for j in judge_claims(scores, last):
+            cells[j.claim.id].append("-" if j.comparison is None else f"{j.comparison.text(1)}: **{j.verdict}**")
+    lines += [markdown_table(("id", "claim", *sensitivity.keys()),
+                             [[c.id, c.text, *cells[c.id]] for c in TABLE_CLAIMS]), ""]
+    avg_rows = []
+    for variant, variant_records in sensitivity.items():
+        for rec in variant_records.values():
+            r = table_row(run_scores(rec.scores, last))
+            avg_rows.append([variant, rec.setting.label, r.score_avg, r.sigma_avg, r.runs])
+    return _text([*lines, markdown_table(("variant", "setting", "train avg", "sigma", "runs"), avg_rows), ""])
+
+
+def search_rows_markdown(search_rows: Sequence[Mapping[str, object]]) -> str:
+    """The first world's randomized grid search (``results/search/summary.json``'s rows)."""
+    keys, rows = search_table_rows(search_rows)
+    return _text(["## Hyperparameter search", "",
+                  ("Randomized grid search (`python -m famula_lib.experiments.studies.search`) on the best setting, "
+                   "profile `search`, seeds disjoint from the evaluation runs; ranked by the training score of the "
+                   "last 5 episodes."), "",
+                  markdown_table(keys, rows), ""])

@@ -21,9 +21,10 @@ from famula_lib.experiments.reading.relative import (
 from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
 from famula_lib.experiments.registry.settings import BEST
 from famula_lib.experiments.runs.records import RecordError
+from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
 
-__all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "memory_markdown", "paper_scale_markdown", "peer_markdown", "with_sections"]
+__all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "memory_markdown", "paper_scale_markdown", "peer_markdown"]
 
 PAPER_SCALE_HEADING = "## Table I at the paper's scale"
 MEMORY_FIGURE = "memory_axis_drive_50mN.png"
@@ -81,8 +82,8 @@ def _score_reading_lines(out: Path | None) -> list[str]:
 
 def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True) -> list[str]:
     """The memory axis: the best setting at five replay capacities, both readings, beside the random band."""
-    rows = ps.memory_rows(out, last)
-    band = ps.memory_random(out, last)
+    rows = memory_axis.memory_rows(out, last)
+    band = memory_axis.memory_random(out, last)
 
     def cell(v):
         return "-" if v is None else f"{v[0]:.1f} [{v[1]:.1f}, {v[2]:.1f}]"
@@ -135,12 +136,8 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
 def choice_markdown(out: Path | None = None) -> list[str]:
     """The choice, honestly told: each condition's bootstrap probability at each point, the chosen world, and what
     the rule as first stated would have picked."""
-    from famula_lib.experiments.studies.learnability import (
-        choose_world,
-        condition_probabilities,
-        first_statement_choice,
-        map_points,
-    )
+    from famula_lib.experiments.reading.learnability_rule import choose_world, first_statement_choice
+    from famula_lib.experiments.studies.learnability import condition_probabilities, map_points
 
     rows = condition_probabilities(out)
     chosen = choose_world(map_points(out))
@@ -165,22 +162,3 @@ def choice_markdown(out: Path | None = None) -> list[str]:
             table, "",
             (f"The other eligible points: {', '.join(r['world'] for r in decisive)}."
              if decisive else ""), ""]
-
-
-def with_sections(text: str, out: Path | None = None, last: int = 10, figure_links: bool = True) -> str:
-    """``paper_results.md`` with issue "answer"'s sections: Table I at the paper's scale, the memory axis and the
-    peer just before the chosen world's Table I, and the choice's probabilities after the map's rule."""
-    from famula_lib.experiments.studies.chosen_world import FIRST_TABLE_HEADING
-
-    block = (paper_scale_markdown(out, last, figure_links) + peer_markdown(out, last)
-             + memory_markdown(out, last, figure_links))
-    anchor = "## Table I in the chosen world"
-    if anchor not in text:
-        anchor = FIRST_TABLE_HEADING
-    head, sep, rest = text.partition(anchor)
-    text = head + "\n".join(block) + "\n" + sep + rest
-    rule = "## Scale: reference policies"
-    if rule in text:
-        head, sep, rest = text.partition(rule)
-        text = head + "\n".join(choice_markdown(out)) + "\n" + sep + rest
-    return text

@@ -1,13 +1,12 @@
-"""The claims of Section V and how our records judge them: the verdict rules, the claims, their evidence rows.
+"""The claims of Section V and how our records judge them: the claims, their evidence rows and their verdicts.
 
 A claim compares two settings (or two agents) through one number per run:
 :func:`famula_lib.experiments.reading.statistics.compare` gives the difference of the means with a 95 % bootstrap interval
 (runs resampled within each side) and P(A > B), the chance that a random run of A scores above one of B. Each kind
-of claim has its rule, a function below whose docstring states it; :data:`VERDICT_RULES_TEXT` collects those
-docstrings for ``paper_results.md``, so the prose there is the prose here. Every verdict is one of ``reproduced``,
-``direction only``, ``not reproduced``, ``inconclusive`` (or ``no data`` / ``not run`` where the records are missing),
-and every claim row names the world of its records and its reading: *train* (the training episodes) or *greedy* (the
-greedy evaluation episodes, or greedy rollouts).
+of claim has its rule, stated in :mod:`famula_lib.experiments.reading.verdicts`. Every verdict is one of
+``reproduced``, ``direction only``, ``not reproduced``, ``inconclusive`` (or ``no data`` / ``not run`` where the
+records are missing), and every claim row names the world of its records and its reading: *train* (the training
+episodes) or *greedy* (the greedy evaluation episodes, or greedy rollouts).
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy import stats
@@ -29,20 +28,20 @@ from famula_lib.experiments.reading.statistics import (
     run_means,
     run_scores,
 )
+from famula_lib.experiments.reading.verdicts import (
+    dead_unit_verdict,
+    direction_verdict,
+    equivalence_margin,
+    minimally_worse_verdict,
+    verdict,
+)
 
 __all__ = [
-    "C8_SMALLEST_EFFECT", "CLAIMS_HEADER", "EXTRA_CLAIMS_HEADER", "MARGIN_FLOOR", "MARGIN_FRACTION", "TABLE_CLAIMS",
-    "VERDICT_RULES_TEXT", "VISIT_SHARE", "Claim", "ClaimResult", "Judged", "area_holding", "c2_dead_units",
-    "c3_overestimation", "c8_limited_area", "c9_as_stated", "claim_verdict", "claims_rows", "dead_unit_verdict",
-    "direction_verdict", "equivalence_margin", "judge_claims", "minimally_worse_verdict", "outside_table_claims",
-    "verdict", "visit_entropy",
+    "C8_SMALLEST_EFFECT", "CLAIMS_HEADER", "EXTRA_CLAIMS_HEADER", "TABLE_CLAIMS", "VERDICT_RULES", "VISIT_SHARE",
+    "Claim", "ClaimResult", "Judged", "area_holding", "c2_dead_units", "c3_overestimation", "c8_limited_area",
+    "c9_as_stated", "claim_verdict", "claims_rows", "judge_claims", "outside_table_claims", "q_network_verdicts",
+    "visit_entropy",
 ]
-
-MARGIN_FRACTION = 0.10
-"""C10b's equivalence margin as a fraction of the two settings' pooled score_avg. The paper calls 59 vs 53 (10 %)
-a win of L1, so "minimally worse" must be less than a tenth of the score."""
-MARGIN_FLOOR = 0.1
-"""The margin's floor in score points (1.5 of 1500 steps with a moving hand), for scores near 0."""
 
 
 # --------------------------------------------------------------------------------------------------- readings
@@ -56,87 +55,6 @@ def visit_entropy(positions: np.ndarray, episodes: int = 10) -> np.ndarray:
     h = p[:, :episodes].sum(axis=1).reshape(len(p), -1)
     with np.errstate(invalid="ignore", divide="ignore"):
         return stats.entropy(h, axis=1) / np.log(h.shape[1])
-
-
-def _side(c: Comparison) -> int:
-    """+1 when the interval lies above 0, -1 below, 0 when it holds 0."""
-    return 1 if c.ci_low > 0 else -1 if c.ci_high < 0 else 0
-
-
-# --------------------------------------------------------------------------------------------------- verdict rules
-def verdict(comparison: Comparison, paper_difference: float) -> str:
-    """A claimed difference A - B with the paper's number (C4-C7, C10a, C11; C8 with its smallest effect that counts
-    in place of a number), score_avg of a run's last episodes:
-    reproduced when the interval excludes 0 on the paper's side and reaches the paper's difference; direction only
-    when it excludes 0 on the paper's side but falls wholly short of the paper's difference; not reproduced when it
-    excludes 0 on the other side, or holds 0 but excludes the paper's difference (our runs rule out an effect as
-    large as the paper's); inconclusive when it holds both 0 and the paper's difference."""
-    c = comparison
-    if np.isnan(c.difference):
-        return "no data"
-    sign = int(np.sign(paper_difference))
-    if sign == 0:
-        raise ValueError("a claim needs a non-zero claimed difference")
-    if _side(c) == sign:
-        short = c.ci_high < paper_difference if sign > 0 else c.ci_low > paper_difference
-        return "direction only" if short else "reproduced"
-    if _side(c) == -sign or not (c.ci_low <= paper_difference <= c.ci_high):
-        return "not reproduced"
-    return "inconclusive"
-
-
-def equivalence_margin(a: np.ndarray, b: np.ndarray) -> float:
-    """C10b's margin: MARGIN_FRACTION (0.1) of the two settings' pooled score_avg, at least MARGIN_FLOOR points."""
-    pooled = 0.5 * (float(np.mean(a)) + float(np.mean(b)))
-    return max(MARGIN_FLOOR, MARGIN_FRACTION * pooled)
-
-
-def minimally_worse_verdict(comparison: Comparison, margin: float) -> str:
-    """"A performs minimally worse than B" (C10b, L2 against L1), A - B with an equivalence margin m of a tenth of
-    the two settings' pooled score_avg (at least 0.1 points): not reproduced when the interval lies wholly above 0
-    (A better: the opposite direction) or wholly below -m (A worse by more than minimally); reproduced when it lies
-    within [-m, +m]; direction only when it lies below 0 but reaches past -m (worse, as claimed, but perhaps more
-    than minimally); inconclusive otherwise (it holds 0 and reaches past the margin)."""
-    c = comparison
-    if np.isnan(c.difference):
-        return "no data"
-    if c.ci_low > 0 or c.ci_high < -margin:
-        return "not reproduced"
-    if -margin <= c.ci_low and c.ci_high <= margin:
-        return "reproduced"
-    return "direction only" if c.ci_high < 0 else "inconclusive"
-
-
-def direction_verdict(comparison: Comparison, sign: int) -> str:
-    """A claimed direction without a number (C3, C9, C9b), one value per run of each side: reproduced when the interval
-    of the difference excludes 0 on the claimed side, not reproduced when it excludes 0 on the other side,
-    inconclusive when it holds 0."""
-    if np.isnan(comparison.difference):
-        return "no data"
-    side = _side(comparison)
-    return "inconclusive" if side == 0 else "reproduced" if side == int(np.sign(sign)) else "not reproduced"
-
-
-def dead_unit_verdict(relu_change: Comparison, contrast: Comparison) -> str:
-    """C2, ReLU units becoming constantly negative in training: per run, the fraction of never-active hidden units
-    after training minus that of the same run's initial network (the change from initialisation), ReLU and ELU.
-    Reproduced when the ReLU change lies above 0 and so does the ReLU-minus-ELU difference of changes; not
-    reproduced when the ReLU change lies below 0 (training revives units) or the difference lies below 0 (ELU loses
-    more); inconclusive otherwise. ("Up to 1/4" bounds the effect; it is shown, not tested.)"""
-    if np.isnan(relu_change.difference) or np.isnan(contrast.difference):
-        return "no data"
-    if _side(relu_change) < 0 or _side(contrast) < 0:
-        return "not reproduced"
-    return "reproduced" if _side(relu_change) > 0 and _side(contrast) > 0 else "inconclusive"
-
-
-def _rule(f) -> str:
-    return " ".join(inspect.cleandoc(f.__doc__).split())
-
-
-VERDICT_RULES_TEXT = "\n".join(f"* {_rule(f)}" for f in (verdict, minimally_worse_verdict, direction_verdict,
-                                                        dead_unit_verdict))
-"""The verdict rules as a markdown list: the rule functions' docstrings (``paper_results.md``, "Verdict rules")."""
 
 
 # --------------------------------------------------------------------------------------------------- Table I claims
@@ -353,4 +271,39 @@ def outside_table_claims(records: Mapping[str, object], q_network: Mapping | Non
         out.append(c8_limited_area(records[epsilon], records[best], first))
     if no_regularization in records and best in records:
         out += c9_as_stated(records[best], records[no_regularization], last)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------- notebook 03's file
+def _rule_text(rule) -> str:
+    """A verdict rule of :mod:`famula_lib.experiments.reading.verdicts` in one line (its docstring)."""
+    return " ".join(inspect.cleandoc(rule.__doc__).split())
+
+
+VERDICT_RULES = {
+    "c2": "C2 (famula_lib.experiments.reading.claims.dead_unit_verdict): " + _rule_text(dead_unit_verdict),
+    "c3": "C3, mean max_a Q over the replay states after training, eq. 4 (DQN) minus eq. 5 (Double DQN) agent "
+          "(famula_lib.experiments.reading.claims.direction_verdict, claimed sign +1): "
+          + _rule_text(direction_verdict),
+    "c3_greedy": "C3, the greedy rollouts' overestimation Q(s_t, a_t) - G_t, eq. 4 minus eq. 5 agent "
+                 "(famula_lib.experiments.reading.claims.direction_verdict, claimed sign +1): "
+                 + _rule_text(direction_verdict),
+}
+"""How :func:`q_network_verdicts` judges claims C2 and C3: the rules of :mod:`famula_lib.experiments.reading.verdicts`."""
+
+
+def q_network_verdicts(summary: Mapping[str, Any], seed: int = 0) -> dict[str, Any]:
+    """Verdicts on C2 and C3 from the per-run numbers of notebook 03's summary
+    (:func:`famula_lib.experiments.studies.q_network_study.q_network_summary`; see :data:`VERDICT_RULES`):
+    ``verdict_c2`` (the change of never-active units from initialisation, ReLU minus ELU), ``verdict_c3`` and
+    ``verdict_c3_greedy``, each with its difference and interval (``_difference``) and its rule (``_rule``)."""
+    results = {"c2": (c2_dead_units(summary), "contrast"), "c3": (c3_overestimation(summary, "train"), "difference"),
+               "c3_greedy": (c3_overestimation(summary, "greedy"), "difference")}
+    out: dict[str, Any] = {}
+    for key, (result, which) in results.items():
+        c = result.comparisons[which]
+        out[f"verdict_{key}"] = result.verdict
+        out[f"verdict_{key}_difference"] = [c.difference, c.ci_low, c.ci_high]
+        out[f"verdict_{key}_rule"] = VERDICT_RULES[key]
+        out[f"verdict_{key}_evidence"] = result.evidence
     return out

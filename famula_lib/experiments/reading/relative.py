@@ -11,7 +11,7 @@ rule), so a difference in score points scales with it: in a world whose levels a
 
 against the paper's own ``score_avg(A) / score_avg(B) - 1`` (C4: 38 / 59 - 1 = -36 %), with a 95 % percentile
 bootstrap interval (runs resampled within each side, 9,999 resamples, seed 0). :data:`PRIMARY_READING` says which
-reading decides; the absolute reading (:func:`famula_lib.experiments.reading.claims.verdict`) is shown beside it.
+reading decides; the absolute reading (:func:`famula_lib.experiments.reading.verdicts.verdict`) is shown beside it.
 """
 
 from __future__ import annotations
@@ -22,15 +22,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-from famula_lib.experiments.reading.claims import (
-    TABLE_CLAIMS,
-    Claim,
-    c8_limited_area,
-    c9_as_stated,
-    minimally_worse_verdict,
-    verdict,
-)
+from famula_lib.experiments.reading.claims import TABLE_CLAIMS, Claim, c8_limited_area, c9_as_stated
 from famula_lib.experiments.reading.tables import Comparison, compare, measure_scores, relative_compare, run_scores
+from famula_lib.experiments.reading.verdicts import minimally_worse_verdict, verdict
 
 __all__ = [
     "C10B_CONFIDENCE", "C10B_MARGIN", "PAPER_SCORE_AVG", "PRIMARY_READING", "RELATIVE_HEADER", "RELATIVE_RULES_TEXT",

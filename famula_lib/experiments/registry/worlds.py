@@ -6,7 +6,7 @@ action; its top speed F tau / m follows from the drag), with everything else as 
 clock's clutch torques: the clock is the same toy clock whatever pushes it, so the law of the lever (the impulse
 that starts a hand is ~1/d of where it acts) and the coasting of a pushed hand hold at every point (measured in
 notebook 08). The learnability map (notebook 08) runs the paper's learner along this family and picks one world by
-the rule of :func:`famula_lib.experiments.studies.learnability.choose_world`, stated before Table I runs there.
+the rule of :func:`famula_lib.experiments.reading.learnability_rule.choose_world`, stated before Table I runs there.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """The runs room of the experiments: training and recording: resumable runs, their records on disk, provenance, groups
-and sweeps.
+and sweeps, trained agents kept, notebook 03's results file.
 
 It imports only the rooms below it (registry) and learner/, world/, checks. Importing the room imports nothing: this
 file holds only its docstring.
@@ -10,6 +10,11 @@ Modules:
 * :mod:`famula_lib.experiments.runs.records`: resumable training of one setting; its per-run, per-episode records on
   disk
 * :mod:`famula_lib.experiments.runs.groups`: several tasks sharing a learner config, trained as one lock-step batch
-* :mod:`famula_lib.experiments.runs.sweep_tasks`: a sweep's tasks (chunks of runs) and how their records merge
-* :mod:`famula_lib.experiments.runs.sweep`: the backends that run a sweep's tasks (process pool, Dask, SLURM)
+* :mod:`famula_lib.experiments.runs.sweep_tasks`: a sweep's tasks (chunks of runs): planned, and one trained into its
+  chunk's records
+* :mod:`famula_lib.experiments.runs.sweep_merge`: a setting's finished chunks merged into its ordinary record
+* :mod:`famula_lib.experiments.runs.sweep_backends`: the backends that run a sweep's tasks (process pool, Dask, SLURM)
+* :mod:`famula_lib.experiments.runs.sweep`: a sweep run: what is done already, the driver's log and progress, merging
+* :mod:`famula_lib.experiments.runs.agents`: the best and the median run's trained networks, exported and loaded back
+* :mod:`famula_lib.experiments.runs.results_file`: notebook 03's results file, written atomically and read back
 """

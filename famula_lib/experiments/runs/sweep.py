@@ -31,9 +31,7 @@ dashboard too, on a free port); see ``docs/more_than_one_machine.md`` before ope
 
 from __future__ import annotations
 
-import logging
 import os
-import sys
 import time
 import uuid
 from collections.abc import Callable, Sequence
@@ -50,43 +48,21 @@ from famula_lib.experiments.runs.records import (
     load_records,
     setting_dir,
 )
+from famula_lib.experiments.runs.sweep_backends import (
+    _run_dask,
+    _run_local,
+    check_backend,
+    dask_client,
+    local_cluster,
+    slurm_cluster,
+)
+from famula_lib.experiments.runs.sweep_merge import merge_setting
+from famula_lib.experiments.runs.sweep_tasks import Task, _check_chunk, _now, _path, run_task
 
-__all__ = [
-    "BACKENDS", "DEFAULT_RETRIES", "SWEEP_LOG", "SweepResult", "Task", "check_backend", "chunk_dir", "dask_client",
-    "merge_setting", "plan_sweep", "run_sweep", "run_task", "slurm_cluster",
-]
+__all__ = ["DEFAULT_RETRIES", "SWEEP_LOG", "SweepResult", "check_writable", "run_sweep"]
 
-BACKENDS = ("local", "dask", "slurm")
 DEFAULT_RETRIES = 2
 SWEEP_LOG = REPO_ROOT / "build" / "sweeps" / "sweep.log"
-SCHEDULER_TIMEOUT_S = 5.0
-
-
-# --------------------------------------------------------------------------------------------------- tasks
-from famula_lib.experiments.runs.sweep_tasks import (  # noqa: F401  (the sweep's public names, in one import)
-    EnvironmentMismatch,
-    Task,
-    _attempts,
-    _check_chunk,
-    _now,
-    _path,
-    _pause,
-    _random_chunk,
-    _train_chunk,
-    check_environment,
-    chunk_dir,
-    chunk_name,
-    merge_setting,
-    plan_sweep,
-    run_task,
-)
-
-
-def check_backend(backend: str, workers: int) -> None:
-    if backend not in BACKENDS:
-        raise ValueError(f"unknown backend {backend!r}; valid backends are {', '.join(BACKENDS)}")
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
 
 
 def check_writable(*folders: Path) -> None:
@@ -99,40 +75,6 @@ def check_writable(*folders: Path) -> None:
             probe.unlink()
         except OSError as error:
             raise ValueError(f"cannot write in {folder}: {error}") from None
-
-
-def dask_client(scheduler: str, timeout: float = SCHEDULER_TIMEOUT_S):
-    """A client of an existing Dask scheduler; an unreachable one is a ValueError after ``timeout`` seconds."""
-    from distributed import Client
-
-    try:
-        return Client(scheduler, timeout=timeout)
-    except (OSError, TimeoutError) as error:
-        raise ValueError(f"cannot reach the Dask scheduler at {scheduler!r} within {timeout:g} s: {error}") from None
-
-
-def local_cluster(workers: int):
-    """``workers`` single-threaded worker processes on this machine; scheduler, workers and the scheduler's HTTP
-    server (its dashboard, on a free port) listen on 127.0.0.1 only."""
-    from distributed import LocalCluster
-
-    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                        dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
-
-
-def slurm_cluster(listen: str = "127.0.0.1", walltime: str = "04:00:00", memory: str = "2GB",
-                  queue: str | None = None, account: str | None = None, log_directory: Path | None = None):
-    """A dask-jobqueue ``SLURMCluster`` whose jobs each run one single-threaded worker in this checkout (same Python,
-    same code, ``OMP_NUM_THREADS=1``). The scheduler listens on ``listen``: 127.0.0.1 by default, which compute
-    nodes cannot reach -- give an interface address to use it for real (see docs/more_than_one_machine.md); its HTTP
-    server (dashboard) stays on 127.0.0.1 whatever ``listen`` is."""
-    from dask_jobqueue import SLURMCluster
-
-    return SLURMCluster(cores=1, processes=1, memory=memory, walltime=walltime, queue=queue, account=account,
-                        python=sys.executable, job_name="famula-sweep",
-                        scheduler_options={"host": listen, "dashboard_address": "127.0.0.1:0"},
-                        job_script_prologue=[f"cd {REPO_ROOT}", "export OMP_NUM_THREADS=1"],
-                        log_directory=str(log_directory) if log_directory else None, silence_logs=logging.ERROR)
 
 
 @dataclass
@@ -205,89 +147,6 @@ class _Driver:
 
 def _setting_key(t: Task) -> tuple:
     return (t.setting, t.variant, t.world, t.profile, t.seed, t.out)
-
-
-def _init_worker() -> None:
-    os.environ["OMP_NUM_THREADS"] = "1"
-    import torch
-
-    torch.set_num_threads(1)
-
-
-def _run_local(pending: list[Task], workers: int, retries: int, driver: _Driver, fn: Callable) -> None:
-    if workers == 1:  # in this process, one task after another
-        for task in pending:
-            for attempt in range(retries + 1):
-                try:
-                    info = fn(task)
-                except Exception as error:  # noqa: BLE001 -- reported with the task, the others go on
-                    if attempt == retries:
-                        driver.failed(task, error)
-                else:
-                    driver.done(task, info)
-                    break
-        return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
-
-    tries = {t.label: 0 for t in pending}
-    todo, breaks = list(pending), 0
-    os.environ.setdefault("OMP_NUM_THREADS", "1")
-    while todo:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_init_worker) as pool:
-            futures = {pool.submit(fn, t): t for t in todo}
-            todo, broken = [], False
-            while futures:
-                finished, _ = wait(futures, return_when=FIRST_COMPLETED)
-                for future in finished:
-                    task = futures.pop(future)
-                    try:
-                        info = future.result()
-                    except BrokenProcessPool:  # a worker process died: the task reruns in a new pool
-                        broken = True
-                        todo.append(task)
-                    except Exception as error:  # noqa: BLE001 -- reported with the task, the others go on
-                        tries[task.label] += 1
-                        if tries[task.label] > retries:
-                            driver.failed(task, error)
-                        elif broken:
-                            todo.append(task)
-                        else:
-                            try:
-                                futures[pool.submit(fn, task)] = task
-                            except (BrokenProcessPool, RuntimeError):
-                                broken = True
-                                todo.append(task)
-                    else:
-                        driver.done(task, info)
-        if broken:
-            breaks += 1
-            driver.write(f"a worker process died ({breaks} time(s)); rerunning {len(todo)} task(s) in a new pool")
-            if breaks > retries:
-                for task in todo:
-                    driver.failed(task, f"worker processes died {breaks} times")
-                return
-
-
-def _run_dask(pending: list[Task], client, retries: int, driver: _Driver, fn: Callable) -> None:
-    from distributed import as_completed
-
-    token = uuid.uuid4().hex[:8]
-    futures = {client.submit(fn, t, key=f"famula-{t.label}-{token}", retries=retries, pure=False): t
-               for t in pending}
-    for future in as_completed(list(futures)):
-        task = futures[future]
-        if future.status == "finished":
-            driver.done(task, future.result())
-        else:
-            try:
-                error = future.exception()
-            except BaseException as lost:  # noqa: BLE001 -- cancelled: the scheduler lost it
-                error = lost
-            driver.failed(task, error)
-        future.release()
 
 
 def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, scheduler: str | None = None,

@@ -37,10 +37,7 @@ __all__ = [
     "side_by_side_rows",
     "speed_sentence",
     "table_i_findings",
-    "with_chosen_world",
 ]
-
-FIRST_TABLE_HEADING = "## Table I in the first world"
 
 RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
 
@@ -347,15 +344,6 @@ def search_markdown(world: str, out: Path | None = None, figure_links: bool = Tr
         lines += [f"- {name}: " + "; ".join(f"{v}: {n}, {m:.1f} %" for v, n, m in rows) for name, rows in groups.items()]
         lines += [""]
     return lines + ([f"![the search in {world}](figures/optuna_{world}.png)", ""] if figure_links else [])
-
-
-def with_chosen_world(paper_results: str, first: Mapping[str, object], profile: str = "full", seed: int = 0,
-                      last: int = 10, out: Path | None = None) -> str:
-    """``paper_results.md`` with the chosen world's Table I section just before the first world's."""
-    head, sep, rest = paper_results.partition(FIRST_TABLE_HEADING)
-    if not sep:
-        raise ValueError(f"no {FIRST_TABLE_HEADING!r} section to put the chosen world's Table I before")
-    return head + "\n".join(chosen_world_markdown(first, profile, seed, last, out)) + "\n" + sep + rest
 
 
 def _avg(records: Mapping[str, object], measure: str, last: int) -> dict[str, float]:

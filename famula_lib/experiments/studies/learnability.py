@@ -1,27 +1,28 @@
 """The learnability map (issue 8, notebook 08): the paper's learner along the fingertip-drive family of worlds, and
 the rule that chooses the world in which Table I is measured -- written down here before Table I runs there.
 
-**The map.** Every point of the family :data:`famula_lib.experiments.registry.worlds.DRIVE_FORCES_MN` is trained on the map's own seed
-(:data:`MAP_SEED`, disjoint from Table I's seed 0) with the paper's literal learner (replay of the last 1500 steps, one
-update per environment step, :data:`famula_lib.experiments.registry.settings.PAPER_SETTINGS`):
+**The map** (its plan: :mod:`famula_lib.experiments.registry.learnability_plan`). Every point of the family
+:data:`famula_lib.experiments.registry.worlds.DRIVE_FORCES_MN` is trained on the map's own seed (``MAP_SEED``,
+disjoint from Table I's seed 0) with the paper's literal learner (replay of the last 1500 steps, one update per
+environment step, :data:`famula_lib.experiments.registry.settings.PAPER_SETTINGS`):
 
 * stage 1, profile ``map`` (4 runs x 40 episodes): the paper's best setting and goal-derived reward alone at every
   point; the random policy at every point; beside them, one update every 4 steps (variant ``tf4``) at 50 and 75 mN
   and a replay of 100,000 (variant ``replay100k``) at 25, 50 and 75 mN;
 * stage 2, profile ``map_long`` (8 runs x 100 episodes, the issue's size), successive halving: the best setting at
   every *eligible* point (random policy below 20 %) whose stage-1 score is *rising* -- the mean of episodes 31-40
-  exceeds that of episodes 11-20 (after the annealing) by more than :data:`RISING_MARGIN` points. A point that is
+  exceeds that of episodes 11-20 (after the annealing) by more than ``RISING_MARGIN`` points. A point that is
   not rising keeps its stage-1 number: more episodes would not raise it.
 
-**The rule** (:func:`choose_world`). A point's number is its best-setting average in the train reading (the mean over
-runs of each run's mean training score over its last 10 episodes), from stage 2 where it ran, else from stage 1.
-A point takes part if its random policy scores below :data:`RANDOM_CEILING` % (so that the paper's goal-only 38 % is
-not trivial there) **and** its best setting scores above twice its random policy (so that the learner learns there);
-among those, the chosen world is the one whose number comes closest to the paper's 59 %. A point nearer 59 % that
-fails the second condition is passed over. It calibrates one number of the paper; every other number of Table I in
-that world is a prediction. If no point passes both conditions with the paper's replay of 1500, the rule refuses
-(:class:`NoLearnableWorld`), and the replay size becomes the next axis under the same rule, as a named deviation
-from the paper.
+**The rule** (:func:`famula_lib.experiments.reading.learnability_rule.choose_world`). A point's number is its
+best-setting average in the train reading (the mean over runs of each run's mean training score over its last 10
+episodes), from stage 2 where it ran, else from stage 1. A point takes part if its random policy scores below
+:data:`RANDOM_CEILING` % (so that the paper's goal-only 38 % is not trivial there) **and** its best setting scores
+above twice its random policy (so that the learner learns there); among those, the chosen world is the one whose
+number comes closest to the paper's 59 %. A point nearer 59 % that fails the second condition is passed over. It
+calibrates one number of the paper; every other number of Table I in that world is a prediction. If no point passes
+both conditions with the paper's replay of 1500, the rule refuses (:class:`NoLearnableWorld`), and the replay size
+becomes the next axis under the same rule, as a named deviation from the paper.
 """
 
 from __future__ import annotations
@@ -31,112 +32,51 @@ import json
 import sys
 import time
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.reading.learnability_rule import (
+    MapPoint,
+    NoLearnableWorld,
+    choose_world,
+    first_statement_choice,
+    is_rising,
+    train_reading,
+)
+from famula_lib.experiments.registry.learnability_plan import (
+    BEST,
+    RANDOM_CEILING,
+    STAGE2_KEEP,
+    MapTask,
+    stage1_chains,
+    stage1_tasks,
+    stage2_goal_tasks,
+    stage2_tasks,
+)
+
 __all__ = [
-    "MAP_SEED",
-    "PAPER_BEST_AVG",
-    "RANDOM_CEILING",
-    "MapPoint",
-    "MapTask",
-    "NoLearnableWorld",
-    "choose_world",
-    "is_rising",
-    "stage1_tasks",
-    "stage2_tasks",
-    "train_reading",
+    "CHOICE_FILE",
+    "COMPILE",
+    "NEXT_AXIS",
+    "choice_conditions",
+    "condition_probabilities",
+    "decide",
+    "main",
+    "map_points",
+    "run_chains",
+    "run_map",
+    "run_stage2",
+    "stage1_summary",
+    "stage2_complete",
+    "write_choice_conditions",
 ]
 
-MAP_SEED = 100  # the map's seed; Table I uses seed 0, the old search 1000+
-PAPER_BEST_AVG = 59.0  # Table I, goal derived + tutoring + penalty (Boltzmann, L1): score_avg
-RANDOM_CEILING = 20.0  # %; a world where chance scores this much makes the paper's goal-only 38 % near trivial
-RISING_MARGIN = 1.0  # percentage points, episodes 31-40 over episodes 11-20
-LAST = 10  # the train reading: each run's mean over its last 10 episodes
-BEST, GOAL = "goal_tutoring_penalty", "goal"
-TF4_AT = (50.0, 75.0)
-REPLAY100K_AT = (25.0, 50.0, 75.0)
 CHOICE_FILE = "results/learnability/choice.json"
 COMPILE = True  # the map's groups train with the compiled update kernel (~3x faster; records say "update": ...)
 
 
-class NoLearnableWorld(RuntimeError):
-    """No point of the family qualifies under the rule."""
-
-
-@dataclass(frozen=True)
-class MapTask:
-    """One training job of the map: a setting (under a variant) in a world, on a profile, with the map's seed."""
-
-    world: str
-    setting: str
-    profile: str
-    variant: str = "faithful"
-    seed: int = MAP_SEED
-
-    @property
-    def label(self) -> str:
-        v = "" if self.variant == "faithful" else f" [{self.variant}]"
-        return f"{self.world} {self.setting}{v} ({self.profile})"
-
-
-def train_reading(scores: np.ndarray, last: int = LAST) -> np.ndarray:
-    """Each run's mean training score over its last ``last`` episodes; ``scores`` is (runs, episodes)."""
-    scores = np.asarray(scores, dtype=float)
-    if scores.ndim != 2 or scores.shape[1] < last:
-        raise ValueError(f"scores must be (runs, episodes >= {last}), got shape {scores.shape}")
-    return scores[:, -last:].mean(axis=1)
-
-
-def is_rising(scores: np.ndarray, margin: float = RISING_MARGIN) -> bool:
-    """Whether a stage-1 curve (runs, 40 episodes) still rises: mean of episodes 31-40 > mean of 11-20 + margin."""
-    scores = np.asarray(scores, dtype=float)
-    if scores.ndim != 2 or scores.shape[1] < 40:
-        raise ValueError(f"scores must be (runs, >= 40 episodes), got shape {scores.shape}")
-    return float(scores[:, 30:40].mean() - scores[:, 10:20].mean()) > margin
-
-
-@dataclass(frozen=True)
-class MapPoint:
-    """What the rule needs of one point: its random policy's score and its best setting's number (both %)."""
-
-    world: str
-    random: float
-    best: float
-    stage: int = 1
-
-
-def choose_world(points: Sequence[MapPoint], target: float = PAPER_BEST_AVG, ceiling: float = RANDOM_CEILING) -> str:
-    """The rule: among the points whose random policy scores below ``ceiling`` and whose best-setting number is above
-    twice their random policy's, the one whose best-setting number is closest to ``target``; ties go to the weaker
-    drive (the earlier point). Raises :class:`NoLearnableWorld` if no point passes both conditions."""
-    eligible = [p for p in points if p.random < ceiling]
-    if not eligible:
-        raise NoLearnableWorld(f"no point has a random policy below {ceiling} %: {[p.world for p in points]}")
-    learnable = [p for p in eligible if p.best > 2 * p.random]
-    if not learnable:
-        raise NoLearnableWorld(
-            "no eligible point gets the best setting above 2x its random policy with the paper's replay of 1500 "
-            f"({', '.join(f'{p.world}: {p.best:.1f} vs {p.random:.1f}' for p in eligible)}): the replay size is "
-            "the next axis under the same rule")
-    return min(learnable, key=lambda p: abs(p.best - target)).world
-
-
-# --------------------------------------------------------------------------------------------------- the plan
-def stage1_tasks() -> list[MapTask]:
-    from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
-
-    worlds = [drive_world_name(f) for f in DRIVE_FORCES_MN]
-    tasks = [MapTask(w, BEST, "map") for w in worlds]
-    tasks += [MapTask(w, "random", "map") for w in worlds]
-    tasks += [MapTask(w, GOAL, "map") for w in worlds]
-    tasks += [MapTask(drive_world_name(f), BEST, "map", "replay100k") for f in REPLAY100K_AT]
-    tasks += [MapTask(drive_world_name(f), BEST, "map", "tf4") for f in TF4_AT]
-    return tasks
-
-
+# --------------------------------------------------------------------------------------------------- the records
 def _records(task: MapTask, out: Path | None = None):
     from famula_lib.experiments.registry.settings import variant_setting
     from famula_lib.experiments.runs.records import load_records
@@ -159,23 +99,6 @@ def stage1_summary(out: Path | None = None) -> dict[str, dict]:
     return summary
 
 
-STAGE2_KEEP = 2
-"""Successive halving's cut (eta = 3): stage 2 runs first at the top ``ceil(n / 3)`` = 2 of the n = 5 eligible rising
-points by their stage-1 number. Decided after stage 1 and before any stage-2 or Table-I record, for the compute
-budget of one session (all five at 8 x 100 would take ~75 min of both cores here); the other eligible rising points
-follow in stage 2b (:func:`stage2_tasks` with ``keep=None``), and the choice stays *provisional* until they have run:
-one of them could change it only by climbing from its stage-1 number past the chosen point's distance to 59 %."""
-
-
-def stage2_tasks(summary: Mapping[str, dict], keep: int | None = STAGE2_KEEP) -> list[MapTask]:
-    """The best setting on ``map_long`` at the eligible points whose stage-1 curve rises: the ``keep`` with the
-    highest stage-1 numbers (all of them with ``keep=None``), highest first."""
-    pts = sorted(((s["best"], w) for w, s in summary.items() if s["random"] < RANDOM_CEILING and s["rising"]),
-                 reverse=True)
-    chosen = pts if keep is None else pts[:keep]
-    return [MapTask(w, BEST, "map_long") for _, w in chosen]
-
-
 def stage2_complete(summary: Mapping[str, dict], out: Path | None = None) -> bool:
     """Whether stage 2 has run at every eligible rising point (the choice is final only then)."""
     from famula_lib.experiments.runs.records import RecordError
@@ -186,13 +109,6 @@ def stage2_complete(summary: Mapping[str, dict], out: Path | None = None) -> boo
     except RecordError:
         return False
     return True
-
-
-def stage2_goal_tasks(summary: Mapping[str, dict]) -> list[MapTask]:
-    """Goal-derived reward alone on ``map_long`` at every point where stage 2 runs (all eligible rising points, not
-    only its first cut), after the rule has chosen (the map's figure shows both settings there; the rule does not use
-    these)."""
-    return [MapTask(t.world, GOAL, "map_long") for t in stage2_tasks(summary, keep=None)]
 
 
 def map_points(out: Path | None = None, variant: str = "faithful") -> list[MapPoint]:
@@ -271,17 +187,6 @@ def run_chains(chains: Sequence[Sequence[Sequence[MapTask]]], out: Path | None =
         futures = [pool.submit(_run_chain, c, str(out) if out else None, i, str(log) if log else None)
                    for i, c in enumerate(chains)]
         return [f.result() for f in futures]
-
-
-def stage1_chains() -> list[list[list[MapTask]]]:
-    """Stage 1 on two processes: each group shares the learner's config (one batch of up to 24 runs)."""
-    tasks = stage1_tasks()
-
-    def pick(setting, variant):
-        return [t for t in tasks if t.setting == setting and t.variant == variant]
-
-    return [[pick(BEST, "faithful"), pick(BEST, "replay100k")],
-            [pick(GOAL, "faithful"), pick(BEST, "tf4"), pick("random", "faithful")]]
 
 
 def run_map(workers: int = 2, out: Path | None = None) -> str | None:
@@ -373,14 +278,6 @@ def condition_probabilities(out: Path | None = None, n_boot: int = 10_000, seed:
                      "p_best_above_2x": float((best_boot > 2 * rnd_boot).mean()),
                      "eligible": p.random < RANDOM_CEILING, "learnable": p.best > 2 * p.random})
     return rows
-
-
-def first_statement_choice(rows: list[dict], target: float = 59.0) -> str | None:
-    """The world the rule picks as it was first stated (until 5ffaad0 in ``paper_results.md``, and in
-    ``choose_world``'s docstring at 0571067): 2x random only a condition for refusing, not for each point --
-    the eligible point closest to the paper's 59 %."""
-    eligible = [r for r in rows if r["eligible"]]
-    return min(eligible, key=lambda r: abs(r["best"] - target))["world"] if eligible else None
 
 
 def choice_conditions(out: Path | None = None) -> dict:

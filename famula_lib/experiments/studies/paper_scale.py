@@ -23,6 +23,9 @@ Commands (from the repository root, ``.venv/bin/python``)::
     python -m famula_lib.experiments.studies.paper_scale adopt           # check, then runs 0-7 from the sensitivity study
     python -m famula_lib.experiments.studies.paper_scale run --workers 2 # check, adopt, train what is left, merge
     python -m famula_lib.experiments.studies.paper_scale memory --workers 2   # the memory axis (4 runs x 40, seed 100)
+
+The memory axis's rows, the random policy's band beside them and its figure are
+:mod:`famula_lib.experiments.studies.memory_axis`'s.
 """
 
 from __future__ import annotations
@@ -55,9 +58,6 @@ __all__ = [
     "check_batch_independence",
     "long_memory_records",
     "main",
-    "memory_figure",
-    "memory_random",
-    "memory_rows",
     "memory_tasks",
     "paper_scale_records",
     "plan",
@@ -324,68 +324,6 @@ def scale_status(out: Path | None = None) -> str:
         return "complete"
     return (f"{len(done)} of {len(counts)} settings complete, {min(counts.values())}-{max(counts.values())} of "
             f"{get_protocol(PROFILE).runs} runs recorded per setting")
-
-
-# --------------------------------------------------------------------------------------------------- memory axis
-def memory_rows(out: Path | None = None, last: int = 10) -> list[dict]:
-    """One row per replay capacity of the memory axis: train and greedy readings (mean over runs of each run's last
-    ``last`` episodes, 95 % interval) of the best setting, or ``None`` where it has not run."""
-    from famula_lib.experiments.reading.tables import run_scores, table_row
-
-    rows = []
-    for variant in MEMORY_VARIANTS:
-        setting = _setting(BEST, variant)
-        row: dict = {"variant": variant, "replay": setting.config().replay_capacity, "train": None, "greedy": None}
-        try:
-            rec = load_records(setting, MEMORY_PROFILE, out, MEMORY_SEED, world=WORLD)
-        except RecordError:
-            rows.append(row)
-            continue
-        for reading, key in (("train", "scores"), ("greedy", "greedy_scores")):
-            r = table_row(run_scores(rec.arrays[key], last))
-            row[reading] = (r.score_avg, r.ci_low, r.ci_high)
-        row["runs"] = int(rec.scores.shape[0])
-        rows.append(row)
-    return rows
-
-
-def memory_random(out: Path | None = None, last: int = 10) -> tuple[float, float, float] | None:
-    """The random policy's band at the map's seed in ``drive_50mN``: (mean, 95 % interval) of its runs' last
-    ``last`` episodes."""
-    from famula_lib.experiments.reading.tables import run_scores, table_row
-
-    try:
-        rec = load_records(variant_setting("random", "faithful", WORLD), MEMORY_PROFILE, out, MEMORY_SEED, world=WORLD)
-    except RecordError:
-        return None
-    r = table_row(run_scores(rec.scores, last))
-    return r.score_avg, r.ci_low, r.ci_high
-
-
-def memory_figure(rows: list[dict], random_band: tuple[float, float, float] | None):
-    """The best setting's score against the replay's capacity (log axis), both readings with their intervals, the
-    random policy's band and the paper's 59 %."""
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(7, 4.2))
-    for reading, style, color in (("train", "-o", "C0"), ("greedy", ":s", "C1")):
-        pts = [(r["replay"], *r[reading]) for r in rows if r[reading] is not None]
-        if pts:
-            x, y, lo, hi = (np.array(v, dtype=float) for v in zip(*pts))
-            ax.errorbar(x, y, yerr=[y - lo, hi - y], fmt=style, color=color, capsize=3,
-                        label=f"best setting, {reading} reading")
-    if random_band is not None:
-        ax.axhspan(random_band[1], random_band[2], color="grey", alpha=0.25, label="random policy (95 % interval)")
-    ax.axhline(59, color="grey", lw=0.8)
-    ax.text(rows[0]["replay"], 60, "paper: 59 % with 'the last 1500 time-steps'", fontsize=8, color="grey")
-    ax.set_xscale("log")
-    ax.set_xlabel("replay capacity (transitions)")
-    ax.set_ylabel("% of steps with a moving hand (last 10 episodes)")
-    ax.set_title(f"The memory axis in {WORLD} (4 runs x 40 episodes, seed {MEMORY_SEED})")
-    ax.set_ylim(0, 100)
-    ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
-    return fig
 
 
 if __name__ == "__main__":

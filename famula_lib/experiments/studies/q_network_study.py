@@ -1,21 +1,18 @@
 """Measurements behind notebook 03 (Section IV, the Q-network): the layer table of Fig. 3, eq. 4 against eq. 5 on
-the same batch, replay sampling, dead units of ReLU and ELU networks, greedy value drift, and the results file."""
+the same batch, replay sampling, dead units of ReLU and ELU networks, greedy value drift, and their summary for the
+results file (written and read by :mod:`famula_lib.experiments.runs.results_file`; its verdicts on C2 and C3 are
+:func:`famula_lib.experiments.reading.claims.q_network_verdicts`)."""
 
 from __future__ import annotations
 
-import inspect
-import json
-import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from famula_lib.experiments.reading.claims import q_network_verdicts
 from famula_lib.experiments.registry.worlds import clock_env_factory
-from famula_lib.experiments.runs.records import write_text_atomically
 from famula_lib.experiments.studies.model_study import QNetworkStudySize, discounted_returns, value_horizon
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
@@ -23,7 +20,8 @@ from famula_lib.learner.losses import double_dqn_target, dqn_target
 from famula_lib.learner.network import StackedQNetwork, parameter_count
 from famula_lib.learner.training import LockstepTrainer, eval_seed
 
-__all__ = ["VERDICT_RULES", "ProbedTraining", "TargetComparison", "ValueDrift", "dead_fractions_by_layer", "greedy_value_drift", "layer_table", "q_network_results_path", "q_network_summary", "q_network_verdicts", "read_results", "replay_sample_stats", "target_comparison", "train_probed", "visited_states", "write_results"]
+__all__ = ["ProbedTraining", "TargetComparison", "ValueDrift", "dead_fractions_by_layer", "greedy_value_drift",
+           "layer_table", "q_network_summary", "replay_sample_stats", "target_comparison", "train_probed", "visited_states"]
 
 # --------------------------------------------------------------------------------------------------- Section IV
 def layer_table(obs_dim: int = 10, n_actions: int = 6, hidden: int = 96, layers: int = 5,
@@ -231,72 +229,7 @@ def greedy_value_drift(agent: DoubleDQN, eval_steps: int, seed: int = 0, env_kwa
     return ValueDrift(q_taken[:, :n], returns[:, :n], 100.0 * moving.mean(axis=1))
 
 
-# --------------------------------------------------------------------------------------------------- results file
-def _rule_text(name: str) -> str:
-    """A verdict rule of :mod:`famula_lib.experiments.reading.claims` in one line (its docstring)."""
-    from famula_lib.experiments.reading import claims
-
-    return " ".join(inspect.cleandoc(getattr(claims, name).__doc__).split())
-
-
-
-def q_network_results_path(profile: str, root: Path | None = None) -> Path:
-    """Where notebook 03 writes its numbers: ``results/<profile>/q_network.json`` (under ``root`` instead of
-    :data:`famula_lib.experiments.runs.records.RESULTS_DIR` if given)."""
-    from famula_lib.experiments.runs.records import RESULTS_DIR
-
-    if not isinstance(profile, str) or not profile or "/" in profile or profile.startswith("."):
-        raise ValueError(f"not a profile name: {profile!r}")
-    return (Path(root) if root is not None else RESULTS_DIR) / profile / "q_network.json"
-
-
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, torch.Tensor):
-        value = value.detach().cpu().numpy()
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer, int)):
-        return int(value)
-    if isinstance(value, (np.floating, float)):
-        v = float(value)
-        if not math.isfinite(v):
-            raise ValueError(f"a non-finite number ({v}) cannot go into the results file")
-        return v
-    if value is None or isinstance(value, str):
-        return value
-    raise TypeError(f"cannot write a {type(value).__name__} into the results file")
-
-
-def write_results(path: Path, results: Mapping[str, Any]) -> Path:
-    """Write ``results`` as JSON (numpy and torch values as lists and numbers) atomically: a failure leaves any
-    previous file untouched. Returns the path."""
-    path = Path(path)
-    text = json.dumps(_jsonable(results), indent=1, sort_keys=True) + "\n"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomically(path, text)
-    return path
-
-
-def read_results(path: Path) -> dict[str, Any]:
-    """Read a results file written by :func:`write_results`; a missing or corrupt one is an error naming it."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no results file {path}; run notebook 03_q_network with this profile") from None
-    except json.JSONDecodeError as error:
-        raise ValueError(f"corrupt results file {path}: {error}") from error
-    if not isinstance(data, dict):
-        raise ValueError(f"corrupt results file {path}: expected a JSON object")  # noqa: TRY004 (bad content)
-    return data
-
-
+# --------------------------------------------------------------------------------------------------- summary
 def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: ProbedTraining, elu: ProbedTraining,
                       dqn: ProbedTraining, drift_double: ValueDrift, drift_dqn: ValueDrift,
                       code: str, world: str = "plausible") -> dict[str, Any]:
@@ -352,33 +285,4 @@ def q_network_summary(profile: str, seed: int, size: QNetworkStudySize, relu: Pr
         out[f"greedy_score_{name}"] = float(d.scores.mean())
         out[f"q_minus_return_{name}_median"] = float(np.median(per_run))
     out.update(q_network_verdicts(out))
-    return out
-
-
-VERDICT_RULES = {
-    "c2": "C2 (famula_lib.experiments.reading.claims.dead_unit_verdict): " + _rule_text("dead_unit_verdict"),
-    "c3": "C3, mean max_a Q over the replay states after training, eq. 4 (DQN) minus eq. 5 (Double DQN) agent "
-          "(famula_lib.experiments.reading.claims.direction_verdict, claimed sign +1): " + _rule_text("direction_verdict"),
-    "c3_greedy": "C3, the greedy rollouts' overestimation Q(s_t, a_t) - G_t, eq. 4 minus eq. 5 agent "
-                 "(famula_lib.experiments.reading.claims.direction_verdict, claimed sign +1): "
-                 + _rule_text("direction_verdict"),
-}
-"""How :func:`q_network_verdicts` judges claims C2 and C3: the rules of :mod:`famula_lib.experiments.reading.claims`."""
-
-
-def q_network_verdicts(summary: Mapping[str, Any], seed: int = 0) -> dict[str, Any]:
-    """Verdicts on C2 and C3 from the per-run numbers of :func:`q_network_summary` (see :data:`VERDICT_RULES`):
-    ``verdict_c2`` (the change of never-active units from initialisation, ReLU minus ELU), ``verdict_c3`` and
-    ``verdict_c3_greedy``, each with its difference and interval (``_difference``) and its rule (``_rule``)."""
-    from famula_lib.experiments.reading.claims import c2_dead_units, c3_overestimation
-
-    results = {"c2": (c2_dead_units(summary), "contrast"), "c3": (c3_overestimation(summary, "train"), "difference"),
-               "c3_greedy": (c3_overestimation(summary, "greedy"), "difference")}
-    out: dict[str, Any] = {}
-    for key, (result, which) in results.items():
-        c = result.comparisons[which]
-        out[f"verdict_{key}"] = result.verdict
-        out[f"verdict_{key}_difference"] = [c.difference, c.ci_low, c.ci_high]
-        out[f"verdict_{key}_rule"] = VERDICT_RULES[key]
-        out[f"verdict_{key}_evidence"] = result.evidence
     return out

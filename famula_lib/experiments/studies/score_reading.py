@@ -103,8 +103,8 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
     import torch
 
     from famula_lib.experiments.registry.settings import variant_setting
+    from famula_lib.experiments.runs.agents import final_checkpoints
     from famula_lib.experiments.runs.records import RecordError, load_records
-    from famula_lib.experiments.studies.trained_agent import final_checkpoints
 
     resolved = variant_setting(setting, variant, world)
     records = load_records(resolved, profile, out, seed=seed, world=world)
