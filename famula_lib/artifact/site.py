@@ -362,7 +362,7 @@ def assemble_source(root: Path = REPO_ROOT, src: Path = SOURCE_DIR) -> Path:
         page = merge_parameter_cells(json.loads(nb.read_text()))
         (src / "notebooks" / "executed" / nb.name).write_text(json.dumps(page, indent=1, ensure_ascii=False) + "\n")
         linked |= _linked_sources(nb.read_text(), nb.parent, root)
-    shutil.copytree(root / "figures", src / "figures", ignore=shutil.ignore_patterns("smoke", "quick", "search"))
+    shutil.copytree(root / "figures", src / "figures", ignore=shutil.ignore_patterns("smoke", "quick", "teach", "search"))
     for path in linked:  # source files the pages link to (become downloads)
         if "figures" in path.relative_to(root).parts:
             continue
