@@ -96,7 +96,7 @@ for name, protocol in PROFILES.items():
 
 # %%
 # NBVAL_CHECK_OUTPUT
-from famula_lib.experiments.paper.learnability_map import headline
+from famula_lib.experiments.paper.summary import headline
 
 print(headline())
 

@@ -163,12 +163,8 @@ for measure in ("train", "greedy"):
 # claim that needs one reads *not run*: nothing is filled in from another world.
 
 # %%
-from famula_lib.experiments.studies.chosen_world import (
-    chosen_world,
-    chosen_world_markdown,
-    chosen_world_records,
-    table_i_findings,
-)
+from famula_lib.experiments.paper.chosen_world_report import chosen_world_markdown, table_i_findings
+from famula_lib.experiments.studies.chosen_world import chosen_world, chosen_world_records
 
 display(Markdown("\n".join(chosen_world_markdown(records, reads, seed, last, figure_links=False)[2:])))
 
@@ -196,7 +192,7 @@ if world is not None:  # before the rule's choice is final there is no chosen wo
 # choice is *not* used by Table I above, whose runs began before it (`famula_lib/experiments/studies/optuna_search.py`).
 
 # %%
-from famula_lib.experiments.studies.chosen_world import search_markdown
+from famula_lib.experiments.paper.chosen_world_report import search_markdown
 from famula_lib.experiments.studies.optuna_search import load_summary, summary_figure
 
 search_summary = load_summary(world) if world is not None else None

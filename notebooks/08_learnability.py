@@ -46,9 +46,8 @@ from famula_lib.experiments.paper.learnability_map import (
     map_findings,
     map_rows,
     map_table,
-    save_checks,
-    world_checks,
 )
+from famula_lib.experiments.runs.world_checks import save_checks, world_checks
 from famula_lib.experiments.reading.plots import figure_path
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
 

@@ -1,4 +1,5 @@
-"""Table I in the chosen world (famula_lib/experiments/studies/chosen_world.py): finished settings are shown, pending ones
+"""Table I in the chosen world (famula_lib/experiments/studies/chosen_world.py, its records, and
+famula_lib/experiments/paper/chosen_world_report.py, its section): finished settings are shown, pending ones
 are named and their claims read "not run", the first world's column group sits beside it, and nothing is shown
 before the rule's choice is final. Profile smoke in a temporary results folder."""
 
@@ -8,13 +9,9 @@ import json
 
 import pytest
 
+from famula_lib.experiments.paper.chosen_world_report import chosen_world_markdown, side_by_side_rows
 from famula_lib.experiments.runs.records import run_setting
-from famula_lib.experiments.studies.chosen_world import (
-    chosen_world,
-    chosen_world_markdown,
-    chosen_world_records,
-    side_by_side_rows,
-)
+from famula_lib.experiments.studies.chosen_world import chosen_world, chosen_world_records
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +56,7 @@ def test_markdown_names_what_is_pending_and_never_guesses(results):
 
 
 def test_figure_4_links_name_the_chosen_world(results):
-    from famula_lib.experiments.studies.chosen_world import figure_4_markdown
+    from famula_lib.experiments.paper.chosen_world_report import figure_4_markdown
 
     out, _ = results
     records, _ = chosen_world_records("drive_50mN", "smoke", out=out)
@@ -78,7 +75,8 @@ def test_nothing_before_the_choice_is_final(tmp_path, results):
 
 
 def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
-    from famula_lib.experiments.studies.chosen_world import sensitivity_markdown, sensitivity_records
+    from famula_lib.experiments.paper.chosen_world_report import sensitivity_markdown
+    from famula_lib.experiments.studies.chosen_world import sensitivity_records
 
     out, _ = results
     records, pending = sensitivity_records("drive_50mN", out=out)
@@ -88,7 +86,7 @@ def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
 
 
 def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
-    from famula_lib.experiments.paper.learnability_map import (
+    from famula_lib.experiments.paper.summary import (
         HELD,
         NOT_HELD,
         chosen_table_i_sentences,
@@ -150,8 +148,8 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
 
     import numpy as np
 
+    from famula_lib.experiments.paper.summary import beside_table_i_summary
     from famula_lib.experiments.runs.records import write_record
-    from famula_lib.experiments.studies.chosen_world import beside_table_i_summary
 
     out, _ = results
     text = beside_table_i_summary("drive_50mN", "smoke", out=out)
@@ -171,9 +169,9 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
     assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
     assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
     assert "learns more here than ours: that points at our code" in text  # 36.4 % against a smoke run's few %
+    from famula_lib.experiments.paper.chosen_world_report import speed_sentence
     from famula_lib.experiments.registry.settings import get_setting
     from famula_lib.experiments.runs.records import load_records
-    from famula_lib.experiments.studies.chosen_world import speed_sentence
 
     meta = json.loads((out / "drive_50mN" / "sb3_dqn" / "meta.json").read_text())
     meta.update(steps_per_episode=1500, train_seconds=300.0)  # 5 x 12 x 1500 steps in 300 s: 300 steps/s
@@ -205,7 +203,7 @@ def test_the_summary_names_the_sensitivity_claims_under_their_verdicts(results, 
     """The reproducibility summary's sentences on the replay-100,000 study: pending without records; with some,
     how many are in, both readings' averages, and the judged claims split by verdict (the study's records are
     8 runs x 100 episodes, so the fixture's smoke records stand in for them here)."""
-    from famula_lib.experiments.paper.learnability_map import sensitivity_sentences
+    from famula_lib.experiments.paper.summary import sensitivity_sentences
     from famula_lib.experiments.studies import chosen_world as cw
 
     out, _ = results

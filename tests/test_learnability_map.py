@@ -13,8 +13,8 @@ from famula_lib.experiments.paper.learnability_map import (
     map_figure,
     map_rows,
     map_table,
-    world_checks,
 )
+from famula_lib.experiments.runs.world_checks import world_checks
 
 
 def _reading(v):
@@ -66,7 +66,7 @@ def test_without_map_records_the_section_says_so(tmp_path):
 
 
 def test_without_a_choice_the_summary_says_so(tmp_path):
-    from famula_lib.experiments.paper.learnability_map import reproducibility_summary
+    from famula_lib.experiments.paper.summary import reproducibility_summary
 
     text = reproducibility_summary(tmp_path)
     order = [text.index(h) for h in ("## Reproducibility summary", "**The headline.**", "**What was hard.**")]
@@ -103,7 +103,7 @@ def test_map_findings_name_where_it_learns_and_where_greedy_falls_below_random()
 
 
 def test_the_provenance_section_names_each_block_of_committed_records():
-    from famula_lib.experiments.paper.learnability_map import records_provenance
+    from famula_lib.experiments.paper.paper_results import records_provenance
 
     text = records_provenance()
     assert "| `results/full/` | plausible | source hash b72ffe870e09" in text
@@ -134,7 +134,7 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 
     import numpy as np
 
-    from famula_lib.experiments.paper.learnability_map import records_provenance
+    from famula_lib.experiments.paper.paper_results import records_provenance
 
     for rel in ("full/goal", "smoke/goal", "drive_50mN/quick/goal", "drive_50mN/full/goal",
                 "drive_50mN/full/l2/chunks/runs_000-004"):
@@ -152,7 +152,7 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
     """Notebook 08 saves its measurements of every point; paper_results' map (notebook 07) reads them back, so its
     scripted column is filled."""
-    from famula_lib.experiments.paper.learnability_map import WorldChecks, load_checks, save_checks
+    from famula_lib.experiments.runs.world_checks import WorldChecks, load_checks, save_checks
 
     assert load_checks(tmp_path) is None
     c = WorldChecks("drive_50mN", 50.0, 0.5, 2.0, 9, 7.8, 97.5)

@@ -38,7 +38,7 @@ def test_a_study_runs_resumes_and_summarises(tmp_path):
     assert saved["states"] == second["states"]
     assert os_.load_summary("drive_50mN", tmp_path) == saved and os_.load_summary("drive_75mN", tmp_path) is None
     # paper_results.md's section of the search: the trials, the best trial's value and choices, the importances
-    from famula_lib.experiments.studies.chosen_world import search_markdown
+    from famula_lib.experiments.paper.chosen_world_report import search_markdown
 
     text = "\n".join(search_markdown("drive_50mN", tmp_path))
     assert "### The search in `drive_50mN`" in text and f"{saved['best']['value']:.1f} %" in text

@@ -6,14 +6,15 @@ the file is the list joined by newlines (one blank line between sections). In re
 
 1. the title and the provenance stamp (:func:`title_markdown`);
 2. the answer: one screen (:func:`famula_lib.experiments.paper.answer.answer_screen`);
-3. the reproducibility summary and the learnability map (:mod:`famula_lib.experiments.paper.learnability_map`), and
+3. the reproducibility summary (:func:`famula_lib.experiments.paper.summary.reproducibility_summary`), the
+   learnability map (:func:`famula_lib.experiments.paper.learnability_map.learnability_markdown`), and
    the choice told with how sure the records make it (:mod:`famula_lib.experiments.paper.paper_scale_report`);
 4. the reference policies (:func:`reference_policies_markdown`);
 5. Table I at the paper's scale, its peer and the memory axis (:mod:`famula_lib.experiments.paper.paper_scale_report`);
-6. Table I in the chosen world (:func:`famula_lib.experiments.studies.chosen_world.chosen_world_markdown`);
+6. Table I in the chosen world (:func:`famula_lib.experiments.paper.chosen_world_report.chosen_world_markdown`);
 7. the first world's Table I, the verdict rules, the claims of Section V in both readings, the claims outside Table
    I, the sensitivity study and the hyperparameter search (the functions below);
-8. the records' provenance (:func:`famula_lib.experiments.paper.learnability_map.records_provenance`).
+8. the records' provenance (:func:`records_provenance`).
 
 Every section ends with a newline; no section looks into another's text.
 """
@@ -26,17 +27,15 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.paper.answer import answer_screen
-from famula_lib.experiments.paper.learnability_map import (
-    learnability_markdown,
-    records_provenance,
-    reproducibility_summary,
-)
+from famula_lib.experiments.paper.chosen_world_report import chosen_world_markdown
+from famula_lib.experiments.paper.learnability_map import learnability_markdown
 from famula_lib.experiments.paper.paper_scale_report import (
     choice_markdown,
     memory_markdown,
     paper_scale_markdown,
     peer_markdown,
 )
+from famula_lib.experiments.paper.summary import reproducibility_summary
 from famula_lib.experiments.reading.claims import (
     CLAIMS_HEADER,
     EXTRA_CLAIMS_HEADER,
@@ -53,7 +52,6 @@ from famula_lib.experiments.reading.tables import (
     table_row,
 )
 from famula_lib.experiments.reading.verdicts import VERDICT_RULES_TEXT
-from famula_lib.experiments.studies.chosen_world import chosen_world_markdown
 
 __all__ = [
     "claims_markdown",
@@ -61,6 +59,7 @@ __all__ = [
     "first_world_markdown",
     "paper_results_path",
     "paper_results_sections",
+    "records_provenance",
     "reference_policies_markdown",
     "search_rows_markdown",
     "sensitivity_markdown",
@@ -236,3 +235,41 @@ def search_rows_markdown(search_rows: Sequence[Mapping[str, object]]) -> str:
                    "profile `search`, seeds disjoint from the evaluation runs; ranked by the training score of the "
                    "last 5 episodes."), "",
                   markdown_table(keys, rows), ""])
+
+
+def records_provenance(out: Path | None = None) -> str:
+    """Which code made each block of records: per results folder group, the git commits, the update path and the
+    behaviour-fingerprint digests stored with its records (all of them current: ``provenance --check``)."""
+    import json
+    from collections import defaultdict
+
+    from famula_lib.experiments.reading.tables import markdown_table
+    from famula_lib.experiments.registry.settings import SCRATCH_PROFILES
+    from famula_lib.experiments.runs.provenance import record_folders
+    from famula_lib.experiments.runs.records import RESULTS_DIR
+
+    root = out if out is not None else RESULTS_DIR
+    groups: dict[tuple, list] = defaultdict(list)
+    for folder in record_folders(root):
+        if SCRATCH_PROFILES & set(folder.relative_to(root).parts[:2]):
+            continue  # a reader's or the tests' smaller runs (git-ignored): not part of the committed reproduction
+        rel = folder.relative_to(root)
+        if "chunks" in rel.parts:
+            continue  # a setting's finished chunks, committed before the rest of it has run: listed once merged
+        meta = json.loads((folder / "meta.json").read_text())
+        block = str(rel.parent)
+        fp = meta.get("behaviour", {})
+        world = meta.get("world", "plausible")
+        digests = " ".join(f"{k.split(':')[0]} {fp[k]['digest']}" for k in (f"world:{world}", "learner", "trainer")
+                           if k in fp)
+        commit = meta.get("git_commit") or (f"source hash {meta['code_version']} (results/behaviour_migration.json)"
+                                            if "code_version" in meta else "?")
+        update = meta.get("update") or ("- (random policy)" if "random" in rel.name else "-")
+        groups[(block, world, commit, update, digests)].append(rel.name)
+    rows = [[f"`results/{b}/`", w, c, u, d, len(v)] for (b, w, c, u, d), v in sorted(groups.items())]
+    return "\n".join(["## Provenance of the records", "",
+                      ("Every block of records, the commit that made it, its update path and the behaviour "
+                       "fingerprint stored with it (`python -m famula_lib.experiments.runs.provenance --check` checks them "
+                       "all against the code; `tests/test_provenance.py` runs it)."), "",
+                      markdown_table(["records", "world", "git commit", "update", "behaviour fingerprint",
+                                      "settings"], rows), ""])

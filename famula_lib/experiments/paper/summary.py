@@ -1,0 +1,273 @@
+"""The reproducibility summary that opens ``paper_results.md``: the headline, what reproduced and where, what did not
+(Table I's claims in the chosen world and under the replay of 100,000, split by verdict), and what runs beside
+Table I (SB3's DQN, the search), each sentence computed from the records.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from famula_lib.experiments.reading.tables import MEASURES, compare, measure_scores, run_scores
+
+__all__ = [
+    "HELD",
+    "NOT_HELD",
+    "beside_table_i_summary",
+    "chosen_table_i_sentences",
+    "claim_verdicts",
+    "headline",
+    "reproducibility_summary",
+    "sensitivity_sentences",
+]
+
+
+def headline(out: Path | None = None) -> str:
+    """The artifact's headline in two sentences, computed from the committed records: the first Table I's world
+    (``plausible``, profile ``full``) and, where the map is complete, the world its rule chose."""
+    import json
+
+    from famula_lib.experiments.reading.learnability_rule import train_reading
+    from famula_lib.experiments.registry.settings import SETTINGS
+    from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, load_records
+
+    root = out if out is not None else RESULTS_DIR
+    try:
+        avg = {n: float(train_reading(load_records(n, "full", out).scores).mean()) for n in SETTINGS}
+    except RecordError as error:
+        return f"The first Table I is not in this checkout ({error})."
+    learners = {n: v for n, v in avg.items() if SETTINGS[n].learner}
+    best = max(learners, key=learners.get)
+    text = (f"In the world fixed before any learning (`plausible`), no setting of Table I learns beyond chance: the best learner "
+            f"({SETTINGS[best].label}) ends at {learners[best]:.1f} % against the random policy's "
+            f"{avg['random']:.1f} % (train reading, 25 runs x 100 episodes; the paper: 38-59 %).")
+    try:
+        choice = json.loads((root / "learnability" / "choice.json").read_text())
+    except FileNotFoundError:
+        return text + " The learnability map is not complete in this checkout."
+    points = {p["world"]: p for p in choice["points"]}
+    w = choice["chosen_world"]
+    if w:
+        text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
+                 f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
+                 f"{points[w]['random']:.1f} % (map seed 100).")
+        return text
+    eligible = [p for p in points.values() if p["random"] < 20]
+    top = max(eligible, key=lambda p: p["best"] / max(p["random"], 1e-9))
+    text += (f" Along the fingertip's drive, the paper's literal learner (replay 1500, one update per step) beats the "
+             f"random policy, but nowhere by the factor of two the rule asks (at best `{top['world']}`: "
+             f"{top['best']:.1f} % against {top['random']:.1f} %, stage {top['stage']}), so the rule stated before "
+             f"Table I chose no world with the paper's replay.")
+    axis = choice.get("next_axis") or {}
+    if axis.get("chosen_world"):
+        ap = {p["world"]: p for p in axis["points"]}[axis["chosen_world"]]
+        text += (f" On the next axis, a replay of 100,000 (a deviation from the paper), it would choose "
+                 f"`{axis['chosen_world']}` ({ap['best']:.1f} % against {ap['random']:.1f} %; provisional).")
+    return text
+
+
+HELD = ("reproduced", "direction only")  # the verdicts the summary lists as reproducing
+NOT_HELD = ("not reproduced", "inconclusive")  # and those it lists as not reproducing
+
+
+def claim_verdicts(records: dict, last: int = 10) -> tuple[str, str]:
+    """Table I's claims (train reading) judged once on ``records`` (name -> SettingRecords of one world), split by
+    verdict: ``(held, not held)``, each as ``"C6 reproduced (All three ...: +6.7 [+3.1, +10.4], paper +6); ..."``
+    (``""`` where none is); ``held`` has the verdicts in :data:`HELD`, ``not held`` those in :data:`NOT_HELD`."""
+    from famula_lib.experiments.reading.claims import judge_claims
+    from famula_lib.experiments.reading.tables import measure_scores
+
+    judged = [j for j in judge_claims({n: measure_scores(r, "train") for n, r in records.items()}, last)
+              if j.comparison is not None]
+
+    def listed(verdicts: tuple[str, ...]) -> str:
+        return "; ".join(f"{j.claim.id} {j.verdict} ({j.claim.text}: {j.comparison.text(1)}"
+                         + (f", paper {j.claim.paper_difference:+.0f})" if j.claim.paper_difference is not None
+                            else ")")
+                         for j in judged if j.verdict in verdicts)
+
+    return listed(HELD), listed(NOT_HELD)
+
+
+def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8) -> tuple[str, str]:
+    """``(what reproduced, what did not)``: the reproducibility summary's sentences on Table I in the chosen world,
+    from its finished records (name -> SettingRecords) of ``total`` settings: how many are in, their train-reading
+    averages, and each judged claim under the heading its verdict belongs to."""
+    complete = len(records) == total
+    state = (f"Table I in `{world}` (profile full, {protocol.runs} runs x {protocol.episodes} episodes, seed 0): "
+             + (f"all {total} settings recorded." if complete else
+                f"{len(records)} of {total} settings recorded so far ({', '.join(records) or 'none'}); the claims "
+                "that need a pending setting are judged once it is in."))
+    held = failed = open_text = ""
+    if records:
+        from famula_lib.experiments.reading.tables import run_scores  # a run's score, as Table I and its claims take it
+
+        state += (" Train reading: " + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %"
+                                                 for n, r in records.items()) + ".")
+        held, failed = claim_verdicts(records)
+        judged = "" if complete else " judged so far"
+        if held:
+            state += f" Of its claims{judged}, these reproduce, fully or in direction (train reading): {held}."
+        if failed:
+            open_text = (f" In `{world}`, these of its claims{judged} do not reproduce, or are inconclusive (train "
+                         f"reading): {failed}.")
+    if not complete:
+        open_text += (f" Which of Table I's {'other ' if held or failed else ''}claims hold in `{world}` is open "
+                      "until its Table I is complete.")
+    return state, open_text
+
+
+def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str]:
+    """``(what reproduced, what did not)`` under the replay of 100,000 in ``world`` (the sensitivity study's finished
+    records, train reading): each judged claim under its verdict; the first says how many settings are in."""
+    from famula_lib.experiments.reading.tables import run_scores
+    from famula_lib.experiments.studies.chosen_world import sensitivity_records
+
+    records, pending = sensitivity_records(world, out=out)
+    study = f"the sensitivity study in `{world}` (a replay of 100,000 instead of the paper's 1500, a named deviation"
+    if not records:
+        return f" The claims under {study}) are pending.", ""
+    total = len(records) + len(pending)
+    state = (f" Under {study}; 8 runs x 100 episodes, seed 0; "
+             + (f"all {total} learning settings" if not pending else f"{len(records)} of {total} learning settings so "
+                f"far, {', '.join(pending)} pending") + "), train reading: "
+             + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %" for n, r in records.items()) + "; greedy: "
+             + ", ".join(f"{n} {run_scores(r.greedy_scores).mean():.1f} %" for n, r in records.items()) + ".")
+    held, failed = claim_verdicts(records)
+    judged = " judged so far" if pending else ""
+    if held:
+        state += f" There, these claims{judged} reproduce, fully or in direction (train reading): {held}."
+    not_held = (f" Under the replay of 100,000, these claims{judged} do not reproduce, or are inconclusive (train "
+                f"reading): {failed}." if failed else "")
+    return state, not_held
+
+
+def reproducibility_summary(out: Path | None = None) -> str:
+    """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
+    what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
+    import json
+
+    from famula_lib.experiments.registry.settings import get_protocol, get_setting
+    from famula_lib.experiments.runs.records import RESULTS_DIR, load_records, setting_dir
+
+    root = out if out is not None else RESULTS_DIR
+    try:
+        choice = json.loads((root / "learnability" / "choice.json").read_text())
+    except FileNotFoundError:
+        choice = {}
+    chosen = choice.get("chosen_world")
+    refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
+                              "world is chosen and its Table I complete.")
+    if chosen:
+        protocol = get_protocol("full")
+        done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
+                            "dropout", "l2", "random")
+                if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
+        chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
+        table_i_state, open_text = chosen_table_i_sentences(chosen, chosen_records, protocol)
+        held, not_held = sensitivity_sentences(chosen, out)
+        table_i_state, open_text = table_i_state + held, open_text + not_held
+    elif choice:
+        axis = choice.get("next_axis") or {}
+        table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
+                         "but `plausible`.")
+        if axis.get("chosen_world"):
+            table_i_state += (f" On the rule's next axis, a replay of 100,000 (a named deviation), it would choose "
+                              f"`{axis['chosen_world']}` from stage-1 records; once stage 2 confirms it, Table I "
+                              "runs there with that replay.")
+    else:
+        table_i_state = "No world has been chosen yet, so Table I has not been rerun anywhere but `plausible`."
+    if choice and not chosen:
+        refusal = (" Along the fingertip's drive, the paper's literal learner beats the random policy but nowhere by a "
+                   "factor of two: " + choice.get("reason", "") + ".")
+    lines = [
+        "## Reproducibility summary", "",
+        ("**Scope.** The claims of Section V (Table I and Figure 4: reward structure, exploration, regularisation) "
+         "and the two of Section IV (ELU against ReLU, Double DQN against DQN), on a simulator rebuilt from Section "
+         "II, with every constant the paper leaves open chosen and named."), "",
+        "**The headline.** " + headline(out), "",
+        ("**What reproduced, and where.** In `plausible`, the claims measured outside Table I (C2: ReLU units die "
+         "more than ELU units; C3: plain DQN overestimates more than Double DQN), on networks that did not learn the "
+         "task; Table I's claims there compare noise at the floor (their verdicts are below). " + table_i_state), "",
+        ("**What did not.** In `plausible`, nothing of Table I: no setting learns beyond chance." + refusal
+         + open_text), "",
+        ("**What was easy.** The paper's model is fully specified where it matters to the learner: the network "
+         "(Fig. 3), Double DQN (eq. 5), the replay size and batch, the exploration schedules; a batched "
+         "implementation of 25 runs in lock-step agrees with a plain autograd one to float precision (tested)."), "",
+        ("**What was hard.** The world: the paper gives no physical constant, and one of them -- how fast the "
+         "fingertip explores relative to the clock -- decides whether the paper's learner learns at all. A first "
+         "world, fixed by a guess before any learning, was one where nothing learns; the learnability map (below) "
+         "shows the learner's score along that constant and a rule, written down before Table I is rerun, picks "
+         "one world. With a replay of only the last 1500 steps the network keeps adapting within every episode, so "
+         "the training score (the paper's reading) and a greedy evaluation of the network differ widely (both are "
+         "shown everywhere). Compute: one update per environment step costs ~3x the first Table I's protocol."), "",
+    ]
+    if chosen:
+        from famula_lib.experiments.studies.score_reading import first_reading, reading_summary
+
+        lines += ["**Beside Table I.** " + beside_table_i_summary(chosen, out=out), ""]
+        reading = first_reading(chosen, out=out)
+        if reading is not None:
+            lines += [("**What the score measures.** " + reading_summary(reading) + " This changes what Table I "
+                       "reports: the paper's training score is a property of learning inside the episode, and a "
+                       "reader should not take it for the score of a policy (notebook 08)."), ""]
+    return "\n".join(lines)
+
+
+def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, last: int = 10,
+                           out: Path | None = None) -> str:
+    """The reproducibility summary's sentences on what runs beside Table I in ``world``, from their records: the
+    trusted DQN (SB3) against our closest setting (epsilon-greedy) and the random policy, and the search's best trial
+    and most important open choice. Each says *pending* where its record is not there."""
+    from famula_lib.experiments.registry.settings import get_setting
+    from famula_lib.experiments.runs.records import RecordError, load_records
+    from famula_lib.experiments.studies.optuna_search import load_summary
+    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
+
+    def ours(name):
+        try:
+            return load_records(get_setting(name, world), profile, out, seed=seed, world=world)
+        except RecordError:
+            return None
+
+    found, eps, rnd = load_sb3_records(world, out), ours("epsilon_greedy"), ours("random")
+    if found is None:
+        text = ("A trusted DQN (Stable-Baselines3) on the same environment is pending "
+                "(`python -m famula_lib.experiments.studies.sb3_baseline`).")
+    else:
+        arrays, meta = found
+        sb3 = {"train": run_scores(arrays["scores"], last), "greedy": arrays["greedy"][:, -last:].mean(axis=1)}
+        text = (f"A trusted DQN, Stable-Baselines3 {meta['sb3']}'s DQN (epsilon-greedy, the eq. 4 target, no L1 or input "
+                f"normalisation; {meta['runs']} runs x {meta['episodes']} episodes on seeds of its own), ends at "
+                f"{sb3['train'].mean():.1f} % in training and {sb3['greedy'].mean():.1f} % greedily in `{world}`")
+        answer = ""
+        if eps is not None:
+            e = {m: run_scores(measure_scores(eps, m), last) for m in MEASURES}
+            vs_ours = compare(sb3["train"], e["train"])
+            text += (f"; our epsilon-greedy setting, the closest it can express, {e['train'].mean():.1f} % and "
+                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {vs_ours.text(1)}"
+                     f"; greedy: {compare(sb3['greedy'], e['greedy']).text(1)})")
+            answer = (" So a trusted implementation on the same environment learns less than ours, not more: "
+                      "nothing here points at a defect of our learner's code." if vs_ours.ci_high < 0 else
+                      " So a trusted implementation on the same environment learns more here than ours: that points "
+                      "at our code, not at the method." if vs_ours.ci_low > 0 else
+                      " The two learn alike here (the interval of the difference includes 0): nothing here points at "
+                      "a defect of our learner's code.")
+        if rnd is not None:
+            text += (f"; the random policy {run_scores(measure_scores(rnd, 'train'), last).mean():.1f} % (SB3 minus "
+                     f"random, train: {compare(sb3['train'], run_scores(measure_scores(rnd, 'train'), last)).text(1)})")
+        text += "." + answer
+    summary = load_summary(world, out)
+    if summary is None:
+        return text + (" The search over the learner's open choices (Optuna) is pending "
+                       "(`python -m famula_lib.experiments.studies.optuna_search`).")
+    n = summary["states"].get("complete", 0) + summary["states"].get("pruned", 0)
+    text += f" The search over the learner's open choices (Optuna, {n} trials on seeds of its own)"
+    best = summary.get("best")
+    if best is not None:
+        text += (f" found at best {best['value']:.1f} % (train reading, its own shorter protocol: "
+                 f"{summary['runs']} runs x {summary['episodes']} episodes) with train frequency "
+                 f"{best['params'].get('train_frequency')}")
+    if summary.get("importances"):
+        top = max(summary["importances"], key=summary["importances"].get)
+        text += f"; the open choice that mattered most: {top} (PED-ANOVA {summary['importances'][top]:.2f})"
+    return text + ". Table I does not use its choice (Table I began first)."
