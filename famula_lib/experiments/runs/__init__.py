@@ -7,6 +7,8 @@ file holds only its docstring.
 Modules:
 
 * :mod:`famula_lib.experiments.runs.provenance`: the behaviour fingerprint, and the check of every record against it
+* :mod:`famula_lib.experiments.runs.training_path`: the one way to train any batch of runs resumably (a setting's,
+  a chunk's, a group's), its checkpoints, and the stamp of a record's meta
 * :mod:`famula_lib.experiments.runs.records`: resumable training of one setting; its per-run, per-episode records on
   disk
 * :mod:`famula_lib.experiments.runs.groups`: several tasks sharing a learner config, trained as one lock-step batch

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import time
 from pathlib import Path
@@ -11,15 +12,11 @@ from famula_lib.experiments.runs.records import (
     CHECKPOINT_DIR,
     SettingRecords,
     _identity,
-    code_version,
     load_records,
-    resume_from_checkpoint,
-    save_checkpoint,
     setting_dir,
-    stack_records,
-    update_mode,
     write_record,
 )
+from famula_lib.experiments.runs.training_path import record_meta, train_resumably
 
 __all__ = ["run_group"]
 
@@ -32,10 +29,6 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
     batch equals run r alone, whatever else shares the batch: tested). A batch of many runs amortises the update's
     fixed cost (~3 ms per lock-step whether 4 or 25 networks learn), so a map of 6 worlds x 4 runs costs about what
     one setting of 25 runs does. Finished tasks are loaded, not rerun."""
-    import hashlib as _hashlib
-
-    from famula_lib.learner.training import LockstepTrainer
-
     protocol = get_protocol(profile)
     todo = [(s, w) for s, w in tasks if not (setting_dir(s, profile, out, w) / "meta.json").exists()]
     if todo:
@@ -48,41 +41,38 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
                              f"{[(s.name, w) for s, w in todo]}")
         identities = [_identity(s, protocol, seed, w) for s, w in todo]
         R, T = protocol.runs, protocol.steps_per_episode
+        folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / "groups"
 
-        factories = [s.env_factory(w, T) for s, w in todo for _ in range(R)]
-        run_ids = [r for _ in todo for r in range(R)]
-        trainer = LockstepTrainer(next(iter(configs)), None, seed=seed, run_ids=run_ids, steps_per_episode=T,
-                                  eval_greedy=True, env_factories=factories, compile=compile)
-        mode = update_mode(trainer.agent)
-        identities = [{**i, "update": mode} for i in identities]
-        key = _hashlib.sha256(json.dumps(identities, sort_keys=True).encode()).hexdigest()[:12]
-        ckpt = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / "groups" / f"{profile}_{key}.pt"
-        resume_from_checkpoint(ckpt, identities, trainer, "group")
+        def checkpoint(with_update: list) -> Path:  # named by the tasks' identities, each with the update path
+            key = hashlib.sha256(json.dumps(with_update, sort_keys=True).encode()).hexdigest()[:12]
+            return folder / f"{profile}_{key}.pt"
+
         bar = None
         if progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=protocol.episodes, initial=trainer.episode, unit="episode", position=position,
+            bar = tqdm(total=protocol.episodes, unit="episode", position=position,
                        desc=f"group of {len(todo)} [{profile}]: {todo[0][0].name} in {todo[0][1]}, ...")
-        start = time.perf_counter()
-        for record in trainer.episodes(protocol.episodes - trainer.episode):
-            save_checkpoint(ckpt, identities, trainer)
+
+        def each_episode(trainer, record) -> None:
             if bar is not None:
-                bar.update(1)
-                bar.set_postfix(score=f"{record.scores.mean():.1f}%")
+                bar.n = trainer.episode
+                if record is not None:
+                    bar.set_postfix(score=f"{record.scores.mean():.1f}%")
+                bar.refresh()
+
+        start = time.perf_counter()
+        trained = train_resumably(next(iter(configs)), [s.env_factory(w, T) for s, w in todo for _ in range(R)],
+                                  [r for _ in todo for r in range(R)], seed, T, protocol.episodes, checkpoint,
+                                  identities, compile, each_episode, "group")
         if bar is not None:
             bar.close()
         wall = time.perf_counter() - start
-        from famula_lib.experiments.runs.provenance import parts_for_world
-
         labels = [f"{s.name} in {w}" for s, w in todo]
-        for i, ((s, w), identity) in enumerate(zip(todo, (_identity(s, protocol, seed, w) for s, w in todo))):
-            rows = slice(i * R, (i + 1) * R)
-            arrays = stack_records(trainer.records, rows)
-            seconds = float(sum(r.seconds for r in trainer.records))
+        for i, ((s, w), identity) in enumerate(zip(todo, identities)):
+            arrays = {name: values[i * R:(i + 1) * R] for name, values in trained.arrays.items()}
             write_record(setting_dir(s, profile, out, w), arrays,
-                         {**identity, "wall_seconds_this_session": wall, "complete": True, "git_commit": code_version(),
-                          "behaviour": parts_for_world(w), "train_seconds_of_group": seconds,
-                          "trained_in_group": labels, "update": mode})
-        ckpt.unlink(missing_ok=True)
+                         record_meta(identity, wall, w, train_seconds_of_group=trained.meta["train_seconds"],
+                                     trained_in_group=labels, update=trained.meta["update"]))
+        trained.checkpoint.unlink(missing_ok=True)
     return [load_records(s, profile, out, seed, world=w) for s, w in tasks]

@@ -4,22 +4,35 @@ A record lives in ``results/<profile>/<setting>/`` (world ``plausible``) or ``re
 (every other world): ``records.npz`` (arrays of shape (runs, episodes, ...)) and ``meta.json`` (its identity --
 setting fingerprint, protocol, seed, world and the world's constants' fingerprint -- the git commit that made it, the
 update path, and the behaviour fingerprint of the code that made it, :mod:`famula_lib.experiments.runs.provenance`).
-Every record and summary the experiments write is stamped with :func:`code_version`.
+Every record and summary the experiments write is stamped with :func:`code_version`. The training itself, the
+checkpoints and the stamp of a record's meta are :mod:`famula_lib.experiments.runs.training_path`'s, shared with the
+sweeps' chunks and the groups.
 """
 
 from __future__ import annotations
 
 import json
-import os
-import subprocess
 import time
-import uuid
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
 from famula_lib.experiments.registry.settings import Protocol, Setting, get_protocol, get_setting
+from famula_lib.experiments.runs.training_path import (  # named here too: the records' API
+    RECORD_ARRAYS,
+    REPO_ROOT,
+    RecordError,
+    _check_identity,
+    code_version,
+    record_meta,
+    resume_from_checkpoint,
+    save_checkpoint,
+    stack_records,
+    temporary_path,
+    train_resumably,
+    update_mode,
+)
 
 __all__ = [
     "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "code_version",
@@ -28,29 +41,8 @@ __all__ = [
     "setting_dir", "stack_records", "temporary_path", "update_mode", "write_record", "write_text_atomically",
 ]
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
 RESULTS_DIR = REPO_ROOT / "results"
 CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
-RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
-                 "positions")
-
-
-def code_version(repo: Path | None = None) -> str:
-    """The git commit of the code that runs (short hash), with ``+dirty`` when famula_lib or the notebooks differ
-    from it; ``unknown`` outside a git checkout. The stamp (``git_commit``) of every record."""
-    root = repo if repo is not None else REPO_ROOT
-    try:
-        commit = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True,
-                                check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--", "famula_lib", "notebooks/*.py"], cwd=root,
-                               capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return commit + ("+dirty" if dirty else "")
-
-
-class RecordError(RuntimeError):
-    """A record or checkpoint on disk that is corrupt or was made by something else than what is asked for."""
 
 
 def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
@@ -71,15 +63,6 @@ def _check_behaviour(path: Path, meta: dict) -> None:
             f"{path} was made by code that computes something else than the code that runs now (behaviour "
             f"fingerprint parts {bad} differ; made at commit {meta.get('git_commit', '?')}). It is left untouched: "
             f"regenerate it, or read it with check_code=False to look at it as a record of that older code."
-        )
-
-
-def _check_identity(path: Path, found: dict, wanted: dict) -> None:
-    diffs = [f"{k}: {found.get(k)!r} on disk, {v!r} asked for" for k, v in wanted.items() if found.get(k) != v]
-    if diffs:
-        raise RecordError(
-            f"{path} was made by something else than what is asked for ({'; '.join(diffs)}). It is left untouched: "
-            f"move it away to recompute, or choose another --out directory."
         )
 
 
@@ -143,12 +126,6 @@ def write_record(folder: Path, arrays: dict, meta: dict) -> None:
     np.savez_compressed(tmp, **arrays)
     tmp.replace(folder / "records.npz")
     write_text_atomically(folder / "meta.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
-
-
-def temporary_path(path: Path) -> Path:
-    """A sibling of ``path`` that no other process (and no other call in this one) writes: write there, then
-    ``tmp.replace(path)``. The suffix stays last, so ``np.savez`` adds nothing to the name."""
-    return path.with_name(f"{path.stem}.{os.getpid()}-{uuid.uuid4().hex[:6]}.tmp{path.suffix}")
 
 
 def write_text_atomically(path: Path, text: str) -> None:
@@ -248,34 +225,20 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
         arrays = random_policy_records(setting, protocol, seed, range(protocol.runs), world, report)
         extra = {}
     else:
-        arrays, extra = _train_resumably(setting, protocol, seed, ckpt, identity, report, compile, world)
+        def each_episode(trainer, record) -> None:
+            if record is not None:
+                report(record.episode, np.stack([r.scores for r in trainer.records], axis=1))
+
+        factory, R = setting.env_factory(world, protocol.steps_per_episode), protocol.runs
+        trained = train_resumably(setting.config(), [factory] * R, range(R), seed, protocol.steps_per_episode,
+                                  protocol.episodes, ckpt, identity, compile, each_episode)
+        arrays, extra = trained.arrays, trained.meta
     wall = time.perf_counter() - start
     if bar is not None:
         bar.close()
-    from famula_lib.experiments.runs.provenance import parts_for_world
-
-    write_record(folder, arrays, {**identity, "wall_seconds_this_session": wall, "complete": True,
-                                  "git_commit": code_version(), "behaviour": parts_for_world(world), **extra})
+    write_record(folder, arrays, record_meta(identity, wall, world, **extra))
     ckpt.unlink(missing_ok=True)  # the finished records supersede the checkpoint (another process may have gone first)
     return load_records(setting, profile, out, seed, world=world)
-
-
-def _train_resumably(setting, protocol, seed, ckpt: Path, identity: dict, report, compile: bool,
-                     world: str = "plausible"):
-
-    from famula_lib.learner.training import LockstepTrainer
-
-    trainer = LockstepTrainer(setting.config(), n_runs=protocol.runs, seed=seed,
-                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile,
-                              env_factory=setting.env_factory(world, protocol.steps_per_episode))
-    identity = {**identity, "update": update_mode(trainer.agent)}  # a checkpoint resumes only the same update path
-    resume_from_checkpoint(ckpt, identity, trainer)
-    for record in trainer.episodes(protocol.episodes - trainer.episode):
-        save_checkpoint(ckpt, identity, trainer)
-        report(record.episode, np.stack([r.scores for r in trainer.records], axis=1))
-    arrays = stack_records(trainer.records)
-    seconds = float(sum(r.seconds for r in trainer.records))
-    return arrays, {"train_seconds": seconds, "update": update_mode(trainer.agent)}
 
 
 def random_checkpoint_episodes(checkpoint: Path) -> int:
@@ -299,49 +262,3 @@ def _load_random_checkpoint(checkpoint: Path, identity: dict) -> tuple[int, tupl
         raise RecordError(f"corrupt checkpoint {checkpoint}: {error}; move it away to start afresh") from error
     _check_identity(checkpoint, found, json.loads(json.dumps(identity, sort_keys=True)))
     return episodes, saved
-
-
-def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str = "setting") -> None:
-    """Load ``ckpt`` into ``trainer`` if it exists and was written for ``identity``: a checkpoint of anything else is a
-    :class:`RecordError` naming it, and a corrupt one too (never silently restarted or overwritten)."""
-    import torch
-
-    try:
-        state = torch.load(ckpt, weights_only=False)
-    except FileNotFoundError:  # none yet, or another process finished the setting and removed it a moment ago
-        return
-    except Exception as error:
-        raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the {what} afresh") from error
-    if isinstance(identity, dict):
-        _check_identity(ckpt, state.get("identity") or {}, identity)
-    else:
-        _check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identity})
-    trainer.load_state_dict(state["trainer"])
-
-
-def save_checkpoint(ckpt: Path, identity: dict | list, trainer) -> None:
-    """Write the trainer's state atomically (a temporary file of this process's own, then a rename: a kill during the
-    save leaves the previous checkpoint)."""
-    import torch
-
-    ckpt.parent.mkdir(parents=True, exist_ok=True)
-    tmp = temporary_path(ckpt)
-    torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)
-    tmp.replace(ckpt)
-
-
-def stack_records(records, rows: slice = slice(None)) -> dict:
-    """The trainer's per-episode records as arrays ``(runs, episodes, ...)``, for the runs ``rows`` of the batch."""
-    arrays = {}
-    for name in RECORD_ARRAYS:
-        values = [getattr(r, name, None) for r in records]
-        if all(v is not None for v in values):
-            arrays[name] = np.stack([np.asarray(v)[rows] for v in values], axis=1)
-    return arrays
-
-
-def update_mode(agent) -> str:
-    """``compiled`` (torch.compile'd update kernel) or ``eager``: the same maths, rounded differently in the last
-    bits (Q-values agree to ~1e-6 after hundreds of updates), so a run is bit-reproducible only on the same path. A
-    record names its path; a checkpoint resumes only on the path that wrote it."""
-    return "compiled" if getattr(agent, "compiled", False) else "eager"

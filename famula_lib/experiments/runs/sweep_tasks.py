@@ -22,16 +22,12 @@ from famula_lib.experiments.runs.records import (
     _check_behaviour,
     _check_identity,
     _identity,
-    code_version,
     random_checkpoint_episodes,
     random_policy_records,
-    resume_from_checkpoint,
-    save_checkpoint,
     setting_dir,
-    stack_records,
-    update_mode,
     write_record,
 )
+from famula_lib.experiments.runs.training_path import record_meta, train_resumably
 
 __all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_checkpoint_dir", "chunk_dir", "chunk_name",
            "plan_sweep", "run_task"]
@@ -198,23 +194,17 @@ def _random_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tup
 
 
 def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tuple[dict, dict, int]:
+    """The learners of the task's runs, resumable from its checkpoint after every episode (kept, once the chunk's
+    records are written, as its ``.final.pt``: the trained networks)."""
+    def pause(trainer, record) -> None:
+        if record is not None:  # after each episode's checkpoint
+            _pause(task)
 
-    from famula_lib.learner.training import LockstepTrainer
-
-    trainer = LockstepTrainer(setting.config(), seed=task.seed, run_ids=list(task.run_ids),
-                              steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=task.compile,
-                              env_factory=setting.env_factory(task.world, protocol.steps_per_episode))
-    mode = update_mode(trainer.agent)
-    ckpt_identity = {**identity, "update": mode, "run_ids": list(task.run_ids)}
-    ckpt = task.checkpoint()
-    resume_from_checkpoint(ckpt, ckpt_identity, trainer, "chunk")
-    resumed = trainer.episode
-    for _ in trainer.episodes(protocol.episodes - trainer.episode):
-        save_checkpoint(ckpt, ckpt_identity, trainer)
-        _pause(task)
-    arrays = stack_records(trainer.records)
-    seconds = float(sum(r.seconds for r in trainer.records))
-    return arrays, {"train_seconds": seconds, "update": mode}, resumed
+    T = protocol.steps_per_episode
+    trained = train_resumably(setting.config(), [setting.env_factory(task.world, T)] * len(task.run_ids),
+                              task.run_ids, task.seed, T, protocol.episodes, task.checkpoint(),
+                              {**identity, "run_ids": list(task.run_ids)}, task.compile, pause, "chunk")
+    return trained.arrays, trained.meta, trained.resumed_from
 
 
 class EnvironmentMismatch(RuntimeError):
@@ -259,12 +249,9 @@ def run_task(task: Task) -> dict:
         arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
     else:
         arrays, extra, resumed = _random_chunk(task, setting, protocol, identity)
-    from famula_lib.experiments.runs.provenance import parts_for_world
-
     wall = time.perf_counter() - start
-    write_record(folder, arrays, {**identity, "run_ids": list(task.run_ids), "chunk": task.chunk, "complete": True,
-                                   "wall_seconds_this_session": wall, "git_commit": code_version(),
-                                   "behaviour": parts_for_world(task.world), "host": info["host"], **extra})
+    write_record(folder, arrays, record_meta({**identity, "run_ids": list(task.run_ids), "chunk": task.chunk}, wall,
+                                             task.world, host=info["host"], **extra))
     ckpt = task.checkpoint()
     try:  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
         ckpt.replace(task.final_checkpoint())
