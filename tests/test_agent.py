@@ -155,6 +155,9 @@ def test_regulariser_gradients(kind):
     value = 0.1 * flat.abs().mean() if kind == "l1" else 0.3 * (flat**2).mean()
     torch.testing.assert_close(pen[0], value)
     assert torch.equal(regularisation_penalty(net, "none", 0.1, 0.1), torch.zeros(2))
+    single = net.network(0)  # one QNetwork, as the reference learner has: the same penalty, 0-d
+    torch.testing.assert_close(regularisation_penalty(single, kind, 0.1, 0.3), pen[0].detach())
+    assert torch.equal(regularisation_penalty(single, "dropout", 0.1, 0.1), torch.zeros(()))
 
 
 def test_adam_equals_torch_adam():

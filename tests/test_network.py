@@ -4,16 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from famula_lib.learner.network import (
-    QNetwork,
-    StackedQNetwork,
-    activation_grad,
-    dead_unit_fraction,
-    elu,
-    mlp_backward,
-    mlp_train_forward,
-    parameter_count,
-)
+from famula_lib.learner.mlp import activation_grad, elu, mlp_backward, mlp_train_forward
+from famula_lib.learner.network import QNetwork, StackedQNetwork, dead_unit_fraction, parameter_count
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
 

@@ -129,12 +129,7 @@ class DoubleDQN:
             eps=config.adam_eps,
         )
         self.replay = BatchedReplay(n_runs, config.replay_capacity, obs_dim)
-        self.exploration = Exploration(
-            config.exploration,
-            config.epsilon_start if config.exploration == "epsilon_greedy" else config.temperature_start,
-            config.epsilon_end if config.exploration == "epsilon_greedy" else config.temperature_end,
-            config.anneal_episodes,
-        )
+        self.exploration = Exploration.of(config)
         self.steps = 0  # environment steps observed (per run)
         self.updates = 0  # gradient updates made
         self.target_copies = 0

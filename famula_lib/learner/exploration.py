@@ -118,6 +118,13 @@ class Exploration:
             raise ValueError(f"Boltzmann temperatures must be >= 0, got start={start!r}, end={end!r}")
         self.name, self.start, self.end, self.anneal_episodes = name, float(start), float(end), float(anneal_episodes)
 
+    @classmethod
+    def of(cls, config) -> Exploration:
+        """The strategy and schedule that a :class:`~famula_lib.learner.config.DQNConfig` names."""
+        greedy = config.exploration == "epsilon_greedy"
+        return cls(config.exploration, config.epsilon_start if greedy else config.temperature_start,
+                   config.epsilon_end if greedy else config.temperature_end, config.anneal_episodes)
+
     def parameter(self, progress: float) -> float:
         """Epsilon or temperature at ``progress`` episodes of training."""
         return linear_anneal(progress, self.start, self.end, self.anneal_episodes)

@@ -1,9 +1,10 @@
 """The batched learner's update made fast on a CPU: stacked Adam, the fused update step with its hand-written
 backward pass (checked against autograd), and the probes for torch.compile and the fused Adam kernel.
 
-It computes exactly the maths of :mod:`famula_lib.learner.losses` (eq. 5 targets, the TD loss, the regulariser) and
-of ``torch.optim.Adam``, for R networks at once; the reference learner (:mod:`famula_lib.learner.reference`) is the
-same maths written plainly, and a test runs both from the same start and finds the same weights.
+It computes the targets (eq. 5 or 4) and the TD loss with :mod:`famula_lib.learner.losses`, differentiates that loss
+and the regulariser (:func:`~famula_lib.learner.losses.regularisation_penalty`) by hand, and steps with the formula of
+``torch.optim.Adam``, for R networks at once; the reference learner (:mod:`famula_lib.learner.reference`) is the same
+maths through autograd, and a test runs both from the same start and finds the same weights.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ import torch
 from torch import Tensor
 
 from famula_lib.learner.config import DQNConfig
-from famula_lib.learner.losses import double_dqn_target, dqn_target
+from famula_lib.learner.losses import double_dqn_target, dqn_target, td_loss
 from famula_lib.learner.mlp import (
     fold_running_statistics,
     mlp_backward,
@@ -88,10 +89,11 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
        states, may be given (the agent's cache) instead of computed, with the newest transition's next state
        ``new_s2`` evaluated here (``is_new`` marks where it was sampled);
     2. the online forward pass on the replayed states, normalised with the batch's own statistics;
-    3. the loss's gradient by hand (Huber: the clipped error; MSE: twice the error; each over the batch mean), the
-       backward pass by hand (:func:`~famula_lib.learner.network.mlp_backward`);
-    4. the regulariser's gradient: ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters
-       per network;
+    3. the TD loss, :func:`~famula_lib.learner.losses.td_loss`, and its gradient by hand (Huber: the clipped error;
+       MSE: twice the error; each over the batch mean), the backward pass by hand
+       (:func:`~famula_lib.learner.mlp.mlp_backward`);
+    4. the regulariser's gradient, that of :func:`~famula_lib.learner.losses.regularisation_penalty`:
+       ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters per network;
     5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
 
     Mutates parameters, moments and running statistics in place; returns the TD loss per run and the target
@@ -112,9 +114,9 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
         batch = s.shape[1]
         q_new = None
         if q2_t is None:
-            q2_t = mlp_forward(wt, bt, normalise(s2, t_mean, t_var, bn_eps), activation)
+            q2_t = _running_q(wt, bt, t_mean, t_var, s2, bn_eps=bn_eps, activation=activation)
         else:  # cached values, but the newest transition's are computed here
-            q_new = mlp_forward(wt, bt, normalise(new_s2, t_mean, t_var, bn_eps), activation)
+            q_new = _running_q(wt, bt, t_mean, t_var, new_s2, bn_eps=bn_eps, activation=activation)
             q2_t = torch.where(is_new, q_new, q2_t)
         var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
         x = normalise(s, mean, var, bn_eps)
@@ -128,14 +130,10 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
             q, inputs, gates = mlp_train_forward(ws, bs, x, activation, mask_list)
             y = dqn_target(r, q2_t, gamma, term)
         idx = a[..., None]
-        err = q.gather(-1, idx).squeeze(-1) - y
-        if loss == "huber":
-            absn = err.abs()
-            td = torch.where(absn <= delta, 0.5 * err * err, delta * (absn - 0.5 * delta)).mean(dim=-1)
-            d_err = err.clamp(-delta, delta) / batch
-        else:
-            td = (err * err).mean(dim=-1)
-            d_err = err * (2.0 / batch)
+        q_taken = q.gather(-1, idx).squeeze(-1)
+        td = td_loss(q_taken, y, loss, delta)
+        err = q_taken - y  # td's derivative by hand: the clipped error (Huber), twice the error (MSE); batch mean
+        d_err = err.clamp(-delta, delta) / batch if loss == "huber" else err * (2.0 / batch)
         grad_q = torch.zeros_like(q).scatter_(-1, idx, d_err[..., None])
         gw, gb = mlp_backward(ws, inputs, gates, grad_q)
         params, grads = list(ws) + list(bs), gw + gb

@@ -1,6 +1,7 @@
 """The paper's equations of the learner as pure functions of tensors: the targets of eq. 4 (DQN) and eq. 5 (Double
-DQN), the TD loss, and the L1 / L2 regularisers. The reference learner (:mod:`famula_lib.learner.reference`) and the
-batched one (:mod:`famula_lib.learner.agent`) both use them.
+DQN), the TD loss, and the L1 / L2 regularisers. The reference learner (:mod:`famula_lib.learner.reference`) uses all
+of them through autograd; the batched one's update (:mod:`famula_lib.learner.kernel`) uses the targets and the TD loss,
+and differentiates the TD loss and the regulariser by hand.
 """
 
 from __future__ import annotations
@@ -9,7 +10,7 @@ import torch
 from torch import Tensor
 
 from famula_lib.learner.config import LOSSES, REGULARISATIONS
-from famula_lib.learner.network import StackedQNetwork
+from famula_lib.learner.network import QNetwork, StackedQNetwork
 
 __all__ = ["double_dqn_target", "dqn_target", "regularisation_penalty", "td_loss"]
 
@@ -46,16 +47,16 @@ def td_loss(q_taken: Tensor, targets: Tensor, loss: str = "huber", delta: float 
     raise ValueError(f"unknown loss {loss!r}; valid: {LOSSES}")
 
 
-def regularisation_penalty(network: StackedQNetwork, kind: str, l1_lambda: float, l2_lambda: float) -> Tensor:
-    """Per-network penalty ``(R,)``: ``l1_lambda * mean|theta|`` or ``l2_lambda * mean theta^2`` over all weights and
-    biases of each network (zeros for ``"none"`` and ``"dropout"``)."""
+def regularisation_penalty(network: StackedQNetwork | QNetwork, kind: str, l1_lambda: float,
+                           l2_lambda: float) -> Tensor:
+    """Per-network penalty: ``l1_lambda * mean|theta|`` or ``l2_lambda * mean theta^2`` over all weights and biases of
+    each network, ``(R,)`` for a :class:`StackedQNetwork` and 0-d for one :class:`QNetwork` (zeros for ``"none"`` and
+    ``"dropout"``)."""
     if kind not in REGULARISATIONS:
         raise ValueError(f"unknown regularisation {kind!r}; valid: {REGULARISATIONS}")
-    n = network.parameter_count()
-    if kind == "l1":
-        total = sum(p.abs().sum(dim=(1, 2)) for p in network.parameters())
-        return l1_lambda * total / n
-    if kind == "l2":
-        total = sum((p * p).sum(dim=(1, 2)) for p in network.parameters())
-        return l2_lambda * total / n
-    return torch.zeros(network.n_nets)
+    stacked = isinstance(network, StackedQNetwork)
+    if kind not in ("l1", "l2"):
+        return torch.zeros(network.n_nets) if stacked else torch.zeros(())
+    lam = l1_lambda if kind == "l1" else l2_lambda
+    terms = (p.abs() if kind == "l1" else p * p for p in network.parameters())
+    return lam * sum(t.sum(dim=(1, 2)) if stacked else t.sum() for t in terms) / network.parameter_count()

@@ -84,13 +84,22 @@ def _activate(z: Tensor, activation: str) -> Tensor:
 # The training update does not use autograd: for this small MLP the whole hand-written update (below, and the agent's
 # step function) runs about twice as fast on the CPU as the same update through autograd, and it compiles into one
 # graph with ``torch.compile``. Tests check it against autograd.
-def mlp_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor, activation: str) -> Tensor:
-    """Q-values ``(R, B, A)`` of already normalised inputs ``x`` ``(R, B, D)``; no dropout, no graph."""
+def mlp_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor, activation: str,
+                pre: list[Tensor] | None = None, baddbmm: bool = False) -> Tensor:
+    """Q-values ``(R, B, A)`` of already normalised inputs ``x`` ``(R, B, D)``; no dropout.
+
+    ``pre``: a list that receives each hidden layer's pre-activations ``(R, B, hidden)``. ``baddbmm``: each layer as
+    ``torch.baddbmm(b, h, w)`` (:class:`~famula_lib.learner.network.StackedQNetwork`'s form) instead of
+    ``torch.bmm(h, w) + b`` (the agent's: acting and targets); the two round differently, and each path keeps the
+    rounding its recorded results were computed with.
+    """
     h = x
     last = len(weights) - 1
     for i, (w, b) in enumerate(zip(weights, biases)):
-        h = torch.bmm(h, w) + b
+        h = torch.baddbmm(b, h, w) if baddbmm else torch.bmm(h, w) + b
         if i < last:
+            if pre is not None:
+                pre.append(h)
             h = _activate(h, activation)
     return h
 

@@ -61,33 +61,14 @@ from famula_lib.learner.mlp import (
     _activate,
     _check_activation,
     _check_architecture,
-    activation_grad,
-    elu,
     fold_running_statistics,
-    mlp_backward,
     mlp_forward,
-    mlp_train_forward,
     normalise,
     parameter_count,
 )
 
-__all__ = [
-    "ACTIVATIONS",
-    "BN_EPS",
-    "BN_MOMENTUM",
-    "NORMALISATIONS",
-    "QNetwork",
-    "StackedQNetwork",
-    "activation_grad",
-    "dead_unit_fraction",
-    "elu",
-    "fold_running_statistics",
-    "mlp_backward",
-    "mlp_forward",
-    "mlp_train_forward",
-    "normalise",
-    "parameter_count",
-]
+# ACTIVATIONS and parameter_count are used from here too (the configuration, the notebooks, the studies)
+__all__ = ["ACTIVATIONS", "QNetwork", "StackedQNetwork", "dead_unit_fraction", "parameter_count"]
 
 
 class StackedQNetwork(nn.Module):
@@ -178,44 +159,22 @@ class StackedQNetwork(nn.Module):
         fold_running_statistics(self.running_mean, self.running_var, mean, var, batch, momentum)
         self.stat_updates += 1
 
-    def forward(
-        self,
-        x: Tensor,
-        mode: str = "running",
-        update_stats: bool = False,
-        dropout_masks: Sequence[Tensor] | None = None,
-    ) -> Tensor:
-        """Q-values ``(R, B, n_actions)`` of states ``x`` ``(R, B, obs_dim)``: state b of network r in ``x[r, b]``.
+    def forward(self, x: Tensor, mode: str = "running", update_stats: bool = False) -> Tensor:
+        """Q-values ``(R, B, n_actions)`` of states ``x`` ``(R, B, obs_dim)``: state b of network r in ``x[r, b]``; no
+        dropout (the training pass, with dropout, is :func:`~famula_lib.learner.mlp.mlp_train_forward`)."""
+        return self.forward_with_hidden(x, mode, update_stats)[0]
 
-        ``dropout_masks``: one tensor ``(R, B, hidden)`` per hidden layer, already scaled (0 or 1 / (1 - rho)), or
-        ``None`` for no dropout.
-        """
-        return self.forward_with_hidden(x, mode, update_stats, dropout_masks)[0]
-
-    def forward_with_hidden(
-        self,
-        x: Tensor,
-        mode: str = "running",
-        update_stats: bool = False,
-        dropout_masks: Sequence[Tensor] | None = None,
-    ) -> tuple[Tensor, list[Tensor]]:
+    def forward_with_hidden(self, x: Tensor, mode: str = "running",
+                            update_stats: bool = False) -> tuple[Tensor, list[Tensor]]:
         """Like :meth:`forward`, also returning each hidden layer's pre-activations ``(R, B, hidden)``."""
         if x.dim() != 3 or x.shape[0] != self.n_nets or x.shape[2] != self.obs_dim:
             raise ValueError(
                 f"states must have shape (R={self.n_nets}, B, obs_dim={self.obs_dim}), got {tuple(x.shape)}"
             )
-        h = self.normalise(x, mode, update_stats)
         pre: list[Tensor] = []
-        last = len(self.weights) - 1
-        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
-            z = torch.baddbmm(b, h, w)
-            if i == last:
-                return z, pre
-            pre.append(z)
-            h = _activate(z, self.activation)
-            if dropout_masks is not None:
-                h = h * dropout_masks[i]
-        raise AssertionError("unreachable")
+        q = mlp_forward(self.weights, self.biases, self.normalise(x, mode, update_stats), self.activation, pre,
+                        baddbmm=True)
+        return q, pre
 
     # ----------------------------------------------------------------------------------------------- copies
     @torch.no_grad()

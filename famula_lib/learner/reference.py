@@ -3,9 +3,11 @@
 The fast learner, :class:`~famula_lib.learner.agent.DoubleDQN`, trains R runs at once, with a hand-written backward
 pass and counter-based random streams. This module is the same maths for one run, in the plain style of a teaching
 script; ``tests/test_reference.py`` starts both from the same weights with the same random draws and finds the same
-weights after hundreds of updates. Every hyperparameter comes from :class:`~famula_lib.learner.config.DQNConfig`
-(which says for each one whether the paper gives it or we chose it); the network is Fig. 3's
-:class:`~famula_lib.learner.network.QNetwork` (batch-normalised input, 5 x 96 ELU, 6 linear outputs).
+weights after hundreds of updates. The targets, the TD loss and the regulariser are the functions of
+:mod:`famula_lib.learner.losses`, which the fast learner uses too. Every hyperparameter comes from
+:class:`~famula_lib.learner.config.DQNConfig` (which says for each one whether the paper gives it or we chose it); the
+network is Fig. 3's :class:`~famula_lib.learner.network.QNetwork` (batch-normalised input, 5 x 96 ELU, 6 linear
+outputs).
 
 The equations (the paper's numbers)::
 
@@ -54,12 +56,12 @@ from collections.abc import Callable
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 from torch import Tensor, nn
 
 from famula_lib.checks import check_int
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import Exploration, q_entropy, sample_actions
+from famula_lib.learner.losses import double_dqn_target, dqn_target, regularisation_penalty, td_loss
 from famula_lib.learner.network import QNetwork
 from famula_lib.learner.training import env_seed, run_seed
 
@@ -95,9 +97,7 @@ class ReferenceDQN:
         self.q_target = copy.deepcopy(self.q).eval().requires_grad_(False)  # theta^-
         self.optimizer = torch.optim.Adam(self.q.parameters(), lr=c.learning_rate, betas=c.adam_betas,
                                           eps=c.adam_eps)
-        greedy = c.exploration == "epsilon_greedy"
-        self.exploration = Exploration(c.exploration, c.epsilon_start if greedy else c.temperature_start,
-                                       c.epsilon_end if greedy else c.temperature_end, c.anneal_episodes)
+        self.exploration = Exploration.of(c)  # eq. 9 or 10, eps or T annealed
         self.replay: list[tuple[Tensor, int, float, Tensor, float]] = []  # a ring buffer of transitions
         self.position = 0  # the slot the next transition goes to
         self.steps = 0  # transitions observed
@@ -163,16 +163,15 @@ class ReferenceDQN:
         a = torch.tensor([b[1] for b in batch])
         r, done = torch.tensor([b[2] for b in batch]), torch.tensor([b[4] for b in batch])
 
-        # target, without gradients: next states normalised with the running statistics, no dropout
+        # target, without gradients: next states normalised with the running statistics, no dropout; no bootstrap
+        # from a terminal state
         with torch.no_grad():
             self.q.eval()
             q_next_target = self.q_target(s2)  # Q(s', . ; theta^-)
             if c.target == "double":  # eq. 5: the online network selects the action, the target network evaluates it
-                a_next = self.q(s2).argmax(dim=1, keepdim=True)
-                q_next = q_next_target.gather(1, a_next).squeeze(1)
+                y = double_dqn_target(r, self.q(s2), q_next_target, c.gamma, done)
             else:  # eq. 4
-                q_next = q_next_target.max(dim=1).values
-            y = r + c.gamma * q_next * (1 - done)  # no bootstrap from a terminal state
+                y = dqn_target(r, q_next_target, c.gamma, done)
 
         # loss: the TD error of the actions taken (batch statistics, dropout), plus the regulariser
         self.q.train()
@@ -181,14 +180,9 @@ class ReferenceDQN:
                 (torch.rand(c.batch_size, c.hidden, generator=self.rng) >= self.rho).float() / (1 - self.rho)
                 for _ in range(c.layers)]
         q_taken = self.q(s).gather(1, a[:, None]).squeeze(1)  # Q(s, a; theta)
-        td = F.huber_loss(q_taken, y, delta=c.huber_delta) if c.loss == "huber" else F.mse_loss(q_taken, y)
-        theta = list(self.q.parameters())
-        n = sum(p.numel() for p in theta)
-        penalty = torch.zeros(())
-        if c.regularisation == "l1":
-            penalty = c.l1_lambda * sum(p.abs().sum() for p in theta) / n  # lambda_1 mean |theta|
-        elif c.regularisation == "l2":
-            penalty = c.l2_lambda * sum((p * p).sum() for p in theta) / n  # lambda_2 mean theta^2
+        td = td_loss(q_taken, y, c.loss, c.huber_delta)  # the batch mean of huber(Q - Y) (or of (Q - Y)^2)
+        # lambda_1 mean |theta| or lambda_2 mean theta^2 (0 for no regulariser and for dropout)
+        penalty = regularisation_penalty(self.q, c.regularisation, c.l1_lambda, c.l2_lambda)
 
         # optimiser step
         self.optimizer.zero_grad()
