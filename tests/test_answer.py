@@ -13,7 +13,7 @@ from famula_lib.experiments.paper.answer import (
     main,
     with_answer,
 )
-from famula_lib.experiments.registry.settings import variant_setting
+from famula_lib.experiments.registry.settings import BEST, variant_setting
 from famula_lib.experiments.runs.records import REPO_ROOT, load_records
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
@@ -99,6 +99,25 @@ def test_the_memory_axis_and_the_peer_say_what_is_missing(tmp_path):
     assert [r["replay"] for r in rows] == [1500, 5000, 15000, 50000, 100000]
     assert rows[0]["train"] is not None and rows[-1]["train"] is not None  # the map's committed points
     assert "Not run yet" in "\n".join(psr.peer_markdown(out=tmp_path))
+
+
+def test_the_memory_axis_reads_the_score_at_two_capacities(tmp_path):
+    """Where a capacity's score reading is missing the report names the command; where it exists, its sentences."""
+    import json
+
+    from famula_lib.experiments.studies.score_reading import reading_path
+
+    assert ps.MEMORY_READ_AT == ("replay5k", "replay50k")
+    empty = "\n".join(psr.memory_markdown(out=tmp_path, figure_links=False))
+    assert empty.count("Not played yet") == 2 and "--variant replay50k --compile" in empty
+    path = reading_path(BEST, ps.MEMORY_PROFILE, ps.WORLD, tmp_path, "replay5k")
+    path.parent.mkdir(parents=True)
+    scores = {"a": [40.0, 42.0, 44.0, 46.0], "b": [39.0, 41.0, 45.0, 47.0], "c": [10.0, 11.0, 12.0, 13.0],
+              "d": [12.0, 12.0, 13.0, 15.0]}
+    path.write_text(json.dumps({"setting": f"{BEST}__replay5k", "world": ps.WORLD, "scores": scores}))
+    text = "\n".join(psr.memory_markdown(out=tmp_path, figure_links=False))
+    assert text.count("Not played yet") == 1
+    assert "with a replay of 5,000.** From the same starts" in text and "(a) as in training 43.0 %" in text
 
 
 def test_the_memory_figure_draws_what_is_there():

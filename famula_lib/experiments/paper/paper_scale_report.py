@@ -102,6 +102,23 @@ def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool 
                   "memory`)."), ""]
     if figure_links:
         lines += [f"![the memory axis](figures/{MEMORY_FIGURE})", ""]
+    return lines + _memory_reading_lines(out)
+
+
+def _memory_reading_lines(out: Path | None) -> list[str]:
+    """The score reading (a)-(d) at the memory axis' two read capacities (:data:`~famula_lib.experiments.studies.
+    paper_scale.MEMORY_READ_AT`), where it has been played; the command where it has not."""
+    from famula_lib.experiments.registry.settings import variant_setting
+    from famula_lib.experiments.studies.score_reading import load_reading, reading_summary
+
+    lines = []
+    for variant in ps.MEMORY_READ_AT:
+        replay = variant_setting(BEST, variant, ps.WORLD).config().replay_capacity
+        data = load_reading(BEST, ps.MEMORY_PROFILE, ps.WORLD, out, variant)
+        lines += [f"**Frozen or learning, with a replay of {replay:,}.** " + (
+            reading_summary(data) if data is not None else
+            (f"Not played yet (`python -m famula_lib.experiments.studies.score_reading --profile "
+             f"{ps.MEMORY_PROFILE} --seed {ps.MEMORY_SEED} --variant {variant} --compile`).")), ""]
     return lines
 
 

@@ -25,7 +25,11 @@ Commands (from the repository root, ``.venv/bin/python``)::
     python -m famula_lib.experiments.studies.paper_scale memory --workers 2   # the memory axis (4 runs x 40, seed 100)
 
 The memory axis's rows, the random policy's band beside them and its figure are
-:mod:`famula_lib.experiments.studies.memory_axis`'s.
+:mod:`famula_lib.experiments.studies.memory_axis`'s. Its score reading at :data:`MEMORY_READ_AT` (the four modes of
+:mod:`famula_lib.experiments.studies.score_reading` from the sweep's kept final networks)::
+
+    python -m famula_lib.experiments.studies.score_reading --profile map --seed 100 --variant replay5k --compile
+    python -m famula_lib.experiments.studies.score_reading --profile map --seed 100 --variant replay50k --compile
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ __all__ = [
     "CHUNK_RUNS",
     "LEARNING_SETTINGS",
     "MEMORY_PROFILE",
+    "MEMORY_READ_AT",
     "MEMORY_SEED",
     "MEMORY_VARIANTS",
     "PROFILE",
@@ -79,6 +84,9 @@ LEARNING_SETTINGS: tuple[str, ...] = (BEST, "goal", "goal_tutoring", "epsilon_gr
 
 MEMORY_VARIANTS: tuple[str, ...] = ("faithful", "replay5k", "replay15k", "replay50k", "replay100k")
 """The memory axis: the best setting's replay of 1500 (the paper's), 5,000, 15,000, 50,000 and 100,000 transitions."""
+MEMORY_READ_AT: tuple[str, ...] = ("replay5k", "replay50k")
+"""The memory axis' two score readings (issue "answer", item 8): the two capacities at the ends of what the axis
+itself trains, the sweep keeping their final networks (the map's groups, which trained 1500 and 100,000, kept none)."""
 MEMORY_PROFILE = "map"  # 4 runs x 40 episodes
 MEMORY_SEED = 100  # the map's seed, disjoint from Table I's
 

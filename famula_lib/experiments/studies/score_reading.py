@@ -17,6 +17,7 @@ from the same start (the next training episode's reset seed), in four modes:
 (a) vs (b) and (c) vs (d) isolate exploration at fixed learning.
 
     python -m famula_lib.experiments.studies.score_reading --world drive_50mN --profile full --setting goal_tutoring_penalty
+    python -m famula_lib.experiments.studies.score_reading --profile map --seed 100 --variant replay5k --compile
 """
 
 from __future__ import annotations
@@ -193,8 +194,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint-dir", type=Path, default=None)
     parser.add_argument("--compile", action="store_true")
     parser.add_argument("--variant", default="faithful", help="e.g. replay100k (Table I at the paper's scale)")
+    parser.add_argument("--seed", type=int, default=0, help="the records' seed (the map's and the memory axis': 100)")
     args = parser.parse_args(argv)
-    path = run_score_reading(args.setting, args.profile, args.world, checkpoint_dir=args.checkpoint_dir,
+    path = run_score_reading(args.setting, args.profile, args.world, seed=args.seed, checkpoint_dir=args.checkpoint_dir,
                              compile=args.compile, variant=args.variant)
     data = json.loads(path.read_text())
     for m, label in data["modes"].items():
