@@ -120,6 +120,23 @@ def test_the_memory_axis_reads_the_score_at_two_capacities(tmp_path):
     assert "with a replay of 5,000.** From the same starts" in text and "(a) as in training 43.0 %" in text
 
 
+def test_the_memory_finding_reads_the_rows():
+    def row(variant, replay, train):
+        return {"variant": variant, "replay": replay, "train": train, "greedy": None}
+
+    paper = row("faithful", 1500, (12.0, 10.0, 14.0))
+    assert memory_axis.memory_finding([paper, row("replay5k", 5000, None)]) is None  # nothing to compare yet
+    low = memory_axis.memory_finding([paper, row("replay5k", 5000, (20.0, 13.0, 30.0)),
+                                      row("replay15k", 15000, (33.0, 28.0, 38.0))])
+    assert "ends at 12.0 %" in low and "highest is 33.0 % at 15,000" in low
+    assert "intervals apart): 15,000." in low and "No memory reaches the paper's 59 %" in low
+    assert "not both true" in low and "longer memory is what moves it most" in low
+    flat = memory_axis.memory_finding([paper, row("replay5k", 5000, (13.0, 9.0, 16.0))])
+    assert "No larger memory lies clearly above it" in flat and flat.endswith("are not both true of its learner.")
+    high = memory_axis.memory_finding([paper, row("replay100k", 100000, (55.0, 50.0, 60.0))])
+    assert "within reach (an interval reaching it) at 100,000." in high and "not both true" not in high
+
+
 def test_the_memory_figure_draws_what_is_there():
     rows = memory_axis.memory_rows()
     fig = memory_axis.memory_figure(rows, memory_axis.memory_random())

@@ -88,7 +88,9 @@ def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool 
     def cell(v):
         return "-" if v is None else f"{v[0]:.1f} [{v[1]:.1f}, {v[2]:.1f}]"
 
+    finding = memory_axis.memory_finding(rows)
     lines = ["## The memory axis: which replay do the paper's levels need?", "",
+             *([f"**The answer.** {finding}", ""] if finding else []),
              (f"The best setting in `{ps.WORLD}` at replays of 1500 (the paper's \"last 1500 time-steps\") to "
               f"100,000 transitions, {ps.get_protocol(ps.MEMORY_PROFILE).runs} runs x "
               f"{ps.get_protocol(ps.MEMORY_PROFILE).episodes} episodes on the map's seed {ps.MEMORY_SEED}; a "

@@ -15,7 +15,10 @@ from famula_lib.experiments.registry.settings import BEST, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
 from famula_lib.experiments.studies.paper_scale import MEMORY_PROFILE, MEMORY_SEED, MEMORY_VARIANTS, WORLD, _setting
 
-__all__ = ["memory_figure", "memory_random", "memory_rows"]
+__all__ = ["PAPER_BEST", "memory_figure", "memory_finding", "memory_random", "memory_rows"]
+
+PAPER_BEST = 59.0
+"""The paper's best setting's score_avg (Table I), with "the last 1500 time-steps" of replay."""
 
 
 def memory_rows(out: Path | None = None, last: int = 10) -> list[dict]:
@@ -53,6 +56,34 @@ def memory_random(out: Path | None = None, last: int = 10) -> tuple[float, float
     return r.score_avg, r.ci_low, r.ci_high
 
 
+def memory_finding(rows: list[dict]) -> str | None:
+    """What the axis answers, from its rows (train reading): the paper's capacity's number, the capacities whose
+    95 % interval lies wholly above its interval, the highest, and whether any interval reaches the paper's 59 %.
+    ``None`` until the paper's capacity and at least one other have run."""
+    done = [r for r in rows if r["train"] is not None]
+    paper = next((r for r in done if r["variant"] == "faithful"), None)
+    if paper is None or len(done) < 2:
+        return None
+    others = [r for r in done if r is not paper]
+    above = [r for r in others if r["train"][1] > paper["train"][2]]
+    top = max(done, key=lambda r: r["train"][0])
+    reach = [r for r in done if r["train"][2] >= PAPER_BEST]
+    text = (f"With the paper's replay of {paper['replay']:,} the best setting ends at {paper['train'][0]:.1f} % "
+            f"(train reading); the highest is {top['train'][0]:.1f} % at {top['replay']:,}. ")
+    text += (("Clearly above the paper's memory (95 % intervals apart): "
+              + ", ".join(f"{r['replay']:,}" for r in above) + ". ") if above else
+             "No larger memory lies clearly above it (the 95 % intervals overlap). ")
+    if reach:
+        text += ("The paper's 59 % lies within reach (an interval reaching it) at "
+                 + ", ".join(f"{r['replay']:,}" for r in reach) + ".")
+    else:
+        text += (f"No memory reaches the paper's {PAPER_BEST:.0f} % here (the highest upper bound is "
+                 f"{max(r['train'][2] for r in done):.1f} %): in this world, within these episodes, the paper's "
+                 f"'last 1500 time-steps' and its {PAPER_BEST:.0f} % are not both true of its learner"
+                 + (", and a longer memory is what moves it most." if above else "."))
+    return text
+
+
 def memory_figure(rows: list[dict], random_band: tuple[float, float, float] | None):
     """The best setting's score against the replay's capacity (log axis), both readings with their intervals, the
     random policy's band and the paper's 59 %."""
@@ -67,7 +98,7 @@ def memory_figure(rows: list[dict], random_band: tuple[float, float, float] | No
                         label=f"best setting, {reading} reading")
     if random_band is not None:
         ax.axhspan(random_band[1], random_band[2], color="grey", alpha=0.25, label="random policy (95 % interval)")
-    ax.axhline(59, color="grey", lw=0.8)
+    ax.axhline(PAPER_BEST, color="grey", lw=0.8)
     ax.text(rows[0]["replay"], 60, "paper: 59 % with 'the last 1500 time-steps'", fontsize=8, color="grey")
     ax.set_xscale("log")
     ax.set_xlabel("replay capacity (transitions)")
