@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from famula_lib.experiments.reading.relative import peer_reading
 from famula_lib.experiments.reading.tables import MEASURES, compare, measure_scores, run_scores
 
 __all__ = [
@@ -213,6 +214,29 @@ def reproducibility_summary(out: Path | None = None) -> str:
     return "\n".join(lines)
 
 
+def _long_memory_peer(world: str, out: Path | None, last: int) -> str:
+    """The peer with the same memory as Table I at the paper's scale (SB3's DQN with ``buffer_size`` 100,000), read
+    by :func:`~famula_lib.experiments.reading.relative.peer_reading` beside our epsilon-greedy setting there; empty
+    where either record is missing or ``world`` is not the paper-scale world."""
+    from famula_lib.experiments.paper.paper_scale_report import SB3_REPLAY
+    from famula_lib.experiments.runs.records import RecordError
+    from famula_lib.experiments.studies import paper_scale as ps
+    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
+
+    found = load_sb3_records(world, out, replay=SB3_REPLAY) if world == ps.WORLD else None
+    records = ps.paper_scale_records(out) if found is not None else {}
+    if found is None or "epsilon_greedy" not in records:
+        return ""
+    try:
+        random = run_scores(ps.random_records(out).scores, last)
+    except RecordError:  # the random policy's record of the paper's scale is missing
+        return ""
+    _, sentence = peer_reading(run_scores(found[0]["scores"], last), run_scores(records["epsilon_greedy"].scores, last),
+                               random, f"With the same memory as Table I at the paper's scale ({SB3_REPLAY:,}), SB3's DQN",
+                               "our epsilon-greedy setting there")
+    return " " + sentence
+
+
 def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, last: int = 10,
                            out: Path | None = None) -> str:
     """The reproducibility summary's sentences on what runs beside Table I in ``world``, from their records: the
@@ -239,23 +263,23 @@ def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, las
         text = (f"A trusted DQN, Stable-Baselines3 {meta['sb3']}'s DQN (epsilon-greedy, the eq. 4 target, no L1 or input "
                 f"normalisation; {meta['runs']} runs x {meta['episodes']} episodes on seeds of its own), ends at "
                 f"{sb3['train'].mean():.1f} % in training and {sb3['greedy'].mean():.1f} % greedily in `{world}`")
-        answer = ""
         if eps is not None:
             e = {m: run_scores(measure_scores(eps, m), last) for m in MEASURES}
-            vs_ours = compare(sb3["train"], e["train"])
             text += (f"; our epsilon-greedy setting, the closest it can express, {e['train'].mean():.1f} % and "
-                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {vs_ours.text(1)}"
+                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {compare(sb3['train'], e['train']).text(1)}"
                      f"; greedy: {compare(sb3['greedy'], e['greedy']).text(1)})")
-            answer = (" So a trusted implementation on the same environment learns less than ours, not more: "
-                      "nothing here points at a defect of our learner's code." if vs_ours.ci_high < 0 else
-                      " So a trusted implementation on the same environment learns more here than ours: that points "
-                      "at our code, not at the method." if vs_ours.ci_low > 0 else
-                      " The two learn alike here (the interval of the difference includes 0): nothing here points at "
-                      "a defect of our learner's code.")
         if rnd is not None:
             text += (f"; the random policy {run_scores(measure_scores(rnd, 'train'), last).mean():.1f} % (SB3 minus "
                      f"random, train: {compare(sb3['train'], run_scores(measure_scores(rnd, 'train'), last)).text(1)})")
-        text += "." + answer
+        text += "."
+        if eps is not None and rnd is not None:
+            _, sentence = peer_reading(sb3["train"], e["train"], run_scores(measure_scores(rnd, "train"), last),
+                                       "With the paper's replay of 1500, SB3's DQN", "ours")
+            text += " " + sentence
+        text += _long_memory_peer(world, out, last)
+        text += (" What the peer's rows show is only this; they do not say whether what SB3 cannot express (Double "
+                 "DQN, Boltzmann, L1, the input normalisation, its gradient clipping) or our code accounts for a "
+                 "difference.")
     summary = load_summary(world, out)
     if summary is None:
         return text + (" The search over the learner's open choices (Optuna) is pending "
