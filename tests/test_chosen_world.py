@@ -168,7 +168,10 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
     text = beside_table_i_summary("drive_50mN", "smoke", out=out)
     assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
     assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
-    assert "learns more here than ours: that points at our code" in text  # 36.4 % against a smoke run's few %
+    # 36.4 % against a smoke run's few %: the peer's sentence from its intervals, and no inference beyond them
+    assert "With the paper's replay of 1500, SB3's DQN learns: " in text and "it scores above ours: " in text
+    assert "they do not say whether what SB3 cannot express" in text and "defect" not in text
+    assert "With the same memory as Table I" not in text  # no long-memory peer record here
     from famula_lib.experiments.paper.chosen_world_report import speed_sentence
     from famula_lib.experiments.registry.settings import get_setting
     from famula_lib.experiments.runs.records import load_records
