@@ -25,6 +25,9 @@ def test_registry_holds_the_papers_settings_each_one_change_from_the_best():
 
 
 def test_a_run_killed_between_episodes_resumes_to_the_same_records(tmp_path, monkeypatch):
+    """Resuming from the checkpoint written after every episode gives the uninterrupted run's records, bit for bit:
+    training_path.train_resumably, which run_setting, run_group and the sweep's chunks all call (a chunk's own
+    checkpoint: test_sweep.py::test_a_task_killed_between_episodes_resumes_from_its_checkpoint)."""
     reference = run_setting(BEST, "smoke", out=tmp_path / "a", checkpoint_dir=tmp_path / "ca", progress=False)
 
     original = LockstepTrainer.run_episode
@@ -92,20 +95,28 @@ def test_random_baseline_uses_the_learners_episodes_and_learns_nothing(tmp_path)
             assert rec.scores[r, e] == pytest.approx(100.0 * np.mean(moving))
 
 
-def test_command_line_trains_and_names_bad_input(tmp_path):
-    ok = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "random", "--profile", "smoke",
-                         "--out", str(tmp_path), "--no-progress"], capture_output=True, text=True, check=False)
-    assert ok.returncode == 0, ok.stderr
-    assert (tmp_path / "drive_50mN" / "smoke" / "random" / "records.npz").exists()  # the default: the chosen world
-    assert not (tmp_path / "smoke").exists()  # (the first world's records go to results/<profile>/: --world plausible)
+def test_the_command_line_as_a_user_runs_it():
+    """The one real ``python -m famula_lib`` process: the entry point runs the CLI and exits with its status (the
+    CLI's work itself is tested in process below)."""
     bad = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "nope", "--profile", "smoke"],
                          capture_output=True, text=True, check=False)
     assert bad.returncode == 2 and "valid settings" in bad.stderr
-    bad = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--profile", "huge"], capture_output=True,
-                         text=True, check=False)
-    assert bad.returncode == 2 and "valid profiles" in bad.stderr
-    helptext = subprocess.run([sys.executable, "-m", "famula_lib", "--help"], capture_output=True, text=True, check=False)
-    assert helptext.returncode == 0 and "train" in helptext.stdout
+
+
+def test_command_line_trains_and_names_bad_input(tmp_path, capsys):
+    from famula_lib.experiments.command.cli import main
+
+    assert main(["train", "--setting", "random", "--profile", "smoke", "--out", str(tmp_path), "--no-progress"]) == 0
+    assert (tmp_path / "drive_50mN" / "smoke" / "random" / "records.npz").exists()  # the default: the chosen world
+    assert not (tmp_path / "smoke").exists()  # (the first world's records go to results/<profile>/: --world plausible)
+    capsys.readouterr()
+    assert main(["train", "--setting", "nope", "--profile", "smoke"]) == 2
+    assert "valid settings" in capsys.readouterr().err
+    assert main(["train", "--profile", "huge"]) == 2
+    assert "valid profiles" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_:
+        main(["--help"])
+    assert exit_.value.code == 0 and "train" in capsys.readouterr().out
 
 
 def test_a_group_writes_the_records_each_task_would_write_alone(tmp_path):
@@ -157,21 +168,18 @@ def test_settings_that_share_the_learners_config_train_as_one_batch():
     assert batches(["random", "goal"]) == [("random",), ("goal",)]
 
 
-def test_the_command_lines_batch_writes_each_settings_records_as_alone(tmp_path):
-    """``python -m famula_lib train --batch`` (in process): the three reward settings as one batch give the records
-    that each trained alone gives (scores, returns, visits exactly; the loss and entropy means to rounding)."""
+def test_the_command_lines_batch_trains_the_settings_as_one_group(tmp_path):
+    """``python -m famula_lib train --batch`` (in process) hands the settings that share the learner's config to
+    run_group as one group, with the world, variant, seed and folder asked (that a group's records are each task's
+    alone: test_a_group_writes_the_records_each_task_would_write_alone)."""
     from famula_lib.experiments.command.cli import main
-    from famula_lib.experiments.runs.records import load_records, run_setting
-
-    args = ["train", "--world", "drive_50mN", "--profile", "smoke", "--variant", "teach", "--seed", "5",
-            "--no-progress", "--setting", "goal", "--setting", "goal_tutoring", "--out"]
-    assert main([*args, str(tmp_path / "batch"), "--batch"]) == 0
     from famula_lib.experiments.registry.settings import variant_setting
 
-    for name in ("goal", "goal_tutoring"):
-        s = variant_setting(name, "teach", "drive_50mN")
-        got = load_records(s, "smoke", tmp_path / "batch", seed=5, world="drive_50mN")
-        alone = run_setting(s, "smoke", tmp_path / "alone", seed=5, progress=False, world="drive_50mN")
-        for key in ("scores", "greedy_scores", "returns", "positions"):
-            np.testing.assert_array_equal(got.arrays[key], alone.arrays[key])
-        np.testing.assert_allclose(got.arrays["mean_loss"], alone.arrays["mean_loss"], rtol=1e-6, atol=1e-9)
+    assert main(["train", "--world", "drive_50mN", "--profile", "smoke", "--variant", "teach", "--seed", "5",
+                 "--no-progress", "--setting", "goal", "--setting", "goal_tutoring", "--out", str(tmp_path),
+                 "--batch"]) == 0
+    settings = [variant_setting(name, "teach", "drive_50mN") for name in ("goal", "goal_tutoring")]
+    for s in settings:
+        got = load_records(s, "smoke", tmp_path, seed=5, world="drive_50mN")
+        assert got.meta["trained_in_group"] == [f"{t.name} in drive_50mN" for t in settings]
+        assert got.scores.shape == (2, 2)

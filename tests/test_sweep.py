@@ -1,7 +1,11 @@
 """Sweeps as tasks (famula_lib/experiments/runs/sweep*.py): chunks merge into the ordinary record, finished chunks are
-skipped, bad input is refused before training, and on a Dask LocalCluster a killed worker's task resumes from its
-checkpoint while a failing task is retried and then reported. Profile ``smoke`` throughout (2 runs x 2 episodes x
-100 steps)."""
+skipped, a killed task resumes from its checkpoint, bad input is refused before training; on a process pool and on a
+Dask LocalCluster a killed worker process is replaced and its task rerun, while a failing task is retried and then
+reported. Profile ``smoke`` throughout (2 runs x 2 episodes x 100 steps).
+
+The backends' tests hand their workers this process's behaviour fingerprints (:class:`HandedFingerprints`): a fresh
+interpreter computes them in ~10-30 s, and what those tests check is the backend's part. One test lets a worker
+compute its own: test_cli_dask_backend_starts_its_own_cluster."""
 
 from __future__ import annotations
 
@@ -57,6 +61,29 @@ def reference(tmp_path_factory):
             for name in ("goal", "random")}
 
 
+class HandedFingerprints:
+    """``run_task`` in a worker process that takes the behaviour fingerprints of the records it writes from this
+    process (``parts``: world -> :func:`~famula_lib.experiments.runs.provenance.parts_for_world`) instead of computing
+    them. The merge in this process still checks them against its own."""
+
+    def __init__(self, parts: dict) -> None:
+        self.parts, self.pid = parts, os.getpid()
+
+    def __call__(self, task: sweep_tasks.Task) -> dict:
+        from famula_lib.experiments.runs import provenance
+
+        assert os.getpid() != self.pid, "for worker processes only: it would patch this process's fingerprints"
+        provenance.parts_for_world = lambda world, *args: self.parts[world]  # this worker's only: it runs tasks only
+        return sweep_tasks.run_task(task)
+
+
+@pytest.fixture(scope="module")
+def handed(reference):
+    from famula_lib.experiments.runs.provenance import parts_for_world
+
+    return HandedFingerprints({"plausible": parts_for_world("plausible")})  # computed for the reference already
+
+
 # --------------------------------------------------------------------------------------------------- in process
 def test_two_chunks_equal_one_chunk_and_the_ordinary_record(tmp_path, reference, capsys):
     one, two = tmp_path / "one", tmp_path / "two"
@@ -87,6 +114,34 @@ def test_finished_chunks_are_skipped_and_finished_settings_loaded(tmp_path, refe
     assert_same(records(tmp_path), reference["goal"])
     again = run(tmp_path, tasks)
     assert again.ok and not again.done and not again.merged
+
+
+def test_a_task_killed_between_episodes_resumes_from_its_checkpoint(tmp_path, reference, monkeypatch):
+    """A learner's chunk and a random-policy chunk (no networks, but as much environment time as a learner: it too
+    saves its arrays after every episode), killed after their first episode's checkpoint, go on from it to the records
+    of an uninterrupted sweep; the learner's checkpoint is then kept as its .final.pt, the random policy's removed.
+    In this process: the backends' tests below kill real worker processes."""
+    tasks = plan(tmp_path, 1, ("goal", "random"))
+    killed = [t for t in tasks if t.run_ids == (1,)]
+
+    def killed_after_a_checkpoint(task):
+        raise KeyboardInterrupt("killed")  # the process dies after episode 0's checkpoint: its memory is lost
+
+    monkeypatch.setattr(sweep_tasks, "_pause", killed_after_a_checkpoint)
+    for t in killed:
+        with pytest.raises(KeyboardInterrupt):
+            sweep_tasks.run_task(t)
+        assert t.checkpoint().exists() and not (t.folder() / "meta.json").exists()
+    monkeypatch.undo()
+    result = run(tmp_path, tasks)
+    assert result.ok and sorted(result.merged) == ["plausible/smoke/goal", "plausible/smoke/random"]
+    assert [result.done[t.label]["resumed_from_episode"] for t in killed] == [1, 1]
+    for name in ("goal", "random"):
+        got = records(tmp_path, name)
+        assert_same(got, reference[name])
+        assert {c["chunk"]: c["attempts"] for c in got.meta["chunks"]} == {"runs_000-000": 1, "runs_001-001": 2}
+    kept = sorted(p.name for p in (tmp_path / "ck").rglob("*.pt"))
+    assert kept == ["goal__runs_000-000.final.pt", "goal__runs_001-001.final.pt"]
 
 
 def test_chunk_plan_keeps_the_finished_chunks_and_cuts_the_rest_at_their_edges():
@@ -204,12 +259,6 @@ def test_slurm_scheduler_listens_where_asked_and_its_dashboard_on_loopback():
         assert {ip for ip, _ in _sockets(os.getpid()) - before} == {"127.0.0.1", "127.0.0.2"}  # HTTP on loopback
 
 
-def test_local_pool_of_two_processes(tmp_path, reference):
-    result = run(tmp_path, plan(tmp_path, 1), workers=2)
-    assert result.ok and len({info["pid"] for info in result.done.values()} - {os.getpid()}) >= 1
-    assert_same(records(tmp_path), reference["goal"])
-
-
 def _pause_and_kill(tmp_path: Path, tasks: list, target, allowed_pids) -> tuple[dict, int]:
     """Run the sweep ``target(tasks)`` in a thread with task 1 paused after its first checkpoint; kill the process
     that runs it (one of ``allowed_pids()``, never this one), then let the sweep go on."""
@@ -220,17 +269,19 @@ def _pause_and_kill(tmp_path: Path, tasks: list, target, allowed_pids) -> tuple[
     thread = threading.Thread(target=lambda: out.update(result=target(tasks)))
     thread.start()
     pid_file = Path(f"{flag}.pid")
-    deadline = time.monotonic() + 45
-    while not pid_file.exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert pid_file.exists(), "the paused task never reached its first checkpoint"
-    pid = int(pid_file.read_text())
-    assert pid in allowed_pids() and pid != os.getpid()  # a worker's process, never this one
-    assert tasks[1].checkpoint().exists()
-    os.kill(pid, signal.SIGKILL)
-    while _alive(pid):
-        time.sleep(0.05)
-    flag.unlink()
+    try:
+        deadline = time.monotonic() + 120  # a fresh worker process starts in seconds, in ~45 s on a loaded machine
+        while not pid_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert pid_file.exists(), "the paused task never reached its first checkpoint"
+        pid = int(pid_file.read_text())
+        assert pid in allowed_pids() and pid != os.getpid()  # a worker's process, never this one
+        assert tasks[1].checkpoint().exists()
+        os.kill(pid, signal.SIGKILL)
+        while _alive(pid):
+            time.sleep(0.05)
+    finally:
+        flag.unlink(missing_ok=True)  # (on a failure too: the sweep's thread then ends soon)
     thread.join(timeout=300)  # a new worker process imports torch first: slow on a loaded machine (a hang fails)
     assert not thread.is_alive()
     return out["result"], pid
@@ -251,27 +302,21 @@ def _children() -> set[int]:
     return {p.pid for p in psutil.Process().children(recursive=True)}
 
 
-def test_a_killed_pool_process_is_replaced_and_its_task_resumes_from_its_checkpoint(tmp_path, reference):
-    tasks = plan(tmp_path, 1)
-    result, pid = _pause_and_kill(tmp_path, tasks, lambda ts: run(tmp_path, ts, workers=2), _children)
-    assert result.ok and result.merged == ["plausible/smoke/goal"]
+def test_a_killed_pool_process_is_replaced_and_the_sweep_completes(tmp_path, reference, handed):
+    """The local backend's part: the tasks run in a pool of worker processes (a learner's chunks trained there give
+    the ordinary record); a process killed in a task is replaced by a new pool, and its task reruns from its
+    checkpoint (that a resumed task's records are an uninterrupted one's: the in-process test above)."""
+    tasks = plan(tmp_path, 1, ("random", "goal"))  # tasks[1], the one killed: the cheapest, random's runs_001-001
+    result, pid = _pause_and_kill(tmp_path, tasks, lambda ts: run(tmp_path, ts, workers=2, task_fn=handed),
+                                  _children)
+    assert result.ok and sorted(result.merged) == ["plausible/smoke/goal", "plausible/smoke/random"]
     info = result.done[tasks[1].label]
     assert info["resumed_from_episode"] == 1 and info["pid"] != pid
-    assert {c["chunk"]: c["attempts"] for c in records(tmp_path).meta["chunks"]}["runs_001-001"] == 2
+    assert os.getpid() not in {i["pid"] for i in result.done.values()}
+    assert {c["chunk"]: c["attempts"] for c in records(tmp_path, "random").meta["chunks"]}["runs_001-001"] == 2
     assert "a worker process died" in (tmp_path / "sweep.log").read_text()
-    assert_same(records(tmp_path), reference["goal"])
-
-
-def test_a_killed_random_policy_task_resumes_from_its_checkpoint(tmp_path, reference):
-    """The random baseline has no networks but costs as much environment time as a learner: it too saves its arrays
-    after every episode, and a killed task goes on from there (then removes its checkpoint)."""
-    tasks = plan(tmp_path, 1, ("random",))
-    result, pid = _pause_and_kill(tmp_path, tasks, lambda ts: run(tmp_path, ts, workers=2), _children)
-    assert result.ok and result.merged == ["plausible/smoke/random"]
-    info = result.done[tasks[1].label]
-    assert info["resumed_from_episode"] == 1 and info["pid"] != pid
-    assert not list((tmp_path / "ck").rglob("*.pt"))  # no checkpoint kept: nothing to keep
-    assert_same(records(tmp_path, "random"), reference["random"])
+    for name in ("goal", "random"):
+        assert_same(records(tmp_path, name), reference[name])
 
 
 # --------------------------------------------------------------------------------------------------- Dask
@@ -302,26 +347,27 @@ def test_local_cluster_listens_on_loopback_only(client):
         assert _listening(pid) <= {"127.0.0.1"}
 
 
-def test_a_killed_worker_is_replaced_and_its_task_resumes_from_its_checkpoint(tmp_path, client, reference):
-    tasks = plan(tmp_path, 1)
+def test_a_killed_worker_is_replaced_and_its_task_resumes_from_its_checkpoint(tmp_path, client, handed):
+    """Dask's part, with the cheapest task (a random-policy chunk): the nanny replaces a killed worker and the
+    scheduler reruns its task, which goes on from its checkpoint and completes."""
+    tasks = plan(tmp_path, 1, ("random",))
     before = set(client.scheduler_info()["workers"])
-    result, pid = _pause_and_kill(tmp_path, tasks, lambda ts: run(tmp_path, ts, client=client),
+    result, pid = _pause_and_kill(tmp_path, tasks, lambda ts: run(tmp_path, ts, client=client, task_fn=handed),
                                   lambda: set(client.run(os.getpid).values()))
-    assert result.ok and result.merged == ["plausible/smoke/goal"]
+    assert result.ok and result.merged == ["plausible/smoke/random"]
     info = result.done[tasks[1].label]
     assert info["resumed_from_episode"] == 1 and info["pid"] != pid
-    chunks = {c["chunk"]: c for c in records(tmp_path).meta["chunks"]}
+    chunks = {c["chunk"]: c for c in records(tmp_path, "random").meta["chunks"]}
     assert chunks["runs_001-001"]["attempts"] == 2 and chunks["runs_000-000"]["attempts"] == 1
-    assert_same(records(tmp_path), reference["goal"])
     client.wait_for_workers(2, timeout=30)  # Dask's nanny replaced the killed worker
     assert set(client.scheduler_info()["workers"]) != before
 
 
-def test_a_failing_task_is_retried_then_reported_on_dask(tmp_path, client, reference):
-    tasks = plan(tmp_path, 1, ("goal",)) + plan(tmp_path, None, ("random",))
+def test_a_failing_task_is_retried_then_reported_on_dask(tmp_path, client, reference, handed):
+    tasks = plan(tmp_path, None, ("goal",)) + plan(tmp_path, 1, ("random",))  # no learner trains: cheapest
     tasks[0].checkpoint().parent.mkdir(parents=True)
     tasks[0].checkpoint().write_bytes(b"not a checkpoint")
-    result = run(tmp_path, tasks, client=client, retries=2)
+    result = run(tmp_path, tasks, client=client, retries=2, task_fn=handed)
     assert list(result.failed) == [tasks[0].label] and "corrupt checkpoint" in result.failed[tasks[0].label]
     assert set(result.done) == {tasks[1].label, tasks[2].label} and result.merged == ["plausible/smoke/random"]
     assert len((tasks[0].folder() / "attempts.log").read_text().splitlines()) == 3  # 1 + 2 retries
@@ -330,6 +376,8 @@ def test_a_failing_task_is_retried_then_reported_on_dask(tmp_path, client, refer
 
 
 def test_cli_dask_backend_starts_its_own_cluster(tmp_path, reference, capsys):
+    """``sweep --backend dask`` starts a LocalCluster of its own; its worker computes the fingerprints of the records
+    it writes itself (the one test that lets a worker process do so), and the merge here accepts them."""
     assert main(["sweep", "--profile", "smoke", "--setting", "random", "--chunk-runs", "1", "--backend", "dask",
                  "--world", "plausible", "--workers", "1", "--out", str(tmp_path / "res"), "--checkpoint-dir", str(tmp_path / "ck"),
                  "--log", str(tmp_path / "sweep.log")]) == 0
