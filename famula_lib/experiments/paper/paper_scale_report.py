@@ -24,7 +24,8 @@ from famula_lib.experiments.runs.records import RecordError
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
 
-__all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "memory_markdown", "paper_scale_markdown", "peer_markdown"]
+__all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "long_memory_peer", "memory_markdown", "paper_scale_markdown",
+           "peer_markdown"]
 
 PAPER_SCALE_HEADING = "## Table I at the paper's scale"
 MEMORY_FIGURE = "memory_axis_drive_50mN.png"
@@ -124,31 +125,47 @@ def _memory_reading_lines(out: Path | None) -> list[str]:
     return lines
 
 
-def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
-    """SB3's DQN with the same memory as Table I at the paper's scale, read by the pre-registered sentence rule
-    beside our epsilon-greedy setting there and the random policy; nothing where it has not run."""
+def long_memory_peer(out: Path | None = None, last: int = 10) -> dict | None:
+    """SB3's DQN with the same memory as Table I at the paper's scale beside our epsilon-greedy setting there and the
+    random policy, one score per run each (``peer``, ``ours``, ``random``; ``runs``: SB3's), read by
+    :func:`~famula_lib.experiments.reading.relative.peer_reading`; ``None`` where SB3's record is missing, and no
+    ``sentence`` where ours or the random policy's is."""
     from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
 
     found = load_sb3_records(ps.WORLD, out, replay=SB3_REPLAY)
+    if found is None:
+        return None
+    arrays, meta = found
+    peer = {"peer": run_scores(arrays["scores"], last), "runs": meta["runs"], "ours": None, "random": None}
+    records = ps.paper_scale_records(out)
+    try:
+        peer["random"] = run_scores(ps.random_records(out).scores, last)
+    except RecordError:
+        return peer
+    if "epsilon_greedy" not in records:
+        return peer
+    peer["ours"] = run_scores(records["epsilon_greedy"].scores, last)
+    _, peer["sentence"] = peer_reading(peer["peer"], peer["ours"], peer["random"],
+                                       f"SB3's DQN ({meta['runs']} runs, replay {SB3_REPLAY:,})",
+                                       "our epsilon-greedy setting (25 runs, replay 100,000)")
+    return peer
+
+
+def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
+    """SB3's DQN with the same memory as Table I at the paper's scale, read by the pre-registered sentence rule
+    beside our epsilon-greedy setting there and the random policy; nothing where it has not run."""
+    found = long_memory_peer(out, last)
     lines = [f"### The peer with the same memory (SB3's DQN, `buffer_size={SB3_REPLAY}`)", ""]
     if found is None:
         return lines + [("Not run yet (`python -m famula_lib.experiments.studies.sb3_baseline --world drive_50mN --replay "
                         "100000`)."), ""]
-    arrays, meta = found
-    peer = run_scores(arrays["scores"], last)
-    records = ps.paper_scale_records(out)
-    try:
-        random = run_scores(ps.random_records(out).scores, last)
-    except RecordError:
+    if found["random"] is None:
         return lines + ["The random policy's record is missing.", ""]
-    if "epsilon_greedy" not in records:
-        return lines + [(f"SB3 ({meta['runs']} runs): {np.mean(peer):.1f} % (train reading); our epsilon-greedy "
-                        "setting at the same replay is not complete yet."), ""]
-    ours = run_scores(records["epsilon_greedy"].scores, last)
-    _, sentence = peer_reading(peer, ours, random, f"SB3's DQN ({meta['runs']} runs, replay {SB3_REPLAY:,})",
-                               "our epsilon-greedy setting (25 runs, replay 100,000)")
-    return lines + [(f"Train reading: SB3 {np.mean(peer):.1f} %, ours {np.mean(ours):.1f} %, random "
-                    f"{np.mean(random):.1f} %. {sentence}"), ""]
+    if found["ours"] is None:
+        return lines + [(f"SB3 ({found['runs']} runs): {np.mean(found['peer']):.1f} % (train reading); our "
+                         "epsilon-greedy setting at the same replay is not complete yet."), ""]
+    return lines + [(f"Train reading: SB3 {np.mean(found['peer']):.1f} %, ours {np.mean(found['ours']):.1f} %, random "
+                    f"{np.mean(found['random']):.1f} %. {found['sentence']}"), ""]
 
 
 # --------------------------------------------------------------------------------------------------- the choice

@@ -215,24 +215,17 @@ def reproducibility_summary(out: Path | None = None) -> str:
 
 
 def _long_memory_peer(world: str, out: Path | None, last: int) -> str:
-    """The peer with the same memory as Table I at the paper's scale (SB3's DQN with ``buffer_size`` 100,000), read
-    by :func:`~famula_lib.experiments.reading.relative.peer_reading` beside our epsilon-greedy setting there; empty
-    where either record is missing or ``world`` is not the paper-scale world."""
-    from famula_lib.experiments.paper.paper_scale_report import SB3_REPLAY
-    from famula_lib.experiments.runs.records import RecordError
+    """The peer with the same memory as Table I at the paper's scale
+    (:func:`~famula_lib.experiments.paper.paper_scale_report.long_memory_peer`), in the summary's words; empty where
+    its records are missing or ``world`` is not the paper-scale world."""
+    from famula_lib.experiments.paper.paper_scale_report import SB3_REPLAY, long_memory_peer
     from famula_lib.experiments.studies import paper_scale as ps
-    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
 
-    found = load_sb3_records(world, out, replay=SB3_REPLAY) if world == ps.WORLD else None
-    records = ps.paper_scale_records(out) if found is not None else {}
-    if found is None or "epsilon_greedy" not in records:
+    found = long_memory_peer(out, last) if world == ps.WORLD else None
+    if found is None or found["ours"] is None:
         return ""
-    try:
-        random = run_scores(ps.random_records(out).scores, last)
-    except RecordError:  # the random policy's record of the paper's scale is missing
-        return ""
-    _, sentence = peer_reading(run_scores(found[0]["scores"], last), run_scores(records["epsilon_greedy"].scores, last),
-                               random, f"With the same memory as Table I at the paper's scale ({SB3_REPLAY:,}), SB3's DQN",
+    _, sentence = peer_reading(found["peer"], found["ours"], found["random"],
+                               f"With the same memory as Table I at the paper's scale ({SB3_REPLAY:,}), SB3's DQN",
                                "our epsilon-greedy setting there")
     return " " + sentence
 
