@@ -7,7 +7,8 @@ import multiprocessing as mp
 import numpy as np
 import torch
 
-from famula_lib.experiments.runs.records import save_checkpoint, write_record
+from famula_lib.experiments.runs.records import write_record
+from famula_lib.experiments.runs.training_path import save_checkpoint
 
 
 class _Trainer:

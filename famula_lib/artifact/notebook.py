@@ -19,7 +19,8 @@ from collections.abc import Mapping
 from datetime import UTC, datetime
 from typing import Any
 
-from famula_lib.experiments.runs.records import code_version  # the records' stamp (notebooks import it from here too)
+# the records' stamp (notebooks import it from here too)
+from famula_lib.experiments.runs.training_path import code_version
 
 # Names that IPython / ipykernel put into a kernel's user namespace. Anything else that is a plain value and was not
 # declared is a parameter that somebody injected (or a typo in the parameters cell).

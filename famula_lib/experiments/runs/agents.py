@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.runs.records import temporary_path
+from famula_lib.experiments.runs.training_path import temporary_path
 
 __all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "final_checkpoints", "load_committed_agent",
            "pick_runs"]

@@ -19,26 +19,19 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.registry.settings import Protocol, Setting, get_protocol, get_setting
-from famula_lib.experiments.runs.training_path import (  # named here too: the records' API
-    RECORD_ARRAYS,
+from famula_lib.experiments.runs.training_path import (
     REPO_ROOT,
     RecordError,
     _check_identity,
-    code_version,
     record_meta,
-    resume_from_checkpoint,
-    save_checkpoint,
-    stack_records,
     temporary_path,
     train_resumably,
-    update_mode,
 )
 
 __all__ = [
-    "CHECKPOINT_DIR", "RECORD_ARRAYS", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "code_version",
-    "load_records",
-    "random_checkpoint_episodes", "random_policy_records", "resume_from_checkpoint", "run_setting", "save_checkpoint",
-    "setting_dir", "stack_records", "temporary_path", "update_mode", "write_record", "write_text_atomically",
+    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
+    "random_checkpoint_episodes", "random_policy_records", "run_setting", "setting_dir", "write_record",
+    "write_text_atomically",
 ]
 
 RESULTS_DIR = REPO_ROOT / "results"

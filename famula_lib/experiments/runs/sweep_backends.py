@@ -18,8 +18,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol
 
-from famula_lib.experiments.runs.records import REPO_ROOT
 from famula_lib.experiments.runs.sweep_tasks import Task
+from famula_lib.experiments.runs.training_path import REPO_ROOT
 
 __all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "check_backend", "dask_client", "local_cluster", "slurm_cluster"]
 

@@ -11,16 +11,15 @@ import numpy as np
 
 from famula_lib.experiments.registry.settings import Setting, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import (
-    RECORD_ARRAYS,
     RecordError,
     SettingRecords,
     _identity,
-    code_version,
     load_records,
     setting_dir,
     write_record,
 )
 from famula_lib.experiments.runs.sweep_tasks import _check_chunk, chunk_name
+from famula_lib.experiments.runs.training_path import RECORD_ARRAYS, code_version
 
 __all__ = ["merge_setting"]
 

@@ -64,7 +64,8 @@ def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps:
     import json
     from dataclasses import asdict
 
-    from famula_lib.experiments.runs.records import code_version, write_text_atomically
+    from famula_lib.experiments.runs.records import write_text_atomically
+    from famula_lib.experiments.runs.training_path import code_version
 
     path = _checks_path(out)
     path.parent.mkdir(parents=True, exist_ok=True)

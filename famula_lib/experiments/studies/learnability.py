@@ -226,7 +226,7 @@ def decide(out: Path | None = None) -> str | None:
         missing = [w for w in summary if w not in {p.world for p in axis_points}]
         next_axis = {"variant": NEXT_AXIS, "chosen_world": axis_chosen, "reason": axis_reason,
                      "points": [p.__dict__ for p in axis_points], "worlds_without_records": missing}
-    from famula_lib.experiments.runs.records import code_version
+    from famula_lib.experiments.runs.training_path import code_version
 
     final = stage2_complete(summary, out)
     (root / "learnability" / "choice.json").write_text(json.dumps({

@@ -128,7 +128,7 @@ def study_summary(study, protocol: dict) -> dict:
     than 2)."""
     import optuna
 
-    from famula_lib.experiments.runs.records import code_version
+    from famula_lib.experiments.runs.training_path import code_version
 
     trials = study.get_trials(deepcopy=False)
     states = {s.name.lower(): sum(t.state == s for t in trials) for s in optuna.trial.TrialState}

@@ -158,7 +158,7 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
     """Retrain the first ``episodes`` of runs 0..R of ``name`` (the source's R runs and one more) in ONE batch, on the
     update path the source used, and compare every record array of runs 0..R-1 with the committed source record
     (trained in chunks of 4). Returns ``{"equal": bool, "max_abs_difference": float, "arrays": [...]}``."""
-    from famula_lib.experiments.runs.records import stack_records
+    from famula_lib.experiments.runs.training_path import stack_records
     from famula_lib.learner.training import LockstepTrainer
 
     setting = _setting(name)

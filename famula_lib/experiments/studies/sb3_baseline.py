@@ -38,7 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.runs.records import code_version, temporary_path, write_record
+from famula_lib.experiments.runs.records import write_record
+from famula_lib.experiments.runs.training_path import code_version, temporary_path
 
 __all__ = ["SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3", "sb3_options", "train_sb3_run"]
 

@@ -28,7 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.runs.records import code_version, write_text_atomically
+from famula_lib.experiments.runs.records import write_text_atomically
+from famula_lib.experiments.runs.training_path import code_version
 
 __all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
            "run_score_reading"]
