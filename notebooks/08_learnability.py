@@ -39,7 +39,7 @@ from IPython.display import Markdown, display
 from famula_lib.experiments.runs.records import RESULTS_DIR
 from famula_lib.experiments.registry.settings import get_protocol
 from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world
-from famula_lib.experiments.studies.learnability import map_points
+from famula_lib.experiments.reading.map_records import map_points
 from famula_lib.experiments.paper.learnability_map import (
     _choice_lines,
     map_figure,
@@ -105,10 +105,15 @@ plt.show()
 # **The family** (`famula_lib/experiments/registry/worlds.py`): the fingertip's force per action at 25, 37.5, 50, 75, 100 and
 # 150 mN; its top speed F tau / m follows from the drag. Everything else is `plausible`'s, *including the clock's
 # clutch torques*: it is the same toy clock whatever pushes it, so the law of the lever and the coasting of a pushed
-# hand hold at every point (measured below). Walls are backed by thick blocks, but at 100 and 150 mN the fingertip
-# can still leave the area: a wall contact is found only after a 25 ms physics step, and above about 0.68 m/s the
-# fingertip's centre can cross the wall's centre line within one step (`tests/test_walls.py` measures it: escapes
-# from 2 and 14 of 60 straight drives into a wall). The chosen world, 50 mN, and every slower point stay inside.
+# hand hold at every point (measured below). **The walls hold the fingertip at every point.** pymunk finds a wall
+# contact only at the end of a 25 ms physics step, and above (r_f + r_w) / dt = 0.68 m/s the fingertip's centre
+# could cross a wall's centre line within one step and be held outside by the block behind it (before the
+# containment, 2 and 14 of 60 straight drives into a wall escaped at 100 and 150 mN). Only at those two points can
+# the fingertip arrive that fast (`ClockParams.can_cross_walls`); there, a physics step that would carry its centre
+# across a wall is split into parts short enough that the wall is met first (`ClockWorld._crossing_split`), and the
+# fingertip bounces as off any wall. Every slower point, the chosen 50 mN included, keeps its trajectories bit for
+# bit; the 100 and 150 mN records below were made with the containment (`tests/test_walls.py` drives into walls and
+# corners for 1500 steps at 0.3 and 0.5 N).
 #
 # **The map's learner** is the paper's literal one: replay of the last 1500 steps, batches of 32, the Fig. 3 network,
 # Boltzmann exploration annealed over 10 episodes, L1, and one update per environment step (DQN's usual reading; the

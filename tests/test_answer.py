@@ -81,7 +81,7 @@ def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypat
 
 def test_the_choice_is_told_with_each_conditions_probability():
     from famula_lib.experiments.reading.learnability_rule import first_statement_choice
-    from famula_lib.experiments.studies.learnability import condition_probabilities
+    from famula_lib.experiments.reading.map_records import condition_probabilities
 
     rows = condition_probabilities(n_boot=2000)
     by = {r["world"]: r for r in rows}
@@ -148,7 +148,7 @@ def test_the_memory_figure_draws_what_is_there():
 def test_choice_json_gives_both_conditions_with_their_probabilities():
     import json
 
-    from famula_lib.experiments.studies.learnability import choice_conditions
+    from famula_lib.experiments.reading.map_records import choice_conditions
 
     stored = json.loads((REPO_ROOT / "results" / "learnability" / "choice.json").read_text())
     assert stored["chosen_world"] == "drive_50mN" and stored["conditions"]["first_statement_picks"] == "drive_100mN"

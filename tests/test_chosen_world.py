@@ -167,7 +167,8 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
          "importances": {"gamma": 0.2, "train_frequency": 0.7}}))
     text = beside_table_i_summary("drive_50mN", "smoke", out=out)
     assert "Stable-Baselines3 9.9's" in text and "ends at 36.4 % in training and 4.0 % greedily" in text
-    assert "our epsilon-greedy setting" in text and "SB3 minus ours, train: " in text and "SB3 minus random" in text
+    assert "our epsilon-greedy setting" in text and "(SB3 minus ours, greedy: " in text
+    assert "SB3 minus ours, train" not in text and "SB3 minus random" not in text  # said once, by the peer's sentence
     # 36.4 % against a smoke run's few %: the peer's sentence from its intervals, and no inference beyond them
     assert "With the paper's replay of 1500, SB3's DQN learns: " in text and "it scores above ours: " in text
     assert "they do not say whether what SB3 cannot express" in text and "defect" not in text

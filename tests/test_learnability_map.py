@@ -162,3 +162,56 @@ def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
     text = learnability_markdown(tmp_path)  # the saved checks, unless others are given
     row = next(line for line in text.splitlines() if line.startswith("| 50 |"))
     assert row.split("|")[5].strip() == "97.5" and "Scripted: the scripted controller" in text
+
+
+def test_a_reread_after_the_decision_is_said_beside_it():
+    from famula_lib.experiments.paper.learnability_map import _choice_lines
+
+    pts = [{"world": "a", "random": 5.0, "best": 12.0, "stage": 2}, {"world": "b", "random": 10.0, "best": 18.0,
+                                                                       "stage": 2}]
+    stored = {"chosen_world": "a", "reason": "closest", "final": True, "stage2_pending": [], "git_commit": "abc",
+              "decided": "then", "points": pts, "next_axis": None}
+    assert "Read again" not in "\n".join(_choice_lines(stored))  # no re-read: the decision alone
+    again = {"why": "the walls held b", "chosen_world": "a", "reason": "closest", "git_commit": "def", "date": "now",
+             "points": pts}
+    text = "\n".join(_choice_lines({**stored, "reread": again}))
+    assert "**Chosen world: `a`** (commit abc, then; final)" in text  # the decision as it was made
+    assert "**Read again** (commit def, now): the walls held b." in text and "picks `a` again: the choice stands" in text
+    moved = {**again, "chosen_world": "b", "points": [pts[0], {**pts[1], "best": 40.0}]}
+    text = "\n".join(_choice_lines({**stored, "reread": moved}))
+    assert "best 40.0 % (stage 2; 4.0x random)" in text and "would now pick `b`" in text
+    assert "Table I stays in `a`, where it ran on the decision above; Table I has not been run in `b`." in text
+    text = "\n".join(_choice_lines({**stored, "reread": {**again, "chosen_world": None, "reason": "none learns"}}))
+    assert "would now refuse (none learns)" in text and "Table I stays in `a`" in text
+
+
+def test_a_final_choice_is_read_again_not_rewritten(tmp_path, monkeypatch, capsys):
+    import json
+
+    from famula_lib.experiments.reading.learnability_rule import MapPoint
+    from famula_lib.experiments.studies import learnability
+
+    path = tmp_path / "learnability" / "choice.json"
+    path.parent.mkdir()
+    decision = {"chosen_world": "a", "reason": "closest", "final": True, "git_commit": "abc", "decided": "then",
+                "points": [{"world": "a", "random": 5.0, "best": 12.0, "stage": 2}]}
+    path.write_text(json.dumps(decision))
+    points = [MapPoint("a", 5.0, 12.0, 2), MapPoint("b", 10.0, 40.0, 2)]  # b learns in the regenerated records
+    monkeypatch.setattr(learnability, "map_points", lambda out=None, variant="faithful": points)
+    monkeypatch.setattr(learnability, "stage1_summary", lambda out=None: {"a": {}, "b": {}})
+    monkeypatch.setattr(learnability, "stage2_complete", lambda summary, out=None: True)
+    monkeypatch.setattr(learnability, "choice_conditions", lambda out=None: {"points": "now"})
+
+    assert learnability.main(["reread", "--out", str(tmp_path)]) == 2  # what changed must be said
+    assert "reread needs --why" in capsys.readouterr().err
+    assert learnability.main(["reread", "--why", "walls", "--out", str(tmp_path)]) == 0
+    stored = json.loads(path.read_text())
+    assert {k: stored[k] for k in decision} == decision  # the decision stays as the rule made it
+    assert stored["reread"]["chosen_world"] == "b" and stored["reread"]["why"] == "walls"
+    assert [p["world"] for p in stored["reread"]["points"]] == ["a", "b"] and stored["conditions"] == {"points": "now"}
+    assert "decided: a (abc, then); re-read: b" in capsys.readouterr().out
+    assert learnability.decide(tmp_path) == "a"  # decide() on a final choice keeps it and reads again ...
+    assert {k: json.loads(path.read_text())[k] for k in decision} == decision  # ... and rewrites nothing of it
+    path.write_text(json.dumps({**decision, "final": False}))
+    assert learnability.main(["reread", "--why", "walls", "--out", str(tmp_path)]) == 2  # only a final choice
+    assert "not final yet" in capsys.readouterr().err

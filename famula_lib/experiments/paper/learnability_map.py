@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.reading.learnability_rule import PAPER_BEST_AVG, train_reading
+from famula_lib.experiments.reading.map_records import map_record
 from famula_lib.experiments.registry.learnability_plan import BEST, GOAL, RANDOM_CEILING, MapTask
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 from famula_lib.experiments.runs.world_checks import WorldChecks, load_checks
-from famula_lib.experiments.studies.learnability import _records
 
 __all__ = [
     "MAP_COLUMNS",
@@ -36,7 +36,7 @@ def _reading(task: MapTask, out: Path | None) -> dict | None:
     from famula_lib.experiments.runs.records import RecordError
 
     try:
-        rec = _records(task, out)
+        rec = map_record(task, out)
     except RecordError:
         return None
     train, greedy = table_row(train_reading(rec.scores)), table_row(train_reading(rec.greedy_scores))
@@ -58,7 +58,7 @@ def map_rows(out: Path | None = None) -> list[dict]:
         from famula_lib.experiments.runs.records import RecordError
 
         try:  # as the rule reads it: the mean over all the map's random episodes; beside it, the last 10
-            random_scores = _records(MapTask(w, "random", "map"), out).scores
+            random_scores = map_record(MapTask(w, "random", "map"), out).scores
             row["random"] = float(random_scores.mean())
             row["random_last10"] = float(train_reading(random_scores).mean())
         except RecordError:
@@ -213,7 +213,7 @@ def _choice_lines(stored: dict) -> list[str]:
     lines = [f"Applied with the paper's replay of 1500: {_points_text(stored['points'])}.", ""]
     if stored["chosen_world"]:
         lines += [f"**Chosen world: `{stored['chosen_world']}`** ({when}; {state}).", ""]
-        return lines
+        return lines + _reread_lines(stored)
     lines += [f"**The rule chose no world** ({when}; {state}): {stored['reason']}.", ""]
     axis = stored.get("next_axis") or {}
     if axis:
@@ -224,6 +224,21 @@ def _choice_lines(stored: dict) -> list[str]:
                    + (f"Under the same rule it would choose `{axis['chosen_world']}`, provisionally (stage 1 only)."
                       if axis.get("chosen_world") else f"Under the same rule: {axis['reason']}.")), ""]
     return lines
+
+
+def _reread_lines(stored: dict) -> list[str]:
+    """The rule applied again after its final decision (``choice.json``'s ``reread``), in words: what changed, the
+    points as the records give them now, and whether the same rule would choose the same world."""
+    again = stored.get("reread")
+    if not again:
+        return []
+    decided, now = stored["chosen_world"], again["chosen_world"]
+    verdict = (f"The same rule picks `{now}` again: the choice stands." if now == decided else
+               (f"The same rule would now pick `{now}`" if now else f"The same rule would now refuse ({again['reason']})")
+               + f". Table I stays in `{decided}`, where it ran on the decision above; Table I has not been run "
+               + (f"in `{now}`." if now else "elsewhere."))
+    return [(f"**Read again** (commit {again['git_commit']}, {again['date']}): {again['why']}. On the records as "
+             f"they are now: {_points_text(again['points'])}. {verdict}"), ""]
 
 
 def map_findings(rows: list[dict]) -> str:

@@ -170,13 +170,20 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
 
 # --------------------------------------------------------------------------------------------------- the choice
 def choice_markdown(out: Path | None = None) -> list[str]:
-    """The choice, honestly told: each condition's bootstrap probability at each point, the chosen world, and what
-    the rule as first stated would have picked."""
-    from famula_lib.experiments.reading.learnability_rule import choose_world, first_statement_choice
-    from famula_lib.experiments.studies.learnability import condition_probabilities, map_points
+    """The choice, honestly told: each condition's bootstrap probability at each point (on the records as they are
+    now), the world the rule chose (its final decision in ``choice.json``, on which Table I ran), what the same rule
+    reads in the records now where they were regenerated after the decision, and what the rule as first stated would
+    have picked."""
+    from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world, first_statement_choice
+    from famula_lib.experiments.reading.map_records import condition_probabilities, map_points
+    from famula_lib.experiments.studies.chosen_world import chosen_world
 
     rows = condition_probabilities(out)
-    chosen = choose_world(map_points(out))
+    chosen = chosen_world(out)
+    try:
+        now = choose_world(map_points(out))
+    except NoLearnableWorld:
+        now = None
     first = first_statement_choice(rows)
     table = markdown_table(
         ("point", "random", "best (stage)", "random < 20 %", "P(random < 20 %)", "best > 2x random",
@@ -184,10 +191,19 @@ def choice_markdown(out: Path | None = None) -> list[str]:
         [[r["world"], f"{r['random']:.1f}", f"{r['best']:.1f} ({r['stage']})", "yes" if r["eligible"] else "no",
           f"{r['p_random_below']:.2f}", "yes" if r["learnable"] else "no", f"{r['p_best_above_2x']:.2f}"]
          for r in rows])
+    passing = [r["world"] for r in rows if r["eligible"] and r["learnable"]]
     decisive = [r for r in rows if r["eligible"] and r["world"] != chosen]
+    which = ("the only one whose best setting scores above twice its random policy" if passing == [chosen] else
+             "in the records of its decision the only one whose best setting scored above twice its random policy; "
+             "in the records as they are now, " + (f"{', '.join(f'`{w}`' for w in passing)} pass" if passing
+                                                    else "none passes") + " both conditions")
+    reread = ("" if now == chosen else
+              f" On the records as they are now the same rule picks `{now}`; Table I stays in `{chosen}`, where it "
+              f"ran, and has not been run in `{now}`." if now else
+              f" On the records as they are now the same rule would refuse; Table I stays in `{chosen}`, where it ran.")
     return ["### The choice, and how sure the records make it", "",
-            (f"The rule chose `{chosen}`: among the points whose random policy scores below 20 %, the only one whose "
-             "best setting scores above twice its random policy. The second condition decides the choice, and the "
+            (f"The rule chose `{chosen}`: among the points whose random policy scores below 20 %, {which}.{reread} "
+             "The second condition decides the choice, and the "
              "records do not settle it. The bootstrap probability (resampling runs) that it holds is "
              + ", ".join(f"{r['p_best_above_2x']:.2f} at {r['world']}" for r in rows if r["eligible"]) + ". "
              "The rule was first stated without that condition for each point: until 5ffaad0 `paper_results.md`, "

@@ -256,18 +256,22 @@ def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, las
         text = (f"A trusted DQN, Stable-Baselines3 {meta['sb3']}'s DQN (epsilon-greedy, the eq. 4 target, no L1 or input "
                 f"normalisation; {meta['runs']} runs x {meta['episodes']} episodes on seeds of its own), ends at "
                 f"{sb3['train'].mean():.1f} % in training and {sb3['greedy'].mean():.1f} % greedily in `{world}`")
+        both = eps is not None and rnd is not None  # then peer_reading's sentence gives the train comparisons
         if eps is not None:
             e = {m: run_scores(measure_scores(eps, m), last) for m in MEASURES}
+            train = "" if both else f"train: {compare(sb3['train'], e['train']).text(1)}; "
             text += (f"; our epsilon-greedy setting, the closest it can express, {e['train'].mean():.1f} % and "
-                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, train: {compare(sb3['train'], e['train']).text(1)}"
-                     f"; greedy: {compare(sb3['greedy'], e['greedy']).text(1)})")
+                     f"{e['greedy'].mean():.1f} % (SB3 minus ours, {train}greedy: "
+                     f"{compare(sb3['greedy'], e['greedy']).text(1)})")
         if rnd is not None:
-            text += (f"; the random policy {run_scores(measure_scores(rnd, 'train'), last).mean():.1f} % (SB3 minus "
-                     f"random, train: {compare(sb3['train'], run_scores(measure_scores(rnd, 'train'), last)).text(1)})")
+            r = run_scores(measure_scores(rnd, "train"), last)
+            text += f"; the random policy {r.mean():.1f} %"
+            if not both:
+                text += f" (SB3 minus random, train: {compare(sb3['train'], r).text(1)})"
         text += "."
-        if eps is not None and rnd is not None:
-            _, sentence = peer_reading(sb3["train"], e["train"], run_scores(measure_scores(rnd, "train"), last),
-                                       "With the paper's replay of 1500, SB3's DQN", "ours")
+        if both:
+            _, sentence = peer_reading(sb3["train"], e["train"], r, "With the paper's replay of 1500, SB3's DQN",
+                                       "ours")
             text += " " + sentence
         text += _long_memory_peer(world, out, last)
         text += (" What the peer's rows show is only this; they do not say whether what SB3 cannot express (Double "

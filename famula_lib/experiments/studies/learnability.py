@@ -23,6 +23,11 @@ number comes closest to the paper's 59 %. A point nearer 59 % that fails the sec
 calibrates one number of the paper; every other number of Table I in that world is a prediction. If no point passes
 both conditions with the paper's replay of 1500, the rule refuses (:class:`NoLearnableWorld`), and the replay size
 becomes the next axis under the same rule, as a named deviation from the paper.
+
+**A final choice is not rewritten.** Table I runs on the decision in ``choice.json``; where a map's records are
+regenerated afterwards (the walls' containment, a29b749, changed the 100 and 150 mN worlds), :func:`reread_choice`
+applies the same rule to the records as they are then and stores its reading beside the decision (``reread``), and
+the report tells both.
 """
 
 from __future__ import annotations
@@ -31,22 +36,23 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-
-import numpy as np
 
 from famula_lib.experiments.reading.learnability_rule import (
     MapPoint,
     NoLearnableWorld,
     choose_world,
-    first_statement_choice,
-    is_rising,
-    train_reading,
+)
+from famula_lib.experiments.reading.map_records import (
+    NEXT_AXIS,
+    choice_conditions,
+    has_record,
+    map_points,
+    stage1_summary,
+    stage2_complete,
 )
 from famula_lib.experiments.registry.learnability_plan import (
-    BEST,
-    RANDOM_CEILING,
     STAGE2_KEEP,
     MapTask,
     stage1_chains,
@@ -55,87 +61,11 @@ from famula_lib.experiments.registry.learnability_plan import (
     stage2_tasks,
 )
 
-__all__ = [
-    "CHOICE_FILE",
-    "COMPILE",
-    "NEXT_AXIS",
-    "choice_conditions",
-    "condition_probabilities",
-    "decide",
-    "main",
-    "map_points",
-    "run_chains",
-    "run_map",
-    "run_stage2",
-    "stage1_summary",
-    "stage2_complete",
-    "write_choice_conditions",
-]
+__all__ = ["CHOICE_FILE", "COMPILE", "decide", "main", "reread_choice", "run_chains", "run_map", "run_stage2",
+           "write_choice_conditions"]
 
 CHOICE_FILE = "results/learnability/choice.json"
 COMPILE = True  # the map's groups train with the compiled update kernel (~3x faster; records say "update": ...)
-
-
-# --------------------------------------------------------------------------------------------------- the records
-def _records(task: MapTask, out: Path | None = None):
-    from famula_lib.experiments.registry.settings import variant_setting
-    from famula_lib.experiments.runs.records import load_records
-
-    return load_records(variant_setting(task.setting, task.variant, task.world), task.profile, out, task.seed,
-                        world=task.world)
-
-
-def stage1_summary(out: Path | None = None) -> dict[str, dict]:
-    """Per world of the family: the stage-1 random score, best-setting number and whether it rises."""
-    from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
-
-    summary = {}
-    for f in DRIVE_FORCES_MN:
-        w = drive_world_name(f)
-        best = _records(MapTask(w, BEST, "map"), out).scores
-        rnd = _records(MapTask(w, "random", "map"), out).scores
-        summary[w] = {"random": float(rnd.mean()), "best": float(train_reading(best).mean()),
-                      "rising": is_rising(best)}
-    return summary
-
-
-def stage2_complete(summary: Mapping[str, dict], out: Path | None = None) -> bool:
-    """Whether stage 2 has run at every eligible rising point (the choice is final only then)."""
-    from famula_lib.experiments.runs.records import RecordError
-
-    try:
-        for t in stage2_tasks(summary, keep=None):
-            _records(t, out)
-    except RecordError:
-        return False
-    return True
-
-
-def map_points(out: Path | None = None, variant: str = "faithful") -> list[MapPoint]:
-    """The rule's input from the records: stage 2 where it ran (and finished), else stage 1. ``variant="replay100k"``
-    is the next axis (a replay of 100,000 instead of the paper's 1500): its points are the worlds that have a
-    stage-1 record of that variant."""
-    from famula_lib.experiments.runs.records import RecordError
-
-    points = []
-    for w, s in stage1_summary(out).items():
-        if variant == "faithful":
-            best, stage = s["best"], 1
-        else:
-            try:
-                best, stage = float(train_reading(_records(MapTask(w, BEST, "map", variant), out).scores).mean()), 1
-            except RecordError:
-                continue
-        try:
-            best, stage = float(train_reading(_records(MapTask(w, BEST, "map_long", variant), out).scores).mean()), 2
-        except RecordError:
-            pass
-        points.append(MapPoint(w, s["random"], best, stage))
-    return points
-
-
-NEXT_AXIS = "replay100k"
-"""Where the rule goes when it refuses with the paper's replay of 1500: the replay size (issue 8), a named deviation."""
 
 
 # --------------------------------------------------------------------------------------------------- running
@@ -214,8 +144,12 @@ def _apply(points: list[MapPoint]) -> tuple[str | None, str]:
 def decide(out: Path | None = None) -> str | None:
     """Apply the rule to the records there are and write ``results/learnability/choice.json``: first with the
     paper's replay of 1500; where it refuses, on the next axis (replay 100,000) over the points that have records of
-    it, named as a deviation. Returns the chosen world (None: none yet)."""
+    it, named as a deviation. Returns the chosen world (None: none yet). Where ``choice.json`` already holds a final
+    decision it is kept, and the rule's reading of the records now is stored beside it (:func:`reread_choice`)."""
     root = out if out is not None else Path("results")
+    stored = root / "learnability" / "choice.json"
+    if stored.exists() and json.loads(stored.read_text()).get("final"):
+        return reread_choice("the rule applied again after its final decision", out)["chosen_world"]
     summary = stage1_summary(out)
     points = map_points(out)
     chosen, reason = _apply(points)
@@ -231,8 +165,8 @@ def decide(out: Path | None = None) -> str | None:
     final = stage2_complete(summary, out)
     (root / "learnability" / "choice.json").write_text(json.dumps({
         "chosen_world": chosen, "reason": reason, "final": final,
-        "stage2_at": [t.world for t in stage2_tasks(summary, keep=None) if _has(t, out)],
-        "stage2_pending": [t.world for t in stage2_tasks(summary, keep=None) if not _has(t, out)],
+        "stage2_at": [t.world for t in stage2_tasks(summary, keep=None) if has_record(t, out)],
+        "stage2_pending": [t.world for t in stage2_tasks(summary, keep=None) if not has_record(t, out)],
         "next_axis": next_axis, "stage1": summary,
         "points": [p.__dict__ for p in points], "git_commit": code_version(),
         "rule": "famula_lib.experiments.studies.learnability.choose_world", "decided": time.strftime("%Y-%m-%d %H:%M:%S"),
@@ -241,14 +175,27 @@ def decide(out: Path | None = None) -> str | None:
     return chosen if chosen is not None else (next_axis or {}).get("chosen_world")
 
 
-def _has(task: MapTask, out: Path | None) -> bool:
-    from famula_lib.experiments.runs.records import RecordError
+def reread_choice(why: str, out: Path | None = None) -> dict:
+    """The rule applied again to the map's records as they are now, stored in ``choice.json`` under ``reread``
+    beside the final decision, which stays as the rule made it (its world, points, commit and date: Table I ran on
+    it). ``why`` says what changed since the decision. The bootstrap ``conditions`` are computed again from the same
+    records. Returns the whole file's content."""
+    from famula_lib.experiments.runs.training_path import code_version
 
-    try:
-        _records(task, out)
-        return True
-    except RecordError:
-        return False
+    path = (out if out is not None else Path("results")) / "learnability" / "choice.json"
+    choice = json.loads(path.read_text())
+    if not choice.get("final"):
+        raise ValueError(f"{path}: the choice is not final yet; decide() writes it (a re-read is of a final choice)")
+    if not stage2_complete(stage1_summary(out), out):
+        raise ValueError("the map's stage 2 is not complete in the records: a re-read needs every point's number")
+    points = map_points(out)
+    chosen, reason = _apply(points)
+    choice["reread"] = {"why": why, "chosen_world": chosen, "reason": reason, "stage1": stage1_summary(out),
+                        "points": [p.__dict__ for p in points], "git_commit": code_version(),
+                        "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+    choice["conditions"] = choice_conditions(out)
+    path.write_text(json.dumps(choice, indent=1) + "\n")
+    return choice
 
 
 def run_stage2(workers: int = 2, out: Path | None = None, keep: int | None = STAGE2_KEEP) -> str | None:
@@ -258,36 +205,6 @@ def run_stage2(workers: int = 2, out: Path | None = None, keep: int | None = STA
     chains = [[[t] for t in tasks[i::workers]] for i in range(workers)]
     run_chains(chains, out, root / "learnability" / "tasks.log")
     return decide(out)
-
-
-# --------------------------------------------------------------------------------------------------- how sure
-def condition_probabilities(out: Path | None = None, n_boot: int = 10_000, seed: int = 0) -> list[dict]:
-    """Per point of the map, the rule's two conditions and how sure the records make them: the bootstrap
-    probability (runs resampled within each record) that the random policy's mean lies below 20 % and that the
-    best setting's number lies above twice it, on the numbers the rule read (stage 2 where it ran)."""
-    rng = np.random.default_rng(seed)
-    rows = []
-    for p in map_points(out):
-        rnd_runs = _records(MapTask(p.world, "random", "map"), out).scores.mean(axis=1)
-        profile = "map_long" if p.stage == 2 else "map"
-        best_runs = train_reading(_records(MapTask(p.world, BEST, profile), out).scores)
-        rnd_boot = rng.choice(rnd_runs, (n_boot, rnd_runs.size)).mean(axis=1)
-        best_boot = rng.choice(best_runs, (n_boot, best_runs.size)).mean(axis=1)
-        rows.append({"world": p.world, "random": p.random, "best": p.best, "stage": p.stage,
-                     "p_random_below": float((rnd_boot < RANDOM_CEILING).mean()),
-                     "p_best_above_2x": float((best_boot > 2 * rnd_boot).mean()),
-                     "eligible": p.random < RANDOM_CEILING, "learnable": p.best > 2 * p.random})
-    return rows
-
-
-def choice_conditions(out: Path | None = None) -> dict:
-    """Both conditions of the rule, in words, each with its bootstrap probability at each point, and the world the
-    rule as first stated picks (written into ``choice.json``)."""
-    rows = condition_probabilities(out)
-    return {"text": ("eligible: the random policy's mean below 20 %; learnable: the best setting's number (stage 2 "
-                     "where it ran) above twice the random policy's; the choice: the learnable eligible point closest "
-                     "to 59 %"),
-            "points": rows, "first_statement_picks": first_statement_choice(rows)}
 
 
 def write_choice_conditions(path: Path | None = None, out: Path | None = None) -> dict:
@@ -303,9 +220,11 @@ def write_choice_conditions(path: Path | None = None, out: Path | None = None) -
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.studies.learnability", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("command", choices=["run", "plan", "goal-long", "stage2", "stage2-all"],
+    parser.add_argument("command", choices=["run", "plan", "goal-long", "stage2", "stage2-all", "reread"],
                         help="run: stages 1 and 2 and the rule; plan: list stage 1; goal-long: goal-derived reward on "
-                             "map_long at the stage-2 points (for the map's figure)")
+                             "map_long at the stage-2 points (for the map's figure); reread: the rule applied again "
+                             "to the records beside the final decision (--why says what changed)")
+    parser.add_argument("--why", default=None, help="reread: what changed in the records since the decision")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args(argv)
@@ -316,9 +235,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         for t in stage1_tasks():
             print(t.label)
         return 0
+    if args.command == "reread":
+        if not args.why:
+            print("error: reread needs --why (what changed in the records since the decision)", file=sys.stderr)
+            return 2
+        try:
+            choice = reread_choice(args.why, args.out)
+        except (ValueError, FileNotFoundError) as error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
+        print(f"decided: {choice['chosen_world']} ({choice['git_commit']}, {choice['decided']}); "
+              f"re-read: {choice['reread']['chosen_world']} ({choice['reread']['reason']})")
+        return 0
     if args.command == "goal-long":
         # one task per group, so that each point's record lands as it finishes; a point already recorded is skipped
-        tasks = [t for t in stage2_goal_tasks(stage1_summary(args.out)) if not _has(t, args.out)]
+        tasks = [t for t in stage2_goal_tasks(stage1_summary(args.out)) if not has_record(t, args.out)]
         run_chains([[[t] for t in tasks[i::args.workers]] for i in range(args.workers)], args.out,
                    (args.out or Path("results")) / "learnability" / "tasks.log")
         return 0
