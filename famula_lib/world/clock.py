@@ -172,18 +172,41 @@ class ClockWorld:
         vx, vy = finger.velocity
         finger.velocity = (vx * drag, vy * drag)  # sliding friction as linear drag over the step: v *= exp(-T/tau)
         for _ in range(p.substeps):
-            for hd in hands:  # static friction while (nearly) at rest, kinetic friction while turning
-                stuck = abs(hd.body.angular_velocity) < p.stick_speed
-                if stuck != hd.stuck:
-                    hd.clutch.max_force = hd.static_friction if stuck else hd.kinetic_friction
-                    hd.stuck = stuck
-            finger.force = force
-            space.step(dt)
+            split = self._crossing_split(dt)  # 1 unless the fingertip's centre would cross a wall in this step
+            for _ in range(split):
+                for hd in hands:  # static friction while (nearly) at rest, kinetic friction while turning
+                    stuck = abs(hd.body.angular_velocity) < p.stick_speed
+                    if stuck != hd.stuck:
+                        hd.clutch.max_force = hd.static_friction if stuck else hd.kinetic_friction
+                        hd.stuck = stuck
+                finger.force = force
+                space.step(dt / split)
         self.time += p.step_duration
         rotation = (hands[0].body.angle - start[0], hands[1].body.angle - start[1])
         limit = p.moving_threshold * p.step_duration
         moving = (abs(rotation[0]) > limit, abs(rotation[1]) > limit)
         return PhysicsStep(rotation, moving, self._pushes_boundary(fx, fy))
+
+    def _crossing_split(self, dt: float) -> int:
+        """Containment by construction: into how many equal parts the next physics step of ``dt`` seconds is split.
+
+        pymunk moves a body first (p += v dt, with no position correction: every overlap here is far below its
+        ``collision_slop`` of 0.1) and finds contacts after, so where the fingertip's centre ends this physics step is
+        known before it: ``p + v dt``. A centre that ended on or beyond a wall's centre line would be pushed outwards
+        by the thin wall and inwards by the block behind it, and held outside for good (above (r_f + r_w) / dt, 0.68
+        m/s for dt = 25 ms). Only such a step is split, into parts that each move the centre by at most half of
+        r_f + r_w, so that pymunk finds the contact with the wall's inner side first and the fingertip bounces as off
+        any wall. Every other step is one ``space.step(dt)`` as before: a world whose fingertip never crosses a wall
+        keeps its trajectories bit for bit."""
+        p = self.params
+        x, y = self.fingertip.position
+        vx, vy = self.fingertip.velocity
+        nx, ny = x + vx * dt, y + vy * dt
+        if 0.0 < nx < p.area_width and 0.0 < ny < p.area_height:
+            return 1
+        travel = max(abs(vx) if not 0.0 < nx < p.area_width else 0.0,
+                     abs(vy) if not 0.0 < ny < p.area_height else 0.0) * dt
+        return max(2, math.ceil(travel / (0.5 * (p.fingertip_radius + p.wall_radius))))
 
     def _pushes_boundary(self, fx: float, fy: float) -> bool:
         p = self.params

@@ -97,6 +97,33 @@ class ClockParams:
         return self.fingertip_force * self.fingertip_drag_time / self.fingertip_mass
 
     @property
+    def crossing_speed(self) -> float:
+        """The speed (m/s) above which the fingertip's centre can cross a wall's centre line within one physics step,
+        (r_f + r_w) / dt: the walls then hold it only by containment (:meth:`ClockWorld._crossing_split`)."""
+        return (self.fingertip_radius + self.wall_radius) / self.dt
+
+    @property
+    def arrival_speed(self) -> float:
+        """An upper bound (m/s) on the fingertip's speed when it reaches a wall: a push at full force from rest along
+        the area's diagonal (the longest straight run its centre has), v = v_top (1 - e^(-t/tau)) at the time t at
+        which x(t) = v_top (t - tau (1 - e^(-t/tau))) covers it (bisection). No action pushes along the diagonal, and
+        a curved run loses to the turn what it gains in length, so the fingertip arrives slower than this."""
+        tau, v_top = self.fingertip_drag_time, self.top_speed
+        margin = 2 * (self.fingertip_radius + self.wall_radius)
+        free = math.hypot(self.area_width - margin, self.area_height - margin)
+        lo, hi = 0.0, 100.0 * tau
+        for _ in range(100):
+            t = (lo + hi) / 2
+            lo, hi = (t, hi) if v_top * (t - tau * (1 - math.exp(-t / tau))) < free else (lo, t)
+        return v_top * (1 - math.exp(-lo / tau))
+
+    @property
+    def can_cross_walls(self) -> bool:
+        """Whether the fingertip can arrive at a wall faster than :attr:`crossing_speed` (:attr:`arrival_speed`): a
+        world where the walls' containment can act (and the behaviour fingerprint has a part that probes it)."""
+        return self.arrival_speed > self.crossing_speed
+
+    @property
     def backstop_depth(self) -> float:
         """Depth (m) of the blocks behind the walls: more than twice one physics step's travel at top speed plus
         the fingertip's diameter, and at least 5 cm."""

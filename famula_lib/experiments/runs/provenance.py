@@ -6,6 +6,9 @@ deterministic computation through the real code, in parts:
 * ``world:<name>``: a few episodes of fixed actions in that registered world (random actions, a straight drive into
   the clock and a wall, a drive into a corner; 5 and 10 rays) -- observations, rewards, moving/active counts, where
   the fingertip and the hands end;
+* ``walls:<name>``: only in a world whose fingertip can cross a wall within one physics step (its top speed above
+  (r_f + r_w) / dt): impacts at full speed into two walls, where the fingertip ends -- the part that sees how the
+  walls contain it (a record of that world made before the containment lacks it, and is stale);
 * ``learner``: a few hundred Double-DQN updates of two runs on synthetic transitions, under every exploration,
   regularisation, loss and target the settings use -- Q-values of fixed states afterwards;
 * ``trainer``: the lock-step trainer for two runs x two short episodes in the ``plausible`` world, with greedy
@@ -79,6 +82,27 @@ def _world_values(params) -> list[float]:
     return out
 
 
+def _walls_values(params) -> list[float]:
+    """Impacts at full speed: straight from the far wall into the right wall (+x) and the top wall (72 degrees),
+    from 9 starts 0-2 cm off the far wall (the arrival's phase within a physics step decides a crossing), 30 steps
+    each; where the fingertip ends. Only in a world whose fingertip can cross a wall within a physics step
+    (:attr:`~famula_lib.world.params.ClockParams.can_cross_walls`): the part that sees the walls' containment."""
+    from famula_lib.world.env import ClockTableEnv
+
+    p, out = params, []
+    near = p.fingertip_radius + p.wall_radius
+    env = ClockTableEnv(n_rays=5, max_steps=30, params=p)
+    for action, start in ((0, lambda s: (s, 0.03)), (1, lambda s: (0.03, s))):
+        for s in np.linspace(near, near + 0.02, 9):
+            env.reset(seed=0, options={"fingertip_position": start(float(s)),
+                                       "hand_angles": (math.pi / 4, math.pi / 4 + 0.2)})
+            for _ in range(30):
+                env.step(action)
+            x, y = env.world.fingertip.position
+            out += [x, y]
+    return out
+
+
 _LEARNER_CASES: tuple[dict, ...] = (
     {},  # the paper's best: Boltzmann, L1, Huber, Double DQN
     {"exploration": "epsilon_greedy"},
@@ -141,6 +165,14 @@ def _world_part(name: str) -> tuple:
     return tuple(_world_values(get_world(name).params))
 
 
+@cache
+def _walls_part(name: str) -> tuple | None:
+    from famula_lib.experiments.registry.worlds import get_world
+
+    params = get_world(name).params
+    return tuple(_walls_values(params)) if params.can_cross_walls else None
+
+
 @lru_cache(maxsize=1)
 def _learner_part() -> tuple:
     return tuple(_learner_values())
@@ -159,7 +191,9 @@ def parts_for_world(world: str, depends_on: Sequence[str] = PARTS_OF_A_RECORD) -
     if unknown:
         raise ValueError(f"unknown fingerprint parts {sorted(unknown)}; the parts are {PARTS_OF_A_RECORD}")
     makers = {"learner": _learner_part, "trainer": _trainer_part}
+    walls = _walls_part(world)
     return {f"world:{world}": _part(_world_part(world)),
+            **({f"walls:{world}": _part(walls)} if walls is not None else {}),
             **{name: _part(makers[name]()) for name in PARTS_OF_A_RECORD if name in depends_on}}
 
 
