@@ -163,6 +163,7 @@ from famula_lib.experiments.studies.reference_run import (
     TEACHING_CHANGES,
     TEACHING_WORLD,
     random_band,
+    run_reading,
     teaching_config,
     teaching_run,
     training_figure,
@@ -176,7 +177,7 @@ print(inspect.getsource(train_reference))
 # **Where it learns.** Not every world lets one run learn in minutes. Notebook 08's learnability map trained the
 # paper's learner along the fingertip's drive: learning is fastest at high drive with a long replay. At 100 mN
 # (`drive_100mN`) with a replay of 100,000 transitions its 4 runs rose from the random policy's ~19 % to ~37 % at
-# episode 10 and ~77 % at episode 40; in `plausible` (25 mN), the world of the agents below, nothing learned in 100
+# episode 10 and ~77 % over episodes 31-40; in `plausible` (25 mN), the world of the agents below, nothing learned in 100
 # episodes. So the teaching run trains in `drive_100mN`, with the long replay and, so that a run of a few minutes
 # shows the learned policy rather than mostly exploration, Boltzmann's temperature annealed over 5 episodes instead of
 # 10 (`TEACHING_CHANGES`; everything else is the paper's learner). The run's size is set by the profile (`smoke`: a
@@ -203,16 +204,17 @@ fig.savefig(figure_path("q_network_reference_run.png", profile), dpi=120)
 plt.show()
 
 # %% [markdown]
-# **How to read it.** When we ran it at the quick profile (seed 0, 14 episodes; 2026-12-17, on one core of a 2-core
-# machine: 18 s of CPU time per episode of 1500 steps, 4.3 minutes in all, though 20 minutes of wall time while other
-# jobs shared the cores), the training score stayed at the random policy's level (14-25 %; the band: 20.2 +- 4.3 %
-# over 5 episodes) for the first 5 episodes, while the temperature fell from 1 to 0.01, and then rose above it: 33 %
-# and 35 % in episodes 6 and 7, 48 % in episode 9, 53 % in episode 14. The TD loss grew meanwhile (0.11 to 0.23): the
-# targets it regresses on grow as rewards come more often, so a rising loss is not a failing learner. With the paper's
-# 10-episode annealing (`teaching_config(anneal_episodes=10.0)`) the same run stayed at 13-32 % for 11 episodes and
-# jumped to 57 % in episode 12 (57 % in episode 14). One run is one draw; notebook 08's map shows the spread over
-# runs. This is the training score, with exploration (after the annealing T = 0.01 is nearly greedy). At the smoke
-# profile the run is a few hundred steps and shows only that the loop runs.
+# **How to read it.** The sentence below is computed from the run above (`run_reading`): how long the training score
+# stays at the random policy's level while the temperature falls from 1 to 0.01 over the first 5 episodes, when it
+# first rises above the band, and where it ends. At the `quick` and `full` profiles (14 episodes of 1500 steps, about
+# 15 s each on one core here) it shows learning; at the smoke profile the run is a few hundred steps and shows only
+# that the loop runs. The TD loss may grow meanwhile: the targets it regresses on grow as rewards come more often, so
+# a rising loss is not a failing learner. One run is one draw; notebook 08's map shows the spread over runs. This is
+# the training score, with exploration (after the annealing T = 0.01 is nearly greedy). To see what the paper's
+# 10-episode annealing does to the same run, predict it, then train it with `teaching_config(anneal_episodes=10.0)`.
+
+# %%
+print(run_reading(reference_records, band))
 
 # %% [markdown]
 # ## Training the agents, briefly

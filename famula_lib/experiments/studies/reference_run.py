@@ -37,12 +37,12 @@ from famula_lib.world.rewards import REWARD_TERMS
 
 __all__ = [
     "TEACHING_CHANGES", "TEACHING_RUNS", "TEACHING_WORLD", "RandomBand", "TeachingRun", "build_parser", "main",
-    "random_band", "teaching_config", "teaching_run", "training_figure", "world_env_factory",
+    "random_band", "run_reading", "teaching_config", "teaching_run", "training_figure", "world_env_factory",
 ]
 
 TEACHING_WORLD = TEACH.world
 """The world of the teaching run: the learnability map's fastest learner (notebook 08: at 100 mN with a replay of
-100,000 its 4 runs rose from the random policy's ~19 % to ~37 % at episode 10 and ~77 % at episode 40)."""
+100,000 its 4 runs rose from the random policy's ~19 % to ~37 % at episode 10 and ~77 % over episodes 31-40)."""
 
 TEACHING_CHANGES: dict[str, object] = {"replay_capacity": 100_000, "anneal_episodes": 5.0}
 """The teaching run's changes to DQNConfig's defaults: the map's long replay (the open choice that changed learning
@@ -152,6 +152,26 @@ def training_figure(records: dict[str, np.ndarray], band: RandomBand | None = No
     a2.set(xlabel="training episode", ylabel="mean TD loss (Huber)", title="TD loss per episode")
     fig.tight_layout()
     return fig
+
+
+def run_reading(records: dict[str, np.ndarray], band: RandomBand) -> str:
+    """What one run's training curve shows against the random band, in a sentence with its numbers: the episodes
+    before the score first rises above the band's top (mean + std), where it first does, and where it ends; and the
+    TD loss's first and last episode. Says so where the score never leaves the band."""
+    score, loss, episode = (np.asarray(records[k], dtype=float) for k in ("score", "td_loss", "episode"))
+    top = band.mean + band.std
+    above = np.flatnonzero(score > top)
+    within = (f"the training score stayed at the random policy's level ({score.min():.0f}-{score.max():.0f} %)"
+              if above.size == 0 else
+              f"in episodes 1-{int(episode[above[0]]) - 1} the training score stayed at or below the random band's "
+              f"top ({top:.1f} %; it scored {score[:above[0]].min():.0f}-{score[:above[0]].max():.0f} %)"
+              if above[0] > 0 else "the training score was above the random band's top from the first episode")
+    text = f"Against the random band ({band.mean:.1f} +- {band.std:.1f} % over {band.scores.size} episodes), {within}"
+    if above.size:
+        text += (f"; it first rose above it in episode {int(episode[above[0]])} ({score[above[0]]:.0f} %) and ended at "
+                 f"{score[-1]:.0f} % in episode {int(episode[-1])}, above the band in {above.size} of "
+                 f"{score.size} episodes")
+    return text + f". The TD loss went from {loss[0]:.2f} to {loss[-1]:.2f}."
 
 
 # ------------------------------------------------------------------------------------------------ command line
