@@ -80,16 +80,24 @@ def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypat
 
 
 def test_the_choice_is_told_with_each_conditions_probability():
-    from famula_lib.experiments.reading.learnability_rule import first_statement_choice
-    from famula_lib.experiments.reading.map_records import condition_probabilities
+    from famula_lib.experiments.reading.learnability_rule import choose_world, first_statement_choice
+    from famula_lib.experiments.reading.map_records import condition_probabilities, map_points
+    from famula_lib.experiments.studies.chosen_world import chosen_world
 
     rows = condition_probabilities(n_boot=2000)
     by = {r["world"]: r for r in rows}
     assert all(0 <= r["p_random_below"] <= 1 and 0 <= r["p_best_above_2x"] <= 1 for r in rows)
-    assert by["drive_50mN"]["learnable"] and not by["drive_100mN"]["learnable"]
+    # the records as they are now: since the walls' containment, 100 mN passes both conditions too (39.0 % against
+    # twice 19.4 %), and the rule, as it is and as first stated, would pick it; the decision stays drive_50mN
+    assert by["drive_50mN"]["learnable"] and by["drive_100mN"]["learnable"]
     assert first_statement_choice(rows) == "drive_100mN"  # the rule as first stated
+    assert choose_world(map_points()) == "drive_100mN" and chosen_world() == "drive_50mN"
     text = "\n".join(psr.choice_markdown())
-    assert "`drive_50mN`" in text and "`drive_100mN`" in text and "P(best > 2x random)" in text
+    assert text.count("`drive_50mN`") >= 3 and "P(best > 2x random)" in text
+    assert "The rule chose `drive_50mN`: " in text and "in the records as they are now, `drive_50mN`, `drive_100mN` pass" in text
+    assert "the same rule picks `drive_100mN`; Table I stays in `drive_50mN`, where it ran, and has not been run" in text
+    assert "nothing found since is a reason to choose again" not in text  # something was: the walls
+    assert "C4's relative effect" in text and "not a pre-registered verdict" in text
 
 
 def test_the_memory_axis_and_the_peer_say_what_is_missing(tmp_path):
@@ -148,9 +156,13 @@ def test_the_memory_figure_draws_what_is_there():
 def test_choice_json_gives_both_conditions_with_their_probabilities():
     import json
 
-    from famula_lib.experiments.reading.map_records import choice_conditions
+    from famula_lib.experiments.reading.map_records import choice_conditions, map_points
 
     stored = json.loads((REPO_ROOT / "results" / "learnability" / "choice.json").read_text())
     assert stored["chosen_world"] == "drive_50mN" and stored["conditions"]["first_statement_picks"] == "drive_100mN"
+    assert stored["git_commit"] == "1398121" and stored["decided"].startswith("2026-12-12")  # the decision, as made
+    assert stored["reread"]["chosen_world"] == "drive_100mN" and "walls' containment" in stored["reread"]["why"]
+    assert {p["world"]: p["best"] for p in stored["reread"]["points"]} == {
+        p.world: p.best for p in map_points()}  # the re-read is of the records as they are
     assert "twice the random policy" in stored["conditions"]["text"]
     assert stored["conditions"] == json.loads(json.dumps(choice_conditions()))  # what the records give now

@@ -25,7 +25,7 @@ from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
 
 __all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "long_memory_peer", "memory_markdown", "paper_scale_markdown",
-           "peer_markdown"]
+           "peer_markdown", "reward_pair_reading"]
 
 PAPER_SCALE_HEADING = "## Table I at the paper's scale"
 MEMORY_FIGURE = "memory_axis_drive_50mN.png"
@@ -169,6 +169,33 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
 
 
 # --------------------------------------------------------------------------------------------------- the choice
+def reward_pair_reading(world: str, beside: str, out: Path | None = None) -> str:
+    """What the map's own records say of Table I in ``world`` (a world Table I has not run in), beside ``beside``:
+    the two settings the map trained long there (goal-derived reward alone and the best setting; map_long, replay
+    1500, the map's seed), read as claim C4's relative effect with its 95 % interval and the rule of the relative
+    reading. Marked as a reading, not a pre-registered verdict; empty where the records are missing."""
+    from famula_lib.experiments.reading.map_records import map_record
+    from famula_lib.experiments.reading.relative import relative_claim_verdict
+    from famula_lib.experiments.reading.statistics import relative_compare
+    from famula_lib.experiments.registry.learnability_plan import GOAL, MapTask
+
+    def pair(w):
+        goal, best = (run_scores(map_record(MapTask(w, s, "map_long"), out).scores) for s in (GOAL, BEST))
+        return relative_compare(goal, best), goal, best
+
+    try:
+        (rel, goal, best), (rel_b, _, _) = pair(world), pair(beside)
+    except RecordError:
+        return ""
+    paper = 38 / 59 - 1
+    return (f"Of Table I's settings the map trained two long in `{world}` (replay 1500, {goal.size} runs x 100 "
+            f"episodes, the map's seed): goal-derived reward alone {goal.mean():.1f} % against all three rewards "
+            f"{best.mean():.1f} %, C4's relative effect {rel.percent()} against the paper's {paper:+.0%} "
+            f"({relative_claim_verdict(rel, paper)} by the relative rule; in `{beside}`'s map records the same pair "
+            f"reads {rel_b.percent()}). A reading of the map's records, not a pre-registered verdict: Table I's "
+            "verdicts are those of the world where it ran.")
+
+
 def choice_markdown(out: Path | None = None) -> list[str]:
     """The choice, honestly told: each condition's bootstrap probability at each point (on the records as they are
     now), the world the rule chose (its final decision in ``choice.json``, on which Table I ran), what the same rule
@@ -201,6 +228,8 @@ def choice_markdown(out: Path | None = None) -> list[str]:
               f" On the records as they are now the same rule picks `{now}`; Table I stays in `{chosen}`, where it "
               f"ran, and has not been run in `{now}`." if now else
               f" On the records as they are now the same rule would refuse; Table I stays in `{chosen}`, where it ran.")
+    if now and now != chosen:
+        reread += " " + reward_pair_reading(now, chosen, out)
     return ["### The choice, and how sure the records make it", "",
             (f"The rule chose `{chosen}`: among the points whose random policy scores below 20 %, {which}.{reread} "
              "The second condition decides the choice, and the "
@@ -210,7 +239,8 @@ def choice_markdown(out: Path | None = None) -> list[str]:
              "and `choose_world`'s docstring at 0571067, made 2x random only a reason to refuse every world. As "
              f"stated then, it picks `{first}`, the eligible point closest to 59 %."
              + (f" Table I stays in `{chosen}`, where it ran: the code that chose applied both conditions from the "
-                "first, and nothing found since is a reason to choose again." if first != chosen else "")), "",
+                "first, and nothing found since is a reason to choose again." if first != chosen and now == chosen
+                else "")), "",
             table, "",
             (f"The other eligible points: {', '.join(r['world'] for r in decisive)}."
              if decisive else ""), ""]

@@ -51,6 +51,13 @@ def headline(out: Path | None = None) -> str:
         text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
                  f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
                  f"{points[w]['random']:.1f} % (map seed 100).")
+        again = choice.get("reread")
+        if again and again["chosen_world"] != w:
+            now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+            text += (f" Read again on records regenerated since ({again['git_commit']}: {again['why']}), the same "
+                     + (f"rule would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random "
+                        f"policy's {now['random']:.1f} %); Table I has not been run there." if now else
+                        "rule would refuse; Table I stays where it ran."))
         return text
     eligible = [p for p in points.values() if p["random"] < 20]
     top = max(eligible, key=lambda p: p["best"] / max(p["random"], 1e-9))
