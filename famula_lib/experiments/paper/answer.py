@@ -42,6 +42,7 @@ __all__ = [
     "answer_sentences",
     "main",
     "with_answer",
+    "world_note",
     "write_answer",
 ]
 
@@ -162,15 +163,36 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
 
 def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
                     scale_status: str, scale_pending: str = "pending", q_network: Path | None = None,
-                    last: int = 10) -> str:
-    """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place)."""
+                    last: int = 10, world: str = "") -> str:
+    """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place);
+    ``world``: what the choice of the world says beside it (:func:`world_note`), after the table's note."""
     table = markdown_table(ANSWER_HEADER, answer_rows(literal, scale, scale_pending, q_network, last))
     note = ("Cells: the effect as a fraction of the baseline setting's level (A / B - 1) with its 95 % bootstrap "
             "interval, train reading, then the verdict by the rules committed before the paper-scale records "
             "(`docs/preregistration.md`). C2 and C3 were measured in the first world only (notebook 03). "
-            "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules.")
+            "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules."
+            + (" " + world if world else ""))
     return "\n".join([ANSWER_START, "", answer_sentences(literal, scale, random_level, scale_status, last), "",
                       table, "", note, "", ANSWER_END])
+
+
+def world_note(out: Path | None = None) -> str:
+    """Where the learnability rule, read again on records regenerated after its decision, picks another world than
+    the one Table I ran in: that, in a sentence with its numbers (``results/learnability/choice.json``); else ""."""
+    import json
+
+    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
+    if not path.exists():
+        return ""
+    choice = json.loads(path.read_text())
+    again, decided = choice.get("reread"), choice.get("chosen_world")
+    if not again or again["chosen_world"] == decided:
+        return ""
+    now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+    picks = (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
+             f"{now['random']:.1f} %), where Table I has not been run" if now else "would refuse")
+    return (f"The world: the rule committed before Table I chose `{decided}` (notebook 08). Read again on records "
+            f"regenerated since ({again['why']}), the same rule {picks}.")
 
 
 def with_answer(text: str, screen: str) -> str:
@@ -199,7 +221,7 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     rnd = literal.get("random")
     random_level = None if rnd is None else float(np.mean(run_scores(rnd.scores, last)))
     q = (out if out is not None else RESULTS_DIR) / "full" / "q_network.json"
-    return answer_markdown(literal, scale, random_level, status, pending, q, last)
+    return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out))
 
 
 def write_answer(path: Path, screen: str) -> bool:
