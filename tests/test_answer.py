@@ -166,3 +166,26 @@ def test_choice_json_gives_both_conditions_with_their_probabilities():
         p.world: p.best for p in map_points()}  # the re-read is of the records as they are
     assert "twice the random policy" in stored["conditions"]["text"]
     assert stored["conditions"] == json.loads(json.dumps(choice_conditions()))  # what the records give now
+
+
+def test_the_answer_names_a_re_read_that_picks_another_world(tmp_path):
+    import json
+
+    from famula_lib.experiments.paper.answer import world_note
+
+    assert world_note(tmp_path) == ""  # no map in this checkout: nothing to say
+    (tmp_path / "learnability").mkdir()
+    path = tmp_path / "learnability" / "choice.json"
+    decision = {"chosen_world": "a", "final": True, "points": []}
+    path.write_text(json.dumps(decision))
+    assert world_note(tmp_path) == ""  # a decision, never read again
+    again = {"why": "the walls held", "chosen_world": "a", "points": [{"world": "a", "random": 5.0, "best": 12.0}]}
+    path.write_text(json.dumps({**decision, "reread": again}))
+    assert world_note(tmp_path) == ""  # read again, the same world
+    moved = {**again, "chosen_world": "b", "points": [{"world": "b", "random": 19.4, "best": 39.0}]}
+    path.write_text(json.dumps({**decision, "reread": moved}))
+    text = world_note(tmp_path)
+    assert text.startswith("The world: the rule committed before Table I chose `a`")
+    assert "(the walls held), the same rule would pick `b` (39.0 % against twice its random policy's 19.4 %)" in text
+    assert text.endswith("where Table I has not been run.")
+    assert "The world: the rule" in answer_screen()  # the committed choice: re-read at 100 mN

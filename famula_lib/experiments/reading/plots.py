@@ -26,6 +26,7 @@ __all__ = [
     "fitted_ylim",
     "heatmap_figure",
     "learning_curve_figure",
+    "leaves_band",
     "occupancy_figure",
     "section_curves",
     "trace_histogram",
@@ -49,6 +50,17 @@ def _random_band(random_scores) -> tuple[float, float, int] | None:
     r = np.asarray(random_scores, dtype=float).ravel()
     r = r[~np.isnan(r)]
     return (float(r.mean()), float(r.std()), int(r.size)) if r.size else None
+
+
+def leaves_band(scores: np.ndarray, random_scores) -> int | None:
+    """The first training episode (1-based) in which a setting's curve -- the mean over runs of ``scores``, shape
+    (runs, episodes) -- lies above the random policy's band as the learning-curve figures draw it (mean + one
+    standard deviation of ``random_scores``, any shape); ``None`` where it never does."""
+    band = _random_band(random_scores)
+    if band is None:
+        raise ValueError("leaves_band needs the random policy's scores")
+    above = np.flatnonzero(np.nanmean(np.asarray(scores, dtype=float), axis=0) > band[0] + band[1])
+    return int(above[0]) + 1 if above.size else None
 
 
 def fitted_ylim(values: Sequence[float], floor: float = 0.0, ceiling: float = 100.0, headroom: float = 0.15,
