@@ -290,12 +290,14 @@ def test_play_positions_traces_a_policy_deterministically():
     np.testing.assert_array_equal(a, b)
 
 
-def test_a_curve_leaves_the_random_band_where_its_mean_first_lies_above_it():
+def test_a_curve_leaves_the_random_band_where_its_mean_stays_above_it():
     from famula_lib.experiments.reading.plots import leaves_band
 
     random = np.array([[8.0, 12.0], [8.0, 12.0]])  # band 10 +- 2: its top is 12
-    scores = np.array([[10.0, 13.0, 11.0, 20.0], [10.0, 9.0, 15.0, 22.0]])  # means 10, 11, 13, 21
-    assert leaves_band(scores, random) == 3
+    scores = np.array([[14.0, 10.0, 13.0, 20.0], [14.0, 10.0, 15.0, 22.0]])  # means 14, 10, 14, 21
+    assert leaves_band(scores, random) == 3  # episode 1 above the top, then back: it leaves for good at 3
+    assert leaves_band(scores[:, :3], random) == 3 and leaves_band(np.full((2, 4), 13.0), random) == 1
     assert leaves_band(np.full((2, 4), 12.0), random) is None  # at the top is not above it
+    assert leaves_band(scores[:, :2], random) is None  # the last episode is back in the band
     with pytest.raises(ValueError, match="random policy's scores"):
         leaves_band(scores, None)

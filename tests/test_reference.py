@@ -306,13 +306,14 @@ def test_the_run_reading_says_when_the_curve_leaves_the_random_band():
     from famula_lib.experiments.studies.reference_run import RandomBand, run_reading
 
     band = RandomBand("w", np.array([18.0, 22.0]))  # 20.0 +- 2.0 %: the band's top is 22.0 %
-    records = {"episode": np.arange(1.0, 6.0), "score": np.array([15.0, 21.0, 30.0, 20.0, 45.0]),
-               "td_loss": np.array([0.1, 0.12, 0.15, 0.2, 0.25])}
-    text = run_reading(records, band)
-    assert text.startswith("Against the random band (20.0 +- 2.0 % over 2 episodes), in episodes 1-2 the training")
-    assert "(22.0 %; it scored 15-21 %)" in text and "first rose above it in episode 3 (30 %)" in text
-    assert "ended at 45 % in episode 5, above the band in 2 of 5 episodes" in text and text.endswith("0.10 to 0.25.")
-    flat = run_reading({**records, "score": np.full(5, 19.0)}, band)
-    assert "stayed at the random policy's level (19-19 %)" in flat and "first rose" not in flat
-    early = run_reading({**records, "score": np.full(5, 40.0)}, band)
-    assert "above the random band's top from the first episode" in early and "in episode 1 (40 %)" in early
+    records = {"episode": np.arange(1.0, 7.0), "score": np.array([23.0, 15.0, 21.0, 30.0, 25.0, 45.0]),
+               "td_loss": np.array([0.1, 0.12, 0.15, 0.2, 0.22, 0.25])}
+    text = run_reading(records, band)  # episode 1 above the top is noise: the curve leaves the band at episode 4
+    assert text.startswith("Against the random band (20.0 +- 2.0 % over 2 episodes, its top 22.0 %), the training")
+    assert "within reach of the random policy in episodes 1-3 (15-23 %)" in text
+    assert "from episode 4 on above the band's top (25-45 %), ending at 45 % in episode 6" in text
+    assert text.endswith("0.10 to 0.25.")
+    flat = run_reading({**records, "score": np.array([19.0, 30.0, 19.0, 19.0, 19.0, 21.0])}, band)
+    assert "did not stay above the band: it scored 19-30 % and ended at 21 % in episode 6" in flat
+    early = run_reading({**records, "score": np.full(6, 40.0)}, band)
+    assert "above the band's top in every episode, ending at 40 %" in early

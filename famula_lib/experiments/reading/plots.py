@@ -53,14 +53,19 @@ def _random_band(random_scores) -> tuple[float, float, int] | None:
 
 
 def leaves_band(scores: np.ndarray, random_scores) -> int | None:
-    """The first training episode (1-based) in which a setting's curve -- the mean over runs of ``scores``, shape
-    (runs, episodes) -- lies above the random policy's band as the learning-curve figures draw it (mean + one
-    standard deviation of ``random_scores``, any shape); ``None`` where it never does."""
+    """The training episode (1-based) from which a setting's curve -- the mean over runs of ``scores``, shape
+    (runs, episodes) -- stays above the random policy's band as the learning-curve figures draw it (mean + one
+    standard deviation of ``random_scores``, any shape) through its last episode; ``None`` where its last episode is
+    not above it. (A single episode above the band's top is often noise; the curve has left the band when it stays
+    out.)"""
     band = _random_band(random_scores)
     if band is None:
         raise ValueError("leaves_band needs the random policy's scores")
-    above = np.flatnonzero(np.nanmean(np.asarray(scores, dtype=float), axis=0) > band[0] + band[1])
-    return int(above[0]) + 1 if above.size else None
+    above = np.nanmean(np.asarray(scores, dtype=float), axis=0) > band[0] + band[1]
+    if not above[-1]:
+        return None
+    below = np.flatnonzero(~above)
+    return int(below[-1]) + 2 if below.size else 1
 
 
 def fitted_ylim(values: Sequence[float], floor: float = 0.0, ceiling: float = 100.0, headroom: float = 0.15,

@@ -156,21 +156,25 @@ def training_figure(records: dict[str, np.ndarray], band: RandomBand | None = No
 
 def run_reading(records: dict[str, np.ndarray], band: RandomBand) -> str:
     """What one run's training curve shows against the random band, in a sentence with its numbers: the episodes
-    before the score first rises above the band's top (mean + std), where it first does, and where it ends; and the
-    TD loss's first and last episode. Says so where the score never leaves the band."""
+    before it leaves the band for good (:func:`~famula_lib.experiments.reading.plots.leaves_band`: from then on
+    above the band's top, mean + std), where it ends, and the TD loss's first and last episode."""
+    from famula_lib.experiments.reading.plots import leaves_band
+
     score, loss, episode = (np.asarray(records[k], dtype=float) for k in ("score", "td_loss", "episode"))
     top = band.mean + band.std
-    above = np.flatnonzero(score > top)
-    within = (f"the training score stayed at the random policy's level ({score.min():.0f}-{score.max():.0f} %)"
-              if above.size == 0 else
-              f"in episodes 1-{int(episode[above[0]]) - 1} the training score stayed at or below the random band's "
-              f"top ({top:.1f} %; it scored {score[:above[0]].min():.0f}-{score[:above[0]].max():.0f} %)"
-              if above[0] > 0 else "the training score was above the random band's top from the first episode")
-    text = f"Against the random band ({band.mean:.1f} +- {band.std:.1f} % over {band.scores.size} episodes), {within}"
-    if above.size:
-        text += (f"; it first rose above it in episode {int(episode[above[0]])} ({score[above[0]]:.0f} %) and ended at "
-                 f"{score[-1]:.0f} % in episode {int(episode[-1])}, above the band in {above.size} of "
-                 f"{score.size} episodes")
+    k = leaves_band(score[None, :], band.scores)
+    text = (f"Against the random band ({band.mean:.1f} +- {band.std:.1f} % over {band.scores.size} episodes, its top "
+            f"{top:.1f} %), ")
+    if k is None:
+        text += (f"the training score did not stay above the band: it scored {score.min():.0f}-{score.max():.0f} % "
+                 f"and ended at {score[-1]:.0f} % in episode {int(episode[-1])}")
+    elif k == 1:
+        text += f"the training score was above the band's top in every episode, ending at {score[-1]:.0f} %"
+    else:
+        text += (f"the training score stayed within reach of the random policy in episodes 1-{k - 1} "
+                 f"({score[:k - 1].min():.0f}-{score[:k - 1].max():.0f} %), and from episode {k} on above the band's "
+                 f"top ({score[k - 1:].min():.0f}-{score[k - 1:].max():.0f} %), ending at {score[-1]:.0f} % in "
+                 f"episode {int(episode[-1])}")
     return text + f". The TD loss went from {loss[0]:.2f} to {loss[-1]:.2f}."
 
 
