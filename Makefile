@@ -19,7 +19,8 @@ TEST_PROFILE ?= smoke
 ONLY ?=
 WORKERS ?= 2
 # make test: pytest processes (pytest-xdist), one per core up to 4 (nproc without OMP_NUM_THREADS, which it would
-# obey); TEST_WORKERS=0 or 1 runs the tests in one process. Files whole, in collection order (the long test first).
+# obey); TEST_WORKERS=0 or 1 runs the tests in one process. Files whole, in collection order (the long test first);
+# nbval the same way, a notebook whole per process (07 reads 03's results file where it is there, written atomically).
 TEST_WORKERS ?= $(shell n=$$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc 2>/dev/null || echo 1); echo $$(( n < 4 ? n : 4 )))
 XDIST = $(if $(filter-out 0 1,$(or $(strip $(TEST_WORKERS)),1)),-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder)
 BUILD := build
@@ -75,14 +76,16 @@ $(STAMP): $(LOCK) pyproject.toml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
 	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
 	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
+# --no-compile: pip leaves the byte-compiling to the first import, which compiles only the modules that are used
+# (47 s instead of 79 s for the lock's install here, 2026-12-17).
 ifeq ($(TORCH),cpu)
-	$(PY) -m pip install --quiet --require-hashes $(TORCH_SOURCE) -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(PY) -m pip install --quiet --no-compile --require-hashes $(TORCH_SOURCE) -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
 else ifeq ($(TORCH),preinstalled)
 	@$(PY) -c 'import torch; assert torch.__version__.split("+")[0] == "2.13.0", torch.__version__' || { \
 	  echo "error: TORCH=preinstalled needs torch 2.13.0 installed in $(VENV) first (README, Dependencies)" >&2; exit 1; }
 	@mkdir -p $(BUILD)
 	awk '/^[^ #]/ {skip = ($$0 ~ /^torch==/)} !skip' $(LOCK) > $(LOCK_NO_TORCH)
-	$(PY) -m pip install --quiet --require-hashes -r $(LOCK_NO_TORCH) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(PY) -m pip install --quiet --no-compile --require-hashes -r $(LOCK_NO_TORCH) 2> >(grep -v "is ignored: it is neither a file" >&2)
 else
 	$(error TORCH must be cpu or preinstalled, not '$(TORCH)')
 endif
@@ -139,8 +142,8 @@ test: setup
 	$(PY) -m pytest -p no:cacheprovider $(XDIST) tests/
 	$(PY) -m famula_lib.artifact.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
 	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \
-	  echo "$(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval"; \
-	  $(PY) -m pytest -p no:cacheprovider --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
+	  echo "$(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval"; \
+	  $(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
 	else echo "no notebooks/NN_*.py yet: nbval skipped"; fi
 
 # JupyterLab's configuration for `make lab`, in build/: jupytext opens the .py sources as notebooks, and the news

@@ -205,8 +205,8 @@ plt.show()
 
 # %% [markdown]
 # **How to read it.** The sentence below is computed from the run above (`run_reading`): how long the training score
-# stays at the random policy's level while the temperature falls from 1 to 0.01 over the first 5 episodes, when it
-# first rises above the band, and where it ends. At the `quick` and `full` profiles (14 episodes of 1500 steps, about
+# stays at the random policy's level while the temperature falls from 1 to 0.01 over the first 5 episodes, from
+# which episode on it stays above the band, and where it ends. At the `quick` and `full` profiles (14 episodes of 1500 steps, about
 # 15 s each on one core here) it shows learning; at the smoke profile the run is a few hundred steps and shows only
 # that the loop runs. The TD loss may grow meanwhile: the targets it regresses on grow as rewards come more often, so
 # a rising loss is not a failing learner. One run is one draw; notebook 08's map shows the spread over runs. This is

@@ -169,8 +169,8 @@ for g in groups:
 #    the same records (the table above) is the other way to ask: it compares C4's ratio with the paper's ratio, which
 #    does not depend on the world's level.
 # 3. **After the temperature has annealed, and not with 2 runs.** For the first 5 episodes the temperature falls
-#    from 1 to 0.01 and every policy is close to random; the curves leave the grey band for good after 7-10
-#    episodes (in our run: both settings with tutoring from episode 7, goal-derived alone from 10), once the
+#    from 1 to 0.01 and every policy is close to random; the curves leave the grey band for good from episode
+#    7-10 (in our run: both settings with tutoring from episode 7, goal-derived alone from 10), once the
 #    policies act on what the network has learned. Whether the settings differ, 2 runs cannot say: a bootstrap
 #    interval over 2 runs only spans the two values, so it looks narrow and means little, and a verdict drawn from
 #    it is not evidence. Compare the order you see with the chosen world's 25 runs above. (At `quick`, the part
@@ -184,7 +184,7 @@ for g in groups:
 # At profile `teach` this trains the three reward settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
 # (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
 # the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
-# the random band for good after 7-10 episodes (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
+# the random band for good from episode 7-10 (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
 # the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
 # records, at `smoke` and `quick` it trains them small.

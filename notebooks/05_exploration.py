@@ -196,7 +196,7 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 #    episodes (after 5: 1 - 0.99 x 5 / 10) and stay at 0.01 after. The schemes differ in what the number does, not in
 #    its schedule: epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
 # 3. **Both leave the band; 2 runs cannot separate them.** Both schemes anneal over the first 5 episodes and then
-#    act on what the network learned, so both curves leave the grey band for good after 7-8 episodes. A bootstrap interval
+#    act on what the network learned, so both curves leave the grey band for good from episode 7-8. A bootstrap interval
 #    over 2 runs only spans the two values: it looks narrow and means little, so C7's verdict there is not evidence
 #    either way; the chosen world's 25 runs above are. (At `quick`, the part shows the first world instead: 10
 #    annealing episodes at the random band.)
@@ -209,7 +209,7 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 # At profile `teach` this trains the two exploration schemes and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
 # (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
 # the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
-# the random band for good after 7-8 episodes (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
+# the random band for good from episode 7-8 (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
 # the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
 # records, at `smoke` and `quick` it trains them small.

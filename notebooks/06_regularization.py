@@ -160,7 +160,7 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 # At profile `teach` this trains the four regularisation settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
 # (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
 # the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves of L1, L2 and no
-# regularisation leave the random band for good after 4-7 episodes, dropout's never (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
+# regularisation leave the random band for good from episode 4-7, dropout's never (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
 # the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
 # records, at `smoke` and `quick` it trains them small.

@@ -159,7 +159,7 @@ if stored is not None:
         print(f"  {p.world:14s} random {p.random:5.1f} %   best setting {p.best:5.1f} % (stage {p.stage}) "
               f"= {p.best / p.random:.1f}x random")
     try:
-        print(f"  -> chosen: {choose_world(points)}")
+        print(f"  -> the rule picks, on these records: {choose_world(points)}")
     except NoLearnableWorld as error:
         print(f"  -> the rule refuses: {error}")
     display(Markdown("\n".join(_choice_lines(stored))))

@@ -94,8 +94,11 @@ def test_the_choice_is_told_with_each_conditions_probability():
     assert choose_world(map_points()) == "drive_100mN" and chosen_world() == "drive_50mN"
     text = "\n".join(psr.choice_markdown())
     assert text.count("`drive_50mN`") >= 3 and "P(best > 2x random)" in text
-    assert "The rule chose `drive_50mN`: " in text and "in the records as they are now, `drive_50mN`, `drive_100mN` pass" in text
-    assert "the same rule picks `drive_100mN`; Table I stays in `drive_50mN`, where it ran, and has not been run" in text
+    assert "The rule chose `drive_50mN` (commit 1398121, 2026-12-12 13:28:43), and Table I ran there" in text
+    assert "`drive_50mN` was the only one whose best setting scored above twice its random policy." in text
+    assert "`drive_50mN`, `drive_100mN` pass both conditions, and the same rule picks `drive_100mN`; Table I " \
+           "stays in `drive_50mN`, where it ran, and has not been run in `drive_100mN`." in text
+    assert "0.56 at drive_100mN (in the records of the decision: " in text and "0.04 at drive_100mN)" in text
     assert "nothing found since is a reason to choose again" not in text  # something was: the walls
     assert "C4's relative effect" in text and "not a pre-registered verdict" in text
 
@@ -165,7 +168,9 @@ def test_choice_json_gives_both_conditions_with_their_probabilities():
     assert {p["world"]: p["best"] for p in stored["reread"]["points"]} == {
         p.world: p.best for p in map_points()}  # the re-read is of the records as they are
     assert "twice the random policy" in stored["conditions"]["text"]
-    assert stored["conditions"] == json.loads(json.dumps(choice_conditions()))  # what the records give now
+    assert stored["reread"]["conditions"] == json.loads(json.dumps(choice_conditions()))  # the records now
+    decision = {p["world"]: p["p_best_above_2x"] for p in stored["conditions"]["points"]}
+    assert decision["drive_100mN"] < 0.05 < stored["reread"]["conditions"]["points"][4]["p_best_above_2x"]
 
 
 def test_the_answer_names_a_re_read_that_picks_another_world(tmp_path):
@@ -188,4 +193,56 @@ def test_the_answer_names_a_re_read_that_picks_another_world(tmp_path):
     assert text.startswith("The world: the rule committed before Table I chose `a`")
     assert "(the walls held), the same rule would pick `b` (39.0 % against twice its random policy's 19.4 %)" in text
     assert text.endswith("where Table I has not been run.")
+    path.write_text(json.dumps({**decision, "reread": {**moved, "chosen_world": None}}))
+    assert world_note(tmp_path).endswith("(the walls held), the same rule would refuse.")
+    path.write_text(json.dumps({**decision, "final": False, "reread": moved}))
+    assert world_note(tmp_path) == ""  # a provisional choice is not told as a decision
+    path.write_text(json.dumps({**decision, "chosen_world": None, "reread": moved}))
+    assert world_note(tmp_path) == ""  # no world chosen: nothing to contrast
     assert "The world: the rule" in answer_screen()  # the committed choice: re-read at 100 mN
+
+
+def test_the_choice_is_told_for_each_case_of_decision_and_re_read(tmp_path, monkeypatch):
+    """choice_markdown on synthetic maps: no final choice; the re-read agrees; it picks another world; it refuses."""
+    import json
+
+    from famula_lib.experiments.reading import map_records
+    from famula_lib.experiments.reading.learnability_rule import MapPoint
+    from famula_lib.experiments.studies import chosen_world as chosen_module
+
+    def row(world, random, best, p):
+        return {"world": world, "random": random, "best": best, "stage": 2, "p_random_below": 1.0,
+                "p_best_above_2x": p, "eligible": random < 20, "learnable": best > 2 * random}
+
+    monkeypatch.setattr(psr, "reward_pair_reading", lambda world, beside, out=None: "")  # no map records here
+    monkeypatch.setattr(chosen_module, "chosen_world", lambda out=None: None)
+    assert "has not made a final choice yet" in "\n".join(psr.choice_markdown(tmp_path))
+    rows = [row("a", 5.0, 12.0, 0.9), row("b", 10.0, 18.0, 0.1)]
+    decision = {"chosen_world": "a", "final": True, "git_commit": "abc", "decided": "then",
+                "points": [{k: r[k] for k in ("world", "random", "best", "stage")} for r in rows],
+                "conditions": {"points": [dict(r) for r in rows]}}
+    (tmp_path / "learnability").mkdir()
+    path = tmp_path / "learnability" / "choice.json"
+    path.write_text(json.dumps(decision))
+    monkeypatch.setattr(chosen_module, "chosen_world", lambda out=None: "a")
+    monkeypatch.setattr(map_records, "condition_probabilities", lambda out=None: rows)
+    monkeypatch.setattr(map_records, "map_points",
+                        lambda out=None: [MapPoint(r["world"], r["random"], r["best"], 2) for r in rows])
+    same = "\n".join(psr.choice_markdown(tmp_path))
+    assert "The rule chose `a` (commit abc, then), and Table I ran there" in same
+    assert "`a` was the only one whose best setting scored above twice its random policy." in same
+    assert "In the records as they are now" not in same and "in the records of the decision" not in same
+    assert "it picks `b`, the eligible point closest to 59 %" in same  # the rule as first stated
+    assert "applied both conditions from the first, and nothing found since is a reason to choose again." in same
+
+    rows[1] = row("b", 10.0, 40.0, 0.7)  # regenerated records: b passes now, and is closer to 59 %
+    path.write_text(json.dumps({**decision, "reread": {"why": "the walls held"}}))
+    moved = "\n".join(psr.choice_markdown(tmp_path))
+    assert ("In the records as they are now (the walls held), `a`, `b` pass both conditions, and the same rule picks "
+            "`b`; Table I stays in `a`, where it ran, and has not been run in `b`.") in moved
+    assert "0.90 at a, 0.70 at b (in the records of the decision: 0.90 at a, 0.10 at b)" in moved
+    assert "nothing found since" not in moved and "applied both conditions from the first." in moved
+
+    rows[:] = [row("a", 5.0, 9.0, 0.2), row("b", 10.0, 18.0, 0.1)]  # now nothing passes
+    refused = "\n".join(psr.choice_markdown(tmp_path))
+    assert "none passes both conditions, and the same rule would refuse; Table I stays in `a`." in refused

@@ -208,10 +208,12 @@ def test_a_final_choice_is_read_again_not_rewritten(tmp_path, monkeypatch, capsy
     stored = json.loads(path.read_text())
     assert {k: stored[k] for k in decision} == decision  # the decision stays as the rule made it
     assert stored["reread"]["chosen_world"] == "b" and stored["reread"]["why"] == "walls"
-    assert [p["world"] for p in stored["reread"]["points"]] == ["a", "b"] and stored["conditions"] == {"points": "now"}
+    assert [p["world"] for p in stored["reread"]["points"]] == ["a", "b"]
+    assert stored["reread"]["conditions"] == {"points": "now"} and "conditions" not in stored  # the decision's own
     assert "decided: a (abc, then); re-read: b" in capsys.readouterr().out
-    assert learnability.decide(tmp_path) == "a"  # decide() on a final choice keeps it and reads again ...
-    assert {k: json.loads(path.read_text())[k] for k in decision} == decision  # ... and rewrites nothing of it
+    before = path.read_text()
+    assert learnability.decide(tmp_path) == "a"  # decide() on a final choice keeps it ...
+    assert path.read_text() == before and "a final decision, kept" in capsys.readouterr().err  # ... writes nothing
     path.write_text(json.dumps({**decision, "final": False}))
     assert learnability.main(["reread", "--why", "walls", "--out", str(tmp_path)]) == 2  # only a final choice
     assert "not final yet" in capsys.readouterr().err

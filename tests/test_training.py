@@ -154,8 +154,8 @@ def test_training_on_the_clock_table_beats_the_random_policy():
     """The teach profile's learner (a replay of 100,000, the temperature annealed over 5 episodes; everything else
     the paper's) with every reward in ``drive_100mN``, 2 runs x 10 episodes of 1500 steps, built as the experiments
     build it (the registry's setting and env factory): the last 3 episodes' training score is far above the random
-    policy's. Measured while writing this (seed 1, 2026-12-17, 99 s on 2 busy cores): the runs left the random
-    policy's ~19 % after 5-7 episodes and scored 44 % over episodes 8-10. The suite's longest test; it replaced one of
+    policy's. Measured while writing this (seed 1, 2026-12-17, 99 s on 2 busy cores, before the walls'
+    containment): the runs left the random policy's ~19 % after 5-7 episodes and scored 44 % over episodes 8-10. The suite's longest test; it replaced one of
     4 runs x 30 episodes in the first world (where learning shows only after ~25 episodes), ~10x its cost."""
     from famula_lib.experiments.registry.settings import TEACH, variant_setting
     from famula_lib.experiments.studies.reference_run import random_band

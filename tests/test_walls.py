@@ -45,11 +45,12 @@ def pressed_outside(params: ClockParams) -> str | None:
     return None
 
 
-def impact_outside(params: ClockParams) -> str | None:
+def impact_outside(params: ClockParams, env=None) -> str | None:
     """The impact at full speed: straight from the far wall into the right wall (+x) and the top wall (72 degrees),
     from 41 starts 0-2 cm off the far wall (the arrival's phase within a physics step decides a crossing), 30 steps
-    each (the impact comes after ~8, the rest is pressed against the wall). The first case and step outside, or None."""
-    p, env = params, _env(params)
+    each (the impact comes after ~8, the rest is pressed against the wall). The first case and step outside, or None.
+    ``env``: one of ``params`` to drive (else a new one)."""
+    p, env = params, env if env is not None else _env(params)
     near = p.fingertip_radius + p.wall_radius
     for action, start in ((0, lambda s: (s, 0.03)), (1, lambda s: (0.03, s))):
         for s in np.linspace(near, near + 0.02, 41):
@@ -89,16 +90,27 @@ def test_the_worlds_where_the_containment_can_act():
     assert get_world("drive_75mN").params.arrival_speed == pytest.approx(0.642, abs=1e-3)
 
 
-def test_the_containment_leaves_a_step_that_crosses_no_wall_alone():
-    """In a world whose fingertip never crosses a wall, no physics step is split: the trajectories are those of the
-    thin walls alone (the records made before the containment stay valid by the behaviour fingerprint)."""
-    env = _env(get_world("drive_75mN").params)
-    env.reset(seed=4)
+def _impact_splits(params: ClockParams) -> set[int]:
+    """Into how many parts the containment split each physics step of the full-speed impacts (``impact_outside``'s
+    drives: straight from the far wall into the right and the top wall, 41 starting phases each) and of 600 random
+    steps."""
+    env = _env(params)
     world = env.unwrapped.world
-    splits = []
+    splits: list[int] = []
     original = world._crossing_split
     world._crossing_split = lambda dt: splits.append(original(dt)) or splits[-1]
+    assert impact_outside(params, env) is None  # the same env: reset() keeps the world and its patched method
+    env.reset(seed=4)
     rng = np.random.default_rng(0)
     for _ in range(600):
         env.step(int(rng.integers(6)))
-    assert splits and set(splits) == {1}
+    return set(splits)
+
+
+def test_the_containment_leaves_a_step_that_crosses_no_wall_alone():
+    """In a world whose fingertip never crosses a wall (75 mN, the fastest such), no physics step is split, not even
+    at its fastest impacts: the trajectories are those of the thin walls alone (the records made before the
+    containment stay valid by the behaviour fingerprint). At 100 mN the same impacts are split (the control: the
+    drives reach the speed at which the containment acts)."""
+    assert _impact_splits(get_world("drive_75mN").params) == {1}
+    assert max(_impact_splits(get_world("drive_100mN").params)) > 1

@@ -104,10 +104,15 @@ class ClockParams:
 
     @property
     def arrival_speed(self) -> float:
-        """An upper bound (m/s) on the fingertip's speed when it reaches a wall: a push at full force from rest along
-        the area's diagonal (the longest straight run its centre has), v = v_top (1 - e^(-t/tau)) at the time t at
-        which x(t) = v_top (t - tau (1 - e^(-t/tau))) covers it (bisection). No action pushes along the diagonal, and
-        a curved run loses to the turn what it gains in length, so the fingertip arrives slower than this."""
+        """An estimate (m/s) of the fingertip's fastest arrival at a wall: a push at full force from rest along the
+        area's diagonal (the longest straight run its centre has) in the continuous model of the drag,
+        v = v_top (1 - e^(-t/tau)) at the time t at which x(t) = v_top (t - tau (1 - e^(-t/tau))) covers it
+        (bisection). The simulation applies the drag once per time-step and the force in every physics step, which
+        runs up to ~10 % faster, but only the speed normal to a wall carries the centre across it, and no action
+        pushes along the diagonal. It decides only which worlds' behaviour fingerprint probes the walls
+        (:attr:`can_cross_walls`): the containment itself acts in every world, wherever a step would cross
+        (``tests/test_walls.py`` checks that the fastest impacts at 75 mN, the fastest world below the line, never
+        split a step, and that those at 100 mN do)."""
         tau, v_top = self.fingertip_drag_time, self.top_speed
         margin = 2 * (self.fingertip_radius + self.wall_radius)
         free = math.hypot(self.area_width - margin, self.area_height - margin)

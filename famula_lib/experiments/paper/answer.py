@@ -186,8 +186,8 @@ def world_note(out: Path | None = None) -> str:
         return ""
     choice = json.loads(path.read_text())
     again, decided = choice.get("reread"), choice.get("chosen_world")
-    if not again or again["chosen_world"] == decided:
-        return ""
+    if not choice.get("final") or decided is None or not again or again["chosen_world"] == decided:
+        return ""  # no decision to read again, or the re-read agrees
     now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
     picks = (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
              f"{now['random']:.1f} %), where Table I has not been run" if now else "would refuse")

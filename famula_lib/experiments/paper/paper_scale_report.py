@@ -20,7 +20,7 @@ from famula_lib.experiments.reading.relative import (
 )
 from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
 from famula_lib.experiments.registry.settings import BEST
-from famula_lib.experiments.runs.records import RecordError
+from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
 
@@ -198,15 +198,23 @@ def reward_pair_reading(world: str, beside: str, out: Path | None = None) -> str
 
 def choice_markdown(out: Path | None = None) -> list[str]:
     """The choice, honestly told: each condition's bootstrap probability at each point (on the records as they are
-    now), the world the rule chose (its final decision in ``choice.json``, on which Table I ran), what the same rule
-    reads in the records now where they were regenerated after the decision, and what the rule as first stated would
-    have picked."""
+    now), the world the rule chose (its final decision in ``choice.json``, on which Table I ran, with the points it
+    read then), what the same rule reads in the records now where they were regenerated after the decision, and what
+    the rule as first stated would have picked."""
+    import json
+
     from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world, first_statement_choice
     from famula_lib.experiments.reading.map_records import condition_probabilities, map_points
+    from famula_lib.experiments.registry.learnability_plan import RANDOM_CEILING
     from famula_lib.experiments.studies.chosen_world import chosen_world
 
-    rows = condition_probabilities(out)
+    heading = ["### The choice, and how sure the records make it", ""]
     chosen = chosen_world(out)
+    if chosen is None:
+        return heading + [("The learnability rule has not made a final choice yet "
+                          "(`results/learnability/choice.json`)."), ""]
+    stored = json.loads(((out if out is not None else RESULTS_DIR) / "learnability" / "choice.json").read_text())
+    rows = condition_probabilities(out)
     try:
         now = choose_world(map_points(out))
     except NoLearnableWorld:
@@ -218,29 +226,44 @@ def choice_markdown(out: Path | None = None) -> list[str]:
         [[r["world"], f"{r['random']:.1f}", f"{r['best']:.1f} ({r['stage']})", "yes" if r["eligible"] else "no",
           f"{r['p_random_below']:.2f}", "yes" if r["learnable"] else "no", f"{r['p_best_above_2x']:.2f}"]
          for r in rows])
-    passing = [r["world"] for r in rows if r["eligible"] and r["learnable"]]
+
+    def passing(worlds: list[str], only: str, some: str, none: str) -> str:
+        names = ", ".join(f"`{w}`" for w in worlds)
+        return (names + only) if len(worlds) == 1 else (names + some) if worlds else none
+
+    then = [p["world"] for p in stored["points"] if p["random"] < RANDOM_CEILING and p["best"] > 2 * p["random"]]
+    now_passing = [r["world"] for r in rows if r["eligible"] and r["learnable"]]
+    decided = (f"The rule chose `{chosen}` (commit {stored['git_commit']}, {stored['decided']}), and Table I ran "
+               "there: among the points whose random policy scored below 20 % in the records it read, "
+               + passing(then, " was the only one whose best setting scored above twice its random policy",
+                         " passed both conditions", "none passed both conditions") + ".")
+    probabilities = ", ".join(f"{r['p_best_above_2x']:.2f} at {r['world']}" for r in rows if r["eligible"])
+    if now == chosen:
+        reread = ""
+    else:
+        again = stored.get("reread") or {}
+        since = f" ({again['why']})" if again.get("why") else ""
+        reread = (f" In the records as they are now{since}, "
+                  + passing(now_passing, " alone passes both conditions", " pass both conditions",
+                            "none passes both conditions") + ", "
+                  + (f"and the same rule picks `{now}`; Table I stays in `{chosen}`, where it ran, and has not been "
+                     f"run in `{now}`." if now else f"and the same rule would refuse; Table I stays in `{chosen}`."))
+        extra = reward_pair_reading(now, chosen, out) if now else ""
+        reread += f" {extra}" if extra else ""
+        before = {p["world"]: p["p_best_above_2x"] for p in (stored.get("conditions") or {}).get("points", [])}
+        if before:
+            probabilities += (" (in the records of the decision: " + ", ".join(
+                f"{before[r['world']]:.2f} at {r['world']}" for r in rows if r["eligible"] and r["world"] in before)
+                + ")")
     decisive = [r for r in rows if r["eligible"] and r["world"] != chosen]
-    which = ("the only one whose best setting scores above twice its random policy" if passing == [chosen] else
-             "in the records of its decision the only one whose best setting scored above twice its random policy; "
-             "in the records as they are now, " + (f"{', '.join(f'`{w}`' for w in passing)} pass" if passing
-                                                    else "none passes") + " both conditions")
-    reread = ("" if now == chosen else
-              f" On the records as they are now the same rule picks `{now}`; Table I stays in `{chosen}`, where it "
-              f"ran, and has not been run in `{now}`." if now else
-              f" On the records as they are now the same rule would refuse; Table I stays in `{chosen}`, where it ran.")
-    if now and now != chosen:
-        reread += " " + reward_pair_reading(now, chosen, out)
-    return ["### The choice, and how sure the records make it", "",
-            (f"The rule chose `{chosen}`: among the points whose random policy scores below 20 %, {which}.{reread} "
-             "The second condition decides the choice, and the "
-             "records do not settle it. The bootstrap probability (resampling runs) that it holds is "
-             + ", ".join(f"{r['p_best_above_2x']:.2f} at {r['world']}" for r in rows if r["eligible"]) + ". "
-             "The rule was first stated without that condition for each point: until 5ffaad0 `paper_results.md`, "
-             "and `choose_world`'s docstring at 0571067, made 2x random only a reason to refuse every world. As "
-             f"stated then, it picks `{first}`, the eligible point closest to 59 %."
-             + (f" Table I stays in `{chosen}`, where it ran: the code that chose applied both conditions from the "
-                "first, and nothing found since is a reason to choose again." if first != chosen and now == chosen
-                else "")), "",
-            table, "",
-            (f"The other eligible points: {', '.join(r['world'] for r in decisive)}."
-             if decisive else ""), ""]
+    why_kept = (f" Table I stays in `{chosen}`, where it ran: the code that chose applied both conditions from the "
+                "first" + (", and nothing found since is a reason to choose again." if now == chosen else ".")
+                if first != chosen else "")
+    return heading + [
+        (f"{decided}{reread} The second condition decides the choice, and the records do not settle it. The "
+         f"bootstrap probability (resampling runs) that it holds is {probabilities}. The rule was first stated "
+         "without that condition for each point: until 5ffaad0 `paper_results.md`, and `choose_world`'s docstring "
+         "at 0571067, made 2x random only a reason to refuse every world. As stated then, on the records as they are "
+         f"now, it picks `{first}`, the eligible point closest to 59 %.{why_kept}"), "",
+        table, "",
+        (f"The other eligible points: {', '.join(r['world'] for r in decisive)}." if decisive else ""), ""]

@@ -18,6 +18,7 @@ __all__ = [
     "claim_verdicts",
     "headline",
     "reproducibility_summary",
+    "reread_sentence",
     "sensitivity_sentences",
 ]
 
@@ -51,14 +52,7 @@ def headline(out: Path | None = None) -> str:
         text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
                  f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
                  f"{points[w]['random']:.1f} % (map seed 100).")
-        again = choice.get("reread")
-        if again and again["chosen_world"] != w:
-            now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
-            text += (f" Read again on records regenerated since ({again['git_commit']}: {again['why']}), the same "
-                     + (f"rule would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random "
-                        f"policy's {now['random']:.1f} %); Table I has not been run there." if now else
-                        "rule would refuse; Table I stays where it ran."))
-        return text
+        return text + reread_sentence(choice)
     eligible = [p for p in points.values() if p["random"] < 20]
     top = max(eligible, key=lambda p: p["best"] / max(p["random"], 1e-9))
     text += (f" Along the fingertip's drive, the paper's literal learner (replay 1500, one update per step) beats the "
@@ -71,6 +65,19 @@ def headline(out: Path | None = None) -> str:
         text += (f" On the next axis, a replay of 100,000 (a deviation from the paper), it would choose "
                  f"`{axis['chosen_world']}` ({ap['best']:.1f} % against {ap['random']:.1f} %; provisional).")
     return text
+
+
+def reread_sentence(choice: dict) -> str:
+    """Where ``choice.json``'s re-read (the rule applied again to records regenerated after its final decision)
+    picks another world than the decision: that, as a sentence beginning with a space; else ""."""
+    again, decided = choice.get("reread"), choice.get("chosen_world")
+    if not choice.get("final") or decided is None or not again or again["chosen_world"] == decided:
+        return ""
+    now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+    return (f" Read again on records regenerated since ({again['git_commit']}: {again['why']}), the same "
+            + (f"rule would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random "
+               f"policy's {now['random']:.1f} %); Table I has not been run there." if now else
+               f"rule would refuse; Table I stays in `{decided}`, where it ran."))
 
 
 HELD = ("reproduced", "direction only")  # the verdicts the summary lists as reproducing

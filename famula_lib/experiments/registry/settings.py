@@ -78,7 +78,7 @@ class Teach:
 TEACH = Teach("drive_100mN", "teach",
               "the learnability map's fastest learner (notebook 08), the world of notebook 03's reference run, with "
               "the long memory under which the paper's levels appear and the temperature annealed over 5 episodes "
-              "instead of 10: the curves leave the random policy's band (about 20 % there) after 6-8 episodes")
+              "instead of 10: the curves leave the random policy's band (about 20 % there) for good from episode 4-10 (dropout's never)")
 """The ``teach`` profile's world and learner (:class:`Teach`)."""
 
 

@@ -4,7 +4,8 @@ A record lives in ``results/<profile>/<setting>/`` (world ``plausible``) or ``re
 (every other world): ``records.npz`` (arrays of shape (runs, episodes, ...)) and ``meta.json`` (its identity --
 setting fingerprint, protocol, seed, world and the world's constants' fingerprint -- the git commit that made it, the
 update path, and the behaviour fingerprint of the code that made it, :mod:`famula_lib.experiments.runs.provenance`).
-Every record and summary the experiments write is stamped with :func:`code_version`. The training itself, the
+Every record and summary the experiments write is stamped with
+:func:`~famula_lib.experiments.runs.training_path.code_version`. The training itself, the
 checkpoints and the stamp of a record's meta are :mod:`famula_lib.experiments.runs.training_path`'s, shared with the
 sweeps' chunks and the groups.
 """

@@ -20,14 +20,13 @@ from famula_lib.experiments.runs.records import (
     CHECKPOINT_DIR,
     RecordError,
     _check_behaviour,
-    _check_identity,
     _identity,
     random_checkpoint_episodes,
     random_policy_records,
     setting_dir,
     write_record,
 )
-from famula_lib.experiments.runs.training_path import record_meta, train_resumably
+from famula_lib.experiments.runs.training_path import _check_identity, record_meta, train_resumably
 
 __all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_checkpoint_dir", "chunk_dir", "chunk_name",
            "plan_sweep", "run_task"]

@@ -145,11 +145,16 @@ def decide(out: Path | None = None) -> str | None:
     """Apply the rule to the records there are and write ``results/learnability/choice.json``: first with the
     paper's replay of 1500; where it refuses, on the next axis (replay 100,000) over the points that have records of
     it, named as a deviation. Returns the chosen world (None: none yet). Where ``choice.json`` already holds a final
-    decision it is kept, and the rule's reading of the records now is stored beside it (:func:`reread_choice`)."""
+    decision it is kept and nothing is written (:func:`reread_choice` stores the rule's reading of newer records
+    beside it)."""
     root = out if out is not None else Path("results")
     stored = root / "learnability" / "choice.json"
-    if stored.exists() and json.loads(stored.read_text()).get("final"):
-        return reread_choice("the rule applied again after its final decision", out)["chosen_world"]
+    if stored.exists():
+        decision = json.loads(stored.read_text())
+        if decision.get("final"):  # kept as the rule made it; a re-read is reread_choice's, with what changed
+            print(f"{stored}: a final decision, kept (to apply the rule again to newer records: the command "
+                  "'reread --why ...')", file=sys.stderr)
+            return decision["chosen_world"] or (decision.get("next_axis") or {}).get("chosen_world")
     summary = stage1_summary(out)
     points = map_points(out)
     chosen, reason = _apply(points)
@@ -178,8 +183,8 @@ def decide(out: Path | None = None) -> str | None:
 def reread_choice(why: str, out: Path | None = None) -> dict:
     """The rule applied again to the map's records as they are now, stored in ``choice.json`` under ``reread``
     beside the final decision, which stays as the rule made it (its world, points, commit and date: Table I ran on
-    it). ``why`` says what changed since the decision. The bootstrap ``conditions`` are computed again from the same
-    records. Returns the whole file's content."""
+    it, as do its bootstrap ``conditions``). ``why`` says what changed since the decision; the re-read's own
+    ``conditions`` are computed from the records it reads. Returns the whole file's content."""
     from famula_lib.experiments.runs.training_path import code_version
 
     path = (out if out is not None else Path("results")) / "learnability" / "choice.json"
@@ -192,8 +197,7 @@ def reread_choice(why: str, out: Path | None = None) -> dict:
     chosen, reason = _apply(points)
     choice["reread"] = {"why": why, "chosen_world": chosen, "reason": reason, "stage1": stage1_summary(out),
                         "points": [p.__dict__ for p in points], "git_commit": code_version(),
-                        "date": time.strftime("%Y-%m-%d %H:%M:%S")}
-    choice["conditions"] = choice_conditions(out)
+                        "date": time.strftime("%Y-%m-%d %H:%M:%S"), "conditions": choice_conditions(out)}
     path.write_text(json.dumps(choice, indent=1) + "\n")
     return choice
 
