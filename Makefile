@@ -76,16 +76,14 @@ $(STAMP): $(LOCK) pyproject.toml
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
 	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
 	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
-# --no-compile: pip leaves the byte-compiling to the first import, which compiles only the modules that are used
-# (47 s instead of 79 s for the lock's install here, 2026-12-17).
 ifeq ($(TORCH),cpu)
-	$(PY) -m pip install --quiet --no-compile --require-hashes $(TORCH_SOURCE) -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(PY) -m pip install --quiet --require-hashes $(TORCH_SOURCE) -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
 else ifeq ($(TORCH),preinstalled)
 	@$(PY) -c 'import torch; assert torch.__version__.split("+")[0] == "2.13.0", torch.__version__' || { \
 	  echo "error: TORCH=preinstalled needs torch 2.13.0 installed in $(VENV) first (README, Dependencies)" >&2; exit 1; }
 	@mkdir -p $(BUILD)
 	awk '/^[^ #]/ {skip = ($$0 ~ /^torch==/)} !skip' $(LOCK) > $(LOCK_NO_TORCH)
-	$(PY) -m pip install --quiet --no-compile --require-hashes -r $(LOCK_NO_TORCH) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(PY) -m pip install --quiet --require-hashes -r $(LOCK_NO_TORCH) 2> >(grep -v "is ignored: it is neither a file" >&2)
 else
 	$(error TORCH must be cpu or preinstalled, not '$(TORCH)')
 endif
