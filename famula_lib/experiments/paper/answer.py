@@ -179,16 +179,15 @@ def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], 
 def world_note(out: Path | None = None) -> str:
     """Where the learnability rule, read again on records regenerated after its decision, picks another world than
     the one Table I ran in: that, in a sentence with its numbers (``results/learnability/choice.json``); else ""."""
-    import json
+    from famula_lib.experiments.paper.summary import moved_reread
 
     path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
     if not path.exists():
         return ""
-    choice = json.loads(path.read_text())
-    again, decided = choice.get("reread"), choice.get("chosen_world")
-    if not choice.get("final") or decided is None or not again or again["chosen_world"] == decided:
+    moved = moved_reread(json.loads(path.read_text()))
+    if moved is None:
         return ""  # no decision to read again, or the re-read agrees
-    now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+    decided, again, now = moved
     picks = (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
              f"{now['random']:.1f} %), where Table I has not been run" if now else "would refuse")
     return (f"The world: the rule committed before Table I chose `{decided}` (notebook 08). Read again on records "

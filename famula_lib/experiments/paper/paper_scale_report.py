@@ -206,14 +206,14 @@ def choice_markdown(out: Path | None = None) -> list[str]:
     from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world, first_statement_choice
     from famula_lib.experiments.reading.map_records import condition_probabilities, map_points
     from famula_lib.experiments.registry.learnability_plan import RANDOM_CEILING
-    from famula_lib.experiments.studies.chosen_world import chosen_world
 
     heading = ["### The choice, and how sure the records make it", ""]
-    chosen = chosen_world(out)
+    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
+    stored = json.loads(path.read_text()) if path.exists() else {}
+    chosen = stored.get("chosen_world") if stored.get("final") else None
     if chosen is None:
         return heading + [("The learnability rule has not made a final choice yet "
                           "(`results/learnability/choice.json`)."), ""]
-    stored = json.loads(((out if out is not None else RESULTS_DIR) / "learnability" / "choice.json").read_text())
     rows = condition_probabilities(out)
     try:
         now = choose_world(map_points(out))

@@ -17,6 +17,7 @@ __all__ = [
     "chosen_table_i_sentences",
     "claim_verdicts",
     "headline",
+    "moved_reread",
     "reproducibility_summary",
     "reread_sentence",
     "sensitivity_sentences",
@@ -67,13 +68,23 @@ def headline(out: Path | None = None) -> str:
     return text
 
 
-def reread_sentence(choice: dict) -> str:
+def moved_reread(choice: dict) -> tuple[str, dict, dict | None] | None:
     """Where ``choice.json``'s re-read (the rule applied again to records regenerated after its final decision)
-    picks another world than the decision: that, as a sentence beginning with a space; else ""."""
+    picks another world than the decision: ``(decided world, the re-read, its pick's point or None where it
+    refuses)``; else None (no final decision, no re-read, or one that agrees)."""
     again, decided = choice.get("reread"), choice.get("chosen_world")
     if not choice.get("final") or decided is None or not again or again["chosen_world"] == decided:
+        return None
+    return decided, again, {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+
+
+def reread_sentence(choice: dict) -> str:
+    """Where the re-read picks another world (:func:`moved_reread`): that, as a sentence beginning with a space;
+    else ""."""
+    moved = moved_reread(choice)
+    if moved is None:
         return ""
-    now = {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+    decided, again, now = moved
     return (f" Read again on records regenerated since ({again['git_commit']}: {again['why']}), the same "
             + (f"rule would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random "
                f"policy's {now['random']:.1f} %); Table I has not been run there." if now else

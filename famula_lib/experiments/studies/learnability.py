@@ -191,11 +191,12 @@ def reread_choice(why: str, out: Path | None = None) -> dict:
     choice = json.loads(path.read_text())
     if not choice.get("final"):
         raise ValueError(f"{path}: the choice is not final yet; decide() writes it (a re-read is of a final choice)")
-    if not stage2_complete(stage1_summary(out), out):
+    summary = stage1_summary(out)
+    if not stage2_complete(summary, out):
         raise ValueError("the map's stage 2 is not complete in the records: a re-read needs every point's number")
     points = map_points(out)
     chosen, reason = _apply(points)
-    choice["reread"] = {"why": why, "chosen_world": chosen, "reason": reason, "stage1": stage1_summary(out),
+    choice["reread"] = {"why": why, "chosen_world": chosen, "reason": reason, "stage1": summary,
                         "points": [p.__dict__ for p in points], "git_commit": code_version(),
                         "date": time.strftime("%Y-%m-%d %H:%M:%S"), "conditions": choice_conditions(out)}
     path.write_text(json.dumps(choice, indent=1) + "\n")
