@@ -2,7 +2,8 @@
 #
 #   make reproduce [PROFILE=full|teach|quick|smoke] [ONLY=03]  execute the notebooks into notebooks/executed/ (full) or
 #                                                       build/executed/<profile>/ (any other profile)
-#   make test                                           pytest tests/, then nbval over every notebook (smoke profile)
+#   make test                                           pytest over tests/ and nbval over every notebook (smoke
+#                                                       profile), one session on every core
 #   make lab                                            JupyterLab on notebooks/ (the .py sources open as notebooks)
 
 SHELL := /bin/bash
@@ -18,9 +19,10 @@ PROFILE ?= full
 TEST_PROFILE ?= smoke
 ONLY ?=
 WORKERS ?= 2
-# make test: pytest processes (pytest-xdist), one per core up to 4 (nproc without OMP_NUM_THREADS, which it would
-# obey); TEST_WORKERS=0 or 1 runs the tests in one process. Files whole, in collection order (the long test first);
-# nbval the same way, a notebook whole per process (07 reads 03's results file where it is there, written atomically).
+# make test: one pytest session over tests/ and the notebooks (nbval), in processes (pytest-xdist), one per core up to 4
+# (nproc without OMP_NUM_THREADS, which it would obey); TEST_WORKERS=0 or 1 runs it in one process. Files whole, in
+# collection order: the long test first, then the notebooks (each whole in one process; 07 reads 03's results file
+# where it is there, written atomically), then the other test files (tests/conftest.py).
 TEST_WORKERS ?= $(shell n=$$(env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc 2>/dev/null || echo 1); echo $$(( n < 4 ? n : 4 )))
 XDIST = $(if $(filter-out 0 1,$(or $(strip $(TEST_WORKERS)),1)),-n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder)
 BUILD := build
@@ -35,6 +37,29 @@ WHEELS ?= /opt/wheels
 TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_SOURCE := $(if $(wildcard $(WHEELS)/torch-2.13.0+cpu-*.whl),--find-links $(WHEELS),--extra-index-url $(TORCH_CPU_INDEX))
 LOCK_NO_TORCH := $(BUILD)/environment-without-torch.lock
+# INSTALLER=uv (the default): uv, pinned with its hashes in tools.lock and installed into .venv by pip, installs the
+# lock (the same files: hashes required) in parallel and byte-compiles it on every core, about a quarter of pip's time
+# here (docs/dependencies.md). It reads PyPI (and UV_INDEX_URL / UV_EXTRA_INDEX_URL where set), not pip's
+# configuration; --index-strategy unsafe-best-match reads every index for every package as pip does. Where uv cannot
+# install the lock, pip installs it instead, with its own configuration. INSTALLER=pip: pip only, as before.
+INSTALLER ?= uv
+TOOLS_LOCK := tools.lock
+UV := $(VENV)/bin/uv
+INSTALLER_STAMP = $(VENV)/.installer-$(INSTALLER)
+PIP_FILTER := 2> >(grep -v "is ignored: it is neither a file" >&2)
+PIP_LOCK = $(PY) -m pip install --quiet --require-hashes
+ifeq ($(INSTALLER),pip)
+INSTALL = $(PY) -m pip install --quiet
+INSTALL_LOCK = $(PIP_LOCK)
+INSTALL_END = $(PIP_FILTER)
+OR_PIP =
+else
+INSTALL = $(UV) pip install --python $(PY) --quiet
+INSTALL_LOCK = $(INSTALL) --require-hashes --compile-bytecode --index-strategy unsafe-best-match
+INSTALL_END =
+OR_PIP = || { echo "make setup: uv could not install the lock (above); pip installs it instead" >&2; \
+	  $(PIP_LOCK) $(1) $(PIP_FILTER); }
+endif
 
 # The kernels (papermill, nbval) and the tests inherit these: a repo-local torch.compile cache, one OpenMP thread per
 # process, a repo-local IPython dir (no startup files from the user's home change a result).
@@ -46,6 +71,9 @@ export PYDEVD_DISABLE_FILE_VALIDATION := 1
 # Kernel connection files and the server's cookie secret go to build/ too, not to ~/.local/share/jupyter (so
 # `jupyter server list` run outside make does not see the `make lab` server).
 export JUPYTER_RUNTIME_DIR := $(CURDIR)/$(BUILD)/jupyter-runtime
+# The behaviour fingerprint's two costly parts, kept per source digest and machine (famula_lib/experiments/runs/
+# provenance.py): a notebook's kernel or a test process that finds them skips seconds of computing.
+export FAMULA_FINGERPRINT_CACHE := $(CURDIR)/$(BUILD)/fingerprint-cache
 
 # `make lab` only: jupyter configuration (jupytext as the default viewer of .py files, lab workspaces) in build/, not
 # in the user's home.
@@ -58,36 +86,47 @@ help:
 	@echo "make reproduce   execute every notebook (PROFILE=$(PROFILE); ONLY=NN for one) into notebooks/executed/"
 	@echo "                 (PROFILE=full) or build/executed/<profile>/ (any other profile)"
 	@echo "make sweep       train every setting as tasks (BACKEND=local|dask, WORKERS=$(WORKERS), CHUNK_RUNS=runs per task)"
-	@echo "make test        pytest tests/, then nbval over every notebook with PROFILE=$(TEST_PROFILE)"
+	@echo "make test        pytest tests/ and nbval over every notebook with PROFILE=$(TEST_PROFILE), in one session"
 	@echo "make lab         JupyterLab on notebooks/"
 	@echo "make site        the executed notebooks, README and paper_results as an offline website in build/site/"
 	@echo "make site-browser-check   open build/site in headless Chromium (system package) and check figures, math,"
 	@echo "                 tables (none left as raw markdown) and code lines (wrapped, not clipped) on every page"
 	@echo "make bench       run bench/*.py"
 	@echo "make lint        ruff check"
-	@echo "make lock        recompile $(LOCK) from requirements.in (uv)"
+	@echo "make lock        recompile $(LOCK) from requirements.in and $(TOOLS_LOCK) from tools.in (uv)"
 	@echo "make clean       remove build/ and .venv/"
 
 setup: $(STAMP)
 
-# Stale = the lock (or pyproject.toml, which names the package) is newer than the stamp. An existing venv is updated
-# in place (so a running kernel keeps working); `make clean setup` rebuilds it from nothing.
-$(STAMP): $(LOCK) pyproject.toml
+# The venv and the installer in it (for uv: pip installs it from tools.lock, pinned and hashed).
+.PRECIOUS: $(VENV)/.installer-%
+$(VENV)/.installer-%: $(TOOLS_LOCK)
+	$(if $(filter uv pip,$*),,$(error INSTALLER must be uv or pip, not '$*'))
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
 	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
 	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
+	$(if $(filter uv,$*),$(PY) -m pip install --quiet --require-hashes -r $(TOOLS_LOCK) $(PIP_FILTER))
+	@touch $@
+
+# Stale = the lock (or pyproject.toml, which names the package) is newer than the stamp. An existing venv is updated
+# in place (so a running kernel keeps working); `make clean setup` rebuilds it from nothing.
+$(STAMP): $(LOCK) $(INSTALLER_STAMP) pyproject.toml
 ifeq ($(TORCH),cpu)
-	$(PY) -m pip install --quiet --require-hashes $(TORCH_SOURCE) -r $(LOCK) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(INSTALL_LOCK) $(TORCH_SOURCE) -r $(LOCK) $(INSTALL_END) $(call OR_PIP,$(TORCH_SOURCE) -r $(LOCK))
 else ifeq ($(TORCH),preinstalled)
 	@$(PY) -c 'import torch; assert torch.__version__.split("+")[0] == "2.13.0", torch.__version__' || { \
 	  echo "error: TORCH=preinstalled needs torch 2.13.0 installed in $(VENV) first (README, Dependencies)" >&2; exit 1; }
 	@mkdir -p $(BUILD)
 	awk '/^[^ #]/ {skip = ($$0 ~ /^torch==/)} !skip' $(LOCK) > $(LOCK_NO_TORCH)
-	$(PY) -m pip install --quiet --require-hashes -r $(LOCK_NO_TORCH) 2> >(grep -v "is ignored: it is neither a file" >&2)
+	@# uv would ask for a hash of the installed torch too (a dependency of stable-baselines3): the lock names every
+	@# package, so uv installs exactly those without resolving them again, and pip check checks that they fit
+	$(INSTALL_LOCK) $(if $(filter pip,$(INSTALLER)),,--no-deps) -r $(LOCK_NO_TORCH) $(INSTALL_END) \
+	  $(call OR_PIP,-r $(LOCK_NO_TORCH))
+	$(PY) -m pip check
 else
 	$(error TORCH must be cpu or preinstalled, not '$(TORCH)')
 endif
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e . 2> >(grep -v "is ignored: it is neither a file" >&2)
+	$(INSTALL) --no-deps --no-build-isolation -e . $(INSTALL_END)
 	@if [ "$(TORCH)" = cpu ] && $(PY) -m pip list --format=freeze 2>/dev/null | grep -i nvidia; then \
 	  echo "error: NVIDIA packages were installed into $(VENV) (above): the lock must pin the CPU build of torch" >&2; \
 	  exit 1; fi
@@ -101,8 +140,9 @@ lock-without-torch:
 	awk '/^[^ #]/ {skip = ($$0 ~ /^torch==/)} !skip' $(LOCK) > $(LOCK_NO_TORCH)
 	@echo "wrote $(LOCK_NO_TORCH)"
 
-lock:
-	uv pip compile --generate-hashes --python-version 3.11.7 --find-links /opt/wheels requirements.in -o $(LOCK)
+lock: $(VENV)/.installer-uv
+	$(UV) pip compile --generate-hashes --python-version 3.11.7 --find-links $(WHEELS) requirements.in -o $(LOCK)
+	$(UV) pip compile --generate-hashes --python-version 3.11.7 tools.in -o $(TOOLS_LOCK)
 
 # BACKEND=local|dask: train as a sweep of tasks (famula_lib/experiments/runs/sweep.py) of CHUNK_RUNS runs each (default: a
 # setting per task) on a process pool or a Dask LocalCluster (127.0.0.1 only) of $(WORKERS) processes; `make sweep`
@@ -137,12 +177,9 @@ reproduce: setup
 
 test: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
-	$(PY) -m pytest -p no:cacheprovider $(XDIST) tests/
 	$(PY) -m famula_lib.artifact.pipeline nbval-prepare --profile $(TEST_PROFILE) --out-dir $(BUILD)/nbval
-	@if compgen -G "$(BUILD)/nbval/*.ipynb" > /dev/null; then \
-	  echo "$(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval"; \
-	  $(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env --nbval-sanitize-with tests/nbval_sanitize.cfg $(BUILD)/nbval; \
-	else echo "no notebooks/NN_*.py yet: nbval skipped"; fi
+	$(PY) -m pytest -p no:cacheprovider $(XDIST) --nbval-lax --nbval-current-env \
+	  --nbval-sanitize-with tests/nbval_sanitize.cfg tests/ $(BUILD)/nbval
 
 # JupyterLab's configuration for `make lab`, in build/: jupytext opens the .py sources as notebooks, and the news
 # prompt (JupyterLab 4 asks on first start whether to fetch news) is answered "never" with no update checks.

@@ -6,6 +6,12 @@ famula_lib.<layer>...`` does) and none of them reaches another through it. ``gym
 :mod:`famula_lib.world.env` when it builds the environment.
 """
 
+import time
+
+IMPORTED_AT = time.time()
+"""When this process imported the package (s since the epoch): a source file changed after it may differ from the code
+the process runs (:mod:`famula_lib.experiments.runs.provenance` keeps nothing then)."""
+
 from gymnasium.envs.registration import register, registry
 
 __all__ = ["ENV_ID"]

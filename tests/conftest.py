@@ -3,7 +3,8 @@
 `make test` spreads the test files over the machine's cores with pytest-xdist (`-n N --dist loadfile`: every file runs
 whole in one process, so a file's tests keep their order and their shared folders). The makespan is then at least the
 longest file's time, so a test marked `long` is collected first: its file is handed out first and the other files share
-the remaining workers while it runs. Without xdist the order changes, nothing else.
+the remaining workers while it runs. The notebooks (nbval's items, in the same session) come next, since each takes
+5-15 s, and the short test files fill in behind them. Without xdist the order changes, nothing else.
 """
 
 import pytest
@@ -14,5 +15,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    long_first = sorted(items, key=lambda item: item.get_closest_marker("long") is None)  # stable: order kept otherwise
-    items[:] = long_first
+    def start(item: pytest.Item) -> tuple[bool, bool]:
+        return item.get_closest_marker("long") is None, item.path.suffix != ".ipynb"
+
+    items[:] = sorted(items, key=start)  # stable: the order is kept otherwise

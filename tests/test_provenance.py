@@ -49,3 +49,39 @@ def test_a_stale_record_is_reported(tmp_path):
     problems = pv.check_results(tmp_path)
     assert list(problems) == [folder] and set(problems[folder]) == {"world:plausible", "learner", "trainer"}
     assert pv.main(["--check", str(tmp_path)]) == 1
+
+
+def test_the_kept_parts_are_what_the_code_computes_and_only_for_the_same_code(tmp_path, monkeypatch):
+    import famula_lib
+
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return [1.5, 2.0]
+
+    monkeypatch.delenv(pv.CACHE_ENV, raising=False)
+    assert pv._kept("learner", compute) == pv._kept("learner", compute) == (1.5, 2.0) and len(calls) == 2  # unset
+    monkeypatch.setenv(pv.CACHE_ENV, str(tmp_path / "cache"))
+    with monkeypatch.context() as m:  # a source file changed after the import: this process may run other code
+        m.setattr(famula_lib, "IMPORTED_AT", 0.0)
+        assert pv._kept("learner", compute) == pv._kept("learner", compute) and len(calls) == 4
+        assert not (tmp_path / "cache").exists()
+    assert pv._kept("learner", lambda: [1.5, 2.0]) == (1.5, 2.0)
+    assert pv._kept("learner", lambda: 1 / 0) == (1.5, 2.0)  # found: not computed again
+    assert [p.name for p in (tmp_path / "cache").iterdir()] == [f"{pv.code_key('learner')}.json"]
+    (tmp_path / "cache" / f"{pv.code_key('learner')}.json").write_text("{not json")
+    assert pv._kept("learner", lambda: [3.0]) == (3.0,)  # a broken file is computed again and replaced
+    # the key follows every source file's bytes and path, and the part's name
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "sub" / "a.py").write_text("x = 1\n")
+    (package / "notes.txt").write_text("not a source")
+    key = pv.code_key("learner", package)
+    assert key != pv.code_key("trainer", package) and key == pv.code_key("learner", package)
+    (package / "notes.txt").write_text("changed")
+    assert pv.code_key("learner", package) == key
+    (package / "sub" / "a.py").write_text("x = 2\n")
+    edited = pv.code_key("learner", package)
+    (package / "sub" / "a.py").rename(package / "a.py")
+    assert len({key, edited, pv.code_key("learner", package)}) == 3

@@ -217,7 +217,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def test_bad_input_is_refused_before_any_training(tmp_path, capsys):
+def test_bad_input_is_refused_before_any_training(tmp_path, capsys, monkeypatch):
     base = ["sweep", "--profile", "smoke", "--setting", "goal", "--out", str(tmp_path / "res"), "--checkpoint-dir",
             str(tmp_path / "ck"), "--log", str(tmp_path / "sweep.log"), "--no-progress"]
     cases = [
@@ -231,10 +231,12 @@ def test_bad_input_is_refused_before_any_training(tmp_path, capsys):
     for extra, message in cases:
         assert main(base + extra) == 2
         assert message in capsys.readouterr().err
+    monkeypatch.setattr(sweep_backends, "SCHEDULER_TIMEOUT_S", 0.5)  # the command's wait, shortened (5 s by default)
     start = time.perf_counter()
     assert main(base + ["--backend", "dask", "--scheduler", f"tcp://127.0.0.1:{_free_port()}"]) == 2
-    assert "cannot reach the Dask scheduler" in capsys.readouterr().err
-    assert time.perf_counter() - start < 20
+    err = capsys.readouterr().err
+    assert "cannot reach the Dask scheduler" in err and "within 0.5 s" in err, err
+    assert time.perf_counter() - start < 15
     blocker = tmp_path / "a_file"
     blocker.write_text("")
     assert main(base[:5] + ["--out", str(blocker / "res")] + base[7:]) == 2

@@ -20,6 +20,11 @@ equal its own; a record made by another learner than ours (Stable-Baselines3's D
 relative 1e-4 (so a refactor that keeps the numbers keeps the records valid, and a CPU that rounds the last bits of a
 matrix product differently does not invalidate them), while any change of what the code computes moves them by far
 more. ``python -m famula_lib.experiments.runs.provenance`` prints the fingerprint; ``--check`` checks every committed results folder.
+
+The ``learner`` and ``trainer`` parts take seconds, and every process that reads or writes a record needs them (each
+notebook's kernel, each test process). Where ``FAMULA_FINGERPRINT_CACHE`` names a folder (``make`` sets
+``build/fingerprint-cache``), they are kept there under :func:`code_key`: a digest of every source file of the package,
+the libraries' versions and the machine, so that only the same code on the same machine finds them.
 """
 
 from __future__ import annotations
@@ -28,14 +33,16 @@ import argparse
 import hashlib
 import json
 import math
+import os
 import sys
+import tempfile
 from collections.abc import Iterable, Sequence
 from functools import cache, lru_cache
 from pathlib import Path
 
 import numpy as np
 
-__all__ = ["PARTS_OF_A_RECORD", "behaviour_fingerprint", "check_results", "parts_for_world", "parts_match"]
+__all__ = ["CACHE_ENV", "PARTS_OF_A_RECORD", "behaviour_fingerprint", "check_results", "code_key", "parts_for_world", "parts_match"]
 
 RTOL = 1e-4
 ATOL = 1e-9
@@ -173,14 +180,79 @@ def _walls_part(name: str) -> tuple | None:
     return tuple(_walls_values(params)) if params.can_cross_walls else None
 
 
+# The two costly parts (seconds each: every process that reads or writes a record computes them) can be kept on disk,
+# in the folder that FAMULA_FINGERPRINT_CACHE names (`make` sets build/fingerprint-cache), under a key of everything
+# they are computed from: every source file of famula_lib, the libraries' versions, and the machine; and only by a
+# process that runs those files (none changed since it imported the package). Unset, nothing is kept. The world parts
+# take milliseconds and are always computed.
+CACHE_ENV = "FAMULA_FINGERPRINT_CACHE"
+PACKAGE_ROOT = Path(__file__).resolve().parents[2]
+
+
+def _sources(root: Path) -> list[Path]:
+    return sorted(root.rglob("*.py"))
+
+
+def code_key(name: str, root: Path = PACKAGE_ROOT) -> str:
+    """The cache key of part ``name``: a digest of the package's ``*.py`` files under ``root`` (paths and bytes), the
+    versions of Python and of the numpy, torch, pymunk and gymnasium this process imported, and the machine (its name,
+    architecture and the CPU features torch dispatches on)."""
+    import platform
+
+    import gymnasium
+    import pymunk
+    import torch
+
+    h = hashlib.sha256()
+    for path in _sources(root):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    h.update(f"{sys.version} numpy={np.__version__} torch={torch.__version__} pymunk={pymunk.version} gymnasium="
+             f"{gymnasium.__version__} {platform.node()} {platform.machine()} "
+             f"{torch.backends.cpu.get_cpu_capability()}".encode())
+    return f"{name}-{h.hexdigest()[:32]}"
+
+
+def _runs_the_sources_on_disk(root: Path = PACKAGE_ROOT) -> bool:
+    """Whether no source file changed since this process imported the package (an edit or a checkout since then
+    leaves a process that runs other code than the files say: it must neither read nor write the cache)."""
+    from famula_lib import IMPORTED_AT
+
+    return all(path.stat().st_mtime <= IMPORTED_AT for path in _sources(root))
+
+
+def _kept(name: str, compute) -> tuple:
+    """``compute()``, or what it returned before for the same :func:`code_key` where the cache holds it."""
+    folder = os.environ.get(CACHE_ENV)
+    if not folder or not _runs_the_sources_on_disk():
+        return tuple(float(v) for v in compute())
+    key = code_key(name)
+    path = Path(folder) / f"{key}.json"
+    try:
+        return tuple(float(v) for v in json.loads(path.read_text()))
+    except (OSError, ValueError, TypeError):
+        pass
+    values = tuple(float(v) for v in compute())
+    if code_key(name) != key or not _runs_the_sources_on_disk():
+        return values  # the sources changed while it computed
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+        with os.fdopen(fd, "w") as f:
+            f.write(json.dumps(values))
+        os.replace(tmp, path)  # atomic: a process that reads it at the same time sees all of it or none
+    except OSError:
+        pass  # a folder that cannot be written keeps nothing; the values are the same
+    return values
+
+
 @lru_cache(maxsize=1)
 def _learner_part() -> tuple:
-    return tuple(_learner_values())
+    return _kept("learner", _learner_values)
 
 
 @lru_cache(maxsize=1)
 def _trainer_part() -> tuple:
-    return tuple(_trainer_values())
+    return _kept("trainer", _trainer_values)
 
 
 def parts_for_world(world: str, depends_on: Sequence[str] = PARTS_OF_A_RECORD) -> dict[str, dict]:

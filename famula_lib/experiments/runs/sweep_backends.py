@@ -34,10 +34,12 @@ def check_backend(backend: str, workers: int) -> None:
         raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
 
 
-def dask_client(scheduler: str, timeout: float = SCHEDULER_TIMEOUT_S):
-    """A client of an existing Dask scheduler; an unreachable one is a ValueError after ``timeout`` seconds."""
+def dask_client(scheduler: str, timeout: float | None = None):
+    """A client of an existing Dask scheduler; an unreachable one is a ValueError after ``timeout`` seconds (default
+    ``SCHEDULER_TIMEOUT_S``, read at the call)."""
     from distributed import Client
 
+    timeout = SCHEDULER_TIMEOUT_S if timeout is None else timeout
     try:
         return Client(scheduler, timeout=timeout)
     except (OSError, TimeoutError) as error:
