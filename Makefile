@@ -38,8 +38,8 @@ TORCH_CPU_INDEX ?= https://download.pytorch.org/whl/cpu
 TORCH_SOURCE := $(if $(wildcard $(WHEELS)/torch-2.13.0+cpu-*.whl),--find-links $(WHEELS),--extra-index-url $(TORCH_CPU_INDEX))
 LOCK_NO_TORCH := $(BUILD)/environment-without-torch.lock
 # INSTALLER=uv (the default): uv, pinned with its hashes in tools.lock and installed into .venv by pip, installs the
-# lock (the same files: hashes required) in parallel and byte-compiles it on every core, about a quarter of pip's time
-# here (docs/dependencies.md). It reads PyPI (and UV_INDEX_URL / UV_EXTRA_INDEX_URL where set), not pip's
+# lock (the same files: hashes required) in parallel and byte-compiles it on every core: make setup 28 s against
+# pip's 90 s here (docs/dependencies.md). It reads PyPI (and UV_INDEX_URL / UV_EXTRA_INDEX_URL where set), not pip's
 # configuration; --index-strategy unsafe-best-match reads every index for every package as pip does. Where uv cannot
 # install the lock, pip installs it instead, with its own configuration. INSTALLER=pip: pip only, as before.
 INSTALLER ?= uv
