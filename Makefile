@@ -105,7 +105,7 @@ $(VENV)/.installer-%: $(TOOLS_LOCK)
 	@$(PYTHON) -c 'import sys; v = sys.version_info[:2]; sys.exit(0 if v == (3, 11) else \
 	  f"$(LOCK) is compiled for Python 3.11; $(PYTHON) is {v[0]}.{v[1]}: run make PYTHON=python3.11 setup")'
 	@test -x $(PY) || { echo "creating $(VENV)"; $(PYTHON) -m venv $(VENV); }
-	$(if $(filter uv,$*),$(PY) -m pip install --quiet --require-hashes -r $(TOOLS_LOCK) $(PIP_FILTER))
+	$(if $(filter uv,$*),$(PIP_LOCK) -r $(TOOLS_LOCK) $(PIP_FILTER))
 	@touch $@
 
 # Stale = the lock (or pyproject.toml, which names the package) is newer than the stamp. An existing venv is updated

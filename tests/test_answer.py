@@ -207,15 +207,12 @@ def test_the_choice_is_told_for_each_case_of_decision_and_re_read(tmp_path, monk
     import json
 
     from famula_lib.experiments.reading import map_records
-    from famula_lib.experiments.reading.learnability_rule import MapPoint
-    from famula_lib.experiments.studies import chosen_world as chosen_module
 
     def row(world, random, best, p):
         return {"world": world, "random": random, "best": best, "stage": 2, "p_random_below": 1.0,
                 "p_best_above_2x": p, "eligible": random < 20, "learnable": best > 2 * random}
 
     monkeypatch.setattr(psr, "reward_pair_reading", lambda world, beside, out=None: "")  # no map records here
-    monkeypatch.setattr(chosen_module, "chosen_world", lambda out=None: None)
     assert "has not made a final choice yet" in "\n".join(psr.choice_markdown(tmp_path))
     rows = [row("a", 5.0, 12.0, 0.9), row("b", 10.0, 18.0, 0.1)]
     decision = {"chosen_world": "a", "final": True, "git_commit": "abc", "decided": "then",
@@ -224,10 +221,7 @@ def test_the_choice_is_told_for_each_case_of_decision_and_re_read(tmp_path, monk
     (tmp_path / "learnability").mkdir()
     path = tmp_path / "learnability" / "choice.json"
     path.write_text(json.dumps(decision))
-    monkeypatch.setattr(chosen_module, "chosen_world", lambda out=None: "a")
     monkeypatch.setattr(map_records, "condition_probabilities", lambda out=None: rows)
-    monkeypatch.setattr(map_records, "map_points",
-                        lambda out=None: [MapPoint(r["world"], r["random"], r["best"], 2) for r in rows])
     same = "\n".join(psr.choice_markdown(tmp_path))
     assert "The rule chose `a` (commit abc, then), and Table I ran there" in same
     assert "`a` was the only one whose best setting scored above twice its random policy." in same

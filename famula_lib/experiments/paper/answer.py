@@ -179,17 +179,14 @@ def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], 
 def world_note(out: Path | None = None) -> str:
     """Where the learnability rule, read again on records regenerated after its decision, picks another world than
     the one Table I ran in: that, in a sentence with its numbers (``results/learnability/choice.json``); else ""."""
-    from famula_lib.experiments.paper.summary import moved_reread
+    from famula_lib.experiments.paper.summary import moved_reread, pick_phrase
+    from famula_lib.experiments.studies.chosen_world import load_choice
 
-    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
-    if not path.exists():
-        return ""
-    moved = moved_reread(json.loads(path.read_text()))
+    moved = moved_reread(load_choice(out))
     if moved is None:
-        return ""  # no decision to read again, or the re-read agrees
+        return ""  # no decision (or none to read again), or the re-read agrees
     decided, again, now = moved
-    picks = (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
-             f"{now['random']:.1f} %), where Table I has not been run" if now else "would refuse")
+    picks = f"{pick_phrase(again, now)}, where Table I has not been run" if now else "would refuse"
     return (f"The world: the rule committed before Table I chose `{decided}` (notebook 08). Read again on records "
             f"regenerated since ({again['why']}), the same rule {picks}.")
 

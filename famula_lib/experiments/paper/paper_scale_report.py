@@ -10,6 +10,7 @@ import numpy as np
 
 from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER
 from famula_lib.experiments.reading.relative import (
+    PAPER_SCORE_AVG,
     PRIMARY_READING,
     RELATIVE_HEADER,
     RELATIVE_RULES_TEXT,
@@ -20,7 +21,7 @@ from famula_lib.experiments.reading.relative import (
 )
 from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
 from famula_lib.experiments.registry.settings import BEST
-from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError
+from famula_lib.experiments.runs.records import RecordError
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
 
@@ -127,9 +128,9 @@ def _memory_reading_lines(out: Path | None) -> list[str]:
 
 def long_memory_peer(out: Path | None = None, last: int = 10) -> dict | None:
     """SB3's DQN with the same memory as Table I at the paper's scale beside our epsilon-greedy setting there and the
-    random policy, one score per run each (``peer``, ``ours``, ``random``; ``runs``: SB3's), read by
-    :func:`~famula_lib.experiments.reading.relative.peer_reading`; ``None`` where SB3's record is missing, and no
-    ``sentence`` where ours or the random policy's is."""
+    random policy, one score per run each (``peer``, ``ours``, ``random``, each ``None`` where its record is missing;
+    ``runs``: SB3's); ``None`` where SB3's record is missing. Read by
+    :func:`~famula_lib.experiments.reading.relative.peer_reading` where it is shown."""
     from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
 
     found = load_sb3_records(ps.WORLD, out, replay=SB3_REPLAY)
@@ -145,9 +146,6 @@ def long_memory_peer(out: Path | None = None, last: int = 10) -> dict | None:
     if "epsilon_greedy" not in records:
         return peer
     peer["ours"] = run_scores(records["epsilon_greedy"].scores, last)
-    _, peer["sentence"] = peer_reading(peer["peer"], peer["ours"], peer["random"],
-                                       f"SB3's DQN ({meta['runs']} runs, replay {SB3_REPLAY:,})",
-                                       "our epsilon-greedy setting (25 runs, replay 100,000)")
     return peer
 
 
@@ -164,8 +162,11 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
     if found["ours"] is None:
         return lines + [(f"SB3 ({found['runs']} runs): {np.mean(found['peer']):.1f} % (train reading); our "
                          "epsilon-greedy setting at the same replay is not complete yet."), ""]
+    _, sentence = peer_reading(found["peer"], found["ours"], found["random"],
+                               f"SB3's DQN ({found['runs']} runs, replay {SB3_REPLAY:,})",
+                               "our epsilon-greedy setting (25 runs, replay 100,000)")
     return lines + [(f"Train reading: SB3 {np.mean(found['peer']):.1f} %, ours {np.mean(found['ours']):.1f} %, random "
-                    f"{np.mean(found['random']):.1f} %. {found['sentence']}"), ""]
+                    f"{np.mean(found['random']):.1f} %. {sentence}"), ""]
 
 
 # --------------------------------------------------------------------------------------------------- the choice
@@ -187,7 +188,7 @@ def reward_pair_reading(world: str, beside: str, out: Path | None = None) -> str
         (rel, goal, best), (rel_b, _, _) = pair(world), pair(beside)
     except RecordError:
         return ""
-    paper = 38 / 59 - 1
+    paper = PAPER_SCORE_AVG[GOAL] / PAPER_SCORE_AVG[BEST] - 1
     return (f"Of Table I's settings the map trained two long in `{world}` (replay 1500, {goal.size} runs x 100 "
             f"episodes, the map's seed): goal-derived reward alone {goal.mean():.1f} % against all three rewards "
             f"{best.mean():.1f} %, C4's relative effect {rel.percent()} against the paper's {paper:+.0%} "
@@ -201,22 +202,26 @@ def choice_markdown(out: Path | None = None) -> list[str]:
     now), the world the rule chose (its final decision in ``choice.json``, on which Table I ran, with the points it
     read then), what the same rule reads in the records now where they were regenerated after the decision, and what
     the rule as first stated would have picked."""
-    import json
-
-    from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world, first_statement_choice
-    from famula_lib.experiments.reading.map_records import condition_probabilities, map_points
-    from famula_lib.experiments.registry.learnability_plan import RANDOM_CEILING
+    from famula_lib.experiments.reading.learnability_rule import (
+        MapPoint,
+        NoLearnableWorld,
+        choose_world,
+        first_statement_choice,
+        is_eligible,
+        is_learnable,
+    )
+    from famula_lib.experiments.reading.map_records import condition_probabilities
+    from famula_lib.experiments.studies.chosen_world import load_choice
 
     heading = ["### The choice, and how sure the records make it", ""]
-    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
-    stored = json.loads(path.read_text()) if path.exists() else {}
+    stored = load_choice(out)
     chosen = stored.get("chosen_world") if stored.get("final") else None
     if chosen is None:
         return heading + [("The learnability rule has not made a final choice yet "
                           "(`results/learnability/choice.json`)."), ""]
     rows = condition_probabilities(out)
     try:
-        now = choose_world(map_points(out))
+        now = choose_world([MapPoint(r["world"], r["random"], r["best"], r["stage"]) for r in rows])
     except NoLearnableWorld:
         now = None
     first = first_statement_choice(rows)
@@ -231,7 +236,7 @@ def choice_markdown(out: Path | None = None) -> list[str]:
         names = ", ".join(f"`{w}`" for w in worlds)
         return (names + only) if len(worlds) == 1 else (names + some) if worlds else none
 
-    then = [p["world"] for p in stored["points"] if p["random"] < RANDOM_CEILING and p["best"] > 2 * p["random"]]
+    then = [p["world"] for p in stored["points"] if is_eligible(p["random"]) and is_learnable(p["random"], p["best"])]
     now_passing = [r["world"] for r in rows if r["eligible"] and r["learnable"]]
     decided = (f"The rule chose `{chosen}` (commit {stored['git_commit']}, {stored['decided']}), and Table I ran "
                "there: among the points whose random policy scored below 20 % in the records it read, "

@@ -27,13 +27,11 @@ __all__ = [
 def headline(out: Path | None = None) -> str:
     """The artifact's headline in two sentences, computed from the committed records: the first Table I's world
     (``plausible``, profile ``full``) and, where the map is complete, the world its rule chose."""
-    import json
-
     from famula_lib.experiments.reading.learnability_rule import train_reading
     from famula_lib.experiments.registry.settings import SETTINGS
-    from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, load_records
+    from famula_lib.experiments.runs.records import RecordError, load_records
+    from famula_lib.experiments.studies.chosen_world import load_choice
 
-    root = out if out is not None else RESULTS_DIR
     try:
         avg = {n: float(train_reading(load_records(n, "full", out).scores).mean()) for n in SETTINGS}
     except RecordError as error:
@@ -43,9 +41,8 @@ def headline(out: Path | None = None) -> str:
     text = (f"In the world fixed before any learning (`plausible`), no setting of Table I learns beyond chance: the best learner "
             f"({SETTINGS[best].label}) ends at {learners[best]:.1f} % against the random policy's "
             f"{avg['random']:.1f} % (train reading, 25 runs x 100 episodes; the paper: 38-59 %).")
-    try:
-        choice = json.loads((root / "learnability" / "choice.json").read_text())
-    except FileNotFoundError:
+    choice = load_choice(out)
+    if not choice:
         return text + " The learnability map is not complete in this checkout."
     points = {p["world"]: p for p in choice["points"]}
     w = choice["chosen_world"]
@@ -78,6 +75,12 @@ def moved_reread(choice: dict) -> tuple[str, dict, dict | None] | None:
     return decided, again, {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
 
 
+def pick_phrase(again: dict, now: dict) -> str:
+    """The re-read's pick, with its numbers: "would pick `W` (best % against twice its random policy's random %)"."""
+    return (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
+            f"{now['random']:.1f} %)")
+
+
 def reread_sentence(choice: dict) -> str:
     """Where the re-read picks another world (:func:`moved_reread`): that, as a sentence beginning with a space;
     else ""."""
@@ -86,8 +89,7 @@ def reread_sentence(choice: dict) -> str:
         return ""
     decided, again, now = moved
     return (f" Read again on records regenerated since ({again['git_commit']}: {again['why']}), the same "
-            + (f"rule would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random "
-               f"policy's {now['random']:.1f} %); Table I has not been run there." if now else
+            + (f"rule {pick_phrase(again, now)}; Table I has not been run there." if now else
                f"rule would refuse; Table I stays in `{decided}`, where it ran."))
 
 
@@ -170,16 +172,11 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
-    import json
-
     from famula_lib.experiments.registry.settings import get_protocol, get_setting
-    from famula_lib.experiments.runs.records import RESULTS_DIR, load_records, setting_dir
+    from famula_lib.experiments.runs.records import load_records, setting_dir
+    from famula_lib.experiments.studies.chosen_world import load_choice
 
-    root = out if out is not None else RESULTS_DIR
-    try:
-        choice = json.loads((root / "learnability" / "choice.json").read_text())
-    except FileNotFoundError:
-        choice = {}
+    choice = load_choice(out)
     chosen = choice.get("chosen_world")
     refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
                               "world is chosen and its Table I complete.")

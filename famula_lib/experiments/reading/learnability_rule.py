@@ -70,14 +70,24 @@ class MapPoint:
     stage: int = 1
 
 
+def is_eligible(random: float, ceiling: float = RANDOM_CEILING) -> bool:
+    """The rule's first condition: the point's random policy scores below ``ceiling`` (%)."""
+    return random < ceiling
+
+
+def is_learnable(random: float, best: float) -> bool:
+    """The rule's second condition: the best setting's number is above twice the random policy's (%)."""
+    return best > 2 * random
+
+
 def choose_world(points: Sequence[MapPoint], target: float = PAPER_BEST_AVG, ceiling: float = RANDOM_CEILING) -> str:
     """The rule: among the points whose random policy scores below ``ceiling`` and whose best-setting number is above
     twice their random policy's, the one whose best-setting number is closest to ``target``; ties go to the weaker
     drive (the earlier point). Raises :class:`NoLearnableWorld` if no point passes both conditions."""
-    eligible = [p for p in points if p.random < ceiling]
+    eligible = [p for p in points if is_eligible(p.random, ceiling)]
     if not eligible:
         raise NoLearnableWorld(f"no point has a random policy below {ceiling} %: {[p.world for p in points]}")
-    learnable = [p for p in eligible if p.best > 2 * p.random]
+    learnable = [p for p in eligible if is_learnable(p.random, p.best)]
     if not learnable:
         raise NoLearnableWorld(
             "no eligible point gets the best setting above 2x its random policy with the paper's replay of 1500 "

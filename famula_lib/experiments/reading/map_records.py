@@ -12,7 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.reading.learnability_rule import MapPoint, first_statement_choice, is_rising, train_reading
+from famula_lib.experiments.reading.learnability_rule import (
+    MapPoint,
+    first_statement_choice,
+    is_eligible,
+    is_learnable,
+    is_rising,
+    train_reading,
+)
 from famula_lib.experiments.registry.learnability_plan import BEST, RANDOM_CEILING, MapTask, stage2_tasks
 from famula_lib.experiments.registry.settings import variant_setting
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
@@ -102,7 +109,7 @@ def condition_probabilities(out: Path | None = None, n_boot: int = 10_000, seed:
         rows.append({"world": p.world, "random": p.random, "best": p.best, "stage": p.stage,
                      "p_random_below": float((rnd_boot < RANDOM_CEILING).mean()),
                      "p_best_above_2x": float((best_boot > 2 * rnd_boot).mean()),
-                     "eligible": p.random < RANDOM_CEILING, "learnable": p.best > 2 * p.random})
+                     "eligible": is_eligible(p.random), "learnable": is_learnable(p.random, p.best)})
     return rows
 
 

@@ -10,17 +10,20 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-__all__ = ["chosen_world", "chosen_world_records", "sensitivity_plan"]
+__all__ = ["chosen_world", "chosen_world_records", "load_choice", "sensitivity_plan"]
 
 RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
 
 
+def load_choice(out: Path | None = None) -> dict:
+    """``results/learnability/choice.json`` (under ``out`` where given) as written; ``{}`` where there is none."""
+    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
 def chosen_world(out: Path | None = None) -> str | None:
     """The world the rule chose, where its choice is final; else ``None``."""
-    path = (out if out is not None else RESULTS_DIR) / "learnability" / "choice.json"
-    if not path.exists():
-        return None
-    choice = json.loads(path.read_text())
+    choice = load_choice(out)
     return choice.get("chosen_world") if choice.get("final") else None
 
 

@@ -188,7 +188,7 @@ def reread_choice(why: str, out: Path | None = None) -> dict:
     from famula_lib.experiments.runs.training_path import code_version
 
     path = (out if out is not None else Path("results")) / "learnability" / "choice.json"
-    choice = json.loads(path.read_text())
+    choice = json.loads(path.read_text())  # a missing file is an error here, not an empty choice
     if not choice.get("final"):
         raise ValueError(f"{path}: the choice is not final yet; decide() writes it (a re-read is of a final choice)")
     summary = stage1_summary(out)
@@ -196,11 +196,10 @@ def reread_choice(why: str, out: Path | None = None) -> dict:
         raise ValueError("the map's stage 2 is not complete in the records: a re-read needs every point's number")
     points = map_points(out)
     chosen, reason = _apply(points)
-    choice["reread"] = {"why": why, "chosen_world": chosen, "reason": reason, "stage1": summary,
-                        "points": [p.__dict__ for p in points], "git_commit": code_version(),
-                        "date": time.strftime("%Y-%m-%d %H:%M:%S"), "conditions": choice_conditions(out)}
-    path.write_text(json.dumps(choice, indent=1) + "\n")
-    return choice
+    return _update_choice(path, reread={"why": why, "chosen_world": chosen, "reason": reason, "stage1": summary,
+                                        "points": [p.__dict__ for p in points], "git_commit": code_version(),
+                                        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
+                                        "conditions": choice_conditions(out)})
 
 
 def run_stage2(workers: int = 2, out: Path | None = None, keep: int | None = STAGE2_KEEP) -> str | None:
@@ -216,8 +215,12 @@ def write_choice_conditions(path: Path | None = None, out: Path | None = None) -
     """Add both conditions, each with its probability, to ``results/learnability/choice.json`` (the choice itself is
     left as the rule wrote it; ``conditions`` is computed from the same records)."""
     path = path if path is not None else (out or Path("results")) / "learnability" / "choice.json"
-    choice = json.loads(path.read_text())
-    choice["conditions"] = choice_conditions(out)
+    return _update_choice(path, conditions=choice_conditions(out))
+
+
+def _update_choice(path: Path, **fields) -> dict:
+    """``choice.json`` at ``path`` with ``fields`` set (every other entry as it was), written back; its content."""
+    choice = {**json.loads(path.read_text()), **fields}
     path.write_text(json.dumps(choice, indent=1) + "\n")
     return choice
 
