@@ -143,6 +143,11 @@ CASES = {  # changes to BASE, and whether the fast learner keeps its target cach
     "epsilon-dropout-mse": ({"exploration": "epsilon_greedy", "regularisation": "dropout", "loss": "mse"}, None),
     "dqn-target-no-regulariser": ({"target": "dqn", "regularisation": "none"}, None),
     "dqn-target-relu-no-regulariser": ({"target": "dqn", "activation": "relu", "regularisation": "none"}, None),
+    # our learner configured as SB3's DQN (issue "trust"): raw inputs, the whole gradient clipped (at a norm this toy
+    # reaches), eq. 4, no regulariser; and clipping beside L1 and the input normalisation
+    "sb3-like-raw-inputs-clipped": ({"target": "dqn", "regularisation": "none", "exploration": "epsilon_greedy",
+                                     "input_normalisation": "none", "max_grad_norm": 0.5}, False),
+    "double-l1-clipped": ({"max_grad_norm": 0.5}, None),
 }
 
 

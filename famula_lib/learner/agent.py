@@ -63,7 +63,7 @@ from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import Exploration, sample_actions
 from famula_lib.learner.kernel import _HAS_FUSED_ADAM, StackedAdam, _make_update_step, _running_q, compile_available
 from famula_lib.learner.network import StackedQNetwork
-from famula_lib.learner.replay import BatchedReplay
+from famula_lib.learner.replay import BatchedReplay, ReplayBatch
 from famula_lib.learner.streams import CounterStreams, run_stream_seeds
 
 __all__ = ["DoubleDQN"]
@@ -118,7 +118,8 @@ class DoubleDQN:
         self._replay_rng = CounterStreams([st["replay"] for st in streams])
         self._explore_rng = CounterStreams([st["explore"] for st in streams])
         net_kw = {"n_actions": n_actions, "hidden": config.hidden, "layers": config.layers,
-                  "activation": config.activation, "bn_eps": config.bn_eps, "bn_momentum": config.bn_momentum}
+                  "activation": config.activation, "bn_eps": config.bn_eps, "bn_momentum": config.bn_momentum,
+                  "normalise_inputs": config.normalises_inputs}
         self.online = StackedQNetwork(n_runs, obs_dim, generators=init_gens, **net_kw)
         self.target = StackedQNetwork(n_runs, obs_dim, **net_kw)
         self.target.copy_from(self.online)
@@ -146,7 +147,8 @@ class DoubleDQN:
         self._tq_stale = np.ones(config.replay_capacity, dtype=bool)
         self._eager_step = _make_update_step(config, self.online.parameter_count(), fused_adam=_HAS_FUSED_ADAM)
         self._inline_step = _make_update_step(config, self.online.parameter_count(), fused_adam=False)
-        self._eager_q = functools.partial(_running_q, bn_eps=config.bn_eps, activation=config.activation)
+        self._eager_q = functools.partial(_running_q, bn_eps=config.bn_eps, activation=config.activation,
+                                          normalise_inputs=config.normalises_inputs)
         self.compiled = bool(compile) and compile_available()
         # only the update is compiled: acting (one state per run) streams the weights once and is memory-bound, and a
         # compiled graph's call overhead there costs more than it saves
@@ -251,7 +253,6 @@ class DoubleDQN:
         if not self.ready():
             return None
         c = self.config
-        on, tg, opt = self.online, self.target, self.optimizer
         tm = self.timings
         t0 = time.perf_counter() if tm is not None else 0.0
         idx_np = self.replay.indices_np(self._replay_rng.uniforms(c.batch_size))
@@ -270,10 +271,31 @@ class DoubleDQN:
             q2_target = self._tq.view(-1, self.n_actions).index_select(0, flat).view(*idx.shape, self.n_actions)
             new_s2 = self.replay.next_states[:, newest: newest + 1]
             is_new = torch.from_numpy(idx_np == newest)[..., None]
-        masks = self._dropout_masks(c.batch_size)
         if tm is not None:
             t1 = time.perf_counter()
             tm["replay_sample"] = tm.get("replay_sample", 0.0) + (t1 - t0)
+        td, q_new = self._update(batch, q2_target, new_s2, is_new)
+        if q_new is not None:
+            self._tq[:, newest] = q_new[:, 0]
+            self._tq_stale[newest] = False
+        if tm is not None:
+            tm["update"] = tm.get("update", 0.0) + (time.perf_counter() - t1)
+        return td.numpy()
+
+    def learn_on(self, batch: ReplayBatch) -> np.ndarray:
+        """One update of every run on a given ``batch`` (:class:`~famula_lib.learner.replay.ReplayBatch`, shapes
+        ``(R, B, ...)``) instead of one drawn from the replay: the same update step as :meth:`learn` (targets from
+        the target network, not from its cache; dropout masks drawn as there). For comparing our update with
+        another implementation's on the same batch and weights (issue "trust"). Returns the TD loss per run."""
+        td, _ = self._update(batch, None, None, None)
+        return td.numpy()
+
+    def _update(self, batch: ReplayBatch, q2_target, new_s2, is_new):
+        """The update step on ``batch`` (with the target cache's values where given); advances Adam's step count,
+        the statistics' count and :attr:`updates`. Returns the TD loss per run and the newest next state's target
+        values (or ``None``)."""
+        c, on, tg, opt = self.config, self.online, self.target, self.optimizer
+        masks = self._dropout_masks(int(batch.states.shape[1]))
         step_t, step_size, bc2_sqrt = opt.next_step_scalars()
         momentum = torch.tensor(1.0 if int(on.stat_updates) == 0 else c.bn_momentum)
         args = (
@@ -284,14 +306,9 @@ class DoubleDQN:
         )
         with torch.no_grad():
             td, q_new = self._run_step(args)
-        if q_new is not None:
-            self._tq[:, newest] = q_new[:, 0]
-            self._tq_stale[newest] = False
         on.stat_updates += 1
         self.updates += 1
-        if tm is not None:
-            tm["update"] = tm.get("update", 0.0) + (time.perf_counter() - t1)
-        return td.numpy()
+        return td, q_new
 
     def _run_step(self, args):
         if self._compiled_step is not None:
@@ -338,8 +355,8 @@ class DoubleDQN:
                 "n_actions": self.n_actions, "seeds": list(self.seeds)}
         for key, value in mine.items():
             theirs = state.get(key)
-            if key == "config" and theirs is not None:
-                theirs = {**theirs, "adam_betas": tuple(theirs["adam_betas"])}
+            if key == "config" and theirs is not None:  # fields added since with their defaults: the same learner
+                theirs = {**DQNConfig().to_dict(), **theirs, "adam_betas": tuple(theirs["adam_betas"])}
             if theirs != value:
                 raise ValueError(f"agent state does not match this agent: {key} is {theirs!r}, expected {value!r}")
         self.online.load_state_dict(state["online"])

@@ -13,11 +13,12 @@ from famula_lib.checks import check_int
 from famula_lib.learner.exploration import EXPLORATIONS
 from famula_lib.learner.network import ACTIVATIONS
 
-__all__ = ["LOSSES", "REGULARISATIONS", "TARGETS", "DQNConfig"]
+__all__ = ["INPUT_NORMALISATIONS", "LOSSES", "REGULARISATIONS", "TARGETS", "DQNConfig"]
 
 LOSSES: tuple[str, ...] = ("huber", "mse")
 REGULARISATIONS: tuple[str, ...] = ("none", "l1", "l2", "dropout")
 TARGETS: tuple[str, ...] = ("double", "dqn")
+INPUT_NORMALISATIONS: tuple[str, ...] = ("batch", "none")
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,12 @@ class DQNConfig:
         activation: ``"elu"`` (paper, eq. 6) or ``"relu"`` (eq. 7).
         hidden, layers: paper (Fig. 3): 5 hidden layers of 96 units.
         bn_momentum, bn_eps: input normalisation's running statistics; see :mod:`famula_lib.learner.network`.
+        input_normalisation: paper (Section IV, eq. 8): ``"batch"``, the states "normalized to zero mean and unit
+            variance with per-batch normalization"; ``"none"`` feeds the raw distances, as Stable-Baselines3's DQN
+            does (issue "trust": our learner configured as SB3's).
+        max_grad_norm: open: 0 (no clipping; the paper names none). A positive value rescales each run's whole
+            gradient (TD loss and regulariser, every weight and bias) to at most this Euclidean norm before Adam,
+            as ``torch.nn.utils.clip_grad_norm_`` does (SB3's DQN: 10).
     """
 
     gamma: float = 0.99
@@ -81,10 +88,13 @@ class DQNConfig:
     layers: int = 5
     bn_momentum: float = 0.01
     bn_eps: float = 1e-3
+    input_normalisation: str = "batch"
+    max_grad_norm: float = 0.0
 
     def __post_init__(self) -> None:
         for name, valid in (("loss", LOSSES), ("target", TARGETS), ("exploration", EXPLORATIONS),
-                            ("regularisation", REGULARISATIONS), ("activation", ACTIVATIONS)):
+                            ("regularisation", REGULARISATIONS), ("activation", ACTIVATIONS),
+                            ("input_normalisation", INPUT_NORMALISATIONS)):
             if getattr(self, name) not in valid:
                 raise ValueError(f"DQNConfig.{name}: unknown value {getattr(self, name)!r}; valid: {valid}")
         for name in ("batch_size", "replay_capacity", "tau", "train_frequency", "hidden", "layers"):
@@ -96,7 +106,8 @@ class DQNConfig:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"DQNConfig.{name} must be a positive finite number, got {v!r}")
-        for name in ("temperature_start", "temperature_end", "anneal_episodes", "l1_lambda", "l2_lambda"):
+        for name in ("temperature_start", "temperature_end", "anneal_episodes", "l1_lambda", "l2_lambda",
+                     "max_grad_norm"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"DQNConfig.{name} must be a finite number >= 0, got {v!r}")
@@ -119,6 +130,11 @@ class DQNConfig:
         if unknown:
             raise ValueError(f"unknown DQNConfig field(s) {unknown}; valid: {sorted(names)}")
         return DQNConfig(**{**asdict(self), **changes})
+
+    @property
+    def normalises_inputs(self) -> bool:
+        """Whether states enter the network normalised (eq. 8's per-batch normalisation)."""
+        return self.input_normalisation == "batch"
 
     def to_dict(self) -> dict:
         return asdict(self)

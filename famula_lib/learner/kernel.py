@@ -24,7 +24,7 @@ from famula_lib.learner.mlp import (
     normalise,
 )
 
-__all__ = ["StackedAdam", "compile_available"]
+__all__ = ["StackedAdam", "clip_grad_norms", "compile_available"]
 
 
 class StackedAdam:
@@ -93,8 +93,11 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
        MSE: twice the error; each over the batch mean), the backward pass by hand
        (:func:`~famula_lib.learner.mlp.mlp_backward`);
     4. the regulariser's gradient, that of :func:`~famula_lib.learner.losses.regularisation_penalty`:
-       ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters per network;
+       ``lambda / n sign(theta)`` (L1) or ``2 lambda / n theta`` (L2), n = parameters per network; where
+       ``max_grad_norm`` > 0, each run's whole gradient rescaled to at most that norm (:func:`clip_grad_norms`);
     5. Adam (:func:`_adam_`) and the running statistics' update (weight ``momentum``, 1 at the first update).
+
+    With ``input_normalisation="none"`` the states enter the network raw (no statistics are used or updated).
 
     Mutates parameters, moments and running statistics in place; returns the TD loss per run and the target
     values of ``new_s2`` (or ``None``).
@@ -108,21 +111,26 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
     lam = (config.l1_lambda if reg == "l1" else config.l2_lambda) / n_params
     beta1, beta2 = config.adam_betas
     adam_eps, lr = config.adam_eps, config.learning_rate
+    norm, max_norm = config.normalises_inputs, float(config.max_grad_norm)
 
     def update_step(ws, bs, wt, bt, exp_avg, exp_avg_sq, run_mean, run_var, t_mean, t_var, s, a, r, s2, term, q2_t,
                     new_s2, is_new, masks, momentum, step_t, step_size, bc2_sqrt):
         batch = s.shape[1]
         q_new = None
         if q2_t is None:
-            q2_t = _running_q(wt, bt, t_mean, t_var, s2, bn_eps=bn_eps, activation=activation)
+            q2_t = _running_q(wt, bt, t_mean, t_var, s2, bn_eps=bn_eps, activation=activation, normalise_inputs=norm)
         else:  # cached values, but the newest transition's are computed here
-            q_new = _running_q(wt, bt, t_mean, t_var, new_s2, bn_eps=bn_eps, activation=activation)
+            q_new = _running_q(wt, bt, t_mean, t_var, new_s2, bn_eps=bn_eps, activation=activation,
+                               normalise_inputs=norm)
             q2_t = torch.where(is_new, q_new, q2_t)
-        var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
-        x = normalise(s, mean, var, bn_eps)
+        if norm:
+            var, mean = torch.var_mean(s, dim=1, keepdim=True, correction=0)
+            x = normalise(s, mean, var, bn_eps)
+        else:
+            x = s
         mask_list = None if masks is None else [masks[:, i] for i in range(masks.shape[1])]
         if double:  # the online network's pass over the replayed states also evaluates the next states (eq. 5)
-            x2 = normalise(s2, run_mean, run_var, bn_eps)
+            x2 = normalise(s2, run_mean, run_var, bn_eps) if norm else s2
             q_all, inputs, gates = mlp_train_forward(ws, bs, torch.cat([x, x2], dim=1), activation, mask_list, batch)
             q, q2_o = q_all[:, :batch], q_all[:, batch:]
             y = double_dqn_target(r, q2_o, q2_t, gamma, term)
@@ -142,22 +150,36 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
                 torch._foreach_add_(grads, torch._foreach_sign(params), alpha=lam)
             elif reg == "l2":
                 torch._foreach_add_(grads, params, alpha=2.0 * lam)
+            if max_norm > 0:
+                grads = clip_grad_norms(grads, max_norm)
             _fused_adam_step(params, grads, exp_avg, exp_avg_sq, step_t, lr, beta1, beta2, adam_eps)
         else:
             if reg == "l1":
                 grads = [g + lam * p.sign() for g, p in zip(grads, params)]
             elif reg == "l2":
                 grads = [g + (2.0 * lam) * p for g, p in zip(grads, params)]
+            if max_norm > 0:
+                grads = clip_grad_norms(grads, max_norm)
             _adam_(params, grads, exp_avg, exp_avg_sq, step_size, bc2_sqrt, beta1, beta2, adam_eps)
-        fold_running_statistics(run_mean, run_var, mean, var, batch, momentum)
+        if norm:
+            fold_running_statistics(run_mean, run_var, mean, var, batch, momentum)
         return td, q_new
 
     return update_step
 
 
-def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str) -> Tensor:
-    """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var``; no dropout."""
-    return mlp_forward(ws, bs, normalise(x, mean, var, bn_eps), activation)
+def clip_grad_norms(grads: list[Tensor], max_norm: float) -> list[Tensor]:
+    """Each run's gradient (over all of its stacked tensors ``(R, ...)``) rescaled to Euclidean norm at most
+    ``max_norm``, with the factor ``min(1, max_norm / (norm + 1e-6))`` of ``torch.nn.utils.clip_grad_norm_``."""
+    total = torch.sqrt(sum((g * g).flatten(1).sum(dim=1) for g in grads))
+    factor = torch.clamp(max_norm / (total + 1e-6), max=1.0)
+    return [g * factor.view(-1, *([1] * (g.dim() - 1))) for g in grads]
+
+
+def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str, normalise_inputs: bool = True) -> Tensor:
+    """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var`` (raw where
+    ``normalise_inputs`` is false); no dropout."""
+    return mlp_forward(ws, bs, normalise(x, mean, var, bn_eps) if normalise_inputs else x, activation)
 
 
 def _has_fused_adam() -> bool:

@@ -99,6 +99,7 @@ class StackedQNetwork(nn.Module):
         generators: Sequence[torch.Generator] | None = None,
         bn_eps: float = BN_EPS,
         bn_momentum: float = BN_MOMENTUM,
+        normalise_inputs: bool = True,
     ) -> None:
         super().__init__()
         check_int(n_nets, "the number of networks R", 1)
@@ -111,6 +112,7 @@ class StackedQNetwork(nn.Module):
         self.n_nets, self.obs_dim, self.n_actions = n_nets, obs_dim, n_actions
         self.hidden, self.layers, self.activation = hidden, layers, activation
         self.bn_eps, self.bn_momentum = float(bn_eps), float(bn_momentum)
+        self.normalise_inputs = bool(normalise_inputs)
         sizes = [obs_dim] + [hidden] * layers + [n_actions]
         self.sizes = tuple(sizes)
         self.weights = nn.ParameterList()
@@ -139,8 +141,13 @@ class StackedQNetwork(nn.Module):
     def normalise(self, x: Tensor, mode: str = "running", update_stats: bool = False) -> Tensor:
         """The input normalisation. ``x``: ``(R, B, obs_dim)``. ``mode``: ``"batch"`` or ``"running"``.
 
-        With ``mode="batch"`` and ``update_stats=True`` the batch's statistics enter the running statistics.
+        With ``mode="batch"`` and ``update_stats=True`` the batch's statistics enter the running statistics. A network
+        built with ``normalise_inputs=False`` returns ``x`` as it is, in either mode.
         """
+        if mode not in NORMALISATIONS:
+            raise ValueError(f"unknown normalisation mode {mode!r}; valid: {NORMALISATIONS}")
+        if not self.normalise_inputs:
+            return x
         if mode == "running":
             return normalise(x, self.running_mean, self.running_var, self.bn_eps)
         if mode != "batch":
@@ -192,7 +199,7 @@ class StackedQNetwork(nn.Module):
         if not 0 <= r < self.n_nets:
             raise IndexError(f"network index {r} out of range for R = {self.n_nets}")
         net = QNetwork(self.obs_dim, self.n_actions, self.hidden, self.layers, self.activation,
-                       bn_eps=self.bn_eps, bn_momentum=self.bn_momentum)
+                       bn_eps=self.bn_eps, bn_momentum=self.bn_momentum, normalise_inputs=self.normalise_inputs)
         with torch.no_grad():
             for lin, w, b in zip(net.linears, self.weights, self.biases):
                 lin.weight.copy_(w[r].T)
@@ -213,6 +220,7 @@ class QNetwork(nn.Module):
     Args:
         obs_dim, n_actions, hidden, layers, activation: as for :class:`StackedQNetwork`.
         dropout_rate: rho of the hidden layers' dropout, 0 for none.
+        normalise_inputs: False feeds the states raw (``DQNConfig.input_normalisation="none"``).
     """
 
     def __init__(
@@ -225,6 +233,7 @@ class QNetwork(nn.Module):
         dropout_rate: float = 0.0,
         bn_eps: float = BN_EPS,
         bn_momentum: float = BN_MOMENTUM,
+        normalise_inputs: bool = True,
     ) -> None:
         super().__init__()
         _check_architecture(obs_dim, n_actions, hidden, layers)
@@ -234,6 +243,7 @@ class QNetwork(nn.Module):
         self.obs_dim, self.n_actions, self.hidden, self.layers = obs_dim, n_actions, hidden, layers
         self.activation, self.dropout_rate = activation, dropout_rate
         self.bn_eps, self.bn_momentum = bn_eps, bn_momentum
+        self.normalise_inputs = bool(normalise_inputs)
         sizes = [obs_dim] + [hidden] * layers + [n_actions]
         self.linears = nn.ModuleList(nn.Linear(i, o) for i, o in itertools.pairwise(sizes))
         self.dropout = nn.Dropout(dropout_rate)
@@ -245,6 +255,8 @@ class QNetwork(nn.Module):
         return sum(p.numel() for p in self.parameters())
 
     def normalise(self, s: Tensor) -> Tensor:
+        if not self.normalise_inputs:
+            return s
         if not self.training:
             return normalise(s, self.running_mean, self.running_var, self.bn_eps)
         if s.shape[0] < 2:

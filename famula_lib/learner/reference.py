@@ -92,7 +92,8 @@ class ReferenceDQN:
         self.rho = c.dropout_rate if c.regularisation == "dropout" else 0.0
         with torch.random.fork_rng(devices=[]):  # initial weights: nn.Linear's default init, from the seed
             torch.manual_seed(seed)
-            self.q = QNetwork(obs_dim, n_actions, c.hidden, c.layers, c.activation, self.rho, c.bn_eps, c.bn_momentum)
+            self.q = QNetwork(obs_dim, n_actions, c.hidden, c.layers, c.activation, self.rho, c.bn_eps, c.bn_momentum,
+                              normalise_inputs=c.normalises_inputs)
         self.q.dropout = MaskDropout(self.rho)
         self.q_target = copy.deepcopy(self.q).eval().requires_grad_(False)  # theta^-
         self.optimizer = torch.optim.Adam(self.q.parameters(), lr=c.learning_rate, betas=c.adam_betas,
@@ -184,9 +185,11 @@ class ReferenceDQN:
         # lambda_1 mean |theta| or lambda_2 mean theta^2 (0 for no regulariser and for dropout)
         penalty = regularisation_penalty(self.q, c.regularisation, c.l1_lambda, c.l2_lambda)
 
-        # optimiser step
+        # optimiser step (the whole gradient clipped to max_grad_norm where that is > 0; the paper clips nothing)
         self.optimizer.zero_grad()
         (td + penalty).backward()
+        if c.max_grad_norm > 0:
+            torch.nn.utils.clip_grad_norm_(self.q.parameters(), c.max_grad_norm)
         self.optimizer.step()
         return td.item()
 

@@ -5,6 +5,7 @@
     python -m famula_lib train --profile full --workers 2          # every setting, spread over 2 processes
     python -m famula_lib train --profile teach --variant teach --batch --workers 2   # what PROFILE=teach trains
     python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
+    python -m famula_lib plan trust                                # the pre-registered runs of a study, in order
 
 Without ``--world``, a command runs in the world the learnability rule chose (:data:`~famula_lib.experiments.registry.worlds.
 DEFAULT_WORLD`, ``drive_50mN``); the first Table I's world is ``--world plausible``.
@@ -119,9 +120,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                         "rewards) as one lock-step batch: little more than one setting's cost; scores, returns and "
                         "visits exactly as alone, the mean loss and entropy to float rounding")
     _add_sweep_parser(sub)
+    p = sub.add_parser("plan", help="print the pre-registered runs of a study, one command a line, in their order")
+    p.add_argument("study", choices=("trust", "multiverse"),
+                   help="trust: issue 'Is it our code?' (registry/trust_plan.py); multiverse: issue 'Is it our "
+                        "world?' (registry/multiverse_plan.py; its points picked by the rule from the map's records)")
     args = parser.parse_args(argv)
     if args.command == "sweep":
         return _sweep(args)
+    if args.command == "plan":
+        for command in _plan(args.study):
+            print(" ".join(command))
+        return 0
     try:
         if args.command == "list":
             for s in SETTINGS.values():
@@ -151,6 +160,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (ValueError, RecordError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
+
+
+def _plan(study: str) -> list[list[str]]:
+    if study == "trust":
+        from famula_lib.experiments.registry.trust_plan import trust_commands
+
+        return trust_commands()
+    from famula_lib.experiments.reading.multiverse_rules import map_point_rows, multiverse_points
+    from famula_lib.experiments.registry.multiverse_plan import multiverse_commands
+
+    return multiverse_commands(multiverse_points(map_point_rows()))
 
 
 def _add_sweep_parser(sub) -> None:

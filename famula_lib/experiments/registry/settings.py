@@ -18,6 +18,8 @@ from collections.abc import Callable
 from dataclasses import asdict, dataclass
 
 from famula_lib.checks import check_int
+from famula_lib.experiments.registry.multiverse_plan import C2_C3_RUNS
+from famula_lib.experiments.registry.trust_plan import rung_variants
 
 __all__ = [
     "BEST", "PAPER_SETTINGS", "PROFILES", "SCRATCH_PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TEACH", "TUNED",
@@ -57,6 +59,10 @@ PROFILES: dict[str, Protocol] = {
     # the sensitivity study in the chosen world (issue 8: at least 8 runs x 100 episodes)
     "sensitivity_long": Protocol("sensitivity_long", runs=8, episodes=100, steps_per_episode=1500,
                                  calibration_episodes=8),
+    # issue "trust": the ladder's rungs (registry/trust_plan.py), and issue "robust": the multiverse's points
+    # (registry/multiverse_plan.py): 10 runs x 100 episodes each, fixed before their records
+    "trust": Protocol("trust", runs=10, episodes=100, steps_per_episode=1500, calibration_episodes=10),
+    "multiverse": Protocol("multiverse", runs=10, episodes=100, steps_per_episode=1500, calibration_episodes=10),
 }
 SENSITIVITY_PROFILE: dict[str, str] = {"full": "sensitivity", "quick": "smoke", "smoke": "smoke"}
 """The (smaller) profile of the sensitivity study that goes with a main profile."""
@@ -216,6 +222,10 @@ VARIANTS: dict[str, dict] = {
     "replay50k": {"replay_capacity": 50_000},
     # the teach profile's learner (TEACH): the long memory, and Boltzmann's temperature annealed over 5 episodes
     "teach": {"replay_capacity": 100_000, "anneal_episodes": 5.0},
+    # issue "trust": the ladder's rungs 0-3 (trust_sb3 = our learner configured as SB3's DQN; registry/trust_plan.py)
+    **rung_variants(),
+    # issue "robust": C2 and C3 on networks that learn (the best setting's twins at replay 100,000)
+    **C2_C3_RUNS,
 }
 """The open choices whose effect on the claims the sensitivity study measures (profile ``sensitivity``)."""
 

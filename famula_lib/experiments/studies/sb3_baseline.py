@@ -69,6 +69,8 @@ def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100)
         "exploration_final_eps": config.epsilon_end,
         "exploration_fraction": config.anneal_episodes / episodes,
         "policy_kwargs": {"net_arch": [config.hidden] * config.layers, "activation_fn": nn.ELU},
+        # SB3 always clips the gradient's norm; a config that clips nothing gets SB3's default of 10
+        "max_grad_norm": config.max_grad_norm if config.max_grad_norm > 0 else 10.0,
     }
 
 
@@ -175,11 +177,14 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     identity = {"world": world, "runs": runs, "episodes": episodes, "steps_per_episode": steps_per_episode,
                 "greedy_last": greedy_last, "seed": SB3_SEED, "sb3": stable_baselines3.__version__,
                 **({} if replay is None else {"buffer_size": int(replay)})}
+    def same_protocol(stored: dict) -> bool:  # a run's file does not depend on how many runs the record has
+        return {k: v for k, v in stored.items() if k != "runs"} == {k: v for k, v in identity.items() if k != "runs"}
+
     for r in range(runs):
         path = folder / f"run_{r:02d}.npz"
         if path.exists():
             with np.load(path) as d:
-                if json.loads(str(d["identity"])) == identity:
+                if same_protocol(json.loads(str(d["identity"]))):
                     continue
             raise RuntimeError(f"{path} was written for another protocol: move it away")
         res = train_sb3_run(world, r, episodes, steps_per_episode, greedy_last, progress, replay)

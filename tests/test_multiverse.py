@@ -1,0 +1,173 @@
+"""Issue "robust" ("Is it our world?"): the rule that picks the multiverse's points, the verdict across its points,
+the secondary readings and the claims not judged before: every outcome on synthetic records
+(registry/multiverse_plan.py, reading/multiverse_rules.py)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from famula_lib.experiments.reading.multiverse_rules import (
+    PointReading,
+    across_verdict,
+    c6_best_verdict,
+    c9_differentiation_verdict,
+    c10b_signed_verdict,
+    floor_adjusted_compare,
+    highest_max_verdict,
+    map_point_rows,
+    multiverse_points,
+    point_is_learnable,
+    quarter_verdict,
+    spread_verdict,
+)
+from famula_lib.experiments.reading.statistics import Comparison
+from famula_lib.experiments.registry.multiverse_plan import (
+    LEVEL_FLOOR,
+    SEED,
+    TABLE_POINTS,
+    MultiversePoint,
+    training_order,
+)
+from famula_lib.experiments.registry.settings import get_protocol
+
+
+def runs(mean: float, sd: float = 1.0, n: int = 10, seed: int = 0) -> np.ndarray:
+    z = np.random.default_rng(seed).standard_normal(n)
+    return mean + sd * (z - z.mean()) / z.std(ddof=1)
+
+
+def C(d, lo, hi):
+    return Comparison(d, lo, hi, 0.5)
+
+
+# --------------------------------------------------------------------------------------------------- points
+def test_the_point_rule_keeps_learnable_points_and_leaves_out_the_table_points():
+    rows = [
+        {"world": "w_low", "variant": "faithful", "best": 29.4, "random": 5.0},  # below half the paper's level
+        {"world": "w_edge", "variant": "faithful", "best": 29.5, "random": 19.9},  # both conditions just met
+        {"world": "w_chance", "variant": "replay100k", "best": 80.0, "random": 20.0},  # random not below 20 %
+        {"world": "drive_50mN", "variant": "replay100k", "best": 32.0, "random": 7.8},  # a table point
+        {"world": "w_edge", "variant": "replay100k", "best": 60.0, "random": 19.9},
+    ]
+    assert multiverse_points(rows) == [MultiversePoint("w_edge", "faithful"), MultiversePoint("w_edge", "replay100k")]
+    assert LEVEL_FLOOR == 29.5 and point_is_learnable(29.5, 19.99) and not point_is_learnable(29.49, 1.0)
+    with pytest.raises(ValueError, match="unknown memory"):
+        multiverse_points([{"world": "w", "variant": "replay5k", "best": 50.0, "random": 1.0}])
+
+
+def test_on_the_committed_map_the_rule_picks_its_points_from_the_records():
+    points = multiverse_points(map_point_rows())
+    assert points  # which points is the rule's, not this test's: it only checks that each one passes it
+    rows = {(r["world"], r["variant"]): r for r in map_point_rows()}
+    for p in points:
+        r = rows[(p.world, p.variant)]
+        assert point_is_learnable(r["best"], r["random"]) and p not in TABLE_POINTS
+
+
+def test_the_training_order_puts_the_long_memory_first_and_the_random_policy_once_per_world():
+    order = training_order([MultiversePoint("w1", "faithful"), MultiversePoint("w1", "replay100k"),
+                            MultiversePoint("w2", "replay100k")])
+    assert order[0] == (MultiversePoint("w1", "faithful"), "random")
+    assert order[1] == (MultiversePoint("w1", "replay100k"), "goal_tutoring_penalty")
+    assert [s for _, s in order].count("random") == 2 and len(order) == 2 + 3 * 7
+    assert [p.variant for p, s in order if s != "random"][:14] == ["replay100k"] * 14
+    p = get_protocol("multiverse")
+    assert (p.runs, p.episodes, p.steps_per_episode, SEED) == (10, 100, 1500, 200)
+
+
+# --------------------------------------------------------------------------------------------------- across
+@pytest.mark.parametrize(("points", "verdict"), [
+    ([("reproduced", C(-.4, -.5, -.3)), ("reproduced", C(-.35, -.5, -.2))], "reproduced everywhere"),
+    ([("reproduced", C(-.4, -.5, -.3)), ("not reproduced", C(.1, .05, .2))], "depends on the world"),
+    ([("direction only", C(-.1, -.15, -.05)), ("not reproduced", C(.1, .05, .2))], "depends on the world"),
+    ([("reproduced", C(-.4, -.5, -.3)), ("inconclusive", C(-.2, -.45, .05))], "reproduced where: A"),
+    ([("direction only", C(-.1, -.15, -.05)), ("direction only", C(-.1, -.2, -.02))], "direction only everywhere"),
+    ([("not reproduced", C(-.02, -.1, .05)), ("direction only", C(-.1, -.2, -.05))], "not reproduced anywhere"),
+    ([("inconclusive", C(-.2, -.45, .05)), ("not reproduced", C(0, -.1, .1))], "inconclusive"),
+])
+def test_every_outcome_of_the_verdict_across_the_multiverse(points, verdict):
+    readings = [PointReading(label, v, c) for label, (v, c) in zip("AB", points)]
+    assert across_verdict(readings, paper_effect=-0.36) == verdict
+
+
+def test_across_without_records_and_for_a_claim_without_a_number():
+    assert across_verdict([PointReading("A", "not run", None)], -0.36) == "not run"
+    nr = [PointReading(x, "not reproduced", C(.05, .02, .09)) for x in "AB"]
+    assert across_verdict(nr, None) == "not reproduced anywhere"
+    assert across_verdict([nr[0], PointReading("B", "inconclusive", C(0, -.2, .05))], None) == "inconclusive"
+
+
+# --------------------------------------------------------------------------------------------------- secondary
+def test_the_effect_above_the_floor_removes_the_random_policys_share_from_both_levels():
+    a, b, r = runs(40.0, 1.0, seed=1), runs(50.0, 1.0, seed=2), runs(10.0, 0.5, seed=3)
+    c = floor_adjusted_compare(a, b, r)
+    assert c.difference == pytest.approx(30 / 40 - 1) and c.ci_low < c.difference < c.ci_high
+    assert math.isnan(floor_adjusted_compare(a, runs(9.0, seed=4), r).difference)  # B not above the floor
+
+
+@pytest.mark.parametrize(("l1", "verdict"), [(1.60, "reproduced"), (1.690, "smaller than counts"),
+                                             (1.76, "not reproduced"), (1.7034, "inconclusive")])
+def test_every_outcome_of_c9_with_a_smallest_effect_that_counts(l1, verdict):
+    none = runs(1.705, 0.002, seed=5)
+    got, c = c9_differentiation_verdict(runs(l1, 0.05 if verdict == "inconclusive" else 0.002, seed=6), none)
+    assert got == verdict, c
+
+
+@pytest.mark.parametrize(("c", "verdict"), [(C(-.03, -.06, -.01), "reproduced"),
+                                            (C(.02, -.04, .07), "equivalent, not worse"),
+                                            (C(.035, .01, .06), "not reproduced"),
+                                            (C(-.2, -.3, -.12), "not reproduced"),
+                                            (C(-.05, -.15, .02), "inconclusive")])
+def test_every_outcome_of_c10b_with_its_sign(c, verdict):
+    assert c10b_signed_verdict(c, 0.10) == verdict
+
+
+@pytest.mark.parametrize(("best", "goal", "verdict"), [(C(.1, .05, .15), C(.2, .1, .3), "reproduced"),
+                                                       (C(.1, .05, .15), C(.02, -.03, .07), "inconclusive"),
+                                                       (C(.1, .05, .15), C(-.1, -.15, -.05), "not reproduced")])
+def test_every_outcome_of_c6_as_best_among_the_reward_settings(best, goal, verdict):
+    assert c6_best_verdict(best, goal) == verdict
+
+
+# --------------------------------------------------------------------------------------------------- new claims
+def test_every_outcome_of_the_highest_maximum_score():
+    others = {n: runs(50.0, 2.0, 25, seed=i) for i, n in enumerate(["goal", "goal_tutoring_penalty", "l2"])}
+    high = {**others, "goal_tutoring": runs(60.0, 2.0, 25, seed=9)}
+    low = {**others, "goal_tutoring": runs(30.0, 2.0, 25, seed=9)}
+    tied = {n: runs(50.0, 2.0, 25, seed=7) for n in ["goal", "goal_tutoring"]}
+    assert highest_max_verdict(high)[0] == "reproduced"
+    assert highest_max_verdict(low) == ("not reproduced", 0.0)
+    verdict, p = highest_max_verdict(tied)
+    assert verdict == "reproduced" and p == pytest.approx(0.5, abs=0.02)  # the same runs: shared maxima
+    tied3 = {**tied, "l2": runs(50.0, 2.0, 25, seed=7), "goal_tutoring_penalty": runs(50.0, 2.0, 25, seed=7)}
+    assert highest_max_verdict(tied3)[0] == "inconclusive"  # P = 1/4: not below chance, not above a half
+    with pytest.raises(ValueError):
+        highest_max_verdict(others)
+
+
+@pytest.mark.parametrize(("sd", "verdict"), [(3.2, "reproduced"), (8.0, "larger spread"), (0.8, "smaller spread")])
+def test_every_outcome_of_the_spread(sd, verdict):
+    got, (cv, low, high) = spread_verdict(runs(59.0, sd, 25, seed=11), 3.16, 59.0)
+    assert got == verdict and low <= cv <= high
+
+
+@pytest.mark.parametrize(("top", "verdict"), [(0.25, "reproduced"), (0.05, "fewer than stated"),
+                                              (0.7, "more than stated")])
+def test_every_outcome_of_c2s_quarter(top, verdict):
+    assert quarter_verdict(np.array([0.01, top, 0.02])) == verdict
+    assert quarter_verdict(np.array([])) == "no data"
+
+
+def test_the_command_line_prints_the_multiverse_in_its_order(capsys):
+    from famula_lib.experiments.command.cli import main
+    from famula_lib.experiments.registry.multiverse_plan import multiverse_commands
+
+    assert main(["plan", "multiverse"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    points = multiverse_points(map_point_rows())
+    assert lines == [" ".join(c) for c in multiverse_commands(points)]
+    assert len(lines) == len(training_order(points)) + 3  # and the C2 / C3 twins beside their reference
+    assert all("--profile multiverse" in line and "--seed 200" in line for line in lines)
