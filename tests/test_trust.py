@@ -222,3 +222,32 @@ def test_the_command_line_prints_the_protocols_runs_in_their_order(capsys):
     assert lines == [" ".join(c) for c in trust_commands()]
     assert [line.split("--variant ")[1].split()[0] for line in lines[:4]] == [r.variant for r in LADDER[:4]]
     assert lines[4].endswith("--replay 100000 --runs 10")
+
+
+# --------------------------------------------------------------------------------------------------- the section
+def _records(levels, sb3=60.0):
+    from famula_lib.experiments.paper.trust_report import TrustRecords
+
+    rungs = {r.name: (None if m is None else {"train": runs(m, 1.0, seed=30 + i), "greedy": runs(m / 3, 1.0, seed=40 + i)})
+             for i, (r, m) in enumerate(zip(LADDER, levels))}
+    return TrustRecords(rungs, None if sb3 is None else {"train": runs(sb3, 1.0, seed=50), "greedy": runs(20, 1, seed=51)})
+
+
+def test_the_section_opens_with_its_answer_once_the_equivalence_records_are_there():
+    from famula_lib.experiments.paper.trust_report import TRUST_HEADING, ladder_figure, trust_answer, trust_markdown
+
+    pending = _records([60, None, None, None, 54, 53], sb3=None)
+    assert trust_answer(pending) is None
+    lines = trust_markdown(records=pending)
+    assert lines[0].startswith(TRUST_HEADING) and lines[2].startswith("Not answered yet")
+    assert "Pending: rung double, rung noclip, rung normalised, SB3 at 10 runs" in lines[4]
+    partial = _records([60.5, None, None, None, 54, 53])
+    assert trust_answer(partial).startswith("Our code, configured as SB3's DQN, scores as SB3 does (train reading")
+    full = _records([60.5, 60.4, 53, 53.1, 54, 53])
+    answer = trust_answer(full)
+    assert "No gradient clipping instead of norm 10 moves the level down" in answer
+    assert trust_markdown(records=full, figure_links=False)[2] == answer
+    assert trust_answer(_records([48, None, None, None, 54, 53])).startswith(
+        "Our code, configured as SB3's DQN, scores below SB3")
+    fig = ladder_figure(full)
+    assert len(fig.axes[0].lines) >= 2  # SB3's level and the paper's 59 %

@@ -1,0 +1,154 @@
+"""The section "Is it our code?" of ``paper_results.md`` (issue "trust"), from the committed records and the rules
+pre-registered before them (:mod:`famula_lib.experiments.registry.trust_plan`,
+:mod:`famula_lib.experiments.reading.trust_rules`): our learner configured as SB3's DQN against SB3 (the equivalence
+verdict), the ladder from it to the paper's best configuration (one figure, one generated sentence), both readings.
+Where records are still missing the section says which, and judges nothing."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.reading.statistics import mean_ci
+from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
+from famula_lib.experiments.reading.trust_rules import (
+    EQUIVALENCE_CONFIDENCE,
+    EQUIVALENCE_MARGIN,
+    equivalence_verdict,
+    ladder_reading,
+)
+from famula_lib.experiments.registry import trust_plan as tp
+from famula_lib.experiments.registry.settings import get_protocol, variant_setting
+from famula_lib.experiments.runs.records import RecordError, load_records
+
+__all__ = ["TRUST_FIGURE", "TRUST_HEADING", "TrustRecords", "ladder_figure", "trust_answer", "trust_markdown",
+           "trust_records"]
+
+TRUST_HEADING = "## Is it our code?"
+TRUST_FIGURE = "trust_ladder_drive_50mN.png"
+PAPER_LEVEL = 59.0  # Table I, the best configuration's score_avg
+
+
+@dataclass(frozen=True)
+class TrustRecords:
+    """One score per run (the mean of its last episodes) of each rung and of SB3, per reading; ``None`` where a
+    record is not there yet (or holds fewer runs than the protocol)."""
+
+    rungs: dict[str, dict[str, np.ndarray] | None]  # rung name -> {"train", "greedy"} -> (runs,)
+    sb3: dict[str, np.ndarray] | None
+
+    @property
+    def missing(self) -> list[str]:
+        gone = [f"rung {name}" for name, r in self.rungs.items() if r is None]
+        return gone + ([] if self.sb3 is not None else [f"SB3 at {tp.SB3_RUNS} runs"])
+
+
+def _rung_scores(rung: tp.Rung, out: Path | None, last: int) -> dict[str, np.ndarray] | None:
+    runs = get_protocol(tp.PROFILE).runs
+    try:
+        if rung.variant:
+            rec = load_records(variant_setting(tp.SETTING, rung.variant, tp.WORLD), tp.PROFILE, out, tp.SEED,
+                               world=tp.WORLD)
+        else:
+            rec = load_records(variant_setting(rung.table_setting, "replay100k", tp.WORLD), tp.TABLE_I_PROFILE, out,
+                               tp.SEED, world=tp.WORLD)
+    except RecordError:
+        return None
+    return {m: run_scores(measure_scores(rec, m)[:runs], last) for m in ("train", "greedy")}
+
+
+def trust_records(out: Path | None = None, last: int = 10) -> TrustRecords:
+    """The rungs' and SB3's scores per run, read from the committed records (rungs 4-5: Table I's runs 0-9)."""
+    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
+
+    rungs = {r.name: _rung_scores(r, out, last) for r in tp.LADDER}
+    found = load_sb3_records(tp.WORLD, out, replay=int(tp.SB3_EQUIVALENT["replay_capacity"]))
+    sb3 = None
+    if found is not None and found[0]["scores"].shape[0] >= tp.SB3_RUNS:
+        arrays = found[0]
+        sb3 = {"train": run_scores(arrays["scores"][: tp.SB3_RUNS], last),
+               "greedy": arrays["greedy"][: tp.SB3_RUNS].mean(axis=1)}
+    return TrustRecords(rungs, sb3)
+
+
+def trust_answer(records: TrustRecords, measure: str = "train") -> str | None:
+    """The section's first sentence (also the answer screen's): the equivalence verdict and the ladder's sentence,
+    or ``None`` while the equivalence test's records are missing."""
+    first = records.rungs[tp.LADDER[0].name]
+    if first is None or records.sb3 is None:
+        return None
+    verdict, rel = equivalence_verdict(first[measure], records.sb3[measure])
+    how = {"equivalent": "scores as SB3 does", "below SB3": "scores below SB3",
+           "above SB3": "scores above SB3", "inconclusive": "neither scores as SB3 does nor is shown to differ"}[verdict]
+    text = (f"Our code, configured as SB3's DQN, {how} ({measure} reading: ours / SB3 - 1 = {rel.percent()}, "
+            f"{EQUIVALENCE_CONFIDENCE:.0%} interval, margin +-{EQUIVALENCE_MARGIN:.0%}).")
+    if all(records.rungs[r.name] is not None for r in tp.LADDER):
+        text += " " + _ladder(records, measure).sentence()
+    return text
+
+
+def _ladder(records: TrustRecords, measure: str):
+    return ladder_reading([(r.name, r.change, r.source, records.rungs[r.name][measure]) for r in tp.LADDER],
+                          records.sb3[measure])
+
+
+def ladder_figure(records: TrustRecords, measure: str = "train"):
+    """Each recorded rung's mean score with its 95 % interval, SB3's level and band, and the paper's 59 %."""
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    names = [r.name for r in tp.LADDER]
+    for i, name in enumerate(names):
+        r = records.rungs[name]
+        if r is None:
+            continue
+        x = r[measure]
+        low, high = mean_ci(x)
+        ax.errorbar([i], [x.mean()], yerr=[[x.mean() - low], [high - x.mean()]], fmt="o", color="C0", capsize=4)
+    if records.sb3 is not None:
+        s = records.sb3[measure]
+        low, high = mean_ci(s)
+        ax.axhspan(low, high, color="C1", alpha=0.2)
+        ax.axhline(s.mean(), color="C1", label=f"SB3's DQN ({len(s)} runs)")
+    ax.axhline(PAPER_LEVEL, color="k", ls="--", label="the paper's best, 59 %")
+    ax.set_xticks(range(len(names)), [f"{i}: {n}" for i, n in enumerate(names)], rotation=15)
+    ax.set_ylabel(f"{measure} score, % (last 10 episodes)")
+    ax.set_title(f"The ladder in {tp.WORLD}, replay 100,000 ({get_protocol(tp.PROFILE).runs} runs a rung; "
+                 f"mean and 95 % interval)")
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def trust_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True,
+                   records: TrustRecords | None = None) -> list[str]:
+    """The section: the answer, the figure, the ladder's table (both readings), what is pending (``records``: read
+    from ``out`` unless given)."""
+    records = records if records is not None else trust_records(out, last)
+    lines = [f"{TRUST_HEADING} (issue \"trust\", pre-registered)", ""]
+    answer = trust_answer(records)
+    lines += [answer if answer else "Not answered yet: its records are still running.", ""]
+    if records.missing:
+        lines += [f"Pending: {', '.join(records.missing)} (`python -m famula_lib plan trust` lists the runs).", ""]
+    if figure_links and any(r is not None for r in records.rungs.values()):
+        lines += [f"![the ladder](figures/{TRUST_FIGURE})", ""]
+    rows = []
+    for i, rung in enumerate(tp.LADDER):
+        r = records.rungs[rung.name]
+        cells = [f"{i}: {rung.name}", rung.change, rung.source]
+        for m in ("train", "greedy"):
+            cells.append("-" if r is None else f"{r[m].mean():.1f} [{mean_ci(r[m])[0]:.1f}, {mean_ci(r[m])[1]:.1f}]")
+        rows.append(cells)
+    if records.sb3 is not None:
+        rows.append(["SB3", "Stable-Baselines3's DQN as our baseline configures it", "-",
+                     *(f"{records.sb3[m].mean():.1f} [{mean_ci(records.sb3[m])[0]:.1f}, "
+                       f"{mean_ci(records.sb3[m])[1]:.1f}]" for m in ("train", "greedy"))])
+    lines += [markdown_table(["rung", "what it changes from the one before", "whose choice", "train, % [95 % CI]",
+                              "greedy, % [95 % CI]"], rows), ""]
+    lines += [f"Protocol: `{tp.WORLD}`, replay 100,000, seed {tp.SEED}, {get_protocol(tp.PROFILE).runs} runs x "
+              f"{get_protocol(tp.PROFILE).episodes} episodes a rung; rungs 4 and 5 are Table I's runs 0-9; SB3 on "
+              f"seeds 500-509. Rules: `famula_lib/experiments/reading/trust_rules.py`, committed before the records "
+              f"(`docs/preregistration.md`).", ""]
+    return lines
