@@ -132,6 +132,37 @@ def test_episodes_yield_at_episode_boundaries_and_bad_input():
         LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=10, env_factory=Chain).evaluate_greedy()
 
 
+class Log:
+    """A recorder: what the trainer hands it (the task's own readings, which the learner does not know)."""
+
+    def __init__(self):
+        self.steps, self.ends, self.episodes = 0, [], []
+
+    def step(self, i, info, terminated, truncated):
+        self.steps += 1
+        if terminated or truncated:
+            self.ends.append((i, terminated, truncated))
+
+    def end_episode(self, episode):
+        self.episodes.append(episode)
+
+
+def test_an_episode_that_ends_early_is_reset_and_recorded_where_the_task_asks_for_it():
+    log = Log()
+    config = CONFIG.replace(learning_starts=5)
+    trainer = LockstepTrainer(config, run_ids=[3, 4], steps_per_episode=25, env_factory=EndsEarly, autoreset=True,
+                              recorder=log)
+    first = trainer.run_episode()
+    assert log.steps == 50 and log.episodes == [0]
+    assert sorted(log.ends) == [(0, False, True), (0, False, True), (1, False, True), (1, False, True)]  # 10, 20
+    assert trainer.agent.steps == 25 and trainer.agent.updates > 0
+    again = LockstepTrainer(config, run_ids=[3, 4], steps_per_episode=25, env_factory=EndsEarly, autoreset=True)
+    np.testing.assert_array_equal(again.run_episode().returns, first.returns)  # its resets derive from the seed
+    frozen = LockstepTrainer(CONFIG, run_ids=[3], steps_per_episode=60, env_factory=Chain, learning=False)
+    frozen.run_episode()
+    assert frozen.agent.steps == 0 and frozen.agent.updates == 0 and len(frozen.agent.replay) == 0
+
+
 # ------------------------------------------------------------------------------------------------- the clock table
 ALL_REWARDS = {"n_rays": 5, "rewards": ("goal", "tutoring", "penalty")}
 

@@ -122,6 +122,16 @@ class LockstepTrainer:
             (run 0 of one task beside run 0 of another): each run still equals itself trained alone.
         timings: a dict to accumulate seconds per phase into (``env``, ``act``, ``observe``, ``learn``, and within
             ``learn`` ``replay_sample`` and ``update``), or ``None``.
+        autoreset: an environment whose episode ends (terminated or truncated) before the trainer's does is reset at
+            once, with ``env_seed(seed, run, episode, reset=k)`` for its k-th reset within the trainer's episode, and
+            the run goes on: the trainer's episode is then a block of ``steps_per_episode`` steps holding the task's
+            own episodes (a task that ends on success, such as setting the clock). Off (the paper's protocol): an
+            early end is an error.
+        recorder: an object whose ``step(run_index, info, terminated, truncated)`` is called after every environment
+            step of every run (the task's own readings, which the learner does not know) and ``end_episode(episode)``
+            after each training episode; ``None`` for none.
+        learning: ``False`` acts with the exploration schedule but stores no transition and makes no update (a frozen
+            network's episodes).
     """
 
     def __init__(
@@ -139,6 +149,9 @@ class LockstepTrainer:
         timings: dict | None = None,
         torch_threads: int | None = 1,
         env_factories: Sequence[Callable[[], object]] | None = None,
+        autoreset: bool = False,
+        recorder: object | None = None,
+        learning: bool = True,
     ) -> None:
         if run_ids is None:
             if n_runs is None:
@@ -173,6 +186,7 @@ class LockstepTrainer:
         self.records: list[EpisodeRecord] = []
         self.timings = timings
         self.agent.timings = timings
+        self.autoreset, self.recorder, self.learning = bool(autoreset), recorder, bool(learning)
 
     @property
     def n_runs(self) -> int:
@@ -196,6 +210,7 @@ class LockstepTrainer:
         rewards = np.empty(n, dtype=np.float32)
         terminated = np.zeros(n, dtype=np.float32)
         ended = np.zeros(n, dtype=bool)
+        resets = np.zeros(n, dtype=np.int64)
         moving = np.zeros((n, T), dtype=bool)
         returns = np.zeros(n)
         loss_sum, loss_n = np.zeros(n), 0
@@ -239,10 +254,13 @@ class LockstepTrainer:
                 terminated[i] = term
                 ended[i] = term or trunc
                 moving[i, t] = bool(info.get("moving", False))
+                if self.recorder is not None:
+                    self.recorder.step(i, info, bool(term), bool(trunc))
             t2 = clock()
-            agent.observe(obs, actions, rewards, next_obs, terminated)
+            if self.learning:
+                agent.observe(obs, actions, rewards, next_obs, terminated)
             t3 = clock()
-            loss = agent.learn()
+            loss = agent.learn() if self.learning else None
             t4 = clock()
             if loss is not None:
                 loss_sum += loss
@@ -250,7 +268,12 @@ class LockstepTrainer:
             returns += rewards
             obs, next_obs = next_obs, obs
             if t + 1 < T and ended.any():
-                self._ended_early(int(np.flatnonzero(ended)[0]), t)
+                if not self.autoreset:
+                    self._ended_early(int(np.flatnonzero(ended)[0]), t)
+                for i in np.flatnonzero(ended):  # the task's episode ended: its next one starts now
+                    resets[i] += 1
+                    obs[i], info = envs[i].reset(seed=env_seed(self.seed, self.run_ids[i], e, int(resets[i])))
+                    infos[i] = dict(info)
             if tm is not None:
                 tm["act"] = tm.get("act", 0.0) + (t1 - t0)
                 tm["env"] = tm.get("env", 0.0) + (t2 - t1)
@@ -270,6 +293,8 @@ class LockstepTrainer:
                 record.entropy_near = np.where(near_n > 0, near_sum / np.maximum(near_n, 1), np.nan)
                 record.entropy_far = np.where(far_n > 0, far_sum / np.maximum(far_n, 1), np.nan)
         self.records.append(record)
+        if self.recorder is not None:
+            self.recorder.end_episode(e)
         self.episode += 1
         return record
 
