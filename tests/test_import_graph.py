@@ -186,7 +186,7 @@ def test_the_checks_can_fail(tmp_path):
 
 # The rooms of experiments/ (issue "house, second pass"): each room imports only the rooms below it.
 
-ROOMS = ["registry", "runs", "reading", "studies", "paper", "command"]
+ROOMS = ["registry", "runs", "reading", "studies", "beyond", "paper", "command"]
 """The rooms of ``famula_lib.experiments``, lowest first: a module of room i imports rooms <= i only."""
 
 MAX_MODULES_PER_FOLDER = 12

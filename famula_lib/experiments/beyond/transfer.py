@@ -1,0 +1,263 @@
+"""Does familiarisation help? The transfer experiment of issue "set the clock", pre-registered: its protocol and its
+verdict rule are committed, with tests of every outcome, before any of its records exist.
+
+**The hypothesis.** "Familiarisation speeds learning to set the clock": a network that familiarised itself with the
+clock (Table I's best configuration at replay 100,000 in ``drive_50mN``, runs 8-24, retrained bit for bit:
+:mod:`famula_lib.experiments.beyond.familiarised`) learns ``famula/SetTheClock-v0`` faster than the same network
+freshly initialised.
+
+**Three arms**, one run per kept network (17), the same learner as Table I's best configuration at replay 100,000
+(Double DQN, Boltzmann annealed over its first 10 episodes, L1), the same seeds (:data:`SEED`; run r's replay,
+exploration and reset streams are those of run r in every arm):
+
+* *familiarised*: the kept network, its input widened by the task's 4 inputs with zero weights
+  (:func:`~famula_lib.experiments.beyond.familiarised.widen`), so that at step 0 it acts exactly as the familiarised
+  network did; then trained on the task;
+* *scratch*: the same network freshly initialised (run r's own initial weights), trained the same way;
+* *frozen*: the familiarised network with learning off (what it knows without learning), the same exploration.
+
+**Episodes.** The task's episode ends when the clock is set (or after 1500 steps); the trainer runs blocks of
+:data:`BLOCK_STEPS` steps and resets an episode that ended at once (``autoreset``). A block is the transfer
+experiment's "episode": per run and block, the task episodes that started in it, those that ended in success, and
+their steps (:class:`TrialRecorder`; the episode still running when a block ends counts as not set). Readings per
+block: the **success rate** (successes / episodes started), **steps to set the clock** (mean over the successes);
+per run: the **area under the success curve**, the mean success rate over the blocks (0..1).
+
+**The rule** (:func:`transfer_verdict`): familiarised minus scratch on the area under the curve, paired by run, with
+a 95 % percentile bootstrap interval of the mean difference: **reproduced** where it lies above 0; **not reproduced**
+where it lies below 0 (familiarisation slows learning) or within +-:data:`SMALLEST_EFFECT` (no effect that counts);
+**inconclusive** otherwise. Primary at level ``minute`` (the minute hand alone); level ``both`` is read by the same
+rule as a second, named reading.
+
+**How many blocks** (:data:`BLOCKS`): "enough episodes that scratch learns the minute-hand level", found first on
+seeds of our own (:data:`PILOT_SEED`, 4 runs: :func:`pilot`) and then fixed here, before the arms ran.
+
+    python -m famula_lib.experiments.beyond.transfer pilot --blocks 40       # scratch on the pilot seed
+    python -m famula_lib.experiments.beyond.transfer run --level minute      # the three arms, each recorded
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.beyond import familiarised as fam
+from famula_lib.experiments.reading.statistics import Comparison, compare
+from famula_lib.experiments.registry.settings import BEST, variant_setting
+from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs.records import RESULTS_DIR, write_record
+from famula_lib.experiments.runs.training_path import code_version
+
+__all__ = ["ARMS", "BLOCKS", "BLOCK_STEPS", "LEVELS", "PILOT_SEED", "SEED", "SMALLEST_EFFECT", "TrialRecorder",
+           "area_under_curve", "arm_folder", "load_arm", "make_trainer", "pilot", "run_arm", "success_rates",
+           "transfer_verdict"]
+
+ARMS: tuple[str, ...] = ("familiarised", "scratch", "frozen")
+LEVELS: tuple[str, ...] = ("minute", "both")  # the primary reading first
+SEED = 300  # the arms' seed: disjoint from Table I's 0, the map's 100, the multiverse's 200, SB3's 500
+PILOT_SEED = 900  # the pilot that fixed BLOCKS
+BLOCK_STEPS = 1500
+BLOCKS: int | None = None
+"""Blocks of :data:`BLOCK_STEPS` steps per run: fixed from the pilot before the arms run (``None``: not yet)."""
+SMALLEST_EFFECT = 0.05
+"""A difference in the area under the success curve smaller than 0.05 (five points of success rate, on average over
+the blocks) does not count as familiarisation speeding learning."""
+
+
+# --------------------------------------------------------------------------------------------------- readings
+class TrialRecorder:
+    """What the task's episodes did, per run and block (handed to the trainer as its ``recorder``): ``trials``,
+    ``successes`` and ``success_steps`` (the summed steps of the successes), lists of ``(R,)`` arrays, one per block."""
+
+    def __init__(self, n_runs: int) -> None:
+        self.n = int(n_runs)
+        self.trials: list[np.ndarray] = []
+        self.successes: list[np.ndarray] = []
+        self.success_steps: list[np.ndarray] = []
+        self._new_block()
+
+    def _new_block(self) -> None:
+        self._trials = np.ones(self.n, dtype=np.int64)  # the episode each run starts the block with
+        self._successes = np.zeros(self.n, dtype=np.int64)
+        self._steps = np.zeros(self.n, dtype=np.int64)
+        self._running = np.zeros(self.n, dtype=np.int64)
+
+    def step(self, i: int, info: dict, terminated: bool, truncated: bool) -> None:
+        self._running[i] += 1
+        if terminated or truncated:
+            if info.get("success", False):
+                self._successes[i] += 1
+                self._steps[i] += self._running[i]
+            self._trials[i] += 1  # the next one starts at once (autoreset)
+            self._running[i] = 0
+
+    def end_episode(self, episode: int) -> None:
+        ended_at_edge = self._running == 0  # an episode that ended on the block's last step starts no new one here
+        self.trials.append(self._trials - ended_at_edge)
+        self.successes.append(self._successes.copy())
+        self.success_steps.append(self._steps.copy())
+        self._new_block()
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """``(R, blocks)`` arrays: trials, successes, success_steps."""
+        return {k: np.stack(getattr(self, k), axis=1) for k in ("trials", "successes", "success_steps")}
+
+
+def success_rates(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Per run and block, successes / episodes started ``(R, blocks)``."""
+    return arrays["successes"] / np.maximum(arrays["trials"], 1)
+
+
+def area_under_curve(arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """Per run, the mean success rate over the blocks (0..1)."""
+    return success_rates(arrays).mean(axis=1)
+
+
+def transfer_verdict(familiarised_auc: np.ndarray, scratch_auc: np.ndarray,
+                     smallest: float = SMALLEST_EFFECT) -> tuple[str, Comparison]:
+    """The pre-registered rule (module docstring): familiarised minus scratch, paired by run, 95 % interval of the
+    mean difference. Returns the verdict and the comparison."""
+    a, b = np.asarray(familiarised_auc, float), np.asarray(scratch_auc, float)
+    if a.shape != b.shape or a.ndim != 1 or a.size == 0:
+        raise ValueError(f"one area per run in both arms, the same runs: got {a.shape} and {b.shape}")
+    c = compare(a - b)
+    if c.ci_low > 0:
+        return "reproduced", c
+    if c.ci_high < 0 or (-smallest <= c.ci_low and c.ci_high <= smallest):
+        return "not reproduced", c
+    return "inconclusive", c
+
+
+# --------------------------------------------------------------------------------------------------- the arms
+def _config():
+    """Table I's best configuration at replay 100,000: the familiarised networks' own learner."""
+    return variant_setting(BEST, "replay100k", fam.WORLD).config()
+
+
+def _env_factory(level: str, steps: int):
+    from famula_lib.world.set_the_clock import SetTheClockEnv
+
+    params = get_world(fam.WORLD).params
+
+    def make():
+        return SetTheClockEnv(level=level, max_steps=steps, params=params)
+
+    return make
+
+
+def make_trainer(arm: str, level: str, run_ids: Sequence[int], seed: int = SEED, steps: int = BLOCK_STEPS,
+                 networks: dict | None = None, compile: bool = True):
+    """The trainer of one arm: R runs of the task at ``level``, their recorder attached (``trainer.recorder``).
+    ``networks``: the familiarised networks' payload (default: the committed ``networks.pt``)."""
+    import torch
+
+    from famula_lib.learner.training import LockstepTrainer
+
+    if arm not in ARMS:
+        raise ValueError(f"unknown arm {arm!r}; valid: {ARMS}")
+    if level not in LEVELS:
+        raise ValueError(f"unknown level {level!r}; valid: {LEVELS}")
+    trainer = LockstepTrainer(_config(), seed=seed, run_ids=list(run_ids), steps_per_episode=steps,
+                              env_factory=_env_factory(level, steps), compile=compile, autoreset=True,
+                              recorder=TrialRecorder(len(run_ids)), learning=arm != "frozen")
+    if arm in ("familiarised", "frozen"):
+        payload = networks if networks is not None else fam.load_networks()
+        extra = trainer.agent.obs_dim - int(payload["obs_dim"])
+        missing = [r for r in run_ids if r not in payload["runs"]]
+        if missing:
+            raise ValueError(f"no familiarised network of run(s) {missing}; kept: {sorted(payload['runs'])}")
+        wide = [fam.widen(payload["runs"][r], extra) for r in run_ids]
+        stacked = {k: (torch.stack([w[k] for w in wide]) if wide[0][k].dim() else wide[0][k].clone())
+                   for k in wide[0]}
+        trainer.agent.online.load_state_dict(stacked)
+        trainer.agent.update_target()
+        trainer.agent.target_copies = 0
+    return trainer
+
+
+def arm_folder(arm: str, level: str, out: Path | None = None, seed: int = SEED) -> Path:
+    """``results/drive_50mN/transfer/<level>/<arm>`` (``__seed<N>`` for another seed, the pilot's)."""
+    suffix = "" if seed == SEED else f"__seed{seed}"
+    return (out if out is not None else RESULTS_DIR) / fam.WORLD / "transfer" / level / f"{arm}{suffix}"
+
+
+def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_IDS, seed: int = SEED,
+            out: Path | None = None, networks: dict | None = None, compile: bool = True, progress: bool = True
+            ) -> Path:
+    """Train (or find done) one arm and write its record: ``records.npz`` (trials, successes, success_steps, each
+    ``(R, blocks)``) and ``meta.json`` (arm, level, runs, seed, blocks, the code's commit, wall time)."""
+    folder = arm_folder(arm, level, out, seed)
+    identity = {"arm": arm, "level": level, "run_ids": [int(r) for r in run_ids], "seed": seed, "blocks": blocks,
+                "block_steps": BLOCK_STEPS, "world": fam.WORLD,
+                "source": str(fam.networks_path("replay100k").relative_to(RESULTS_DIR.parent))}
+    if (folder / "meta.json").exists():
+        meta = json.loads((folder / "meta.json").read_text())
+        if {k: meta.get(k) for k in identity} == identity:
+            return folder
+        raise RuntimeError(f"{folder} holds another protocol's record: move it away")
+    trainer = make_trainer(arm, level, run_ids, seed, BLOCK_STEPS, networks, compile)
+    start = time.perf_counter()
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=blocks, desc=f"{arm} [{level}]", unit="block")
+    for _ in trainer.episodes(blocks):
+        if bar is not None:
+            rate = success_rates(trainer.recorder.arrays())[:, -1].mean()
+            bar.update(1)
+            bar.set_postfix(success=f"{rate:.2f}")
+    if bar is not None:
+        bar.close()
+    from famula_lib.experiments.runs.provenance import parts_for_world
+
+    write_record(folder, trainer.recorder.arrays(),
+                 {**identity, "complete": True, "git_commit": code_version(), "train_seconds":
+                  time.perf_counter() - start, "behaviour": parts_for_world(fam.WORLD)})
+    return folder
+
+
+def load_arm(arm: str, level: str, out: Path | None = None, seed: int = SEED) -> dict[str, np.ndarray] | None:
+    """The arrays of a finished arm, or ``None``."""
+    folder = arm_folder(arm, level, out, seed)
+    if not (folder / "meta.json").exists():
+        return None
+    with np.load(folder / "records.npz") as d:
+        return {k: d[k] for k in d.files}
+
+
+def pilot(blocks: int, runs: int = 4, level: str = "minute", out: Path | None = None) -> Path:
+    """Scratch on the pilot's seed (runs 0..runs-1): how many blocks does scratch need to learn the level?"""
+    return run_arm("scratch", level, blocks, tuple(range(runs)), PILOT_SEED, out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.beyond.transfer",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("command", choices=("pilot", "run"))
+    parser.add_argument("--level", choices=LEVELS, default="minute")
+    parser.add_argument("--blocks", type=int, default=None, help="pilot: blocks per run (run: BLOCKS, fixed)")
+    parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
+    args = parser.parse_args(argv)
+    if args.command == "pilot":
+        if args.blocks is None or args.blocks < 1:
+            parser.error("pilot needs --blocks >= 1")
+        print(pilot(args.blocks, level=args.level))
+        return 0
+    if BLOCKS is None:
+        print("the number of blocks is not fixed yet: run the pilot, then fix BLOCKS (the pre-registration)",
+              file=sys.stderr)
+        return 2
+    for arm in args.arms:
+        print(run_arm(arm, args.level, BLOCKS))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

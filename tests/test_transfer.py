@@ -1,0 +1,83 @@
+"""The transfer experiment of issue "set the clock" (famula_lib/experiments/beyond/): the familiarised networks
+widened for the task act exactly as before; the task's episodes are counted per block; every outcome of the
+pre-registered rule on synthetic areas."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from famula_lib.experiments.beyond.familiarised import widen
+from famula_lib.experiments.beyond.transfer import (
+    SMALLEST_EFFECT,
+    TrialRecorder,
+    area_under_curve,
+    success_rates,
+    transfer_verdict,
+)
+from famula_lib.learner.network import StackedQNetwork
+
+
+def test_a_widened_network_gives_exactly_the_familiarised_q_values_whatever_the_new_inputs():
+    net = StackedQNetwork(3, 10, generators=[torch.Generator().manual_seed(s) for s in range(3)])
+    with torch.no_grad():
+        net.running_mean.uniform_(0.1, 0.4)
+        net.running_var.uniform_(0.01, 0.05)
+    one = {k: (v[1].clone() if v.dim() else v.clone()) for k, v in net.state_dict().items()}
+    wide = StackedQNetwork(1, 14)
+    wide.load_state_dict({k: (v[None] if v.dim() else v) for k, v in widen(one, 4).items()})
+    states = torch.rand(1, 50, 10) * 0.5
+    extra = torch.randn(1, 50, 4) * 3.0
+    narrow = StackedQNetwork(1, 10)
+    narrow.load_state_dict({k: (v[None] if v.dim() else v) for k, v in one.items()})
+    assert torch.equal(wide(torch.cat([states, extra], dim=2)), narrow(states))  # bit for bit
+    with pytest.raises(ValueError):
+        widen(one, -1)
+
+
+class Trials:
+    """Episodes of a fixed length that succeed on odd resets; the recorder is fed as the trainer feeds it."""
+
+    def __init__(self, length):
+        self.length, self.t, self.k = length, 0, 0
+
+    def step(self):
+        self.t += 1
+        if self.t == self.length:
+            self.t, self.k = 0, self.k + 1
+            return {"success": self.k % 2 == 1}, self.k % 2 == 1, self.k % 2 == 0
+        return {"success": False}, False, False
+
+
+def test_the_recorder_counts_the_tasks_episodes_per_block():
+    rec, envs = TrialRecorder(2), [Trials(4), Trials(5)]
+    for _ in range(2):  # two blocks of 10 steps
+        for _ in range(10):
+            for i, env in enumerate(envs):
+                info, term, trunc = env.step()
+                rec.step(i, info, term, trunc)
+        rec.end_episode(0)
+        envs = [Trials(4), Trials(5)]  # each block starts with fresh episodes, as the trainer resets
+    a = rec.arrays()
+    # run 0: episodes end at 4 (success), 8 (not); a third runs from 9: 3 started, 1 set in 4 steps
+    # run 1: ends at 5 (success) and 10, the block's last step: 2 started, 1 set in 5 steps
+    assert a["trials"].tolist() == [[3, 3], [2, 2]] and a["successes"].tolist() == [[1, 1], [1, 1]]
+    assert a["success_steps"].tolist() == [[4, 4], [5, 5]]
+    np.testing.assert_allclose(success_rates(a), [[1 / 3, 1 / 3], [0.5, 0.5]])
+    np.testing.assert_allclose(area_under_curve(a), [1 / 3, 0.5])
+
+
+@pytest.mark.parametrize(("shift", "spread", "verdict"), [(0.2, 0.05, "reproduced"), (-0.2, 0.05, "not reproduced"),
+                                                          (0.0, 0.02, "not reproduced"), (0.03, 0.2, "inconclusive")])
+def test_every_outcome_of_the_transfer_rule(shift, spread, verdict):
+    rng = np.random.default_rng(1)
+    scratch = rng.uniform(0.2, 0.4, 17)
+    noise = rng.standard_normal(17)
+    noise = (noise - noise.mean()) / noise.std(ddof=1)
+    got, c = transfer_verdict(scratch + shift + spread * noise, scratch)
+    assert got == verdict, c
+    assert c.difference == pytest.approx(shift)
+    assert SMALLEST_EFFECT == 0.05
+    with pytest.raises(ValueError):
+        transfer_verdict(scratch[:5], scratch)
