@@ -24,7 +24,7 @@ def wheel(tmp_path_factory) -> Path:
     shutil.copy(ROOT / "pyproject.toml", src)
     shutil.copytree(ROOT / "famula_lib", src / "famula_lib", ignore=shutil.ignore_patterns("__pycache__"))
     done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "--quiet",
-                           "--wheel-dir", str(out), str(src)], capture_output=True, text=True, timeout=300)
+                           "--wheel-dir", str(out), str(src)], capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     (path,) = out.glob("famula_lib-*.whl")
     return path
@@ -51,7 +51,7 @@ def test_the_installed_wheel_imports_every_module_from_a_fresh_environment(wheel
     # so this checkout's editable install stays out of sight)
     ours = next(p for p in map(Path, sys.path) if p.name == "site-packages" and (p / "torch").is_dir())
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--quiet", "--target", str(site),
-                           str(wheel)], capture_output=True, text=True, timeout=300)
+                           str(wheel)], capture_output=True, text=True, timeout=300, check=False)
     assert done.returncode == 0, done.stderr[-3000:]
     (site / "zz_dependencies.pth").write_text(f"{ours}\n")
     # every module but __main__ (importing it runs the command line)
@@ -61,7 +61,7 @@ def test_the_installed_wheel_imports_every_module_from_a_fresh_environment(wheel
               "for m in mods: importlib.import_module(m)\n"
               "print(famula_lib.__file__)\n"
               "gymnasium.make(famula_lib.ENV_ID).reset(seed=0)\n")
-    done = subprocess.run([str(python), "-c", script], capture_output=True, text=True, timeout=300, cwd=tmp_path,
+    done = subprocess.run([str(python), "-c", script], capture_output=True, text=True, timeout=300, cwd=tmp_path, check=False,
                           env={"PATH": "/usr/bin:/bin", "OMP_NUM_THREADS": "1", "MPLBACKEND": "Agg"})
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.strip().startswith(str(site))  # the installed copy, not this checkout

@@ -134,21 +134,23 @@ def trust_markdown(out: Path | None = None, last: int = 10, figure_links: bool =
         lines += [f"Pending: {', '.join(records.missing)} (`python -m famula_lib plan trust` lists the runs).", ""]
     if figure_links and any(r is not None for r in records.rungs.values()):
         lines += [f"![the ladder](figures/{TRUST_FIGURE})", ""]
-    rows = []
-    for i, rung in enumerate(tp.LADDER):
-        r = records.rungs[rung.name]
-        cells = [f"{i}: {rung.name}", rung.change, rung.source]
-        for m in ("train", "greedy"):
-            cells.append("-" if r is None else f"{r[m].mean():.1f} [{mean_ci(r[m])[0]:.1f}, {mean_ci(r[m])[1]:.1f}]")
-        rows.append(cells)
+    def level(r: dict | None, m: str) -> str:
+        if r is None:
+            return "-"
+        low, high = mean_ci(r[m])
+        return f"{r[m].mean():.1f} [{low:.1f}, {high:.1f}]"
+
+    rows = [[f"{i}: {rung.name}", rung.change, rung.source, *(level(records.rungs[rung.name], m)
+                                                             for m in ("train", "greedy"))]
+            for i, rung in enumerate(tp.LADDER)]
     if records.sb3 is not None:
         rows.append(["SB3", "Stable-Baselines3's DQN as our baseline configures it", "-",
-                     *(f"{records.sb3[m].mean():.1f} [{mean_ci(records.sb3[m])[0]:.1f}, "
-                       f"{mean_ci(records.sb3[m])[1]:.1f}]" for m in ("train", "greedy"))])
+                     *(level(records.sb3, m) for m in ("train", "greedy"))])
     lines += [markdown_table(["rung", "what it changes from the one before", "whose choice", "train, % [95 % CI]",
                               "greedy, % [95 % CI]"], rows), ""]
-    lines += [f"Protocol: `{tp.WORLD}`, replay 100,000, seed {tp.SEED}, {get_protocol(tp.PROFILE).runs} runs x "
-              f"{get_protocol(tp.PROFILE).episodes} episodes a rung; rungs 4 and 5 are Table I's runs 0-9; SB3 on "
-              f"seeds 500-509. Rules: `famula_lib/experiments/reading/trust_rules.py`, committed before the records "
-              f"(`docs/preregistration.md`).", ""]
+    protocol = get_protocol(tp.PROFILE)
+    lines += [(f"Protocol: `{tp.WORLD}`, replay 100,000, seed {tp.SEED}, {protocol.runs} runs x {protocol.episodes} "
+               f"episodes a rung; rungs 4 and 5 are Table I's runs 0-9; SB3 on seeds 500-509. Rules: "
+               f"`famula_lib/experiments/reading/trust_rules.py`, committed before the records "
+               f"(`docs/preregistration.md`)."), ""]
     return lines
