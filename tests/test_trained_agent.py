@@ -79,7 +79,7 @@ def test_score_reading_modes_from_the_same_starts(swept):
     (a resumed trainer run on gives the same scores), and the frozen modes do not depend on the learning ones."""
     from famula_lib.experiments.registry.settings import get_protocol, get_setting
     from famula_lib.experiments.studies.score_reading import (
-        MODES,
+        FOUR,
         _trainer_from,
         play_modes,
         reading_path,
@@ -88,7 +88,7 @@ def test_score_reading_modes_from_the_same_starts(swept):
 
     ckpts = sorted((swept / "ck" / "smoke" / "chunks").glob("goal__runs_*.final.pt"))
     scores = play_modes(ckpts, "goal", "plausible", "smoke")
-    assert set(scores) == set(MODES) and all(v.shape == (2,) for v in scores.values())
+    assert set(scores) == set(FOUR) and all(v.shape == (2,) for v in scores.values())
     resumed = _trainer_from(ckpts[0], get_setting("goal"), "plausible", get_protocol("smoke"), compile=False)
     assert resumed.run_episode().scores[0] == scores["a"][0]
     again = play_modes(ckpts[:1], "goal", "plausible", "smoke", modes=("c", "d"))
@@ -99,6 +99,25 @@ def test_score_reading_modes_from_the_same_starts(swept):
 
     data = json.loads(path.read_text())
     assert data["scores"] == {m: v.tolist() for m, v in scores.items()} and len(data["train_last10"]) == 2
+
+    # issue "trust"'s two more modes: (e) withholds the episode from the replay, (f) jolts the frozen weights by
+    # noise of (a)'s update size, measured per run and tensor
+    from famula_lib.experiments.studies import score_reading as sr
+
+    rival = play_modes(ckpts, "goal", "plausible", "smoke", modes=sr.RIVAL)
+    assert rival["a"].tolist() == scores["a"].tolist() and rival["d"].tolist() == scores["d"].tolist()
+    assert rival["update_rms"].shape == (2, 12) and (rival["update_rms"] > 0).all()
+    trainer = _trainer_from(ckpts[0], get_setting("goal"), "plausible", get_protocol("smoke"), compile=False)
+    sr._set_mode(trainer, "explore", "withheld")
+    stored, steps = len(trainer.agent.replay), trainer.agent.steps
+    trainer.run_episode()
+    assert len(trainer.agent.replay) == stored and trainer.agent.steps == steps + 100 and trainer.agent.updates > 0
+    still = _trainer_from(ckpts[0], get_setting("goal"), "plausible", get_protocol("smoke"), compile=False)
+    sr._set_mode(still, "explore", "jolted")
+    sr._jolt(still, [torch.zeros(1) for _ in still.agent.online.parameters()], seed=0)
+    assert still.run_episode().scores[0] == scores["d"][0]  # noise of size 0: exactly the frozen mode
+    with pytest.raises(ValueError, match="mode f needs mode a"):
+        play_modes(ckpts, "goal", "plausible", "smoke", modes=("f", "a"))
 
 
 def test_show_agents_gifs_and_occupancy(swept, tmp_path, monkeypatch):
@@ -122,7 +141,7 @@ def test_show_agents_gifs_and_occupancy(swept, tmp_path, monkeypatch):
 def test_reading_summary_names_the_cause():
     from famula_lib.experiments.studies.score_reading import MODES, reading_figure, reading_summary
 
-    base = {"setting": "goal", "world": "drive_50mN", "modes": {m: MODES[m][2] for m in MODES}}
+    base = {"setting": "goal", "world": "drive_50mN", "modes": {m: MODES[m][2] for m in "abcd"}}
     adapt = {**base, "scores": {"a": [20, 22, 18, 21], "b": [15, 14, 16, 15], "c": [3, 4, 2, 3], "d": [4, 5, 3, 4]}}
     text = reading_summary(adapt)
     assert "(a) as in training 20.2 %" in text and "mostly within-episode adaptation" in text

@@ -16,6 +16,18 @@ from the same start (the next training episode's reset seed), in four modes:
 (a) vs (d) isolates learning within the episode at fixed exploration; (b) vs (c) the same for the greedy policy;
 (a) vs (b) and (c) vs (d) isolate exploration at fixed learning.
 
+Two more modes test a rival explanation of (a) - d (issue "trust", pre-registered in
+:data:`famula_lib.experiments.registry.trust_plan.RIVAL_MODES`; read by
+:func:`famula_lib.experiments.reading.trust_rules.rival_reading`):
+
+- **(e) T_end, learning on, the episode withheld**: the updates go on but the episode's own transitions are not
+  stored (the step count and the target copies go on as in (a)), so every update samples what was stored before;
+- **(f) T_end, learning off, weights jolted**: after every step each weight and bias tensor gets Gaussian noise of
+  the size of one real update of it (the root mean square per element of its change per update, measured per run in
+  (a)), from a generator seeded by the record's seed.
+
+    python -m famula_lib.experiments.studies.score_reading --variant replay100k --rival --checkpoint-dir DIR
+
     python -m famula_lib.experiments.studies.score_reading --world drive_50mN --profile full --setting goal_tutoring_penalty
     python -m famula_lib.experiments.studies.score_reading --profile map --seed 100 --variant replay5k --compile
 """
@@ -39,7 +51,11 @@ MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, lab
     "b": ("greedy", True, "(b) greedy, learning on"),
     "c": ("greedy", False, "(c) greedy, learning off"),
     "d": ("explore", False, "(d) T_end, learning off"),
+    "e": ("explore", "withheld", "(e) T_end, learning on, the episode withheld"),
+    "f": ("explore", "jolted", "(f) T_end, learning off, weights jolted"),
 }
+FOUR = ("a", "b", "c", "d")
+RIVAL = ("a", "d", "e", "f")
 
 
 def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool):
@@ -67,39 +83,104 @@ def _set_mode(trainer, policy: str, learning: bool) -> None:
             return q.argmax(dim=-1).numpy(), None
 
         agent.act = act
-    if not learning:
+    if learning is False or learning == "jolted":
         agent.learn = lambda: None
+    if learning == "withheld":  # the step count and the target copies go on; nothing new enters the replay
+        def observe(obs, actions, rewards, next_obs, terminated=None):
+            agent.steps += 1
+            if agent.steps % agent.config.tau == 0:
+                agent.update_target()
+
+        agent.observe = observe
 
 
-def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, modes=tuple(MODES),
+def _measure_updates(trainer) -> list:
+    """Wrap the agent's ``learn`` so that each update's change of every parameter tensor is summed, squared, per
+    run; returns the list the sums go into (``[sums (R,) per tensor, updates]``)."""
+    import torch
+
+    agent = trainer.agent
+    params = list(agent.online.parameters())
+    sums = [[torch.zeros(agent.n_runs, dtype=torch.float64) for _ in params], 0]
+    learn = agent.learn
+
+    def measured():
+        before = [p.detach().clone() for p in params]
+        loss = learn()
+        if loss is not None:
+            for k, (p, b) in enumerate(zip(params, before)):
+                sums[0][k] += ((p.detach() - b).double() ** 2).flatten(1).mean(dim=1)
+            sums[1] += 1
+        return loss
+
+    agent.learn = measured
+    return sums
+
+
+def _jolt(trainer, rms: list, seed: int) -> None:
+    """Mode (f): after every step (in place of the update) add N(0, rms^2) to every parameter tensor, per run."""
+    import torch
+
+    agent = trainer.agent
+    params = list(agent.online.parameters())
+    gen = torch.Generator().manual_seed(int(seed))
+
+    def jolt():
+        with torch.no_grad():
+            for p, r in zip(params, rms):
+                noise = torch.randn(p.shape, generator=gen, dtype=p.dtype)
+                p.add_(noise * r.to(p.dtype).view(-1, *([1] * (p.dim() - 1))))
+
+    agent.learn = jolt
+
+
+def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, modes=FOUR,
                compile: bool = False, variant: str = "faithful") -> dict[str, np.ndarray]:
     """One episode per run in each mode, every mode from the checkpoint's state; returns mode -> scores (runs,), the
-    runs in the order of ``checkpoints`` and, within one, of its run ids."""
+    runs in the order of ``checkpoints`` and, within one, of its run ids. Mode (f) needs (a) first in ``modes``: its
+    noise has the size of (a)'s updates; ``"update_rms"`` then holds them (runs, tensors)."""
     from famula_lib.experiments.registry.settings import get_protocol, variant_setting
 
+    if "f" in modes and (("a" not in modes) or modes.index("a") > modes.index("f")):
+        raise ValueError("mode f needs mode a before it (its noise has the size of a's updates)")
     s, protocol = variant_setting(setting, variant, world), get_protocol(profile)
     out: dict[str, list] = {m: [] for m in modes}
+    rms_rows: list = []
     for ckpt in checkpoints:
+        rms = None
         for m in modes:
             policy, learning, _ = MODES[m]
             trainer = _trainer_from(ckpt, s, world, protocol, compile)
             _set_mode(trainer, policy, learning)
+            sums = _measure_updates(trainer) if m == "a" and "f" in modes else None
+            if m == "f":
+                _jolt(trainer, rms, trainer.seed)
             out[m].append(trainer.run_episode().scores)
-    return {m: np.concatenate(v) for m, v in out.items()}
+            if sums is not None:
+                rms = [(t / max(sums[1], 1)).sqrt() for t in sums[0]]
+                rms_rows.append(np.stack([r.numpy() for r in rms], axis=1))
+    result = {m: np.concatenate(v) for m, v in out.items()}
+    if rms_rows:
+        result["update_rms"] = np.concatenate(rms_rows)
+    return result
 
 
-def reading_path(setting: str, profile: str, world: str, out: Path | None = None, variant: str = "faithful") -> Path:
+def reading_path(setting: str, profile: str, world: str, out: Path | None = None, variant: str = "faithful",
+                 rival: bool = False) -> Path:
+    """``score_reading.json`` beside the setting's records (``score_reading_rival.json`` for modes a, d, e, f)."""
     from famula_lib.experiments.registry.settings import variant_setting
     from famula_lib.experiments.runs.records import setting_dir
 
-    return setting_dir(variant_setting(setting, variant, world), profile, out, world) / "score_reading.json"
+    name = "score_reading_rival.json" if rival else "score_reading.json"
+    return setting_dir(variant_setting(setting, variant, world), profile, out, world) / name
 
 
 def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, checkpoint_dir: Path | None = None,
-                      out: Path | None = None, compile: bool = False, variant: str = "faithful") -> Path:
+                      out: Path | None = None, compile: bool = False, variant: str = "faithful",
+                      rival: bool = False) -> Path:
     """Play every run of a finished setting whose final networks are kept (the sweep's final checkpoints) in the
-    four modes, and write ``score_reading.json`` beside its records (with the records' identity, the runs played
-    and the code's commit)."""
+    four modes (``rival``: modes a, d, e, f), and write ``score_reading.json`` (``score_reading_rival.json``) beside
+    its records (with the records' identity, the runs played and the code's commit)."""
     import time
 
     import torch
@@ -115,17 +196,20 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
         raise RecordError(f"no kept final checkpoint of {setting!r} ({world}, {profile}): train it with "
                           f"`python -m famula_lib sweep` (which keeps them)")
     start = time.perf_counter()
-    scores = play_modes(ckpts, setting, world, profile, compile=compile, variant=variant)
+    scores = play_modes(ckpts, setting, world, profile, modes=RIVAL if rival else FOUR, compile=compile,
+                        variant=variant)
+    update_rms = scores.pop("update_rms", None)
     runs = [int(r) for c in ckpts for r in torch.load(c, weights_only=False, mmap=True)["trainer"]["run_ids"]]
     payload = {"setting": resolved.name, "profile": profile, "world": world, "seed": seed, "run_ids": runs,
                "fingerprint": records.meta.get("fingerprint"), "git_commit": code_version(),
                "seconds": time.perf_counter() - start, "update": "compiled" if compile else "eager",
                "modes": {m: MODES[m][2] for m in scores},
                "scores": {m: v.tolist() for m, v in scores.items()},
+               **({} if update_rms is None else {"update_rms": update_rms.tolist()}),
                "train_last10": records.scores[runs, -10:].mean(axis=1).tolist(),
                "greedy_last10": (records.arrays["greedy_scores"][runs, -10:].mean(axis=1).tolist()
                                  if "greedy_scores" in records.arrays else None)}
-    path = reading_path(setting, profile, world, out, variant)
+    path = reading_path(setting, profile, world, out, variant, rival)
     write_text_atomically(path, json.dumps(payload, indent=1) + "\n")
     return path
 
@@ -196,9 +280,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--compile", action="store_true")
     parser.add_argument("--variant", default="faithful", help="e.g. replay100k (Table I at the paper's scale)")
     parser.add_argument("--seed", type=int, default=0, help="the records' seed (the map's and the memory axis': 100)")
+    parser.add_argument("--rival", action="store_true",
+                        help="modes a, d, e, f (issue 'trust': the rival explanation) into score_reading_rival.json")
     args = parser.parse_args(argv)
     path = run_score_reading(args.setting, args.profile, args.world, seed=args.seed, checkpoint_dir=args.checkpoint_dir,
-                             compile=args.compile, variant=args.variant)
+                             compile=args.compile, variant=args.variant, rival=args.rival)
     data = json.loads(path.read_text())
     for m, label in data["modes"].items():
         print(f"{label:40s} {np.mean(data['scores'][m]):5.1f} %")
