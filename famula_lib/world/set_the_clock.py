@@ -40,8 +40,8 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 import re
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -82,19 +82,20 @@ _TWO_PI = 2.0 * math.pi
 class SetTheClockParams:
     """Every magnitude of the task; the world's physical constants stay in :class:`~famula_lib.world.params.ClockParams`.
 
-    **Tolerances**, judged against the clock's dynamics (``ClockParams()``; measured with this module's
-    :class:`SetTheClockController`, see ``docs/world.md``): a hand that breaks away from its clutch turns at
-    least a few degrees, since the clutch lets go at 0.8 x the fingertip's full lever and then holds only a tenth of
-    that; a gentle push on the minute hand's outer end (3-4 cm/s at 11 cm) still coasts ~1-2 degrees after the
-    fingertip lets go, and one time-step of pushing turns it ~2 degrees. 7.5 degrees for the minute hand (a quarter of
-    the 30 degrees between two five-minute marks, +-1.25 minutes) is then a few of the smallest controllable moves:
-    reachable with care, not by one blind shove. The hour hand is 8 cm long and is pushed at 7.4 cm, so the same
-    fingertip motion turns it 1.5x faster and its clutch lets it jump further; 15 degrees (half an hour's sector,
-    +-30 minutes of the hour hand's travel) reads the hour unambiguously beside a set minute hand.
+    **Tolerances**, judged against the clock's dynamics (``ClockParams()``; measured in ``docs/world.md``). A hand
+    at rest does not creep: its clutch lets go only at 0.8 x the fingertip's full lever and then holds a tenth of that,
+    so every move is a jump. One time-step of full push on the minute (long) hand's outer end (93 % of its length),
+    from rest, turns it 1.6 degrees if the fingertip brakes at once and 3.7 degrees if it coasts on; two time-steps
+    turn it 7-12 degrees. 7.5 degrees either side of the target (a quarter of the 30 degrees between two five-minute
+    marks, +-1.25 minutes) is a 15-degree window: a few of the smallest moves wide, so a careful pusher lands in it
+    (the scripted controller rests at a median 1.0 degree, 95 % within 1.6), while a blind two-step shove overshoots
+    half of it. The hour (short) hand is 8 cm long: the same pushes turn it 2.3-6.0 and 10-19 degrees, about 1.5x as
+    far, so its tolerance is twice as wide, 15 degrees (half an hour's sector, +-30 minutes of the hour hand's travel),
+    which still reads the hour beside a set minute hand.
 
-    **Rest**: a counted hand rests in a time-step when it is within tolerance *and* does not move (its mean angular
-    speed over the step is at most ``ClockParams.moving_threshold``, the env's ``hand_moving`` flag is False). A hand
-    sweeping through its target therefore never counts; ``hold_steps`` = 5 steps = 0.5 s of rest.
+    **Rest**: a counted hand rests in a time-step when it is within tolerance *and* does not move: its mean angular
+    speed over the step is at most ``ClockParams.moving_threshold`` (0.1 rad/s; the base env's ``hand_moving`` flag is
+    False). A hand sweeping through its target therefore never counts; ``hold_steps`` = 5 steps = 0.5 s of rest.
 
     **Reward scale**: ``progress_scale`` = 10 per radian, so a hand turned towards its target at ~0.1 rad per step (a
     brisk push) earns ~1 per step, the base task's goal reward; turning a hand half round earns 10 pi ~ 31.
@@ -342,11 +343,11 @@ class ControllerParams:
     contact_gap: float = 0.003  # m; the push point lies this far behind the hand's surface
     travel_speed: float = 0.15  # m/s; cruising speed between push points
     position_gain: float = 4.0  # 1/s; desired speed per metre of position error
-    push_speed: tuple[float, float] = (0.02, 0.09)  # m/s; slowest and fastest push along the hand's circle
+    push_speed: tuple[float, float] = (0.04, 0.09)  # m/s; slowest and fastest push along the hand's circle
     push_gain: float = 1.5  # 1/s; push speed per metre of the hand's remaining arc at the grip
     hit_speed: float = 0.07  # m/s; a run-up push after a stuck one (an impact breaks the clutch away)
     release_lead: float = 0.25  # fraction of the tolerance: let go when the hand would coast to this short of target
-    accept: float = 0.6  # fraction of the tolerance within which a hand (after its coast) counts as set
+    accept: float = 0.6  # fraction of the tolerance within which a resting hand counts as set
     deadband: float = 0.02  # m/s; velocity changes smaller than this do nothing
     clearance: float = 0.006  # m; extra room kept between the fingertip and a hand it travels past
     park_margin: float = 0.25  # rad; the long hand is parked this far beyond the short hand's sweep
@@ -387,7 +388,7 @@ class SetTheClockController:
         self._short_direction = 0  # the way the short hand is being pushed (0: none yet)
 
     def __call__(self, env: SetTheClockEnv, obs: np.ndarray | None = None) -> int:
-        world, p, c = env.world, env.params, self.params
+        world, c = env.world, self.params
         if world.time < self._time:  # a new episode
             self._stuck, self._backoff, self._hit, self._diving, self._short_direction = 0, 0, False, False, 0
         self._time = world.time
@@ -421,7 +422,12 @@ class SetTheClockController:
         goals = env.target_angles
         tol = env.task.tolerances
         errors = self._predicted_errors(env, goals)
-        if 1 in env.counted and abs(errors[1]) > c.accept * tol[1]:
+        turning = [abs(w) > env.params.moving_threshold for w in env.world.hand_angular_velocities]
+
+        def unset(h: int) -> bool:  # set: within release_lead of the target, or resting within accept of it
+            return abs(errors[h]) > (c.accept if not turning[h] else c.release_lead) * tol[h]
+
+        if 1 in env.counted and unset(1):
             shorter = 1 if errors[1] > 0 else -1
             options = [shorter, -shorter]
             if self._short_direction == -shorter and (-shorter * errors[1]) % _TWO_PI < math.pi + c.keep_direction:
@@ -434,7 +440,7 @@ class SetTheClockController:
             self._short_direction = shorter
             return self._park(env, shorter, abs(errors[1]))
         self._short_direction = 0
-        if abs(errors[0]) > c.accept * tol[0]:
+        if unset(0):
             return (0, 1 if errors[0] > 0 else -1, goals[0])
         return None
 
@@ -546,3 +552,84 @@ class SetTheClockController:
         if speed > c.travel_speed:
             desired *= c.travel_speed / speed
         return desired
+
+
+# ---------------------------------------------------------------------------------------------------- measuring
+@dataclass(frozen=True)
+class SettingResult:
+    """How a policy set the clock over a set of episodes.
+
+    seeds: the episodes' reset seeds, shape (N,). success: whether each set the clock, (N,) bool. steps: the time-steps
+    each took (the step it succeeded at, or max_steps), (N,) int.
+    """
+
+    level: str
+    seeds: tuple[int, ...]
+    success: np.ndarray
+    steps: np.ndarray
+
+    @property
+    def success_rate(self) -> float:
+        """The fraction of episodes (0..1) that set the clock."""
+        return float(self.success.mean())
+
+    @property
+    def mean_steps(self) -> float:
+        """Mean time-steps to set the clock over the successful episodes (nan if none succeeded)."""
+        return float(self.steps[self.success].mean()) if self.success.any() else math.nan
+
+    def summary(self) -> str:
+        n = len(self.seeds)
+        return (f"level {self.level!r}: {int(self.success.sum())}/{n} set ({100 * self.success_rate:.1f} %), "
+                f"mean {self.mean_steps:.1f} steps to set")
+
+
+def evaluate_setting(
+    make_policy: Callable[[int], Callable[[SetTheClockEnv, np.ndarray], int]],
+    seeds: Sequence[int],
+    level: str = "minute",
+    observe: str = "differences",
+    task: SetTheClockParams | None = None,
+    params: ClockParams | None = None,
+) -> SettingResult:
+    """Play one episode per seed: the env resets with the seed and the policy is ``make_policy(seed)``, a callable
+    ``(env, obs) -> action`` (e.g. ``lambda s: SetTheClockController()`` or ``RandomPolicy``)."""
+    seeds = tuple(check_int(s, "seed", 0) for s in seeds)
+    if not seeds:
+        raise ValueError("evaluate_setting needs at least one seed")
+    env = SetTheClockEnv(level=level, observe=observe, task=task, params=params)
+    success = np.zeros(len(seeds), dtype=bool)
+    steps = np.zeros(len(seeds), dtype=np.int64)
+    for i, seed in enumerate(seeds):
+        policy = make_policy(seed)
+        obs, _ = env.reset(seed=seed)
+        for t in range(env.max_steps):
+            obs, _, terminated, truncated, info = env.step(policy(env, obs))
+            if terminated or truncated:
+                break
+        success[i], steps[i] = info["success"], t + 1
+    return SettingResult(level, seeds, success, steps)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Measure the scripted controller and the random policy: ``python -m famula_lib.world.set_the_clock``."""
+    from famula_lib.world.policies import RandomPolicy
+
+    ap = argparse.ArgumentParser(description="Success rate and steps to set the clock: scripted controller vs random.")
+    ap.add_argument("--level", choices=(*LEVELS, "all"), default="all")
+    ap.add_argument("--episodes", type=int, default=40, help="episodes per policy and level (seeds seed..seed+N-1)")
+    ap.add_argument("--seed", type=int, default=0, help="first reset seed (default 0)")
+    args = ap.parse_args(argv)
+    seeds = range(args.seed, args.seed + check_int(args.episodes, "--episodes", 1))
+    levels = LEVELS if args.level == "all" else (args.level,)
+    for level in levels:
+        for name, make in (("scripted", lambda s: SetTheClockController()), ("random", RandomPolicy)):
+            t0 = time.perf_counter()
+            result = evaluate_setting(make, seeds, level=level)
+            print(f"{name:8s} {result.summary()}  [seeds {seeds.start}..{seeds.stop - 1}, "
+                  f"{time.perf_counter() - t0:.1f} s]")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
