@@ -76,6 +76,7 @@ _COUNTED: dict[str, tuple[int, ...]] = {"minute": (0,), "both": (0, 1)}  # world
 _RESET_OPTIONS = frozenset({"fingertip_position", "hand_angles", "target_time"})
 _TIME_STRING = re.compile(r"^\s*(\d{1,2}):(\d{2})\s*$")
 _TWO_PI = 2.0 * math.pi
+_DEGREES = 180.0 / math.pi
 
 
 @dataclass(frozen=True)
@@ -244,6 +245,12 @@ class SetTheClockEnv(ClockTableEnv):
         low = np.concatenate((np.zeros(scans), -np.ones(extra))).astype(np.float32)
         high = np.concatenate((np.full(scans, self.max_distance), np.ones(extra))).astype(np.float32)
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
+        self._scan_size, self._obs_size = scans, scans + extra
+        # the task's constants as plain attributes, read every step
+        self._differences = observe == "differences"
+        self._hour_counts = 1 in self.counted
+        self._hold_steps, self._progress_scale = self.task.hold_steps, float(self.task.progress_scale)
+        self._success_bonus = float(self.task.success_bonus)
         self.target_time: tuple[int, int] = (0, 0)
         self.target_angles: tuple[float, float] = (clock_to_world(0.0), clock_to_world(0.0))  # world, rad
         self._distances = (0.0, 0.0)
@@ -283,52 +290,69 @@ class SetTheClockEnv(ClockTableEnv):
         self._distances = self._errors(self.world.hand_angles)
         self._held = 0
         info.update(self._task_info(self._distances, success=False))
-        return self._observe(obs), info
+        return self._observe(obs, self.world.hand_angles), info
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        """Advance one time-step; ``action`` is an integer 0..5 (as the base task)."""
+        """Advance one time-step; ``action`` is an integer 0..5 (as the base task).
+
+        Written out for speed (the task's work is ~10 % of a step; ``bench/bench_set_the_clock.py``): the per-hand
+        quantities are (minute, hour) pairs, and the hour hand's count only at level "both"."""
         obs, reward, _, truncated, info = super().step(action)
-        distances = self._errors(self.world.hand_angles)
-        previous, self._distances = self._distances, distances
-        moving = info["hand_moving"]
-        progress = 0.0
-        resting = True
-        for h in self.counted:
-            progress += previous[h] - distances[h]
-            resting = resting and distances[h] <= self._tolerances[h] and not moving[h]
+        angles = self.world.hand_angles
+        d_min, d_hour = distances = self._errors(angles)
+        p_min, p_hour = self._distances
+        self._distances = distances
+        moving_min, moving_hour = info["hand_moving"]
+        tol_min, tol_hour = self._tolerances
+        within = (d_min <= tol_min, d_hour <= tol_hour)
+        progress = p_min - d_min
+        resting = within[0] and not moving_min
+        if self._hour_counts:
+            progress += p_hour - d_hour
+            resting = resting and within[1] and not moving_hour
         self._held = self._held + 1 if resting else 0
-        success = self._held >= self.task.hold_steps
-        reward += self.task.progress_scale * progress + (self.task.success_bonus if success else 0.0)
-        info.update(self._task_info(distances, success))
-        return self._observe(obs), float(reward), success, truncated, info
+        success = self._held >= self._hold_steps
+        reward += self._progress_scale * progress + (self._success_bonus if success else 0.0)
+        info["target_time"] = self.target_time
+        info["hand_errors_deg"] = (d_min * _DEGREES, d_hour * _DEGREES)
+        info["within_tolerance"] = within
+        info["held_steps"] = self._held
+        info["success"] = success
+        return self._observe(obs, angles), float(reward), success, truncated, info
 
     # ------------------------------------------------------------------------------------------------ helpers
     def _errors(self, angles: Sequence[float]) -> tuple[float, float]:
         """Each hand's angular distance (rad, in [0, pi]) from its target, (minute, hour), for world ``angles``."""
-        t = self.target_angles
-        return (abs(_wrap(t[0] - angles[0])), abs(_wrap(t[1] - angles[1])))
+        t, pi = self.target_angles, math.pi
+        return (abs((t[0] - angles[0] + pi) % _TWO_PI - pi), abs((t[1] - angles[1] + pi) % _TWO_PI - pi))
 
     def _task_info(self, distances: tuple[float, float], success: bool) -> dict[str, Any]:
+        """The task's entries of ``info`` (as :meth:`step` writes them)."""
         tol = self._tolerances
         return {
             "target_time": self.target_time,
-            "hand_errors_deg": (math.degrees(distances[0]), math.degrees(distances[1])),
+            "hand_errors_deg": (distances[0] * _DEGREES, distances[1] * _DEGREES),
             "within_tolerance": (distances[0] <= tol[0], distances[1] <= tol[1]),
             "held_steps": self._held,
             "success": bool(success),
         }
 
-    def _observe(self, scans: np.ndarray) -> np.ndarray:
-        """The base task's scans (2 n_rays values, m) followed by the task's 4 or 8 values (see the module docstring)."""
-        a_min, a_hour = self.world.hand_angles
+    def _observe(self, scans: np.ndarray, angles: tuple[float, float]) -> np.ndarray:
+        """The base task's scans (2 n_rays values, m) followed by the task's 4 or 8 values (see the module docstring),
+        for the hands at world ``angles`` (rad)."""
+        a_min, a_hour = angles
         t_min, t_hour = self.target_angles
-        if self.observe == "differences":  # clock angle difference theta* - theta = phi - phi* (world)
+        if self._differences:  # clock angle difference theta* - theta = phi - phi* (world)
             d_min, d_hour = a_min - t_min, a_hour - t_hour
             extra = (math.sin(d_min), math.cos(d_min), math.sin(d_hour), math.cos(d_hour))
         else:  # (sin theta, cos theta) = (cos phi, sin phi)
             extra = (math.cos(a_min), math.sin(a_min), math.cos(a_hour), math.sin(a_hour),
                      math.cos(t_min), math.sin(t_min), math.cos(t_hour), math.sin(t_hour))
-        return np.concatenate((scans, np.array(extra, dtype=np.float32)))
+        out = np.empty(self._obs_size, dtype=np.float32)  # filled in place: cheaper than concatenating
+        n = self._scan_size
+        out[:n] = scans
+        out[n:] = extra
+        return out
 
 
 # ---------------------------------------------------------------------------------------------------- the upper reference
