@@ -81,3 +81,42 @@ def test_every_outcome_of_the_transfer_rule(shift, spread, verdict):
     assert SMALLEST_EFFECT == 0.05
     with pytest.raises(ValueError):
         transfer_verdict(scratch[:5], scratch)
+
+
+def test_the_rule_that_fixes_the_number_of_blocks():
+    from famula_lib.experiments.beyond.transfer import blocks_from_pilot
+
+    rise = np.minimum(np.arange(60) / 25, 1.0) * 0.6  # reaches its plateau of 0.6 at block 25
+    assert blocks_from_pilot(np.stack([rise, rise])) == 30  # 80 % of 0.6 smoothed over 5 blocks: block 24 -> 30
+    assert blocks_from_pilot(np.zeros((4, 40))) == 40  # never sets the clock: the pilot's length
+    assert blocks_from_pilot(np.full((4, 40), 0.3)) == 20  # flat from the start: at least 20
+    with pytest.raises(ValueError):
+        blocks_from_pilot(np.zeros((4, 5)))
+
+
+def test_the_familiarised_arm_starts_as_the_familiarised_network_and_the_arms_record(tmp_path):
+    from famula_lib.experiments.beyond.transfer import load_arm, make_trainer, run_arm
+
+    source = StackedQNetwork(2, 10, generators=[torch.Generator().manual_seed(s) for s in (8, 9)])
+    with torch.no_grad():
+        source.running_mean.uniform_(0.1, 0.4)
+    payload = {"obs_dim": 10, "runs": {8 + r: {k: (v[r].clone() if v.dim() else v.clone())
+                                                for k, v in source.state_dict().items()} for r in range(2)}}
+    trainer = make_trainer("familiarised", "minute", [8, 9], networks=payload, compile=False, steps=60)
+    obs = trainer._reset(trainer.envs, [1, 2])
+    assert obs.shape == (2, 14)
+    q_task = trainer.agent.q_values(obs)
+    q_source = source(torch.as_tensor(obs[:, None, :10]), mode="running")[:, 0].detach().numpy()
+    assert np.array_equal(q_task, q_source)  # at step 0 it acts exactly as the familiarised network did
+    scratch = make_trainer("scratch", "minute", [8, 9], compile=False, steps=60)
+    assert not np.array_equal(scratch.agent.q_values(obs), q_source)
+    folder = run_arm("frozen", "minute", 2, (8, 9), out=tmp_path, networks=payload, compile=False, progress=False,
+                     steps=60)
+    arrays = load_arm("frozen", "minute", tmp_path)
+    assert folder.name == "frozen" and arrays["trials"].shape == (2, 2) and (arrays["trials"] >= 1).all()
+    assert run_arm("frozen", "minute", 2, (8, 9), out=tmp_path, networks=payload, compile=False, progress=False,
+                   steps=60) == folder  # found done, not trained again
+    with pytest.raises(ValueError, match="unknown arm"):
+        make_trainer("warm", "minute", [8])
+    with pytest.raises(ValueError, match="no familiarised network"):
+        make_trainer("familiarised", "minute", [3], networks=payload, compile=False, steps=60)

@@ -30,7 +30,11 @@ where it lies below 0 (familiarisation slows learning) or within +-:data:`SMALLE
 rule as a second, named reading.
 
 **How many blocks** (:data:`BLOCKS`): "enough episodes that scratch learns the minute-hand level", found first on
-seeds of our own (:data:`PILOT_SEED`, 4 runs: :func:`pilot`) and then fixed here, before the arms ran.
+seeds of our own (:data:`PILOT_SEED`, 4 runs x :data:`PILOT_BLOCKS` blocks: :func:`pilot`) and then fixed here,
+before the arms ran, by this rule, stated before the pilot ran (:func:`blocks_from_pilot`): the pilot's curve is the
+mean success rate over its runs, smoothed over 5 blocks; its plateau is the mean of its last 10 blocks; BLOCKS is the
+first block at which the smoothed curve reaches 80 % of the plateau, rounded up to a multiple of 10 and at least 20
+(so that the curve's rise and some of its plateau are inside the area under it).
 
     python -m famula_lib.experiments.beyond.transfer pilot --blocks 40       # scratch on the pilot seed
     python -m famula_lib.experiments.beyond.transfer run --level minute      # the three arms, each recorded
@@ -55,13 +59,14 @@ from famula_lib.experiments.runs.records import RESULTS_DIR, write_record
 from famula_lib.experiments.runs.training_path import code_version
 
 __all__ = ["ARMS", "BLOCKS", "BLOCK_STEPS", "LEVELS", "PILOT_SEED", "SEED", "SMALLEST_EFFECT", "TrialRecorder",
-           "area_under_curve", "arm_folder", "load_arm", "make_trainer", "pilot", "run_arm", "success_rates",
+           "area_under_curve", "arm_folder", "blocks_from_pilot", "load_arm", "make_trainer", "pilot", "run_arm", "success_rates",
            "transfer_verdict"]
 
 ARMS: tuple[str, ...] = ("familiarised", "scratch", "frozen")
 LEVELS: tuple[str, ...] = ("minute", "both")  # the primary reading first
 SEED = 300  # the arms' seed: disjoint from Table I's 0, the map's 100, the multiverse's 200, SB3's 500
 PILOT_SEED = 900  # the pilot that fixed BLOCKS
+PILOT_BLOCKS = 60
 BLOCK_STEPS = 1500
 BLOCKS: int | None = None
 """Blocks of :data:`BLOCK_STEPS` steps per run: fixed from the pilot before the arms run (``None``: not yet)."""
@@ -117,6 +122,21 @@ def success_rates(arrays: dict[str, np.ndarray]) -> np.ndarray:
 def area_under_curve(arrays: dict[str, np.ndarray]) -> np.ndarray:
     """Per run, the mean success rate over the blocks (0..1)."""
     return success_rates(arrays).mean(axis=1)
+
+
+def blocks_from_pilot(rates: np.ndarray, window: int = 5, plateau_blocks: int = 10, share: float = 0.8,
+                      step: int = 10, least: int = 20) -> int:
+    """The rule that fixes :data:`BLOCKS` from the pilot's success rates ``(runs, blocks)`` (module docstring); a
+    pilot whose plateau is 0 (scratch never sets the clock) gives its own length."""
+    curve = np.asarray(rates, float).mean(axis=0)
+    if curve.size < max(window, plateau_blocks):
+        raise ValueError(f"the pilot needs at least {max(window, plateau_blocks)} blocks, got {curve.size}")
+    smooth = np.convolve(curve, np.ones(window) / window, mode="valid")  # smooth[k]: blocks k .. k + window - 1
+    plateau = curve[-plateau_blocks:].mean()
+    if plateau <= 0:
+        return int(curve.size)
+    first = int(np.argmax(smooth >= share * plateau)) + window  # the block (1-based) that completes the window
+    return max(least, int(np.ceil(first / step) * step))
 
 
 def transfer_verdict(familiarised_auc: np.ndarray, scratch_auc: np.ndarray,
@@ -188,20 +208,20 @@ def arm_folder(arm: str, level: str, out: Path | None = None, seed: int = SEED) 
 
 
 def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_IDS, seed: int = SEED,
-            out: Path | None = None, networks: dict | None = None, compile: bool = True, progress: bool = True
-            ) -> Path:
+            out: Path | None = None, networks: dict | None = None, compile: bool = True, progress: bool = True,
+            steps: int = BLOCK_STEPS) -> Path:
     """Train (or find done) one arm and write its record: ``records.npz`` (trials, successes, success_steps, each
     ``(R, blocks)``) and ``meta.json`` (arm, level, runs, seed, blocks, the code's commit, wall time)."""
     folder = arm_folder(arm, level, out, seed)
     identity = {"arm": arm, "level": level, "run_ids": [int(r) for r in run_ids], "seed": seed, "blocks": blocks,
-                "block_steps": BLOCK_STEPS, "world": fam.WORLD,
+                "block_steps": steps, "world": fam.WORLD,
                 "source": str(fam.networks_path("replay100k").relative_to(RESULTS_DIR.parent))}
     if (folder / "meta.json").exists():
         meta = json.loads((folder / "meta.json").read_text())
         if {k: meta.get(k) for k in identity} == identity:
             return folder
         raise RuntimeError(f"{folder} holds another protocol's record: move it away")
-    trainer = make_trainer(arm, level, run_ids, seed, BLOCK_STEPS, networks, compile)
+    trainer = make_trainer(arm, level, run_ids, seed, steps, networks, compile)
     start = time.perf_counter()
     bar = None
     if progress:
@@ -232,7 +252,7 @@ def load_arm(arm: str, level: str, out: Path | None = None, seed: int = SEED) ->
         return {k: d[k] for k in d.files}
 
 
-def pilot(blocks: int, runs: int = 4, level: str = "minute", out: Path | None = None) -> Path:
+def pilot(blocks: int = PILOT_BLOCKS, runs: int = 4, level: str = "minute", out: Path | None = None) -> Path:
     """Scratch on the pilot's seed (runs 0..runs-1): how many blocks does scratch need to learn the level?"""
     return run_arm("scratch", level, blocks, tuple(range(runs)), PILOT_SEED, out)
 
@@ -242,13 +262,15 @@ def main(argv: Sequence[str] | None = None) -> int:
                                      description=__doc__.split("\n\n")[0])
     parser.add_argument("command", choices=("pilot", "run"))
     parser.add_argument("--level", choices=LEVELS, default="minute")
-    parser.add_argument("--blocks", type=int, default=None, help="pilot: blocks per run (run: BLOCKS, fixed)")
+    parser.add_argument("--blocks", type=int, default=PILOT_BLOCKS, help="pilot: blocks per run (run: BLOCKS, fixed)")
     parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
     args = parser.parse_args(argv)
     if args.command == "pilot":
-        if args.blocks is None or args.blocks < 1:
-            parser.error("pilot needs --blocks >= 1")
-        print(pilot(args.blocks, level=args.level))
+        if args.blocks < 10:
+            parser.error("pilot needs --blocks >= 10")
+        folder = pilot(args.blocks, level=args.level)
+        arrays = load_arm("scratch", args.level, seed=PILOT_SEED)
+        print(folder, "BLOCKS by the rule:", blocks_from_pilot(success_rates(arrays)))
         return 0
     if BLOCKS is None:
         print("the number of blocks is not fixed yet: run the pilot, then fix BLOCKS (the pre-registration)",
