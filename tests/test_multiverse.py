@@ -171,3 +171,47 @@ def test_the_command_line_prints_the_multiverse_in_its_order(capsys):
     assert lines == [" ".join(c) for c in multiverse_commands(points)]
     assert len(lines) == len(training_order(points)) + 3  # and the C2 / C3 twins beside their reference
     assert all("--profile multiverse" in line and "--seed 200" in line for line in lines)
+
+
+# --------------------------------------------------------------------------------------------------- the section
+def _point(world, variant, levels, table=False, episodes=12):
+    from types import SimpleNamespace
+
+    from famula_lib.experiments.paper.multiverse_report import Point
+
+    records = {}
+    for k, (name, level) in enumerate(levels.items()):
+        s = np.repeat(runs(level, 1.0, 10, seed=k)[:, None], episodes, axis=1)
+        records[name] = SimpleNamespace(scores=s, greedy_scores=s / 3, entropy_near=np.full(s.shape, 1.7))
+    return Point(MultiversePoint(world, variant), table, records)
+
+
+LEVELS = {"random": 8.0, "goal_tutoring_penalty": 50.0, "goal": 30.0, "goal_tutoring": 45.0,
+          "epsilon_greedy": 35.0, "no_regularization": 45.0, "l2": 48.0, "dropout": 5.0}
+
+
+def test_the_section_reads_each_claim_at_every_point_and_across_them():
+    from famula_lib.experiments.paper.multiverse_report import (
+        MULTIVERSE_HEADING,
+        across_rows,
+        multiverse_answer,
+        multiverse_figure,
+        multiverse_markdown,
+    )
+
+    a = _point("drive_50mN", "replay100k", LEVELS, table=True)
+    b = _point("drive_75mN", "replay100k", {**LEVELS, "goal": 52.0})  # C4 the other way round here
+    c = _point("drive_100mN", "faithful", {"random": 15.0})  # pending: only the random policy
+    rows = {r[0]: r for r in across_rows([a, b, c])}
+    assert rows["C4"][-1] == "depends on the world" and rows["C4"][3] == "-"
+    assert rows["C11"][-1].startswith(("direction only everywhere", "reproduced"))
+    answer = multiverse_answer([a, b, c])
+    assert answer.startswith("Across the 3 points of the multiverse (2 with the best configuration recorded)")
+    assert "depends on the world: C4" in answer and answer.endswith("Still pending (world/replay): 100mN/1500.")
+    lines = multiverse_markdown(points=[a, b, c], figure_links=False)
+    assert lines[0].startswith(MULTIVERSE_HEADING) and lines[2] == answer
+    text = "\n".join(lines)
+    assert "| claim | 50mN/100k | 75mN/100k | 100mN/1500 | across the multiverse |" in text
+    assert "(highest: goal_tutoring_penalty," in text
+    fig = multiverse_figure([a, b, c])
+    assert len(fig.axes) == 8

@@ -1,0 +1,247 @@
+"""The section "Is it our world?" of ``paper_results.md`` (issue "robust"): every claim of Table I read at every point
+of the multiverse (the table points, ``drive_50mN`` at replay 1500 and 100,000, and the points the pre-registered rule
+picks from the learnability map), its verdict across them, the secondary readings and the claims not judged before,
+all from the records and the rules committed before them (:mod:`famula_lib.experiments.registry.multiverse_plan`,
+:mod:`famula_lib.experiments.reading.multiverse_rules`). A point whose records are still running is named pending."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from famula_lib.experiments.reading.claims import TABLE_CLAIMS
+from famula_lib.experiments.reading.multiverse_rules import (
+    PointReading,
+    across_verdict,
+    c6_best_verdict,
+    c9_differentiation_verdict,
+    c10b_signed_verdict,
+    floor_adjusted_compare,
+    highest_max_verdict,
+    map_point_rows,
+    multiverse_points,
+    spread_verdict,
+)
+from famula_lib.experiments.reading.relative import (
+    C10B_CONFIDENCE,
+    C10B_MARGIN,
+    c10b_relative_verdict,
+    paper_relative_effect,
+    relative_claim_verdict,
+)
+from famula_lib.experiments.reading.statistics import relative_compare, run_means
+from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
+from famula_lib.experiments.registry import multiverse_plan as mp
+from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
+from famula_lib.experiments.runs.records import RecordError, load_records
+
+__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "multiverse_answer",
+           "multiverse_figure", "multiverse_markdown", "points_with_records"]
+
+MULTIVERSE_HEADING = "## Is it our world?"
+MULTIVERSE_FIGURE = "multiverse_claims.png"
+PAPER_SIGMA, PAPER_AVG = 3.16, 59.0  # Table I, the best configuration
+
+
+@dataclass
+class Point:
+    """One point of the multiverse and its records (setting name -> records; absent: not recorded yet)."""
+
+    point: mp.MultiversePoint
+    table: bool  # one of the table points (25 runs, seed 0), else a new point (10 runs, seed 200)
+    records: dict
+
+    @property
+    def label(self) -> str:
+        memory = "1500" if self.point.variant == "faithful" else "100k"
+        return f"{self.point.world.removeprefix('drive_')}/{memory}"
+
+    def scores(self, name: str, measure: str = "train", last: int = 10) -> np.ndarray | None:
+        rec = self.records.get(name)
+        return None if rec is None else run_scores(measure_scores(rec, measure), last)
+
+
+def _load(point: mp.MultiversePoint, table: bool, out: Path | None) -> dict:
+    profile, seed = ("full", 0) if table else (mp.PROFILE, mp.SEED)
+    found = {}
+    for name in mp.SETTINGS:
+        variant = "faithful" if name == "random" else point.variant
+        try:
+            found[name] = load_records(variant_setting(name, variant, point.world), profile, out, seed,
+                                       world=point.world)
+        except RecordError:
+            continue
+    return found
+
+
+def points_with_records(out: Path | None = None) -> list[Point]:
+    """The table points, then the rule's points (from the map's records), each with what is recorded of it."""
+    new = multiverse_points(map_point_rows(out))
+    return ([Point(p, True, _load(p, True, out)) for p in mp.TABLE_POINTS] +
+            [Point(p, False, _load(p, False, out)) for p in new])
+
+
+def _reading(pt: Point, claim, measure: str = "train") -> PointReading:
+    a, b = pt.scores(claim.a, measure), pt.scores(claim.b, measure)
+    if a is None or b is None:
+        return PointReading(pt.label, "not run", None)
+    if claim.kind == "minimally_worse":
+        rel = relative_compare(a, b, confidence=C10B_CONFIDENCE)
+        return PointReading(pt.label, c10b_relative_verdict(rel), rel)
+    rel = relative_compare(a, b)
+    return PointReading(pt.label, relative_claim_verdict(rel, paper_relative_effect(claim)), rel)
+
+
+def across_rows(points: list[Point], measure: str = "train") -> list[list[str]]:
+    """One row per Table I claim: its reading at every point and its verdict across the multiverse."""
+    rows = []
+    for claim in TABLE_CLAIMS:
+        readings = [_reading(pt, claim, measure) for pt in points]
+        cells = ["-" if r.comparison is None else f"{r.comparison.percent()}: {r.verdict}" for r in readings]
+        rows.append([claim.id, *cells, across_verdict(readings, paper_relative_effect(claim))])
+    return rows
+
+
+def multiverse_answer(points: list[Point]) -> str:
+    """One sentence: which claims hold where, by the verdict across the multiverse."""
+    recorded = [p for p in points if BEST in p.records]
+    rows = across_rows(points)
+    groups: dict[str, list[str]] = {}
+    for row in rows:
+        groups.setdefault(row[-1].split(":")[0], []).append(row[0])
+    told = "; ".join(f"{verdict}: {', '.join(ids)}" for verdict, ids in groups.items())
+    pending = [p.label for p in points if len(p.records) < len(mp.SETTINGS)]
+    text = (f"Across the {len(points)} points of the multiverse ({len(recorded)} with the best configuration "
+            f"recorded), the claims of Table I read: {told}.")
+    if pending:
+        text += f" Still pending (world/replay): {', '.join(pending)}."
+    return text
+
+
+def multiverse_figure(points: list[Point], measure: str = "train"):
+    """A specification curve per claim: its relative effect with its interval at every point, the paper's effect as
+    a dashed line (C10b: its margin), 0 as a thin line; each point's best-configuration level and random floor under
+    its label."""
+    import matplotlib.pyplot as plt
+
+    claims = TABLE_CLAIMS
+    fig, grid = plt.subplots(2, 4, figsize=(12.0, 6.4), layout="constrained")
+    axes, key = list(grid.flat[: len(claims)]), grid.flat[-1]
+    labels = []
+    for pt in points:
+        best, rnd = pt.scores(BEST, measure), pt.scores("random", measure)
+        level = "-" if best is None else f"{best.mean():.0f}"
+        floor = "-" if rnd is None else f"{rnd.mean():.0f}"
+        labels.append(f"{pt.label}\n{level} / {floor} %")
+    for ax, claim in zip(axes, claims):
+        for i, pt in enumerate(points):
+            r = _reading(pt, claim, measure)
+            if r.comparison is None:
+                continue
+            c = r.comparison
+            ax.errorbar([i], [c.difference], yerr=[[c.difference - c.ci_low], [c.ci_high - c.difference]], fmt="o",
+                        color="C0" if pt.table else "C2", capsize=3)
+        paper = paper_relative_effect(claim)
+        if paper is None:
+            ax.axhspan(-C10B_MARGIN, C10B_MARGIN, color="k", alpha=0.08)
+        else:
+            ax.axhline(paper, color="k", ls="--", lw=1)
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_title(claim.id, fontsize=9)
+        ax.set_xticks(range(len(points)), labels, fontsize=6, rotation=90)
+        ax.set_xlim(-0.5, len(points) - 0.5)
+        ax.tick_params(axis="y", labelsize=7)
+    for ax in (axes[0], axes[4]):
+        ax.set_ylabel("effect, A / B - 1")
+    key.axis("off")
+    key.text(0, 0.5, "blue: the table points (25 runs, seed 0)\ngreen: the rule's points (10 runs, seed 200)\n"
+             "dashed: the paper's effect; grey: C10b's margin\nunder each point: world/replay,\nbest level / random "
+             "floor (%)", fontsize=8, va="center")
+    fig.suptitle("Each claim at every point of the multiverse (world, memory; best level / random floor); "
+                 "dashed: the paper's effect", fontsize=9)
+    return fig
+
+
+def _secondary_rows(points: list[Point]) -> list[list[str]]:
+    rows = []
+    for pt in points:
+        rnd = pt.scores("random")
+        cells = [pt.label]
+        for claim in TABLE_CLAIMS:
+            a, b = pt.scores(claim.a), pt.scores(claim.b)
+            if claim.kind == "minimally_worse":
+                if a is None or b is None:
+                    cells.append("-")
+                    continue
+                rel = relative_compare(a, b, confidence=C10B_CONFIDENCE)
+                cells.append(f"{rel.percent()}: {c10b_signed_verdict(rel, C10B_MARGIN)}")
+                continue
+            if a is None or b is None or rnd is None:
+                cells.append("-")
+                continue
+            cells.append(floor_adjusted_compare(a, b, rnd).percent())
+        best, gt, goal = pt.scores(BEST), pt.scores("goal_tutoring"), pt.scores("goal")
+        cells.append("-" if any(x is None for x in (best, gt, goal)) else
+                     c6_best_verdict(relative_compare(best, gt), relative_compare(best, goal)))
+        l1, none = pt.records.get(BEST), pt.records.get("no_regularization")
+        if l1 is None or none is None:
+            cells.append("-")
+        else:
+            with np.errstate(invalid="ignore"):
+                verdict, c = c9_differentiation_verdict(run_means(l1.entropy_near, 10), run_means(none.entropy_near, 10))
+            cells.append(f"{c.percent()}: {verdict}")
+        rows.append(cells)
+    return rows
+
+
+def _new_claim_rows(points: list[Point]) -> list[list[str]]:
+    rows = []
+    for pt in points:
+        learners = {n: pt.scores(n) for n in mp.SETTINGS if n != "random" and pt.scores(n) is not None}
+        if "goal_tutoring" in learners and len(learners) == len(mp.SETTINGS) - 1:
+            verdict, p = highest_max_verdict(learners)
+            top = max(learners, key=lambda n: learners[n].max())
+            high = f"P = {p:.2f} (highest: {top}, {learners[top].max():.1f} %): {verdict}"
+        else:
+            high = "-"
+        best = learners.get(BEST)
+        if best is None:
+            spread = "-"
+        else:
+            verdict, (cv, low, high_cv) = spread_verdict(best, PAPER_SIGMA, PAPER_AVG)
+            spread = f"{cv:.3f} [{low:.3f}, {high_cv:.3f}] (paper {PAPER_SIGMA / PAPER_AVG:.3f}): {verdict}"
+        rows.append([pt.label, high, spread])
+    return rows
+
+
+def multiverse_markdown(out: Path | None = None, figure_links: bool = True, points: list[Point] | None = None
+                        ) -> list[str]:
+    """The section: the answer, the figure, the claims at every point with their verdict across, the secondary
+    readings, the claims not judged before, what is pending."""
+    points = points if points is not None else points_with_records(out)
+    lines = [f"{MULTIVERSE_HEADING} (issue \"robust\", pre-registered)", "", multiverse_answer(points), ""]
+    if figure_links:
+        lines += [f"![each claim across the multiverse](figures/{MULTIVERSE_FIGURE})", ""]
+    header = ["claim", *(p.label for p in points), "across the multiverse"]
+    lines += ["The primary reading at every point (relative effect [95 % interval; C10b 90 %]: verdict), train "
+              "reading; the table points are Table I's (25 runs, seed 0), the others 10 runs, seed 200:", "",
+              markdown_table(header, across_rows(points)), ""]
+    lines += ["Secondary readings (named as such; they decide nothing): the effect above the random floor, (A - r) "
+              "/ (B - r) - 1; C10b with its sign; C6 as best among the reward settings; C9 with a smallest effect "
+              "that counts (differentiation ln 6 - H at least 25 % above no regularisation's):", "",
+              markdown_table(["point", *(f"{c.id} above the floor" if c.kind != "minimally_worse" else "C10b signed"
+                                         for c in TABLE_CLAIMS), "C6 best of all", "C9 (smallest effect)"],
+                             _secondary_rows(points)), ""]
+    lines += ["Claims not judged before: goal + tutoring's highest maximum score of all models (the bootstrap "
+              "probability that its score_max is the highest; prone to chance, as the paper says) and the spread "
+              "of the best configuration (the coefficient of variation, sigma / mean, against the paper's):", "",
+              markdown_table(["point", "highest score_max", "spread (CV) of the best configuration"],
+                             _new_claim_rows(points)), ""]
+    protocol = get_protocol(mp.PROFILE)
+    lines += [(f"Points: the rule of `famula_lib/experiments/reading/multiverse_rules.py` on the map's stage-1 "
+               f"records; new points {protocol.runs} runs x {protocol.episodes} episodes, seed {mp.SEED} "
+               f"(`python -m famula_lib plan multiverse` lists the runs); C2 on learning ReLU networks is pending "
+               f"(its twins run last)."), ""]
+    return lines
