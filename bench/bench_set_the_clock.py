@@ -25,7 +25,6 @@ The issue's target: SetTheClock-v0 trains at >= 90 % of ClockTable-v0's environm
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import platform
 import sys
@@ -82,38 +81,42 @@ def starts(n: int) -> list[dict]:
     return out
 
 
-def alone(env_id: str, actions: list[int], start_states: list[dict]) -> float:
-    """Env steps per second over ``actions`` (random); each episode, and one that ends early, starts from the next of
-    ``start_states``."""
+def alone(env_id: str, actions: list[int], start_states: list[dict]) -> tuple[float, np.ndarray]:
+    """(env steps per second over ``actions``, each step's duration in us); each episode, and one that ends early,
+    starts from the next of ``start_states``."""
     env = make(env_id)
     episode = 0
     env.reset(seed=episode, options=start_states[episode])
-    step, reset = env.step, env.reset
-    t0 = time.perf_counter()
-    for a in actions:
+    step, reset, clock = env.step, env.reset, time.perf_counter
+    durations = np.empty(len(actions))
+    t_start = clock()
+    for i, a in enumerate(actions):
+        t0 = clock()
         _, _, terminated, truncated, _ = step(a)
+        durations[i] = clock() - t0
         if terminated or truncated:
             episode += 1
             reset(seed=episode, options=start_states[episode % len(start_states)])
-    return len(actions) / (time.perf_counter() - t0)
+    return len(actions) / (clock() - t_start), 1e6 * durations
 
 
-def task_overhead(actions: list[int], start: dict, repeats: int) -> tuple[float, float]:
-    """(best us per step of the base task's ``step``, best us per step of SetTheClock's) on one SetTheClockEnv
-    instance, from the same start and with the same actions, so both simulate exactly the same physics: what the task
-    adds to a step, free of the differences between episodes."""
+def task_overhead(actions: list[int], start: dict, repeats: int) -> np.ndarray:
+    """What the task adds to a step (us): on one SetTheClockEnv instance, from the same start and with the same
+    actions, so that both simulate exactly the same physics, the base class's ``step`` and SetTheClock's are timed
+    step by step, alternately; returns the per-step differences, (repeats x len(actions),)."""
     env = SetTheClockEnv()
     options = {**start, "target_time": (3, 0)}
-    base_step = ClockTableEnv.step
-    best = [math.inf, math.inf]
-    for _ in range(repeats):
-        for i, step in enumerate((lambda a: base_step(env, a), env.step)):
+    base_step, clock = ClockTableEnv.step, time.perf_counter
+    durations = np.empty((2, repeats, len(actions)))
+    for r in range(repeats):
+        for i in (0, 1) if r % 2 == 0 else (1, 0):
+            step = env.step if i else (lambda a: base_step(env, a))
             env.reset(seed=0, options=options)
-            t0 = time.perf_counter()
-            for a in actions:
+            for t, a in enumerate(actions):
+                t0 = clock()
                 step(a)
-            best[i] = min(best[i], (time.perf_counter() - t0) / len(actions) * 1e6)
-    return best[0], best[1]
+                durations[i, r, t] = clock() - t0
+    return 1e6 * (durations[1] - durations[0]).ravel()
 
 
 def trainer_for(env_id: str, runs: int, episode_steps: int) -> LockstepTrainer:
@@ -147,10 +150,10 @@ def report(sps: dict[str, list[float]]) -> float:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=1500, help="random-action steps per timed repeat, alone")
-    ap.add_argument("--repeats", type=int, default=12, help="alternating repeats alone (best of each is reported)")
+    ap.add_argument("--repeats", type=int, default=10, help="alternating repeats alone")
     ap.add_argument("--runs", type=int, default=5, help="runs in lock-step in the trainer")
     ap.add_argument("--episode-steps", type=int, default=200, help="steps per trainer episode")
-    ap.add_argument("--episodes", type=int, default=6, help="timed trainer episodes per environment, alternating")
+    ap.add_argument("--episodes", type=int, default=8, help="timed trainer episodes per environment, alternating")
     args = ap.parse_args(argv)
     if min(args.steps, args.repeats, args.runs, args.episode_steps, args.episodes) < 1:
         ap.error("every count must be >= 1")
@@ -161,15 +164,24 @@ def main(argv: list[str] | None = None) -> int:
     actions = np.random.default_rng(0).integers(6, size=args.steps).tolist()
     start_states = starts(args.steps // 1500 + 2)
     alone_sps: dict[str, list[float]] = {env_id: [] for env_id in IDS}
+    step_us: dict[str, list[np.ndarray]] = {env_id: [] for env_id in IDS}
     for r in range(args.repeats):
         for env_id in IDS if r % 2 == 0 else IDS[::-1]:
-            alone_sps[env_id].append(alone(env_id, actions, start_states))
+            sps, durations = alone(env_id, actions, start_states)
+            alone_sps[env_id].append(sps)
+            step_us[env_id].append(durations)
     print(f"\nalone, random actions, {args.repeats} alternating repeats of {args.steps} steps:")
+    print("  throughput of each repeat (env steps/s; on a busy machine every repeat is preempted now and then):")
     report(alone_sps)
-    base_us, task_us = task_overhead(actions[:1500], start_states[0], args.repeats)
-    print(f"  one instance, the same start and actions (the same physics), best of {args.repeats} x 1500 steps: base "
-          f"step {base_us:.1f} us, SetTheClock step {task_us:.1f} us: the task adds {task_us - base_us:.1f} us "
-          f"({100 * (task_us - base_us) / base_us:.1f} %)")
+    typical = {env_id: float(np.median(np.concatenate(step_us[env_id]))) for env_id in IDS}
+    print("  the median step (us), which preemptions do not move:")
+    for env_id in IDS:
+        print(f"    {env_id:24s} {typical[env_id]:6.1f} us = {1e6 / typical[env_id]:8.0f} steps/s")
+    print(f"    ratio SetTheClock / ClockTable (steps/s): {typical[IDS[0]] / typical[IDS[1]]:.3f}")
+    added = task_overhead(actions[:1500], start_states[0], args.repeats)
+    print(f"  one instance, the same start and actions (the same physics), {args.repeats} x 1500 steps each, "
+          f"alternating: the task adds a median {np.median(added):.1f} us per step (quartiles "
+          f"{np.percentile(added, 25):.1f}, {np.percentile(added, 75):.1f})")
 
     trainers = {env_id: trainer_for(env_id, args.runs, args.episode_steps) for env_id in IDS}
     timings: dict = {}
@@ -188,8 +200,8 @@ def main(argv: list[str] | None = None) -> int:
     ratio = report(total)
     print("  its environment phase alone (env steps/s):")
     report(env_phase)
-    print(f"\ntarget: SetTheClock-v0 trains at >= 90 % of ClockTable-v0's env steps/s: "
-          f"{'met' if ratio >= 0.9 else 'NOT met'} (best-of ratio {ratio:.3f})")
+    print(f"\ntarget: SetTheClock-v0 trains at >= 90 % of ClockTable-v0's env steps/s: best-of ratio {ratio:.3f} "
+          f"({'met' if ratio >= 0.9 else 'NOT met'}; on a busy machine read the medians beside it)")
     return 0
 
 

@@ -299,9 +299,12 @@ class SetTheClockEnv(ClockTableEnv):
         quantities are (minute, hour) pairs, and the hour hand's count only at level "both"."""
         obs, reward, _, truncated, info = super().step(action)
         angles = self.world.hand_angles
-        d_min, d_hour = distances = self._errors(angles)
+        t_min, t_hour = self.target_angles
+        pi = math.pi
+        d_min = abs((t_min - angles[0] + pi) % _TWO_PI - pi)  # as _errors, written out
+        d_hour = abs((t_hour - angles[1] + pi) % _TWO_PI - pi)
         p_min, p_hour = self._distances
-        self._distances = distances
+        self._distances = (d_min, d_hour)
         moving_min, moving_hour = info["hand_moving"]
         tol_min, tol_hour = self._tolerances
         within = (d_min <= tol_min, d_hour <= tol_hour)
@@ -342,16 +345,16 @@ class SetTheClockEnv(ClockTableEnv):
         for the hands at world ``angles`` (rad)."""
         a_min, a_hour = angles
         t_min, t_hour = self.target_angles
-        if self._differences:  # clock angle difference theta* - theta = phi - phi* (world)
-            d_min, d_hour = a_min - t_min, a_hour - t_hour
-            extra = (math.sin(d_min), math.cos(d_min), math.sin(d_hour), math.cos(d_hour))
-        else:  # (sin theta, cos theta) = (cos phi, sin phi)
-            extra = (math.cos(a_min), math.sin(a_min), math.cos(a_hour), math.sin(a_hour),
-                     math.cos(t_min), math.sin(t_min), math.cos(t_hour), math.sin(t_hour))
-        out = np.empty(self._obs_size, dtype=np.float32)  # filled in place: cheaper than concatenating
+        out = np.empty(self._obs_size, dtype=np.float32)  # filled in place, value by value: the cheapest way
         n = self._scan_size
         out[:n] = scans
-        out[n:] = extra
+        sin, cos = math.sin, math.cos
+        if self._differences:  # clock angle difference theta* - theta = phi - phi* (world)
+            d_min, d_hour = a_min - t_min, a_hour - t_hour
+            out[n], out[n + 1], out[n + 2], out[n + 3] = sin(d_min), cos(d_min), sin(d_hour), cos(d_hour)
+        else:  # (sin theta, cos theta) = (cos phi, sin phi)
+            out[n], out[n + 1], out[n + 2], out[n + 3] = cos(a_min), sin(a_min), cos(a_hour), sin(a_hour)
+            out[n + 4], out[n + 5], out[n + 6], out[n + 7] = cos(t_min), sin(t_min), cos(t_hour), sin(t_hour)
         return out
 
 
