@@ -12,6 +12,7 @@ from gymnasium.utils.env_checker import check_env
 import famula_lib
 from famula_lib.world.env import NOTHING
 from famula_lib.world.policies import RandomPolicy
+from famula_lib.world.properties import push_turn_deg
 from famula_lib.world.set_the_clock import (
     SetTheClockController,
     SetTheClockEnv,
@@ -131,6 +132,7 @@ def test_bad_reset_options_are_refused_naming_the_valid_range(options, message):
     env.reset(seed=0, options={"target_time": (1, 10)})
     with pytest.raises(ValueError, match=message):
         env.reset(seed=1, options=options)
+    assert env.target_time == (1, 10)  # a refused reset leaves the task as it was
 
 
 def test_bad_constructor_arguments_are_refused_naming_the_valid_values():
@@ -150,6 +152,16 @@ def test_bad_constructor_arguments_are_refused_naming_the_valid_values():
         SetTheClockEnv(task={"hold_steps": 5})
     with pytest.raises(ValueError, match="max_steps"):
         SetTheClockEnv(max_steps=0)
+
+
+def test_the_tolerances_lie_between_one_and_two_steps_of_push():
+    """One time-step of push turns a hand by less than its tolerance (a careful pusher can land within it); two
+    time-steps, if the fingertip lets go, by more (a blind shove overshoots): SetTheClockParams' docstring."""
+    for hand, tolerance in ((0, TASK.minute_tolerance_deg), (1, TASK.hour_tolerance_deg)):
+        braked, let_go = push_turn_deg(1, brake=True, hand=hand), push_turn_deg(1, brake=False, hand=hand)
+        assert 0 < braked < let_go < tolerance < push_turn_deg(2, brake=False, hand=hand)
+    assert push_turn_deg(1, brake=True) == pytest.approx(1.6, abs=0.1)
+    assert push_turn_deg(2, brake=False) == pytest.approx(11.9, abs=0.1)
 
 
 def _spun(level, hand, omega):
@@ -263,3 +275,4 @@ def test_the_scripted_controller_sets_the_clock_and_the_random_policy_mostly_doe
     random = evaluate_setting(RandomPolicy, seeds, level="minute", task=short)
     assert random.success_rate <= 0.25 and (random.steps[~random.success] == 600).all()
     assert "4/4 set" in scripted.summary()
+    assert "0/1 set (0.0 %), none set" in evaluate_setting(lambda s: lambda env, obs: NOTHING, [0]).summary()

@@ -2,7 +2,8 @@
 
 Each function builds a fresh :class:`~famula_lib.world.clock.ClockWorld`, does one experiment and returns a number:
 the law of the lever (the smallest impulse, or the smallest steady fingertip force, that starts a hand, against where
-along the hand it acts) and inertia against friction (how long a hand coasts after a push).
+along the hand it acts), inertia against friction (how long a hand coasts after a push), and how far a short push
+turns a hand (the smallest controllable move, against which ``famula/SetTheClock-v0``'s tolerances are set).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ __all__ = [
     "coast_trace",
     "impulse_threshold",
     "push_force_threshold",
+    "push_turn_deg",
     "starts_after_impulse",
     "starts_under_push",
 ]
@@ -97,3 +99,24 @@ def coast_trace(angular_velocity: float, steps: int, hand: int = 0, params: Cloc
         w.advance((0.0, 0.0))
         out[t + 1] = abs(w.hand_angular_velocities[hand])
     return out
+
+
+def push_turn_deg(steps: int, brake: bool, hand: int = 0, fraction: float = 0.93, params: ClockParams | None = None,
+                  settle_steps: int = 40) -> float:
+    """Degrees a hand at rest turns when the fingertip, resting against it at ``fraction`` of its length, pushes it
+    perpendicularly with the full action force for ``steps`` time-steps and then either lets go (``brake=False``: no
+    force; the fingertip's drag alone slows it, and it may push the hand on) or brakes (the full force backwards while
+    the fingertip still moves forwards, faster than 5 mm/s), until ``settle_steps`` time-steps later."""
+    if not 0.0 < fraction <= 1.0:
+        raise ValueError(f"fraction must lie in (0, 1], got {fraction}")
+    w = ClockWorld(params)
+    p = w.params
+    cx, cy = p.centre
+    w.reset((cx + fraction * p.hand_length(hand), cy - p.hand_radius - p.fingertip_radius - 1e-4),
+            (0.0, math.pi) if hand == 0 else (math.pi, 0.0))  # the measured hand along +x, the fingertip below it
+    force = p.fingertip_force
+    for _ in range(steps):
+        w.advance((0.0, force))
+    for _ in range(settle_steps):
+        w.advance((0.0, -force if brake and w.fingertip_velocity[1] > 0.005 else 0.0))
+    return math.degrees(w.hand_angles[hand])

@@ -57,6 +57,7 @@ from famula_lib.world.rewards import RewardParams
 __all__ = [
     "LEVELS",
     "OBSERVATIONS",
+    "ControllerParams",
     "SetTheClockController",
     "SetTheClockEnv",
     "SetTheClockParams",
@@ -83,14 +84,15 @@ _DEGREES = 180.0 / math.pi
 class SetTheClockParams:
     """Every magnitude of the task; the world's physical constants stay in :class:`~famula_lib.world.params.ClockParams`.
 
-    **Tolerances**, judged against the clock's dynamics (``ClockParams()``; measured in ``docs/world.md``). A hand
-    at rest does not creep: its clutch lets go only at 0.8 x the fingertip's full lever and then holds a tenth of that,
-    so every move is a jump. One time-step of full push on the minute (long) hand's outer end (93 % of its length),
-    from rest, turns it 1.6 degrees if the fingertip brakes at once and 3.7 degrees if it coasts on; two time-steps
-    turn it 7-12 degrees. 7.5 degrees either side of the target (a quarter of the 30 degrees between two five-minute
-    marks, +-1.25 minutes) is a 15-degree window: a few of the smallest moves wide, so a careful pusher lands in it
-    (the scripted controller rests at a median 1.0 degree, 95 % within 1.6), while a blind two-step shove overshoots
-    half of it. The hour (short) hand is 8 cm long: the same pushes turn it 2.3-6.0 and 10-19 degrees, about 1.5x as
+    **Tolerances**, judged against the clock's dynamics (``ClockParams()``; measured by
+    :func:`famula_lib.world.properties.push_turn_deg`, tested). A hand at rest does not creep: its clutch lets go only
+    at 0.8 x the fingertip's full lever and then holds a tenth of that, so every move is a jump. One time-step of full
+    push on the minute (long) hand's outer end (93 % of its length), from rest, turns it 1.6 degrees if the fingertip
+    brakes at once and 3.7 degrees if it lets go; two time-steps turn it 7.0 and 11.9 degrees. 7.5 degrees either side
+    of the target (a quarter of the 30 degrees between two five-minute marks, +-1.25 minutes) is a 15-degree window,
+    several of the smallest moves wide, so a careful pusher lands in it (the scripted controller rests at a median 1.0
+    degree from the target, 95 % within 1.6), while two steps of pushing already carry the hand across half of it or
+    more. The hour (short) hand is 8 cm long: the same pushes turn it 2.3 / 6.0 and 10.2 / 18.9 degrees, about 1.5x as
     far, so its tolerance is twice as wide, 15 degrees (half an hour's sector, +-30 minutes of the hour hand's travel),
     which still reads the hour beside a set minute hand.
 
@@ -164,6 +166,11 @@ def world_to_clock(phi: float) -> float:
 def _wrap(angle: float) -> float:
     """``angle`` (rad) wrapped to [-pi, pi)."""
     return (angle + math.pi) % _TWO_PI - math.pi
+
+
+def _distances(angles: Sequence[float], goals: Sequence[float]) -> tuple[float, float]:
+    """Each hand's angular distance (rad, in [0, pi]) from its goal, (minute, hour); world angles in rad."""
+    return (abs(_wrap(goals[0] - angles[0])), abs(_wrap(goals[1] - angles[1])))
 
 
 def _arc(error: float, direction: int) -> float:
@@ -276,18 +283,18 @@ class SetTheClockEnv(ClockTableEnv):
         if target is None:
             minutes = self.task.minutes
             target = (int(rng.integers(12)), minutes[int(rng.integers(len(minutes)))])
-        self.target_time = target
         minute_deg, hour_deg = target_clock_angles(*target)
-        self.target_angles = (clock_to_world(minute_deg), clock_to_world(hour_deg))
+        goals = (clock_to_world(minute_deg), clock_to_world(hour_deg))
         if options.get("hand_angles") is None:
             for _ in range(1000):
                 angles = tuple(float(a) for a in rng.uniform(0.0, _TWO_PI, size=2))
-                errors = self._errors(angles)
+                errors = _distances(angles, goals)
                 if not all(errors[h] <= self._tolerances[h] for h in self.counted):
                     break
             options["hand_angles"] = angles
-        obs, info = super().reset(options=options)  # seed=None: the stream goes on
-        self._distances = self._errors(self.world.hand_angles)
+        obs, info = super().reset(options=options)  # seed=None: the stream goes on; checks the other options
+        self.target_time, self.target_angles = target, goals
+        self._distances = _distances(self.world.hand_angles, goals)
         self._held = 0
         info.update(self._task_info(self._distances, success=False))
         return self._observe(obs, self.world.hand_angles), info
@@ -301,7 +308,7 @@ class SetTheClockEnv(ClockTableEnv):
         angles = self.world.hand_angles
         t_min, t_hour = self.target_angles
         pi = math.pi
-        d_min = abs((t_min - angles[0] + pi) % _TWO_PI - pi)  # as _errors, written out
+        d_min = abs((t_min - angles[0] + pi) % _TWO_PI - pi)  # as _distances, written out
         d_hour = abs((t_hour - angles[1] + pi) % _TWO_PI - pi)
         p_min, p_hour = self._distances
         self._distances = (d_min, d_hour)
@@ -324,11 +331,6 @@ class SetTheClockEnv(ClockTableEnv):
         return self._observe(obs, angles), float(reward), success, truncated, info
 
     # ------------------------------------------------------------------------------------------------ helpers
-    def _errors(self, angles: Sequence[float]) -> tuple[float, float]:
-        """Each hand's angular distance (rad, in [0, pi]) from its target, (minute, hour), for world ``angles``."""
-        t, pi = self.target_angles, math.pi
-        return (abs((t[0] - angles[0] + pi) % _TWO_PI - pi), abs((t[1] - angles[1] + pi) % _TWO_PI - pi))
-
     def _task_info(self, distances: tuple[float, float], success: bool) -> dict[str, Any]:
         """The task's entries of ``info`` (as :meth:`step` writes them)."""
         tol = self._tolerances
@@ -380,10 +382,18 @@ class ControllerParams:
     park_margin: float = 0.25  # rad; the long hand is parked this far beyond the short hand's sweep
     dive_behind: float = 1.6  # the radial move in to a push point ends this many push-point angles behind the hand
     dive_window: float = 0.012  # m; the fingertip moves radially in once this close (along the circle) to the dive
+    # point, and keeps diving while within twice that
     longest_way: float = 1.5 * math.pi  # rad; the short hand is pushed the long way round only up to this arc
     keep_direction: float = 0.5  # rad; the short hand keeps its way round until that is this much beyond a half turn
-    stuck_steps: int = 3  # steps pressed against a hand that does not turn before a run-up
-    backoff_steps: int = 4  # steps of backing off before the run-up
+    place_behind: float = 2.5  # the push starts within this many push-point angles behind the hand ...
+    place_radius: float = 0.4  # ... and this fraction of (fingertip + hand radius) of the grip radius
+    climb_margin: float = 0.01  # m; further inside the travel radius than this, the fingertip moves radially only
+    release_speed: float = 0.03  # m/s; backing away along the circle after letting go, and off a hand when idle
+    stuck_gap: float = 0.0015  # m; a push counts as stuck pressed this close to a hand that does not turn ...
+    stuck_speed: float = 0.01  # m/s; ... with the fingertip slower than this ...
+    stuck_steps: int = 3  # ... for this many steps; then a run-up
+    backoff_speed: float = 0.06  # m/s; backing off along the circle before the run-up ...
+    backoff_steps: int = 4  # ... for this many steps
 
 
 class SetTheClockController:
@@ -503,7 +513,7 @@ class SetTheClockController:
         world = env.world
         for h in (0, 1):
             if world.surface_distance_to_hand(h) < self.params.contact_gap:
-                return 0.03 * self._away_from_hand(env, h)
+                return self.params.release_speed * self._away_from_hand(env, h)
         return np.zeros(2)
 
     def _away_from_hand(self, env: SetTheClockEnv, hand: int) -> np.ndarray:
@@ -534,23 +544,22 @@ class SetTheClockController:
         rel = _wrap(phi_f - phi_h) * direction  # the fingertip's angle ahead of the hand in the push's direction
         radial_h = np.array([math.cos(phi_h), math.sin(phi_h)])
         tangent_h = direction * np.array([-radial_h[1], radial_h[0]])  # along the push
-        in_place = -2.5 * behind <= rel <= 0.0 and abs(r - rho) < 0.4 * touch
+        in_place = -c.place_behind * behind <= rel <= 0.0 and abs(r - rho) < c.place_radius * touch
         if self._backoff > 0:  # run-up: back off along the circle, then hit
             self._backoff -= 1
-            return -0.06 * tangent_h + c.position_gain * (rho - r) * radial_f
+            return -c.backoff_speed * tangent_h + c.position_gain * (rho - r) * radial_f
         if in_place:
             self._diving = False
             remaining = _arc(self._predicted_errors(env, (goal, goal))[hand], direction)
-            tol = env.task.tolerances[hand] if hand in env.counted else self.params.park_margin
-            if remaining <= c.release_lead * tol:  # let go: brake and back off
+            if remaining <= c.release_lead * env.task.tolerances[hand]:  # let go: brake and back off
                 self._hit = False
-                return -0.03 * tangent_h
+                return -c.release_speed * tangent_h
             speed = min(max(c.push_gain * remaining * rho, c.push_speed[0]), c.push_speed[1])
             moving = abs(world.hand_angular_velocities[hand]) > p.moving_threshold
             gap = world.surface_distance_to_hand(hand)
             if moving:
                 self._hit, self._stuck = False, 0
-            elif gap < 0.0015 and world.fingertip_speed < 0.01:
+            elif gap < c.stuck_gap and world.fingertip_speed < c.stuck_speed:
                 self._stuck += 1
                 if self._stuck >= c.stuck_steps:
                     self._stuck, self._backoff, self._hit = 0, c.backoff_steps, True
@@ -570,7 +579,7 @@ class SetTheClockController:
         radial_speed = c.position_gain * (r_goal - r)
         if self._diving:
             tangential = c.position_gain * arc * r
-        elif r < r_travel - 0.01:  # climb out radially first: no sideways motion inside the clock
+        elif r < r_travel - c.climb_margin:  # climb out radially first: no sideways motion inside the clock
             tangential = 0.0
         else:
             tangential = math.copysign(min(c.travel_speed, c.position_gain * abs(arc) * r), arc)
@@ -606,9 +615,10 @@ class SettingResult:
         return float(self.steps[self.success].mean()) if self.success.any() else math.nan
 
     def summary(self) -> str:
+        """One line: how many episodes set the clock, and in how many steps on average."""
         n = len(self.seeds)
-        return (f"level {self.level!r}: {int(self.success.sum())}/{n} set ({100 * self.success_rate:.1f} %), "
-                f"mean {self.mean_steps:.1f} steps to set")
+        steps = f"mean {self.mean_steps:.1f} steps to set" if self.success.any() else "none set"
+        return f"level {self.level!r}: {int(self.success.sum())}/{n} set ({100 * self.success_rate:.1f} %), {steps}"
 
 
 def evaluate_setting(
