@@ -35,7 +35,7 @@ def test_registered_by_a_string_entry_point_and_check_env_passes_at_both_levels_
         warnings.simplefilter("always")
         for level in ("minute", "both"):
             for observe in ("differences", "absolute"):
-                env = gym.make(famula_lib.SET_THE_CLOCK_ID, level=level, observe=observe)
+                env = gym.make(famula_lib.SET_THE_CLOCK_ID, level=level, observe=observe, render_mode="rgb_array")
                 check_env(env.unwrapped)
                 assert env.unwrapped.level == level
     assert [str(w.message) for w in caught] == []
