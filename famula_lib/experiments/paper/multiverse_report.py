@@ -225,18 +225,18 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
     if figure_links:
         lines += [f"![each claim across the multiverse](figures/{MULTIVERSE_FIGURE})", ""]
     header = ["claim", *(p.label for p in points), "across the multiverse"]
-    lines += ["The primary reading at every point (relative effect [95 % interval; C10b 90 %]: verdict), train "
-              "reading; the table points are Table I's (25 runs, seed 0), the others 10 runs, seed 200:", "",
+    lines += [("The primary reading at every point (relative effect [95 % interval; C10b 90 %]: verdict), train "
+               "reading; the table points are Table I's (25 runs, seed 0), the others 10 runs, seed 200:"), "",
               markdown_table(header, across_rows(points)), ""]
-    lines += ["Secondary readings (named as such; they decide nothing): the effect above the random floor, (A - r) "
-              "/ (B - r) - 1; C10b with its sign; C6 as best among the reward settings; C9 with a smallest effect "
-              "that counts (differentiation ln 6 - H at least 25 % above no regularisation's):", "",
+    lines += [("Secondary readings (named as such; they decide nothing): the effect above the random floor, (A - r) "
+               "/ (B - r) - 1; C10b with its sign; C6 as best among the reward settings; C9 with a smallest effect "
+               "that counts (differentiation ln 6 - H at least 25 % above no regularisation's):"), "",
               markdown_table(["point", *(f"{c.id} above the floor" if c.kind != "minimally_worse" else "C10b signed"
                                          for c in TABLE_CLAIMS), "C6 best of all", "C9 (smallest effect)"],
                              _secondary_rows(points)), ""]
-    lines += ["Claims not judged before: goal + tutoring's highest maximum score of all models (the bootstrap "
-              "probability that its score_max is the highest; prone to chance, as the paper says) and the spread "
-              "of the best configuration (the coefficient of variation, sigma / mean, against the paper's):", "",
+    lines += [("Claims not judged before: goal + tutoring's highest maximum score of all models (the bootstrap "
+               "probability that its score_max is the highest; prone to chance, as the paper says) and the spread "
+               "of the best configuration (the coefficient of variation, sigma / mean, against the paper's):"), "",
               markdown_table(["point", "highest score_max", "spread (CV) of the best configuration"],
                              _new_claim_rows(points)), ""]
     protocol = get_protocol(mp.PROFILE)
