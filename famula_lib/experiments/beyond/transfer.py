@@ -58,9 +58,28 @@ from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_record
 from famula_lib.experiments.runs.training_path import code_version
 
-__all__ = ["ARMS", "BLOCKS", "BLOCK_STEPS", "LEVELS", "PILOT_SEED", "SEED", "SMALLEST_EFFECT", "TrialRecorder",
-           "area_under_curve", "arm_folder", "blocks_from_pilot", "load_arm", "load_references", "measure_references", "watch", "make_trainer", "pilot", "run_arm", "success_rates",
-           "transfer_verdict"]
+__all__ = [
+    "ARMS",
+    "BLOCKS",
+    "BLOCK_STEPS",
+    "LEVELS",
+    "PILOT_SEED",
+    "SEED",
+    "SMALLEST_EFFECT",
+    "TrialRecorder",
+    "area_under_curve",
+    "arm_folder",
+    "blocks_from_pilot",
+    "load_arm",
+    "load_references",
+    "make_trainer",
+    "measure_references",
+    "pilot",
+    "run_arm",
+    "success_rates",
+    "transfer_verdict",
+    "watch",
+]
 
 ARMS: tuple[str, ...] = ("familiarised", "scratch", "frozen")
 LEVELS: tuple[str, ...] = ("minute", "both")  # the primary reading first
