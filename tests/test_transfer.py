@@ -127,3 +127,36 @@ def test_the_familiarised_arm_starts_as_the_familiarised_network_and_the_arms_re
         make_trainer("warm", "minute", [8])
     with pytest.raises(ValueError, match="no familiarised network"):
         make_trainer("familiarised", "minute", [3], networks=payload, compile=False, steps=60)
+
+
+def test_the_section_and_notebook_09_tell_the_verdict_from_the_arms_records(tmp_path):
+    import json
+
+    from famula_lib.experiments.beyond.transfer import arm_folder
+    from famula_lib.experiments.paper.transfer_report import (
+        TRANSFER_HEADING,
+        arms_figure,
+        play_gif,
+        transfer_answer,
+        transfer_markdown,
+    )
+
+    assert transfer_answer("minute", tmp_path) is None
+    assert "Not answered yet" in transfer_markdown(tmp_path)[2]
+    rng = np.random.default_rng(0)
+    for arm, p in (("familiarised", 0.6), ("scratch", 0.3), ("frozen", 0.05)):
+        folder = arm_folder(arm, "minute", tmp_path)
+        folder.mkdir(parents=True)
+        trials = np.full((17, 20), 4)
+        successes = rng.binomial(4, p, (17, 20))
+        np.savez(folder / "records.npz", trials=trials, successes=successes, success_steps=successes * 300)
+        (folder / "meta.json").write_text(json.dumps({"arm": arm}))
+    answer = transfer_answer("minute", tmp_path)
+    assert answer.startswith("Setting the clock (level 'minute', beyond the paper): familiarisation speeds learning")
+    assert "(reproduced: " in answer and "17 runs" in answer and "frozen" in answer
+    lines = transfer_markdown(tmp_path)
+    assert lines[0].startswith(TRANSFER_HEADING) and lines[2] == answer
+    assert "| minute | familiarised | 17 x 20 |" in "\n".join(lines)
+    assert len(arms_figure("minute", tmp_path).axes[0].lines) == 3
+    gif, told = play_gif("familiarised", "minute", "4:30", False, out=tmp_path)
+    assert gif is None and told.startswith("Nothing to watch yet")
