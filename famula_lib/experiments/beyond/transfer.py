@@ -87,8 +87,12 @@ SEED = 300  # the arms' seed: disjoint from Table I's 0, the map's 100, the mult
 PILOT_SEED = 900  # the pilot that fixed BLOCKS
 PILOT_BLOCKS = 60
 BLOCK_STEPS = 1500
-BLOCKS: int | None = None
-"""Blocks of :data:`BLOCK_STEPS` steps per run: fixed from the pilot before the arms run (``None``: not yet)."""
+BLOCKS: int | None = 20
+"""Blocks of :data:`BLOCK_STEPS` steps per run, fixed from the pilot before the arms ran, by its rule
+(:func:`blocks_from_pilot`): ``results/drive_50mN/transfer/minute/scratch__seed900`` (4 runs x 60 blocks at d0643be).
+The pilot's scratch did not rise: its success rate stayed at 0.13 on average (0.09-0.19 per run) from the first
+block to the 60th, so the rule's 80 % of the plateau is reached at once and gives its least, 20. The premise that
+scratch learns the minute-hand level within the pilot's 90,000 steps does not hold; the arms run as registered."""
 SMALLEST_EFFECT = 0.05
 """A difference in the area under the success curve smaller than 0.05 (five points of success rate, on average over
 the blocks) does not count as familiarisation speeding learning."""
