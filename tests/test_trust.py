@@ -251,3 +251,20 @@ def test_the_section_opens_with_its_answer_once_the_equivalence_records_are_ther
         "Our code, configured as SB3's DQN, scores below SB3")
     fig = ladder_figure(full)
     assert len(fig.axes[0].lines) >= 2  # SB3's level and the paper's 59 %
+
+
+def test_the_rival_reading_is_told_per_memory_from_its_file(tmp_path):
+    import json
+
+    from famula_lib.experiments.paper.trust_report import rival_lines
+    from famula_lib.experiments.studies.score_reading import reading_path
+
+    assert all("pending" in line for line in rival_lines(tmp_path))
+    path = reading_path("goal_tutoring_penalty", "full", WORLD, tmp_path, "replay100k", rival=True)
+    path.parent.mkdir(parents=True)
+    modes = _modes(53, 20, 22, 22)
+    path.write_text(json.dumps({"scores": {m: v.tolist() for m, v in modes.items()}, "run_ids": list(range(8, 25)),
+                                "git_commit": "abc1234"}))
+    lines = rival_lines(tmp_path)
+    assert lines[0].startswith("- replay 100,000 (17 networks, runs 8-24, at abc1234): learning within the episode.")
+    assert "e keeps" in lines[0] and ": loses" in lines[0] and "pending" in lines[1]

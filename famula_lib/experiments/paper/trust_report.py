@@ -20,11 +20,11 @@ from famula_lib.experiments.reading.trust_rules import (
     ladder_reading,
 )
 from famula_lib.experiments.registry import trust_plan as tp
-from famula_lib.experiments.registry.settings import get_protocol, variant_setting
+from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
 
-__all__ = ["TRUST_FIGURE", "TRUST_HEADING", "TrustRecords", "ladder_figure", "trust_answer", "trust_markdown",
-           "trust_records"]
+__all__ = ["TRUST_FIGURE", "TRUST_HEADING", "TrustRecords", "ladder_figure", "rival_lines", "trust_answer",
+           "trust_markdown", "trust_records"]
 
 TRUST_HEADING = "## Is it our code?"
 TRUST_FIGURE = "trust_ladder_drive_50mN.png"
@@ -122,6 +122,33 @@ def ladder_figure(records: TrustRecords, measure: str = "train"):
     return fig
 
 
+def rival_lines(out: Path | None = None) -> list[str]:
+    """The rival explanation's reading (modes a, d, e, f of the score reading, ``score_reading_rival.json``) at each
+    memory of :data:`~famula_lib.experiments.registry.trust_plan.RIVAL_VARIANTS` that has one: the explanation the
+    records support, and the modes' means."""
+    from famula_lib.experiments.reading.trust_rules import rival_reading
+    from famula_lib.experiments.studies.score_reading import load_reading
+
+    lines = []
+    for variant in tp.RIVAL_VARIANTS:
+        data = load_reading(BEST, tp.TABLE_I_PROFILE, tp.WORLD, out, variant, rival=True)
+        memory = "100,000" if variant == "replay100k" else "1500"
+        if data is None:
+            lines.append(f"- replay {memory}: pending (`python -m famula_lib.experiments.studies.score_reading "
+                         f"--variant {variant} --rival ...` on the retrained networks).")
+            continue
+        scores = {m: np.asarray(v, float) for m, v in data["scores"].items()}
+        reading = rival_reading(scores)
+        means = ", ".join(f"({m}) {scores[m].mean():.1f} %" for m in ("a", "d", "e", "f"))
+        shares = "; ".join(f"{m} keeps {reading['shares'][m][0]:.2f} [{reading['shares'][m][1]:.2f}, "
+                           f"{reading['shares'][m][2]:.2f}] of the gain: {reading['verdicts'][m]}"
+                           for m in reading["shares"])
+        lines.append(f"- replay {memory} ({len(scores['a'])} networks, runs {data['run_ids'][0]}-"
+                     f"{data['run_ids'][-1]}, at {data['git_commit']}): {reading['explanation']}. {means}"
+                     + (f"; {shares}." if shares else "."))
+    return lines
+
+
 def trust_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True,
                    records: TrustRecords | None = None) -> list[str]:
     """The section: the answer, the figure, the ladder's table (both readings), what is pending (``records``: read
@@ -148,6 +175,10 @@ def trust_markdown(out: Path | None = None, last: int = 10, figure_links: bool =
                      *(level(records.sb3, m) for m in ("train", "greedy"))])
     lines += [markdown_table(["rung", "what it changes from the one before", "whose choice", "train, % [95 % CI]",
                               "greedy, % [95 % CI]"], rows), ""]
+    lines += [("The rival explanation of the score reading (frozen, the best networks lose most of their training "
+               "score): (a) as in training, (d) learning off, (e) learning on with the episode withheld from the "
+               "replay, (f) learning off with update-sized noise on the weights (pre-registered rule: "
+               "`trust_rules.rival_reading`):"), "", *rival_lines(out), ""]
     protocol = get_protocol(tp.PROFILE)
     lines += [(f"Protocol: `{tp.WORLD}`, replay 100,000, seed {tp.SEED}, {protocol.runs} runs x {protocol.episodes} "
                f"episodes a rung; rungs 4 and 5 are Table I's runs 0-9; SB3 on seeds 500-509. Rules: "

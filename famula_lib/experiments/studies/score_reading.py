@@ -215,8 +215,8 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
 
 
 def load_reading(setting: str, profile: str, world: str, out: Path | None = None,
-                 variant: str = "faithful") -> dict | None:
-    path = reading_path(setting, profile, world, out, variant)
+                 variant: str = "faithful", rival: bool = False) -> dict | None:
+    path = reading_path(setting, profile, world, out, variant, rival)
     return json.loads(path.read_text()) if path.exists() else None
 
 
