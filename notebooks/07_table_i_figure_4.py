@@ -111,6 +111,20 @@ if paper_scale.BEST in scale:
     plt.show()
 
 # %% [markdown]
+# ### Is it our code? Is it our world? Beyond the paper
+#
+# Three sections of `paper_results.md` ask whose answer this is (our code's: our learner configured as a trusted DQN,
+# and the ladder from it to the paper's configuration; our world's: every claim at every point where the paper's
+# learner learns) and what the familiarised networks are good for (setting the clock, notebook 09). Their figures:
+
+# %%
+from famula_lib.experiments.paper.paper_results import robustness_figures
+
+for name, fig in robustness_figures(last=last).items():
+    fig.savefig(figure_path(name, profile), dpi=110)
+plt.show()
+
+# %% [markdown]
 # ### The memory axis
 #
 # Which replay do the paper's levels need? The best setting at replays of 1500 (the paper's "last 1500 time-steps")

@@ -61,8 +61,8 @@ CLAIM_NAMES: dict[str, tuple[str, str]] = {  # id -> (the claim in a few words, 
     "C10b": ("L2 is minimally worse than L1", "no number (ours: within +-10 %)"),
     "C11": ("dropout lowers performance drastically", "5 vs 59: -92 %"),
 }
-ANSWER_HEADER = ("claim", "the paper", "ours: the paper's learner, `drive_50mN`", ("ours: the paper's scale (replay "
-                 "100,000)"))
+ANSWER_HEADER = ("claim", "the paper", "ours: the paper's learner, `drive_50mN`",
+                 "ours: replay 100,000 (a deviation from the paper's 1500)")
 ANSWER_START = "<!-- answer: generated from the records; do not edit -->"
 ANSWER_END = "<!-- /answer -->"
 
@@ -139,18 +139,19 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     if best is not None:
         n, m = _count(lit_cells)
         parts.append(f"With the paper's literal learner (replay of the last 1500 steps) in the chosen world "
-                     f"`drive_50mN`, the best setting ends at {best:.1f} % of the steps with a moving hand (train "
-                     f"reading; the paper: 59 %){rnd}, and {n} of the {m} claims judged reproduce.")
+                     f"`drive_50mN`, the paper's best configuration ends at {best:.1f} % of the steps with a moving "
+                     f"hand (train reading; the paper: 59 %){rnd}, and {n} of the {m} claims judged reproduce.")
     best_big = _level(scale, BEST, "train", last)
     if best_big is None:
-        parts.append(f"At the paper's scale (replay 100,000, 25 runs x 100 episodes, pre-registered) the table is "
-                     f"still being recorded ({scale_status}).")
+        parts.append(f"With a replay of 100,000 (a deviation from the paper's 1500; 25 runs x 100 episodes, "
+                     f"pre-registered) the table is still being recorded ({scale_status}).")
     else:
         n, m = _count(big_cells)
         judged = (f"{n} of the {m} claims judged reproduce" if m else
                   "no claim can be judged until a setting it compares with is complete")
-        parts.append(f"With a replay of 100,000 (25 runs x 100 episodes, pre-registered; {scale_status}) the best "
-                     f"setting ends at {best_big:.1f} % (the paper: 59 %), and {judged}.")
+        parts.append(f"With a replay of 100,000 (a deviation from the paper's 1500; 25 runs x 100 episodes, "
+                     f"pre-registered; {scale_status}) the paper's best configuration ends at {best_big:.1f} % (the "
+                     f"paper: 59 %), and {judged}.")
     greedy = _level(scale, BEST, "greedy", last) if best_big is not None else _level(literal, BEST, "greedy", last)
     train = best_big if best_big is not None else best
     if greedy is not None and train:
@@ -161,9 +162,36 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     return " ".join(parts[:3])
 
 
+def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
+    """What the answer's second paragraph says of whose answer it is: our code's (issue "trust": the equivalence
+    verdict and the ladder, where recorded), our world's (the rule's re-read with its probability; the multiverse's
+    verdicts, where recorded) and the paper's own next step (setting the clock, where recorded)."""
+    from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
+    from famula_lib.experiments.paper.transfer_report import transfer_answer
+    from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
+    from famula_lib.experiments.studies.chosen_world import load_choice
+
+    parts = []
+    trust = trust_answer(trust_records(out, last))
+    parts.append(trust if trust else "Whether the gap to the paper is our code's is being recorded (issue \"trust\").")
+    choice = load_choice(out)
+    again = choice.get("reread") or {}
+    if choice.get("final") and again.get("chosen_world") and again["chosen_world"] != choice.get("chosen_world"):
+        p = {q["world"]: q for q in again.get("conditions", {}).get("points", [])}.get(again["chosen_world"], {})
+        parts.append(f"The world `{choice['chosen_world']}` was chosen by a rule fixed before Table I; on the map's "
+                     f"records regenerated since, the same rule picks `{again['chosen_world']}`"
+                     + (f" (P(best > 2 x random) = {p['p_best_above_2x']:.2f})" if "p_best_above_2x" in p else "")
+                     + ", so every verdict above is read again across the worlds where the paper's learner learns. "
+                     + multiverse_answer(points_with_records(out)))
+    beyond = transfer_answer("minute", out)
+    if beyond:
+        parts.append(beyond)
+    return " ".join(parts)
+
+
 def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
                     scale_status: str, scale_pending: str = "pending", q_network: Path | None = None,
-                    last: int = 10, world: str = "") -> str:
+                    last: int = 10, world: str = "", beyond: str = "") -> str:
     """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place);
     ``world``: what the choice of the world says beside it (:func:`world_note`), after the table's note."""
     table = markdown_table(ANSWER_HEADER, answer_rows(literal, scale, scale_pending, q_network, last))
@@ -173,7 +201,7 @@ def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], 
             "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules."
             + (" " + world if world else ""))
     return "\n".join([ANSWER_START, "", answer_sentences(literal, scale, random_level, scale_status, last), "",
-                      table, "", note, "", ANSWER_END])
+                      *([beyond, ""] if beyond else []), table, "", note, "", ANSWER_END])
 
 
 def world_note(out: Path | None = None) -> str:
@@ -217,7 +245,8 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     rnd = literal.get("random")
     random_level = None if rnd is None else float(np.mean(run_scores(rnd.scores, last)))
     q = (out if out is not None else RESULTS_DIR) / "full" / "q_network.json"
-    return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out))
+    return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out),
+                           beyond_sentences(out, last))
 
 
 def write_answer(path: Path, screen: str) -> bool:

@@ -29,6 +29,12 @@ import numpy as np
 from famula_lib.experiments.paper.answer import answer_screen
 from famula_lib.experiments.paper.chosen_world_report import chosen_world_markdown
 from famula_lib.experiments.paper.learnability_map import learnability_markdown
+from famula_lib.experiments.paper.multiverse_report import (
+    MULTIVERSE_FIGURE,
+    multiverse_figure,
+    multiverse_markdown,
+    points_with_records,
+)
 from famula_lib.experiments.paper.paper_scale_report import (
     choice_markdown,
     memory_markdown,
@@ -36,6 +42,8 @@ from famula_lib.experiments.paper.paper_scale_report import (
     peer_markdown,
 )
 from famula_lib.experiments.paper.summary import reproducibility_summary
+from famula_lib.experiments.paper.transfer_report import TRANSFER_FIGURE, arms_figure, transfer_markdown
+from famula_lib.experiments.paper.trust_report import TRUST_FIGURE, ladder_figure, trust_markdown, trust_records
 from famula_lib.experiments.reading.claims import (
     CLAIMS_HEADER,
     EXTRA_CLAIMS_HEADER,
@@ -61,6 +69,7 @@ __all__ = [
     "paper_results_sections",
     "records_provenance",
     "reference_policies_markdown",
+    "robustness_figures",
     "search_rows_markdown",
     "sensitivity_markdown",
     "title_markdown",
@@ -113,6 +122,9 @@ def paper_results_sections(
         reference_policies_markdown(calibration),
         _text(paper_scale_markdown(out, last)),
         _text(peer_markdown(out, last)),
+        _text(trust_markdown(out, last)),
+        _text(multiverse_markdown(out)),
+        _text(transfer_markdown(out)),
         _text(memory_markdown(out, last)),
         _text(chosen_world_markdown(records_by_setting, profile, seed, last, out)),
         first_world_markdown(records_by_setting, profile, last, wall_seconds),
@@ -126,6 +138,14 @@ def paper_results_sections(
     if search_rows:
         sections.append(search_rows_markdown(search_rows))
     return [*sections, records_provenance(out)]
+
+
+def robustness_figures(out: Path | None = None, last: int = 10) -> dict:
+    """The figures of the sections "Is it our code?", "Is it our world?" and "Beyond the paper" (file name ->
+    Figure), for notebook 07 to save beside paper_results.md."""
+    return {TRUST_FIGURE: ladder_figure(trust_records(out, last)),
+            MULTIVERSE_FIGURE: multiverse_figure(points_with_records(out)),
+            TRANSFER_FIGURE: arms_figure("minute", out)}
 
 
 # ------------------------------------------------------------------------------------------------------- sections
