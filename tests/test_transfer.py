@@ -69,7 +69,8 @@ def test_the_recorder_counts_the_tasks_episodes_per_block():
 
 
 @pytest.mark.parametrize(("shift", "spread", "verdict"), [(0.2, 0.05, "reproduced"), (-0.2, 0.05, "not reproduced"),
-                                                          (0.0, 0.02, "not reproduced"), (0.03, 0.2, "inconclusive")])
+                                                          (0.0, 0.02, "not reproduced"), (0.03, 0.2, "inconclusive"),
+                                                          (0.025, 0.01, "not reproduced")])  # above 0, too small
 def test_every_outcome_of_the_transfer_rule(shift, spread, verdict):
     rng = np.random.default_rng(1)
     scratch = rng.uniform(0.2, 0.4, 17)

@@ -24,9 +24,11 @@ block: the **success rate** (successes / episodes started), **steps to set the c
 per run: the **area under the success curve**, the mean success rate over the blocks (0..1).
 
 **The rule** (:func:`transfer_verdict`): familiarised minus scratch on the area under the curve, paired by run, with
-a 95 % percentile bootstrap interval of the mean difference: **reproduced** where it lies above 0; **not reproduced**
-where it lies below 0 (familiarisation slows learning) or within +-:data:`SMALLEST_EFFECT` (no effect that counts);
-**inconclusive** otherwise. Primary at level ``minute`` (the minute hand alone); level ``both`` is read by the same
+a 95 % percentile bootstrap interval of the mean difference: **not reproduced** where it lies within
++-:data:`SMALLEST_EFFECT` (no effect that counts, even where it lies above 0) or wholly below 0 (familiarisation
+slows learning); **reproduced** where it lies above 0 and reaches past the smallest effect; **inconclusive**
+otherwise. (Made explicit before any arm's record existed: the first statement left an interval above 0 but within
+the smallest effect to both outcomes.) Primary at level ``minute`` (the minute hand alone); level ``both`` is read by the same
 rule as a second, named reading.
 
 **How many blocks** (:data:`BLOCKS`): "enough episodes that scratch learns the minute-hand level", found first on
@@ -36,7 +38,7 @@ mean success rate over its runs, smoothed over 5 blocks; its plateau is the mean
 first block at which the smoothed curve reaches 80 % of the plateau, rounded up to a multiple of 10 and at least 20
 (so that the curve's rise and some of its plateau are inside the area under it).
 
-    python -m famula_lib.experiments.beyond.transfer pilot --blocks 40       # scratch on the pilot seed
+    python -m famula_lib.experiments.beyond.transfer pilot --blocks 60       # scratch on the pilot seed
     python -m famula_lib.experiments.beyond.transfer run --level minute      # the three arms, each recorded
 """
 
@@ -170,9 +172,11 @@ def transfer_verdict(familiarised_auc: np.ndarray, scratch_auc: np.ndarray,
     if a.shape != b.shape or a.ndim != 1 or a.size == 0:
         raise ValueError(f"one area per run in both arms, the same runs: got {a.shape} and {b.shape}")
     c = compare(a - b)
+    if -smallest <= c.ci_low and c.ci_high <= smallest:  # no effect that counts, even where it lies above 0
+        return "not reproduced", c
     if c.ci_low > 0:
         return "reproduced", c
-    if c.ci_high < 0 or (-smallest <= c.ci_low and c.ci_high <= smallest):
+    if c.ci_high < 0:
         return "not reproduced", c
     return "inconclusive", c
 
