@@ -59,12 +59,13 @@ def test_the_point_rule_keeps_learnable_points_and_leaves_out_the_table_points()
 
 
 def test_on_the_committed_map_the_rule_picks_its_points_from_the_records():
-    points = multiverse_points(map_point_rows())
-    assert points  # which points is the rule's, not this test's: it only checks that each one passes it
-    rows = {(r["world"], r["variant"]): r for r in map_point_rows()}
-    for p in points:
-        r = rows[(p.world, p.variant)]
-        assert point_is_learnable(r["best"], r["random"]) and p not in TABLE_POINTS
+    rows = map_point_rows()
+    assert {(p.world, p.variant) for p in multiverse_points(rows)} == {  # as docs/preregistration.md says
+        ("drive_75mN", "faithful"), ("drive_100mN", "faithful"), ("drive_75mN", "replay100k"),
+        ("drive_100mN", "replay100k")}
+    stage1 = {(r["world"], r["variant"]): r for r in rows}
+    assert point_is_learnable(**{k: stage1[("drive_50mN", "replay100k")][k] for k in ("best", "random")})
+    assert not point_is_learnable(**{k: stage1[("drive_50mN", "faithful")][k] for k in ("best", "random")})
 
 
 def test_the_training_order_puts_the_long_memory_first_and_the_random_policy_once_per_world():
@@ -137,13 +138,13 @@ def test_every_outcome_of_the_highest_maximum_score():
     others = {n: runs(50.0, 2.0, 25, seed=i) for i, n in enumerate(["goal", "goal_tutoring_penalty", "l2"])}
     high = {**others, "goal_tutoring": runs(60.0, 2.0, 25, seed=9)}
     low = {**others, "goal_tutoring": runs(30.0, 2.0, 25, seed=9)}
-    tied = {n: runs(50.0, 2.0, 25, seed=7) for n in ["goal", "goal_tutoring"]}
     assert highest_max_verdict(high)[0] == "reproduced"
     assert highest_max_verdict(low) == ("not reproduced", 0.0)
-    verdict, p = highest_max_verdict(tied)
-    assert verdict == "reproduced" and p == pytest.approx(0.5, abs=0.02)  # the same runs: shared maxima
-    tied3 = {**tied, "l2": runs(50.0, 2.0, 25, seed=7), "goal_tutoring_penalty": runs(50.0, 2.0, 25, seed=7)}
-    assert highest_max_verdict(tied3)[0] == "inconclusive"  # P = 1/4: not below chance, not above a half
+    # P about a third, far from a half and from chance (a quarter): goal + tutoring's runs close under two rivals'
+    near = {"goal": runs(50.0, 2.0, 25, seed=1), "l2": runs(50.0, 2.0, 25, seed=2),
+            "goal_tutoring_penalty": runs(40.0, 2.0, 25, seed=3), "goal_tutoring": runs(50.0, 2.0, 25, seed=4)}
+    verdict, p = highest_max_verdict(near)
+    assert 0.28 < p < 0.42 and verdict == "inconclusive"
     with pytest.raises(ValueError):
         highest_max_verdict(others)
 
@@ -202,16 +203,20 @@ def test_the_section_reads_each_claim_at_every_point_and_across_them():
     a = _point("drive_50mN", "replay100k", LEVELS, table=True)
     b = _point("drive_75mN", "replay100k", {**LEVELS, "goal": 52.0})  # C4 the other way round here
     c = _point("drive_100mN", "faithful", {"random": 15.0})  # pending: only the random policy
+    d = _point("drive_50mN", "faithful", {**LEVELS, "goal": 80.0}, table=True)  # fails the point rule: beside
+    d.learnable = False
     rows = {r[0]: r for r in across_rows([a, b, c])}
     assert rows["C4"][-1] == "depends on the world" and rows["C4"][3] == "-"
     assert rows["C11"][-1].startswith(("direction only everywhere", "reproduced"))
-    answer = multiverse_answer([a, b, c])
-    assert answer.startswith("Across the 3 points of the multiverse (2 with the best configuration recorded)")
+    assert across_rows([a, c, d])[0][-1] == across_rows([a, c])[0][-1]  # a point beside changes no verdict
+    answer = multiverse_answer([a, b, c, d])
+    assert answer.startswith("Across the 3 points of the multiverse where the paper's learner learns (2 with the "
+                             "best configuration recorded)")
     assert "depends on the world: C4" in answer and answer.endswith("Still pending (world/replay): 100mN/1500.")
-    lines = multiverse_markdown(points=[a, b, c], figure_links=False)
+    lines = multiverse_markdown(points=[a, b, c, d], figure_links=False)
     assert lines[0].startswith(MULTIVERSE_HEADING) and lines[2] == answer
     text = "\n".join(lines)
-    assert "| claim | 50mN/100k | 75mN/100k | 100mN/1500 | across the multiverse |" in text
+    assert "| claim | 50mN/100k | 75mN/100k | 100mN/1500 | 50mN/1500 (beside) | across the multiverse |" in text
     assert "(highest: goal_tutoring_penalty," in text
     fig = multiverse_figure([a, b, c])
     assert len(fig.axes) == 8

@@ -22,6 +22,7 @@ from famula_lib.experiments.reading.multiverse_rules import (
     highest_max_verdict,
     map_point_rows,
     multiverse_points,
+    point_is_learnable,
     spread_verdict,
 )
 from famula_lib.experiments.reading.relative import (
@@ -52,6 +53,7 @@ class Point:
     point: mp.MultiversePoint
     table: bool  # one of the table points (25 runs, seed 0), else a new point (10 runs, seed 200)
     records: dict
+    learnable: bool = True  # passes the point rule on the map's stage 1; else drawn beside, outside the verdict
 
     @property
     def label(self) -> str:
@@ -78,8 +80,15 @@ def _load(point: mp.MultiversePoint, table: bool, out: Path | None) -> dict:
 
 def points_with_records(out: Path | None = None) -> list[Point]:
     """The table points, then the rule's points (from the map's records), each with what is recorded of it."""
-    new = multiverse_points(map_point_rows(out))
-    return ([Point(p, True, _load(p, True, out)) for p in mp.TABLE_POINTS] +
+    rows = map_point_rows(out)
+    new = multiverse_points(rows)
+    stage1 = {(r["world"], r["variant"]): r for r in rows}
+
+    def learnable(p: mp.MultiversePoint) -> bool:
+        row = stage1.get((p.world, p.variant))
+        return row is not None and point_is_learnable(row["best"], row["random"])
+
+    return ([Point(p, True, _load(p, True, out), learnable(p)) for p in mp.TABLE_POINTS] +
             [Point(p, False, _load(p, False, out)) for p in new])
 
 
@@ -95,26 +104,34 @@ def _reading(pt: Point, claim, measure: str = "train") -> PointReading:
 
 
 def across_rows(points: list[Point], measure: str = "train") -> list[list[str]]:
-    """One row per Table I claim: its reading at every point and its verdict across the multiverse."""
+    """One row per Table I claim: its reading at every point and its verdict across the multiverse, which reads
+    only the points where the paper's learner learns (those that pass the point rule; the others are drawn
+    beside)."""
     rows = []
     for claim in TABLE_CLAIMS:
         readings = [_reading(pt, claim, measure) for pt in points]
         cells = ["-" if r.comparison is None else f"{r.comparison.percent()}: {r.verdict}" for r in readings]
-        rows.append([claim.id, *cells, across_verdict(readings, paper_relative_effect(claim))])
+        inside = [r for r, pt in zip(readings, points) if pt.learnable]
+        rows.append([claim.id, *cells, across_verdict(inside, paper_relative_effect(claim))])
     return rows
+
+
+def _column(pt: Point) -> str:
+    return pt.label if pt.learnable else f"{pt.label} (beside)"
 
 
 def multiverse_answer(points: list[Point]) -> str:
     """One sentence: which claims hold where, by the verdict across the multiverse."""
-    recorded = [p for p in points if BEST in p.records]
+    inside = [p for p in points if p.learnable]
+    recorded = [p for p in inside if BEST in p.records]
     rows = across_rows(points)
     groups: dict[str, list[str]] = {}
     for row in rows:
         groups.setdefault(row[-1].split(":")[0], []).append(row[0])
     told = "; ".join(f"{verdict}: {', '.join(ids)}" for verdict, ids in groups.items())
-    pending = [p.label for p in points if len(p.records) < len(mp.SETTINGS)]
-    text = (f"Across the {len(points)} points of the multiverse ({len(recorded)} with the best configuration "
-            f"recorded), the claims of Table I read: {told}.")
+    pending = [p.label for p in inside if len(p.records) < len(mp.SETTINGS)]
+    text = (f"Across the {len(inside)} points of the multiverse where the paper's learner learns ({len(recorded)} "
+            f"with the best configuration recorded), the claims of Table I read: {told}.")
     if pending:
         text += f" Still pending (world/replay): {', '.join(pending)}."
     return text
@@ -142,7 +159,7 @@ def multiverse_figure(points: list[Point], measure: str = "train"):
                 continue
             c = r.comparison
             ax.errorbar([i], [c.difference], yerr=[[c.difference - c.ci_low], [c.ci_high - c.difference]], fmt="o",
-                        color="C0" if pt.table else "C2", capsize=3)
+                        color="0.6" if not pt.learnable else "C0" if pt.table else "C2", capsize=3)
         paper = paper_relative_effect(claim)
         if paper is None:
             ax.axhspan(-C10B_MARGIN, C10B_MARGIN, color="k", alpha=0.08)
@@ -157,6 +174,7 @@ def multiverse_figure(points: list[Point], measure: str = "train"):
         ax.set_ylabel("effect, A / B - 1")
     key.axis("off")
     key.text(0, 0.5, "blue: the table points (25 runs, seed 0)\ngreen: the rule's points (10 runs, seed 200)\n"
+             "grey: beside (fails the point rule; not in the verdict)\n"
              "dashed: the paper's effect; grey: C10b's margin\nunder each point: world/replay,\nbest level / random "
              "floor (%)", fontsize=8, va="center")
     fig.suptitle("Each claim at every point of the multiverse (world, memory; best level / random floor); "
@@ -224,9 +242,11 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
     lines = [f"{MULTIVERSE_HEADING} (issue \"robust\", pre-registered)", "", multiverse_answer(points), ""]
     if figure_links:
         lines += [f"![each claim across the multiverse](figures/{MULTIVERSE_FIGURE})", ""]
-    header = ["claim", *(p.label for p in points), "across the multiverse"]
+    header = ["claim", *(_column(p) for p in points), "across the multiverse"]
     lines += [("The primary reading at every point (relative effect [95 % interval; C10b 90 %]: verdict), train "
-               "reading; the table points are Table I's (25 runs, seed 0), the others 10 runs, seed 200:"), "",
+               "reading; the table points are Table I's (25 runs, seed 0), the others 10 runs, seed 200; a point "
+               "marked beside fails the point rule (the paper's learner does not learn there) and is left out of "
+               "the verdict across:"), "",
               markdown_table(header, across_rows(points)), ""]
     lines += [("Secondary readings (named as such; they decide nothing): the effect above the random floor, (A - r) "
                "/ (B - r) - 1; C10b with its sign; C6 as best among the reward settings; C9 with a smallest effect "
@@ -242,6 +262,6 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
     protocol = get_protocol(mp.PROFILE)
     lines += [(f"Points: the rule of `famula_lib/experiments/reading/multiverse_rules.py` on the map's stage-1 "
                f"records; new points {protocol.runs} runs x {protocol.episodes} episodes, seed {mp.SEED} "
-               f"(`python -m famula_lib plan multiverse` lists the runs); C2 on learning ReLU networks is pending "
-               f"(its twins run last)."), ""]
+               f"(`python -m famula_lib plan multiverse` lists the runs); C2 and C3 on networks that learn are "
+               f"read from their twins (`c2_relu`, `c3_dqn`) once recorded."), ""]
     return lines

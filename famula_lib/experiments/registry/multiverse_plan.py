@@ -10,7 +10,9 @@ every claim at every point of the map where the paper's learner learns:
   protocol recorded at both memories; the train reading, the mean of each run's last 10 episodes) and the random
   policy stays below :data:`RANDOM_CEILING` (20 %, the map's own ceiling), both as point estimates of those records;
 * **table points** (:data:`TABLE_POINTS`): ``drive_50mN`` at both memories, recorded already at 25 runs (Table I at
-  1500 and at 100,000); drawn beside the new points, never retrained;
+  1500 and at 100,000); never retrained; a table point enters the verdict across the multiverse only where it
+  passes the same point rule (at 100,000 it does, at 1500 it does not: there it is drawn beside, outside the
+  verdict; made explicit before any multiverse record existed);
 * **at each new point**: the 7 learning settings of Table I and the random policy, 10 runs x 100 episodes x 1500
   steps (profile ``multiverse``), seed :data:`SEED` (disjoint from Table I's 0, the map's 100, SB3's 500), one
   greedy evaluation episode after each training episode, the compiled update path; train and greedy readings, the
