@@ -27,7 +27,6 @@ from famula_lib.experiments.reading.statistics import Comparison
 from famula_lib.experiments.registry.multiverse_plan import (
     LEVEL_FLOOR,
     SEED,
-    TABLE_POINTS,
     MultiversePoint,
     training_order,
 )
