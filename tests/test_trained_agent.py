@@ -196,3 +196,25 @@ def test_the_committed_agent_of_the_chosen_world_plays(tmp_path):
     assert play.running.shape == (25,) and len(play.frames) == 2
     with pytest.raises(FileNotFoundError, match="export"):
         load_committed_agent(out=tmp_path)
+
+
+def test_mode_f_noise_of_a_run_does_not_depend_on_its_batch():
+    from types import SimpleNamespace
+
+    from famula_lib.experiments.studies.score_reading import _jolt
+    from famula_lib.learner.network import StackedQNetwork
+
+    def delta(run_ids):
+        net = StackedQNetwork(len(run_ids), 10)
+        with torch.no_grad():  # the same start in every run (rounding of p + noise depends on p)
+            for p in net.parameters():
+                p.zero_()
+        before = [p.detach().clone() for p in net.parameters()]
+        trainer = SimpleNamespace(agent=SimpleNamespace(online=net), run_ids=run_ids)
+        _jolt(trainer, [torch.full((len(run_ids),), 0.1) for _ in before], seed=5)
+        trainer.agent.learn()
+        trainer.agent.learn()
+        return [(p.detach() - b)[-1] for p, b in zip(net.parameters(), before)]
+
+    alone, batched = delta([17]), delta([8, 17])
+    assert all(torch.equal(a, b) for a, b in zip(alone, batched)) and alone[0].abs().max() > 0

@@ -24,7 +24,7 @@ Two more modes test a rival explanation of (a) - d (issue "trust", pre-registere
   stored (the step count and the target copies go on as in (a)), so every update samples what was stored before;
 - **(f) T_end, learning off, weights jolted**: after every step each weight and bias tensor gets Gaussian noise of
   the size of one real update of it (the root mean square per element of its change per update, measured per run in
-  (a)), from a generator seeded by the record's seed.
+  (a)), each run's from a generator seeded by (the record's seed, the run's id).
 
     python -m famula_lib.experiments.studies.score_reading --variant replay100k --rival --checkpoint-dir DIR
 
@@ -46,7 +46,7 @@ from famula_lib.experiments.runs.training_path import code_version
 __all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
            "run_score_reading"]
 
-MODES: dict[str, tuple[str, bool, str]] = {  # name -> (policy, learning on, label)
+MODES: dict[str, tuple[str, bool | str, str]] = {  # name -> (policy, learning: on, off, withheld, jolted; label)
     "a": ("explore", True, "(a) as in training: T_end, learning on"),
     "b": ("greedy", True, "(b) greedy, learning on"),
     "c": ("greedy", False, "(c) greedy, learning off"),
@@ -72,7 +72,9 @@ def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool
     return trainer
 
 
-def _set_mode(trainer, policy: str, learning: bool) -> None:
+def _set_mode(trainer, policy: str, learning: bool | str) -> None:
+    """``policy``: "greedy" or "explore"; ``learning``: True, False, "withheld" (mode e) or "jolted" (mode f, whose
+    noise :func:`_jolt` adds)."""
     import torch
 
     agent = trainer.agent
@@ -118,17 +120,20 @@ def _measure_updates(trainer) -> list:
 
 
 def _jolt(trainer, rms: list, seed: int) -> None:
-    """Mode (f): after every step (in place of the update) add N(0, rms^2) to every parameter tensor, per run."""
+    """Mode (f): after every step (in place of the update) add N(0, rms^2) to every parameter tensor of every run,
+    each run's noise from a generator of its own, seeded by (``seed``, its run id): a run's noise does not depend
+    on the batch it is played in."""
     import torch
 
     agent = trainer.agent
     params = list(agent.online.parameters())
-    gen = torch.Generator().manual_seed(int(seed))
+    gens = [torch.Generator().manual_seed(int(np.random.SeedSequence([int(seed), int(r)]).generate_state(1)[0]))
+            for r in trainer.run_ids]
 
     def jolt():
         with torch.no_grad():
             for p, r in zip(params, rms):
-                noise = torch.randn(p.shape, generator=gen, dtype=p.dtype)
+                noise = torch.stack([torch.randn(p.shape[1:], generator=g, dtype=p.dtype) for g in gens])
                 p.add_(noise * r.to(p.dtype).view(-1, *([1] * (p.dim() - 1))))
 
     agent.learn = jolt
