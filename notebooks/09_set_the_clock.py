@@ -66,7 +66,9 @@ import matplotlib.pyplot as plt
 
 import famula_lib
 
-env = gym.make(famula_lib.SET_THE_CLOCK_ID, level=level, render_mode="rgb_array")
+from famula_lib.experiments.registry.worlds import get_world
+
+env = gym.make(famula_lib.SET_THE_CLOCK_ID, level=level, render_mode="rgb_array", params=get_world(transfer.WORLD).params)
 obs, info = env.reset(seed=0, options={"target_time": target_time})
 fig, ax = plt.subplots(figsize=(3.6, 3.6))
 ax.imshow(env.render())
@@ -82,15 +84,11 @@ print("observation:", obs.shape, "(10 scan distances in m, then sin/cos of each 
 # table at the end; here each plays a few episodes afresh.
 
 # %%
-from famula_lib.experiments.registry.worlds import get_world
-from famula_lib.world.policies import RandomPolicy
-from famula_lib.world.set_the_clock import SetTheClockController, evaluate_setting
+from famula_lib.experiments.beyond.clock_play import reference_results
 
 episodes = {"smoke": 2, "quick": 5}.get(profile, 20)
-world = get_world(transfer.fam.WORLD).params
-for name, make in (("scripted controller", lambda seed: SetTheClockController()), ("random policy", RandomPolicy)):
-    result = evaluate_setting(make, range(10_000, 10_000 + episodes), level=level, params=world)
-    print(f"{name:20s} {result.summary()}")
+for name, result in reference_results(level, episodes).items():
+    print(f"{name:10s} {result.summary()}")
 
 # %% [markdown]
 # ## The experiment, pre-registered

@@ -115,7 +115,7 @@ def test_the_familiarised_arm_starts_as_the_familiarised_network_and_the_arms_re
                      steps=60)
     arrays = load_arm("frozen", "minute", tmp_path)
     assert folder.name == "frozen" and arrays["trials"].shape == (2, 2) and (arrays["trials"] >= 1).all()
-    from famula_lib.experiments.beyond.transfer import watch
+    from famula_lib.experiments.beyond.clock_play import watch
 
     frames, done = watch("frozen", "minute", "3:15", steps=30, every=10, out=tmp_path)  # its best run's network
     assert len(frames) == 4 and frames[0].size == (240, 240) and done["steps"] <= 30

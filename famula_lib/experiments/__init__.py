@@ -19,6 +19,6 @@ world/, checks; ``tests/test_import_graph.py`` checks it):
    networks (familiarised, transfer)
 6. ``paper/``: what the reader is shown: the sections of paper_results.md and of the notebooks, composed from the
    studies' records (summary, learnability_map, chosen_world_report, sections, paper_scale_report, answer,
-   paper_results, trust_report)
+   paper_results, trust_report, multiverse_report, transfer_report)
 7. ``command/``: the command line (python -m famula_lib <command>), above everything it runs (cli)
 """

@@ -10,4 +10,6 @@ Modules:
   new task
 * :mod:`famula_lib.experiments.beyond.transfer`: the transfer experiment: its pre-registered protocol and rule, its
   runs and its readings
+* :mod:`famula_lib.experiments.beyond.clock_play`: the task's references measured, and a trained network watched as
+  it sets the clock
 """

@@ -68,21 +68,20 @@ __all__ = [
     "PILOT_SEED",
     "SEED",
     "SMALLEST_EFFECT",
+    "WORLD",
     "TrialRecorder",
     "area_under_curve",
     "arm_folder",
     "blocks_from_pilot",
     "load_arm",
-    "load_references",
     "make_trainer",
-    "measure_references",
     "pilot",
     "run_arm",
     "success_rates",
     "transfer_verdict",
-    "watch",
 ]
 
+WORLD = fam.WORLD  # drive_50mN: the familiarised networks' world
 ARMS: tuple[str, ...] = ("familiarised", "scratch", "frozen")
 LEVELS: tuple[str, ...] = ("minute", "both")  # the primary reading first
 SEED = 300  # the arms' seed: disjoint from Table I's 0, the map's 100, the multiverse's 200, SB3's 500
@@ -184,13 +183,13 @@ def transfer_verdict(familiarised_auc: np.ndarray, scratch_auc: np.ndarray,
 # --------------------------------------------------------------------------------------------------- the arms
 def _config():
     """Table I's best configuration at replay 100,000: the familiarised networks' own learner."""
-    return variant_setting(BEST, "replay100k", fam.WORLD).config()
+    return variant_setting(BEST, "replay100k", WORLD).config()
 
 
 def _env_factory(level: str, steps: int):
     from famula_lib.world.set_the_clock import SetTheClockEnv
 
-    params = get_world(fam.WORLD).params
+    params = get_world(WORLD).params
 
     def make():
         return SetTheClockEnv(level=level, max_steps=steps, params=params)
@@ -231,7 +230,7 @@ def make_trainer(arm: str, level: str, run_ids: Sequence[int], seed: int = SEED,
 def arm_folder(arm: str, level: str, out: Path | None = None, seed: int = SEED) -> Path:
     """``results/drive_50mN/transfer/<level>/<arm>`` (``__seed<N>`` for another seed, the pilot's)."""
     suffix = "" if seed == SEED else f"__seed{seed}"
-    return (out if out is not None else RESULTS_DIR) / fam.WORLD / "transfer" / level / f"{arm}{suffix}"
+    return (out if out is not None else RESULTS_DIR) / WORLD / "transfer" / level / f"{arm}{suffix}"
 
 
 def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_IDS, seed: int = SEED,
@@ -241,7 +240,7 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
     ``(R, blocks)``) and ``meta.json`` (arm, level, runs, seed, blocks, the code's commit, wall time)."""
     folder = arm_folder(arm, level, out, seed)
     identity = {"arm": arm, "level": level, "run_ids": [int(r) for r in run_ids], "seed": seed, "blocks": blocks,
-                "block_steps": steps, "world": fam.WORLD,
+                "block_steps": steps, "world": WORLD,
                 "source": str(fam.networks_path("replay100k").relative_to(RESULTS_DIR.parent))}
     if (folder / "meta.json").exists():
         meta = json.loads((folder / "meta.json").read_text())
@@ -267,7 +266,7 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
     _keep_best_network(trainer, folder)
     write_record(folder, trainer.recorder.arrays(),
                  {**identity, "complete": True, "git_commit": code_version(), "train_seconds":
-                  time.perf_counter() - start, "behaviour": parts_for_world(fam.WORLD)})
+                  time.perf_counter() - start, "behaviour": parts_for_world(WORLD)})
     return folder
 
 
@@ -281,88 +280,6 @@ def _keep_best_network(trainer, folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     torch.save({"run": int(trainer.run_ids[best]), "obs_dim": trainer.agent.obs_dim, "online": online,
                 "config": trainer.config.to_dict()}, folder / "best_network.pt")
-
-
-REFERENCE_EPISODES = 40
-REFERENCE_SEEDS = tuple(range(10_000, 10_000 + REFERENCE_EPISODES))  # disjoint from every training reset
-
-
-def measure_references(out: Path | None = None) -> Path:
-    """The scripted controller (the upper reference) and the random policy (the lower one) at both levels in
-    ``drive_50mN``: success rate and mean steps over :data:`REFERENCE_EPISODES` episodes, into
-    ``results/drive_50mN/transfer/references.json``."""
-    from famula_lib.experiments.runs.records import write_text_atomically
-    from famula_lib.world.policies import RandomPolicy
-    from famula_lib.world.set_the_clock import SetTheClockController, evaluate_setting
-
-    params = get_world(fam.WORLD).params
-    start = time.perf_counter()
-    rows = {}
-    for level in LEVELS:
-        for name, make in (("scripted", lambda seed: SetTheClockController()), ("random", RandomPolicy)):
-            r = evaluate_setting(make, REFERENCE_SEEDS, level=level, params=params)
-            rows[f"{name}/{level}"] = {"success_rate": r.success_rate, "mean_steps": r.mean_steps,
-                                       "episodes": len(r.seeds)}
-    path = arm_folder("x", "x", out).parents[1] / "references.json"
-    write_text_atomically(path, json.dumps({"world": fam.WORLD, "seeds": [REFERENCE_SEEDS[0], REFERENCE_SEEDS[-1]],
-                                            "git_commit": code_version(), "seconds": time.perf_counter() - start,
-                                            "references": rows}, indent=1) + "\n")
-    return path
-
-
-def watch(arm: str, level: str, target_time: tuple[int, int] | str, learning: bool = False, steps: int = 600,
-          seed: int = 0, every: int = 5, size: int = 240, out: Path | None = None) -> tuple[list, dict]:
-    """The arm's best trained network (``best_network.pt``) sets the clock to ``target_time`` from ``reset(seed)``:
-    greedy (eq. 9), learning off or on (its replay starts empty, its updates from step 100, as in training). Returns
-    the frames (PIL images, every ``every``-th step, the target and the time written on each) and what happened
-    (``{"set": bool, "steps": int, "errors_deg": ...}``)."""
-    import torch
-    from PIL import Image, ImageDraw
-
-    from famula_lib.learner.agent import DoubleDQN
-    from famula_lib.learner.config import DQNConfig
-    from famula_lib.world.render import render_scene
-    from famula_lib.world.set_the_clock import SetTheClockEnv
-
-    path = arm_folder(arm, level, out) / "best_network.pt"
-    if not path.exists():
-        raise FileNotFoundError(f"{path} is not there: run the arm first (python -m "
-                                f"famula_lib.experiments.beyond.transfer run --level {level})")
-    kept = torch.load(path, weights_only=False)
-    env = SetTheClockEnv(level=level, max_steps=steps, params=get_world(fam.WORLD).params)
-    obs, info = env.reset(seed=seed, options={"target_time": target_time})
-    config = DQNConfig(**{**kept["config"], "adam_betas": tuple(kept["config"]["adam_betas"])})
-    agent = DoubleDQN(config, 1, kept["obs_dim"], seeds=[seed])
-    agent.online.load_state_dict({k: (v[None] if v.dim() else v) for k, v in kept["online"].items()})
-    agent.update_target()
-    frames, done = [], {"set": False, "steps": steps}
-    hour, minute = info["target_time"]
-    for t in range(1, steps + 1):
-        action = int(agent.greedy(obs[None])[0])
-        nxt, reward, terminated, truncated, info = env.step(action)
-        if learning:
-            agent.observe(obs[None], np.array([action]), np.array([reward], dtype=np.float32), nxt[None],
-                          np.array([float(terminated)], dtype=np.float32))
-            agent.learn()
-        obs = nxt
-        if t % every == 0 or t == 1 or terminated:
-            img = Image.fromarray(render_scene(env.world, env.world.scan(env.n_rays))).resize((size, size))
-            draw = ImageDraw.Draw(img)
-            draw.rectangle((0, 0, size, 16), fill=(255, 255, 255))
-            errors = ", ".join(f"{e:.0f}" for e in info["hand_errors_deg"])
-            draw.text((4, 3), f"set {hour}:{minute:02d}  t = {t * env.params.step_duration:4.1f} s  off {errors} deg",
-                      fill=(0, 0, 0))
-            frames.append(img)
-        if terminated or truncated:
-            done = {"set": bool(info["success"]), "steps": t}
-            break
-    done["errors_deg"] = [float(e) for e in info["hand_errors_deg"]]
-    return frames, done
-
-
-def load_references(out: Path | None = None) -> dict | None:
-    path = arm_folder("x", "x", out).parents[1] / "references.json"
-    return json.loads(path.read_text()) if path.exists() else None
 
 
 def load_arm(arm: str, level: str, out: Path | None = None, seed: int = SEED) -> dict[str, np.ndarray] | None:
@@ -382,14 +299,11 @@ def pilot(blocks: int = PILOT_BLOCKS, runs: int = 4, level: str = "minute", out:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.beyond.transfer",
                                      description=__doc__.split("\n\n")[0])
-    parser.add_argument("command", choices=("pilot", "run", "references"))
+    parser.add_argument("command", choices=("pilot", "run"))
     parser.add_argument("--level", choices=LEVELS, default="minute")
     parser.add_argument("--blocks", type=int, default=PILOT_BLOCKS, help="pilot: blocks per run (run: BLOCKS, fixed)")
     parser.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS))
     args = parser.parse_args(argv)
-    if args.command == "references":
-        print(measure_references())
-        return 0
     if args.command == "pilot":
         if args.blocks < 10:
             parser.error("pilot needs --blocks >= 10")

@@ -164,8 +164,9 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
 
 def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
     """What the answer's second paragraph says of whose answer it is: our code's (issue "trust": the equivalence
-    verdict and the ladder, where recorded), our world's (the rule's re-read with its probability; the multiverse's
-    verdicts, where recorded) and the paper's own next step (setting the clock, where recorded)."""
+    verdict and the ladder, where recorded), our world's (where the rule, read again, picks another world: that,
+    with its probability; then always the multiverse's reading, which names what is pending) and the paper's own
+    next step (setting the clock, where recorded)."""
     from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
     from famula_lib.experiments.paper.transfer_report import transfer_answer
     from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
@@ -181,8 +182,8 @@ def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
         parts.append(f"The world `{choice['chosen_world']}` was chosen by a rule fixed before Table I; on the map's "
                      f"records regenerated since, the same rule picks `{again['chosen_world']}`"
                      + (f" (P(best > 2 x random) = {p['p_best_above_2x']:.2f})" if "p_best_above_2x" in p else "")
-                     + ", so every verdict above is read again across the worlds where the paper's learner learns. "
-                     + multiverse_answer(points_with_records(out)))
+                     + ", so every verdict above is read again across the worlds where the paper's learner learns.")
+    parts.append(multiverse_answer(points_with_records(out)))
     beyond = transfer_answer("minute", out)
     if beyond:
         parts.append(beyond)

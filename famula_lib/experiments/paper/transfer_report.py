@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.beyond import transfer as tr
+from famula_lib.experiments.beyond.clock_play import load_references, watch
 from famula_lib.experiments.reading.tables import markdown_table
 
 __all__ = ["TRANSFER_FIGURE", "TRANSFER_HEADING", "arms_figure", "play_gif", "transfer_answer", "transfer_markdown"]
@@ -50,13 +51,13 @@ def arms_figure(level: str = "minute", out: Path | None = None):
         x = np.arange(1, rates.shape[1] + 1)
         ax.plot(x, mean, color=f"C{k}", label=f"{arm} ({rates.shape[0]} runs)")
         ax.fill_between(x, np.clip(mean - sd, 0, 1), np.clip(mean + sd, 0, 1), color=f"C{k}", alpha=0.15)
-    refs = tr.load_references(out)
+    refs = load_references(out)
     if refs is not None:
         for name, style in (("scripted", ":"), ("random", "--")):
             r = refs["references"][f"{name}/{level}"]
             ax.axhline(r["success_rate"], color="k", ls=style, lw=1, label=f"{name} policy (one try per episode)")
     ax.set(xlabel=f"block of {tr.BLOCK_STEPS} steps", ylabel="success rate (tries that set the clock)",
-           ylim=(0, 1.02), title=f"Setting the clock, level {level!r}, in {tr.fam.WORLD}")
+           ylim=(0, 1.02), title=f"Setting the clock, level {level!r}, in {tr.WORLD}")
     ax.legend(fontsize=8, loc="upper left")
     return fig
 
@@ -79,7 +80,7 @@ def transfer_markdown(out: Path | None = None, figure_links: bool = True) -> lis
     if rows:
         lines += [markdown_table(["level", "arm", "runs x blocks", "area under the success curve",
                                   "success, last 5 blocks", "steps to set (mean)"], rows), ""]
-    refs = tr.load_references(out)
+    refs = load_references(out)
     if refs is not None:
         cells = [[key.replace("/", ", level "), f"{r['success_rate']:.0%}",
                   "-" if np.isnan(r["mean_steps"]) else f"{r['mean_steps']:.0f}"]
@@ -98,7 +99,7 @@ def play_gif(arm: str, level: str, target_time: str, learning: bool, steps: int 
     import io
 
     try:
-        frames, done = tr.watch(arm, level, target_time, learning, steps, seed, out=out)
+        frames, done = watch(arm, level, target_time, learning, steps, seed, out=out)
     except FileNotFoundError as missing:
         return None, f"Nothing to watch yet: {missing}"
     buffer = io.BytesIO()

@@ -56,6 +56,8 @@ def _rung_scores(rung: tp.Rung, out: Path | None, last: int) -> dict[str, np.nda
                                tp.SEED, world=tp.WORLD)
     except RecordError:
         return None
+    if rec.scores.shape[0] < runs:  # a record of fewer runs than the protocol's is not read
+        return None
     return {m: run_scores(measure_scores(rec, m)[:runs], last) for m in ("train", "greedy")}
 
 

@@ -201,7 +201,8 @@ def c10b_signed_verdict(comparison90: Comparison, margin: float) -> str:
     """C10b with its sign, "L2 minimally *worse* than L1", relative (L2 / L1 - 1, 90 % interval): **reproduced**
     when the interval lies within [-margin, +margin] *and* L2's mean lies below L1's; **equivalent, not worse**
     when it lies within the margin but L2's mean is not below; **not reproduced** when it lies wholly above 0 or
-    wholly below -margin; **inconclusive** otherwise."""
+    wholly below -margin (checked first: an interval wholly above 0 and within the margin is not reproduced);
+    **inconclusive** otherwise."""
     c = comparison90
     if np.isnan(c.difference):
         return "no data"

@@ -126,7 +126,8 @@ class TrainedAgent:
         c, entry = payload["config"], payload["runs"][role]
         net = StackedQNetwork(1, payload["obs_dim"], n_actions=payload["n_actions"], hidden=c["hidden"],
                               layers=c["layers"], activation=c["activation"], bn_eps=c["bn_eps"],
-                              bn_momentum=c["bn_momentum"])
+                              bn_momentum=c["bn_momentum"],
+                              normalise_inputs=c.get("input_normalisation", "batch") == "batch")
         net.load_state_dict({k: (v[None] if v.dim() else v) for k, v in entry["online"].items()})
         net.eval()
         return cls(payload["setting"], payload["world"], role, entry["run"], entry["train_score_last"],

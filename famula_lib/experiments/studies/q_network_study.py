@@ -164,7 +164,8 @@ def train_probed(config: DQNConfig, size: QNetworkStudySize, seed: int = 0, env_
                               env_factory=clock_env_factory(None, size.steps_per_episode, **(env_kwargs or {})))
     agent = trainer.agent
     init = StackedQNetwork(size.runs, agent.obs_dim, agent.n_actions, config.hidden, config.layers,
-                           config.activation, bn_eps=config.bn_eps, bn_momentum=config.bn_momentum)
+                           config.activation, bn_eps=config.bn_eps, bn_momentum=config.bn_momentum,
+                           normalise_inputs=config.normalises_inputs)
     init.copy_from(agent.online)  # the initial weights, before any update
     batch = config.batch_size if batch_size is None else int(batch_size)
     dead, scores, max_q, targets, ages = [], [], [], [], []
