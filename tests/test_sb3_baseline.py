@@ -41,10 +41,14 @@ def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
     stamp = (folder / "run_00.npz").stat().st_mtime_ns
     run_sb3("drive_50mN", runs=2, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert (folder / "run_00.npz").stat().st_mtime_ns == stamp and "sb3 run" not in capsys.readouterr().out
-    # brought to more runs (issue "trust": SB3 at 10 runs), the finished runs are kept and only the new one trains
-    run_sb3("drive_50mN", runs=3, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
+    # one run's file alone (processes beside each other), then the record brought to more runs (issue "trust":
+    # SB3 at 10 runs): the finished runs are kept and only the new one trains
+    assert run_sb3("drive_50mN", runs=4, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path,
+                   progress=False, only=3) is None
+    assert (folder / "run_03.npz").exists() and capsys.readouterr().out.count("sb3 run") == 1
+    run_sb3("drive_50mN", runs=4, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert (folder / "run_00.npz").stat().st_mtime_ns == stamp and capsys.readouterr().out.count("sb3 run") == 1
-    assert load_sb3_records("drive_50mN", tmp_path)[0]["scores"].shape == (3, 1)
+    assert load_sb3_records("drive_50mN", tmp_path)[0]["scores"].shape == (4, 1)
     with pytest.raises(RuntimeError, match="another protocol"):
         run_sb3("drive_50mN", runs=2, episodes=2, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert load_sb3_records("drive_50mN", tmp_path / "none") is None

@@ -167,9 +167,11 @@ def _folder(world: str, out: Path | None, replay: int | None = None) -> Path:
 
 
 def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps_per_episode: int = 1500,
-            greedy_last: int = 10, out: Path | None = None, progress: bool = True, replay: int | None = None) -> Path:
+            greedy_last: int = 10, out: Path | None = None, progress: bool = True, replay: int | None = None,
+            only: int | None = None) -> Path | None:
     """Train ``runs`` SB3 runs, each saved as it finishes (``run_NN.npz``; a finished run is not rerun), then write the
-    setting's ``meta.json`` and ``records.npz`` (scores (runs, episodes); greedy (runs, greedy_last))."""
+    setting's ``meta.json`` and ``records.npz`` (scores (runs, episodes); greedy (runs, greedy_last)). ``only``: train
+    just that run's file (for several processes beside each other) and write no record (returns ``None``)."""
     import stable_baselines3
 
     folder = _folder(world, out, replay)
@@ -180,7 +182,7 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     def same_protocol(stored: dict) -> bool:  # a run's file does not depend on how many runs the record has
         return {k: v for k, v in stored.items() if k != "runs"} == {k: v for k, v in identity.items() if k != "runs"}
 
-    for r in range(runs):
+    for r in (range(runs) if only is None else [only]):
         path = folder / f"run_{r:02d}.npz"
         if path.exists():
             with np.load(path) as d:
@@ -194,6 +196,8 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
         tmp.replace(path)
         print(f"sb3 run {r}: last-{greedy_last} train {res['scores'][-greedy_last:].mean():.1f} %, greedy "
               f"{res['greedy'].mean():.1f} %, {res['seconds']:.0f} s ({res['steps'] / res['seconds']:.0f} steps/s)")
+    if only is not None:
+        return None
     loaded = [np.load(folder / f"run_{r:02d}.npz") for r in range(runs)]
     scores = np.stack([d["scores"] for d in loaded])
     greedy = np.stack([d["greedy"] for d in loaded])
@@ -230,6 +234,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replay", type=int, default=None,
                         help="SB3's buffer_size (default: the paper's 1500); e.g. 100000 for the peer with the same "
                              "memory as Table I at the paper's scale")
+    parser.add_argument("--only", type=int, default=None,
+                        help="train just this run's file (0-based, below --runs) and write no record: for several "
+                             "processes beside each other; the run that follows them all writes the record")
     args = parser.parse_args(argv)
     from famula_lib.experiments.registry.worlds import get_world
 
@@ -237,8 +244,10 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("runs", "episodes", "steps", "replay"):
         if getattr(args, name) is not None and getattr(args, name) < 1:
             parser.error(f"--{name} must be >= 1")
+    if args.only is not None and not 0 <= args.only < args.runs:
+        parser.error(f"--only must lie in 0..{args.runs - 1}")
     print(run_sb3(args.world, args.runs, args.episodes, args.steps, min(10, args.episodes), args.out,
-                  replay=args.replay))
+                  replay=args.replay, only=args.only))
     return 0
 
 
