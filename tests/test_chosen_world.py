@@ -118,9 +118,13 @@ def test_the_summary_names_each_judged_claim_once_with_its_verdict(results):
     state, not_text = chosen_table_i_sentences("drive_50mN", {}, smoke)
     assert "0 of 8 settings recorded so far (none)" in state
     assert not_text == " Which of Table I's claims hold in `drive_50mN` is open until its Table I is complete."
-    # the summary reads the full profile's records: none in this folder, so every setting is pending there
+    # the summary reads the answer's verdicts (one source): none of the full profile's records are in this folder, so
+    # every claim is pending there, with both learners
     text = reproducibility_summary(out)
-    assert "0 of 8 settings recorded so far" in text and "hold in `drive_50mN` is open until its Table I is complete" in text
+    assert "With the paper's literal learner in `drive_50mN` (25 runs x 100 episodes, seed 0), the claims read: " \
+           "pending: C4, C5, C6, C7, C10a, C10b, C11, C8, C9." in text
+    assert "With a replay of 100,000 (a deviation from the paper's 1500; the same protocol, pre-registered), the " \
+           "claims read: pending:" in text and "**The answer across the multiverse.** Across the" in text
 
 
 def test_commands_default_to_the_world_the_rule_chose():

@@ -21,6 +21,7 @@ __all__ = [
     "reproducibility_summary",
     "reread_sentence",
     "sensitivity_sentences",
+    "verdict_sentence",
 ]
 
 
@@ -169,6 +170,21 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
     return state, not_held
 
 
+def verdict_sentence(prefix: str, cells: dict[str, str]) -> str:
+    """``prefix`` and the claims of the answer's cells (``"<effect>: <verdict>"``) grouped by verdict: one source
+    for the answer screen, this summary and notebook 07's findings."""
+    groups: dict[str, list[str]] = {}
+    for cid, cell in cells.items():
+        groups.setdefault(cell.rsplit(": ", 1)[-1], []).append(cid)
+    return prefix + ", the claims read: " + "; ".join(f"{v}: {', '.join(ids)}" for v, ids in groups.items()) + "."
+
+
+def _multiverse(out: Path | None) -> str:
+    from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
+
+    return multiverse_answer(points_with_records(out))
+
+
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
@@ -181,14 +197,22 @@ def reproducibility_summary(out: Path | None = None) -> str:
     refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
                               "world is chosen and its Table I complete.")
     if chosen:
-        protocol = get_protocol("full")
+        from famula_lib.experiments.paper.answer import answer_cells
+        from famula_lib.experiments.studies import paper_scale
+
         done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
                             "dropout", "l2", "random")
                 if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
         chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
-        table_i_state, open_text = chosen_table_i_sentences(chosen, chosen_records, protocol)
-        held, not_held = sensitivity_sentences(chosen, out)
-        table_i_state, open_text = table_i_state + held, open_text + not_held
+        runs = get_protocol("full")
+        table_i_state = (verdict_sentence(f"With the paper's literal learner in `{chosen}` ({runs.runs} runs x "
+                                          f"{runs.episodes} episodes, seed 0)", answer_cells(chosen_records, "pending"))
+                         + " " + verdict_sentence("With a replay of 100,000 (a deviation from the paper's 1500; the "
+                                                  "same protocol, pre-registered)",
+                                                  answer_cells(paper_scale.paper_scale_records(out), "pending")))
+        open_text = (" The claims' verdicts are those of the answer screen above (the relative reading, primary, "
+                     "by the rules committed before the records), read again across the worlds in \"Is it our "
+                     "world?\".")
     elif choice:
         axis = choice.get("next_axis") or {}
         table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
@@ -207,6 +231,7 @@ def reproducibility_summary(out: Path | None = None) -> str:
         ("**Scope.** The claims of Section V (Table I and Figure 4: reward structure, exploration, regularisation) "
          "and the two of Section IV (ELU against ReLU, Double DQN against DQN), on a simulator rebuilt from Section "
          "II, with every constant the paper leaves open chosen and named."), "",
+        "**The answer across the multiverse.** " + _multiverse(out), "",
         "**The headline.** " + headline(out), "",
         ("**What reproduced, and where.** In `plausible`, the claims measured outside Table I (C2: ReLU units die "
          "more than ELU units; C3: plain DQN overestimates more than Double DQN), on networks that did not learn the "
