@@ -240,3 +240,22 @@ def test_the_choice_is_told_for_each_case_of_decision_and_re_read(tmp_path, monk
     rows[:] = [row("a", 5.0, 9.0, 0.2), row("b", 10.0, 18.0, 0.1)]  # now nothing passes
     refused = "\n".join(psr.choice_markdown(tmp_path))
     assert "none passes both conditions, and the same rule would refuse; Table I stays in `a`." in refused
+
+
+def test_the_summary_and_the_answer_screen_read_one_source_of_verdicts(screen):
+    """Issue "robust", item 6: the reproducibility summary of paper_results.md lists each claim of both 25-run tables
+    under the verdict the answer screen (README, paper_results.md) gives it."""
+    import re
+
+    table = {row.split()[1]: [c.strip() for c in row.split("|")[3:5]] for row in screen.splitlines()
+             if row.startswith("| C")}
+    summary = (REPO_ROOT / "paper_results.md").read_text().split("## Reproducibility summary", 1)[1].split("\n## ")[0]
+    for column, lead in ((0, "With the paper's literal learner in"), (1, "With a replay of 100,000 (a deviation")):
+        found = re.search(re.escape(lead) + r"[^:]*?, the claims read: ([^.]*)\.", summary)
+        assert found, lead
+        told = {cid.strip(): verdict.strip() for part in found.group(1).split("; ")
+                for verdict, ids in [part.split(": ", 1)] for cid in ids.split(",")}
+        for cid, cells in table.items():
+            if cid in ("C2", "C3"):
+                continue
+            assert cells[column].rsplit(": ", 1)[-1] == told[cid], (cid, cells[column], told[cid])
