@@ -41,6 +41,8 @@ __all__ = [
     "answer_screen",
     "answer_sentences",
     "main",
+    "moved_reread",
+    "pick_phrase",
     "with_answer",
     "world_note",
     "write_answer",
@@ -205,10 +207,25 @@ def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], 
                       *([beyond, ""] if beyond else []), table, "", note, "", ANSWER_END])
 
 
+def moved_reread(choice: dict) -> tuple[str, dict, dict | None] | None:
+    """Where ``choice.json``'s re-read (the rule applied again to records regenerated after its final decision)
+    picks another world than the decision: ``(decided world, the re-read, its pick's point or None where it
+    refuses)``; else None (no final decision, no re-read, or one that agrees)."""
+    again, decided = choice.get("reread"), choice.get("chosen_world")
+    if not choice.get("final") or decided is None or not again or again["chosen_world"] == decided:
+        return None
+    return decided, again, {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
+
+
+def pick_phrase(again: dict, now: dict) -> str:
+    """The re-read's pick, with its numbers: "would pick `W` (best % against twice its random policy's random %)"."""
+    return (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
+            f"{now['random']:.1f} %)")
+
+
 def world_note(out: Path | None = None) -> str:
     """Where the learnability rule, read again on records regenerated after its decision, picks another world than
     the one Table I ran in: that, in a sentence with its numbers (``results/learnability/choice.json``); else ""."""
-    from famula_lib.experiments.paper.summary import moved_reread, pick_phrase
     from famula_lib.experiments.studies.chosen_world import load_choice
 
     moved = moved_reread(load_choice(out))

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from famula_lib.experiments.paper.answer import answer_cells, moved_reread, pick_phrase
 from famula_lib.experiments.reading.relative import peer_reading
 from famula_lib.experiments.reading.tables import MEASURES, compare, measure_scores, run_scores
 
@@ -17,7 +18,6 @@ __all__ = [
     "chosen_table_i_sentences",
     "claim_verdicts",
     "headline",
-    "moved_reread",
     "reproducibility_summary",
     "reread_sentence",
     "sensitivity_sentences",
@@ -64,22 +64,6 @@ def headline(out: Path | None = None) -> str:
         text += (f" On the next axis, a replay of 100,000 (a deviation from the paper), it would choose "
                  f"`{axis['chosen_world']}` ({ap['best']:.1f} % against {ap['random']:.1f} %; provisional).")
     return text
-
-
-def moved_reread(choice: dict) -> tuple[str, dict, dict | None] | None:
-    """Where ``choice.json``'s re-read (the rule applied again to records regenerated after its final decision)
-    picks another world than the decision: ``(decided world, the re-read, its pick's point or None where it
-    refuses)``; else None (no final decision, no re-read, or one that agrees)."""
-    again, decided = choice.get("reread"), choice.get("chosen_world")
-    if not choice.get("final") or decided is None or not again or again["chosen_world"] == decided:
-        return None
-    return decided, again, {p["world"]: p for p in again["points"]}.get(again["chosen_world"])
-
-
-def pick_phrase(again: dict, now: dict) -> str:
-    """The re-read's pick, with its numbers: "would pick `W` (best % against twice its random policy's random %)"."""
-    return (f"would pick `{again['chosen_world']}` ({now['best']:.1f} % against twice its random policy's "
-            f"{now['random']:.1f} %)")
 
 
 def reread_sentence(choice: dict) -> str:
@@ -197,7 +181,6 @@ def reproducibility_summary(out: Path | None = None) -> str:
     refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
                               "world is chosen and its Table I complete.")
     if chosen:
-        from famula_lib.experiments.paper.answer import answer_cells
         from famula_lib.experiments.studies import paper_scale
 
         done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
