@@ -10,6 +10,7 @@ import numpy as np
 
 from famula_lib.experiments.beyond import transfer as tr
 from famula_lib.experiments.beyond.clock_play import load_references, watch
+from famula_lib.experiments.reading.statistics import compare
 from famula_lib.experiments.reading.tables import markdown_table
 
 __all__ = ["TRANSFER_FIGURE", "TRANSFER_HEADING", "arms_figure", "play_gif", "transfer_answer", "transfer_markdown"]
@@ -32,11 +33,18 @@ def transfer_answer(level: str = "minute", out: Path | None = None) -> str | Non
     says = {"reproduced": "speeds learning to set the clock",
             "not reproduced": "does not speed learning to set the clock",
             "inconclusive": "neither shows nor rules out a speed-up in learning to set the clock"}[verdict]
-    frozen = ""
-    if "frozen" in arms:
-        frozen = f"; frozen, the familiarised networks set it in {tr.success_rates(arms['frozen']).mean():.0%} of tries"
-    return (f"Setting the clock (level {level!r}, beyond the paper): familiarisation {says} ({verdict}: the area "
-            f"under the success curve, familiarised minus scratch, {c.text(3)}, {fam_auc.size} runs{frozen}).")
+    text = (f"Setting the clock (level {level!r}, beyond the paper): familiarisation {says} ({verdict}: the area "
+            f"under the success curve, familiarised minus scratch, {c.text(3)}, {fam_auc.size} runs).")
+    if "frozen" in arms:  # beside the verdict, not part of it: what learning on the task added to the familiarised
+        learned = compare(fam_auc - tr.area_under_curve(arms["frozen"]))
+        how = ("raised the familiarised networks above" if learned.ci_low > 0 else
+               "left the familiarised networks below" if learned.ci_high < 0 else
+               "did not lift the familiarised networks measurably above")
+        text += (f" Learning on the task {how} themselves frozen (familiarised minus frozen "
+                 f"{learned.text(3)}; frozen, they set it in {tr.success_rates(arms['frozen']).mean():.0%} of tries"
+                 + (f", the random policy in {refs['references'][f'random/{level}']['success_rate']:.0%} of its "
+                    f"episodes" if (refs := load_references(out)) is not None else "") + ").")
+    return text
 
 
 def arms_figure(level: str = "minute", out: Path | None = None):
