@@ -12,7 +12,7 @@ below the answer.
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -194,10 +194,12 @@ def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
 
 def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
                     scale_status: str, scale_pending: str = "pending", q_network: Path | None = None,
-                    last: int = 10, world: str = "", beyond: str = "") -> str:
+                    last: int = 10, world: str = "", beyond: str = "",
+                    extra_rows: Sequence[Sequence[str]] = ()) -> str:
     """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place);
     ``world``: what the choice of the world says beside it (:func:`world_note`), after the table's note."""
-    table = markdown_table(ANSWER_HEADER, answer_rows(literal, scale, scale_pending, q_network, last))
+    table = markdown_table(ANSWER_HEADER, [*answer_rows(literal, scale, scale_pending, q_network, last),
+                                           *map(list, extra_rows)])
     note = ("Cells: the effect as a fraction of the baseline setting's level (A / B - 1) with its 95 % bootstrap "
             "interval, train reading, then the verdict by the rules committed before the paper-scale records "
             "(`docs/preregistration.md`). C2 and C3 were measured in the first world only (notebook 03). "
@@ -263,8 +265,12 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     rnd = literal.get("random")
     random_level = None if rnd is None else float(np.mean(run_scores(rnd.scores, last)))
     q = (out if out is not None else RESULTS_DIR) / "full" / "q_network.json"
+    from famula_lib.experiments.paper.transfer_report import transfer_cell
+
+    beyond_row = ["Beyond: familiarisation speeds learning to set the clock (notebook 09)",
+                  "proposed (Section VII), not done", "-", transfer_cell("minute", out)]
     return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out),
-                           beyond_sentences(out, last))
+                           beyond_sentences(out, last), [beyond_row])
 
 
 def write_answer(path: Path, screen: str) -> bool:

@@ -13,7 +13,8 @@ from famula_lib.experiments.beyond.clock_play import load_references, watch
 from famula_lib.experiments.reading.statistics import compare
 from famula_lib.experiments.reading.tables import markdown_table
 
-__all__ = ["TRANSFER_FIGURE", "TRANSFER_HEADING", "arms_figure", "play_gif", "transfer_answer", "transfer_markdown"]
+__all__ = ["TRANSFER_FIGURE", "TRANSFER_HEADING", "arms_figure", "play_gif", "transfer_answer", "transfer_cell",
+           "transfer_markdown"]
 
 TRANSFER_HEADING = "## Beyond the paper: setting the clock"
 TRANSFER_FIGURE = "transfer_set_the_clock.png"
@@ -45,6 +46,16 @@ def transfer_answer(level: str = "minute", out: Path | None = None) -> str | Non
                  + (f", the random policy in {refs['references'][f'random/{level}']['success_rate']:.0%} of its "
                     f"episodes" if (refs := load_references(out)) is not None else "") + ").")
     return text
+
+
+def transfer_cell(level: str = "minute", out: Path | None = None) -> str:
+    """The answer table's cell: the area under the success curve, familiarised minus scratch, and the verdict (or
+    ``pending``)."""
+    arms = _arms(level, out)
+    if "familiarised" not in arms or "scratch" not in arms:
+        return "pending"
+    verdict, c = tr.transfer_verdict(*(tr.area_under_curve(arms[a]) for a in ("familiarised", "scratch")))
+    return f"area {c.text(3)} (`drive_50mN`, replay 100,000): {verdict}"
 
 
 def arms_figure(level: str = "minute", out: Path | None = None):
