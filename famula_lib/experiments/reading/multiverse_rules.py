@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from famula_lib.experiments.reading.statistics import Comparison, relative_compare
+from famula_lib.experiments.reading.verdicts import minimally_worse_verdict
 from famula_lib.experiments.registry.multiverse_plan import (
     LEVEL_FLOOR,
     MEMORIES,
@@ -203,14 +204,10 @@ def c10b_signed_verdict(comparison90: Comparison, margin: float) -> str:
     when it lies within the margin but L2's mean is not below; **not reproduced** when it lies wholly above 0 or
     wholly below -margin (checked first: an interval wholly above 0 and within the margin is not reproduced);
     **inconclusive** otherwise."""
-    c = comparison90
-    if np.isnan(c.difference):
-        return "no data"
-    if c.ci_low > 0 or c.ci_high < -margin:
-        return "not reproduced"
-    if -margin <= c.ci_low and c.ci_high <= margin:
-        return "reproduced" if c.difference < 0 else "equivalent, not worse"
-    return "inconclusive"
+    base = minimally_worse_verdict(comparison90, margin)  # the unsigned rule, then its sign
+    if base == "reproduced" and comparison90.difference >= 0:
+        return "equivalent, not worse"
+    return "inconclusive" if base == "direction only" else base
 
 
 def c6_best_verdict(best: Comparison, over_goal: Comparison) -> str:
