@@ -150,8 +150,6 @@ class StackedQNetwork(nn.Module):
             return x
         if mode == "running":
             return normalise(x, self.running_mean, self.running_var, self.bn_eps)
-        if mode != "batch":
-            raise ValueError(f"unknown normalisation mode {mode!r}; valid: {NORMALISATIONS}")
         if x.shape[1] < 2:
             raise ValueError("batch normalisation needs at least 2 states per network; act with mode='running'")
         var, mean = torch.var_mean(x, dim=1, keepdim=True, correction=0)
