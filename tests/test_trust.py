@@ -158,7 +158,8 @@ def test_the_ladder_names_the_rungs_that_move_the_level_and_those_that_do_not():
     reading = ladder_reading(_ladder([60, 60.2, 52, 52.1, 58, 57.9]), runs(60.0, seed=3))
     assert [s.moves for s in reading.steps] == ["no move shown", "down", "no move shown", "up", "no move shown"]
     text = reading.sentence()
-    assert "Change 2 moves the level down by" in text and "change 4 moves the level up by" in text
+    assert "Change 2 (an open choice of ours) moves the level down by" in text
+    assert "change 4 (the paper's choice) moves the level up by" in text
     assert "Change 1, change 3, change 5 move it by no amount" in text
 
 
@@ -183,6 +184,9 @@ def test_no_single_choice_owns_a_gap_spread_over_small_drops():
 def test_without_a_gap_nothing_owns_it():
     reading = ladder_reading(_ladder([60, 52, 60, 60, 60, 60]), runs(59.0, seed=3))
     assert reading.costly is None and "does not score above" in reading.sentence()
+    assert "change 1, the paper's own, lowers the level" in reading.sentence()
+    paper_drop = ladder_reading(_ladder([60, 60, 60, 52, 52, 52]), runs(52.0, seed=3))
+    assert paper_drop.costly is None and "change 3, the paper's own, lowers the level" in paper_drop.sentence()
     with pytest.raises(ValueError):
         ladder_reading(_ladder([60])[:1], runs(60.0))
 
@@ -245,7 +249,7 @@ def test_the_section_opens_with_its_answer_once_the_equivalence_records_are_ther
     assert trust_answer(partial).startswith("Our code, configured as SB3's DQN, scores as SB3 does (train reading")
     full = _records([60.5, 60.4, 53, 53.1, 54, 53])
     answer = trust_answer(full)
-    assert "No gradient clipping instead of norm 10 moves the level down" in answer
+    assert "No gradient clipping instead of norm 10 (an open choice of ours) moves the level down" in answer
     assert trust_markdown(records=full, figure_links=False)[2] == answer
     assert trust_answer(_records([48, None, None, None, 54, 53])).startswith(
         "Our code, configured as SB3's DQN, scores below SB3")

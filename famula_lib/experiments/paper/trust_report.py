@@ -169,8 +169,9 @@ def trust_markdown(out: Path | None = None, last: int = 10, figure_links: bool =
         low, high = mean_ci(r[m])
         return f"{r[m].mean():.1f} [{low:.1f}, {high:.1f}]"
 
-    rows = [[f"{i}: {rung.name}", rung.change, rung.source, *(level(records.rungs[rung.name], m)
-                                                             for m in ("train", "greedy"))]
+    last = len(tp.LADDER) - 1
+    rows = [[f"{i}: {rung.name}" + (" (the paper's best configuration)" if i == last else ""), rung.change,
+             rung.source, *(level(records.rungs[rung.name], m) for m in ("train", "greedy"))]
             for i, rung in enumerate(tp.LADDER)]
     if records.sb3 is not None:
         rows.append(["SB3", "Stable-Baselines3's DQN as our baseline configures it", "-",

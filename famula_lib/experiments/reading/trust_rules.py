@@ -94,14 +94,18 @@ class LadderReading:
         still = [s for s in self.steps if s.moves == "no move shown"]
         parts = []
         if moved:
-            parts.append("; ".join(f"{s.change} moves the level {s.moves} by {s.points.text(1)} points"
-                                   for s in moved))
+            parts.append("; ".join(f"{s.change} ({_whose(s.source)}) moves the level {s.moves} by "
+                                   f"{s.points.text(1)} points" for s in moved))
         if still:
             parts.append(f"{', '.join(s.change for s in still)} move{'s' if len(still) == 1 else ''} it by no "
                          f"amount the runs can show")
         text = ". ".join(p[0].upper() + p[1:] for p in parts) + "."
         if self.gap.ci_low <= 0:
             text += f" SB3 does not score above the paper's best configuration as we run it ({self.gap.text(1)})."
+            down = [s for s in moved if s.moves == "down" and s.source == "paper"]
+            if down:
+                text += (f" So no choice owns a gap, but {' and '.join(s.change for s in down)}, the paper's own, "
+                         f"lower{'s' if len(down) == 1 else ''} the level the paper's method reaches here.")
         elif self.costly is None:
             text += (f" No single choice costs most of the gap of {self.gap.text(1)} points between SB3 and the "
                      f"paper's best configuration as we run it.")
@@ -135,6 +139,10 @@ def ladder_reading(rungs: Sequence[tuple[str, str, str, np.ndarray]], sb3: np.nd
         drops = [s for s in steps if s.moves == "down" and -s.points.difference >= share * gap.difference]
         costly = min(drops, key=lambda s: s.points.difference) if drops else None
     return LadderReading(tuple(steps), gap, costly)
+
+
+def _whose(source: str) -> str:
+    return {"paper": "the paper's choice", "open": "an open choice of ours"}.get(source, source)
 
 
 # --------------------------------------------------------------------------------------------------- 3. rival

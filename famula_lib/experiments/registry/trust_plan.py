@@ -89,8 +89,8 @@ LADDER: tuple[Rung, ...] = (
     Rung("normalised", "per-batch input normalisation (eq. 8) instead of raw distances", "paper",
          _without("target", "max_grad_norm", "input_normalisation")),
     Rung("l1", "L1 regularisation (lambda 0.1) instead of none", "paper", table_setting="epsilon_greedy"),
-    Rung("boltzmann", "Boltzmann exploration (eq. 10) instead of epsilon-greedy: the paper's best configuration",
-         "paper", table_setting="goal_tutoring_penalty"),
+    Rung("boltzmann", "Boltzmann exploration (eq. 10) instead of epsilon-greedy", "paper",
+         table_setting="goal_tutoring_penalty"),
 )
 """The ladder, in its fixed order. Rung 3 is Table I's epsilon-greedy setting without L1; rung 4 is that setting;
 rung 5 is the paper's best configuration (each at replay 100,000)."""
