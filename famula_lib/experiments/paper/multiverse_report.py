@@ -13,6 +13,7 @@ import numpy as np
 
 from famula_lib.experiments.reading.claims import TABLE_CLAIMS
 from famula_lib.experiments.reading.multiverse_rules import (
+    QUARTER_BAND,
     PointReading,
     across_verdict,
     c6_best_verdict,
@@ -38,8 +39,8 @@ from famula_lib.experiments.registry import multiverse_plan as mp
 from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
 
-__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "multiverse_answer",
-           "multiverse_figure", "multiverse_markdown", "points_with_records"]
+__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "learning_networks_lines",
+           "multiverse_answer", "multiverse_figure", "multiverse_markdown", "points_with_records"]
 
 MULTIVERSE_HEADING = "## Is it our world?"
 MULTIVERSE_FIGURE = "multiverse_claims.png"
@@ -259,9 +260,34 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
                "of the best configuration (the coefficient of variation, sigma / mean, against the paper's):"), "",
               markdown_table(["point", "highest score_max", "spread (CV) of the best configuration"],
                              _new_claim_rows(points)), ""]
+    lines += [*learning_networks_lines(out), ""]
     protocol = get_protocol(mp.PROFILE)
     lines += [(f"Points: the rule of `famula_lib/experiments/reading/multiverse_rules.py` on the map's stage-1 "
                f"records; new points {protocol.runs} runs x {protocol.episodes} episodes, seed {mp.SEED} "
-               f"(`python -m famula_lib plan multiverse` lists the runs); C2 and C3 on networks that learn are "
-               f"read from their twins (`c2_relu`, `c3_dqn`) once recorded."), ""]
+               f"(`python -m famula_lib plan multiverse` lists the runs)."), ""]
     return lines
+
+
+def learning_networks_lines(out: Path | None = None, profile: str = mp.PROFILE) -> list[str]:
+    """C2 and C3 on networks that learn (the twins of :data:`~famula_lib.experiments.registry.multiverse_plan.
+    C2_C3_RUNS`), read by notebook 03's rules from ``learning_networks.json``; pending while it is not there."""
+    from famula_lib.experiments.studies.learning_networks import WORLD, load_reading
+
+    reading = load_reading(out, profile)
+    twins = ", ".join(f"`{v}`" for v in mp.C2_C3_RUNS)
+    if reading is None:
+        return [(f"C2 and C3 on networks that learn (the best setting in `{WORLD}`, replay 100,000, and its twins "
+                 f"{twins}): pending (the three sweeps of `python -m famula_lib plan multiverse`, then `python -m "
+                 f"famula_lib.experiments.studies.learning_networks`).")]
+    rows = [["C2 (change of never-active units from initialisation, ReLU vs ELU)", reading["verdict_c2_evidence"],
+             reading["verdict_c2"]],
+            ["C2's \"up to 1/4\" (the largest ReLU run's never-active fraction)",
+             f"{reading['dead_fraction_relu_max']:.3f} (band {QUARTER_BAND[0]:.3f}-{QUARTER_BAND[1]:.3f})",
+             reading["verdict_c2_quarter"]],
+            ["C3, train (replay states)", reading["verdict_c3_evidence"], reading["verdict_c3"]],
+            ["C3, greedy (rollouts)", reading["verdict_c3_greedy_evidence"], reading["verdict_c3_greedy"]]]
+    return [(f"C2 and C3 on networks that learn: the best setting in `{WORLD}` at replay 100,000 (train "
+             f"{reading['train_score_double']:.1f} %) and its twins {twins} (eq. 4: train "
+             f"{reading['train_score_dqn']:.1f} %), {reading['runs']} runs each, seed {reading['seed']}, their "
+             f"final networks measured as notebook 03 measures (at {reading['code']}); notebook 03's rules:"), "",
+            markdown_table(["claim", "measured", "verdict"], rows)]
