@@ -28,7 +28,7 @@ from famula_lib.experiments.studies import paper_scale as ps
 __all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "long_memory_peer", "memory_markdown", "paper_scale_markdown",
            "peer_markdown", "reward_pair_reading"]
 
-PAPER_SCALE_HEADING = "## Table I at the paper's scale"
+PAPER_SCALE_HEADING = "## Table I at replay 100,000 (a deviation from the paper's 1500)"
 MEMORY_FIGURE = "memory_axis_drive_50mN.png"
 FIGURE_4_SCALE = "figure_4_drive_50mN_replay100k.png"
 SB3_REPLAY = 100_000
@@ -57,7 +57,7 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
     lines += [markdown_table(TABLE_I_HEADER, table_i_rows(table, last)), ""]
     lines += ["**Which reading decides.** " + PRIMARY_READING, "", "The rules:", "", RELATIVE_RULES_TEXT, ""]
     for measure in MEASURES:
-        lines += [f"### Claims at the paper's scale, *{measure}* reading", "",
+        lines += [f"### Claims at replay 100,000, *{measure}* reading", "",
                   markdown_table(RELATIVE_HEADER, relative_rows(records, measure, last)), ""]
     extra = []
     if "epsilon_greedy" in records and BEST in records:
@@ -68,7 +68,7 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
         lines += ["### C8 and C9 as the paper states them", "",
                   markdown_table(EXTRA_CLAIMS_HEADER, [r.row() for r in extra]), ""]
     if BEST in records and figure_links:
-        lines += [f"![Figure 4 at the paper's scale](figures/{FIGURE_4_SCALE})", ""]
+        lines += [f"![Figure 4 at replay 100,000](figures/{FIGURE_4_SCALE})", ""]
     lines += _score_reading_lines(out)
     return lines
 
@@ -79,7 +79,7 @@ def _score_reading_lines(out: Path | None) -> list[str]:
     data = load_reading(BEST, ps.PROFILE, ps.WORLD, out, ps.VARIANT)
     if data is None:
         return []
-    return ["### What the score measures at the paper's scale", "", reading_summary(data), ""]
+    return ["### What the score measures at replay 100,000", "", reading_summary(data), ""]
 
 
 def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True) -> list[str]:

@@ -255,7 +255,7 @@ def _long_memory_peer(world: str, out: Path | None, last: int) -> str:
     if found is None or found["ours"] is None:
         return ""
     _, sentence = peer_reading(found["peer"], found["ours"], found["random"],
-                               f"With the same memory as Table I at the paper's scale ({SB3_REPLAY:,}), SB3's DQN",
+                               f"With the same memory as Table I at replay {SB3_REPLAY:,} (a deviation from the paper's 1500), SB3's DQN",
                                "our epsilon-greedy setting there")
     return " " + sentence
 

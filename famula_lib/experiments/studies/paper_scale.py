@@ -249,11 +249,11 @@ def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | No
     runs = get_protocol(used).runs
     episodes = get_protocol(used).episodes
     if source == "paper scale":
-        description = (f"Table I at the paper's scale: `{WORLD}`, replay 100,000, {runs} runs x {episodes} episodes "
+        description = (f"Table I at replay 100,000 (a deviation from the paper's 1500): `{WORLD}`, {runs} runs x {episodes} episodes "
                        f"(profile `{used}`), every setting complete.")
     else:
         description = (f"The sensitivity study's records, {runs} runs x {episodes} episodes (profile `{used}`) of "
-                       f"the same learner in `{WORLD}` (replay 100,000): Table I at the paper's scale is not "
+                       f"the same learner in `{WORLD}` (replay 100,000): Table I at replay 100,000 is not "
                        f"complete yet for these settings ({scale_status(out)}), and these are its runs 0-{runs - 1}.")
     if missing:
         description += f" Pending: {', '.join(missing)}."
