@@ -23,6 +23,7 @@ import os
 import platform
 import sys
 import time
+from functools import partial
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
@@ -31,6 +32,8 @@ import torch
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.kernel import compile_available
 from famula_lib.learner.training import LockstepTrainer
+from famula_lib.world.env import ClockTableEnv
+from famula_lib.world.recording import ClockRecorder
 
 PHASES = ("env", "act", "observe", "learn", "replay_sample", "update")
 
@@ -44,7 +47,6 @@ def measure_textbook(steps: int, repeats: int, replay: int, env_kwargs: dict) ->
     import numpy as np
 
     from famula_lib.learner.network import QNetwork
-    from famula_lib.world.env import ClockTableEnv
 
     c = DQNConfig(replay_capacity=replay)
     env = ClockTableEnv(**env_kwargs, max_steps=steps)
@@ -97,8 +99,9 @@ def measure(n_runs: int, steps: int, repeats: int, compile: bool, replay: int, e
             torch_profile: bool = False) -> dict:
     config = DQNConfig(replay_capacity=replay)
     timings: dict = {}
-    trainer = LockstepTrainer(config, env_kwargs, n_runs=n_runs, seed=0, steps_per_episode=steps, compile=compile,
-                              timings=timings)
+    trainer = LockstepTrainer(config, partial(ClockTableEnv, **env_kwargs, max_steps=steps), n_runs=n_runs,
+                              seed=0, steps_per_episode=steps, compile=compile, timings=timings,
+                              recorder=ClockRecorder())
     t0 = time.perf_counter()
     trainer.run_episode()  # warm-up: replay filling, first updates, compilation
     warmup = time.perf_counter() - t0

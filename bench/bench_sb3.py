@@ -41,10 +41,11 @@ def sb3_steps_per_second(world: str, steps: int) -> float:
 def ours_steps_per_second(world: str, steps: int, runs: int, compile: bool) -> float:
     from famula_lib.experiments.registry.settings import PAPER_SETTINGS
     from famula_lib.learner.training import LockstepTrainer
+    from famula_lib.world.recording import ClockRecorder
 
     setting = PAPER_SETTINGS["epsilon_greedy"]
     trainer = LockstepTrainer(setting.config(), n_runs=runs, seed=0, steps_per_episode=steps, compile=compile,
-                              env_factory=setting.env_factory(world, steps))
+                              env_factory=setting.env_factory(world, steps), recorder=ClockRecorder())
     trainer.run_episode()
     t0 = time.perf_counter()
     trainer.run_episode()

@@ -41,6 +41,7 @@ import famula_lib
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.training import LockstepTrainer
 from famula_lib.world.env import ClockTableEnv
+from famula_lib.world.recording import ClockRecorder
 from famula_lib.world.set_the_clock import SetTheClockEnv
 
 IDS = (famula_lib.ENV_ID, famula_lib.SET_THE_CLOCK_ID)
@@ -122,7 +123,7 @@ def task_overhead(actions: list[int], start: dict, repeats: int) -> np.ndarray:
 def trainer_for(env_id: str, runs: int, episode_steps: int) -> LockstepTrainer:
     factory: Callable[[], Continuing] = lambda: Continuing(make(env_id, episode_steps))
     return LockstepTrainer(DQNConfig(), seed=0, run_ids=list(range(runs)), steps_per_episode=episode_steps,
-                           env_factory=factory, torch_threads=1)
+                           env_factory=factory, torch_threads=1, recorder=ClockRecorder())
 
 
 def in_trainer(trainer: LockstepTrainer, timings: dict) -> tuple[float, float]:

@@ -170,6 +170,7 @@ from famula_lib.experiments.studies.reference_run import (
     world_env_factory,
 )
 from famula_lib.learner.reference import train_reference
+from famula_lib.world.recording import ClockRecorder
 
 print(inspect.getsource(train_reference))
 
@@ -195,7 +196,8 @@ band = random_band(TEACHING_WORLD, teach_run.random_episodes, teach_run.steps_pe
 print(band)
 t0 = time.perf_counter()
 reference_records = train_reference(teach_config, world_env_factory(TEACHING_WORLD, teach_run.steps_per_episode),
-                                    teach_run.episodes, teach_run.steps_per_episode, seed=seed, verbose=True)
+                                    teach_run.episodes, teach_run.steps_per_episode, seed=seed, verbose=True,
+                                    recorder=ClockRecorder())
 print(f"{time.perf_counter() - t0:.0f} s of training, {reference_records['updates'][-1]:.0f} gradient updates")
 
 fig = training_figure(reference_records, band, title=f"one run of the reference learner in {TEACHING_WORLD}",

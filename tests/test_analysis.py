@@ -9,6 +9,7 @@ import pytest
 import torch
 
 from famula_lib.experiments.reading import claims
+from famula_lib.experiments.registry.worlds import clock_env_factory
 from famula_lib.experiments.runs import results_file
 from famula_lib.experiments.studies import model_study as ms
 from famula_lib.experiments.studies import q_network_study as qs
@@ -130,7 +131,7 @@ def trained():
 
 def test_untrained_agent_has_the_trainers_initial_weights():
     a = ms.untrained_agent(TINY, 2, 10, seed=3)
-    tr = LockstepTrainer(TINY, {}, n_runs=2, seed=3, steps_per_episode=5)
+    tr = LockstepTrainer(TINY, clock_env_factory(None, 5), n_runs=2, seed=3, steps_per_episode=5)
     for w1, w2 in zip(a.online.weights, tr.agent.online.weights):
         torch.testing.assert_close(w1, w2)
 
@@ -203,7 +204,7 @@ def test_train_probed_and_value_drift():
 
 
 def test_same_seeds_give_relu_and_elu_the_same_initial_weights():
-    elu = LockstepTrainer(TINY, {}, n_runs=2, seed=0, steps_per_episode=5)
+    elu = LockstepTrainer(TINY, clock_env_factory(None, 5), n_runs=2, seed=0, steps_per_episode=5)
     relu = ms.untrained_agent(TINY.replace(activation="relu"), 2, 10, seed=0)
     for w1, w2 in zip(elu.agent.online.weights, relu.online.weights):
         torch.testing.assert_close(w1, w2)

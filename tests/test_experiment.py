@@ -81,7 +81,7 @@ def test_mismatched_and_corrupt_records_are_reported_with_their_path(tmp_path):
 def test_random_baseline_uses_the_learners_episodes_and_learns_nothing(tmp_path):
     """Each random episode starts where the learners' episode (seed, run, episode) starts, with uniform actions from
     the run's own stream: replayed here by hand through the public env."""
-    from famula_lib.learner.training import env_seed, run_seed
+    from famula_lib.learner.streams import env_seed, run_seed
     from famula_lib.world.env import ClockTableEnv
 
     rec = run_setting("random", "smoke", out=tmp_path, progress=False)

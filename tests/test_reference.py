@@ -27,6 +27,7 @@ import torch
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.reference import ReferenceDQN
+from famula_lib.learner.recording import Recorder
 from famula_lib.learner.streams import CounterStreams, run_stream_seeds
 
 torch.set_num_threads(1)
@@ -192,8 +193,21 @@ def test_reference_learner_on_its_own_draws():
 
 
 # ------------------------------------------------------------------------------------------------ the training loop
+class Paid(Recorder):
+    """The walk's score, read by a recorder of the test's own (the loop knows no clock): % of the steps that paid."""
+
+    def begin(self, infos, greedy=False):
+        self.paid = []
+
+    def step(self, index, info, terminated, truncated):
+        self.paid.append(info["paid"])
+
+    def end(self):
+        return {"scores": np.array([100.0 * np.mean(self.paid)])}
+
+
 def _walk_factory(steps: int):
-    """The Walk above as a Gymnasium-style environment (the loop knows no clock: ``info["moving"]`` is any flag)."""
+    """The Walk above as a Gymnasium-style environment, whose ``info["paid"]`` only :class:`Paid` reads."""
     from gymnasium import spaces
 
     class WalkEnv:
@@ -206,7 +220,7 @@ def _walk_factory(steps: int):
         def step(self, action):
             obs, reward = self.walk.step(int(action))
             self.t += 1
-            return obs, reward, False, self.t >= steps, {"moving": reward > 0}
+            return obs, reward, False, self.t >= steps, {"paid": reward > 0}
 
     return WalkEnv
 
@@ -215,7 +229,7 @@ def test_train_reference_records_every_episode_and_knows_no_clock():
     from famula_lib.learner.reference import RECORD_FIELDS, train_reference
 
     config = BASE.replace(learning_starts=10, anneal_episodes=3.0)
-    records = train_reference(config, _walk_factory(40), episodes=3, steps_per_episode=40, seed=3)
+    records = train_reference(config, _walk_factory(40), episodes=3, steps_per_episode=40, seed=3, recorder=Paid())
     assert set(records) == set(RECORD_FIELDS) and all(v.shape == (3,) for v in records.values())
     np.testing.assert_array_equal(records["episode"], [1, 2, 3])
     np.testing.assert_array_equal(records["updates"], [31, 71, 111])  # one per step from step 10 on
@@ -226,11 +240,13 @@ def test_train_reference_records_every_episode_and_knows_no_clock():
 def test_train_reference_is_deterministic():
     from famula_lib.experiments.studies.reference_run import world_env_factory
     from famula_lib.learner.reference import train_reference
+    from famula_lib.world.recording import ClockRecorder
 
     config = DQNConfig(learning_starts=10, anneal_episodes=1.0)
 
     def run(seed):
-        records = train_reference(config, world_env_factory("drive_100mN", 60), 2, 60, seed=seed)
+        records = train_reference(config, world_env_factory("drive_100mN", 60), 2, 60, seed=seed,
+                                  recorder=ClockRecorder())
         return {k: v for k, v in records.items() if k != "seconds"}
 
     first, again, other = run(0), run(0), run(1)

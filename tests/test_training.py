@@ -7,14 +7,18 @@ import numpy as np
 import pytest
 import torch
 
+from famula_lib.experiments.registry.worlds import clock_env_factory
 from famula_lib.learner.config import DQNConfig
-from famula_lib.learner.training import LockstepTrainer, env_seed, eval_seed, run_seed
+from famula_lib.learner.recording import Recorder
+from famula_lib.learner.streams import env_seed, eval_seed, run_seed
+from famula_lib.learner.training import LockstepTrainer
+from famula_lib.world.recording import POSITION_BINS, ClockRecorder
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
 
 
 class Chain:
-    """5 cells; action 0 steps right, 1 left, 2-5 stay; reaching the right end pays 1 (and counts as 'moving') and
+    """5 cells; action 0 steps right, 1 left, 2-5 stay; reaching the right end pays 1 (``info["paid"]``) and
     restarts on a random cell. Optimal: step right everywhere (80 % of steps... 1 in 4 steps pays)."""
 
     action_space = type("Discrete", (), {"n": 6})()
@@ -37,16 +41,30 @@ class Chain:
         paid = self.pos == self.n - 1
         if paid:
             self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
-        return self._obs(), float(paid), False, False, {"moving": paid}
+        return self._obs(), float(paid), False, False, {"paid": paid}
+
+
+class Paid(Recorder):
+    """The chain's score, read by a recorder of the test's own (the trainer knows no task): % of the steps that
+    paid, per run."""
+
+    def begin(self, infos, greedy=False):
+        self.paid = [[] for _ in infos]
+
+    def step(self, index, info, terminated, truncated):
+        self.paid[index].append(info["paid"])
+
+    def end(self):
+        return {"scores": np.array([100.0 * np.mean(p) for p in self.paid])}
 
 
 CONFIG = DQNConfig(gamma=0.9, tau=100, learning_starts=50, anneal_episodes=2.0)
 
 
-def lockstep(config, env_kwargs=None, episodes=1, **trainer_kwargs) -> SimpleNamespace:
-    """``episodes`` episodes of a :class:`LockstepTrainer`: its records' arrays stacked per run and episode
-    ``(R, episodes)``, and the runs' seeds."""
-    trainer = LockstepTrainer(config, env_kwargs, **trainer_kwargs)
+def lockstep(config, episodes=1, **trainer_kwargs) -> SimpleNamespace:
+    """``episodes`` episodes of a :class:`LockstepTrainer` (with the :class:`Paid` recorder unless another is given):
+    its records' arrays stacked per run and episode ``(R, episodes)``, and the runs' seeds."""
+    trainer = LockstepTrainer(config, **{"recorder": Paid(), **trainer_kwargs})
     records = list(trainer.episodes(episodes))
     assert [r.episode for r in records] == list(range(episodes))
     names = ("scores", "returns", "mean_loss", "mean_entropy", *(("greedy_scores",) if trainer.eval_greedy else ()))
@@ -82,12 +100,13 @@ def test_a_run_trained_alone_equals_the_same_run_in_a_batch():
 
 
 def test_resume_from_an_episode_boundary_is_bit_identical():
-    full = LockstepTrainer(CONFIG, n_runs=2, seed=1, steps_per_episode=120, env_factory=Chain, eval_greedy=True)
+    kwargs = {"n_runs": 2, "seed": 1, "steps_per_episode": 120, "env_factory": Chain, "eval_greedy": True}
+    full = LockstepTrainer(CONFIG, **kwargs, recorder=Paid())
     records = list(full.episodes(4))
-    part = LockstepTrainer(CONFIG, n_runs=2, seed=1, steps_per_episode=120, env_factory=Chain, eval_greedy=True)
+    part = LockstepTrainer(CONFIG, **kwargs, recorder=Paid())
     list(part.episodes(2))
     state = part.state_dict()
-    resumed = LockstepTrainer(CONFIG, n_runs=2, seed=1, steps_per_episode=120, env_factory=Chain, eval_greedy=True)
+    resumed = LockstepTrainer(CONFIG, **kwargs, recorder=Paid())
     resumed.load_state_dict(state)
     assert resumed.episode == 2 and len(resumed.records) == 2
     later = list(resumed.episodes(2))
@@ -130,21 +149,39 @@ def test_episodes_yield_at_episode_boundaries_and_bad_input():
         LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=20, env_factory=EndsEarly, eval_greedy=True).evaluate_greedy()
     with pytest.raises(RuntimeError, match="eval_greedy=True"):
         LockstepTrainer(CONFIG, n_runs=1, steps_per_episode=10, env_factory=Chain).evaluate_greedy()
+    with pytest.raises(ValueError, match="give env_factory"):  # the trainer has no environment of its own
+        LockstepTrainer(CONFIG, n_runs=1)
 
 
-class Log:
+def test_without_a_recorder_a_record_holds_the_learners_arrays_alone():
+    record = LockstepTrainer(CONFIG, n_runs=2, steps_per_episode=30, env_factory=Chain, eval_greedy=True).run_episode()
+    assert record.scores is None and record.greedy_scores is None and record.readings == {}
+    assert record.returns.shape == record.mean_entropy.shape == (2,)
+
+
+class Log(Recorder):
     """A recorder: what the trainer hands it (the task's own readings, which the learner does not know)."""
 
     def __init__(self):
-        self.steps, self.ends, self.episodes = 0, [], []
+        self.steps, self.ends, self.restarts, self.blocks, self.acts = 0, [], [], [], 0
+
+    def begin(self, infos, greedy=False):
+        self.blocks.append((len(infos), greedy))
+
+    def act(self, entropy):
+        self.acts += 1
+        assert entropy.shape == (2,)
 
     def step(self, i, info, terminated, truncated):
         self.steps += 1
         if terminated or truncated:
             self.ends.append((i, terminated, truncated))
 
-    def end_episode(self, episode):
-        self.episodes.append(episode)
+    def restart(self, i, info):
+        self.restarts.append(i)
+
+    def end(self):
+        return {"steps": np.full(2, self.steps)}
 
 
 def test_an_episode_that_ends_early_is_reset_and_recorded_where_the_task_asks_for_it():
@@ -153,8 +190,13 @@ def test_an_episode_that_ends_early_is_reset_and_recorded_where_the_task_asks_fo
     trainer = LockstepTrainer(config, run_ids=[3, 4], steps_per_episode=25, env_factory=EndsEarly, autoreset=True,
                               recorder=log)
     first = trainer.run_episode()
-    assert log.steps == 50 and log.episodes == [0]
+    assert log.steps == 50 and log.acts == 25 and log.blocks == [(2, False)]
     assert sorted(log.ends) == [(0, False, True), (0, False, True), (1, False, True), (1, False, True)]  # 10, 20
+    assert sorted(log.restarts) == [0, 0, 1, 1]  # at 10 and 20; the one at 30 would be the next episode's
+    assert first.scores is None and first.readings["steps"].tolist() == [50, 50]  # the recorder's readings, kept
+    state = trainer.state_dict()
+    trainer.load_state_dict(state)
+    assert trainer.records[0].readings["steps"].tolist() == [50, 50]  # and through a checkpoint
     assert trainer.agent.steps == 25 and trainer.agent.updates > 0
     again = LockstepTrainer(config, run_ids=[3, 4], steps_per_episode=25, env_factory=EndsEarly, autoreset=True)
     np.testing.assert_array_equal(again.run_episode().returns, first.returns)  # its resets derive from the seed
@@ -168,11 +210,17 @@ ALL_REWARDS = {"n_rays": 5, "rewards": ("goal", "tutoring", "penalty")}
 
 
 def test_the_loop_runs_on_the_clock_table():
-    """One short episode with every reward on famula/ClockTable-v0 (the raw env class, 2 runs): shapes, bounds,
-    finite losses and a greedy evaluation."""
+    """One short episode with every reward on famula/ClockTable-v0 (the raw env class, 2 runs) and the clock's
+    recorder: shapes, bounds, finite losses, a greedy evaluation and the clock's readings."""
     pytest.importorskip("pymunk")
     cfg = DQNConfig(learning_starts=50)
-    res = lockstep(cfg, ALL_REWARDS, episodes=1, n_runs=2, steps_per_episode=250, seed=0, eval_greedy=True)
+    trainer = LockstepTrainer(cfg, clock_env_factory(None, 250, **ALL_REWARDS), n_runs=2, steps_per_episode=250,
+                              seed=0, eval_greedy=True, recorder=ClockRecorder())
+    record = trainer.run_episode()
+    assert record.readings["positions"].shape == (2, POSITION_BINS, POSITION_BINS)
+    assert record.readings["positions"].sum(axis=(1, 2)).tolist() == [250, 250]  # one visit per state acted in
+    assert record.readings["entropy_near"].shape == record.readings["entropy_far"].shape == (2,)
+    res = SimpleNamespace(**{k: np.asarray(v)[:, None] for k, v in record.arrays().items()})
     assert res.scores.shape == res.greedy_scores.shape == (2, 1)
     assert np.all((0 <= res.scores) & (res.scores <= 100)) and np.all(np.isfinite(res.mean_loss))
     assert np.all(np.isfinite(res.returns)) and np.all(res.mean_entropy > 1.0)
@@ -193,8 +241,8 @@ def test_training_on_the_clock_table_beats_the_random_policy():
 
     setting = variant_setting("goal_tutoring_penalty", TEACH.variant, TEACH.world)
     make = setting.env_factory(TEACH.world, 1500)
-    trainer = LockstepTrainer(setting.config(), None, seed=1, run_ids=[0, 1], steps_per_episode=1500,
-                              env_factories=[make, make])
+    trainer = LockstepTrainer(setting.config(), seed=1, run_ids=[0, 1], steps_per_episode=1500,
+                              env_factories=[make, make], recorder=ClockRecorder())
     scores = np.stack([r.scores for r in trainer.episodes(10)], axis=1)
     assert scores.shape == (2, 10)
     trained, random = scores[:, -3:].mean(), random_band(TEACH.world, episodes=5, seed=1).mean

@@ -53,12 +53,16 @@ class Trials:
 def test_the_recorder_counts_the_tasks_episodes_per_block():
     rec, envs = TrialRecorder(2), [Trials(4), Trials(5)]
     for _ in range(2):  # two blocks of 10 steps
+        rec.begin([{}, {}])
         for _ in range(10):
             for i, env in enumerate(envs):
                 info, term, trunc = env.step()
                 rec.step(i, info, term, trunc)
-        rec.end_episode(0)
+        assert rec.end()["trials"].shape == (2,)
         envs = [Trials(4), Trials(5)]  # each block starts with fresh episodes, as the trainer resets
+    rec.begin([{}, {}], greedy=True)  # a greedy block is not counted
+    rec.step(0, {"success": True}, True, False)
+    assert rec.end() == {}
     a = rec.arrays()
     # run 0: episodes end at 4 (success), 8 (not); a third runs from 9: 3 started, 1 set in 4 steps
     # run 1: ends at 5 (success) and 10, the block's last step: 2 started, 1 set in 5 steps

@@ -44,8 +44,9 @@ the test shares the fast learner's draws.
 
 :func:`train_reference` is the training loop around it, for one run, in the style of CleanRL's single-file DQN: it
 reads top to bottom (act, step, store, learn, record) and returns per-episode arrays. It knows the environment only
-through Gymnasium's API and ``info["moving"]`` (the score); ``python -m famula_lib.experiments.studies.reference_run`` runs
-it on the clock table of a named world.
+through Gymnasium's API; the episode's score is the task's, read by the recorder it is given
+(:mod:`famula_lib.learner.recording`; the clock table's counts the steps in which a hand moved).
+``python -m famula_lib.experiments.studies.reference_run`` runs it on the clock table of a named world.
 """
 
 from __future__ import annotations
@@ -63,7 +64,8 @@ from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import Exploration, q_entropy, sample_actions
 from famula_lib.learner.losses import double_dqn_target, dqn_target, regularisation_penalty, td_loss
 from famula_lib.learner.network import QNetwork
-from famula_lib.learner.training import env_seed, run_seed
+from famula_lib.learner.recording import Recorder
+from famula_lib.learner.streams import env_seed, run_seed
 
 __all__ = ["RECORD_FIELDS", "MaskDropout", "ReferenceDQN", "train_reference"]
 
@@ -197,19 +199,21 @@ class ReferenceDQN:
 # ---------------------------------------------------------------------------------------------------- the loop
 RECORD_FIELDS: tuple[str, ...] = ("episode", "score", "td_loss", "return", "exploration", "updates", "seconds")
 """What :func:`train_reference` records per episode (one array each): the episode's number (1-based), its training
-score (% of its steps in which a hand moved, ``info["moving"]``), its mean TD loss (nan before the first update), its
+score (the recorder's ``"scores"``: on the clock table, the % of its steps in which a hand moved), its mean TD loss (nan before the first update), its
 undiscounted return, eps or T at its end, the gradient updates made so far, and its wall-clock seconds."""
 
 
 def train_reference(config: DQNConfig, make_env: Callable[[], object], episodes: int, steps_per_episode: int = 1500,
-                    seed: int = 0, progress: bool = False, verbose: bool = False) -> dict[str, np.ndarray]:
+                    seed: int = 0, progress: bool = False, verbose: bool = False, *,
+                    recorder: Recorder) -> dict[str, np.ndarray]:
     """Train one run of :class:`ReferenceDQN` for ``episodes`` episodes of ``steps_per_episode`` steps; returns the
     per-episode records of :data:`RECORD_FIELDS`, each an array of length ``episodes``.
 
-    ``make_env()`` builds the environment (Gymnasium's ``reset(seed=...)`` and ``step(action)``; its ``info["moving"]``
-    says whether a clock hand moved). Seeds: the learner gets ``run_seed(seed, 0)`` and episode e resets the environment
-    with ``env_seed(seed, 0, e)``, as run 0 of :class:`~famula_lib.learner.training.LockstepTrainer` does (the two
-    learners' initial weights differ). ``progress``: a tqdm bar over the episodes; ``verbose``: one line per episode.
+    ``make_env()`` builds the environment (Gymnasium's ``reset(seed=...)`` and ``step(action)``); ``recorder`` reads
+    each episode's score from its steps (the task's; the clock table's is
+    :class:`famula_lib.world.recording.ClockRecorder`). Seeds (:mod:`famula_lib.learner.streams`): the learner gets
+    ``run_seed(seed, 0)`` and episode e resets the environment with ``env_seed(seed, 0, e)``, as run 0 of the batched
+    trainer does (the two learners' initial weights differ). ``progress``: a tqdm bar over the episodes; ``verbose``: one line per episode.
     """
     check_int(episodes, "episodes", 1)
     check_int(steps_per_episode, "steps_per_episode", 1)
@@ -230,16 +234,17 @@ def train_reference(config: DQNConfig, make_env: Callable[[], object], episodes:
 
     for episode in range(episodes):
         start = time.perf_counter()
-        obs, _ = env.reset(seed=env_seed(seed, 0, episode))  # s_0 = o_0 (+) o_0, eq. 8 (the env stacks the frames)
-        moved, losses, episode_return, resets = 0, [], 0.0, 0
+        obs, info = env.reset(seed=env_seed(seed, 0, episode))  # s_0 = o_0 (+) o_0, eq. 8 (the env stacks the frames)
+        recorder.begin([info])  # the task's reading of the episode starts (one run)
+        losses, episode_return, resets = [], 0.0, 0
         for t in range(T):
             # act: a_t ~ pi(. | s_t), eq. 9 (epsilon-greedy) or eq. 10 (Boltzmann); eps or T anneals linearly over
             # the first c.anneal_episodes episodes (progress counts episodes, fractionally)
             action, _ = agent.act(obs, progress=episode + t / T)
 
-            # environment step: r_{t+1}, s_{t+1}; info["moving"] is what the paper's score counts
+            # environment step: r_{t+1}, s_{t+1}; the recorder reads what the score counts (the clock: a hand moved)
             next_obs, reward, terminated, truncated, info = env.step(action)
-            moved += bool(info["moving"])
+            recorder.step(0, info, bool(terminated), bool(truncated))
             episode_return += float(reward)
 
             # store (s_t, a_t, r_{t+1}, s_{t+1}) in the replay D of the last c.replay_capacity transitions; only
@@ -259,11 +264,12 @@ def train_reference(config: DQNConfig, make_env: Callable[[], object], episodes:
             obs = next_obs
             if (terminated or truncated) and t + 1 < T:  # an episode that ends early starts again (the clock's doesn't)
                 resets += 1
-                obs, _ = env.reset(seed=env_seed(seed, 0, episode, resets))
+                obs, info = env.reset(seed=env_seed(seed, 0, episode, resets))
+                recorder.restart(0, info)
 
         # record the episode
         records["episode"][episode] = episode + 1
-        records["score"][episode] = 100.0 * moved / T
+        records["score"][episode] = recorder.end()["scores"][0]
         records["td_loss"][episode] = float(np.mean(losses)) if losses else float("nan")
         records["return"][episode] = episode_return
         records["exploration"][episode] = agent.exploration.parameter(episode + 1)

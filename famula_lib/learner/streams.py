@@ -1,5 +1,13 @@
-"""Counter-based random streams: R runs draw their replay indices and exploration uniforms together, without a
-Python loop over runs, and a checkpoint needs only the counter. Every run's streams derive from its seed alone.
+"""Every seed of a run, and the counter-based random streams drawn from them.
+
+**Seeds.** Run ``run_id`` of a setting trained with ``seed`` gets its own seed ``run_seed(seed, run_id)`` for the
+agent's streams, and its environment is reset at the start of episode e with ``env_seed(seed, run_id, e)`` (a greedy
+evaluation episode with its own ``eval_seed``). So run 7 of a batch of 25 is the same run as run 7 trained alone, and
+every episode starts from a state that depends only on (seed, run, episode). Both learners (the reference loop and the
+lock-step trainer) take their seeds from here.
+
+**Streams.** R runs draw their replay indices and exploration uniforms together, without a Python loop over runs, and
+a checkpoint needs only the counter. Every run's streams derive from its seed alone (:func:`run_stream_seeds`).
 """
 
 from __future__ import annotations
@@ -10,11 +18,34 @@ import numpy as np
 
 from famula_lib.checks import check_int
 
-__all__ = ["CounterStreams", "run_stream_seeds"]
+__all__ = ["CounterStreams", "env_seed", "eval_seed", "run_seed", "run_stream_seeds"]
+
+_STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
+
+
+def _derive(seed: int, *key: int) -> int:
+    check_int(seed, "seed", 0)
+    return int(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)).generate_state(1)[0])
+
+
+def run_seed(seed: int, run_id: int) -> int:
+    """The seed of run ``run_id``'s agent (weights, replay, exploration, dropout streams)."""
+    return _derive(seed, run_id, _STREAM_AGENT)
+
+
+def env_seed(seed: int, run_id: int, episode: int, reset: int = 0) -> int:
+    """The reset seed of run ``run_id``'s environment at training episode ``episode`` (``reset`` > 0 for the k-th
+    reset within the episode of an environment whose own episodes end earlier, such as setting the clock)."""
+    return _derive(seed, run_id, _STREAM_ENV, episode, reset)
+
+
+def eval_seed(seed: int, run_id: int, episode: int) -> int:
+    """The reset seed of run ``run_id``'s greedy evaluation episode after training episode ``episode``."""
+    return _derive(seed, run_id, _STREAM_EVAL, episode, 0)  # the key's 0: the first (and only) reset of the episode
 
 
 def _mix64(z: np.ndarray) -> np.ndarray:

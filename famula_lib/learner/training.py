@@ -3,14 +3,18 @@
 "Each setting is trained for 100 episodes, where every episode is a complete run of the simulation scenario for 1500
 time-steps ... we ran each experiment 25 times." :class:`LockstepTrainer` advances R runs together -- R environments
 (stepped one after another in a Python loop; ~25-40 us each) and one :class:`~famula_lib.learner.agent.DoubleDQN` of R
-networks -- and yields one :class:`EpisodeRecord` per episode: every run's training score (the percentage of the
-episode's steps in which a clock hand moved, :func:`famula_lib.world.env.episode_score`), its return, mean TD loss and mean
-Q-value entropy (eq. 11), and, if asked, the score of a greedy evaluation episode of the network as it stands.
+networks -- and yields one :class:`EpisodeRecord` per episode: every run's return, mean TD loss and mean Q-value
+entropy (eq. 11), and what the task's recorder read of the episode (:mod:`famula_lib.learner.recording`): its score
+and the task's other readings, and, if asked, the score of a greedy evaluation episode of the network as it stands.
 
-**Seeds.** Run ``run_id`` of a setting trained with ``seed`` gets its own seed ``run_seed(seed, run_id)`` for the
-agent's streams, and its environment is reset at the start of episode e with ``env_seed(seed, run_id, e)`` (the greedy
-evaluation episode with its own ``eval_seed``). So run 7 of a batch of 25 is the same run as run 7 trained alone
-(``run_ids=[7]``), and every episode starts from a state that depends only on (seed, run, episode).
+**The task is the caller's.** The trainer is handed an environment factory (``() -> env`` with Gymnasium's ``reset``,
+``step`` and a discrete ``action_space``) and a recorder; it knows nothing of what either is. The experiments hand it
+the clock table's (:func:`famula_lib.experiments.registry.worlds.clock_env_factory`,
+:class:`famula_lib.world.recording.ClockRecorder`).
+
+**Seeds** (:mod:`famula_lib.learner.streams`): run ``run_id``'s agent gets ``run_seed(seed, run_id)``, its
+environment is reset at the start of episode e with ``env_seed(seed, run_id, e)`` and its greedy evaluation episode
+with ``eval_seed``. So run 7 of a batch of 25 is the same run as run 7 trained alone (``run_ids=[7]``).
 
 **Checkpoints** (issue 4): at an episode boundary the environments hold nothing that the next episode needs (they are
 reset with a derived seed; the physics is rebuilt at reset), so :meth:`LockstepTrainer.state_dict` -- the agent's
@@ -21,7 +25,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import torch
@@ -30,74 +34,50 @@ from famula_lib.checks import check_int
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import q_entropy
+from famula_lib.learner.recording import Recorder
+from famula_lib.learner.streams import env_seed, eval_seed, run_seed
 
-__all__ = ["EpisodeRecord", "LockstepTrainer", "env_seed", "eval_seed", "run_seed"]
+__all__ = ["EpisodeRecord", "LockstepTrainer"]
 
-_STREAM_AGENT, _STREAM_ENV, _STREAM_EVAL = 0, 1, 2
-POSITION_BINS = 8  # the fingertip-position histogram is POSITION_BINS x POSITION_BINS cells over the operating area
-
-
-def _derive(seed: int, *key: int) -> int:
-    check_int(seed, "seed", 0)
-    return int(np.random.SeedSequence(int(seed), spawn_key=tuple(int(k) for k in key)).generate_state(1)[0])
-
-
-def run_seed(seed: int, run_id: int) -> int:
-    """The seed of run ``run_id``'s agent (weights, replay, exploration, dropout streams)."""
-    return _derive(seed, run_id, _STREAM_AGENT)
-
-
-def env_seed(seed: int, run_id: int, episode: int, reset: int = 0) -> int:
-    """The reset seed of run ``run_id``'s environment at training episode ``episode`` (``reset`` > 0 only for an
-    environment that ends within an episode and is reset again, as the reference learner's may; the lock-step
-    trainer's episodes are its environments' own)."""
-    return _derive(seed, run_id, _STREAM_ENV, episode, reset)
-
-
-def eval_seed(seed: int, run_id: int, episode: int) -> int:
-    """The reset seed of run ``run_id``'s greedy evaluation episode after training episode ``episode``."""
-    return _derive(seed, run_id, _STREAM_EVAL, episode, 0)  # the key's 0: the first (and only) reset of the episode
+_OWN = ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores")  # the per-run arrays of every record
 
 
 @dataclass
 class EpisodeRecord:
-    """What one episode of R runs produced; arrays have one entry per run."""
+    """What one episode of R runs produced; arrays have one entry per run (along their first axis)."""
 
     episode: int  # 0-based index of the training episode
-    scores: np.ndarray  # training score: % of the episode's steps in which a hand moved
+    scores: np.ndarray | None  # the task's score of the episode, as its recorder read it (None: it reads none)
     returns: np.ndarray  # undiscounted sum of the episode's rewards
     mean_loss: np.ndarray  # mean TD loss of the episode's updates (nan where none was made)
     mean_entropy: np.ndarray  # mean eq. 11 entropy of softmax(Q) over the states acted in
-    greedy_scores: np.ndarray | None  # score of a greedy evaluation episode after this one, if asked
+    greedy_scores: np.ndarray | None  # the task's score of a greedy evaluation episode after this one, if asked
     seconds: float  # wall-clock time of the episode (and its evaluation)
-    # on the clock table only (None for other environments):
-    positions: np.ndarray | None = None  # (R, B, B) visit counts of the fingertip over the area, B = POSITION_BINS
-    entropy_near: np.ndarray | None = None  # mean eq. 11 entropy in states with the fingertip near a hand (nan: none)
-    entropy_far: np.ndarray | None = None  # ... and in all other states
+    readings: dict[str, np.ndarray] = field(default_factory=dict)  # the recorder's other readings, by name
+
+    def arrays(self) -> dict[str, np.ndarray | None]:
+        """Every per-run array by name: the record's own and the recorder's readings."""
+        return {**{name: getattr(self, name) for name in _OWN}, **self.readings}
 
     def to_dict(self) -> dict:
+        """Plain lists, one key per array (the readings beside the record's own: a checkpoint's form)."""
         out = {"episode": self.episode, "seconds": self.seconds}
-        for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores", "positions", "entropy_near",
-                     "entropy_far"):
-            v = getattr(self, name)
+        for name, v in self.arrays().items():
             out[name] = None if v is None else v.tolist()
         return out
 
+    @classmethod
+    def from_dict(cls, d: dict) -> EpisodeRecord:
+        """The record of :meth:`to_dict`'s form (integer readings stay integer: a histogram's counts)."""
 
-def _default_env_factory(env_kwargs: dict, steps_per_episode: int) -> Callable[[], object]:
-    """``gymnasium.make(env_id, **env_kwargs)`` without wrappers: the learner knows the environment by its registered
-    id only (``famula/ClockTable-v0`` unless ``env_kwargs`` names another under ``"id"``), which whoever made the
-    ``env_kwargs`` has registered (``import famula_lib`` registers the clock table; the experiments pass a factory)."""
-    import gymnasium as gym
+        def array(v):
+            return None if v is None else np.asarray(v)
 
-    kwargs = dict(env_kwargs)
-    env_id = kwargs.pop("id", "famula/ClockTable-v0")
-    kwargs.setdefault("max_steps", steps_per_episode)
-
-    def make():
-        return gym.make(env_id, disable_env_checker=True, **kwargs).unwrapped
-
-    return make
+        readings = {k: array(v) for k, v in d.items() if k not in (*_OWN, "episode", "seconds") and v is not None}
+        return cls(episode=d["episode"], scores=array(d["scores"]), returns=np.asarray(d["returns"]),
+                   mean_loss=np.asarray(d["mean_loss"], dtype=float), mean_entropy=np.asarray(d["mean_entropy"]),
+                   greedy_scores=array(d["greedy_scores"]), seconds=d["seconds"],
+                   readings={k: v.astype(np.int64 if v.dtype.kind in "iub" else float) for k, v in readings.items()})
 
 
 class LockstepTrainer:
@@ -105,15 +85,14 @@ class LockstepTrainer:
 
     Args:
         config: the learner's hyperparameters.
-        env_kwargs: keyword arguments of :class:`famula_lib.world.env.ClockTableEnv` (``n_rays``, ``rewards``, ...).
+        env_factory: ``() -> env`` building one environment: any object with Gymnasium's ``reset(seed=...)``,
+            ``step(action)`` and a discrete ``action_space`` (the experiments: the clock table of a world, whose
+            episodes last ``steps_per_episode`` steps).
         n_runs: R; runs ``0 .. R-1`` unless ``run_ids`` names them.
         seed: the setting's seed; every run's streams derive from (seed, run id).
         run_ids: which runs of the setting these are (to train a subset, e.g. run 7 alone: ``[7]``).
         steps_per_episode: time-steps per episode (the paper: 1500).
         eval_greedy: after each training episode, also play one greedy episode per run (not learned from).
-        env_factory: ``() -> env`` building one environment (default: the registered ``famula/ClockTable-v0`` made
-            with ``env_kwargs``, see ``_default_env_factory``); any object with Gymnasium's ``reset(seed=...)`` and
-            ``step(action)``; ``info["moving"]`` feeds the score.
         compile, target_cache: passed to :class:`~famula_lib.learner.agent.DoubleDQN`.
         torch_threads: ``torch.set_num_threads`` for this process (default 1: the update's small matmuls do not scale
             over threads, and runs scale over processes instead); ``None`` leaves torch's setting alone.
@@ -127,9 +106,8 @@ class LockstepTrainer:
             the run goes on: the trainer's episode is then a block of ``steps_per_episode`` steps holding the task's
             own episodes (a task that ends on success, such as setting the clock). Off (the paper's protocol): an
             early end is an error.
-        recorder: an object whose ``step(run_index, info, terminated, truncated)`` is called after every environment
-            step of every run (the task's own readings, which the learner does not know) and ``end_episode(episode)``
-            after each training episode; ``None`` for none.
+        recorder: the task's recorder (:mod:`famula_lib.learner.recording`), called around every step of every run,
+            training and greedy; ``None``: none (the records then hold no score and no readings).
         learning: ``False`` acts with the exploration schedule but stores no transition and makes no update (a frozen
             network's episodes).
     """
@@ -137,20 +115,19 @@ class LockstepTrainer:
     def __init__(
         self,
         config: DQNConfig,
-        env_kwargs: dict | None = None,
+        env_factory: Callable[[], object] | None = None,
         n_runs: int | None = None,
         seed: int = 0,
         run_ids: Sequence[int] | None = None,
         steps_per_episode: int = 1500,
         eval_greedy: bool = False,
-        env_factory: Callable[[], object] | None = None,
         compile: bool = False,
         target_cache: bool | None = None,
         timings: dict | None = None,
         torch_threads: int | None = 1,
         env_factories: Sequence[Callable[[], object]] | None = None,
         autoreset: bool = False,
-        recorder: object | None = None,
+        recorder: Recorder | None = None,
         learning: bool = True,
     ) -> None:
         if run_ids is None:
@@ -161,9 +138,15 @@ class LockstepTrainer:
         run_ids = [int(r) for r in run_ids]
         if n_runs is not None and n_runs != len(run_ids):
             raise ValueError(f"n_runs = {n_runs} does not match {len(run_ids)} run_ids")
-        if env_factories is not None and len(env_factories) != len(run_ids):
+        group = env_factories is not None  # a group of tasks: one factory per run, run ids may repeat
+        if not group:
+            if env_factory is None:
+                raise ValueError("give env_factory (or env_factories, one per run): the trainer knows no environment "
+                                 "of its own; the experiments' is registry.worlds.clock_env_factory(world, steps)")
+            env_factories = [env_factory] * len(run_ids)
+        elif len(env_factories) != len(run_ids):
             raise ValueError(f"env_factories needs one factory per run: {len(run_ids)} runs, {len(env_factories)} given")
-        distinct = env_factories is not None or len(set(run_ids)) == len(run_ids)  # one id per task of a group
+        distinct = group or len(set(run_ids)) == len(run_ids)
         if not run_ids or not distinct or min(run_ids) < 0:
             raise ValueError(f"run_ids must be distinct integers >= 0, at least one, got {run_ids}")
         check_int(steps_per_episode, "steps_per_episode", 1)
@@ -171,14 +154,11 @@ class LockstepTrainer:
             torch.set_num_threads(int(torch_threads))
         self.config, self.seed, self.run_ids = config, int(seed), run_ids
         self.steps_per_episode, self.eval_greedy = int(steps_per_episode), bool(eval_greedy)
-        if env_factories is None:
-            make = env_factory if env_factory is not None else _default_env_factory(env_kwargs or {}, steps_per_episode)
-            env_factories = [make] * len(run_ids)
         self.envs = [make() for make in env_factories]
         self.eval_envs = [make() for make in env_factories] if eval_greedy else []
         obs, _ = self.envs[0].reset(seed=env_seed(self.seed, run_ids[0], 0))
         obs_dim = int(np.asarray(obs).shape[-1])
-        n_actions = int(getattr(getattr(self.envs[0], "action_space", None), "n", 6))
+        n_actions = int(self.envs[0].action_space.n)
         self.seeds = [run_seed(self.seed, r) for r in run_ids]
         self.agent = DoubleDQN(config, len(run_ids), obs_dim, n_actions, seeds=self.seeds, compile=compile,
                                target_cache=target_cache)
@@ -186,48 +166,36 @@ class LockstepTrainer:
         self.records: list[EpisodeRecord] = []
         self.timings = timings
         self.agent.timings = timings
-        self.autoreset, self.recorder, self.learning = bool(autoreset), recorder, bool(learning)
+        self.autoreset, self.learning = bool(autoreset), bool(learning)
+        self.recorder = recorder if recorder is not None else Recorder()
 
     @property
     def n_runs(self) -> int:
         return len(self.run_ids)
 
-    def _reset(self, envs, seeds) -> np.ndarray:
+    def _reset(self, envs, seeds, greedy: bool = False) -> np.ndarray:
         obs = np.empty((self.n_runs, self.agent.obs_dim), dtype=np.float32)
-        self._last_infos = [{} for _ in envs]
+        infos = []
         for i, (env, s) in enumerate(zip(envs, seeds)):
             obs[i], info = env.reset(seed=s)
-            self._last_infos[i] = dict(info)
+            infos.append(info)
+        self.recorder.begin(infos, greedy)
         return obs
 
     def run_episode(self) -> EpisodeRecord:
         """Train every run for one episode (and evaluate it greedily if asked); returns its record."""
         t_start = time.perf_counter()
-        agent, envs, n, T = self.agent, self.envs, self.n_runs, self.steps_per_episode
+        agent, envs, n, T, recorder = self.agent, self.envs, self.n_runs, self.steps_per_episode, self.recorder
         e = self.episode
-        obs = self._reset(envs, [env_seed(self.seed, r, e) for r in self.run_ids])
+        obs = self._reset(envs, [env_seed(self.seed, r, e) for r in self.run_ids], greedy=False)
         next_obs = np.empty_like(obs)
         rewards = np.empty(n, dtype=np.float32)
         terminated = np.zeros(n, dtype=np.float32)
         ended = np.zeros(n, dtype=bool)
         resets = np.zeros(n, dtype=np.int64)
-        moving = np.zeros((n, T), dtype=bool)
         returns = np.zeros(n)
         loss_sum, loss_n = np.zeros(n), 0
         entropy_sum = torch.zeros(n)
-        # Where the agent is, and whether it is near an object, in each state acted in -- as the environment reports
-        # them in ``info`` (the clock table: ``fingertip_position`` in m within ``area_size``, and ``near_hand``).
-        # An environment that reports neither gets no such records; the learner knows no clock.
-        infos = self._last_infos
-        tracked = all("fingertip_position" in inf and "near_hand" in inf for inf in infos)
-        B = POSITION_BINS
-        positions = np.zeros((n, B, B), dtype=np.int64)
-        near = np.zeros(n, dtype=bool)
-        near_sum, near_n = np.zeros(n), np.zeros(n)
-        far_sum, far_n = np.zeros(n), np.zeros(n)
-        if tracked:
-            width, height = infos[0]["area_size"]
-            sx, sy = B / width, B / height
         tm = self.timings
         clock = time.perf_counter
         for t in range(T):
@@ -235,27 +203,15 @@ class LockstepTrainer:
             actions, _ = agent.act(obs, e + t / T)
             entropy = q_entropy(agent.last_q)
             entropy_sum += entropy
-            if tracked:  # where the fingertip is, and whether it is near a hand, in the state acted in
-                for i, inf in enumerate(infos):
-                    x, y = inf["fingertip_position"]
-                    positions[i, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
-                    near[i] = inf["near_hand"]
-                ent = entropy.numpy()
-                near_sum += np.where(near, ent, 0.0)
-                near_n += near
-                far_sum += np.where(near, 0.0, ent)
-                far_n += ~near
+            recorder.act(entropy.numpy())  # the task's readings of the state acted in (the clock's: where, how near)
             t1 = clock()
             for i, env in enumerate(envs):
                 o, r, term, trunc, info = env.step(int(actions[i]))
-                infos[i] = info
                 next_obs[i] = o
                 rewards[i] = r
                 terminated[i] = term
                 ended[i] = term or trunc
-                moving[i, t] = bool(info.get("moving", False))
-                if self.recorder is not None:
-                    self.recorder.step(i, info, bool(term), bool(trunc))
+                recorder.step(i, info, bool(term), bool(trunc))
             t2 = clock()
             if self.learning:
                 agent.observe(obs, actions, rewards, next_obs, terminated)
@@ -273,55 +229,48 @@ class LockstepTrainer:
                 for i in np.flatnonzero(ended):  # the task's episode ended: its next one starts now
                     resets[i] += 1
                     obs[i], info = envs[i].reset(seed=env_seed(self.seed, self.run_ids[i], e, int(resets[i])))
-                    infos[i] = dict(info)
+                    recorder.restart(int(i), info)
             if tm is not None:
                 tm["act"] = tm.get("act", 0.0) + (t1 - t0)
                 tm["env"] = tm.get("env", 0.0) + (t2 - t1)
                 tm["observe"] = tm.get("observe", 0.0) + (t3 - t2)
                 tm["learn"] = tm.get("learn", 0.0) + (t4 - t3)
+        readings = dict(recorder.end())
         greedy = self.evaluate_greedy(e) if self.eval_greedy else None
         with np.errstate(invalid="ignore"):
             mean_loss = loss_sum / loss_n if loss_n else np.full(n, np.nan)
         record = EpisodeRecord(
-            episode=e, scores=100.0 * moving.mean(axis=1), returns=returns, mean_loss=mean_loss,
+            episode=e, scores=readings.pop("scores", None), returns=returns, mean_loss=mean_loss,
             mean_entropy=(entropy_sum / T).numpy().astype(np.float64), greedy_scores=greedy,
-            seconds=time.perf_counter() - t_start,
+            seconds=time.perf_counter() - t_start, readings=readings,
         )
-        if tracked:
-            with np.errstate(invalid="ignore", divide="ignore"):
-                record.positions = positions
-                record.entropy_near = np.where(near_n > 0, near_sum / np.maximum(near_n, 1), np.nan)
-                record.entropy_far = np.where(far_n > 0, far_sum / np.maximum(far_n, 1), np.nan)
         self.records.append(record)
-        if self.recorder is not None:
-            self.recorder.end_episode(e)
         self.episode += 1
         return record
 
-    def evaluate_greedy(self, episode: int | None = None) -> np.ndarray:
-        """Score of one greedy episode (eq. 9, no exploration, no learning) per run, on the evaluation environments,
-        reset with ``eval_seed(seed, run, episode)``."""
+    def evaluate_greedy(self, episode: int | None = None) -> np.ndarray | None:
+        """The task's score of one greedy episode (eq. 9, no exploration, no learning) per run, on the evaluation
+        environments, reset with ``eval_seed(seed, run, episode)`` (``None`` where the recorder reads no score)."""
         if not self.eval_envs:  # evaluating on the training environments would disturb them: refuse
             raise RuntimeError("greedy evaluation needs its own environments: build the trainer with eval_greedy=True")
         e = self.episode if episode is None else episode
-        n, T = self.n_runs, self.steps_per_episode
-        obs = self._reset(self.eval_envs, [eval_seed(self.seed, r, e) for r in self.run_ids])
-        moving = np.zeros((n, T), dtype=bool)
+        T, recorder = self.steps_per_episode, self.recorder
+        obs = self._reset(self.eval_envs, [eval_seed(self.seed, r, e) for r in self.run_ids], greedy=True)
         for t in range(T):
             actions = self.agent.greedy(obs)
             for i, env in enumerate(self.eval_envs):
                 o, _, term, trunc, info = env.step(int(actions[i]))
                 obs[i] = o
-                moving[i, t] = bool(info.get("moving", False))
+                recorder.step(i, info, bool(term), bool(trunc))
                 if (term or trunc) and t + 1 < T:
                     self._ended_early(i, t)
-        return 100.0 * moving.mean(axis=1)
+        return recorder.end().get("scores")
 
     def _ended_early(self, i: int, t: int) -> None:
         raise RuntimeError(
             f"run {self.run_ids[i]}'s environment ended at step {t + 1} of an episode of {self.steps_per_episode}: "
-            f"the trainer's episode is the environment's, so it must last steps_per_episode steps (the clock table: "
-            f"max_steps = steps_per_episode, which the default factory sets)")
+            f"the trainer's episode is the environment's, so it must last steps_per_episode steps (make the "
+            f"environment's episodes that long, or train with autoreset=True)")
 
     def episodes(self, n: int) -> Iterator[EpisodeRecord]:
         """Train ``n`` more episodes, yielding each record; between two yields the trainer is at an episode boundary,
@@ -347,15 +296,4 @@ class LockstepTrainer:
                 raise ValueError(f"trainer state does not match: {key} is {state[key]!r}, expected {mine!r}")
         self.agent.load_state_dict(state["agent"])
         self.episode = int(state["episode"])
-        self.records = [
-            EpisodeRecord(
-                episode=d["episode"], scores=np.asarray(d["scores"]), returns=np.asarray(d["returns"]),
-                mean_loss=np.asarray(d["mean_loss"], dtype=float), mean_entropy=np.asarray(d["mean_entropy"]),
-                greedy_scores=None if d["greedy_scores"] is None else np.asarray(d["greedy_scores"]),
-                seconds=d["seconds"],
-                **{k: None if d.get(k) is None else np.asarray(d[k], dtype=float if k != "positions" else np.int64)
-                   for k in ("positions", "entropy_near", "entropy_far")},
-            )
-            for d in state["records"]
-        ]
-
+        self.records = [EpisodeRecord.from_dict(d) for d in state["records"]]

@@ -59,6 +59,7 @@ from famula_lib.experiments.registry.settings import BEST, variant_setting
 from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_record
 from famula_lib.experiments.runs.training_path import code_version
+from famula_lib.learner.recording import Recorder
 
 __all__ = [
     "ARMS",
@@ -100,18 +101,20 @@ the blocks) does not count as familiarisation speeding learning."""
 
 
 # --------------------------------------------------------------------------------------------------- readings
-class TrialRecorder:
+class TrialRecorder(Recorder):
     """What the task's episodes did, per run and block (handed to the trainer as its ``recorder``): ``trials``,
-    ``successes`` and ``success_steps`` (the summed steps of the successes), lists of ``(R,)`` arrays, one per block."""
+    ``successes`` and ``success_steps`` (the summed steps of the successes), lists of ``(R,)`` arrays, one per
+    training block (a greedy block is not counted)."""
 
     def __init__(self, n_runs: int) -> None:
         self.n = int(n_runs)
         self.trials: list[np.ndarray] = []
         self.successes: list[np.ndarray] = []
         self.success_steps: list[np.ndarray] = []
-        self._new_block()
+        self._counting = False
 
-    def _new_block(self) -> None:
+    def begin(self, infos, greedy: bool = False) -> None:
+        self._counting = not greedy
         self._trials = np.ones(self.n, dtype=np.int64)  # the episode each run starts the block with
         self._successes = np.zeros(self.n, dtype=np.int64)
         self._steps = np.zeros(self.n, dtype=np.int64)
@@ -126,12 +129,16 @@ class TrialRecorder:
             self._trials[i] += 1  # the next one starts at once (autoreset)
             self._running[i] = 0
 
-    def end_episode(self, episode: int) -> None:
+    def end(self) -> dict[str, np.ndarray]:
+        """The block's counts (its readings), kept in the lists too."""
+        if not self._counting:
+            return {}
         ended_at_edge = self._running == 0  # an episode that ended on the block's last step starts no new one here
-        self.trials.append(self._trials - ended_at_edge)
-        self.successes.append(self._successes.copy())
-        self.success_steps.append(self._steps.copy())
-        self._new_block()
+        block = {"trials": self._trials - ended_at_edge, "successes": self._successes.copy(),
+                 "success_steps": self._steps.copy()}
+        for name, counts in block.items():
+            getattr(self, name).append(counts)
+        return block
 
     def arrays(self) -> dict[str, np.ndarray]:
         """``(R, blocks)`` arrays: trials, successes, success_steps."""

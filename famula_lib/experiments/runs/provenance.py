@@ -151,16 +151,19 @@ def _trainer_values() -> list[float]:
     from famula_lib.experiments.registry.worlds import clock_env_factory
     from famula_lib.learner.config import DQNConfig
     from famula_lib.learner.training import LockstepTrainer
+    from famula_lib.world.recording import ClockRecorder
 
     trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), n_runs=2, seed=3,
-                              steps_per_episode=150, eval_greedy=True, env_factory=clock_env_factory(None, 150))
+                              steps_per_episode=150, eval_greedy=True, env_factory=clock_env_factory(None, 150),
+                              recorder=ClockRecorder())
     out: list[float] = []
     for record in trainer.episodes(2):
+        arrays = record.arrays()
         for name in ("scores", "returns", "mean_loss", "mean_entropy", "greedy_scores", "entropy_near",
                      "entropy_far"):
-            v = np.asarray(getattr(record, name), dtype=np.float64)
+            v = np.asarray(arrays[name], dtype=np.float64)
             out += [0.0 if math.isnan(x) else x for x in v.tolist()]
-        pos = np.asarray(record.positions, dtype=np.float64)
+        pos = np.asarray(arrays["positions"], dtype=np.float64)
         out += [float(pos.sum()), float((pos * np.arange(pos.size).reshape(pos.shape)).sum())]
     return out
 

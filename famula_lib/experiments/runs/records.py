@@ -136,7 +136,9 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
 
     With ``checkpoint``, the arrays so far are saved there (atomically) after every episode and a run restarted with
     the same ``identity`` goes on from the last saved episode: the records are the same as an uninterrupted run's."""
-    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
+    from famula_lib.learner.streams import env_seed, run_seed
+    from famula_lib.world.env import episode_score
+    from famula_lib.world.recording import POSITION_BINS, position_cell
 
     env = setting.make_env(world, protocol.steps_per_episode)
     run_ids = list(run_ids)
@@ -149,19 +151,19 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
         start, saved = _load_random_checkpoint(checkpoint, identity)
         if saved is not None:
             scores[:, :start], returns[:, :start], positions[:, :start] = saved
-    sx, sy = B / env.params.area_width, B / env.params.area_height
+    scale = (B / env.params.area_width, B / env.params.area_height)
     for e in range(start, E):
         for i, r in enumerate(run_ids):
             rng = np.random.default_rng([run_seed(seed, r), e])
             env.reset(seed=env_seed(seed, r, e))
             moving = np.zeros(T, dtype=bool)
             for t, a in enumerate(rng.integers(6, size=T)):
-                x, y = env.world.fingertip.position  # the state acted in, as the learners record it
-                positions[i, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
+                # the state acted in, as the learners' recorder records it
+                positions[i, e][position_cell(env.world.fingertip.position, scale)] += 1
                 _, reward, _, _, info = env.step(int(a))
                 moving[t] = info["moving"]
                 returns[i, e] += reward
-            scores[i, e] = 100.0 * moving.mean()
+            scores[i, e] = episode_score(moving)
         if checkpoint is not None:
             tmp = temporary_path(checkpoint.with_suffix(".npz"))
             checkpoint.parent.mkdir(parents=True, exist_ok=True)

@@ -7,6 +7,10 @@ them writes.
 Below them, what they share: checkpoints written atomically and resumed only for their identity, a trainer's records
 stacked into arrays, the update path, the git stamp (:func:`code_version`) and :class:`RecordError`.
 :mod:`famula_lib.experiments.runs.records` (the records on disk) imports all of it from here and names it too.
+
+The trainer knows no clock: it is handed the clock table's factories and its recorder
+(:class:`famula_lib.world.recording.ClockRecorder`), whose readings (the score, the visits, the entropy near and far
+from the hands) are what a record holds besides the learner's own arrays.
 """
 
 from __future__ import annotations
@@ -82,9 +86,11 @@ def train_resumably(config, env_factories: Sequence[Callable[[], object]], run_i
     ``None``) and after each episode's checkpoint. A checkpoint of anything else is a :class:`RecordError` (``what``
     names what trains in its message)."""
     from famula_lib.learner.training import LockstepTrainer
+    from famula_lib.world.recording import ClockRecorder
 
     trainer = LockstepTrainer(config, seed=seed, run_ids=list(run_ids), steps_per_episode=steps_per_episode,
-                              eval_greedy=True, compile=compile, env_factories=list(env_factories))
+                              eval_greedy=True, compile=compile, env_factories=list(env_factories),
+                              recorder=ClockRecorder())
     mode = update_mode(trainer.agent)  # a checkpoint resumes only the same update path
     identity = [{**i, "update": mode} for i in identity] if isinstance(identity, list) else {**identity, "update": mode}
     ckpt = checkpoint if isinstance(checkpoint, Path) else checkpoint(identity)
@@ -148,8 +154,9 @@ def temporary_path(path: Path) -> Path:
 def stack_records(records, rows: slice = slice(None)) -> dict:
     """The trainer's per-episode records as arrays ``(runs, episodes, ...)``, for the runs ``rows`` of the batch."""
     arrays = {}
+    per_record = [r.arrays() for r in records]
     for name in RECORD_ARRAYS:
-        values = [getattr(r, name, None) for r in records]
+        values = [a.get(name) for a in per_record]
         if all(v is not None for v in values):
             arrays[name] = np.stack([np.asarray(v)[rows] for v in values], axis=1)
     return arrays

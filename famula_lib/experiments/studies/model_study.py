@@ -15,8 +15,10 @@ from famula_lib.experiments.registry.worlds import clock_env_factory
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import boltzmann_probs, epsilon_greedy_probs
-from famula_lib.learner.training import LockstepTrainer, run_seed
+from famula_lib.learner.streams import run_seed
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.world.env import NOTHING, ClockTableEnv, episode_score
+from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["EVENT_NAMES", "MODEL_SIZES", "Q_NETWORK_SIZES", "ModelStudySize", "QNetworkStudySize", "Rollout", "constant_policy", "discounted_return", "discounted_returns", "idle_policy", "model_study_size", "policy_probabilities", "printed_boltzmann_probs", "q_network_study_size", "q_values_along", "record_rollout", "reward_event_counts", "train_briefly", "untrained_agent", "value_horizon"]
 
@@ -223,7 +225,7 @@ def train_briefly(config: DQNConfig, runs: int, episodes: int, steps: int, seed:
                   env_kwargs: dict | None = None) -> LockstepTrainer:
     """Train ``runs`` runs for ``episodes`` episodes of ``steps`` steps; returns the trainer (``.agent``, ``.records``)."""
     trainer = LockstepTrainer(config, n_runs=runs, seed=seed, steps_per_episode=steps,
-                              env_factory=clock_env_factory(None, steps, **(env_kwargs or {})))
+                              env_factory=clock_env_factory(None, steps, **(env_kwargs or {})), recorder=ClockRecorder())
     for _ in trainer.episodes(episodes):
         pass
     return trainer

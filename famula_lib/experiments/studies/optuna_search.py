@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.world.recording import ClockRecorder
+
 __all__ = ["SEARCH_SEED", "SPACE", "by_category", "load_summary", "objective", "run_study", "sample_config", "study_summary",
            "summary_figure"]
 
@@ -69,7 +71,7 @@ def objective(trial, world: str, runs: int, episodes: int, steps: int, setting: 
     changes = sample_config(trial)
     s = get_setting(setting, world).with_dqn(**changes)
     trainer = LockstepTrainer(s.config(), n_runs=runs, seed=SEARCH_SEED, steps_per_episode=steps, compile=compile,
-                              env_factory=s.env_factory(world, steps))
+                              env_factory=s.env_factory(world, steps), recorder=ClockRecorder())
     scores = []
     for e in range(episodes):
         scores.append(float(np.mean(trainer.run_episode().scores)))

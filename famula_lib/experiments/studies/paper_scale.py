@@ -45,6 +45,7 @@ import numpy as np
 
 from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir, write_record
+from famula_lib.world.recording import ClockRecorder
 
 __all__ = [
     "ADOPT_FROM",
@@ -166,7 +167,8 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
     protocol = get_protocol(source_profile)
     trainer = LockstepTrainer(setting.config(), seed=SEED, run_ids=list(range(protocol.runs + 1)),
                               steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile,
-                              env_factory=setting.env_factory(WORLD, protocol.steps_per_episode))
+                              env_factory=setting.env_factory(WORLD, protocol.steps_per_episode),
+                              recorder=ClockRecorder())
     for _ in trainer.episodes(episodes):
         pass
     fresh = stack_records(trainer.records)

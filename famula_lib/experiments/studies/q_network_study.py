@@ -18,7 +18,9 @@ from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.losses import double_dqn_target, dqn_target
 from famula_lib.learner.network import StackedQNetwork, parameter_count
-from famula_lib.learner.training import LockstepTrainer, eval_seed
+from famula_lib.learner.streams import eval_seed
+from famula_lib.learner.training import LockstepTrainer
+from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["ProbedTraining", "TargetComparison", "ValueDrift", "dead_fractions_by_layer", "greedy_value_drift",
            "layer_table", "q_network_summary", "replay_sample_stats", "target_comparison", "train_probed", "visited_states"]
@@ -161,7 +163,8 @@ def train_probed(config: DQNConfig, size: QNetworkStudySize, seed: int = 0, env_
     start from the same initial weights (the architecture is the same) and the same first episode.
     """
     trainer = LockstepTrainer(config, n_runs=size.runs, seed=seed, steps_per_episode=size.steps_per_episode,
-                              env_factory=clock_env_factory(None, size.steps_per_episode, **(env_kwargs or {})))
+                              env_factory=clock_env_factory(None, size.steps_per_episode, **(env_kwargs or {})),
+                              recorder=ClockRecorder())
     agent = trainer.agent
     init = StackedQNetwork(size.runs, agent.obs_dim, agent.n_actions, config.hidden, config.layers,
                            config.activation, bn_eps=config.bn_eps, bn_momentum=config.bn_momentum,

@@ -33,6 +33,7 @@ from famula_lib.learner.config import LOSSES, REGULARISATIONS, TARGETS, DQNConfi
 from famula_lib.learner.exploration import EXPLORATIONS
 from famula_lib.learner.network import ACTIVATIONS
 from famula_lib.learner.reference import train_reference
+from famula_lib.world.recording import ClockRecorder
 from famula_lib.world.rewards import REWARD_TERMS
 
 __all__ = [
@@ -265,7 +266,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(band, flush=True)
     start = time.perf_counter()
     records = train_reference(config, world_env_factory(args.world, args.steps, args.rewards), args.episodes,
-                              args.steps, seed=args.seed, progress=not args.no_progress, verbose=True)
+                              args.steps, seed=args.seed, progress=not args.no_progress, verbose=True,
+                              recorder=ClockRecorder())
     seconds = time.perf_counter() - start
     score, per_episode = records["score"], float(records["seconds"].mean())
     print(f"done in {seconds:.1f} s ({per_episode:.1f} s per episode): training score first "

@@ -42,6 +42,7 @@ import numpy as np
 
 from famula_lib.experiments.runs.records import write_text_atomically
 from famula_lib.experiments.runs.training_path import code_version
+from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
            "run_score_reading"]
@@ -67,7 +68,8 @@ def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool
     t = state["trainer"]
     trainer = LockstepTrainer(setting.config(), seed=t["seed"], run_ids=list(t["run_ids"]),
                               steps_per_episode=protocol.steps_per_episode, eval_greedy=False, compile=compile,
-                              env_factory=setting.env_factory(world, protocol.steps_per_episode))
+                              env_factory=setting.env_factory(world, protocol.steps_per_episode),
+                              recorder=ClockRecorder())
     trainer.load_state_dict(t)
     return trainer
 
