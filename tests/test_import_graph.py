@@ -249,3 +249,132 @@ def test_the_room_checks_can_fail(tmp_path):
     for i in range(3):
         (exp / "low" / f"m{i}.py").write_text("")
     assert crowded(tmp_path, most=3) == {"famula_lib/experiments/low": 4}
+
+
+# A learner that knows no task (issue "house, third pass", item 2): the learner names the world in no string, and no
+# module of the package imports by a string, which the graph above could not see.
+
+WORLD_NAMES = ("famula/", "ClockTable", "SetTheClock")
+"""What names the world in a string: its registered Gymnasium ids and its environments' classes."""
+
+OTHER_LAYERS = tuple(f"{PKG}.{layer}" for layer in ("world", "experiments", "artifact"))
+"""A string naming one of these modules outside a docstring (a cross-reference) could be imported by it."""
+
+STRING_IMPORTS = ("importlib", "__import__", "import_module")
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    """The ids of the docstring nodes of a module, its classes and its functions."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                out.add(id(first.value))
+    return out
+
+
+def world_names(root: Path = ROOT, package: str = PKG, layer: str = "learner") -> dict[str, list[str]]:
+    """Module of ``layer`` -> the strings in it that name the world: any string (docstrings too) holding one of
+    :data:`WORLD_NAMES`, and any string outside a docstring that names a module of :data:`OTHER_LAYERS`."""
+    bad = {}
+    for path in sorted((root / package / layer).rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        docs = _docstrings(tree)
+        found = [node.value for node in ast.walk(tree) if isinstance(node, ast.Constant) and isinstance(node.value, str)
+                 and (any(w in node.value for w in WORLD_NAMES)
+                      or (id(node) not in docs and any(m in node.value for m in OTHER_LAYERS)))]
+        if found:
+            bad[module_name(path, root)] = found
+    return bad
+
+
+def string_imports(root: Path = ROOT, package: str = PKG) -> dict[str, list[int]]:
+    """Module -> the lines where it imports by a string (``importlib``, ``__import__``, ``import_module``): an edge
+    the import graph cannot see. The package's root registers its environments by string entry points, which
+    Gymnasium imports only when it builds one (the root stays a leaf); those are not imports of the package."""
+    bad = {}
+    for path in sorted((root / package).rglob("*.py")):
+        lines = []
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                lines += [node.lineno for a in node.names if a.name.split(".")[0] in STRING_IMPORTS]
+            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in STRING_IMPORTS:
+                lines.append(node.lineno)
+            elif isinstance(node, ast.Name) and node.id in STRING_IMPORTS:
+                lines.append(node.lineno)
+            elif isinstance(node, ast.Attribute) and node.attr in STRING_IMPORTS:
+                lines.append(node.lineno)
+        if lines:
+            bad[module_name(path, root)] = sorted(set(lines))
+    return bad
+
+
+def test_the_learner_names_no_task():
+    assert world_names() == {}
+
+
+def test_no_module_imports_by_a_string():
+    assert string_imports() == {}
+
+
+def test_the_string_checks_can_fail(tmp_path):
+    learner = tmp_path / PKG / "learner"
+    learner.mkdir(parents=True)
+    (learner / "quiet.py").write_text('"""Trained on any env; see famula_lib.world.env for the clock\'s."""\nX = "id"\n')
+    (learner / "loud.py").write_text('def make():\n    """Build it."""\n    return "famula/ClockTable-v0"\n')
+    (learner / "hidden.py").write_text('import importlib\nenv = importlib.import_module("famula_lib.world.env")\n')
+    (learner / "sly.py").write_text('def f():\n    return __import__("famula_lib.experiments.runs")\n')
+    assert world_names(tmp_path) == {f"{PKG}.learner.loud": ["famula/ClockTable-v0"],
+                                     f"{PKG}.learner.hidden": ["famula_lib.world.env"],
+                                     f"{PKG}.learner.sly": ["famula_lib.experiments.runs"]}
+    assert string_imports(tmp_path) == {f"{PKG}.learner.hidden": [1, 2], f"{PKG}.learner.sly": [2]}
+    assert import_graph(tmp_path)[f"{PKG}.learner.hidden"] == set()  # what the graph alone would miss
+
+
+# Imports at module level (issue "house, third pass", item 4): an import inside a function hides what a module needs
+# until it runs; in the learner and the world every import is at module level, but for a heavy or noisy dependency
+# named here with its reason.
+
+LINTED_LAYERS = ("learner", "world")
+LAZY_IMPORTS: dict[tuple[str, str], str] = {
+    (f"{PKG}.learner.reference", "tqdm.auto"): "in a notebook, tqdm.auto's import writes to stderr; only the "
+                                                "progress bar that train_reference(progress=True) draws needs it",
+}
+"""(module, imported module) -> why it is imported inside a function."""
+
+
+def function_imports(root: Path = ROOT, package: str = PKG, layers: tuple[str, ...] = LINTED_LAYERS,
+                     allowed: dict[tuple[str, str], str] = LAZY_IMPORTS) -> dict[str, list[str]]:
+    """Module of ``layers`` -> the modules it imports inside a function (or a method) and ``allowed`` does not name."""
+    bad = {}
+    for layer in layers:
+        for path in sorted((root / package / layer).rglob("*.py")):
+            mod = module_name(path, root)
+            found = set()
+            for fn in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                    continue
+                for node in ast.walk(fn):
+                    if isinstance(node, ast.Import):
+                        found |= {a.name for a in node.names}
+                    elif isinstance(node, ast.ImportFrom):
+                        found.add("." * node.level + (node.module or ""))
+            found = sorted(m for m in found if (mod, m) not in allowed)
+            if found:
+                bad[mod] = found
+    return bad
+
+
+def test_the_learner_and_the_world_import_at_module_level():
+    assert function_imports() == {}
+
+
+def test_the_module_level_check_can_fail(tmp_path):
+    world = tmp_path / PKG / "world"
+    world.mkdir(parents=True)
+    (world / "env.py").write_text("import math\n\nclass E:\n    def render(self):\n        from .render import draw\n"
+                                  "        import numpy as np\n        return draw\n")
+    (world / "ok.py").write_text("def f():\n    import shutil\n    return shutil\n")
+    assert function_imports(tmp_path, allowed={(f"{PKG}.world.ok", "shutil"): "why"}) == {
+        f"{PKG}.world.env": [".render", "numpy"]}

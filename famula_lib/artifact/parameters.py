@@ -113,17 +113,12 @@ def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], note
 
 
 def known_profiles() -> tuple[str, ...] | None:
-    """The profile names that famula_lib.experiments.registry.settings defines as PROFILES, if it does (None: not checked here)."""
-    import importlib
+    """The profile names of :data:`famula_lib.experiments.registry.settings.PROFILES` (``None``: none defined, nothing
+    to check against). Imported when called: the registry brings the world's physics, which checking a notebook's
+    literals does not need."""
+    from famula_lib.experiments.registry.settings import PROFILES
 
-    try:
-        settings = importlib.import_module("famula_lib.experiments.registry.settings")
-    except ModuleNotFoundError as error:
-        if error.name == "famula_lib.experiments.registry.settings":
-            return None
-        raise
-    profiles = getattr(settings, "PROFILES", None)
-    return tuple(profiles) if profiles else None
+    return tuple(PROFILES) if PROFILES else None
 
 
 def check_profile(profile: str) -> None:

@@ -10,6 +10,7 @@ maths through autograd, and a test runs both from the same start and finds the s
 from __future__ import annotations
 
 import math
+import shutil
 
 import torch
 from torch import Tensor
@@ -197,6 +198,4 @@ _HAS_FUSED_ADAM = _has_fused_adam()
 
 def compile_available() -> bool:
     """Whether ``torch.compile`` can be tried here (the inductor backend needs a C++ compiler)."""
-    import shutil
-
     return hasattr(torch, "compile") and any(shutil.which(cc) for cc in ("g++", "c++", "clang++"))

@@ -24,6 +24,7 @@ from gymnasium import spaces
 
 from famula_lib.checks import check_int
 from famula_lib.world.clock import ClockParams, ClockWorld
+from famula_lib.world.render import render_scene
 from famula_lib.world.rewards import REWARD_TERMS, RewardEvents, RewardParams, normalise_terms, reward_from_events
 
 __all__ = ["ACTION_ANGLES_DEG", "NOTHING", "N_ACTIONS", "ClockTableEnv", "episode_score"]
@@ -178,6 +179,4 @@ class ClockTableEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to gymnasium.make")
             return None
-        from famula_lib.world.render import render_scene
-
         return render_scene(self.world, self._scan)

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from famula_lib.world.clock import ClockParams, ClockWorld
 
 __all__ = [
@@ -89,8 +91,6 @@ def coast_down_steps(angular_velocity: float, hand: int = 0, params: ClockParams
 
 def coast_trace(angular_velocity: float, steps: int, hand: int = 0, params: ClockParams | None = None):
     """Angular speed (rad/s) of a hand at the end of each of ``steps`` time-steps after being set turning."""
-    import numpy as np
-
     w = _world(params, hand)
     w.spin_hand(hand, angular_velocity)
     out = np.empty(steps + 1)

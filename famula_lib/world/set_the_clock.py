@@ -52,6 +52,7 @@ from gymnasium import spaces
 from famula_lib.checks import check_int
 from famula_lib.world.clock import ClockParams
 from famula_lib.world.env import ACTION_ANGLES_DEG, NOTHING, ClockTableEnv
+from famula_lib.world.policies import RandomPolicy
 from famula_lib.world.rewards import RewardParams
 
 __all__ = [
@@ -650,8 +651,6 @@ def evaluate_setting(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Measure the scripted controller and the random policy: ``python -m famula_lib.world.set_the_clock``."""
-    from famula_lib.world.policies import RandomPolicy
-
     ap = argparse.ArgumentParser(description="Success rate and steps to set the clock: scripted controller vs random.")
     ap.add_argument("--level", choices=(*LEVELS, "all"), default="all")
     ap.add_argument("--episodes", type=int, default=40, help="episodes per policy and level (seeds seed..seed+N-1)")
