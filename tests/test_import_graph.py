@@ -298,12 +298,12 @@ def string_imports(root: Path = ROOT, package: str = PKG) -> dict[str, list[int]
         lines = []
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
-                lines += [node.lineno for a in node.names if a.name.split(".")[0] in STRING_IMPORTS]
-            elif isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] in STRING_IMPORTS:
-                lines.append(node.lineno)
-            elif isinstance(node, ast.Name) and node.id in STRING_IMPORTS:
-                lines.append(node.lineno)
-            elif isinstance(node, ast.Attribute) and node.attr in STRING_IMPORTS:
+                names = [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [(node.module or "").split(".")[0]]
+            else:
+                names = [node.id] if isinstance(node, ast.Name) else [node.attr] if isinstance(node, ast.Attribute) else []
+            if any(n in STRING_IMPORTS for n in names):
                 lines.append(node.lineno)
         if lines:
             bad[module_name(path, root)] = sorted(set(lines))

@@ -26,8 +26,8 @@ import torch
 
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
-from famula_lib.learner.reference import ReferenceDQN
 from famula_lib.learner.recording import Recorder
+from famula_lib.learner.reference import ReferenceDQN
 from famula_lib.learner.streams import CounterStreams, run_stream_seeds
 
 torch.set_num_threads(1)
