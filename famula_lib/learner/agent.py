@@ -32,18 +32,12 @@ needs only the counters).
 **Acting** uses the online network with its running normalisation statistics and no dropout
 (:mod:`famula_lib.learner.network`); exploration draws one uniform per run per step (:mod:`famula_lib.learner.exploration`).
 
-**How an update is computed** (the maths above, made fast on a CPU; see ``bench/bench_learner.py``): one function
-of tensors does the whole update for all R runs -- forward passes with batched matmuls, the backward pass written by
-hand (about twice as fast as autograd at these sizes, eager), the regulariser's gradient, Adam and the running statistics -- and
-``compile=True`` hands it to ``torch.compile``. The online network evaluates the replayed states and, in the same
-pass, the next states whose action eq. 5 selects. The target network's values of every stored next state are kept
-(``target_cache``): between two copies the target network is a fixed function, so each transition's target values
-are computed once (the newest one's inside its first update, all of them again after a copy).
+**How an update is computed** (the maths above, made fast on a CPU; see ``bench/bench_learner.py``): one function of
+tensors for all R runs, with a hand-written backward pass, optionally ``torch.compile``d, and a cache of the target
+network's values of the stored next states (:mod:`famula_lib.learner.kernel`).
 
-**What a pilot outside this project found** (the project's design notes, kept outside this repository): with the
-paper's replay of 1500 transitions training scores stayed near random; with 100,000 they reached 40-50 % in 100
-episodes. ``replay_capacity`` is therefore a parameter. Greedy evaluation of the networks scored far below the training
-episodes. This project's own measurements of both are in README.md (the learnability map and what the score measures).
+**The replay's size** is the paper's 1500 by default; a pilot outside this project learned far better with 100,000
+(:class:`~famula_lib.learner.config.DQNConfig`); this project's measurements are in README.md.
 """
 
 from __future__ import annotations
@@ -61,7 +55,15 @@ from torch import Tensor
 from famula_lib.checks import check_int
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.exploration import Exploration, sample_actions
-from famula_lib.learner.kernel import _HAS_FUSED_ADAM, StackedAdam, _make_update_step, _running_q, compile_available
+from famula_lib.learner.kernel import (
+    HAS_FUSED_ADAM,
+    StackedAdam,
+    TargetCache,
+    compile_available,
+    dropout_masks,
+    make_update_step,
+    running_q,
+)
 from famula_lib.learner.network import StackedQNetwork
 from famula_lib.learner.replay import BatchedReplay, ReplayBatch
 from famula_lib.learner.streams import CounterStreams, run_stream_seeds
@@ -143,11 +145,10 @@ class DoubleDQN:
         if target_cache is None:
             target_cache = 2 * config.replay_capacity < config.tau * config.batch_size / config.train_frequency
         self.target_cache = bool(target_cache)
-        self._tq = torch.zeros(n_runs, config.replay_capacity, n_actions) if self.target_cache else None
-        self._tq_stale = np.ones(config.replay_capacity, dtype=bool)
-        self._eager_step = _make_update_step(config, self.online.parameter_count(), fused_adam=_HAS_FUSED_ADAM)
-        self._inline_step = _make_update_step(config, self.online.parameter_count(), fused_adam=False)
-        self._eager_q = functools.partial(_running_q, bn_eps=config.bn_eps, activation=config.activation,
+        self._cache = TargetCache(n_runs, config.replay_capacity, n_actions, self.target_cache)
+        self._eager_step = make_update_step(config, self.online.parameter_count(), fused_adam=HAS_FUSED_ADAM)
+        self._inline_step = make_update_step(config, self.online.parameter_count(), fused_adam=False)
+        self._eager_q = functools.partial(running_q, bn_eps=config.bn_eps, activation=config.activation,
                                           normalise_inputs=config.normalises_inputs)
         self.compiled = bool(compile) and compile_available()
         # only the update is compiled: acting (one state per run) streams the weights once and is memory-bound, and a
@@ -217,7 +218,7 @@ class DoubleDQN:
         if a.min() < 0 or a.max() >= self.n_actions:
             raise ValueError(f"actions must lie in [0, {self.n_actions}), got {a}")
         slot = self.replay.add(s, a, rewards, s2, terminated)
-        self._tq_stale[slot] = True
+        self._cache.stale[slot] = True
         self.steps += 1
         if self.steps % self.config.tau == 0:
             self.update_target()
@@ -226,7 +227,7 @@ class DoubleDQN:
         """theta^- <- theta, with the normalisation statistics."""
         self.target.copy_from(self.online)
         self.target_copies += 1
-        self._tq_stale[:] = True
+        self._cache.stale[:] = True
 
     def ready(self) -> bool:
         """Whether :meth:`learn` would update now."""
@@ -235,16 +236,6 @@ class DoubleDQN:
                 and len(self.replay) > 0)
 
     # ------------------------------------------------------------------------------------------------ learning
-    def _dropout_masks(self, batch: int) -> Tensor | None:
-        """Scaled keep-masks ``(R, layers, B, hidden)`` (0 or 1 / (1 - rho)), each run's from its own generator."""
-        c = self.config
-        if c.regularisation != "dropout" or c.dropout_rate == 0:
-            return None
-        u = torch.empty(self.n_runs, c.layers, batch, c.hidden)
-        for r, g in enumerate(self._dropout_gens):
-            torch.rand(c.layers, batch, c.hidden, generator=g, out=u[r])
-        return (u >= c.dropout_rate).to(torch.float32) * (1.0 / (1.0 - c.dropout_rate))
-
     def learn(self) -> np.ndarray | None:
         """One update of every run, if due (see :meth:`ready`): targets, loss, hand-written gradients, the
         regulariser's gradient and Adam, in one function (``torch.compile``d when the agent was built with
@@ -263,12 +254,12 @@ class DoubleDQN:
         if self.target_cache:
             # the newest transition's target values are computed inside the update (one more row through the target
             # network); any other out-of-date slot (all of them after a copy) is refreshed here first
-            self._tq_stale[newest] = False
-            if self._tq_stale[: len(self.replay)].any():
-                self._refresh_target_cache()
-            self._tq_stale[newest] = True
+            cache = self._cache
+            cache.stale[newest] = False
+            cache.refresh(self.replay.next_states, len(self.replay), self._target_q)
+            cache.stale[newest] = True
             flat = self.replay.flat_indices(idx)
-            q2_target = self._tq.view(-1, self.n_actions).index_select(0, flat).view(*idx.shape, self.n_actions)
+            q2_target = cache.values.view(-1, self.n_actions).index_select(0, flat).view(*idx.shape, self.n_actions)
             new_s2 = self.replay.next_states[:, newest: newest + 1]
             is_new = torch.from_numpy(idx_np == newest)[..., None]
         if tm is not None:
@@ -276,8 +267,7 @@ class DoubleDQN:
             tm["replay_sample"] = tm.get("replay_sample", 0.0) + (t1 - t0)
         td, q_new = self._update(batch, q2_target, new_s2, is_new)
         if q_new is not None:
-            self._tq[:, newest] = q_new[:, 0]
-            self._tq_stale[newest] = False
+            self._cache.store(newest, q_new[:, 0])
         if tm is not None:
             tm["update"] = tm.get("update", 0.0) + (time.perf_counter() - t1)
         return td.numpy()
@@ -295,7 +285,7 @@ class DoubleDQN:
         the statistics' count and :attr:`updates`. Returns the TD loss per run and the newest next state's target
         values (or ``None``)."""
         c, on, tg, opt = self.config, self.online, self.target, self.optimizer
-        masks = self._dropout_masks(int(batch.states.shape[1]))
+        masks = dropout_masks(self.config, self._dropout_gens, int(batch.states.shape[1]))
         step_t, step_size, bc2_sqrt = opt.next_step_scalars()
         momentum = torch.tensor(1.0 if int(on.stat_updates) == 0 else c.bn_momentum)
         args = (
@@ -318,21 +308,10 @@ class DoubleDQN:
                 self._compile_failed(exc)
         return self._eager_step(*args)
 
-    @torch.no_grad()
-    def _refresh_target_cache(self) -> None:
-        """Target Q-values of the stored next states written since the last refresh (all of them after a copy).
-
-        Normally there is none: each update computes its newest transition's values itself. After a target copy all
-        slots are out of date and are recomputed in one pass."""
-        stale = np.flatnonzero(self._tq_stale[: len(self.replay)])
-        if stale.size == 0:
-            return
+    def _target_q(self, s2: Tensor) -> Tensor:
+        """Target Q-values ``(R, B, A)`` of states ``(R, B, obs_dim)``, running statistics (the cache's refresh)."""
         tg = self.target
-        idx = torch.from_numpy(stale)
-        s2 = self.replay.next_states.index_select(1, idx)
-        q = self._eager_q(list(tg.weights), list(tg.biases), tg.running_mean, tg.running_var, s2)
-        self._tq.index_copy_(1, idx, q)
-        self._tq_stale[stale] = False
+        return self._eager_q(list(tg.weights), list(tg.biases), tg.running_mean, tg.running_var, s2)
 
     # ------------------------------------------------------------------------------------------------ state
     def state_dict(self) -> dict:
@@ -346,7 +325,7 @@ class DoubleDQN:
             "replay_counter": self._replay_rng.counter, "explore_counter": self._explore_rng.counter,
             "dropout_generators": [g.get_state() for g in self._dropout_gens],
             "steps": self.steps, "updates": self.updates, "target_copies": self.target_copies,
-            "target_cache": None if self._tq is None else self._tq.clone(), "target_cache_stale": self._tq_stale.copy(),
+            **self._cache.state_dict(),
         })
 
     def load_state_dict(self, state: dict) -> None:
@@ -369,8 +348,4 @@ class DoubleDQN:
             g.set_state(st)
         self.steps, self.updates = int(state["steps"]), int(state["updates"])
         self.target_copies = int(state["target_copies"])
-        if self._tq is not None and state.get("target_cache") is not None:
-            self._tq.copy_(state["target_cache"])
-            self._tq_stale[:] = state["target_cache_stale"]
-        else:  # a state saved without the cache (or a cache-less agent): recompute it at the next update
-            self._tq_stale[:] = True
+        self._cache.load_state_dict(state)

@@ -1,5 +1,14 @@
 """The batched learner's update made fast on a CPU: stacked Adam, the fused update step with its hand-written
-backward pass (checked against autograd), and the probes for torch.compile and the fused Adam kernel.
+backward pass (checked against autograd), the target network's cache, and the probes for torch.compile and the fused
+Adam kernel.
+
+One function of tensors (:func:`make_update_step`) does the whole update for all R runs -- forward passes with batched
+matmuls, the backward pass written by hand (about twice as fast as autograd at these sizes, eager), the regulariser's
+gradient, Adam and the running statistics -- and :class:`~famula_lib.learner.agent.DoubleDQN` with ``compile=True``
+hands it to ``torch.compile``. The online network evaluates the replayed states and, in the same pass, the next states
+whose action eq. 5 selects. The target network's values of every stored next state are kept (:class:`TargetCache`):
+between two copies the target network is a fixed function, so each transition's target values are computed once (the
+newest one's inside its first update, all of them again after a copy).
 
 It computes the targets (eq. 5 or 4) and the TD loss with :mod:`famula_lib.learner.losses`, differentiates that loss
 and the regulariser (:func:`~famula_lib.learner.losses.regularisation_penalty`) by hand, and steps with the formula of
@@ -11,7 +20,9 @@ from __future__ import annotations
 
 import math
 import shutil
+from collections.abc import Callable
 
+import numpy as np
 import torch
 from torch import Tensor
 
@@ -25,7 +36,8 @@ from famula_lib.learner.mlp import (
     normalise,
 )
 
-__all__ = ["StackedAdam", "clip_grad_norms", "compile_available"]
+__all__ = ["HAS_FUSED_ADAM", "StackedAdam", "TargetCache", "clip_grad_norms", "compile_available", "dropout_masks",
+           "make_update_step", "running_q"]
 
 
 class StackedAdam:
@@ -82,7 +94,7 @@ def _fused_adam_step(params, grads, exp_avg, exp_avg_sq, step_t: Tensor, lr: flo
                        weight_decay=0.0, eps=eps, amsgrad=False, maximize=False)
 
 
-def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False):
+def make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False):
     """The whole update for all R runs as one function of tensors, with the configuration's constants baked in:
 
     1. targets, eq. 5 (or 4), from the next states normalised with the *running* statistics (of the target network
@@ -119,9 +131,9 @@ def _make_update_step(config: DQNConfig, n_params: int, fused_adam: bool = False
         batch = s.shape[1]
         q_new = None
         if q2_t is None:
-            q2_t = _running_q(wt, bt, t_mean, t_var, s2, bn_eps=bn_eps, activation=activation, normalise_inputs=norm)
+            q2_t = running_q(wt, bt, t_mean, t_var, s2, bn_eps=bn_eps, activation=activation, normalise_inputs=norm)
         else:  # cached values, but the newest transition's are computed here
-            q_new = _running_q(wt, bt, t_mean, t_var, new_s2, bn_eps=bn_eps, activation=activation,
+            q_new = running_q(wt, bt, t_mean, t_var, new_s2, bn_eps=bn_eps, activation=activation,
                                normalise_inputs=norm)
             q2_t = torch.where(is_new, q_new, q2_t)
         if norm:
@@ -177,10 +189,22 @@ def clip_grad_norms(grads: list[Tensor], max_norm: float) -> list[Tensor]:
     return [g * factor.view(-1, *([1] * (g.dim() - 1))) for g in grads]
 
 
-def _running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str, normalise_inputs: bool = True) -> Tensor:
+def running_q(ws, bs, mean, var, x, *, bn_eps: float, activation: str, normalise_inputs: bool = True) -> Tensor:
     """Q-values ``(R, B, A)`` of states ``x`` normalised with running statistics ``mean``, ``var`` (raw where
     ``normalise_inputs`` is false); no dropout."""
     return mlp_forward(ws, bs, normalise(x, mean, var, bn_eps) if normalise_inputs else x, activation)
+
+
+def dropout_masks(config: DQNConfig, generators: list[torch.Generator], batch: int) -> Tensor | None:
+    """Scaled keep-masks ``(R, layers, B, hidden)`` (0 or 1 / (1 - rho)), run r's from ``generators[r]`` alone;
+    ``None`` without dropout."""
+    c = config
+    if c.regularisation != "dropout" or c.dropout_rate == 0:
+        return None
+    u = torch.empty(len(generators), c.layers, batch, c.hidden)
+    for r, g in enumerate(generators):
+        torch.rand(c.layers, batch, c.hidden, generator=g, out=u[r])
+    return (u >= c.dropout_rate).to(torch.float32) * (1.0 / (1.0 - c.dropout_rate))
 
 
 def _has_fused_adam() -> bool:
@@ -193,7 +217,45 @@ def _has_fused_adam() -> bool:
         return False
 
 
-_HAS_FUSED_ADAM = _has_fused_adam()
+HAS_FUSED_ADAM = _has_fused_adam()
+
+
+class TargetCache:
+    """The target network's Q-values of every stored next state: ``values`` ``(R, capacity, A)`` (``None`` when the
+    cache is off) and ``stale`` ``(capacity,)`` bool, the replay slots whose values are out of date (a new
+    transition's, until its first update computes them; all of them after a target copy)."""
+
+    def __init__(self, n_runs: int, capacity: int, n_actions: int, on: bool) -> None:
+        self.values = torch.zeros(n_runs, capacity, n_actions) if on else None
+        self.stale = np.ones(capacity, dtype=bool)
+
+    @torch.no_grad()
+    def refresh(self, next_states: Tensor, stored: int, target_q: Callable[[Tensor], Tensor]) -> None:
+        """Recompute the stale slots among the first ``stored`` of ``next_states`` ``(R, capacity, obs_dim)`` with
+        ``target_q`` (states ``(R, B, obs_dim)`` -> ``(R, B, A)``). Normally there is none: each update computes its
+        newest transition's values itself; after a target copy all slots are recomputed in one pass."""
+        stale = np.flatnonzero(self.stale[:stored])
+        if stale.size == 0:
+            return
+        idx = torch.from_numpy(stale)
+        self.values.index_copy_(1, idx, target_q(next_states.index_select(1, idx)))
+        self.stale[stale] = False
+
+    def store(self, slot: int, q: Tensor) -> None:
+        """The values ``(R, A)`` of slot ``slot``'s next state, computed by an update."""
+        self.values[:, slot] = q
+        self.stale[slot] = False
+
+    def state_dict(self) -> dict:
+        return {"target_cache": None if self.values is None else self.values.clone(),
+                "target_cache_stale": self.stale.copy()}
+
+    def load_state_dict(self, state: dict) -> None:
+        if self.values is not None and state.get("target_cache") is not None:
+            self.values.copy_(state["target_cache"])
+            self.stale[:] = state["target_cache_stale"]
+        else:  # a state saved without the cache (or a cache-less agent): recompute it at the next update
+            self.stale[:] = True
 
 
 def compile_available() -> bool:
