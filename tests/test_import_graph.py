@@ -378,3 +378,31 @@ def test_the_module_level_check_can_fail(tmp_path):
     (world / "ok.py").write_text("def f():\n    import shutil\n    return shutil\n")
     assert function_imports(tmp_path, allowed={(f"{PKG}.world.ok", "shutil"): "why"}) == {
         f"{PKG}.world.env": [".render", "numpy"]}
+
+
+# One REPO_ROOT (issue "house, third pass", item 4): famula_lib/paths.py finds the repository from its own file;
+# every other module imports it from there.
+
+def own_file_paths(root: Path = ROOT, package: str = PKG, home: str = f"{PKG}.paths") -> dict[str, list[int]]:
+    """Module -> the lines where it finds a path from its own ``__file__`` (only ``home`` may)."""
+    bad = {}
+    for path in sorted((root / package).rglob("*.py")):
+        mod = module_name(path, root)
+        lines = [n.lineno for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.Name) and n.id == "__file__"]
+        if lines and mod != home:
+            bad[mod] = lines
+    return bad
+
+
+def test_the_repository_is_found_in_one_place():
+    from famula_lib.paths import REPO_ROOT
+
+    assert own_file_paths() == {}
+    assert REPO_ROOT == ROOT  # the repository these tests read is the one the package finds
+
+
+def test_the_one_place_check_can_fail(tmp_path):
+    (tmp_path / PKG).mkdir()
+    (tmp_path / PKG / "paths.py").write_text("from pathlib import Path\nROOT = Path(__file__).parent\n")
+    (tmp_path / PKG / "plots.py").write_text("import pathlib\n\nROOT = pathlib.Path(__file__).parents[1]\n")
+    assert own_file_paths(tmp_path) == {f"{PKG}.plots": [3]}

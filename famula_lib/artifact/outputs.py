@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Any
 
 from famula_lib.artifact.parameters import ParameterError, declared_parameters
+from famula_lib.paths import REPO_ROOT
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 BUILD_DIR = REPO_ROOT / "build"
 COMMITTED_PROFILE = "full"  # the profile whose executed notebooks are committed under notebooks/executed/

@@ -52,7 +52,8 @@ __all__ = [
     "raw_markdown_tables",
 ]
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
+from famula_lib.paths import REPO_ROOT
+
 SITE_DIR = REPO_ROOT / "build" / "site"
 SOURCE_DIR = REPO_ROOT / "build" / "site-src"
 

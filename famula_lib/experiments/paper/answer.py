@@ -29,6 +29,7 @@ from famula_lib.experiments.reading.relative import (
 )
 from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
 from famula_lib.experiments.registry.settings import BEST
+from famula_lib.paths import REPO_ROOT
 
 __all__ = [
     "ANSWER_END",
@@ -48,7 +49,7 @@ __all__ = [
     "write_answer",
 ]
 
-RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+RESULTS_DIR = REPO_ROOT / "results"
 
 CLAIM_NAMES: dict[str, tuple[str, str]] = {  # id -> (the claim in a few words, the paper's number)
     "C2": ("ELU, not ReLU: ReLU units die in training", "up to 1/4 of the units"),
@@ -295,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.write is None:
         print(screen)
         return 0
-    for path in args.write or [Path(__file__).resolve().parents[3] / "README.md"]:
+    for path in args.write or [REPO_ROOT / "README.md"]:
         if not path.exists():
             parser.error(f"no such file: {path}")
         print(f"{path}: {'rewritten' if write_answer(path, screen) else 'unchanged'}")

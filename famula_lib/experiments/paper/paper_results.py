@@ -60,6 +60,7 @@ from famula_lib.experiments.reading.tables import (
     table_row,
 )
 from famula_lib.experiments.reading.verdicts import VERDICT_RULES_TEXT
+from famula_lib.paths import REPO_ROOT
 
 __all__ = [
     "claims_markdown",
@@ -85,7 +86,7 @@ def _text(lines: Sequence[str]) -> str:
 def paper_results_path(profile: str, root: Path | None = None) -> Path:
     """Where notebook 07 writes the report of a profile: ``paper_results.md`` (the committed one) only for the paper's
     ``full`` profile, ``build/paper_results_<profile>.md`` for any other, so a smaller run never overwrites it."""
-    base = root if root is not None else Path(__file__).resolve().parents[3]
+    base = root if root is not None else REPO_ROOT
     return base / "paper_results.md" if profile == "full" else base / "build" / f"paper_results_{profile}.md"
 
 

@@ -16,6 +16,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
+from famula_lib.paths import REPO_ROOT
+
 __all__ = [
     "REPO_ROOT",
     "edge_fraction",
@@ -31,8 +33,6 @@ __all__ = [
     "section_curves",
     "trace_histogram",
 ]
-
-REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
 def figure_path(name: str, profile: str, root: Path | None = None) -> Path:

@@ -42,6 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.paths import PACKAGE_ROOT
+
 __all__ = ["CACHE_ENV", "PARTS_OF_A_RECORD", "behaviour_fingerprint", "check_results", "code_key", "parts_for_world", "parts_match"]
 
 RTOL = 1e-4
@@ -189,7 +191,6 @@ def _walls_part(name: str) -> tuple | None:
 # process that runs those files (none changed since it imported the package). Unset, nothing is kept. The world parts
 # take milliseconds and are always computed.
 CACHE_ENV = "FAMULA_FINGERPRINT_CACHE"
-PACKAGE_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _sources(root: Path) -> list[Path]:

@@ -26,7 +26,7 @@ from famula_lib.experiments.runs.records import (
     setting_dir,
     write_record,
 )
-from famula_lib.experiments.runs.training_path import _check_identity, record_meta, train_resumably
+from famula_lib.experiments.runs.training_path import REPO_ROOT, _check_identity, record_meta, train_resumably
 
 __all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_checkpoint_dir", "chunk_dir", "chunk_name",
            "plan_sweep", "run_task"]
@@ -215,7 +215,7 @@ def check_environment(root: Path | None = None, prefix: Path | None = None) -> s
     venv's stamp (``<venv>/.stamp``); a worker compares it with the lock of its checkout. Returns the hash."""
     import hashlib
 
-    root = root if root is not None else Path(__file__).resolve().parents[3]
+    root = root if root is not None else REPO_ROOT
     stamp = (prefix if prefix is not None else Path(sys.prefix)) / ".stamp"
     lock = hashlib.sha256((root / "environment.lock").read_bytes()).hexdigest()
     installed = stamp.read_text().split()[0] if stamp.exists() and stamp.read_text().strip() else None

@@ -24,11 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.paths import REPO_ROOT
+
 __all__ = ["RECORD_ARRAYS", "REPO_ROOT", "RecordError", "Trained", "code_version", "record_meta",
            "resume_from_checkpoint", "save_checkpoint", "stack_records", "temporary_path", "train_resumably",
            "update_mode"]
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
 RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
                  "positions")
 

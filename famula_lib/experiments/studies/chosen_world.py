@@ -10,9 +10,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from famula_lib.paths import REPO_ROOT
+
 __all__ = ["chosen_world", "chosen_world_records", "load_choice", "sensitivity_plan"]
 
-RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+RESULTS_DIR = REPO_ROOT / "results"
 
 
 def load_choice(out: Path | None = None) -> dict:

@@ -28,13 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.paths import REPO_ROOT
 from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["SEARCH_SEED", "SPACE", "by_category", "load_summary", "objective", "run_study", "sample_config", "study_summary",
            "summary_figure"]
 
 SEARCH_SEED = 300
-RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+RESULTS_DIR = REPO_ROOT / "results"
 SPACE = {  # name -> (kind, arguments); what sample_config draws
     "learning_rate": ("log", 1e-4, 3e-3),
     "gamma": ("float", 0.9, 0.995),

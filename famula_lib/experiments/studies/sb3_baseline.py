@@ -40,11 +40,12 @@ import numpy as np
 
 from famula_lib.experiments.runs.records import write_record
 from famula_lib.experiments.runs.training_path import code_version, temporary_path
+from famula_lib.paths import REPO_ROOT
 
 __all__ = ["SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3", "sb3_options", "train_sb3_run"]
 
 SB3_SEED = 500
-RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+RESULTS_DIR = REPO_ROOT / "results"
 
 
 def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100) -> dict:
