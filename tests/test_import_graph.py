@@ -406,3 +406,39 @@ def test_the_one_place_check_can_fail(tmp_path):
     (tmp_path / PKG / "paths.py").write_text("from pathlib import Path\nROOT = Path(__file__).parent\n")
     (tmp_path / PKG / "plots.py").write_text("import pathlib\n\nROOT = pathlib.Path(__file__).parents[1]\n")
     assert own_file_paths(tmp_path) == {f"{PKG}.plots": [3]}
+
+
+# Private names stay private (issue "house, third pass", item 4): a name with a leading underscore is imported by no
+# other module of the package, but for those named here, left to the rooms being rebuilt beside this change.
+
+PRIVATE_LEFT: dict[str, tuple[str, ...]] = {
+    f"{PKG}.artifact.pipeline": ("_TYPES_BY_NAME", "_accepts", "_char_offset", "_line_starts", "_literal_type_name",
+                                 "_relink"),  # re-exported and used nowhere; artifact/pipeline.py is being split
+    f"{PKG}.experiments.runs.sweep": ("_check_chunk", "_now", "_path", "_run_dask", "_run_local"),  # runs/: RunSpec
+    f"{PKG}.experiments.runs.sweep_merge": ("_check_chunk",),
+}
+"""Module -> the private names of other modules it still imports (to be made public where those rooms are rebuilt)."""
+
+
+def private_imports(root: Path = ROOT, package: str = PKG) -> dict[str, list[str]]:
+    """Module -> the private names (``_x``, not dunders) it imports from another module of ``package``."""
+    bad = {}
+    for path in sorted((root / package).rglob("*.py")):
+        names = sorted({a.name for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.ImportFrom)
+                        and (n.module or "").startswith(package) for a in n.names
+                        if a.name.startswith("_") and not a.name.startswith("__")})
+        if names:
+            bad[module_name(path, root)] = names
+    return bad
+
+
+def test_no_module_imports_another_ones_private_names():
+    found = private_imports()
+    assert {m: n for m, n in found.items() if tuple(n) != PRIVATE_LEFT.get(m)} == {}
+    assert set(found) == set(PRIVATE_LEFT)  # one that was made public leaves the list
+
+
+def test_the_private_check_can_fail(tmp_path):
+    (tmp_path / PKG / "learner").mkdir(parents=True)
+    (tmp_path / PKG / "learner" / "net.py").write_text("from famula_lib.learner.mlp import _act, __all__, relu\n")
+    assert private_imports(tmp_path) == {f"{PKG}.learner.net": ["_act"]}

@@ -38,7 +38,7 @@ def _is_code_object(value: Any) -> bool:
     )
 
 
-def _type_ok(value: Any, expected: type | tuple[type, ...]) -> bool:
+def type_ok(value: Any, expected: type | tuple[type, ...]) -> bool:
     expected_types = expected if isinstance(expected, tuple) else (expected,)
     for t in expected_types:
         if t is float:
@@ -103,7 +103,7 @@ def check_parameters(namespace: Mapping[str, Any], **declared_types: type | tupl
     bad = [
         f"{name!r} must be {_type_name(expected)}, got {type(namespace[name]).__name__} {namespace[name]!r}"
         for name, expected in declared_types.items()
-        if not _type_ok(namespace[name], expected)
+        if not type_ok(namespace[name], expected)
     ]
     if bad:
         raise TypeError("ill-typed parameter: " + "; ".join(bad))

@@ -88,12 +88,12 @@ def parse_value(text: str) -> Any:
 
 
 def _accepts(declared: Declared, value: Any) -> bool:
-    from famula_lib.artifact.notebook import _type_ok
+    from famula_lib.artifact.notebook import type_ok
 
     expected = declared.type
     if expected is None or expected is type(None):  # no type to check against (default None or an expression)
         return True
-    return _type_ok(value, expected)
+    return type_ok(value, expected)
 
 
 def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], notebook: str) -> None:

@@ -15,8 +15,9 @@ from torch import Tensor
 from famula_lib.checks import check_int
 
 __all__ = [
-    "ACTIVATIONS", "BN_EPS", "BN_MOMENTUM", "NORMALISATIONS", "activation_grad", "elu", "fold_running_statistics",
-    "mlp_backward", "mlp_forward", "mlp_train_forward", "normalise", "parameter_count",
+    "ACTIVATIONS", "BN_EPS", "BN_MOMENTUM", "NORMALISATIONS", "activate", "activation_grad", "check_activation",
+    "check_architecture", "elu", "fold_running_statistics", "mlp_backward", "mlp_forward", "mlp_train_forward",
+    "normalise", "parameter_count",
 ]
 
 ACTIVATIONS: tuple[str, ...] = ("elu", "relu")
@@ -66,17 +67,17 @@ def activation_grad(h: Tensor, activation: str) -> Tensor:
     return (h > 0).to(h.dtype)
 
 
-def _check_activation(activation: str) -> None:
+def check_activation(activation: str) -> None:
     if activation not in ACTIVATIONS:
         raise ValueError(f"unknown activation {activation!r}; valid: {ACTIVATIONS}")
 
 
-def _check_architecture(obs_dim: int, n_actions: int, hidden: int, layers: int) -> None:
+def check_architecture(obs_dim: int, n_actions: int, hidden: int, layers: int) -> None:
     for name, value in (("obs_dim", obs_dim), ("n_actions", n_actions), ("hidden", hidden), ("layers", layers)):
         check_int(value, f"{name}", 1)
 
 
-def _activate(z: Tensor, activation: str) -> Tensor:
+def activate(z: Tensor, activation: str) -> Tensor:
     return elu(z) if activation == "elu" else torch.relu(z)
 
 
@@ -100,7 +101,7 @@ def mlp_forward(weights: Sequence[Tensor], biases: Sequence[Tensor], x: Tensor, 
         if i < last:
             if pre is not None:
                 pre.append(h)
-            h = _activate(h, activation)
+            h = activate(h, activation)
     return h
 
 
@@ -132,7 +133,7 @@ def mlp_train_forward(
         z = torch.bmm(h, w) + b  # not baddbmm: under torch.compile the bias add fuses into the activation
         if i == last:
             return z, inputs, gates
-        h = _activate(z, activation)
+        h = activate(z, activation)
         h_train = h[:, :n_train]
         d = activation_grad(h_train, activation)
         if dropout_masks is not None:

@@ -58,9 +58,9 @@ from famula_lib.learner.mlp import (
     BN_EPS,
     BN_MOMENTUM,
     NORMALISATIONS,
-    _activate,
-    _check_activation,
-    _check_architecture,
+    activate,
+    check_activation,
+    check_architecture,
     fold_running_statistics,
     mlp_forward,
     normalise,
@@ -103,8 +103,8 @@ class StackedQNetwork(nn.Module):
     ) -> None:
         super().__init__()
         check_int(n_nets, "the number of networks R", 1)
-        _check_architecture(obs_dim, n_actions, hidden, layers)
-        _check_activation(activation)
+        check_architecture(obs_dim, n_actions, hidden, layers)
+        check_activation(activation)
         if generators is not None and len(generators) != n_nets:
             raise ValueError(f"need one generator per network: {n_nets} networks, {len(generators)} generators")
         if not (bn_eps > 0 and 0 < bn_momentum <= 1):
@@ -234,8 +234,8 @@ class QNetwork(nn.Module):
         normalise_inputs: bool = True,
     ) -> None:
         super().__init__()
-        _check_architecture(obs_dim, n_actions, hidden, layers)
-        _check_activation(activation)
+        check_architecture(obs_dim, n_actions, hidden, layers)
+        check_activation(activation)
         if not 0 <= dropout_rate < 1:
             raise ValueError(f"dropout_rate must lie in [0, 1), got {dropout_rate!r}")
         self.obs_dim, self.n_actions, self.hidden, self.layers = obs_dim, n_actions, hidden, layers
@@ -284,7 +284,7 @@ class QNetwork(nn.Module):
         for lin in self.linears[:-1]:
             z = lin(h)
             pre.append(z)
-            h = self.dropout(_activate(z, self.activation))
+            h = self.dropout(activate(z, self.activation))
         return self.linears[-1](h), pre
 
 

@@ -11,8 +11,8 @@ from famula_lib.experiments.registry.settings import Setting, get_protocol
 from famula_lib.experiments.runs.records import (
     CHECKPOINT_DIR,
     SettingRecords,
-    _identity,
     load_records,
+    record_identity,
     setting_dir,
     write_record,
 )
@@ -39,7 +39,7 @@ def run_group(tasks: list[tuple[Setting, str]], profile: str, out: Path | None =
         if len(configs) != 1 or len(rays) != 1:
             raise ValueError(f"the tasks of a group must share the learner's config and n_rays: "
                              f"{[(s.name, w) for s, w in todo]}")
-        identities = [_identity(s, protocol, seed, w) for s, w in todo]
+        identities = [record_identity(s, protocol, seed, w) for s, w in todo]
         R, T = protocol.runs, protocol.steps_per_episode
         folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / "groups"
 

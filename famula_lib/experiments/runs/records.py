@@ -23,15 +23,16 @@ from famula_lib.experiments.registry.settings import Protocol, Setting, get_prot
 from famula_lib.experiments.runs.training_path import (
     REPO_ROOT,
     RecordError,
-    _check_identity,
+    check_identity,
     record_meta,
     temporary_path,
     train_resumably,
 )
 
 __all__ = [
-    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
-    "random_checkpoint_episodes", "random_policy_records", "run_setting", "setting_dir", "write_record",
+    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "check_behaviour", "load_records",
+    "random_checkpoint_episodes", "random_policy_records", "record_identity", "run_setting", "setting_dir",
+    "write_record",
     "write_text_atomically",
 ]
 
@@ -39,14 +40,16 @@ RESULTS_DIR = REPO_ROOT / "results"
 CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
 
 
-def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
+def record_identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
+    """What a record of ``setting`` x ``protocol`` x ``seed`` in ``world`` is made by, as its ``meta.json`` and its
+    checkpoints store it: a record or checkpoint is read or resumed only for the same identity."""
     from famula_lib.experiments.registry.worlds import get_world
 
     return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
             "seed": seed, "world": world, "world_fingerprint": get_world(world).fingerprint()}
 
 
-def _check_behaviour(path: Path, meta: dict) -> None:
+def check_behaviour(path: Path, meta: dict) -> None:
     """A record is current while the code's behaviour fingerprint (its world's part, the learner's, the trainer's)
     equals the one stored with it (:mod:`famula_lib.experiments.runs.provenance`)."""
     from famula_lib.experiments.runs.provenance import parts_for_world, parts_match
@@ -100,9 +103,9 @@ def load_records(setting: Setting | str, profile: str, out: Path | None = None, 
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt record {folder}: {error}") from error
-    _check_identity(meta_path, meta, _identity(setting, protocol, seed, world))
+    check_identity(meta_path, meta, record_identity(setting, protocol, seed, world))
     if check_code:
-        _check_behaviour(meta_path, meta)
+        check_behaviour(meta_path, meta)
     runs, episodes = protocol.runs, protocol.episodes
     if "scores" not in arrays or arrays["scores"].shape != (runs, episodes):
         raise RecordError(f"corrupt record {arrays_path}: scores should have shape {(runs, episodes)}")
@@ -190,7 +193,7 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     setting = get_setting(setting, world) if isinstance(setting, str) else setting
     protocol = get_protocol(profile)
     folder = setting_dir(setting, profile, out, world)
-    identity = _identity(setting, protocol, seed, world)
+    identity = record_identity(setting, protocol, seed, world)
     if (folder / "meta.json").exists():
         return load_records(setting, profile, out, seed, world=world)
     chunks = sorted(p.parent.name for p in (folder / "chunks").glob("*/meta.json"))
@@ -256,5 +259,5 @@ def _load_random_checkpoint(checkpoint: Path, identity: dict) -> tuple[int, tupl
         return 0, None
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt checkpoint {checkpoint}: {error}; move it away to start afresh") from error
-    _check_identity(checkpoint, found, json.loads(json.dumps(identity, sort_keys=True)))
+    check_identity(checkpoint, found, json.loads(json.dumps(identity, sort_keys=True)))
     return episodes, saved

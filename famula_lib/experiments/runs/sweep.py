@@ -44,8 +44,8 @@ from famula_lib.experiments.runs.records import (
     REPO_ROOT,
     RESULTS_DIR,
     RecordError,
-    _identity,
     load_records,
+    record_identity,
     setting_dir,
 )
 from famula_lib.experiments.runs.sweep_backends import (
@@ -175,7 +175,7 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
             load_records(setting, t.profile, _path(t.out), t.seed, world=t.world)
             continue
         if (t.folder() / "meta.json").exists():
-            _check_chunk(t.folder(), _identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)
+            _check_chunk(t.folder(), record_identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)
             to_merge.setdefault(_setting_key(t), t)
         else:
             pending.append(t)

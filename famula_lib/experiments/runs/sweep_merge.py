@@ -13,8 +13,8 @@ from famula_lib.experiments.registry.settings import Setting, get_protocol, vari
 from famula_lib.experiments.runs.records import (
     RecordError,
     SettingRecords,
-    _identity,
     load_records,
+    record_identity,
     setting_dir,
     write_record,
 )
@@ -41,7 +41,7 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
     setting = variant_setting(setting, variant, world) if isinstance(setting, str) else setting
     protocol = get_protocol(profile)
     folder = setting_dir(setting, profile, out, world)
-    identity = _identity(setting, protocol, seed, world)
+    identity = record_identity(setting, protocol, seed, world)
     R, E = protocol.runs, protocol.episodes
     chunk_folders = sorted(p.parent for p in (folder / "chunks").glob("*/meta.json"))
     if not chunk_folders:

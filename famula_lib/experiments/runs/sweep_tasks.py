@@ -19,14 +19,14 @@ from famula_lib.experiments.registry.settings import Setting, get_protocol, sett
 from famula_lib.experiments.runs.records import (
     CHECKPOINT_DIR,
     RecordError,
-    _check_behaviour,
-    _identity,
+    check_behaviour,
     random_checkpoint_episodes,
     random_policy_records,
+    record_identity,
     setting_dir,
     write_record,
 )
-from famula_lib.experiments.runs.training_path import REPO_ROOT, _check_identity, record_meta, train_resumably
+from famula_lib.experiments.runs.training_path import REPO_ROOT, check_identity, record_meta, train_resumably
 
 __all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_checkpoint_dir", "chunk_dir", "chunk_name",
            "plan_sweep", "run_task"]
@@ -234,7 +234,7 @@ def run_task(task: Task) -> dict:
     check_environment()
     torch.set_num_threads(1)
     setting, protocol = task.resolve(), get_protocol(task.profile)
-    identity = _identity(setting, protocol, task.seed, task.world)
+    identity = record_identity(setting, protocol, task.seed, task.world)
     folder = task.folder()
     info = {"task": task.label, "host": socket.gethostname(), "pid": os.getpid()}
     if (folder / "meta.json").exists():
@@ -270,10 +270,10 @@ def _check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, ch
         meta = json.loads(meta_path.read_text())
     except (OSError, ValueError) as error:
         raise RecordError(f"corrupt chunk {folder}: {error}") from error
-    _check_identity(meta_path, meta, identity)
+    check_identity(meta_path, meta, identity)
     if run_ids is not None and meta.get("run_ids") != list(run_ids):
         raise RecordError(f"chunk {folder} holds runs {meta.get('run_ids')}, its name says {list(run_ids)}")
     if check_code:
-        _check_behaviour(meta_path, meta)
+        check_behaviour(meta_path, meta)
     return meta
 

@@ -26,7 +26,7 @@ import numpy as np
 
 from famula_lib.paths import REPO_ROOT
 
-__all__ = ["RECORD_ARRAYS", "REPO_ROOT", "RecordError", "Trained", "code_version", "record_meta",
+__all__ = ["RECORD_ARRAYS", "REPO_ROOT", "RecordError", "Trained", "check_identity", "code_version", "record_meta",
            "resume_from_checkpoint", "save_checkpoint", "stack_records", "temporary_path", "train_resumably",
            "update_mode"]
 
@@ -108,7 +108,8 @@ def train_resumably(config, env_factories: Sequence[Callable[[], object]], run_i
                    resumed, ckpt)
 
 
-def _check_identity(path: Path, found: dict, wanted: dict) -> None:
+def check_identity(path: Path, found: dict, wanted: dict) -> None:
+    """A :class:`RecordError` naming ``path`` and every key in which ``found`` (on disk) differs from ``wanted``."""
     diffs = [f"{k}: {found.get(k)!r} on disk, {v!r} asked for" for k, v in wanted.items() if found.get(k) != v]
     if diffs:
         raise RecordError(
@@ -129,9 +130,9 @@ def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str
     except Exception as error:
         raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the {what} afresh") from error
     if isinstance(identity, dict):
-        _check_identity(ckpt, state.get("identity") or {}, identity)
+        check_identity(ckpt, state.get("identity") or {}, identity)
     else:
-        _check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identity})
+        check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identity})
     trainer.load_state_dict(state["trainer"])
 
 

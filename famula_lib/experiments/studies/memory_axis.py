@@ -13,7 +13,13 @@ import numpy as np
 
 from famula_lib.experiments.registry.settings import BEST, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
-from famula_lib.experiments.studies.paper_scale import MEMORY_PROFILE, MEMORY_SEED, MEMORY_VARIANTS, WORLD, _setting
+from famula_lib.experiments.studies.paper_scale import (
+    MEMORY_PROFILE,
+    MEMORY_SEED,
+    MEMORY_VARIANTS,
+    WORLD,
+    paper_scale_setting,
+)
 
 __all__ = ["PAPER_BEST", "memory_figure", "memory_finding", "memory_random", "memory_rows"]
 
@@ -28,7 +34,7 @@ def memory_rows(out: Path | None = None, last: int = 10) -> list[dict]:
 
     rows = []
     for variant in MEMORY_VARIANTS:
-        setting = _setting(BEST, variant)
+        setting = paper_scale_setting(BEST, variant)
         row: dict = {"variant": variant, "replay": setting.config().replay_capacity, "train": None, "greedy": None}
         try:
             rec = load_records(setting, MEMORY_PROFILE, out, MEMORY_SEED, world=WORLD)

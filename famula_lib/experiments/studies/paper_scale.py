@@ -66,6 +66,7 @@ __all__ = [
     "main",
     "memory_tasks",
     "paper_scale_records",
+    "paper_scale_setting",
     "plan",
     "random_records",
     "runs_recorded",
@@ -92,7 +93,8 @@ MEMORY_PROFILE = "map"  # 4 runs x 40 episodes
 MEMORY_SEED = 100  # the map's seed, disjoint from Table I's
 
 
-def _setting(name: str, variant: str = VARIANT):
+def paper_scale_setting(name: str, variant: str = VARIANT):
+    """The setting ``name`` with the memory ``variant`` (default: the paper's scale's) in :data:`WORLD`."""
     return variant_setting(name, variant, WORLD)
 
 
@@ -123,7 +125,7 @@ def adopt_runs(name: str, out: Path | None = None, source_profile: str = ADOPT_F
     Refused (a :class:`RecordError`) unless both protocols have the same episodes and steps per episode and the
     source holds fewer runs than the target; the source must carry the current behaviour fingerprint. Returns the
     chunk's folder, or ``None`` where the target's record or that chunk already exists (nothing is overwritten)."""
-    from famula_lib.experiments.runs.records import _identity
+    from famula_lib.experiments.runs.records import record_identity
     from famula_lib.experiments.runs.sweep_tasks import chunk_dir
 
     setting = variant_setting(name, variant, world)
@@ -144,7 +146,7 @@ def adopt_runs(name: str, out: Path | None = None, source_profile: str = ADOPT_F
     source = load_records(setting, source_profile, out, seed, world=world)  # checks identity and fingerprint
     meta = source.meta
     write_record(folder, dict(source.arrays), {
-        **_identity(setting, target_p, seed, world), "run_ids": run_ids, "chunk": folder.name, "complete": True,
+        **record_identity(setting, target_p, seed, world), "run_ids": run_ids, "chunk": folder.name, "complete": True,
         "git_commit": meta.get("git_commit"), "behaviour": meta["behaviour"], "update": meta.get("update"),
         "train_seconds": meta.get("train_seconds", 0.0), "host": meta.get("chunks", [{}])[0].get("host"),
         "wall_seconds_this_session": meta.get("wall_seconds_this_session", 0.0),
@@ -162,7 +164,7 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
     from famula_lib.experiments.runs.training_path import stack_records
     from famula_lib.learner.training import LockstepTrainer
 
-    setting = _setting(name)
+    setting = paper_scale_setting(name)
     source = load_records(setting, source_profile, out, SEED, world=WORLD)
     protocol = get_protocol(source_profile)
     trainer = LockstepTrainer(setting.config(), seed=SEED, run_ids=list(range(protocol.runs + 1)),
@@ -192,7 +194,7 @@ def paper_scale_records(out: Path | None = None, check_code: bool = True) -> dic
     found = {}
     for name in LEARNING_SETTINGS:
         try:
-            found[name] = load_records(_setting(name), PROFILE, out, SEED, check_code=check_code, world=WORLD)
+            found[name] = load_records(paper_scale_setting(name), PROFILE, out, SEED, check_code=check_code, world=WORLD)
         except RecordError:
             continue
     return found
@@ -237,7 +239,7 @@ def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | No
         found, missing = {}, []
         for name in names:
             try:
-                found[name] = load_records(_setting(name), source_profile, out, SEED, check_code=check_code,
+                found[name] = load_records(paper_scale_setting(name), source_profile, out, SEED, check_code=check_code,
                                            world=WORLD)
             except RecordError:
                 missing.append(name)
@@ -271,7 +273,7 @@ def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | No
 def status_lines(out: Path | None = None) -> list[str]:
     """One line per learning setting: merged, or how many runs its finished chunks hold."""
     runs = get_protocol(PROFILE).runs
-    return [f"{name}: {runs} runs, merged" if k == runs and (setting_dir(_setting(name), PROFILE, out, WORLD)
+    return [f"{name}: {runs} runs, merged" if k == runs and (setting_dir(paper_scale_setting(name), PROFILE, out, WORLD)
                                                           / "meta.json").exists()
             else f"{name}: {k} of {runs} runs in finished chunks" for name, k in runs_recorded(out).items()]
 
@@ -317,7 +319,7 @@ def runs_recorded(out: Path | None = None) -> dict[str, int]:
     found = {}
     runs = get_protocol(PROFILE).runs
     for name in LEARNING_SETTINGS:
-        folder = setting_dir(_setting(name), PROFILE, out, WORLD)
+        folder = setting_dir(paper_scale_setting(name), PROFILE, out, WORLD)
         if (folder / "meta.json").exists():
             found[name] = runs
             continue
