@@ -274,16 +274,28 @@ def _docstrings(tree: ast.AST) -> set[int]:
     return out
 
 
-def world_names(root: Path = ROOT, package: str = PKG, layer: str = "learner") -> dict[str, list[str]]:
+def clock_info_keys() -> frozenset[str]:
+    """The keys of the clock table's ``info`` (at reset and after a step): what only the world's recorder reads."""
+    from famula_lib.world.env import ClockTableEnv
+
+    env = ClockTableEnv(max_steps=2)
+    _, info = env.reset(seed=0)
+    return frozenset(info) | frozenset(env.step(5)[4])
+
+
+def world_names(root: Path = ROOT, package: str = PKG, layer: str = "learner",
+                info_keys: frozenset[str] = frozenset()) -> dict[str, list[str]]:
     """Module of ``layer`` -> the strings in it that name the world: any string (docstrings too) holding one of
-    :data:`WORLD_NAMES`, and any string outside a docstring that names a module of :data:`OTHER_LAYERS`."""
+    :data:`WORLD_NAMES`, and any string outside a docstring that names a module of :data:`OTHER_LAYERS` or is one of
+    ``info_keys`` (reading the task's ``info``)."""
     bad = {}
     for path in sorted((root / package / layer).rglob("*.py")):
         tree = ast.parse(path.read_text())
         docs = _docstrings(tree)
         found = [node.value for node in ast.walk(tree) if isinstance(node, ast.Constant) and isinstance(node.value, str)
                  and (any(w in node.value for w in WORLD_NAMES)
-                      or (id(node) not in docs and any(m in node.value for m in OTHER_LAYERS)))]
+                      or (id(node) not in docs and (node.value in info_keys
+                                                    or any(m in node.value for m in OTHER_LAYERS))))]
         if found:
             bad[module_name(path, root)] = found
     return bad
@@ -311,7 +323,17 @@ def string_imports(root: Path = ROOT, package: str = PKG) -> dict[str, list[int]
 
 
 def test_the_learner_names_no_task():
-    assert world_names() == {}
+    keys = clock_info_keys()
+    assert {"moving", "fingertip_position", "near_hand", "area_size"} <= keys
+    assert world_names(info_keys=keys) == {}
+
+
+BATCHED_PATH = tuple(f"{PKG}.learner.{m}" for m in ("agent", "kernel", "replay", "training"))
+
+
+def test_the_reference_learner_reaches_nothing_of_the_batched_path():
+    """``learner/reference.py`` is meant to be read top to bottom: its seeds come from ``streams``, not the trainer."""
+    assert set(BATCHED_PATH) <= set(GRAPH) and not reachable(GRAPH, f"{PKG}.learner.reference") & set(BATCHED_PATH)
 
 
 def test_no_module_imports_by_a_string():
@@ -325,9 +347,10 @@ def test_the_string_checks_can_fail(tmp_path):
     (learner / "loud.py").write_text('def make():\n    """Build it."""\n    return "famula/ClockTable-v0"\n')
     (learner / "hidden.py").write_text('import importlib\nenv = importlib.import_module("famula_lib.world.env")\n')
     (learner / "sly.py").write_text('def f():\n    return __import__("famula_lib.experiments.runs")\n')
-    assert world_names(tmp_path) == {f"{PKG}.learner.loud": ["famula/ClockTable-v0"],
-                                     f"{PKG}.learner.hidden": ["famula_lib.world.env"],
-                                     f"{PKG}.learner.sly": ["famula_lib.experiments.runs"]}
+    (learner / "nosy.py").write_text('def score(info):\n    """Reads info["moving"]."""\n    return info["moving"]\n')
+    assert world_names(tmp_path, info_keys=frozenset({"moving"})) == {
+        f"{PKG}.learner.loud": ["famula/ClockTable-v0"], f"{PKG}.learner.hidden": ["famula_lib.world.env"],
+        f"{PKG}.learner.sly": ["famula_lib.experiments.runs"], f"{PKG}.learner.nosy": ["moving"]}
     assert string_imports(tmp_path) == {f"{PKG}.learner.hidden": [1, 2], f"{PKG}.learner.sly": [2]}
     assert import_graph(tmp_path)[f"{PKG}.learner.hidden"] == set()  # what the graph alone would miss
 
