@@ -142,7 +142,7 @@ class LockstepTrainer:
         if not group:
             if env_factory is None:
                 raise ValueError("give env_factory (or env_factories, one per run): the trainer knows no environment "
-                                 "of its own; the experiments' is registry.worlds.clock_env_factory(world, steps)")
+                                 "of its own, the task's side supplies it")
             env_factories = [env_factory] * len(run_ids)
         elif len(env_factories) != len(run_ids):
             raise ValueError(f"env_factories needs one factory per run: {len(run_ids)} runs, {len(env_factories)} given")
