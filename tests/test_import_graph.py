@@ -249,3 +249,219 @@ def test_the_room_checks_can_fail(tmp_path):
     for i in range(3):
         (exp / "low" / f"m{i}.py").write_text("")
     assert crowded(tmp_path, most=3) == {"famula_lib/experiments/low": 4}
+
+
+# A learner that knows no task (issue "house, third pass", item 2): the learner names the world in no string, and no
+# module of the package imports by a string, which the graph above could not see.
+
+WORLD_NAMES = ("famula/", "ClockTable", "SetTheClock")
+"""What names the world in a string: its registered Gymnasium ids and its environments' classes."""
+
+OTHER_LAYERS = tuple(f"{PKG}.{layer}" for layer in ("world", "experiments", "artifact"))
+"""A string naming one of these modules outside a docstring (a cross-reference) could be imported by it."""
+
+STRING_IMPORTS = ("importlib", "__import__", "import_module")
+
+
+def _docstrings(tree: ast.AST) -> set[int]:
+    """The ids of the docstring nodes of a module, its classes and its functions."""
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)) and node.body:
+            first = node.body[0]
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+                out.add(id(first.value))
+    return out
+
+
+def clock_info_keys() -> frozenset[str]:
+    """The keys of the clock table's ``info`` (at reset and after a step): what only the world's recorder reads."""
+    from famula_lib.world.env import ClockTableEnv
+
+    env = ClockTableEnv(max_steps=2)
+    _, info = env.reset(seed=0)
+    return frozenset(info) | frozenset(env.step(5)[4])
+
+
+def world_names(root: Path = ROOT, package: str = PKG, layer: str = "learner",
+                info_keys: frozenset[str] = frozenset()) -> dict[str, list[str]]:
+    """Module of ``layer`` -> the strings in it that name the world: any string (docstrings too) holding one of
+    :data:`WORLD_NAMES`, and any string outside a docstring that names a module of :data:`OTHER_LAYERS` or is one of
+    ``info_keys`` (reading the task's ``info``)."""
+    bad = {}
+    for path in sorted((root / package / layer).rglob("*.py")):
+        tree = ast.parse(path.read_text())
+        docs = _docstrings(tree)
+        found = [node.value for node in ast.walk(tree) if isinstance(node, ast.Constant) and isinstance(node.value, str)
+                 and (any(w in node.value for w in WORLD_NAMES)
+                      or (id(node) not in docs and (node.value in info_keys
+                                                    or any(m in node.value for m in OTHER_LAYERS))))]
+        if found:
+            bad[module_name(path, root)] = found
+    return bad
+
+
+def string_imports(root: Path = ROOT, package: str = PKG) -> dict[str, list[int]]:
+    """Module -> the lines where it imports by a string (``importlib``, ``__import__``, ``import_module``): an edge
+    the import graph cannot see. The package's root registers its environments by string entry points, which
+    Gymnasium imports only when it builds one (the root stays a leaf); those are not imports of the package."""
+    bad = {}
+    for path in sorted((root / package).rglob("*.py")):
+        lines = []
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [a.name.split(".")[0] for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [(node.module or "").split(".")[0]]
+            else:
+                names = [node.id] if isinstance(node, ast.Name) else [node.attr] if isinstance(node, ast.Attribute) else []
+            if any(n in STRING_IMPORTS for n in names):
+                lines.append(node.lineno)
+        if lines:
+            bad[module_name(path, root)] = sorted(set(lines))
+    return bad
+
+
+def test_the_learner_names_no_task():
+    keys = clock_info_keys()
+    assert {"moving", "fingertip_position", "near_hand", "area_size"} <= keys
+    assert world_names(info_keys=keys) == {}
+
+
+BATCHED_PATH = tuple(f"{PKG}.learner.{m}" for m in ("agent", "kernel", "replay", "training"))
+
+
+def test_the_reference_learner_reaches_nothing_of_the_batched_path():
+    """``learner/reference.py`` is meant to be read top to bottom: its seeds come from ``streams``, not the trainer."""
+    assert set(BATCHED_PATH) <= set(GRAPH) and not reachable(GRAPH, f"{PKG}.learner.reference") & set(BATCHED_PATH)
+
+
+def test_no_module_imports_by_a_string():
+    assert string_imports() == {}
+
+
+def test_the_string_checks_can_fail(tmp_path):
+    learner = tmp_path / PKG / "learner"
+    learner.mkdir(parents=True)
+    (learner / "quiet.py").write_text('"""Trained on any env; see famula_lib.world.env for the clock\'s."""\nX = "id"\n')
+    (learner / "loud.py").write_text('def make():\n    """Build it."""\n    return "famula/ClockTable-v0"\n')
+    (learner / "hidden.py").write_text('import importlib\nenv = importlib.import_module("famula_lib.world.env")\n')
+    (learner / "sly.py").write_text('def f():\n    return __import__("famula_lib.experiments.runs")\n')
+    (learner / "nosy.py").write_text('def score(info):\n    """Reads info["moving"]."""\n    return info["moving"]\n')
+    assert world_names(tmp_path, info_keys=frozenset({"moving"})) == {
+        f"{PKG}.learner.loud": ["famula/ClockTable-v0"], f"{PKG}.learner.hidden": ["famula_lib.world.env"],
+        f"{PKG}.learner.sly": ["famula_lib.experiments.runs"], f"{PKG}.learner.nosy": ["moving"]}
+    assert string_imports(tmp_path) == {f"{PKG}.learner.hidden": [1, 2], f"{PKG}.learner.sly": [2]}
+    assert import_graph(tmp_path)[f"{PKG}.learner.hidden"] == set()  # what the graph alone would miss
+
+
+# Imports at module level (issue "house, third pass", item 4): an import inside a function hides what a module needs
+# until it runs; in the learner and the world every import is at module level, but for a heavy or noisy dependency
+# named here with its reason.
+
+LINTED_LAYERS = ("learner", "world")
+LAZY_IMPORTS: dict[tuple[str, str], str] = {
+    (f"{PKG}.learner.reference", "tqdm.auto"): "in a notebook, tqdm.auto's import writes to stderr; only the "
+                                                "progress bar that train_reference(progress=True) draws needs it",
+}
+"""(module, imported module) -> why it is imported inside a function."""
+
+
+def function_imports(root: Path = ROOT, package: str = PKG, layers: tuple[str, ...] = LINTED_LAYERS,
+                     allowed: dict[tuple[str, str], str] = LAZY_IMPORTS) -> dict[str, list[str]]:
+    """Module of ``layers`` -> the modules it imports inside a function (or a method) and ``allowed`` does not name."""
+    bad = {}
+    for layer in layers:
+        for path in sorted((root / package / layer).rglob("*.py")):
+            mod = module_name(path, root)
+            found = set()
+            for fn in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                    continue
+                for node in ast.walk(fn):
+                    if isinstance(node, ast.Import):
+                        found |= {a.name for a in node.names}
+                    elif isinstance(node, ast.ImportFrom):
+                        found.add("." * node.level + (node.module or ""))
+            found = sorted(m for m in found if (mod, m) not in allowed)
+            if found:
+                bad[mod] = found
+    return bad
+
+
+def test_the_learner_and_the_world_import_at_module_level():
+    assert function_imports() == {}
+
+
+def test_the_module_level_check_can_fail(tmp_path):
+    world = tmp_path / PKG / "world"
+    world.mkdir(parents=True)
+    (world / "env.py").write_text("import math\n\nclass E:\n    def render(self):\n        from .render import draw\n"
+                                  "        import numpy as np\n        return draw\n")
+    (world / "ok.py").write_text("def f():\n    import shutil\n    return shutil\n")
+    assert function_imports(tmp_path, allowed={(f"{PKG}.world.ok", "shutil"): "why"}) == {
+        f"{PKG}.world.env": [".render", "numpy"]}
+
+
+# One REPO_ROOT (issue "house, third pass", item 4): famula_lib/paths.py finds the repository from its own file;
+# every other module imports it from there.
+
+def own_file_paths(root: Path = ROOT, package: str = PKG, home: str = f"{PKG}.paths") -> dict[str, list[int]]:
+    """Module -> the lines where it finds a path from its own ``__file__`` (only ``home`` may)."""
+    bad = {}
+    for path in sorted((root / package).rglob("*.py")):
+        mod = module_name(path, root)
+        lines = [n.lineno for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.Name) and n.id == "__file__"]
+        if lines and mod != home:
+            bad[mod] = lines
+    return bad
+
+
+def test_the_repository_is_found_in_one_place():
+    from famula_lib.paths import REPO_ROOT
+
+    assert own_file_paths() == {}
+    assert REPO_ROOT == ROOT  # the repository these tests read is the one the package finds
+
+
+def test_the_one_place_check_can_fail(tmp_path):
+    (tmp_path / PKG).mkdir()
+    (tmp_path / PKG / "paths.py").write_text("from pathlib import Path\nROOT = Path(__file__).parent\n")
+    (tmp_path / PKG / "plots.py").write_text("import pathlib\n\nROOT = pathlib.Path(__file__).parents[1]\n")
+    assert own_file_paths(tmp_path) == {f"{PKG}.plots": [3]}
+
+
+# Private names stay private (issue "house, third pass", item 4): a name with a leading underscore is imported by no
+# other module of the package, but for those named here, left to the rooms being rebuilt beside this change.
+
+PRIVATE_LEFT: dict[str, tuple[str, ...]] = {
+    f"{PKG}.artifact.pipeline": ("_TYPES_BY_NAME", "_accepts", "_char_offset", "_line_starts", "_literal_type_name",
+                                 "_relink"),  # re-exported and used nowhere; artifact/pipeline.py is being split
+    f"{PKG}.experiments.runs.sweep": ("_check_chunk", "_now", "_path", "_run_dask", "_run_local"),  # runs/: RunSpec
+    f"{PKG}.experiments.runs.sweep_merge": ("_check_chunk",),
+}
+"""Module -> the private names of other modules it still imports (to be made public where those rooms are rebuilt)."""
+
+
+def private_imports(root: Path = ROOT, package: str = PKG) -> dict[str, list[str]]:
+    """Module -> the private names (``_x``, not dunders) it imports from another module of ``package``."""
+    bad = {}
+    for path in sorted((root / package).rglob("*.py")):
+        names = sorted({a.name for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.ImportFrom)
+                        and (n.module or "").startswith(package) for a in n.names
+                        if a.name.startswith("_") and not a.name.startswith("__")})
+        if names:
+            bad[module_name(path, root)] = names
+    return bad
+
+
+def test_no_module_imports_another_ones_private_names():
+    found = private_imports()
+    assert {m: n for m, n in found.items() if tuple(n) != PRIVATE_LEFT.get(m)} == {}
+    assert set(found) == set(PRIVATE_LEFT)  # one that was made public leaves the list
+
+
+def test_the_private_check_can_fail(tmp_path):
+    (tmp_path / PKG / "learner").mkdir(parents=True)
+    (tmp_path / PKG / "learner" / "net.py").write_text("from famula_lib.learner.mlp import _act, __all__, relu\n")
+    assert private_imports(tmp_path) == {f"{PKG}.learner.net": ["_act"]}

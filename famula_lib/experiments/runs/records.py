@@ -23,15 +23,16 @@ from famula_lib.experiments.registry.settings import Protocol, Setting, get_prot
 from famula_lib.experiments.runs.training_path import (
     REPO_ROOT,
     RecordError,
-    _check_identity,
+    check_identity,
     record_meta,
     temporary_path,
     train_resumably,
 )
 
 __all__ = [
-    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
-    "random_checkpoint_episodes", "random_policy_records", "run_setting", "setting_dir", "write_record",
+    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "check_behaviour", "load_records",
+    "random_checkpoint_episodes", "random_policy_records", "record_identity", "run_setting", "setting_dir",
+    "write_record",
     "write_text_atomically",
 ]
 
@@ -39,14 +40,16 @@ RESULTS_DIR = REPO_ROOT / "results"
 CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
 
 
-def _identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
+def record_identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
+    """What a record of ``setting`` x ``protocol`` x ``seed`` in ``world`` is made by, as its ``meta.json`` and its
+    checkpoints store it: a record or checkpoint is read or resumed only for the same identity."""
     from famula_lib.experiments.registry.worlds import get_world
 
     return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
             "seed": seed, "world": world, "world_fingerprint": get_world(world).fingerprint()}
 
 
-def _check_behaviour(path: Path, meta: dict) -> None:
+def check_behaviour(path: Path, meta: dict) -> None:
     """A record is current while the code's behaviour fingerprint (its world's part, the learner's, the trainer's)
     equals the one stored with it (:mod:`famula_lib.experiments.runs.provenance`)."""
     from famula_lib.experiments.runs.provenance import parts_for_world, parts_match
@@ -100,9 +103,9 @@ def load_records(setting: Setting | str, profile: str, out: Path | None = None, 
             arrays = {k: data[k] for k in data.files}
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt record {folder}: {error}") from error
-    _check_identity(meta_path, meta, _identity(setting, protocol, seed, world))
+    check_identity(meta_path, meta, record_identity(setting, protocol, seed, world))
     if check_code:
-        _check_behaviour(meta_path, meta)
+        check_behaviour(meta_path, meta)
     runs, episodes = protocol.runs, protocol.episodes
     if "scores" not in arrays or arrays["scores"].shape != (runs, episodes):
         raise RecordError(f"corrupt record {arrays_path}: scores should have shape {(runs, episodes)}")
@@ -136,7 +139,9 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
 
     With ``checkpoint``, the arrays so far are saved there (atomically) after every episode and a run restarted with
     the same ``identity`` goes on from the last saved episode: the records are the same as an uninterrupted run's."""
-    from famula_lib.learner.training import POSITION_BINS, env_seed, run_seed
+    from famula_lib.learner.streams import env_seed, run_seed
+    from famula_lib.world.env import episode_score
+    from famula_lib.world.recording import POSITION_BINS, position_cell
 
     env = setting.make_env(world, protocol.steps_per_episode)
     run_ids = list(run_ids)
@@ -149,19 +154,19 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
         start, saved = _load_random_checkpoint(checkpoint, identity)
         if saved is not None:
             scores[:, :start], returns[:, :start], positions[:, :start] = saved
-    sx, sy = B / env.params.area_width, B / env.params.area_height
+    scale = (B / env.params.area_width, B / env.params.area_height)
     for e in range(start, E):
         for i, r in enumerate(run_ids):
             rng = np.random.default_rng([run_seed(seed, r), e])
             env.reset(seed=env_seed(seed, r, e))
             moving = np.zeros(T, dtype=bool)
             for t, a in enumerate(rng.integers(6, size=T)):
-                x, y = env.world.fingertip.position  # the state acted in, as the learners record it
-                positions[i, e, min(max(int(x * sx), 0), B - 1), min(max(int(y * sy), 0), B - 1)] += 1
+                # the state acted in, as the learners' recorder records it
+                positions[i, e][position_cell(env.world.fingertip.position, scale)] += 1
                 _, reward, _, _, info = env.step(int(a))
                 moving[t] = info["moving"]
                 returns[i, e] += reward
-            scores[i, e] = 100.0 * moving.mean()
+            scores[i, e] = episode_score(moving)
         if checkpoint is not None:
             tmp = temporary_path(checkpoint.with_suffix(".npz"))
             checkpoint.parent.mkdir(parents=True, exist_ok=True)
@@ -188,7 +193,7 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
     setting = get_setting(setting, world) if isinstance(setting, str) else setting
     protocol = get_protocol(profile)
     folder = setting_dir(setting, profile, out, world)
-    identity = _identity(setting, protocol, seed, world)
+    identity = record_identity(setting, protocol, seed, world)
     if (folder / "meta.json").exists():
         return load_records(setting, profile, out, seed, world=world)
     chunks = sorted(p.parent.name for p in (folder / "chunks").glob("*/meta.json"))
@@ -254,5 +259,5 @@ def _load_random_checkpoint(checkpoint: Path, identity: dict) -> tuple[int, tupl
         return 0, None
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt checkpoint {checkpoint}: {error}; move it away to start afresh") from error
-    _check_identity(checkpoint, found, json.loads(json.dumps(identity, sort_keys=True)))
+    check_identity(checkpoint, found, json.loads(json.dumps(identity, sort_keys=True)))
     return episodes, saved

@@ -7,6 +7,10 @@ them writes.
 Below them, what they share: checkpoints written atomically and resumed only for their identity, a trainer's records
 stacked into arrays, the update path, the git stamp (:func:`code_version`) and :class:`RecordError`.
 :mod:`famula_lib.experiments.runs.records` (the records on disk) imports all of it from here and names it too.
+
+The trainer knows no clock: it is handed the clock table's factories and its recorder
+(:class:`famula_lib.world.recording.ClockRecorder`), whose readings (the score, the visits, the entropy near and far
+from the hands) are what a record holds besides the learner's own arrays.
 """
 
 from __future__ import annotations
@@ -20,11 +24,12 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["RECORD_ARRAYS", "REPO_ROOT", "RecordError", "Trained", "code_version", "record_meta",
+from famula_lib.paths import REPO_ROOT
+
+__all__ = ["RECORD_ARRAYS", "REPO_ROOT", "RecordError", "Trained", "check_identity", "code_version", "record_meta",
            "resume_from_checkpoint", "save_checkpoint", "stack_records", "temporary_path", "train_resumably",
            "update_mode"]
 
-REPO_ROOT = Path(__file__).resolve().parents[3]
 RECORD_ARRAYS = ("scores", "greedy_scores", "returns", "mean_loss", "mean_entropy", "entropy_near", "entropy_far",
                  "positions")
 
@@ -82,9 +87,11 @@ def train_resumably(config, env_factories: Sequence[Callable[[], object]], run_i
     ``None``) and after each episode's checkpoint. A checkpoint of anything else is a :class:`RecordError` (``what``
     names what trains in its message)."""
     from famula_lib.learner.training import LockstepTrainer
+    from famula_lib.world.recording import ClockRecorder
 
     trainer = LockstepTrainer(config, seed=seed, run_ids=list(run_ids), steps_per_episode=steps_per_episode,
-                              eval_greedy=True, compile=compile, env_factories=list(env_factories))
+                              eval_greedy=True, compile=compile, env_factories=list(env_factories),
+                              recorder=ClockRecorder())
     mode = update_mode(trainer.agent)  # a checkpoint resumes only the same update path
     identity = [{**i, "update": mode} for i in identity] if isinstance(identity, list) else {**identity, "update": mode}
     ckpt = checkpoint if isinstance(checkpoint, Path) else checkpoint(identity)
@@ -101,7 +108,8 @@ def train_resumably(config, env_factories: Sequence[Callable[[], object]], run_i
                    resumed, ckpt)
 
 
-def _check_identity(path: Path, found: dict, wanted: dict) -> None:
+def check_identity(path: Path, found: dict, wanted: dict) -> None:
+    """A :class:`RecordError` naming ``path`` and every key in which ``found`` (on disk) differs from ``wanted``."""
     diffs = [f"{k}: {found.get(k)!r} on disk, {v!r} asked for" for k, v in wanted.items() if found.get(k) != v]
     if diffs:
         raise RecordError(
@@ -122,9 +130,9 @@ def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str
     except Exception as error:
         raise RecordError(f"corrupt checkpoint {ckpt}: {error}; move it away to start the {what} afresh") from error
     if isinstance(identity, dict):
-        _check_identity(ckpt, state.get("identity") or {}, identity)
+        check_identity(ckpt, state.get("identity") or {}, identity)
     else:
-        _check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identity})
+        check_identity(ckpt, {"tasks": state.get("identity")}, {"tasks": identity})
     trainer.load_state_dict(state["trainer"])
 
 
@@ -148,8 +156,9 @@ def temporary_path(path: Path) -> Path:
 def stack_records(records, rows: slice = slice(None)) -> dict:
     """The trainer's per-episode records as arrays ``(runs, episodes, ...)``, for the runs ``rows`` of the batch."""
     arrays = {}
+    per_record = [r.arrays() for r in records]
     for name in RECORD_ARRAYS:
-        values = [getattr(r, name, None) for r in records]
+        values = [a.get(name) for a in per_record]
         if all(v is not None for v in values):
             arrays[name] = np.stack([np.asarray(v)[rows] for v in values], axis=1)
     return arrays

@@ -28,11 +28,14 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.paths import REPO_ROOT
+from famula_lib.world.recording import ClockRecorder
+
 __all__ = ["SEARCH_SEED", "SPACE", "by_category", "load_summary", "objective", "run_study", "sample_config", "study_summary",
            "summary_figure"]
 
 SEARCH_SEED = 300
-RESULTS_DIR = Path(__file__).resolve().parents[3] / "results"
+RESULTS_DIR = REPO_ROOT / "results"
 SPACE = {  # name -> (kind, arguments); what sample_config draws
     "learning_rate": ("log", 1e-4, 3e-3),
     "gamma": ("float", 0.9, 0.995),
@@ -69,7 +72,7 @@ def objective(trial, world: str, runs: int, episodes: int, steps: int, setting: 
     changes = sample_config(trial)
     s = get_setting(setting, world).with_dqn(**changes)
     trainer = LockstepTrainer(s.config(), n_runs=runs, seed=SEARCH_SEED, steps_per_episode=steps, compile=compile,
-                              env_factory=s.env_factory(world, steps))
+                              env_factory=s.env_factory(world, steps), recorder=ClockRecorder())
     scores = []
     for e in range(episodes):
         scores.append(float(np.mean(trainer.run_episode().scores)))
