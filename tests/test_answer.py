@@ -82,7 +82,7 @@ def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypat
 def test_the_choice_is_told_with_each_conditions_probability():
     from famula_lib.experiments.reading.learnability_rule import choose_world, first_statement_choice
     from famula_lib.experiments.reading.map_records import condition_probabilities, map_points
-    from famula_lib.experiments.studies.chosen_world import chosen_world
+    from famula_lib.experiments.studies.learnability import chosen_world
 
     rows = condition_probabilities(n_boot=2000)
     by = {r["world"]: r for r in rows}

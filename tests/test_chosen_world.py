@@ -1,4 +1,4 @@
-"""Table I in the chosen world (famula_lib/experiments/studies/chosen_world.py, its records, and
+"""Table I in the chosen world (famula_lib/experiments/studies/learnability.py, the choice and its records, and
 famula_lib/experiments/paper/chosen_world_report.py, its section): finished settings are shown, pending ones
 are named and their claims read "not run", the first world's column group sits beside it, and nothing is shown
 before the rule's choice is final. Profile smoke in a temporary results folder."""
@@ -11,7 +11,7 @@ import pytest
 
 from famula_lib.experiments.paper.chosen_world_report import chosen_world_markdown, side_by_side_rows
 from famula_lib.experiments.runs.records import run_setting
-from famula_lib.experiments.studies.chosen_world import chosen_world, chosen_world_records
+from famula_lib.experiments.studies.learnability import chosen_world, chosen_world_records
 
 
 @pytest.fixture(scope="module")
@@ -76,7 +76,7 @@ def test_nothing_before_the_choice_is_final(tmp_path, results):
 
 def test_the_sensitivity_study_is_named_pending_until_it_runs(results):
     from famula_lib.experiments.paper.chosen_world_report import sensitivity_markdown
-    from famula_lib.experiments.studies.chosen_world import sensitivity_records
+    from famula_lib.experiments.studies.learnability import sensitivity_records
 
     out, _ = results
     records, pending = sensitivity_records("drive_50mN", out=out)
@@ -134,7 +134,7 @@ def test_commands_default_to_the_world_the_rule_chose():
 
 
 def test_the_sensitivity_study_that_goes_with_each_world_and_profile():
-    from famula_lib.experiments.studies.chosen_world import SENSITIVITY_LONG, sensitivity_plan
+    from famula_lib.experiments.studies.learnability import SENSITIVITY_LONG, sensitivity_plan
 
     assert sensitivity_plan("drive_50mN", "full") == [SENSITIVITY_LONG] == [("sensitivity_long", "replay100k")]
     assert sensitivity_plan("drive_50mN", "quick") == []  # the chosen world's study is shown at full only
@@ -212,7 +212,7 @@ def test_the_summary_names_the_sensitivity_claims_under_their_verdicts(results, 
     how many are in, both readings' averages, and the judged claims split by verdict (the study's records are
     8 runs x 100 episodes, so the fixture's smoke records stand in for them here)."""
     from famula_lib.experiments.paper.summary import sensitivity_sentences
-    from famula_lib.experiments.studies import chosen_world as cw
+    from famula_lib.experiments.studies import learnability as cw
 
     out, _ = results
     monkeypatch.setattr(cw, "sensitivity_records", lambda world, seed=0, out=None: ({}, ["goal"]))

@@ -28,7 +28,7 @@ from pathlib import Path
 from famula_lib.experiments.registry.settings import PROFILES, SETTINGS, get_protocol, settings_for, variant_setting
 from famula_lib.experiments.registry.worlds import DEFAULT_WORLD, WORLDS, get_world
 from famula_lib.experiments.runs.records import RecordError, run_setting
-from famula_lib.experiments.studies.chosen_world import sensitivity_plan
+from famula_lib.experiments.studies.learnability import sensitivity_plan
 
 __all__ = ["batches", "main", "train_settings"]
 

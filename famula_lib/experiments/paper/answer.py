@@ -173,7 +173,7 @@ def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
     from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
     from famula_lib.experiments.paper.transfer_report import transfer_answer
     from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
-    from famula_lib.experiments.studies.chosen_world import load_choice
+    from famula_lib.experiments.studies.learnability import load_choice
 
     parts = []
     trust = trust_answer(trust_records(out, last))
@@ -229,7 +229,7 @@ def pick_phrase(again: dict, now: dict) -> str:
 def world_note(out: Path | None = None) -> str:
     """Where the learnability rule, read again on records regenerated after its decision, picks another world than
     the one Table I ran in: that, in a sentence with its numbers (``results/learnability/choice.json``); else ""."""
-    from famula_lib.experiments.studies.chosen_world import load_choice
+    from famula_lib.experiments.studies.learnability import load_choice
 
     moved = moved_reread(load_choice(out))
     if moved is None:
@@ -256,7 +256,7 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     """The answer screen from the committed records: the chosen world's Table I with the paper's learner, Table I at
     the paper's scale (what of it is recorded), the random policy, notebook 03's C2/C3."""
     from famula_lib.experiments.studies import paper_scale
-    from famula_lib.experiments.studies.chosen_world import chosen_world_records
+    from famula_lib.experiments.studies.learnability import chosen_world_records
 
     literal, _ = chosen_world_records(paper_scale.WORLD, "full", 0, out)
     scale = paper_scale.paper_scale_records(out)

@@ -1,7 +1,7 @@
 """What ``paper_results.md`` and notebook 07 show of Table I in the chosen world: its section, with the first world's
 Table I beside it as a second column group, the claims in both readings, the SB3 row and its speed, Figure 4's links,
 the sensitivity study under a replay of 100,000, the Optuna search, and notebook 07's findings in plain sentences.
-The records it reads are :mod:`famula_lib.experiments.studies.chosen_world`'s.
+The records it reads are :mod:`famula_lib.experiments.studies.learnability` (its choice)'s.
 
 Settings whose records are not finished yet are listed as pending, and a claim that needs one of them reads
 ``not run``: a partial table is labelled as such, never filled in from another world or profile.
@@ -23,7 +23,7 @@ from famula_lib.experiments.reading.tables import (
     table_i_rows,
     table_row,
 )
-from famula_lib.experiments.studies.chosen_world import (
+from famula_lib.experiments.studies.learnability import (
     SENSITIVITY_LONG,
     chosen_world,
     chosen_world_records,

@@ -211,7 +211,7 @@ def choice_markdown(out: Path | None = None) -> list[str]:
         is_learnable,
     )
     from famula_lib.experiments.reading.map_records import condition_probabilities
-    from famula_lib.experiments.studies.chosen_world import load_choice
+    from famula_lib.experiments.studies.learnability import load_choice
 
     heading = ["### The choice, and how sure the records make it", ""]
     stored = load_choice(out)

@@ -69,7 +69,7 @@ def _section(section: str) -> tuple[str, ...]:
 
 
 def _world(world: str | None, out: Path | None) -> str:
-    from famula_lib.experiments.studies.chosen_world import chosen_world
+    from famula_lib.experiments.studies.learnability import chosen_world
     from famula_lib.experiments.studies.paper_scale import WORLD
 
     return world or chosen_world(out) or WORLD

@@ -31,7 +31,7 @@ def headline(out: Path | None = None) -> str:
     from famula_lib.experiments.reading.learnability_rule import train_reading
     from famula_lib.experiments.registry.settings import SETTINGS
     from famula_lib.experiments.runs.records import RecordError, load_records
-    from famula_lib.experiments.studies.chosen_world import load_choice
+    from famula_lib.experiments.studies.learnability import load_choice
 
     try:
         avg = {n: float(train_reading(load_records(n, "full", out).scores).mean()) for n in SETTINGS}
@@ -133,7 +133,7 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
     """``(what reproduced, what did not)`` under the replay of 100,000 in ``world`` (the sensitivity study's finished
     records, train reading): each judged claim under its verdict; the first says how many settings are in."""
     from famula_lib.experiments.reading.tables import run_scores
-    from famula_lib.experiments.studies.chosen_world import sensitivity_records
+    from famula_lib.experiments.studies.learnability import sensitivity_records
 
     records, pending = sensitivity_records(world, out=out)
     study = f"the sensitivity study in `{world}` (a replay of 100,000 instead of the paper's 1500, a named deviation"
@@ -174,7 +174,7 @@ def reproducibility_summary(out: Path | None = None) -> str:
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
     from famula_lib.experiments.registry.settings import get_protocol, get_setting
     from famula_lib.experiments.runs.records import load_records, setting_dir
-    from famula_lib.experiments.studies.chosen_world import load_choice
+    from famula_lib.experiments.studies.learnability import load_choice
 
     choice = load_choice(out)
     chosen = choice.get("chosen_world")

@@ -19,6 +19,6 @@ Modules:
 * :mod:`famula_lib.experiments.studies.paper_scale`: Table I at the paper's scale: the pre-registered protocol, its
   commands and its records
 * :mod:`famula_lib.experiments.studies.memory_axis`: the memory axis read: one row per replay capacity, its figure
-* :mod:`famula_lib.experiments.studies.chosen_world`: the chosen world and its Table I's records (and its
+* :mod:`famula_lib.experiments.studies.learnability` (its choice): the chosen world and its Table I's records (and its
   sensitivity study's), pending settings named
 """
