@@ -178,7 +178,7 @@ for measure in ("train", "greedy"):
 
 # %%
 from famula_lib.experiments.paper.chosen_world_report import chosen_world_markdown, table_i_findings
-from famula_lib.experiments.studies.chosen_world import chosen_world, chosen_world_records
+from famula_lib.experiments.studies.learnability import chosen_world, chosen_world_records
 
 display(Markdown("\n".join(chosen_world_markdown(records, reads, seed, last, figure_links=False)[2:])))
 

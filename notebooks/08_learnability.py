@@ -182,7 +182,7 @@ if stored is not None:
 # (c) greedy with learning off, (d) at T_end with learning off.
 
 # %%
-from famula_lib.experiments.studies.chosen_world import chosen_world
+from famula_lib.experiments.studies.learnability import chosen_world
 from famula_lib.experiments.studies.score_reading import first_reading, reading_figure, reading_summary
 
 world = chosen_world() or "drive_50mN"
