@@ -25,106 +25,149 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from famula_lib.experiments.registry.settings import PROFILES, SETTINGS, get_protocol, settings_for, variant_setting
+from famula_lib.experiments.registry.settings import PROFILES, SETTINGS, get_protocol, settings_for
+from famula_lib.experiments.registry.spec import RunSpec, add_dqn_flags, dqn_changes_from_args, registered_spec
 from famula_lib.experiments.registry.worlds import DEFAULT_WORLD, WORLDS, get_world
-from famula_lib.experiments.runs.records import RecordError, run_setting
+from famula_lib.experiments.runs.records import RecordError, run_spec
 from famula_lib.experiments.studies.chosen_world import sensitivity_plan
 
-__all__ = ["batches", "main", "train_settings"]
+__all__ = ["batches", "build_parser", "main", "spec_batches", "train_settings", "train_specs"]
 
 
-def _one(names: tuple[str, ...], profile: str, out: str | None, seed: int, position: int, progress: bool,
-         variant: str = "faithful", world: str = "plausible", compile: bool = False) -> tuple[tuple[str, ...], float]:
-    """Train (or load) one setting, or several that share the learner's config as one lock-step batch
-    (:func:`~famula_lib.experiments.runs.groups.run_group`: each setting's records exactly as it alone would make them)."""
+def _one(specs: tuple[RunSpec, ...], out: str | None, position: int, progress: bool,
+         compile: bool = False) -> tuple[tuple[str, ...], float]:
+    """Train (or load) one spec, or several that share the learner's config as one lock-step batch
+    (:func:`~famula_lib.experiments.runs.groups.run_group`: each record exactly as it alone would make it); returns
+    their settings' names and the seconds it took."""
     import torch
 
     from famula_lib.experiments.runs.groups import run_group
 
     torch.set_num_threads(1)
     start = time.perf_counter()
-    settings = [variant_setting(n, variant, world) for n in names]
     out_p = Path(out) if out else None
-    if len(settings) == 1:
-        run_setting(settings[0], profile, out=out_p, seed=seed, progress=progress, position=position, world=world,
-                    compile=compile)
+    if len(specs) == 1:
+        run_spec(specs[0], out_p, progress, position=position, compile=compile)
     else:
-        run_group([(s, world) for s in settings], profile, out_p, seed, progress, position=position, compile=compile)
-    return names, time.perf_counter() - start
+        run_group(list(specs), out=out_p, progress=progress, position=position, compile=compile)
+    return tuple(s.setting for s in specs), time.perf_counter() - start
 
 
-def batches(names: Sequence[str], variant: str = "faithful", world: str = "plausible") -> list[tuple[str, ...]]:
-    """The settings ``names`` as the batches that train together: learners that share the learner's config and ray
-    count form one batch (in the order of their first name), the random policy and every other learner one each."""
-    groups: dict[object, list[str]] = {}
-    for name in names:
-        s = variant_setting(name, variant, world)
-        key = (s.config(), s.n_rays) if s.learner else ("random", name)
-        groups.setdefault(key, []).append(name)
+def spec_batches(specs: Sequence[RunSpec]) -> list[tuple[RunSpec, ...]]:
+    """The specs as the batches that train together: learners that share the whole learner config and ray count
+    form one batch (in the order of their first spec), the random policy and every other learner one each."""
+    groups: dict[object, list[RunSpec]] = {}
+    for spec in specs:
+        key = (spec.dqn, spec.n_rays) if spec.learns else ("random", spec.name)
+        groups.setdefault(key, []).append(spec)
     return [tuple(g) for g in groups.values()]
+
+
+def batches(names: Sequence[str], variant: str = "faithful", world: str = "plausible",
+            dqn_changes: dict | None = None) -> list[tuple[str, ...]]:
+    """The registered settings ``names`` (under ``variant`` and ``dqn_changes``) as the batches that train together
+    (:func:`spec_batches`), by setting name. The protocol does not enter a batch's key; ``full``'s is used."""
+    specs = [registered_spec(n, "full", world, 0, variant, **(dqn_changes or {})) for n in names]
+    return [tuple(s.setting for s in b) for b in spec_batches(specs)]
+
+
+def train_specs(specs: Sequence[RunSpec], out: Path | None = None, workers: int = 1, progress: bool = True,
+                compile: bool = False, batch: bool = False) -> dict[str, float]:
+    """Run (or load) the records of ``specs``, ``workers`` processes at a time; returns seconds per spec's
+    setting name. ``batch``: the specs that share the learner's config train as one lock-step batch each
+    (:func:`spec_batches`; the batch costs little more than one setting; scores, returns and visits exactly as alone,
+    the mean loss and entropy to float rounding), and each setting's seconds are its batch's."""
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    out_s = str(out) if out is not None else None
+    todo = sorted(spec_batches(specs), key=len, reverse=True) if batch else [(s,) for s in specs]
+    seconds: dict[str, float] = {}
+    if workers == 1:
+        done = [_one(b, out_s, 0, progress, compile) for b in todo]
+    else:
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_one, b, out_s, i % workers, progress, compile) for i, b in enumerate(todo)]
+            done = [future.result() for future in as_completed(futures)]
+    for trained, s in done:
+        seconds.update(dict.fromkeys(trained, s))
+    return {s.setting: seconds[s.setting] for s in specs}
 
 
 def train_settings(names: Sequence[str], profile: str, out: Path | None = None, seed: int = 0, workers: int = 1,
                    progress: bool = True, variant: str = "faithful", world: str = "plausible",
-                   compile: bool = False, batch: bool = False) -> dict[str, float]:
-    """Run (or load) several settings of one world, ``workers`` processes at a time; returns seconds per setting.
-    ``batch``: the settings that share the learner's config train as one lock-step batch each (:func:`batches`; the
-    batch costs little more than one setting; scores, returns and visits exactly as alone, the mean loss and entropy
-    to float rounding), and each setting's seconds are its batch's."""
+                   compile: bool = False, batch: bool = False, dqn_changes: dict | None = None) -> dict[str, float]:
+    """Run (or load) several registered settings of one world under ``variant`` (and the learner flags'
+    ``dqn_changes``): their specs are built once, every name checked before anything trains
+    (:func:`~famula_lib.experiments.registry.spec.registered_spec`), then :func:`train_specs`."""
     get_world(world)
-    for name in names:
-        variant_setting(name, variant, world)
     get_protocol(profile)
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, got {workers}")
-    out_s = str(out) if out is not None else None
-    todo = sorted(batches(names, variant, world), key=len, reverse=True) if batch else [(n,) for n in names]
-    seconds: dict[str, float] = {}
-    if workers == 1:
-        done = [_one(b, profile, out_s, seed, 0, progress, variant, world, compile) for b in todo]
-    else:
-        os.environ.setdefault("OMP_NUM_THREADS", "1")
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(_one, b, profile, out_s, seed, i % workers, progress, variant, world, compile)
-                       for i, b in enumerate(todo)]
-            done = [future.result() for future in as_completed(futures)]
-    for trained, s in done:
-        seconds.update(dict.fromkeys(trained, s))
-    return {n: seconds[n] for n in names}
+    specs = [registered_spec(n, profile, world, seed, variant, **(dqn_changes or {})) for n in names]
+    return train_specs(specs, out, workers, progress, compile, batch)
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def _run_parent() -> argparse.ArgumentParser:
+    """The flags ``train`` and ``sweep`` share, written once: what to run (settings, profile, world, seed, variant,
+    the learner's flags generated from DQNConfig's fields), where to, and how."""
+    parent = argparse.ArgumentParser(add_help=False)
+    run = parent.add_argument_group("the run (one RunSpec per setting, famula_lib/experiments/registry/spec.py)")
+    run.add_argument("--setting", action="append",
+                     help=f"a setting (repeatable; default: all): {', '.join(SETTINGS)}")
+    run.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
+    run.add_argument("--world", default=DEFAULT_WORLD,
+                     help=f"a registered world (default {DEFAULT_WORLD}): {', '.join(WORLDS)}")
+    run.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
+    run.add_argument("--variant", default="faithful",
+                     help="a registered variant of the settings (a named transform of their specs; sensitivity study)")
+    run.add_argument("--sensitivity", action="store_true",
+                     help="then the sensitivity study that goes with --world and --profile: in the chosen world at "
+                          "full, every learning setting with a replay of 100,000 (profile sensitivity_long); "
+                          "elsewhere each reported variant on the profile that goes with --profile (full -> "
+                          "sensitivity)")
+    run.add_argument("--out", type=Path, default=None, help="results directory (default: results/)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bars")
+    run.add_argument("--compile", action="store_true",
+                     help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded "
+                          "differently in the last bits, so its records say update: compiled)")
+    add_dqn_flags(parent, {"replay_capacity": ["--replay"]},
+                  "learner (DQNConfig's fields; a flag given names a variant of its own, e.g. "
+                  "goal__replay_capacity=5000)")
+    return parent
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command line's parser: ``list``, ``train``, ``sweep``, ``plan``."""
     parser = argparse.ArgumentParser(prog="python -m famula_lib", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("list", help="the registered settings and profiles")
-    p = sub.add_parser("train", help="train settings (resumable; finished settings are loaded, not rerun)")
-    p.add_argument("--setting", action="append", help=f"a setting (repeatable; default: all): {', '.join(SETTINGS)}")
-    p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
-    p.add_argument("--world", default=DEFAULT_WORLD, help=f"a registered world (default {DEFAULT_WORLD}): "
-                                                          f"{', '.join(WORLDS)}")
-    p.add_argument("--out", type=Path, default=None, help="results directory (default: results/)")
-    p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
+    parent = _run_parent()
+    p = sub.add_parser("train", parents=[parent],
+                       help="train settings (resumable; finished settings are loaded, not rerun)")
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
-    p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings (sensitivity study)")
-    p.add_argument("--sensitivity", action="store_true",
-                   help="then the sensitivity study that goes with --world and --profile: in the chosen world at "
-                        "full, every learning setting with a replay of 100,000 (profile sensitivity_long); elsewhere "
-                        "each reported variant on the profile that goes with --profile (full -> sensitivity)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--compile", action="store_true",
-                   help="train with the torch.compile'd update kernel (~3x faster; the same maths, rounded differently "
-                        "in the last bits, so its records say update: compiled)")
     p.add_argument("--batch", action="store_true",
                    help="train the settings that share the learner's config (goal, goal + tutoring, all three "
                         "rewards) as one lock-step batch: little more than one setting's cost; scores, returns and "
                         "visits exactly as alone, the mean loss and entropy to float rounding")
-    _add_sweep_parser(sub)
+    _add_sweep_parser(sub, parent)
     p = sub.add_parser("plan", help="print the pre-registered runs of a study, one command a line, in their order")
     p.add_argument("study", choices=("trust", "multiverse"),
                    help="trust: issue 'Is it our code?' (registry/trust_plan.py); multiverse: issue 'Is it our "
                         "world?' (registry/multiverse_plan.py; its points picked by the rule from the map's records)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def _dqn_changes(args) -> dict:
+    """The learner flags given; refused beside ``--sensitivity`` (whose variants are registered, not stacked)."""
+    changes = dqn_changes_from_args(args)
+    if changes and args.sensitivity:
+        raise ValueError(f"--sensitivity trains the registered variants of its study; it takes no learner flags "
+                         f"({', '.join(sorted(changes))})")
+    return changes
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
     if args.command == "sweep":
         return _sweep(args)
     if args.command == "plan":
@@ -141,12 +184,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"profile {name:6s} {pr.runs} runs x {pr.episodes} episodes x {pr.steps_per_episode} steps")
             return 0
         names = args.setting or list(SETTINGS)
+        changes = _dqn_changes(args)
         plan = sensitivity_plan(args.world, args.profile) if args.sensitivity else []  # bad input: before training
         if args.sensitivity and not plan:
             print(f"--sensitivity: no sensitivity study goes with {args.world} at profile {args.profile} "
                   "(the chosen world's is at full only)", file=sys.stderr)
         seconds = train_settings(names, args.profile, args.out, args.seed, args.workers, not args.no_progress,
-                                 args.variant, args.world, args.compile, args.batch)
+                                 args.variant, args.world, args.compile, args.batch, changes)
         for name, s in seconds.items():
             print(f"{name}: {s:.1f} s")
         if plan:
@@ -173,12 +217,10 @@ def _plan(study: str) -> list[list[str]]:
     return multiverse_commands(multiverse_points(map_point_rows()))
 
 
-def _add_sweep_parser(sub) -> None:
-    p = sub.add_parser("sweep", help="train settings as tasks of chunks of runs, on a process pool or a Dask cluster "
-                                     "(famula_lib/experiments/runs/sweep.py)")
-    p.add_argument("--profile", required=True, help=f"one of {', '.join(PROFILES)}")
-    p.add_argument("--world", default=DEFAULT_WORLD, help=f"a registered world (default {DEFAULT_WORLD})")
-    p.add_argument("--setting", action="append", help="a setting (repeatable; default: all)")
+def _add_sweep_parser(sub, parent: argparse.ArgumentParser) -> None:
+    p = sub.add_parser("sweep", parents=[parent],
+                       help="train settings as tasks of chunks of runs, on a process pool or a Dask cluster "
+                            "(famula_lib/experiments/runs/sweep.py)")
     p.add_argument("--chunk-runs", type=int, default=None,
                    help="runs per task (default: all runs of a setting in one task)")
     p.add_argument("--backend", default="local",
@@ -194,19 +236,10 @@ def _add_sweep_parser(sub) -> None:
     p.add_argument("--slurm-memory", default="2GB", help="with --backend slurm: each job's memory")
     p.add_argument("--slurm-queue", default=None, help="with --backend slurm: the partition")
     p.add_argument("--slurm-account", default=None, help="with --backend slurm: the account")
-    p.add_argument("--out", type=Path, default=None, help="results directory (default: results/), shared by workers")
     p.add_argument("--checkpoint-dir", type=Path, default=None,
                    help="checkpoint directory (default: build/checkpoints), shared by workers")
     p.add_argument("--log", type=Path, default=None, help="the per-task log (default: build/sweeps/sweep.log)")
-    p.add_argument("--seed", type=int, default=0, help="the settings' seed (default 0)")
-    p.add_argument("--variant", default="faithful", help="an open-choice variant of the settings")
-    p.add_argument("--sensitivity", action="store_true",
-                   help="also the sensitivity study that goes with --world and --profile (as train --sensitivity: "
-                        "in the chosen world at full, profile sensitivity_long with a replay of 100,000), in the same "
-                        "sweep")
     p.add_argument("--retries", type=int, default=2, help="retries of a task that raises (default 2)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--compile", action="store_true", help="train with the torch.compile'd update kernel")
 
 
 def _sweep(args) -> int:
@@ -223,7 +256,7 @@ def _sweep(args) -> int:
                 print(cluster.job_script())
             return 0
         tasks = sweep_tasks.plan_sweep(args.profile, args.setting, args.world, args.seed, args.chunk_runs, args.out,
-                                       args.checkpoint_dir, args.variant, args.compile)
+                                       args.checkpoint_dir, args.variant, args.compile, _dqn_changes(args))
         if args.sensitivity:
             names = args.setting or list(settings_for(args.world))
             learners = [n for n in names if settings_for(args.world)[n].learner]

@@ -2,8 +2,10 @@
 
 A record lives in ``results/<profile>/<setting>/`` (world ``plausible``) or ``results/<world>/<profile>/<setting>/``
 (every other world): ``records.npz`` (arrays of shape (runs, episodes, ...)) and ``meta.json`` (its identity --
-setting fingerprint, protocol, seed, world and the world's constants' fingerprint -- the git commit that made it, the
-update path, and the behaviour fingerprint of the code that made it, :mod:`famula_lib.experiments.runs.provenance`).
+setting fingerprint, protocol, seed, world and the world's constants' fingerprint --, its whole run specification
+``spec`` (:class:`~famula_lib.experiments.registry.spec.RunSpec`, read back by :attr:`SettingRecords.spec`), the git
+commit that made it, the update path, and the behaviour fingerprint of the code that made it,
+:mod:`famula_lib.experiments.runs.provenance`).
 Every record and summary the experiments write is stamped with
 :func:`~famula_lib.experiments.runs.training_path.code_version`. The training itself, the
 checkpoints and the stamp of a record's meta are :mod:`famula_lib.experiments.runs.training_path`'s, shared with the
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.registry.settings import Protocol, Setting, get_protocol, get_setting
+from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
 from famula_lib.experiments.runs.training_path import (
     REPO_ROOT,
     RecordError,
@@ -31,8 +34,8 @@ from famula_lib.experiments.runs.training_path import (
 
 __all__ = [
     "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
-    "random_checkpoint_episodes", "random_policy_records", "run_setting", "setting_dir", "write_record",
-    "write_text_atomically",
+    "random_checkpoint_episodes", "random_policy_records", "record_spec", "run_setting", "run_spec", "setting_dir",
+    "write_record", "write_text_atomically",
 ]
 
 RESULTS_DIR = REPO_ROOT / "results"
@@ -69,12 +72,44 @@ class SettingRecords:
     seed: int
     arrays: dict
     meta: dict
+    path: Path | None = None  # the record's folder
+
+    @property
+    def spec(self) -> RunSpec:
+        """The run specification stored with the record (``meta.json``'s ``spec``): its world, task, whole learner
+        config, protocol and seed, as it was trained (:func:`record_spec`)."""
+        return record_spec(self.meta, self.path)
 
     def __getattr__(self, name: str):
         arrays = self.__dict__.get("arrays", {})
         if name in arrays:
             return arrays[name]
         raise AttributeError(name)
+
+
+def record_spec(meta: dict, where: object = None) -> RunSpec:
+    """The :class:`RunSpec` a record's ``meta`` stores; a record without one (written before specs were stored) is a
+    :class:`RecordError` that names the migration that adds it (``python -m famula_lib migrate-specs``)."""
+    if "spec" not in meta:
+        raise RecordError(f"the record {where or meta.get('setting', '?')} stores no run spec: it was written before "
+                          f"specs were stored; add it with `python -m famula_lib migrate-specs`")
+    try:
+        return RunSpec.from_json(meta["spec"])
+    except ValueError as error:
+        raise RecordError(f"corrupt run spec in the record {where or meta.get('setting', '?')}: {error}") from error
+
+
+def _check_spec(path: Path, meta: dict, wanted: RunSpec) -> None:
+    """A record that stores a spec must store the run asked for (:meth:`RunSpec.run_key`); one that stores none
+    (not yet migrated) is judged by its identity alone."""
+    if "spec" not in meta:
+        return
+    found = record_spec(meta, path).run_key()
+    diffs = [f"{k}: {found.get(k)!r} on disk, {v!r} asked for" for k, v in wanted.run_key().items()
+             if found.get(k) != v]
+    if diffs:
+        raise RecordError(f"{path} stores another run spec than the one asked for ({'; '.join(diffs)}). It is left "
+                          f"untouched: move it away to recompute, or choose another --out directory.")
 
 
 def setting_dir(setting: Setting, profile: str, out: Path | None = None, world: str = "plausible") -> Path:
@@ -84,12 +119,22 @@ def setting_dir(setting: Setting, profile: str, out: Path | None = None, world: 
     return root / profile / setting.name if world == "plausible" else root / world / profile / setting.name
 
 
-def load_records(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+def load_records(setting: Setting | str | RunSpec, profile: str | None = None, out: Path | None = None, seed: int = 0,
                  check_code: bool = True, world: str = "plausible") -> SettingRecords:
-    """Read the finished records of a setting; a missing, incomplete, corrupt or mismatched record is an error that
-    names its path. ``check_code=False`` skips the behaviour-fingerprint check (reads records of older code)."""
-    setting = get_setting(setting, world) if isinstance(setting, str) else setting
-    protocol = get_protocol(profile)
+    """Read the finished records of a setting (a name in ``world``'s registry, a :class:`Setting`, or a
+    :class:`RunSpec`, which names its own profile, seed and world); a missing, incomplete, corrupt or mismatched
+    record (its identity, or the spec it stores) is an error that names its path. ``check_code=False`` skips the
+    behaviour-fingerprint check (reads records of older code)."""
+    if isinstance(setting, RunSpec):
+        spec = setting
+        setting, protocol, seed, world = spec.to_setting(), spec.protocol, spec.seed, spec.world
+        profile = protocol.name
+    else:
+        setting = get_setting(setting, world) if isinstance(setting, str) else setting
+        if profile is None:
+            raise ValueError("load_records needs a profile unless it is given a RunSpec")
+        protocol = get_protocol(profile)
+        spec = spec_of_setting(setting, world, protocol, seed)
     folder = setting_dir(setting, profile, out, world)
     meta_path, arrays_path = folder / "meta.json", folder / "records.npz"
     if not meta_path.exists() or not arrays_path.exists():
@@ -101,12 +146,13 @@ def load_records(setting: Setting | str, profile: str, out: Path | None = None, 
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt record {folder}: {error}") from error
     _check_identity(meta_path, meta, _identity(setting, protocol, seed, world))
+    _check_spec(meta_path, meta, spec)
     if check_code:
         _check_behaviour(meta_path, meta)
     runs, episodes = protocol.runs, protocol.episodes
     if "scores" not in arrays or arrays["scores"].shape != (runs, episodes):
         raise RecordError(f"corrupt record {arrays_path}: scores should have shape {(runs, episodes)}")
-    return SettingRecords(setting, protocol, seed, arrays, meta)
+    return SettingRecords(setting, protocol, seed, arrays, meta, folder)
 
 
 def write_record(folder: Path, arrays: dict, meta: dict) -> None:
@@ -178,24 +224,37 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
 def run_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
                 progress: bool = True, checkpoint_dir: Path | None = None, compile: bool = False,
                 position: int = 0, world: str = "plausible") -> SettingRecords:
-    """Train (or load) every run of a setting under a profile, resumably.
+    """Train (or load) every run of a setting under a profile, resumably: :func:`run_spec` of the setting's spec
+    (:func:`~famula_lib.experiments.registry.spec.spec_of_setting`) in ``world`` under ``profile`` and ``seed``."""
+    setting = get_setting(setting, world) if isinstance(setting, str) else setting
+    spec = spec_of_setting(setting, world, get_protocol(profile), seed)
+    return run_spec(spec, out, progress, checkpoint_dir, compile, position, setting=setting)
 
-    A finished setting is loaded, not run again. An interrupted one resumes from its last episode boundary (its
+
+def run_spec(spec: RunSpec, out: Path | None = None, progress: bool = True, checkpoint_dir: Path | None = None,
+             compile: bool = False, position: int = 0, setting: Setting | None = None) -> SettingRecords:
+    """Train (or load) every run of a spec, resumably; the trainer is given ``spec.dqn`` and ``spec.env_factory()``,
+    and the record's ``meta.json`` stores the spec whole.
+
+    A finished record is loaded, not run again. An interrupted one resumes from its last episode boundary (its
     checkpoint under ``build/checkpoints``) and produces exactly the records of an uninterrupted run. Records and
     checkpoints made by another setting, protocol, seed or code version are reported with their path, never reused
-    or overwritten.
+    or overwritten. ``setting``: the :class:`Setting` the returned records name (its Table I label and numbers;
+    default :meth:`RunSpec.to_setting`), which must be the spec's.
     """
-    setting = get_setting(setting, world) if isinstance(setting, str) else setting
-    protocol = get_protocol(profile)
+    setting = spec.to_setting() if setting is None else setting
+    if setting.fingerprint() != spec.fingerprint() or setting.name != spec.name:
+        raise ValueError(f"setting {setting.name!r} is not the setting of the spec {spec.name!r}")
+    protocol, seed, world, profile = spec.protocol, spec.seed, spec.world, spec.profile
     folder = setting_dir(setting, profile, out, world)
     identity = _identity(setting, protocol, seed, world)
     if (folder / "meta.json").exists():
-        return load_records(setting, profile, out, seed, world=world)
+        return _loaded(spec, setting, out)
     chunks = sorted(p.parent.name for p in (folder / "chunks").glob("*/meta.json"))
     if chunks:  # a sweep's finished chunks: training every run here would leave them orphaned and waste their runs
         raise RecordError(f"{folder / 'chunks'} holds finished chunks of a sweep ({', '.join(chunks)}): finish the "
                           f"setting with `python -m famula_lib sweep --world {world} --profile {profile} --setting "
-                          f"{setting.name.split('__')[0]}` (it trains only the missing runs, then merges)")
+                          f"{spec.setting} --variant {spec.variant}` (it trains only the missing runs, then merges)")
     ckpt_folder = (checkpoint_dir if checkpoint_dir is not None else CHECKPOINT_DIR) / profile
     if world != "plausible":
         ckpt_folder = ckpt_folder / world
@@ -215,7 +274,7 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
             bar.set_postfix(score=f"{scores.mean():.1f}%", last=f"{scores[:, -1].mean():.1f}%")
             bar.refresh()
 
-    if not setting.learner:
+    if not spec.learns:
         arrays = random_policy_records(setting, protocol, seed, range(protocol.runs), world, report)
         extra = {}
     else:
@@ -223,16 +282,23 @@ def run_setting(setting: Setting | str, profile: str, out: Path | None = None, s
             if record is not None:
                 report(record.episode, np.stack([r.scores for r in trainer.records], axis=1))
 
-        factory, R = setting.env_factory(world, protocol.steps_per_episode), protocol.runs
-        trained = train_resumably(setting.config(), [factory] * R, range(R), seed, protocol.steps_per_episode,
+        factory, R = spec.env_factory(), protocol.runs
+        trained = train_resumably(spec.dqn, [factory] * R, range(R), seed, protocol.steps_per_episode,
                                   protocol.episodes, ckpt, identity, compile, each_episode)
         arrays, extra = trained.arrays, trained.meta
     wall = time.perf_counter() - start
     if bar is not None:
         bar.close()
-    write_record(folder, arrays, record_meta(identity, wall, world, **extra))
+    write_record(folder, arrays, record_meta(identity, wall, world, spec=spec.to_json(), **extra))
     ckpt.unlink(missing_ok=True)  # the finished records supersede the checkpoint (another process may have gone first)
-    return load_records(setting, profile, out, seed, world=world)
+    return _loaded(spec, setting, out)
+
+
+def _loaded(spec: RunSpec, setting: Setting, out: Path | None) -> SettingRecords:
+    """The finished record of ``spec``, naming ``setting`` (its label and Table I numbers)."""
+    records = load_records(spec, out=out)
+    records.setting = setting
+    return records
 
 
 def random_checkpoint_episodes(checkpoint: Path) -> int:

@@ -132,7 +132,7 @@ class _Driver:
     def merge(self, task: Task) -> None:
         label = f"{task.world}/{task.profile}/{task.resolve().name}"
         try:
-            merge_setting(task.resolve(), task.profile, _path(task.out), task.seed, task.world)
+            merge_setting(task.spec, out=_path(task.out))
         except RecordError as error:
             self.result.failed[label] = f"merge: {error}"
             self.write(f"FAILED merge {label}: {error}")
@@ -172,7 +172,7 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
     for t in tasks:  # what is done already: finished settings, finished chunks (checked against what is asked)
         setting = t.resolve()
         if (setting_dir(setting, t.profile, _path(t.out), t.world) / "meta.json").exists():
-            load_records(setting, t.profile, _path(t.out), t.seed, world=t.world)
+            load_records(t.spec, out=_path(t.out))
             continue
         if (t.folder() / "meta.json").exists():
             _check_chunk(t.folder(), _identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)

@@ -9,10 +9,12 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.registry.settings import Setting, get_protocol, variant_setting
+from famula_lib.experiments.registry.settings import Setting, get_protocol
+from famula_lib.experiments.registry.spec import RunSpec, registered_spec, spec_of_setting
 from famula_lib.experiments.runs.records import (
     RecordError,
     SettingRecords,
+    _check_spec,
     _identity,
     load_records,
     setting_dir,
@@ -31,15 +33,22 @@ def _attempts(folder: Path) -> int:
         return 0
 
 
-def merge_setting(setting: Setting | str, profile: str, out: Path | None = None, seed: int = 0,
+def merge_setting(setting: Setting | str | RunSpec, profile: str | None = None, out: Path | None = None, seed: int = 0,
                   world: str = "plausible", variant: str = "faithful", keep_chunks: bool = False) -> SettingRecords:
-    """Merge the chunks of a setting (``<setting folder>/chunks/*``) into its ordinary record, as
-    :func:`~famula_lib.experiments.runs.records.run_setting` writes it (plus the list of chunks). Every chunk must carry
-    the setting's identity and the current code's behaviour fingerprint, and together they must hold every run once:
-    otherwise a :class:`RecordError` names the chunk (or the runs missing). The chunk folders are removed afterwards
-    unless ``keep_chunks``."""
-    setting = variant_setting(setting, variant, world) if isinstance(setting, str) else setting
-    protocol = get_protocol(profile)
+    """Merge the chunks of a setting (a :class:`RunSpec`, which names its own profile, seed and world; a registered
+    name under ``variant``; or a :class:`Setting`) in ``<setting folder>/chunks/*`` into its ordinary record, as
+    :func:`~famula_lib.experiments.runs.records.run_spec` writes it (its spec included, plus the list of chunks). Every
+    chunk must carry the setting's identity (and its spec, where it stores one) and the current code's behaviour
+    fingerprint, and together they must hold every run once: otherwise a :class:`RecordError` names the chunk (or
+    the runs missing). The chunk folders are removed afterwards unless ``keep_chunks``."""
+    if isinstance(setting, RunSpec):
+        spec = setting
+    elif isinstance(setting, str):
+        spec = registered_spec(setting, profile, world, seed, variant)
+    else:
+        spec = spec_of_setting(setting, world, get_protocol(profile), seed)
+    setting = spec.to_setting() if not isinstance(setting, Setting) else setting
+    protocol, profile, seed, world = spec.protocol, spec.profile, spec.seed, spec.world
     folder = setting_dir(setting, profile, out, world)
     identity = _identity(setting, protocol, seed, world)
     R, E = protocol.runs, protocol.episodes
@@ -50,6 +59,7 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
     metas, datas = [], []
     for cf in chunk_folders:
         meta = _check_chunk(cf, identity, None)
+        _check_spec(cf / "meta.json", meta, spec)
         ids = meta.get("run_ids")
         if not isinstance(ids, list) or not ids or cf.name != chunk_name(ids):
             raise RecordError(f"chunk {cf} names no run ids matching its folder name (run_ids: {ids!r})")
@@ -85,7 +95,7 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
 
     commits = sorted({m.get("git_commit", "unknown") for m in metas})
     extra = {"wall_seconds_this_session": float(sum(m.get("wall_seconds_this_session", 0.0) for m in metas)),
-             "complete": True, "git_commit": commits[0] if len(commits) == 1 else code_version(),
+             "complete": True, "git_commit": commits[0] if len(commits) == 1 else code_version(), "spec": spec.to_json(),
              "behaviour": parts_for_world(world),
              "chunks": [{"chunk": cf.name, "run_ids": m["run_ids"], "git_commit": m.get("git_commit"),
                          "host": m.get("host"), "wall_seconds": m.get("wall_seconds_this_session"),
@@ -97,4 +107,6 @@ def merge_setting(setting: Setting | str, profile: str, out: Path | None = None,
     write_record(folder, merged, {**identity, **extra})
     if not keep_chunks:
         shutil.rmtree(folder / "chunks", ignore_errors=True)
-    return load_records(setting, profile, out, seed, world=world)
+    records = load_records(spec, out=out)
+    records.setting = setting
+    return records

@@ -15,7 +15,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from famula_lib.experiments.registry.settings import Setting, get_protocol, settings_for, variant_setting
+from famula_lib.experiments.registry.settings import Setting, get_protocol, settings_for
+from famula_lib.experiments.registry.spec import RunSpec, registered_spec
 from famula_lib.experiments.runs.records import (
     CHECKPOINT_DIR,
     RecordError,
@@ -37,6 +38,10 @@ __all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_checkpoint
 class Task:
     """One unit of a sweep: the runs ``run_ids`` (consecutive) of one setting, in one world, profile and seed.
 
+    ``spec`` is the run specification its worker trains (:class:`RunSpec`: the world, task, whole learner config,
+    protocol and seed), built once from the names (``setting``, ``variant``, ``world``, ``profile``, ``seed``) where
+    it is not given; a given one must agree with them.
+
     ``out`` and ``checkpoint_dir`` are absolute paths (``None``: ``results/`` and ``build/checkpoints``) that every
     worker must see. ``pause_file`` is a test hook: after each episode's checkpoint the task waits (up to a minute)
     while that file exists, having written its process id to ``<pause_file>.pid``.
@@ -52,19 +57,28 @@ class Task:
     checkpoint_dir: str | None = None
     compile: bool = False
     pause_file: str | None = None
+    spec: RunSpec | None = None
 
     def __post_init__(self) -> None:
         ids = tuple(int(r) for r in self.run_ids)
         if not ids or min(ids) < 0 or list(ids) != list(range(ids[0], ids[0] + len(ids))):
             raise ValueError(f"a task's run ids must be consecutive integers >= 0, got {self.run_ids}")
         object.__setattr__(self, "run_ids", ids)
+        if self.spec is None:
+            object.__setattr__(self, "spec", registered_spec(self.setting, self.profile, self.world, self.seed,
+                                                             self.variant))
+        named = (self.setting, self.variant, self.world, self.profile, self.seed)
+        if (self.spec.setting, self.spec.variant, self.spec.world, self.spec.profile, self.spec.seed) != named:
+            raise ValueError(f"a task's spec ({self.spec.name} in {self.spec.world}, {self.spec.profile}, seed "
+                             f"{self.spec.seed}) is not the run its names give {named}")
 
     @property
     def chunk(self) -> str:
         return chunk_name(self.run_ids)
 
     def resolve(self) -> Setting:
-        return variant_setting(self.setting, self.variant, self.world)
+        """The :class:`Setting` of the task's spec: its record's identity and folder."""
+        return self.spec.to_setting()
 
     @property
     def label(self) -> str:
@@ -108,8 +122,10 @@ def chunk_dir(setting: Setting, profile: str, out: Path | None, world: str, run_
 
 def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str = "plausible", seed: int = 0,
                chunk_runs: int | None = None, out: Path | None = None, checkpoint_dir: Path | None = None,
-               variant: str = "faithful", compile: bool = False) -> list[Task]:
+               variant: str = "faithful", compile: bool = False, dqn_changes: dict | None = None) -> list[Task]:
     """Every task of a sweep (finished ones included: :func:`run_sweep` skips them), checking every name first.
+    Each setting's spec is built once (:func:`~famula_lib.experiments.registry.spec.registered_spec`: the setting,
+    ``variant``'s transform, then ``dqn_changes``, the command line's learner flags) and travels in its tasks.
     ``chunk_runs``: runs per task (default: all runs of a setting in one task). A setting that already holds finished
     chunks (e.g. committed by an earlier sweep with another ``--chunk-runs``) keeps them: only its missing runs are
     planned, cut at the finished chunks' edges, so the merge finds every run once; finished chunks trained on
@@ -121,18 +137,17 @@ def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str =
     get_world(world)
     protocol = get_protocol(profile)
     names = list(settings) if settings else list(settings_for(world))
-    for name in names:
-        variant_setting(name, variant, world)
     check_int(seed, "seed", 0)
+    specs = [registered_spec(name, profile, world, seed, variant, **(dqn_changes or {})) for name in names]
     k = protocol.runs if chunk_runs is None else chunk_runs
     check_int(k, "--chunk-runs", 1)
     out_s = None if out is None else str(Path(out).resolve())
     ckpt_s = None if checkpoint_dir is None else str(Path(checkpoint_dir).resolve())
     tasks = []
-    for name in names:
-        done = _finished_chunks(variant_setting(name, variant, world), profile, out, world, compile)
+    for name, spec in zip(names, specs):
+        done = _finished_chunks(spec.to_setting(), profile, out, world, compile)
         for run_ids in _chunk_plan(protocol.runs, k, done):
-            tasks.append(Task(name, world, profile, seed, run_ids, variant, out_s, ckpt_s, compile))
+            tasks.append(Task(name, world, profile, seed, run_ids, spec.variant, out_s, ckpt_s, compile, spec=spec))
     return tasks
 
 
@@ -200,7 +215,7 @@ def _train_chunk(task: Task, setting: Setting, protocol, identity: dict) -> tupl
             _pause(task)
 
     T = protocol.steps_per_episode
-    trained = train_resumably(setting.config(), [setting.env_factory(task.world, T)] * len(task.run_ids),
+    trained = train_resumably(task.spec.dqn, [task.spec.env_factory()] * len(task.run_ids),
                               task.run_ids, task.seed, T, protocol.episodes, task.checkpoint(),
                               {**identity, "run_ids": list(task.run_ids)}, task.compile, pause, "chunk")
     return trained.arrays, trained.meta, trained.resumed_from
@@ -250,7 +265,7 @@ def run_task(task: Task) -> dict:
         arrays, extra, resumed = _random_chunk(task, setting, protocol, identity)
     wall = time.perf_counter() - start
     write_record(folder, arrays, record_meta({**identity, "run_ids": list(task.run_ids), "chunk": task.chunk}, wall,
-                                             task.world, host=info["host"], **extra))
+                                             task.world, host=info["host"], spec=task.spec.to_json(), **extra))
     ckpt = task.checkpoint()
     try:  # the chunk's records supersede its checkpoint; the trained networks are kept beside it
         ckpt.replace(task.final_checkpoint())
