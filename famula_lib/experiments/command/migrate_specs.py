@@ -1,0 +1,179 @@
+"""The migration that gives every record written before run specs were stored its whole spec
+(:class:`~famula_lib.experiments.registry.spec.RunSpec`) in ``meta.json``.
+
+A record's ``meta.json`` names its identity: the setting's name and fingerprint, the protocol, the seed, the world and
+its constants' fingerprint. The migration finds the spec that the registry gives for that identity (:func:`
+registry_spec`: a registered setting of the record's world, under a registered variant where its name ends in
+``__<variant>``, or a candidate of the hyperparameter search), checks it against the identity (the setting
+fingerprint, the protocol's sizes, the world's fingerprint) and adds it as ``spec``. It writes nothing while any
+record disagrees with the registry (the record is named, with what differs), and it touches nothing but ``spec``:
+the behaviour fingerprint and every other key stay as they are, so ``provenance --check`` judges the records as
+before. It is idempotent: a record that stores the registry's spec already is left alone, one that stores another is
+refused. Records of another kind (Stable-Baselines3's runs, the transfer study's arms: no setting identity) are
+listed as skipped.
+
+    python -m famula_lib migrate-specs             # results/: add the spec where it is missing
+    python -m famula_lib migrate-specs --check     # write nothing; exit 1 while a record lacks its spec
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from famula_lib.experiments.registry.settings import (
+    VARIANTS,
+    Protocol,
+    Setting,
+    get_protocol,
+    get_setting,
+    variant_setting,
+)
+from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
+from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs.provenance import record_folders
+from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
+
+__all__ = ["Migration", "MigrationRefused", "main", "migrate_specs", "registry_spec"]
+
+
+class MigrationRefused(RuntimeError):
+    """Some record's identity disagrees with the registry, or it stores another spec than the registry's."""
+
+
+@dataclass
+class Migration:
+    """What a migration did (or, with ``write=False``, would do), by record folder."""
+
+    added: list[Path] = field(default_factory=list)  # the spec was missing and is (would be) written
+    current: list[Path] = field(default_factory=list)  # the record stores the registry's spec already
+    skipped: dict[Path, str] = field(default_factory=dict)  # not a record of a setting: why
+    refused: dict[Path, str] = field(default_factory=dict)  # what differs from the registry
+
+
+def _search_setting(name: str) -> Setting | None:
+    """The hyperparameter search's candidate of this name (every point of its grid is a candidate)."""
+    import itertools
+
+    from famula_lib.experiments.studies.search import GRID, candidate_setting
+
+    for values in itertools.product(*GRID.values()):
+        setting = candidate_setting(dict(zip(GRID, values)))
+        if setting.name == name:
+            return setting
+    return None
+
+
+def _registered_setting(name: str, world: str) -> Setting:
+    """The registry's setting of a record's name in ``world``: ``<setting>__<variant>`` with a registered variant,
+    a registered setting, or a search candidate (``search_...``, in ``plausible``); else a ValueError."""
+    base, _, suffix = name.rpartition("__")
+    if base and suffix in VARIANTS:
+        return variant_setting(base, suffix, world)
+    if name.startswith("search_") and world == "plausible":
+        found = _search_setting(name)
+        if found is None:
+            raise ValueError(f"no candidate of the search is named {name!r}")
+        return found
+    return get_setting(name, world)
+
+
+def registry_spec(meta: dict) -> RunSpec:
+    """The spec the registry gives for a record's identity (``meta``: its ``meta.json``), checked against it: the
+    setting fingerprint, the protocol (a registered profile of the same sizes) and the world's fingerprint must be
+    the record's, else a ValueError says what differs."""
+    try:
+        name, world, seed = meta["setting"], meta.get("world", "plausible"), meta["seed"]
+        protocol = Protocol(**meta["protocol"])
+        fingerprint, world_fingerprint = meta["fingerprint"], meta["world_fingerprint"]
+    except (KeyError, TypeError) as error:
+        raise ValueError(f"its identity is incomplete ({error!r})") from None
+    registered = get_protocol(protocol.name)
+    if registered != protocol:
+        raise ValueError(f"protocol {asdict(protocol)} on disk, the registry's {protocol.name!r} is "
+                         f"{asdict(registered)}")
+    if get_world(world).fingerprint() != world_fingerprint:
+        raise ValueError(f"world fingerprint {world_fingerprint} on disk, the registry's {world!r} has "
+                         f"{get_world(world).fingerprint()}")
+    spec = spec_of_setting(_registered_setting(name, world), world, protocol, seed)
+    if spec.fingerprint() != fingerprint:
+        raise ValueError(f"setting fingerprint {fingerprint} on disk, the registry's {name!r} has {spec.fingerprint()}")
+    return spec
+
+
+def _is_setting_record(meta: dict) -> bool:
+    return "setting" in meta and "fingerprint" in meta
+
+
+def migrate_specs(root: Path = RESULTS_DIR, write: bool = True) -> Migration:
+    """Add the registry's spec to every record under ``root`` that lacks one (:func:`registry_spec`). With any
+    record refused (its identity disagrees with the registry, or it stores another spec), nothing is written and
+    :class:`MigrationRefused` lists them all; ``write=False`` only reports what would be done."""
+    result = Migration()
+    planned: list[tuple[Path, dict]] = []
+    for folder in record_folders(Path(root)):
+        path = folder / "meta.json"
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError) as error:
+            result.refused[folder] = f"unreadable meta.json: {error}"
+            continue
+        if not _is_setting_record(meta):
+            result.skipped[folder] = "not a record of a setting (no setting identity: another learner or study)"
+            continue
+        try:
+            spec = registry_spec(meta)
+        except ValueError as error:
+            result.refused[folder] = str(error)
+            continue
+        if "spec" in meta:
+            try:
+                stored = RunSpec.from_json(meta["spec"])
+            except ValueError as error:
+                result.refused[folder] = f"its stored spec is malformed: {error}"
+                continue
+            if stored.run_key() != spec.run_key():
+                differ = sorted(k for k, v in spec.run_key().items() if stored.run_key().get(k) != v)
+                result.refused[folder] = f"it stores another spec than the registry's (differing in {differ})"
+            else:
+                result.current.append(folder)
+            continue
+        planned.append((folder, {**meta, "spec": spec.to_json()}))
+    if result.refused:
+        lines = "\n".join(f"  {folder}: {why}" for folder, why in result.refused.items())
+        raise MigrationRefused(f"{len(result.refused)} record(s) disagree with the registry; nothing was written:\n"
+                               f"{lines}")
+    for folder, meta in planned:
+        if write:
+            write_text_atomically(folder / "meta.json", json.dumps(meta, indent=1, sort_keys=True) + "\n")
+        result.added.append(folder)
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m famula_lib migrate-specs [ROOT] [--check]``: exit 0 when done (or, with ``--check``, when every
+    record stores its spec), 1 when ``--check`` finds a record without one, 2 when the migration is refused."""
+    parser = argparse.ArgumentParser(prog="python -m famula_lib migrate-specs", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("root", nargs="?", type=Path, default=RESULTS_DIR, help="the results folder (default results/)")
+    parser.add_argument("--check", action="store_true", help="write nothing; exit 1 while a record lacks its spec")
+    args = parser.parse_args(argv)
+    try:
+        result = migrate_specs(args.root, write=not args.check)
+    except MigrationRefused as error:
+        print(f"refused: {error}", file=sys.stderr)
+        return 2
+    for folder, why in result.skipped.items():
+        print(f"skipped: {folder} ({why})")
+    verb = "lack their spec" if args.check else "given their spec"
+    print(f"{len(result.added)} records {verb}, {len(result.current)} already store it, {len(result.skipped)} "
+          f"skipped")
+    return 1 if args.check and result.added else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
