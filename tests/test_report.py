@@ -142,6 +142,10 @@ class _FakeRecords:
         self.greedy_scores = scores if greedy is None else greedy
         self.positions, self.entropy_near, self.entropy_far = positions, near, far
         self.meta = {} if world is None else {"world": world}
+        if setting is not None:  # the run spec a record stores (meta.json), as readers read it back
+            from famula_lib.experiments.registry.spec import spec_of_setting
+
+            self.spec = spec_of_setting(setting, world or "plausible", "smoke", 0)
 
 
 def _records(rng, means, greedy_offset=0.0, world="plausible"):

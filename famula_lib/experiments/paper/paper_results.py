@@ -176,7 +176,7 @@ def reference_policies_markdown(calibration: Mapping[str, np.ndarray]) -> str:
 
 
 def _train_frequency(records_by_setting: Mapping[str, object]) -> str:
-    found = sorted({r.setting.config().train_frequency for r in records_by_setting.values() if r.setting.learner})
+    found = sorted({r.spec.dqn.train_frequency for r in records_by_setting.values() if r.spec.learns})
     return "/".join(str(f) for f in found) or "-"
 
 

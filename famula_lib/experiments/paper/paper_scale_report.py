@@ -111,13 +111,19 @@ def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool 
 
 def _memory_reading_lines(out: Path | None) -> list[str]:
     """The score reading (a)-(d) at the memory axis' two read capacities (:data:`~famula_lib.experiments.studies.
-    paper_scale.MEMORY_READ_AT`), where it has been played; the command where it has not."""
-    from famula_lib.experiments.registry.settings import variant_setting
+    paper_scale.MEMORY_READ_AT`), where it has been played; the command where it has not. The capacity is read from
+    the played record's own spec (``meta.json``), and from the spec planned for it where it has not run."""
+    from famula_lib.experiments.registry.spec import registered_spec
+    from famula_lib.experiments.runs.records import RecordError, load_records
     from famula_lib.experiments.studies.score_reading import load_reading, reading_summary
 
     lines = []
     for variant in ps.MEMORY_READ_AT:
-        replay = variant_setting(BEST, variant, ps.WORLD).config().replay_capacity
+        planned = registered_spec(BEST, ps.MEMORY_PROFILE, ps.WORLD, ps.MEMORY_SEED, variant)
+        try:
+            replay = load_records(planned, out=out, check_code=False).spec.dqn.replay_capacity
+        except RecordError:
+            replay = planned.dqn.replay_capacity
         data = load_reading(BEST, ps.MEMORY_PROFILE, ps.WORLD, out, variant)
         lines += [f"**Frozen or learning, with a replay of {replay:,}.** " + (
             reading_summary(data) if data is not None else

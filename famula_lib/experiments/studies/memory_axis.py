@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.registry.settings import BEST, variant_setting
+from famula_lib.experiments.registry.settings import BEST
+from famula_lib.experiments.registry.spec import registered_spec
 from famula_lib.experiments.runs.records import RecordError, load_records
-from famula_lib.experiments.studies.paper_scale import MEMORY_PROFILE, MEMORY_SEED, MEMORY_VARIANTS, WORLD, _setting
+from famula_lib.experiments.studies.paper_scale import MEMORY_PROFILE, MEMORY_SEED, MEMORY_VARIANTS, WORLD
 
 __all__ = ["PAPER_BEST", "memory_figure", "memory_finding", "memory_random", "memory_rows"]
 
@@ -23,18 +24,21 @@ PAPER_BEST = 59.0
 
 def memory_rows(out: Path | None = None, last: int = 10) -> list[dict]:
     """One row per replay capacity of the memory axis: train and greedy readings (mean over runs of each run's last
-    ``last`` episodes, 95 % interval) of the best setting, or ``None`` where it has not run."""
+    ``last`` episodes, 95 % interval) of the best setting, or ``None`` where it has not run. A row's ``replay``
+    (transitions) is read from the record's own spec (``meta.json``); where it has not run, from the spec planned
+    for it."""
     from famula_lib.experiments.reading.tables import run_scores, table_row
 
     rows = []
     for variant in MEMORY_VARIANTS:
-        setting = _setting(BEST, variant)
-        row: dict = {"variant": variant, "replay": setting.config().replay_capacity, "train": None, "greedy": None}
+        planned = registered_spec(BEST, MEMORY_PROFILE, WORLD, MEMORY_SEED, variant)
+        row: dict = {"variant": variant, "replay": planned.dqn.replay_capacity, "train": None, "greedy": None}
         try:
-            rec = load_records(setting, MEMORY_PROFILE, out, MEMORY_SEED, world=WORLD)
+            rec = load_records(planned, out=out)
         except RecordError:
             rows.append(row)
             continue
+        row["replay"] = rec.spec.dqn.replay_capacity
         for reading, key in (("train", "scores"), ("greedy", "greedy_scores")):
             r = table_row(run_scores(rec.arrays[key], last))
             row[reading] = (r.score_avg, r.ci_low, r.ci_high)
@@ -49,7 +53,7 @@ def memory_random(out: Path | None = None, last: int = 10) -> tuple[float, float
     from famula_lib.experiments.reading.tables import run_scores, table_row
 
     try:
-        rec = load_records(variant_setting("random", "faithful", WORLD), MEMORY_PROFILE, out, MEMORY_SEED, world=WORLD)
+        rec = load_records(registered_spec("random", MEMORY_PROFILE, WORLD, MEMORY_SEED), out=out)
     except RecordError:
         return None
     r = table_row(run_scores(rec.scores, last))

@@ -122,6 +122,7 @@ def adopt_runs(name: str, out: Path | None = None, source_profile: str = ADOPT_F
     Refused (a :class:`RecordError`) unless both protocols have the same episodes and steps per episode and the
     source holds fewer runs than the target; the source must carry the current behaviour fingerprint. Returns the
     chunk's folder, or ``None`` where the target's record or that chunk already exists (nothing is overwritten)."""
+    from famula_lib.experiments.registry.spec import registered_spec
     from famula_lib.experiments.runs.records import _identity
     from famula_lib.experiments.runs.sweep_tasks import chunk_dir
 
@@ -149,6 +150,7 @@ def adopt_runs(name: str, out: Path | None = None, source_profile: str = ADOPT_F
         "wall_seconds_this_session": meta.get("wall_seconds_this_session", 0.0),
         "adopted_from": {"profile": source_profile, "git_commit": meta.get("git_commit"),
                          "chunks": [c.get("chunk") for c in meta.get("chunks", [])]},
+        "spec": registered_spec(name, target_profile, world, seed, variant).to_json(),
     })
     return folder
 
@@ -157,16 +159,17 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
                              out: Path | None = None, compile: bool = True) -> dict:
     """Retrain the first ``episodes`` of runs 0..R of ``name`` (the source's R runs and one more) in ONE batch, on the
     update path the source used, and compare every record array of runs 0..R-1 with the committed source record
-    (trained in chunks of 4). Returns ``{"equal": bool, "max_abs_difference": float, "arrays": [...]}``."""
+    (trained in chunks of 4): the learner and task are the source record's own spec (``meta.json``). Returns ``{"equal": bool, "max_abs_difference": float, "arrays": [...]}``."""
     from famula_lib.experiments.runs.training_path import stack_records
     from famula_lib.learner.training import LockstepTrainer
 
     setting = _setting(name)
     source = load_records(setting, source_profile, out, SEED, world=WORLD)
-    protocol = get_protocol(source_profile)
-    trainer = LockstepTrainer(setting.config(), seed=SEED, run_ids=list(range(protocol.runs + 1)),
+    spec = source.spec
+    protocol = spec.protocol
+    trainer = LockstepTrainer(spec.dqn, seed=spec.seed, run_ids=list(range(protocol.runs + 1)),
                               steps_per_episode=protocol.steps_per_episode, eval_greedy=True, compile=compile,
-                              env_factory=setting.env_factory(WORLD, protocol.steps_per_episode))
+                              env_factory=spec.env_factory())
     for _ in trainer.episodes(episodes):
         pass
     fresh = stack_records(trainer.records)
