@@ -6,6 +6,14 @@
     python -m famula_lib train --profile teach --variant teach --batch --workers 2   # what PROFILE=teach trains
     python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
     python -m famula_lib plan trust                                # the pre-registered runs of a study, in order
+    python -m famula_lib train --setting goal --profile smoke --tau 50   # a learner flag: its own record, goal__tau=50
+    python -m famula_lib provenance --check                        # a module's own command (command/modules.py)
+    python -m famula_lib migrate-specs                             # every record's meta.json given its RunSpec
+
+Every run is one :class:`~famula_lib.experiments.registry.spec.RunSpec`, built once per setting from the registry
+(``--setting``, ``--world``, ``--profile``, ``--seed``), a registered variant (``--variant``, a named transform of the
+spec) and the learner flags, which are generated from DQNConfig's fields; it is what reaches the trainer and what
+the record's ``meta.json`` stores.
 
 Without ``--world``, a command runs in the world the learnability rule chose (:data:`~famula_lib.experiments.registry.worlds.
 DEFAULT_WORLD`, ``drive_50mN``); the first Table I's world is ``--world plausible``.
@@ -25,6 +33,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+from famula_lib.experiments.command.modules import MODULE_COMMANDS, run_module_command
 from famula_lib.experiments.registry.settings import PROFILES, SETTINGS, get_protocol, settings_for
 from famula_lib.experiments.registry.spec import RunSpec, add_dqn_flags, dqn_changes_from_args, registered_spec
 from famula_lib.experiments.registry.worlds import DEFAULT_WORLD, WORLDS, get_world
@@ -154,6 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", choices=("trust", "multiverse"),
                    help="trust: issue 'Is it our code?' (registry/trust_plan.py); multiverse: issue 'Is it our "
                         "world?' (registry/multiverse_plan.py; its points picked by the rule from the map's records)")
+    for name, (_, text) in MODULE_COMMANDS.items():  # run by run_module_command before this parser reads them
+        sub.add_parser(name, help=text, add_help=False)
     return parser
 
 
@@ -167,6 +178,10 @@ def _dqn_changes(args) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m famula_lib COMMAND ...``: its exit status (2 for bad input, with a message naming it)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] in MODULE_COMMANDS:
+        return run_module_command(argv[0], argv[1:])
     args = build_parser().parse_args(argv)
     if args.command == "sweep":
         return _sweep(args)
