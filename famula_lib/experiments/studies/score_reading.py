@@ -58,16 +58,20 @@ FOUR = ("a", "b", "c", "d")
 RIVAL = ("a", "d", "e", "f")
 
 
-def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool):
+def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool, spec=None):
+    """The trainer of a kept checkpoint, its state loaded; its learner and task are ``spec``'s (the record's own
+    :class:`~famula_lib.experiments.registry.spec.RunSpec`) where given, else the setting's in ``world``."""
     import torch
 
     from famula_lib.learner.training import LockstepTrainer
 
     state = torch.load(checkpoint, weights_only=False)
     t = state["trainer"]
-    trainer = LockstepTrainer(setting.config(), seed=t["seed"], run_ids=list(t["run_ids"]),
+    config = spec.dqn if spec is not None else setting.config()
+    factory = spec.env_factory() if spec is not None else setting.env_factory(world, protocol.steps_per_episode)
+    trainer = LockstepTrainer(config, seed=t["seed"], run_ids=list(t["run_ids"]),
                               steps_per_episode=protocol.steps_per_episode, eval_greedy=False, compile=compile,
-                              env_factory=setting.env_factory(world, protocol.steps_per_episode))
+                              env_factory=factory)
     trainer.load_state_dict(t)
     return trainer
 
@@ -140,10 +144,12 @@ def _jolt(trainer, rms: list, seed: int) -> None:
 
 
 def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, modes=FOUR,
-               compile: bool = False, variant: str = "faithful") -> dict[str, np.ndarray]:
+               compile: bool = False, variant: str = "faithful", spec=None) -> dict[str, np.ndarray]:
     """One episode per run in each mode, every mode from the checkpoint's state; returns mode -> scores (runs,), the
     runs in the order of ``checkpoints`` and, within one, of its run ids. Mode (f) needs (a) first in ``modes``: its
-    noise has the size of (a)'s updates; ``"update_rms"`` then holds them (runs, tensors)."""
+    noise has the size of (a)'s updates; ``"update_rms"`` then holds them (runs, tensors). ``spec``: the record's
+    stored :class:`~famula_lib.experiments.registry.spec.RunSpec`, whose learner and task the networks are played
+    with (default: the registered setting's)."""
     from famula_lib.experiments.registry.settings import get_protocol, variant_setting
 
     if "f" in modes and (("a" not in modes) or modes.index("a") > modes.index("f")):
@@ -155,7 +161,7 @@ def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, 
         rms = None
         for m in modes:
             policy, learning, _ = MODES[m]
-            trainer = _trainer_from(ckpt, s, world, protocol, compile)
+            trainer = _trainer_from(ckpt, s, world, protocol, compile, spec)
             _set_mode(trainer, policy, learning)
             sums = _measure_updates(trainer) if m == "a" and "f" in modes else None
             if m == "f":
@@ -202,7 +208,7 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
                           f"`python -m famula_lib sweep` (which keeps them)")
     start = time.perf_counter()
     scores = play_modes(ckpts, setting, world, profile, modes=RIVAL if rival else FOUR, compile=compile,
-                        variant=variant)
+                        variant=variant, spec=records.spec)
     update_rms = scores.pop("update_rms", None)
     runs = [int(r) for c in ckpts for r in torch.load(c, weights_only=False, mmap=True)["trainer"]["run_ids"]]
     payload = {"setting": resolved.name, "profile": profile, "world": world, "seed": seed, "run_ids": runs,
