@@ -5,5 +5,7 @@ room imports nothing: this file holds only its docstring.
 
 Modules:
 
-* :mod:`famula_lib.experiments.command.cli`: python -m famula_lib list / train / sweep
+* :mod:`famula_lib.experiments.command.cli`: python -m famula_lib list / train / sweep / plan
+* :mod:`famula_lib.experiments.command.modules`: the module commands as its subcommands (provenance, search, ...)
+* :mod:`famula_lib.experiments.command.migrate_specs`: every record's ``meta.json`` given its whole run spec
 """

@@ -94,7 +94,7 @@ class RunSpec:
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
                 raise ValueError(f"RunSpec.{name} must be a non-empty string, got {getattr(self, name)!r}")
         if not isinstance(self.protocol, Protocol):
-            raise ValueError(f"RunSpec.protocol must be a Protocol, got {self.protocol!r}")
+            raise TypeError(f"RunSpec.protocol must be a Protocol, got {self.protocol!r}")
         object.__setattr__(self, "rewards", tuple(self.rewards))
         object.__setattr__(self, "changes", tuple((str(k), v) for k, v in self.changes))
         if self.dqn is not None:
@@ -168,7 +168,7 @@ class RunSpec:
         """The spec that :meth:`to_json` wrote (from ``meta.json``'s ``spec``); a malformed one is a ValueError
         that names what is wrong."""
         if not isinstance(data, dict):
-            raise ValueError(f"a run spec is a JSON object, got {type(data).__name__}")
+            raise ValueError(f"a run spec is a JSON object, got {type(data).__name__}")  # noqa: TRY004 -- malformed data
         try:
             dqn = data["dqn"]
             spec = cls(setting=data["setting"], world=data["world"], protocol=Protocol(**data["protocol"]),
