@@ -33,7 +33,7 @@ from famula_lib.experiments.runs.training_path import (
 )
 
 __all__ = [
-    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "load_records",
+    "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "check_record_spec", "load_records",
     "random_checkpoint_episodes", "random_policy_records", "record_spec", "run_setting", "run_spec", "setting_dir",
     "write_record", "write_text_atomically",
 ]
@@ -99,7 +99,7 @@ def record_spec(meta: dict, where: object = None) -> RunSpec:
         raise RecordError(f"corrupt run spec in the record {where or meta.get('setting', '?')}: {error}") from error
 
 
-def _check_spec(path: Path, meta: dict, wanted: RunSpec) -> None:
+def check_record_spec(path: Path, meta: dict, wanted: RunSpec) -> None:
     """A record that stores a spec must store the run asked for (:meth:`RunSpec.run_key`); one that stores none
     (not yet migrated) is judged by its identity alone."""
     if "spec" not in meta:
@@ -146,7 +146,7 @@ def load_records(setting: Setting | str | RunSpec, profile: str | None = None, o
     except (OSError, ValueError, KeyError) as error:
         raise RecordError(f"corrupt record {folder}: {error}") from error
     _check_identity(meta_path, meta, _identity(setting, protocol, seed, world))
-    _check_spec(meta_path, meta, spec)
+    check_record_spec(meta_path, meta, spec)
     if check_code:
         _check_behaviour(meta_path, meta)
     runs, episodes = protocol.runs, protocol.episodes

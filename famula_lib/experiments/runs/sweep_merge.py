@@ -14,8 +14,8 @@ from famula_lib.experiments.registry.spec import RunSpec, registered_spec, spec_
 from famula_lib.experiments.runs.records import (
     RecordError,
     SettingRecords,
-    _check_spec,
     _identity,
+    check_record_spec,
     load_records,
     setting_dir,
     write_record,
@@ -59,7 +59,7 @@ def merge_setting(setting: Setting | str | RunSpec, profile: str | None = None, 
     metas, datas = [], []
     for cf in chunk_folders:
         meta = _check_chunk(cf, identity, None)
-        _check_spec(cf / "meta.json", meta, spec)
+        check_record_spec(cf / "meta.json", meta, spec)
         ids = meta.get("run_ids")
         if not isinstance(ids, list) or not ids or cf.name != chunk_name(ids):
             raise RecordError(f"chunk {cf} names no run ids matching its folder name (run_ids: {ids!r})")
