@@ -29,9 +29,8 @@ import numpy as np
 
 from famula_lib import ENV_ID
 from famula_lib.experiments.registry.settings import TEACH
-from famula_lib.learner.config import LOSSES, REGULARISATIONS, TARGETS, DQNConfig
-from famula_lib.learner.exploration import EXPLORATIONS
-from famula_lib.learner.network import ACTIVATIONS
+from famula_lib.experiments.registry.spec import add_dqn_flags, dqn_changes_from_args
+from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.reference import train_reference
 from famula_lib.world.rewards import REWARD_TERMS
 
@@ -179,10 +178,6 @@ def run_reading(records: dict[str, np.ndarray], band: RandomBand) -> str:
 
 
 # ------------------------------------------------------------------------------------------------ command line
-_CHOICES = {"loss": LOSSES, "target": TARGETS, "exploration": EXPLORATIONS, "regularisation": REGULARISATIONS,
-            "activation": ACTIVATIONS}
-
-
 def _count(minimum: int):
     def parse(text: str) -> int:
         try:
@@ -216,28 +211,13 @@ def build_parser() -> argparse.ArgumentParser:
                      help="episodes of the random policy to print its band for comparison (0: none)")
     run.add_argument("--out", type=Path, default=None, help="write the records as JSON to this file")
     run.add_argument("--no-progress", action="store_true", help="no tqdm progress bar")
-    hyper = parser.add_argument_group("hyperparameters (DQNConfig, famula_lib/learner/config.py; defaults: its own)")
-    defaults = DQNConfig()
-    for f in fields(DQNConfig):
-        flag = "--" + f.name.replace("_", "-")
-        default = getattr(defaults, f.name)
-        extra = ["--replay"] if f.name == "replay_capacity" else []
-        if isinstance(default, tuple):
-            hyper.add_argument(flag, *extra, dest=f.name, type=float, nargs=len(default), default=None,
-                               metavar=f.name.upper(), help=f"default {' '.join(map(str, default))}")
-        elif f.name in _CHOICES:
-            hyper.add_argument(flag, dest=f.name, choices=_CHOICES[f.name], default=None, help=f"default {default}")
-        else:
-            hyper.add_argument(flag, *extra, dest=f.name, type=type(default), default=None, metavar="N",
-                               help=f"default {default}")
+    add_dqn_flags(parser, {"replay_capacity": ["--replay"]},
+                  "hyperparameters (DQNConfig, famula_lib/learner/config.py; defaults: its own)")
     return parser
 
 
 def _config(args: argparse.Namespace) -> DQNConfig:
-    changes = {f.name: getattr(args, f.name) for f in fields(DQNConfig) if getattr(args, f.name) is not None}
-    if "adam_betas" in changes:
-        changes["adam_betas"] = tuple(changes["adam_betas"])
-    return DQNConfig().replace(**changes)
+    return DQNConfig().replace(**dqn_changes_from_args(args))
 
 
 def _jsonable(records: dict[str, np.ndarray]) -> dict[str, list]:
