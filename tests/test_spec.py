@@ -67,7 +67,7 @@ def test_a_spec_holds_the_whole_learner_config_and_refuses_one_its_changes_do_no
     assert spec.dqn == DQNConfig(exploration="epsilon_greedy", replay_capacity=100_000)
     assert spec.to_json()["dqn"]["adam_betas"] == [0.9, 0.999] and _json_trip(spec).dqn.adam_betas == (0.9, 0.999)
     assert (spec.protocol, spec.seed, spec.world, spec.profile) == (PROFILES["full"], 0, "drive_50mN", "full")
-    with pytest.raises(ValueError, match="make another DQNConfig than its dqn"):
+    with pytest.raises(ValueError, match=r"changes \{'tau': 50\} are not in its dqn"):
         RunSpec("goal", "plausible", PROFILES["smoke"], 0, changes=(("tau", 50),), dqn=DQNConfig())
     data = spec.to_json()
     with pytest.raises(ValueError, match="names itself"):
@@ -213,13 +213,18 @@ def test_the_migration_refuses_a_record_that_disagrees_with_the_registry_and_wri
     (copies[1] / "meta.json").write_text(json.dumps(bad))
     migrate_specs(tmp_path)
     stored = json.loads((copies[0] / "meta.json").read_text())
-    stored["spec"]["dqn"]["replay_capacity"] = 5000  # a spec at odds with itself
+    stored["spec"]["dqn"]["replay_capacity"] = 5000  # its identity's run (the fingerprint hashes the changes) ...
+    (copies[0] / "meta.json").write_text(json.dumps(stored))
+    with pytest.raises(MigrationRefused, match=r"another spec than the registry's \(differing in \['dqn'\]\)"):
+        migrate_specs(tmp_path)  # ... with another learner than the registry's
+    stored["spec"]["dqn"]["train_frequency"] = 1  # a spec at odds with itself: its changes say 4
     (copies[0] / "meta.json").write_text(json.dumps(stored))
     with pytest.raises(MigrationRefused, match="stored spec is malformed"):
         migrate_specs(tmp_path)
-    stored["spec"]["dqn"]["replay_capacity"], stored["spec"]["seed"] = 1500, 7  # another run's spec
+    stored["spec"]["dqn"].update(replay_capacity=1500, train_frequency=4)
+    stored["spec"]["seed"] = 7  # another run's spec
     (copies[0] / "meta.json").write_text(json.dumps(stored))
-    with pytest.raises(MigrationRefused, match=r"another spec than the registry's \(differing in \['seed'\]\)"):
+    with pytest.raises(MigrationRefused, match=r"not its identity's run \(seed: 7 in its spec, 0 in its identity\)"):
         migrate_specs(tmp_path)
     (copies[0] / "meta.json").write_text(json.dumps({**stored, "protocol": {**stored["protocol"], "runs": 3}}))
     with pytest.raises(MigrationRefused, match="protocol"):
@@ -269,6 +274,8 @@ def test_a_learner_flag_on_the_command_line_reaches_the_record(tmp_path):
     spec = RunSpec.from_json(meta["spec"])
     assert spec == registered_spec("goal", "smoke", "plausible", 0, tau=50)
     assert spec.dqn == get_setting("goal").config().replace(tau=50) and meta["fingerprint"] == spec.fingerprint()
+    migrated = migrate_specs(tmp_path)  # a spec of its own (no registered name) stands on its identity
+    assert migrated.current == [tmp_path / "smoke" / "goal__tau=50"] and not migrated.added
     bad = subprocess.run([sys.executable, "-m", "famula_lib", "train", "--setting", "goal", "--profile", "smoke",
                           "--batch-size", "0"], capture_output=True, text=True, cwd=REPO, check=False)
     assert bad.returncode == 2 and "DQNConfig.batch_size" in bad.stderr

@@ -38,11 +38,15 @@ from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.provenance import record_folders
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
 
-__all__ = ["Migration", "MigrationRefused", "main", "migrate_specs", "registry_spec"]
+__all__ = ["Migration", "MigrationRefused", "NotRegistered", "main", "migrate_specs", "registry_spec"]
 
 
 class MigrationRefused(RuntimeError):
     """Some record's identity disagrees with the registry, or it stores another spec than the registry's."""
+
+
+class NotRegistered(ValueError):
+    """A record's setting name that the registry does not know (a run of learner flags of its own, or a typo)."""
 
 
 @dataclass
@@ -70,39 +74,85 @@ def _search_setting(name: str) -> Setting | None:
 
 def _registered_setting(name: str, world: str) -> Setting:
     """The registry's setting of a record's name in ``world``: ``<setting>__<variant>`` with a registered variant,
-    a registered setting, or a search candidate (``search_...``, in ``plausible``); else a ValueError."""
+    a registered setting, or a search candidate (``search_...``, in ``plausible``); else :class:`NotRegistered`."""
     base, _, suffix = name.rpartition("__")
-    if base and suffix in VARIANTS:
-        return variant_setting(base, suffix, world)
-    if name.startswith("search_") and world == "plausible":
-        found = _search_setting(name)
-        if found is None:
-            raise ValueError(f"no candidate of the search is named {name!r}")
-        return found
-    return get_setting(name, world)
+    try:
+        if base and suffix in VARIANTS:
+            return variant_setting(base, suffix, world)
+        if name.startswith("search_") and world == "plausible":
+            found = _search_setting(name)
+            if found is None:
+                raise ValueError(f"no candidate of the search is named {name!r}")
+            return found
+        return get_setting(name, world)
+    except ValueError as error:
+        raise NotRegistered(str(error)) from None
+
+
+def _identity(meta: dict) -> tuple[str, str, int, Protocol]:
+    """A record's (setting name, world, seed, protocol), refusing an incomplete identity or a protocol and world
+    that are not the registry's (the same name with other sizes or constants)."""
+    missing = [k for k in ("setting", "seed", "protocol", "fingerprint", "world_fingerprint") if k not in meta]
+    if missing:
+        raise ValueError(f"its identity is incomplete (no {', '.join(missing)})")
+    name, world, seed = meta["setting"], meta.get("world", "plausible"), meta["seed"]
+    try:
+        protocol = Protocol(**meta["protocol"])
+    except TypeError as error:
+        raise ValueError(f"its protocol is malformed ({error})") from None
+    registered = get_protocol(protocol.name)
+    if registered != protocol:
+        raise ValueError(f"protocol {asdict(protocol)} on disk, the registry's {protocol.name!r} is "
+                         f"{asdict(registered)}")
+    if get_world(world).fingerprint() != meta["world_fingerprint"]:
+        raise ValueError(f"world fingerprint {meta['world_fingerprint']} on disk, the registry's {world!r} has "
+                         f"{get_world(world).fingerprint()}")
+    return name, world, seed, protocol
+
+
+def _stored_spec_problems(stored: RunSpec, meta: dict) -> list[str]:
+    """Where a record's stored spec disagrees with the record's own identity (empty: it is the record's run)."""
+    name, world, seed, protocol = _identity(meta)
+    found = {"setting": stored.name, "world": stored.world, "seed": stored.seed, "protocol": stored.protocol,
+             "fingerprint": stored.fingerprint()}
+    wanted = {"setting": name, "world": world, "seed": seed, "protocol": protocol, "fingerprint": meta["fingerprint"]}
+    return [f"{k}: {found[k]!r} in its spec, {wanted[k]!r} in its identity" for k in wanted if found[k] != wanted[k]]
 
 
 def registry_spec(meta: dict) -> RunSpec:
     """The spec the registry gives for a record's identity (``meta``: its ``meta.json``), checked against it: the
     setting fingerprint, the protocol (a registered profile of the same sizes) and the world's fingerprint must be
-    the record's, else a ValueError says what differs."""
-    try:
-        name, world, seed = meta["setting"], meta.get("world", "plausible"), meta["seed"]
-        protocol = Protocol(**meta["protocol"])
-        fingerprint, world_fingerprint = meta["fingerprint"], meta["world_fingerprint"]
-    except (KeyError, TypeError) as error:
-        raise ValueError(f"its identity is incomplete ({error!r})") from None
-    registered = get_protocol(protocol.name)
-    if registered != protocol:
-        raise ValueError(f"protocol {asdict(protocol)} on disk, the registry's {protocol.name!r} is "
-                         f"{asdict(registered)}")
-    if get_world(world).fingerprint() != world_fingerprint:
-        raise ValueError(f"world fingerprint {world_fingerprint} on disk, the registry's {world!r} has "
-                         f"{get_world(world).fingerprint()}")
+    the record's, else a ValueError says what differs (:class:`NotRegistered` where the registry knows no such
+    setting)."""
+    name, world, seed, protocol = _identity(meta)
     spec = spec_of_setting(_registered_setting(name, world), world, protocol, seed)
-    if spec.fingerprint() != fingerprint:
-        raise ValueError(f"setting fingerprint {fingerprint} on disk, the registry's {name!r} has {spec.fingerprint()}")
+    if spec.fingerprint() != meta["fingerprint"]:
+        raise ValueError(f"setting fingerprint {meta['fingerprint']} on disk, the registry's {name!r} has "
+                         f"{spec.fingerprint()}")
     return spec
+
+
+def _judge_stored(meta: dict) -> str | None:
+    """Why a record's stored spec is refused (``None``: it stands): malformed, at odds with the record's identity,
+    or another than the registry's for a registered setting. A spec of a setting the registry does not know (a run
+    of learner flags, ``goal__tau=50``) stands on its agreement with the identity (whose fingerprint it makes)."""
+    try:
+        stored = RunSpec.from_json(meta["spec"])
+        problems = _stored_spec_problems(stored, meta)
+    except ValueError as error:
+        return f"its stored spec is malformed: {error}"
+    if problems:
+        return f"its stored spec is not its identity's run ({'; '.join(problems)})"
+    try:
+        spec = registry_spec(meta)
+    except NotRegistered:
+        return None
+    except ValueError as error:
+        return str(error)
+    if stored.run_key() != spec.run_key():
+        differ = sorted(k for k, v in spec.run_key().items() if stored.run_key().get(k) != v)
+        return f"it stores another spec than the registry's (differing in {differ})"
+    return None
 
 
 def _is_setting_record(meta: dict) -> bool:
@@ -125,22 +175,17 @@ def migrate_specs(root: Path = RESULTS_DIR, write: bool = True) -> Migration:
         if not _is_setting_record(meta):
             result.skipped[folder] = "not a record of a setting (no setting identity: another learner or study)"
             continue
+        if "spec" in meta:
+            why = _judge_stored(meta)
+            if why:
+                result.refused[folder] = why
+            else:
+                result.current.append(folder)
+            continue
         try:
             spec = registry_spec(meta)
         except ValueError as error:
             result.refused[folder] = str(error)
-            continue
-        if "spec" in meta:
-            try:
-                stored = RunSpec.from_json(meta["spec"])
-            except ValueError as error:
-                result.refused[folder] = f"its stored spec is malformed: {error}"
-                continue
-            if stored.run_key() != spec.run_key():
-                differ = sorted(k for k, v in spec.run_key().items() if stored.run_key().get(k) != v)
-                result.refused[folder] = f"it stores another spec than the registry's (differing in {differ})"
-            else:
-                result.current.append(folder)
             continue
         planned.append((folder, {**meta, "spec": spec.to_json()}))
     if result.refused:

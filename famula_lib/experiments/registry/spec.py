@@ -12,7 +12,7 @@ from DQNConfig's fields (:func:`add_dqn_flags`, :func:`dqn_changes_from_args`).
 A record's identity (its folder, the setting fingerprint that keeps records of different settings apart) is the
 :class:`~famula_lib.experiments.registry.settings.Setting` that :meth:`RunSpec.to_setting` gives back: the spec keeps
 the setting's changes to ``DQNConfig()`` in the registry's order (``changes``, which the fingerprint hashes) beside the
-whole config they make (``dqn``), and refuses a pair of them that disagree.
+whole config they made (``dqn``), and refuses changes that do not hold in that config.
 """
 
 from __future__ import annotations
@@ -71,8 +71,9 @@ class RunSpec:
         n_rays: rays of the distance scan (5: Fig. 3; 10: Fig. 2).
         changes: the setting's changes to ``DQNConfig()`` as (field, value) pairs, in the order the setting
             fingerprint hashes them (the registry's).
-        dqn: the learner's whole config, ``DQNConfig().replace(**dict(changes))``; ``None`` for the uniformly random
-            policy, which learns nothing.
+        dqn: the learner's whole config, ``DQNConfig().replace(**dict(changes))`` when built (a spec read back keeps
+            the config it was run with, whatever DQNConfig's defaults are now; its changes must hold in it);
+            ``None`` for the uniformly random policy, which learns nothing.
         protocol: runs (independent seeds) x episodes x steps per episode (1 step = one action, 0.1 s of the world).
         seed: the record's seed (each run's streams derive from (seed, run)).
     """
@@ -98,11 +99,11 @@ class RunSpec:
         object.__setattr__(self, "rewards", tuple(self.rewards))
         object.__setattr__(self, "changes", tuple((str(k), v) for k, v in self.changes))
         if self.dqn is not None:
-            made = DQNConfig().replace(**dict(self.changes))
-            if made != self.dqn:
-                differ = sorted(k for k, v in asdict(made).items() if getattr(self.dqn, k) != v)
-                raise ValueError(f"RunSpec {self.name!r}: its changes {dict(self.changes)} make another DQNConfig "
-                                 f"than its dqn (fields {differ} differ)")
+            DQNConfig().replace(**dict(self.changes))  # unknown fields are refused by name
+            differ = sorted(k for k, v in self.changes if getattr(self.dqn, k) != v)
+            if differ:
+                raise ValueError(f"RunSpec {self.name!r}: its changes {dict(self.changes)} are not in its dqn "
+                                 f"(fields {differ} differ)")
 
     @property
     def name(self) -> str:
@@ -136,7 +137,7 @@ class RunSpec:
         these and sorted (what :meth:`Setting.with_dqn` does, so the record's fingerprint is the registry's); the
         random policy keeps learning nothing."""
         merged = {**dict(self.changes), **changes}
-        dqn = None if self.dqn is None else DQNConfig().replace(**merged)
+        dqn = None if self.dqn is None else self.dqn.replace(**changes)
         return RunSpec(self.setting, self.world, self.protocol, self.seed, variant, self.rewards, self.n_rays,
                        tuple(sorted(merged.items())), dqn)
 
