@@ -124,6 +124,19 @@ def ladder_figure(records: TrustRecords, measure: str = "train"):
     return fig
 
 
+def _memory_text(variant: str, out: Path | None) -> str:
+    """The replay capacity (transitions) of the best setting's Table I record under ``variant``, as the prose writes
+    it ("100,000", "1500"): read from the record's stored spec, or from the spec planned for it where it is missing."""
+    from famula_lib.experiments.registry.spec import registered_spec
+
+    planned = registered_spec(BEST, tp.TABLE_I_PROFILE, tp.WORLD, tp.SEED, variant)
+    try:
+        replay = load_records(planned, out=out, check_code=False).spec.dqn.replay_capacity
+    except RecordError:
+        replay = planned.dqn.replay_capacity
+    return f"{replay:,}" if replay >= 10_000 else str(replay)
+
+
 def rival_lines(out: Path | None = None) -> list[str]:
     """The rival explanation's reading (modes a, d, e, f of the score reading, ``score_reading_rival.json``) at each
     memory of :data:`~famula_lib.experiments.registry.trust_plan.RIVAL_VARIANTS` that has one: the explanation the
@@ -134,7 +147,7 @@ def rival_lines(out: Path | None = None) -> list[str]:
     lines = []
     for variant in tp.RIVAL_VARIANTS:
         data = load_reading(BEST, tp.TABLE_I_PROFILE, tp.WORLD, out, variant, rival=True)
-        memory = "100,000" if variant == "replay100k" else "1500"
+        memory = _memory_text(variant, out)
         if data is None:
             lines.append(f"- replay {memory}: pending (`python -m famula_lib.experiments.studies.score_reading "
                          f"--variant {variant} --rival ...` on the retrained networks).")
