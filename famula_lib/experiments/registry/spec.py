@@ -74,7 +74,8 @@ class RunSpec:
         dqn: the learner's whole config, ``DQNConfig().replace(**dict(changes))`` when built (a spec read back keeps
             the config it was run with, whatever DQNConfig's defaults are now; its changes must hold in it);
             ``None`` for the uniformly random policy, which learns nothing.
-        protocol: runs (independent seeds) x episodes x steps per episode (1 step = one action, 0.1 s of the world).
+        protocol: runs (independent seeds) x episodes x steps per episode (a step: one action, ``ClockParams.
+            step_duration`` = 0.1 s of the world).
         seed: the record's seed (each run's streams derive from (seed, run)).
     """
 
