@@ -133,6 +133,23 @@ def test_figure_4_draws_the_best_setting_and_every_setting_of_a_world():
     assert plots.figure_4_names("drive_50mN")["best"] == "fig4_best_setting_drive_50mN.png"
 
 
+def test_figure_4_of_every_setting_is_one_panel_per_setting_with_the_papers_level():
+    records = fake_records(np.random.default_rng(5))
+    fig = plots.figure_4(records, "goal_tutoring_penalty", "drive_50mN, full")["all"]
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    learners = [r for n, r in records.items() if n != "random"]
+    assert [ax.get_title().rsplit("\n", 1)[0].replace("\n", " ") for ax in shown] == [r.setting.label
+                                                                                   for r in learners]
+    assert all(ax.get_title().rsplit("\n", 1)[1].startswith("ours ") for ax in shown)
+    assert len({ax.get_ylim() for ax in shown}) == 1  # one shared scale
+    for ax, rec in zip(shown, learners):  # each panel holds its own paper level, and only its own
+        paper = [t.get_text() for t in ax.texts if t.get_text().startswith("paper ")]
+        assert paper == ([f"paper {rec.setting.paper[1]:g}"] if rec.setting.paper else [])
+        assert rec.setting.paper is None or ax.get_ylim()[1] >= rec.setting.paper[1]
+        assert ax.patches or ax.collections  # the random band and the run spread
+    assert "random policy" in fig._suptitle.get_text()
+
+
 def test_heatmaps_share_one_scale_and_one_labelled_colour_bar(tmp_path):
     rng = np.random.default_rng(4)
     long = "Goal derived + tutoring + penalty (Boltzmann exploration, L1 regularisation)"

@@ -29,6 +29,7 @@ __all__ = [
     "leaves_band",
     "occupancy_figure",
     "section_curves",
+    "small_multiples",
     "trace_histogram",
 ]
 
@@ -217,6 +218,57 @@ def section_curves(records: dict, title: str, random_scores=None, random_name: s
     return learning_curve_figure(curves, title, paper, random_scores=random_scores)
 
 
+def small_multiples(records: dict, title: str, random_name: str = "random", columns: int = 4) -> Figure:
+    """Every setting's training curve in a panel of its own (mean +- one standard deviation over runs), on one shared
+    y axis, each with the paper's score_avg for that setting as a labelled dashed line (raised to fit when it is
+    above our curves) and the random policy's band (the record named ``random_name``) behind it. One panel per
+    learning setting, in the order of ``records``; no label can sit on another's."""
+    band = _random_band(records[random_name].scores) if random_name in records else None
+    learners = {n: r for n, r in records.items() if n != random_name}
+    n = max(len(learners), 1)
+    cols = min(columns, n)
+    rows = -(-n // cols)
+    tops = [band[0] + band[1]] if band is not None else []
+    for r in learners.values():
+        s = np.asarray(r.scores, dtype=float)
+        tops.append(float(np.nanmax(np.nanmean(s, axis=0) + np.nanstd(s, axis=0))))
+        if r.setting.paper:
+            tops.append(float(r.setting.paper[1]))
+    low, high = fitted_ylim(tops, headroom=0.12)
+    fig, axes = plt.subplots(rows, cols, figsize=(3.0 * cols, 2.5 * rows + 0.6), sharex=True, sharey=True,
+                             squeeze=False)
+    for ax in axes.ravel()[len(learners):]:
+        ax.set_visible(False)
+    for ax, rec in zip(axes.ravel(), learners.values()):
+        s = np.asarray(rec.scores, dtype=float)
+        x = np.arange(1, s.shape[1] + 1)
+        mean, std = np.nanmean(s, axis=0), np.nanstd(s, axis=0)
+        if band is not None:
+            m, sd, _ = band
+            ax.axhspan(max(m - sd, 0.0), m + sd, color="grey", alpha=0.25, lw=0)
+            ax.axhline(m, color="grey", lw=0.8)
+        ax.plot(x, mean, color="C0", lw=1.2)
+        ax.fill_between(x, mean - std, mean + std, color="C0", alpha=0.25)
+        ours = float(mean[-min(10, len(mean)):].mean())
+        if rec.setting.paper:
+            paper = float(rec.setting.paper[1])
+            ax.axhline(paper, color="C3", ls="--", lw=1)
+            ax.annotate(f"paper {paper:g}", (0.02, paper), xycoords=("axes fraction", "data"), xytext=(0, 2),
+                        textcoords="offset points", fontsize=7, color="C3", va="bottom")
+        ax.set_title(f"{_wrapped(rec.setting.label, 34)}\nours {ours:.1f} % ({s.shape[0]} runs)"
+                     + (f", paper {rec.setting.paper[1]:g} %" if rec.setting.paper else ""), fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.set_ylim(low, high)
+    for ax in axes[-1]:
+        ax.set_xlabel("training episode", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("score (%)", fontsize=8)
+    note = (f"; grey: the random policy, {band[0]:.1f} ± {band[1]:.1f}" if band is not None else "")
+    fig.suptitle(f"{title}\nblue: mean ± one s.d. over runs; dashed red: the paper's score_avg{note}", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
 def figure_4_names(world: str | None = None) -> dict[str, str]:
     """The file names of Figure 4's two panels (:func:`figure_4`): the best setting (``"best"``) and every setting
     (``"all"``); the first world's keep their first names, another world's carry its name."""
@@ -227,7 +279,8 @@ def figure_4_names(world: str | None = None) -> dict[str, str]:
 def figure_4(records: dict, best: str, where: str) -> dict[str, Figure]:
     """Figure 4 from a world's records (name -> SettingRecords): ``"best"``, the best setting's training and greedy
     scores per episode (mean +- one standard deviation over runs) against the paper's 59 % and the random policy's
-    band, where both records exist; ``"all"``, every setting's training curve (:func:`section_curves`). ``where``
+    band, where both records exist; ``"all"``, every setting's training curve in a panel of its own, the paper's level
+    in each (:func:`small_multiples`). ``where``
     names the world and profile in the titles."""
     figures = {}
     if best in records:
@@ -239,7 +292,7 @@ def figure_4(records: dict, best: str, where: str) -> dict[str, Figure]:
                                                 f"Figure 4: {rec.setting.label} ({where})", paper,
                                                 random_scores=random_scores)
     if records:
-        figures["all"] = section_curves(records, f"every setting, training score per episode ({where})")
+        figures["all"] = small_multiples(records, f"Figure 4, every setting: training score per episode ({where})")
     return figures
 
 
