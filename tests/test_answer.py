@@ -242,20 +242,43 @@ def test_the_choice_is_told_for_each_case_of_decision_and_re_read(tmp_path, monk
     assert "none passes both conditions, and the same rule would refuse; Table I stays in `a`." in refused
 
 
-def test_the_summary_and_the_answer_screen_read_one_source_of_verdicts(screen):
-    """Issue "robust", item 6: the reproducibility summary of paper_results.md lists each claim of both 25-run tables
-    under the verdict the answer screen (README, paper_results.md) gives it."""
+def _told(text: str, lead: str) -> dict[str, str]:
+    """claim id -> verdict, from the sentence of ``text`` that begins with ``lead`` and lists "the claims read: ..."."""
     import re
 
-    table = {row.split()[1]: [c.strip() for c in row.split("|")[3:5]] for row in screen.splitlines()
+    found = re.search(re.escape(lead) + r"[^:]*?, the claims read: ([^.]*)\.", text)
+    assert found, lead
+    return {cid.strip(): verdict.strip() for part in found.group(1).split("; ")
+            for verdict, ids in [part.split(": ", 1)] for cid in ids.split(",")}
+
+
+def _notebook_07_findings() -> str:
+    import json
+
+    nb = json.loads((REPO_ROOT / "notebooks" / "executed" / "07_table_i_figure_4.ipynb").read_text())
+    cells = nb["cells"]
+    at = next(i for i, c in enumerate(cells) if c["cell_type"] == "markdown"
+              and "".join(c["source"]).startswith("## What we found"))
+    code = next(c for c in cells[at:] if c["cell_type"] == "code")
+    return "".join("".join(o["data"]["text/markdown"]) for o in code["outputs"] if "text/markdown" in o.get("data", {}))
+
+
+def test_the_readme_the_summary_and_notebook_07_read_one_source_of_verdicts(screen):
+    """Issues "robust", item 6, and "course", item 4: the reproducibility summary of paper_results.md and notebook
+    07's "what we found" list each claim of both 25-run tables under the verdict that the README's answer screen
+    gives it (and the README's screen is the one the records give)."""
+    readme = (REPO_ROOT / "README.md").read_text()
+    assert screen in readme
+    readme_screen = readme.split(ANSWER_START, 1)[1].split(ANSWER_END, 1)[0]
+    table = {row.split()[1]: [c.strip() for c in row.split("|")[3:5]] for row in readme_screen.splitlines()
              if row.startswith("| C")}
     summary = (REPO_ROOT / "paper_results.md").read_text().split("## Reproducibility summary", 1)[1].split("\n## ")[0]
-    for column, lead in ((0, "With the paper's literal learner in"), (1, "With a replay of 100,000 (a deviation")):
-        found = re.search(re.escape(lead) + r"[^:]*?, the claims read: ([^.]*)\.", summary)
-        assert found, lead
-        told = {cid.strip(): verdict.strip() for part in found.group(1).split("; ")
-                for verdict, ids in [part.split(": ", 1)] for cid in ids.split(",")}
-        for cid, cells in table.items():
-            if cid in ("C2", "C3"):
-                continue
-            assert cells[column].rsplit(": ", 1)[-1] == told[cid], (cid, cells[column], told[cid])
+    found = _notebook_07_findings()
+    assert found.count("\n- ") + found.startswith("- ") <= 3 and len(found.split()) <= 160  # three short bullets
+    for text in (summary, found):
+        for column, lead in ((0, "With the paper's literal learner in"), (1, "With a replay of 100,000 (a deviation")):
+            told = _told(text, lead)
+            for cid, cells in table.items():
+                if cid in ("C2", "C3"):
+                    continue
+                assert cells[column].rsplit(": ", 1)[-1] == told[cid], (cid, cells[column], told[cid])

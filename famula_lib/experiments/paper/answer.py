@@ -1,5 +1,5 @@
 """The answer first (issue "answer", item 6): one screen that opens ``paper_results.md``, the README, notebook 00 and
-the site's index -- at most three sentences and one table, a row per claim (C2-C11): the paper's number, ours with
+the site's index -- three plain sentences and one table, a row per claim (C2-C11): the paper's number, ours with
 the paper's literal learner in the chosen world, ours at the paper's scale, each with its verdict. Everything is
 computed from the committed records; a setting not yet recorded reads *pending*.
 
@@ -133,42 +133,43 @@ def _count(cells: Mapping[str, str]) -> tuple[int, int]:
 
 def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
                      scale_status: str, last: int = 10) -> str:
-    """The screen's (at most) three sentences, every number from the records."""
+    """The screen's three plain sentences (issue "course", item 5), every number from the records: what the paper's
+    learner scores against the paper and the random policy; what a longer memory changes (and what is left of it
+    with learning off); how many of the claims judged hold."""
     lit_cells, big_cells = answer_cells(literal, None, last), answer_cells(scale, "pending", last)
-    rnd = "" if random_level is None else f" against the random policy's {random_level:.1f} %"
+    rnd = "" if random_level is None else f" and {random_level:.1f} % for a fingertip that moves at random"
     parts = []
     best = _level(literal, BEST, "train", last)
     if best is not None:
-        n, m = _count(lit_cells)
-        parts.append(f"With the paper's literal learner (replay of the last 1500 steps) in the chosen world "
-                     f"`drive_50mN`, the paper's best configuration ends at {best:.1f} % of the steps with a moving "
-                     f"hand (train reading; the paper: 59 %){rnd}, and {n} of the {m} claims judged reproduce.")
+        parts.append(f"Trained as the paper describes it, in the simulated world we chose, the learner keeps a clock "
+                     f"hand moving {best:.1f} % of the time by the end of its training, against 59 % in the "
+                     f"paper{rnd}.")
     best_big = _level(scale, BEST, "train", last)
+    greedy = _level(scale, BEST, "greedy", last)
     if best_big is None:
-        parts.append(f"With a replay of 100,000 (a deviation from the paper's 1500; 25 runs x 100 episodes, "
-                     f"pre-registered) the table is still being recorded ({scale_status}).")
+        parts.append(f"With a longer memory of what it has seen (the last 100,000 steps instead of the paper's "
+                     f"1,500) the runs are still being recorded ({scale_status}).")
     else:
-        n, m = _count(big_cells)
-        judged = (f"{n} of the {m} claims judged reproduce" if m else
-                  "no claim can be judged until a setting it compares with is complete")
-        parts.append(f"With a replay of 100,000 (a deviation from the paper's 1500; 25 runs x 100 episodes, "
-                     f"pre-registered; {scale_status}) the paper's best configuration ends at {best_big:.1f} % (the "
-                     f"paper: 59 %), and {judged}.")
-    greedy = _level(scale, BEST, "greedy", last) if best_big is not None else _level(literal, BEST, "greedy", last)
-    train = best_big if best_big is not None else best
-    if greedy is not None and train:
-        reading = ("the training score measures learning within the episode more than a policy the network holds"
-                   if greedy < 0.5 * train else "most of the training score is a policy the network holds")
-        parts.append(f"Played greedily with learning off, the same best networks score {greedy:.1f} % against "
-                     f"{train:.1f} % in training: {reading}.")
+        held = ("" if greedy is None else
+                f", but mostly while it keeps learning: with learning switched off the same networks score "
+                f"{greedy:.1f} %")
+        parts.append(f"With a longer memory of what it has seen (the last 100,000 steps instead of the paper's "
+                     f"1,500) it reaches {best_big:.1f} %{held}.")
+    n, m = _count(lit_cells)
+    n_big, m_big = _count(big_cells)
+    longer = (f"{n_big} of {m_big} with the longer one" if m_big else
+              "the longer one's are judged once its runs are in")
+    parts.append(f"Of the paper's claims that these runs can test, {n} of {m} hold with the paper's memory and "
+                 f"{longer}; the table gives each.")
     return " ".join(parts[:3])
 
 
-def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
-    """What the answer's second paragraph says of whose answer it is: our code's (issue "trust": the equivalence
+def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool = True) -> str:
+    """Whose answer it is (the reproducibility summary's paragraph, below the answer screen): our code's (issue "trust": the equivalence
     verdict and the ladder, where recorded), our world's (where the rule, read again, picks another world: that,
     with its probability; then always the multiverse's reading, which names what is pending) and the paper's own
-    next step (setting the clock, where recorded)."""
+    next step (setting the clock, where recorded). ``multiverse=False`` leaves the multiverse's reading out (the
+    summary gives it a paragraph of its own)."""
     from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
     from famula_lib.experiments.paper.transfer_report import transfer_answer
     from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
@@ -185,7 +186,8 @@ def beyond_sentences(out: Path | None = None, last: int = 10) -> str:
                      f"records regenerated since, the same rule picks `{again['chosen_world']}`"
                      + (f" (P(best > 2 x random) = {p['p_best_above_2x']:.2f})" if "p_best_above_2x" in p else "")
                      + ", so every verdict above is read again across the worlds where the paper's learner learns.")
-    parts.append(multiverse_answer(points_with_records(out)))
+    if multiverse:
+        parts.append(multiverse_answer(points_with_records(out)))
     beyond = transfer_answer("minute", out)
     if beyond:
         parts.append(beyond)
@@ -206,7 +208,7 @@ def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], 
             "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules."
             + (" " + world if world else ""))
     return "\n".join([ANSWER_START, "", answer_sentences(literal, scale, random_level, scale_status, last), "",
-                      *([beyond, ""] if beyond else []), table, "", note, "", ANSWER_END])
+                      table, "", note, "", *([beyond, ""] if beyond else []), ANSWER_END])
 
 
 def moved_reread(choice: dict) -> tuple[str, dict, dict | None] | None:
@@ -270,7 +272,7 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     beyond_row = ["Beyond: familiarisation speeds learning to set the clock (notebook 09)",
                   "proposed (Section VII), not done", "-", transfer_cell("minute", out)]
     return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out),
-                           beyond_sentences(out, last), [beyond_row])
+                           extra_rows=[beyond_row])
 
 
 def write_answer(path: Path, screen: str) -> bool:

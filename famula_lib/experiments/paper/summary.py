@@ -7,7 +7,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from famula_lib.experiments.paper.answer import answer_cells, moved_reread, pick_phrase
+from famula_lib.experiments.paper.answer import (
+    BEST,
+    _level,
+    answer_cells,
+    beyond_sentences,
+    moved_reread,
+    pick_phrase,
+)
 from famula_lib.experiments.reading.relative import peer_reading
 from famula_lib.experiments.reading.tables import MEASURES, compare, measure_scores, run_scores
 
@@ -17,6 +24,8 @@ __all__ = [
     "beside_table_i_summary",
     "chosen_table_i_sentences",
     "claim_verdicts",
+    "findings",
+    "table_i_verdicts",
     "headline",
     "reproducibility_summary",
     "reread_sentence",
@@ -163,6 +172,66 @@ def verdict_sentence(prefix: str, cells: dict[str, str]) -> str:
     return prefix + ", the claims read: " + "; ".join(f"{v}: {', '.join(ids)}" for v, ids in groups.items()) + "."
 
 
+def _table_i_records(chosen: str, out: Path | None) -> tuple[dict, dict]:
+    """The two 25-run tables of the answer: the paper's literal learner in ``chosen`` and the paper-scale one
+    (replay 100,000), each as setting name -> records of what is recorded."""
+    from famula_lib.experiments.registry.settings import get_setting
+    from famula_lib.experiments.runs.records import load_records, setting_dir
+    from famula_lib.experiments.studies import paper_scale
+
+    done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
+                        "dropout", "l2", "random")
+            if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
+    literal = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
+    return literal, paper_scale.paper_scale_records(out)
+
+
+def table_i_verdicts(chosen: str, out: Path | None = None, last: int = 10) -> tuple[str, str, dict, dict]:
+    """``(literal sentence, paper-scale sentence, literal records, paper-scale records)``: each table's claims
+    grouped by the verdict of the answer screen's cells (:func:`verdict_sentence` of
+    :func:`~famula_lib.experiments.paper.answer.answer_cells`), the one source that the answer screen, this summary
+    and notebook 07's findings read."""
+    from famula_lib.experiments.registry.settings import get_protocol
+
+    literal, scale = _table_i_records(chosen, out)
+    runs = get_protocol("full")
+    return (verdict_sentence(f"With the paper's literal learner in `{chosen}` ({runs.runs} runs x {runs.episodes} "
+                             "episodes, seed 0)", answer_cells(literal, "pending", last)),
+            verdict_sentence("With a replay of 100,000 (a deviation from the paper's 1500; the same protocol, "
+                             "pre-registered)", answer_cells(scale, "pending", last)),
+            literal, scale)
+
+
+def findings(out: Path | None = None, last: int = 10) -> str:
+    """Notebook 07's "what we found": three short bullets, the levels and the claims' verdicts of the answer screen
+    (the same cells, grouped by :func:`table_i_verdicts`), so the notebook, the README and this summary cannot
+    disagree."""
+    from famula_lib.experiments.studies.chosen_world import chosen_world
+
+    chosen = chosen_world(out)
+    if chosen is None:
+        return "- The learnability rule has not chosen a world yet, so Table I has been run only in the first world."
+    lit_text, big_text, literal, scale = table_i_verdicts(chosen, out, last)
+
+    def level(records, measure):
+        value = _level(records, BEST, measure, last)
+        return "pending" if value is None else f"{value:.1f} %"
+
+    rnd = _level(literal, "random", "train", last)
+    against = "the paper's 59 %" + ("" if rnd is None else f", the random policy's {rnd:.1f} %")
+    train, greedy = _level(scale, BEST, "train", last), _level(scale, BEST, "greedy", last)
+    reading = ("" if train is None or greedy is None else
+               "; the training score measures learning within the episode more than a policy the network holds"
+               if greedy < 0.5 * train else "; most of the training score is a policy the network holds")
+    return "\n".join([
+        f"- **The paper's learner** (memory of the last 1500 steps): the best configuration ends at "
+        f"{level(literal, 'train')} ({against}). {lit_text}",
+        f"- **A memory of 100,000 steps**: {level(scale, 'train')}. {big_text}",
+        f"- **Learning off** (greedy play of the same best networks): {level(scale, 'greedy')} with the long memory, "
+        f"{level(literal, 'greedy')} with the paper's{reading}.",
+    ])
+
+
 def _multiverse(out: Path | None) -> str:
     from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
 
@@ -172,8 +241,6 @@ def _multiverse(out: Path | None) -> str:
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
-    from famula_lib.experiments.registry.settings import get_protocol, get_setting
-    from famula_lib.experiments.runs.records import load_records, setting_dir
     from famula_lib.experiments.studies.chosen_world import load_choice
 
     choice = load_choice(out)
@@ -181,18 +248,7 @@ def reproducibility_summary(out: Path | None = None) -> str:
     refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
                               "world is chosen and its Table I complete.")
     if chosen:
-        from famula_lib.experiments.studies import paper_scale
-
-        done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
-                            "dropout", "l2", "random")
-                if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
-        chosen_records = {n: load_records(get_setting(n, chosen), "full", out, world=chosen) for n in done}
-        runs = get_protocol("full")
-        table_i_state = (verdict_sentence(f"With the paper's literal learner in `{chosen}` ({runs.runs} runs x "
-                                          f"{runs.episodes} episodes, seed 0)", answer_cells(chosen_records, "pending"))
-                         + " " + verdict_sentence("With a replay of 100,000 (a deviation from the paper's 1500; the "
-                                                  "same protocol, pre-registered)",
-                                                  answer_cells(paper_scale.paper_scale_records(out), "pending")))
+        table_i_state = " ".join(table_i_verdicts(chosen, out)[:2])
         open_text = (" The claims' verdicts are those of the answer screen above (the relative reading, primary, "
                      "by the rules committed before the records), read again across the worlds in \"Is it our "
                      "world?\".")
@@ -215,6 +271,7 @@ def reproducibility_summary(out: Path | None = None) -> str:
          "and the two of Section IV (ELU against ReLU, Double DQN against DQN), on a simulator rebuilt from Section "
          "II, with every constant the paper leaves open chosen and named."), "",
         "**The answer across the multiverse.** " + _multiverse(out), "",
+        "**Whose answer it is.** " + beyond_sentences(out, multiverse=False), "",
         "**The headline.** " + headline(out), "",
         ("**What reproduced, and where.** In `plausible`, the claims measured outside Table I (C2: ReLU units die "
          "more than ELU units; C3: plain DQN overestimates more than Double DQN), on networks that did not learn the "
