@@ -24,6 +24,7 @@ from famula_lib.artifact.site import (
     check_site,
     expected_pages,
     expected_tables,
+    hide_parameter_checks,
     index_answer,
     merge_parameter_cells,
     raw_markdown_tables,
@@ -93,6 +94,7 @@ def _tiny_notebook() -> dict:
                  "source": "# 01 · Tiny\n\nAn equation: $x^2 + 1$.\n\n| in | a markdown cell |\n|---|---|\n| 1 | 2 |"},
                 _code('profile = "quick"  # smoke | quick | full\nseed = 0  # the seed', tags=["parameters"]),
                 _code('# Parameters\nprofile = "full"\n', tags=["injected-parameters"]),
+                _code("params = check_parameters(globals(), profile=str, seed=int)"),
                 _code(_LONG + "\nprint(values)",
                       outputs=[{"output_type": "stream", "name": "stdout", "text": str(list(range(70))) + "\n"}]),
                 _code("display(Markdown(claims_table))", outputs=[{
@@ -157,6 +159,17 @@ def test_parameter_cells_become_one_line_naming_the_profile(tiny_root, tiny_site
     assert "seed = 0  # the seed" in text  # a parameter papermill did not set keeps its line
 
 
+def test_the_parameter_check_is_left_off_the_page(tiny_root, tiny_site):
+    assert "check_parameters" in (tiny_root / "notebooks" / "executed" / "01_tiny.ipynb").read_text()
+    assert "check_parameters" not in (tiny_site / NB_PAGE).read_text()
+    nb = _tiny_notebook()
+    hidden = hide_parameter_checks(nb)
+    assert nb == _tiny_notebook()  # a copy
+    tagged = [c for c in hidden["cells"] if "remove-cell" in c.get("metadata", {}).get("tags", [])]
+    assert [c["source"] for c in tagged] == ["params = check_parameters(globals(), profile=str, seed=int)"]
+    assert hide_parameter_checks(hidden) == hidden  # tagged once
+
+
 def test_merge_parameter_cells():
     nb = _tiny_notebook()
     merged = merge_parameter_cells(nb)
@@ -201,11 +214,15 @@ def test_index_answer():
     assert index_answer("# r\n\n```\n| a | b |\n|---|---|\n```\n") == "The results are in the [reproducibility report](paper_results.md).\n"
 
 
-def test_index_opens_with_the_answer(tiny_site):
+def test_index_opens_with_the_answer_then_start_here_then_the_notebooks(tiny_site):
     index = (tiny_site / "index.html").read_text()
-    h1, table, intro = index.index("<h1"), index.index("<table"), index.index("A literate, executable")
-    assert h1 < table < intro
-    assert "42.5" in index[table:intro] and 'href="paper_results.html"' in index[table:intro]
+    h1, table, start = index.index("<h1"), index.index("<table"), index.index("Start here")
+    assert h1 < table < start
+    assert "42.5" in index[table:start] and 'href="paper_results.html"' in index[table:start]
+    told = _text(tiny_site / "index.html")
+    assert "make setup && make lab" in told and "PROFILE=teach" in told
+    notebooks, readme = index.index("Notebooks, one per section", start), index.index("The README and the report", start)
+    assert notebooks < index.index('href="notebooks/executed/01_tiny.html"', notebooks) < readme  # notebooks first
 
 
 def test_raw_markdown_tables():

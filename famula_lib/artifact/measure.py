@@ -13,7 +13,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["NotebookSize", "measure_notebook", "measure_dir", "size_table"]
+__all__ = ["NotebookSize", "measure_dir", "measure_notebook", "size_table"]
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 _WORD = re.compile(r"[A-Za-z0-9][A-Za-z0-9'%.,+\-]*")

@@ -25,11 +25,11 @@ __all__ = [
     "chosen_table_i_sentences",
     "claim_verdicts",
     "findings",
-    "table_i_verdicts",
     "headline",
     "reproducibility_summary",
     "reread_sentence",
     "sensitivity_sentences",
+    "table_i_verdicts",
     "verdict_sentence",
 ]
 
@@ -224,11 +224,11 @@ def findings(out: Path | None = None, last: int = 10) -> str:
                "; the training score measures learning within the episode more than a policy the network holds"
                if greedy < 0.5 * train else "; most of the training score is a policy the network holds")
     return "\n".join([
-        f"- **The paper's learner** (memory of the last 1500 steps): the best configuration ends at "
-        f"{level(literal, 'train')} ({against}). {lit_text}",
+        (f"- **The paper's learner** (memory of the last 1500 steps): the best configuration ends at "
+         f"{level(literal, 'train')} ({against}). {lit_text}"),
         f"- **A memory of 100,000 steps**: {level(scale, 'train')}. {big_text}",
-        f"- **Learning off** (greedy play of the same best networks): {level(scale, 'greedy')} with the long memory, "
-        f"{level(literal, 'greedy')} with the paper's{reading}.",
+        (f"- **Learning off** (greedy play of the same best networks): {level(scale, 'greedy')} with the long "
+         f"memory, {level(literal, 'greedy')} with the paper's{reading}."),
     ])
 
 
