@@ -12,6 +12,7 @@ from __future__ import annotations
 import html.parser
 import io
 import json
+import os
 import re
 import shutil
 
@@ -253,11 +254,51 @@ def test_the_checker_finds_raw_tables(tiny_root, tiny_site, tmp_path):
 
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CI = "FAMULA_CI"  # .ci/run sets it: there a browser test that cannot run fails instead of skipping
 
 
-@pytest.mark.skipif(not CHROMIUM, reason="no chromium on PATH (a system package: apt-get install chromium)")
+def chromium() -> str:
+    """Chromium's path; where it is missing the browser test skips, or fails under CI (``FAMULA_CI`` set)."""
+    if CHROMIUM:
+        return CHROMIUM
+    why = "no chromium on PATH (a system package: apt-get install chromium; .ci/run installs it where it is missing)"
+    if os.environ.get(CI):
+        pytest.fail(f"{CI} is set and the browser test cannot run: {why}")
+    pytest.skip(why)
+
+
+def test_a_reader_sees_the_answer_figure_4_and_the_animation(site):
+    """Issue "course", item 6: in headless Chromium, the index's answer table, 07's Figure 4 and its trained agent's
+    animation, and 03's training curve are on screen when scrolled to (drawn, decoded, nothing over them)."""
+    from famula_lib.artifact.site_browser import READER_SEES, reader_sees
+
+    found = reader_sees(site, chromium())
+    assert set(found) == set(READER_SEES)
+    for page, checks in found.items():
+        for what, state in checks.items():
+            assert state["seen"], (page, what, state)
+
+
+def test_seen_means_drawn_and_uncovered(tiny_site, tmp_path):
+    """The visibility check fails an element that is missing, hidden, or covered by another."""
+    from famula_lib.artifact.site_browser import reader_sees
+
+    site = tmp_path / "site"
+    shutil.copytree(tiny_site, site)
+    index = (site / "index.html").read_text()
+    wanted = {"index.html": [("the table", "table", "42.5"), ("nothing", "table", "no such text")]}
+    found = reader_sees(site, chromium(), wanted)["index.html"]
+    assert found["the table"]["seen"] and not found["nothing"]["found"]
+    for style in ("table { visibility: hidden }",
+                  "body::after { content: ''; position: fixed; inset: 0; background: white; z-index: 9 }"):
+        (site / "index.html").write_text(index.replace("</head>", f"<style>{style}</style></head>"))
+        assert not reader_sees(site, chromium(), wanted)["index.html"]["the table"]["seen"], style
+
+
 def test_the_browser_check_on_the_tiny_site(tiny_root, tiny_site, tmp_path):
     from famula_lib.artifact.site_browser import check
+
+    CHROMIUM = chromium()
 
     out = io.StringIO()
     assert check(tiny_site, tiny_root, CHROMIUM, out=out, images={}) == 0, out.getvalue()

@@ -18,6 +18,10 @@ waits for each page (and MathJax) to finish, and asks the page itself:
   body with a line ``| ... |`` followed by a delimiter line ``|---|...`` (or ``|—|``, after smart quotes);
 * how many code blocks are clipped (a ``<pre>`` wider than its box: long lines must wrap).
 
+:func:`reader_sees` asks, on the pages of :data:`READER_SEES` (the index, 03 and 07), whether what a reader comes
+for -- the answer table, Figure 4, the trained agent's animation -- is on screen when scrolled to: drawn with a
+size, not hidden, decoded, and not covered by another element (``tests/test_site.py`` runs it on the built site).
+
 Chromium is run with every network request outside ``file://`` blocked, so a page that needs the network fails
 here. Prints one line per page and exits 1 if any page fails (``FAIL`` and the page's name, and why).
 """
@@ -73,6 +77,44 @@ PROBE = r"""(() => {
                          tables: document.querySelectorAll('table').length, raw: Array.from(raw),
                          pre: body.querySelectorAll('pre').length, clipped: clipped});
 })()"""
+
+
+# What a reader must see (issue "course", item 6): page -> (what, how to find it). Seen means found, drawn with a size,
+# not hidden (display, visibility, opacity), an image decoded, and, scrolled into view, the element the page shows at
+# its first visible point (nothing lies over it).
+READER_SEES = {
+    "index.html": [("the answer table", "table", "C4 goal-derived reward alone is insufficient")],
+    "notebooks/executed/03_q_network.html": [("the reference run's curve", "image after",
+                                              "Training the reference learner")],
+    "notebooks/executed/07_table_i_figure_4.html": [("Figure 4", "image after", "Figure 4, the long memory"),
+                                                    ("the trained agent's animation", "gif", "")],
+}
+
+SEEN = r"""((kind, text) => {
+  let el = null;
+  if (kind === 'table') el = Array.from(document.querySelectorAll('table')).find(t => t.textContent.includes(text));
+  else if (kind === 'gif') el = Array.from(document.images).find(i => /\.gif$/i.test(i.getAttribute('src') || ''));
+  else if (kind === 'image after') {
+    const h = Array.from(document.querySelectorAll('h1, h2, h3, h4')).find(h => h.textContent.includes(text));
+    el = h ? Array.from(document.images).find(i => h.compareDocumentPosition(i) & Node.DOCUMENT_POSITION_FOLLOWING)
+           : null;
+  }
+  if (!el) return JSON.stringify({found: false});
+  el.scrollIntoView({block: 'center'});
+  const r = el.getBoundingClientRect(), st = getComputedStyle(el);
+  const decoded = el.tagName !== 'IMG' || (el.complete && el.naturalWidth > 0);
+  const x = Math.max(r.left, 0) + Math.min(r.width, 40) / 2, y = Math.max(r.top, 0) + Math.min(r.height, 40) / 2;
+  const hit = document.elementFromPoint(x, y);
+  return JSON.stringify({found: true, width: r.width, height: r.height, decoded: decoded,
+                         hidden: st.display === 'none' || st.visibility === 'hidden' || +st.opacity === 0,
+                         on_top: hit !== null && (hit === el || el.contains(hit))});
+})"""
+
+
+def seen(state: dict) -> bool:
+    """Whether :data:`SEEN`'s answer says a reader sees the element."""
+    return bool(state.get("found") and state["width"] >= 2 and state["height"] >= 2 and state["decoded"]
+                and not state["hidden"] and state["on_top"])
 
 
 class Browser:
@@ -216,6 +258,25 @@ def check(site: Path, root: Path, chromium: str, screenshots: Path | None = None
     finally:
         browser.close()
     return failures
+
+
+def reader_sees(site: Path, chromium: str, wanted: dict | None = None, timeout: float = 60.0) -> dict[str, dict]:
+    """For each page of ``wanted`` (default :data:`READER_SEES`), loaded in headless Chromium until it and its
+    images are complete: what -> :data:`SEEN`'s answer, with ``"seen"`` (:func:`seen`) added."""
+    wanted = READER_SEES if wanted is None else wanted
+    browser = Browser(chromium)
+    found: dict[str, dict] = {}
+    try:
+        for rel, checks in wanted.items():
+            _, session = probe(browser, site / rel, timeout)
+            found[rel] = {}
+            for what, kind, text in checks:
+                value = browser.evaluate(session, f"{SEEN}({json.dumps(kind)}, {json.dumps(text)})")
+                state = json.loads(value) if value else {"found": False}
+                found[rel][what] = {**state, "seen": seen(state)}
+    finally:
+        browser.close()
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:
