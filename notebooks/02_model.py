@@ -160,6 +160,17 @@ fig.savefig(figure_path("model_q_values.png", profile), dpi=120)
 plt.show()
 
 # %% [markdown]
+# **What the briefly trained network shows**, computed from the run above (`brief_training_reading`,
+# `famula_lib/experiments/studies/model_study.py`). This is the first world (`plausible`), where the paper's learner
+# does not learn even in 100 episodes (notebook 08, and the first world's Table I in `paper_results.md`); here it is
+# a few episodes of one run.
+
+# %%
+from famula_lib.experiments.studies.model_study import brief_training_reading
+
+print(brief_training_reading([rec.scores[0] for rec in trainer.records], q_untrained, q_trained))
+
+# %% [markdown]
 # ## Two policies on the Q-values: epsilon-greedy (eq. 9) and Boltzmann (eq. 10)
 #
 # > *"A policy pi which determines the optimal action given the current state-action value assessment."*

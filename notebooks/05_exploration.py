@@ -155,6 +155,16 @@ for play in plays:
     print(f"{play.label}: {play.score:.1f} % ({play.updates} updates)")
 
 # %% [markdown]
+# **Look at the last frames of the first episode** (learning off). The sentence below is computed from it
+# (`parked_reading`, `famula_lib/experiments/studies/trained_agent.py`): where its running score peaked, how long no
+# hand moved at the end, and where the fingertip stood meanwhile.
+
+# %%
+from famula_lib.experiments.studies.trained_agent import parked_reading
+
+print(parked_reading(agent, plays[0]) or "In this episode the fingertip never stands still for long.")
+
+# %% [markdown]
 # One episode of one run is an example, not a measurement. The score reading (`famula_lib/experiments/studies/
 # score_reading.py`) played every run's network after its last training episode, with its replay and optimiser state
 # kept, one more episode from the same starts in four ways; what it found:

@@ -290,3 +290,20 @@ def test_q_network_verdicts_by_hand():
     v = claims.q_network_verdicts(born_dead)
     assert v["verdict_c2"] == "inconclusive" and v["verdict_c2_difference"][:1] == [pytest.approx(0.0)]
     assert v["verdict_c3"] == "reproduced" and v["verdict_c3_greedy"] == "reproduced"
+
+
+def test_brief_training_reading_says_what_the_numbers_say():
+    """Issue "course", item 2: notebook 02's sentence on its briefly trained network follows its numbers."""
+    from famula_lib.experiments.studies.model_study import brief_training_reading
+
+    rng = np.random.default_rng(0)
+    untrained = rng.normal(0.0, 0.05, (50, 6))
+    flat = untrained + 0.4  # the values grew, the preferences did not
+    text = brief_training_reading([5.9, 2.3, 1.4], untrained, flat)
+    assert "fell from 5.9 % in its first episode to 1.4 % in its last" in text
+    assert "did not teach it" in text and "not its choice" in text and "nearly uniform" in text
+    sharp = untrained.copy()
+    sharp[:, 2] += 5.0  # one action clearly preferred
+    text = brief_training_reading([1.0, 3.0], untrained, sharp)
+    assert "went from 1.0 %" in text and "kept a hand moving more often" in text
+    assert "moved away from uniform" in text and "not its choice" not in text

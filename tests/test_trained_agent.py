@@ -218,3 +218,30 @@ def test_mode_f_noise_of_a_run_does_not_depend_on_its_batch():
 
     alone, batched = delta([17]), delta([8, 17])
     assert all(torch.equal(a, b) for a, b in zip(alone, batched)) and alone[0].abs().max() > 0
+
+
+def test_still_tail_reads_how_the_score_ends():
+    from types import SimpleNamespace
+
+    from famula_lib.experiments.studies.trained_agent import still_tail
+
+    moved = np.array([1, 1, 0, 1, 0, 0, 0, 0, 0, 0], dtype=float)  # a hand moves in steps 1, 2 and 4, then never
+    play = SimpleNamespace(running=100.0 * np.cumsum(moved) / np.arange(1, 11), step_duration=0.1)
+    tail = still_tail(play)
+    assert tail["peak"] == 100.0 and tail["peak_s"] == pytest.approx(0.1)
+    assert tail["end"] == pytest.approx(30.0) and tail["still_s"] == pytest.approx(0.6)
+    assert tail["episode_s"] == pytest.approx(1.0)
+
+
+def test_the_committed_agent_parks_at_the_pivot_greedily():
+    """Issue "course", item 2: the best run of the chosen world, played greedily with learning off from reset(seed=0)
+    (notebook 05's first episode), stops every hand for the last stretch of the episode with the fingertip at the
+    clock's pivot, and the reading says so from the numbers."""
+    from famula_lib.experiments.studies.trained_agent import parked_reading, still_tail
+
+    agent = load_committed_agent()
+    play = play_episode(agent, seed=0, frames=1)
+    tail = still_tail(play)
+    assert tail["still_s"] > 0.5 * tail["episode_s"] and tail["peak"] > 2 * tail["end"]
+    text = parked_reading(agent, play)
+    assert "parked at the clock's pivot" in text and f"falls to {tail['end']:.1f} %" in text

@@ -14,11 +14,11 @@ import torch
 from famula_lib.experiments.registry.worlds import clock_env_factory
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
-from famula_lib.learner.exploration import boltzmann_probs, epsilon_greedy_probs
+from famula_lib.learner.exploration import boltzmann_probs, epsilon_greedy_probs, q_entropy
 from famula_lib.learner.training import LockstepTrainer, run_seed
 from famula_lib.world.env import NOTHING, ClockTableEnv, episode_score
 
-__all__ = ["EVENT_NAMES", "MODEL_SIZES", "Q_NETWORK_SIZES", "ModelStudySize", "QNetworkStudySize", "Rollout", "constant_policy", "discounted_return", "discounted_returns", "idle_policy", "model_study_size", "policy_probabilities", "printed_boltzmann_probs", "q_network_study_size", "q_values_along", "record_rollout", "reward_event_counts", "train_briefly", "untrained_agent", "value_horizon"]
+__all__ = ["EVENT_NAMES", "MODEL_SIZES", "Q_NETWORK_SIZES", "ModelStudySize", "QNetworkStudySize", "Rollout", "brief_training_reading", "constant_policy", "discounted_return", "discounted_returns", "idle_policy", "model_study_size", "policy_probabilities", "printed_boltzmann_probs", "q_network_study_size", "q_values_along", "record_rollout", "reward_event_counts", "train_briefly", "untrained_agent", "value_horizon"]
 
 
 EVENT_NAMES: tuple[str, ...] = ("goal", "tutoring", "boundary_penalty", "stall_penalty")
@@ -265,3 +265,30 @@ def printed_boltzmann_probs(q: np.ndarray, temperature: float) -> np.ndarray:
     q = np.asarray(q, dtype=np.float64)
     num = np.exp(q - q.max(axis=-1, keepdims=True)) / t
     return num / num.sum(axis=-1, keepdims=True)
+
+
+def brief_training_reading(scores: Sequence[float], q_untrained: np.ndarray, q_trained: np.ndarray) -> str:
+    """What notebook 02's briefly trained network shows, in two sentences from its numbers: how its training score
+    went over its few episodes (``scores``, %), and what the training changed in its Q-values (``(T, 6)`` each, on
+    the same states): their level and spread across actions, and how far softmax(Q) (eq. 11) is from uniform."""
+    s = [float(x) for x in scores]
+    first, last = s[0], s[-1]
+    trend = (f"fell from {first:.1f} % in its first episode to {last:.1f} % in its last" if last < first else
+             f"went from {first:.1f} % in its first episode to {last:.1f} % in its last")
+    verdict = ("these episodes did not teach it to keep a hand moving" if last <= first else
+               "it kept a hand moving more often as it trained")
+    uniform = math.log(q_trained.shape[-1])
+    ent = {k: float(q_entropy(torch.from_numpy(np.ascontiguousarray(q))).mean())
+           for k, q in (("untrained", q_untrained), ("trained", q_trained))}
+    spread = {k: float((q.max(axis=1) - q.min(axis=1)).mean())
+              for k, q in (("untrained", q_untrained), ("trained", q_trained))}
+    flat = ent["trained"] > 0.98 * uniform
+    lead = ("What changed is the size of its values, not its choice" if flat else
+            "Its values changed, and its choice with them")
+    return (f"Its training score {trend}: {verdict}. {lead}: mean Q went from {float(q_untrained.mean()):.2f} to "
+            f"{float(q_trained.mean()):.2f} and the spread across the six actions from {spread['untrained']:.2f} to "
+            f"{spread['trained']:.2f}, while softmax(Q) "
+            + (f"stayed nearly uniform ({ent['trained']:.3f} nats against the uniform {uniform:.3f}), so a Boltzmann "
+               f"policy at T = 1 on these values still picks almost at random." if flat else
+               f"moved away from uniform ({ent['trained']:.3f} nats against {uniform:.3f}): the network now prefers "
+               f"some actions."))

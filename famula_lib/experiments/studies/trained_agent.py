@@ -22,8 +22,8 @@ import numpy as np
 
 from famula_lib.experiments.runs.agents import ROLES, TrainedAgent, agents_path, export_agents
 
-__all__ = ["PLAY_POLICIES", "Play", "greedy_episode", "learner_from", "play_episode", "play_figure", "play_positions",
-           "running_score_figure", "save_agent_gif", "show_agents"]
+__all__ = ["PLAY_POLICIES", "Play", "greedy_episode", "learner_from", "parked_reading", "play_episode", "play_figure",
+           "play_positions", "running_score_figure", "save_agent_gif", "show_agents", "still_tail"]
 
 
 def play_positions(policy, world: str, setting: str, steps: int = 1500, seed: int = 0) -> tuple[np.ndarray, float]:
@@ -263,3 +263,44 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+def still_tail(play: Play) -> dict:
+    """How an episode's score ends (:class:`Play`'s running score only): its peak (%, and the time in s when the
+    running score reached it), the score at the end, and the last stretch with no hand moving (``still_s``, from
+    the last step in which a hand moved to the end; 0 where one moved in the last step)."""
+    moved = np.diff(np.concatenate([[0.0], play.running * np.arange(1, len(play.running) + 1) / 100.0])) > 0.5
+    peak = int(np.argmax(play.running))
+    last = int(np.flatnonzero(moved)[-1]) + 1 if moved.any() else 0
+    return {"peak": float(play.running[peak]), "peak_s": (peak + 1) * play.step_duration,
+            "end": float(play.running[-1]), "still_s": (len(moved) - last) * play.step_duration,
+            "episode_s": len(moved) * play.step_duration}
+
+
+def parked_reading(agent: TrainedAgent, play: Play, near_cm: float = 2.0) -> str:
+    """What notebook 05 points out in a greedy episode with learning off (``play``, of ``agent``): where the running
+    score peaked, how long no hand moved at the end and, from the same episode played again for the fingertip's
+    positions (:func:`play_positions`), whether the fingertip stood still at the clock's pivot meanwhile (within
+    ``near_cm``), and what that does to the score. A sentence from the numbers; empty where nothing stands still."""
+    from famula_lib.experiments.registry.settings import get_setting
+
+    tail = still_tail(play)
+    steps = len(play.running)
+    if tail["still_s"] < 0.1 * tail["episode_s"]:
+        return ""
+    positions, _ = play_positions(lambda env, obs: agent.act(obs), play.world, play.setting, steps, play.seed)
+    env = get_setting(play.setting, play.world).make_env(play.world, steps)
+    p = env.params
+    still = positions[steps - round(tail["still_s"] / play.step_duration):]
+    metres = still * np.array([p.area_width, p.area_height])
+    drift_cm = 100.0 * float(np.linalg.norm(metres - metres[0], axis=1).max())
+    pivot_cm = 100.0 * float(np.linalg.norm(metres[-1] - np.asarray(p.centre)))
+    where = (f"with the fingertip parked at the clock's pivot ({pivot_cm:.1f} cm from it, moving at most "
+             f"{drift_cm:.1f} cm), where a push turns neither hand" if pivot_cm <= near_cm and drift_cm <= near_cm else
+             f"with the fingertip {pivot_cm:.1f} cm from the pivot (moving at most {drift_cm:.1f} cm)")
+    return (f"The running score peaks at {tail['peak']:.1f} % after {tail['peak_s']:.0f} s; then no hand moves for "
+            f"the last {tail['still_s']:.0f} s of the {tail['episode_s']:.0f} s episode, {where}. The score is a share "
+            f"of the whole episode, so it falls to {tail['end']:.1f} %. A frozen greedy network that reaches a state its "
+            f"own action does not change repeats that action for good (the same input, the same choice): the greedy "
+            f"reading counts the time stuck, not what the network knows of the hands.")
+
