@@ -156,7 +156,11 @@ print(inspect.getsource(ReferenceDQN.learn))
 # 15:     score_e <- % of the episode's 1500 steps in which a clock hand moved             (Section V)
 # ```
 #
-# Lines 6-9 are `act` and `observe`, lines 11-14 `ReferenceDQN.learn` printed above; the loop itself:
+# Lines 6-9 are `act` and `observe`, lines 11-14 `ReferenceDQN.learn` printed above. The loop itself is the next
+# cell, **yours to edit**: `train_loop` is `train_reference` (`famula_lib/learner/reference.py`) without its progress
+# bar, returning the trained agent too; `tests/test_notebook_loop.py` checks that, as committed, it trains exactly
+# as `train_reference` does. Change a line (learn only every 4 steps, act greedily from the start, drop the target
+# copy), run it and the training cell after it, and compare the curve with the committed one.
 
 # %%
 from famula_lib.experiments.studies.reference_run import (
@@ -164,14 +168,56 @@ from famula_lib.experiments.studies.reference_run import (
     TEACHING_WORLD,
     random_band,
     run_reading,
+    save_gif,
     teaching_config,
     teaching_run,
     training_figure,
+    watch,
     world_env_factory,
 )
-from famula_lib.learner.reference import train_reference
+from famula_lib.learner.reference import RECORD_FIELDS, ReferenceDQN
+from famula_lib.learner.training import env_seed, run_seed
 
-print(inspect.getsource(train_reference))
+
+def train_loop(c, make_env, episodes, steps_per_episode=1500, seed=0, verbose=False):
+    """One run of Double DQN (c: the DQNConfig); returns the per-episode records and the trained agent."""
+    T = steps_per_episode
+    env = make_env()
+    obs, _ = env.reset(seed=env_seed(seed, 0, 0))
+    agent = ReferenceDQN(c, obs_dim=len(obs), n_actions=int(env.action_space.n), seed=run_seed(seed, 0))
+    records = {name: np.zeros(episodes) for name in RECORD_FIELDS}
+    updates = 0
+    for episode in range(episodes):
+        start = time.perf_counter()
+        obs, _ = env.reset(seed=env_seed(seed, 0, episode))  # s_0 = o_0 (+) o_0, eq. 8
+        moved, losses, episode_return, resets = 0, [], 0.0, 0
+        for t in range(T):
+            action, _ = agent.act(obs, progress=episode + t / T)  # eq. 9 or 10, annealed over c.anneal_episodes
+            next_obs, reward, terminated, truncated, info = env.step(action)
+            moved += bool(info["moving"])  # what the paper's score counts
+            episode_return += float(reward)
+            agent.observe(obs, action, reward, next_obs, terminated)  # into the replay D; every c.tau: theta^- <- theta
+            loss = agent.learn()  # once c.learning_starts are stored, every c.train_frequency steps: eq. 5, one Adam step
+            if loss is not None:
+                losses.append(loss)
+                updates += 1
+            obs = next_obs
+            if (terminated or truncated) and t + 1 < T:  # an episode that ends early starts again
+                resets += 1
+                obs, _ = env.reset(seed=env_seed(seed, 0, episode, resets))
+        records["episode"][episode] = episode + 1
+        records["score"][episode] = 100.0 * moved / T
+        records["td_loss"][episode] = float(np.mean(losses)) if losses else float("nan")
+        records["return"][episode] = episode_return
+        records["exploration"][episode] = agent.exploration.parameter(episode + 1)
+        records["updates"][episode] = updates
+        records["seconds"][episode] = time.perf_counter() - start
+        if verbose:
+            print(f"episode {episode + 1:4d}  score {records['score'][episode]:5.1f} %  TD loss "
+                  f"{records['td_loss'][episode]:.4f}  return {episode_return:8.1f}  "
+                  f"{agent.exploration.name} {records['exploration'][episode]:.3f}  "
+                  f"{records['seconds'][episode]:.1f} s")
+    return records, agent
 
 # %% [markdown]
 # **Where it learns.** Not every world lets one run learn in minutes. Notebook 08's learnability map trained the
@@ -194,8 +240,10 @@ print(f"world {TEACHING_WORLD}: {teach_run.episodes} episodes x {teach_run.steps
 band = random_band(TEACHING_WORLD, teach_run.random_episodes, teach_run.steps_per_episode, seed=seed)
 print(band)
 t0 = time.perf_counter()
-reference_records = train_reference(teach_config, world_env_factory(TEACHING_WORLD, teach_run.steps_per_episode),
-                                    teach_run.episodes, teach_run.steps_per_episode, seed=seed, verbose=True)
+reference_records, reference_agent = train_loop(teach_config,
+                                                world_env_factory(TEACHING_WORLD, teach_run.steps_per_episode),
+                                                teach_run.episodes, teach_run.steps_per_episode, seed=seed,
+                                                verbose=True)
 print(f"{time.perf_counter() - t0:.0f} s of training, {reference_records['updates'][-1]:.0f} gradient updates")
 
 fig = training_figure(reference_records, band, title=f"one run of the reference learner in {TEACHING_WORLD}",
@@ -215,6 +263,34 @@ plt.show()
 
 # %%
 print(run_reading(reference_records, band))
+
+# %% [markdown]
+# ## Watch the agent you just trained
+#
+# The network trained above plays one more episode from a start it has not trained on (`reset(seed=1000 + seed)`),
+# greedily (argmax Q, no exploration), twice: once with **learning off** (the frozen network: what the *greedy*
+# reading of notebooks 04-07 measures) and once with **learning on** (every transition stored and an update whenever
+# one is due, as in training; a copy of the agent, so the first stays as trained). Each frame gives the time and the
+# score so far. *Predict first:* which of the two keeps a hand moving longer?
+
+# %%
+import copy
+
+from IPython.display import Markdown, display
+
+from famula_lib.experiments.runs.records import REPO_ROOT
+
+watched = {}
+for learning in (False, True):
+    frames, score, updates = watch(copy.deepcopy(reference_agent) if learning else reference_agent,
+                                   world_env_factory(TEACHING_WORLD, teach_run.steps_per_episode),
+                                   teach_run.steps_per_episode, seed=1000 + seed, learning=learning,
+                                   label=f"learning {'on' if learning else 'off'}  ")
+    name = f"q_network_watch_learning_{'on' if learning else 'off'}.gif"
+    watched[learning] = save_gif(frames, figure_path(name, profile))
+    print(f"learning {'on' if learning else 'off'}: {score:.1f} % of the steps with a hand moving ({updates} updates)")
+display(Markdown("".join(f"![the trained agent, learning {'on' if k else 'off'}](../../{p.relative_to(REPO_ROOT)}) "
+                         for k, p in watched.items())))
 
 # %% [markdown]
 # ## Training the agents, briefly

@@ -84,8 +84,7 @@ PROBE = r"""(() => {
 # its first visible point (nothing lies over it).
 READER_SEES = {
     "index.html": [("the answer table", "table", "C4 goal-derived reward alone is insufficient")],
-    "notebooks/executed/03_q_network.html": [("the reference run's curve", "image after",
-                                              "Training the reference learner")],
+    "notebooks/executed/03_q_network.html": [("the trained agent's animation", "gif", "")],
     "notebooks/executed/07_table_i_figure_4.html": [("Figure 4", "image after", "Figure 4, the long memory"),
                                                     ("the trained agent's animation", "gif", "")],
 }

@@ -37,7 +37,8 @@ from famula_lib.world.rewards import REWARD_TERMS
 
 __all__ = [
     "TEACHING_CHANGES", "TEACHING_RUNS", "TEACHING_WORLD", "RandomBand", "TeachingRun", "build_parser", "main",
-    "random_band", "run_reading", "teaching_config", "teaching_run", "training_figure", "world_env_factory",
+    "random_band", "run_reading", "save_gif", "teaching_config", "teaching_run", "training_figure", "watch",
+    "world_env_factory",
 ]
 
 TEACHING_WORLD = TEACH.world
@@ -242,6 +243,47 @@ def _config(args: argparse.Namespace) -> DQNConfig:
 
 def _jsonable(records: dict[str, np.ndarray]) -> dict[str, list]:
     return {k: [None if isinstance(x, float) and math.isnan(x) else x for x in v.tolist()] for k, v in records.items()}
+
+
+def watch(agent, make_env: Callable[[], object], steps: int = 1500, seed: int = 0, learning: bool = False,
+          every: int = 10, size: int = 240, label: str = "") -> tuple[list, float, int]:
+    """Play a :class:`~famula_lib.learner.reference.ReferenceDQN` (``agent``, just trained) greedily for one episode
+    from ``reset(seed=seed)`` of ``make_env()``: ``argmax_a Q(s, a)`` (eq. 9 without exploration); with ``learning``
+    it also stores every transition and learns whenever an update is due, as in training (the agent itself then
+    changes: pass a copy to keep it). Returns the frames (every ``every``-th step, ``size`` pixels square, the time
+    and the running score written on each, PIL images), the episode's score (%) and the updates made."""
+    from PIL import Image, ImageDraw
+
+    from famula_lib.world.render import render_scene
+
+    env = make_env()
+    world = env.unwrapped
+    obs, _ = env.reset(seed=seed)
+    moving, updates, frames = 0, 0, []
+    for t in range(1, steps + 1):
+        action = int(agent.q_values(obs).argmax())
+        next_obs, reward, terminated, _, info = env.step(action)
+        moving += bool(info["moving"])
+        if learning:
+            agent.observe(obs, action, reward, next_obs, terminated)
+            updates += agent.learn() is not None
+        obs = next_obs
+        if t % every == 0 or t == 1:
+            img = Image.fromarray(render_scene(world.world, world.world.scan(world.n_rays))).resize((size, size))
+            draw = ImageDraw.Draw(img)
+            draw.rectangle((0, 0, size, 16), fill=(255, 255, 255))
+            draw.text((4, 3), f"{label}t = {t * world.params.step_duration:5.1f} s  score {100 * moving / t:4.1f} %",
+                      fill=(0, 0, 0))
+            frames.append(img)
+    return frames, 100.0 * moving / steps, updates
+
+
+def save_gif(frames: list, path: Path, frame_ms: int = 100) -> Path:
+    """The frames (PIL images) as an animated GIF at ``path`` (folders made), looping."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frames[0].save(path, save_all=True, append_images=frames[1:], duration=frame_ms, loop=0)
+    return path
 
 
 def main(argv: Sequence[str] | None = None) -> int:
