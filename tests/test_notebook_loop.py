@@ -30,7 +30,7 @@ def train_loop():
     import time
 
     namespace: dict = {"np": np, "time": time}  # what the notebook imported before the cell
-    exec(compile(source, str(NOTEBOOK), "exec"), namespace)  # the cell's own imports, then its function
+    exec(compile(source, str(NOTEBOOK), "exec"), namespace)  # noqa: S102 (the cell as the notebook runs it)
     return namespace["train_loop"]
 
 
