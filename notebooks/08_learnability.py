@@ -96,8 +96,8 @@ plt.show()
 # ## How the map was made
 #
 # The paper gives none of the world's physical constants. The world fixed before any learning (`plausible`, notebook
-# 01) turned out to be one where **no** setting of Table I learns (notebook 07: every learner ends at 0.3-3.6 %
-# against the random policy's 3.3 %), so the first Table I compares noise at the floor. Two choices that are not the
+# 01) turned out to be one where **no** setting of Table I learns (the first world's Table I in `paper_results.md`:
+# every learner ends at 0.3-3.6 % against the random policy's 3.3 %), so the first Table I compares noise at the floor. Two choices that are not the
 # paper's decide that: how fast the fingertip explores relative to the clock (its *drive*, a force per action the
 # paper never gives) and how often the learner updates. This notebook maps the paper's learner along the drive and
 # chooses one world by a rule written down **before** Table I runs there.
