@@ -27,9 +27,23 @@
 # ## The answer
 #
 # The screen that opens the README and `paper_results.md`, computed here from the committed records: each claim of the
-# paper, the paper's number, ours with the paper's literal learner in the world the learnability rule chose, and ours
-# at the paper's scale (a replay of 100,000 instead of 1500, 25 runs x 100 episodes, pre-registered in
-# `docs/preregistration.md`).
+# paper, the paper's number, ours with *the paper's learner* and ours with *the long memory* (the setups below).
+#
+# ## The setups you will meet
+#
+# The paper gives no physical constant of its world, so we had to choose one; the first choice was a world where
+# nothing learns, and notebook 08's learnability map chose another by a rule fixed in advance. Four setups follow
+# from that. Each notebook names the one it shows, by these names:
+#
+# | name | world (the fingertip's drive) | learner | memory (replay) | where you meet it |
+# |---|---|---|---|---|
+# | **the first world** | `plausible` (25 mN), fixed before any learning | the paper's, one update every 4 steps | 1500 steps | 01-03; the first Table I in `paper_results.md` |
+# | **the paper's learner** | `drive_50mN`, chosen by notebook 08's rule | the paper's, one update per step | 1500 steps, the paper's | 04-07, Table I |
+# | **the long memory** | `drive_50mN` | the same | 100,000 steps (our one change, pre-registered) | 04-07, Table I at the paper's scale |
+# | **the teaching run** | `drive_100mN` (100 mN), where one run learns in minutes | the same, exploration annealed over 5 episodes | 100,000 steps | 03's run; `PROFILE=teach` in 04-06 |
+#
+# Each setup has one best number, the mean of its best setting's runs over their last 10 episodes: the answer below
+# gives it for the paper's learner and the long memory.
 
 # %%
 from IPython.display import Markdown, display
