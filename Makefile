@@ -163,7 +163,8 @@ sweep: setup
 
 # The training runs first, all settings spread over $(WORKERS) processes, in both worlds (the notebooks then load
 # their records; what is committed is loaded, not retrained; ONLY=NN skips this step and runs just those notebooks,
-# training what they need themselves).
+# training what they need themselves). Then every committed record is checked against the code that runs now
+# (provenance --check: the notebooks read records without running the learner, so a stale one stops it here).
 # PROFILE=teach trains only what notebooks 04-06 show at that profile: every setting small in TEACH_WORLD with the
 # teach variant (famula_lib.experiments.registry.settings.TEACH; a test holds the two equal), and reads the rest.
 TEACH_WORLD := drive_100mN
@@ -173,6 +174,7 @@ reproduce: setup
 	$(if $(ONLY)$(TEACH),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity)
 	$(if $(ONLY)$(TEACH),,$(PY) -m famula_lib $(CHOSEN_WORLD_TRAINING))
 	$(if $(ONLY),,$(if $(TEACH),$(PY) -m famula_lib train --world $(TEACH_WORLD) --profile teach --variant teach --batch --workers $(WORKERS)))
+	$(PY) -m famula_lib provenance --check results
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
 
 test: setup

@@ -72,7 +72,7 @@ def test_the_paper_scale_section_shows_table_i_both_readings_and_c8_c9(monkeypat
     """With the sensitivity study's 8 runs standing in for the 25 (the section's layout, not its numbers)."""
     stand_in = {n: load_records(variant_setting(n, "replay100k", ps.WORLD), "sensitivity_long", None, 0,
                                 world=ps.WORLD) for n in ps.LEARNING_SETTINGS}
-    monkeypatch.setattr(ps, "paper_scale_records", lambda out=None, check_code=True: stand_in)
+    monkeypatch.setattr(ps, "paper_scale_records", lambda out=None, check_code=False: stand_in)
     text = "\n".join(psr.paper_scale_markdown(figure_links=False))
     assert "Random policy" in text and "| Goal derived reward |" in text
     assert "*train* reading" in text and "*greedy* reading" in text

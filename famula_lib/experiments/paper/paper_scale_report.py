@@ -121,7 +121,7 @@ def _memory_reading_lines(out: Path | None) -> list[str]:
     for variant in ps.MEMORY_READ_AT:
         planned = registered_spec(BEST, ps.MEMORY_PROFILE, ps.WORLD, ps.MEMORY_SEED, variant)
         try:
-            replay = load_records(planned, out=out, check_code=False).spec.dqn.replay_capacity
+            replay = load_records(planned, out=out).spec.dqn.replay_capacity
         except RecordError:
             replay = planned.dqn.replay_capacity
         data = load_reading(BEST, ps.MEMORY_PROFILE, ps.WORLD, out, variant)

@@ -131,7 +131,7 @@ def _memory_text(variant: str, out: Path | None) -> str:
 
     planned = registered_spec(BEST, tp.TABLE_I_PROFILE, tp.WORLD, tp.SEED, variant)
     try:
-        replay = load_records(planned, out=out, check_code=False).spec.dqn.replay_capacity
+        replay = load_records(planned, out=out).spec.dqn.replay_capacity
     except RecordError:
         replay = planned.dqn.replay_capacity
     return f"{replay:,}" if replay >= 10_000 else str(replay)

@@ -90,8 +90,8 @@ def run_group(tasks: list[tuple[Setting, str]] | list[RunSpec], profile: str | N
                                      trained_in_group=labels, update=trained.meta["update"]))
         trained.checkpoint.unlink(missing_ok=True)
     found = []
-    for s, w in tasks:
-        records = load_records(spec_of[s.name, w], out=out)
+    for s, w in tasks:  # a record found rather than trained here is reused only where the code that runs now made it
+        records = load_records(spec_of[s.name, w], out=out, check_code=(s, w) not in todo)
         records.setting = s
         found.append(records)
     return found

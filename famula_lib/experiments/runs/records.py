@@ -122,11 +122,16 @@ def setting_dir(setting: Setting, profile: str, out: Path | None = None, world: 
 
 
 def load_records(setting: Setting | str | RunSpec, profile: str | None = None, out: Path | None = None, seed: int = 0,
-                 check_code: bool = True, world: str = "plausible") -> SettingRecords:
+                 check_code: bool = False, world: str = "plausible") -> SettingRecords:
     """Read the finished records of a setting (a name in ``world``'s registry, a :class:`Setting`, or a
     :class:`RunSpec`, which names its own profile, seed and world); a missing, incomplete, corrupt or mismatched
-    record (its identity, or the spec it stores) is an error that names its path. ``check_code=False`` skips the
-    behaviour-fingerprint check (reads records of older code)."""
+    record (its identity, or the spec it stores) is an error that names its path.
+
+    Reading is reading: it runs no learner. Whether a record is *current* (the behaviour fingerprint of the code that
+    runs now equals the one stored with it, which takes DQN updates to compute) is an explicit step:
+    ``check_code=True`` here, ``python -m famula_lib provenance --check`` over a results folder, ``make reproduce``
+    before it executes the notebooks, and the test suite (``tests/test_provenance.py``). What trains or resumes
+    (:func:`run_setting`, the sweep) checks the records it would build on."""
     if isinstance(setting, RunSpec):
         spec = setting
         setting, protocol, seed, world = spec.to_setting(), spec.protocol, spec.seed, spec.world
@@ -252,8 +257,8 @@ def run_spec(spec: RunSpec, out: Path | None = None, progress: bool = True, chec
     protocol, seed, world, profile = spec.protocol, spec.seed, spec.world, spec.profile
     folder = setting_dir(setting, profile, out, world)
     identity = record_identity(setting, protocol, seed, world)
-    if (folder / "meta.json").exists():
-        return _loaded(spec, setting, out)
+    if (folder / "meta.json").exists():  # reused only where the code that runs now made it
+        return _loaded(spec, setting, out, check_code=True)
     chunks = sorted(p.parent.name for p in (folder / "chunks").glob("*/meta.json"))
     if chunks:  # a sweep's finished chunks: training every run here would leave them orphaned and waste their runs
         raise RecordError(f"{folder / 'chunks'} holds finished chunks of a sweep ({', '.join(chunks)}): finish the "
@@ -298,9 +303,10 @@ def run_spec(spec: RunSpec, out: Path | None = None, progress: bool = True, chec
     return _loaded(spec, setting, out)
 
 
-def _loaded(spec: RunSpec, setting: Setting, out: Path | None) -> SettingRecords:
-    """The finished record of ``spec``, naming ``setting`` (its label and Table I numbers)."""
-    records = load_records(spec, out=out)
+def _loaded(spec: RunSpec, setting: Setting, out: Path | None, check_code: bool = False) -> SettingRecords:
+    """The finished record of ``spec``, naming ``setting`` (its label and Table I numbers); ``check_code``: refuse it
+    unless the code that runs now made it (a record found rather than just written)."""
+    records = load_records(spec, out=out, check_code=check_code)
     records.setting = setting
     return records
 

@@ -172,7 +172,7 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
     for t in tasks:  # what is done already: finished settings, finished chunks (checked against what is asked)
         setting = t.resolve()
         if (setting_dir(setting, t.profile, _path(t.out), t.world) / "meta.json").exists():
-            load_records(t.spec, out=_path(t.out))
+            load_records(t.spec, out=_path(t.out), check_code=True)  # a stale record is reported, never built on
             continue
         if (t.folder() / "meta.json").exists():
             _check_chunk(t.folder(), record_identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)

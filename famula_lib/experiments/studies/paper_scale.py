@@ -191,7 +191,7 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
 
 
 # --------------------------------------------------------------------------------------------------- reading
-def paper_scale_records(out: Path | None = None, check_code: bool = True) -> dict:
+def paper_scale_records(out: Path | None = None, check_code: bool = False) -> dict:
     """The merged records of every learning setting that has them (keyed by the setting's plain name)."""
     found = {}
     for name in LEARNING_SETTINGS:
@@ -225,7 +225,7 @@ class LongMemory:
 
 
 def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | None = None, random: bool = True,
-                        profile: str = PROFILE, fallback: str = ADOPT_FROM, check_code: bool = True) -> LongMemory:
+                        profile: str = PROFILE, fallback: str = ADOPT_FROM, check_code: bool = False) -> LongMemory:
     """The records of ``names`` with the paper's learner and a replay of 100,000 in ``drive_50mN``: Table I at the
     paper's scale (``profile``, 25 runs x 100 episodes) where *every* named setting has all its runs there, otherwise
     the sensitivity study's (``fallback``, 8 runs x 100 episodes of the same learner, seed and world; they are the
