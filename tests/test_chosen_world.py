@@ -152,7 +152,7 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
 
     import numpy as np
 
-    from famula_lib.experiments.paper.summary import beside_table_i_summary
+    from famula_lib.experiments.paper.peer_summary import beside_table_i_summary
     from famula_lib.experiments.runs.records import write_record
 
     out, _ = results

@@ -435,8 +435,6 @@ def test_the_one_place_check_can_fail(tmp_path):
 # other module of the package, but for those named here, left to the rooms being rebuilt beside this change.
 
 PRIVATE_LEFT: dict[str, tuple[str, ...]] = {
-    f"{PKG}.artifact.pipeline": ("_TYPES_BY_NAME", "_accepts", "_char_offset", "_line_starts", "_literal_type_name",
-                                 "_relink"),  # re-exported and used nowhere; artifact/pipeline.py is being split
     f"{PKG}.experiments.runs.sweep": ("_check_chunk", "_now", "_path", "_run_dask", "_run_local"),  # runs/: RunSpec
     f"{PKG}.experiments.runs.sweep_merge": ("_check_chunk",),
 }
@@ -465,3 +463,24 @@ def test_the_private_check_can_fail(tmp_path):
     (tmp_path / PKG / "learner").mkdir(parents=True)
     (tmp_path / PKG / "learner" / "net.py").write_text("from famula_lib.learner.mlp import _act, __all__, relu\n")
     assert private_imports(tmp_path) == {f"{PKG}.learner.net": ["_act"]}
+
+
+MAX_MODULE_LINES = 360
+"""A module is read whole: one past ~350 lines is split where it holds two jobs (issue "house, third pass", item 5)."""
+
+
+def long_modules(root: Path = ROOT, package: str = PKG, limit: int = MAX_MODULE_LINES) -> dict[str, int]:
+    """Module -> its line count, for every module of ``package`` longer than ``limit`` lines."""
+    counts = {module_name(p, root): len(p.read_text().splitlines()) for p in sorted((root / package).rglob("*.py"))}
+    return {m: n for m, n in counts.items() if n > limit}
+
+
+def test_no_module_is_longer_than_the_limit():
+    assert long_modules() == {}
+
+
+def test_the_length_check_can_fail(tmp_path):
+    (tmp_path / PKG).mkdir()
+    (tmp_path / PKG / "long.py").write_text("x = 1\n" * (MAX_MODULE_LINES + 1))
+    (tmp_path / PKG / "short.py").write_text("x = 1\n" * MAX_MODULE_LINES)
+    assert long_modules(tmp_path) == {f"{PKG}.long": MAX_MODULE_LINES + 1}

@@ -9,6 +9,7 @@ import pytest
 
 from famula_lib.artifact import pipeline
 from famula_lib.artifact.pipeline import NotebookError, ParameterError, ParameterTypeError
+from famula_lib.paths import REPO_ROOT
 
 SOURCE = textwrap.dedent(
     """\
@@ -303,7 +304,7 @@ def test_nbval_compares_the_checked_cell(notebooks, tmp_path, printed, passes):
     (notebooks / "01_first.py").write_text(CHECKED)
     _executed_copy(notebooks, tmp_path, printed)
     paths = pipeline.nbval_prepare("smoke", notebooks_dir=notebooks, out_dir=tmp_path / "nbval", only=["01"])
-    cfg = pipeline.REPO_ROOT / "tests" / "nbval_sanitize.cfg"
+    cfg = REPO_ROOT / "tests" / "nbval_sanitize.cfg"
     proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "--nbval-lax",
                            "--nbval-current-env", "--nbval-sanitize-with", str(cfg), str(paths[0])],
                           capture_output=True, text=True, cwd=tmp_path, check=False)

@@ -16,13 +16,8 @@ The notebooks' sources are jupytext percent scripts, `notebooks/NN_name.py`, rea
   `../../paper_results.md` in `notebooks/executed/`; a link to another notebook, `[03](03_q_network.ipynb)`, names
   its executed copy beside this one and is kept.
 
-`nbval-prepare` writes the notebooks for nbval to build/nbval/ with a parameter literal (the profile) replaced in their
-parameters cell, since nbval itself cannot inject parameters. A code cell that starts with the line
-`# NBVAL_CHECK_OUTPUT` (its output depends on neither the profile nor the clock: a table computed from committed
-records, a source listing) gets the outputs of the same cell in the committed executed notebook
-(`notebooks/executed/NN_name.ipynb`; the mark line itself is not compared), and nbval (run with `--nbval-lax`, which compares just those cells) checks that
-today's code prints exactly that again; `tests/nbval_sanitize.cfg` lists what may legitimately differ. A marked cell
-with no identical source in the executed copy is an error: the committed reading is stale (`make reproduce ONLY=NN`).
+`nbval-prepare` writes the notebooks for nbval to build/nbval/ with the profile set and the committed outputs of
+their checked cells; both the sources and the nbval copies are :mod:`famula_lib.artifact.notebook_sources`'s.
 
     python -m famula_lib.artifact.pipeline run --profile quick [--only 01 --only 03] [-p seed 3]
     python -m famula_lib.artifact.pipeline params [--only 01]
@@ -40,30 +35,33 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from famula_lib.paths import REPO_ROOT
-
-NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
-EXECUTED_DIR = NOTEBOOKS_DIR / "executed"
-BUILD_DIR = REPO_ROOT / "build"
-KERNEL_NAME = "python3"
+from famula_lib.artifact.notebook_sources import (  # noqa: F401  (re-exported: the notebooks' sources, nbval's half)
+    BUILD_DIR,
+    CHECK_OUTPUT_MARK,
+    EXECUTED_DIR,
+    KERNEL_NAME,
+    NOTEBOOKS_DIR,
+    StaleExecutedCopy,
+    convert,
+    discover_notebooks,
+    inject_reference_outputs,
+    log,
+    nbval_prepare,
+    read_source,
+    repo_relative,
+)
 from famula_lib.artifact.outputs import (  # noqa: F401  (re-exported: where executed copies go)
     COMMITTED_PROFILE,
     NOTEBOOK_PATTERN,
-    _relink,
     executed_dir_for,
     notebook_profile,
     relink_markdown,
 )
 from famula_lib.artifact.parameters import (  # noqa: F401  (re-exported: the pipeline's parameter API)
-    _TYPES_BY_NAME,
     Declared,
     NotebookError,
     ParameterError,
     ParameterTypeError,
-    _accepts,
-    _char_offset,
-    _line_starts,
-    _literal_type_name,
     check_given,
     check_profile,
     declared_names_in,
@@ -75,7 +73,7 @@ from famula_lib.artifact.parameters import (  # noqa: F401  (re-exported: the pi
 )
 
 # ---------------------------------------------------------------------------------------------------------------------
-# Finding and converting notebooks
+# The kernel
 
 
 def _local_kernel_manager():
@@ -105,50 +103,6 @@ def __getattr__(name: str):
     raise AttributeError(name)
 
 
-def discover_notebooks(notebooks_dir: Path = NOTEBOOKS_DIR, only: Sequence[str] | None = None) -> list[Path]:
-    """The notebook sources `NN_name.py` in numeric order; `only` keeps those whose number or stem is listed."""
-    notebooks_dir = Path(notebooks_dir)
-    found = sorted(
-        (p for p in notebooks_dir.glob("*.py") if NOTEBOOK_PATTERN.match(p.name)),
-        key=lambda p: (int(p.name[:2]), p.name),
-    )
-    if not only:
-        return found
-    selected = []
-    for key in only:
-        matches = [p for p in found if key in (p.name[:2], p.stem, p.name)]
-        if not matches:
-            valid = ", ".join(p.stem for p in found) or "(none)"
-            raise NotebookError(f"--only {key!r} matches no notebook in {notebooks_dir}; notebooks: {valid}")
-        selected.extend(m for m in matches if m not in selected)
-    return sorted(selected, key=lambda p: (int(p.name[:2]), p.name))
-
-
-def read_source(py_path: Path):
-    """The notebook of a jupytext percent source, as an nbformat node (the file is only read)."""
-    import jupytext
-
-    nb = jupytext.read(Path(py_path), fmt="py:percent")
-    # The text representation / pairing metadata belongs to the source, not to the .ipynb copies made from it.
-    nb.metadata.pop("jupytext", None)
-    nb.metadata.setdefault(
-        "kernelspec", {"name": KERNEL_NAME, "display_name": "Python 3 (ipykernel)", "language": "python"}
-    )
-    nb.metadata.setdefault("language_info", {"name": "python"})
-    return nb
-
-
-def convert(py_path: Path, out_path: Path) -> Path:
-    """Write the .ipynb of the jupytext source `py_path` to `out_path`."""
-    import nbformat
-
-    nb = read_source(py_path)
-    out_path = Path(out_path)
-    out_path.parent.mkdir(parents=True, exist_ok=True)
-    nbformat.write(nb, str(out_path))
-    return out_path
-
-
 # ---------------------------------------------------------------------------------------------------------------------
 # Executing
 
@@ -174,17 +128,6 @@ def kernel_environment(build_dir: Path = BUILD_DIR):
     finally:
         for name in added:
             os.environ.pop(name, None)
-
-
-def _log(message: str) -> None:
-    print(message, file=sys.stderr, flush=True)
-
-
-def _relative(path: Path) -> str:
-    try:
-        return str(Path(path).resolve().relative_to(REPO_ROOT))
-    except ValueError:
-        return str(path)
 
 
 def run(
@@ -240,7 +183,7 @@ def run(
     t_all = time.perf_counter()
     with kernel_environment(build_dir):
         for i, (src, ipynb, out_dir) in enumerate(converted, start=1):
-            _log(f"[{i}/{len(converted)}] {src.stem} ({shown}) ...")
+            log(f"[{i}/{len(converted)}] {src.stem} ({shown}) ...")
             attempt = work_dir / f"{src.stem}.executed.ipynb"
             t0 = time.perf_counter()
             try:
@@ -256,9 +199,9 @@ def run(
                 )
             except Exception as error:  # papermill.PapermillExecutionError and kernel failures
                 elapsed = time.perf_counter() - t0
-                _log(
+                log(
                     f"[{i}/{len(converted)}] {src.stem} FAILED after {elapsed:.1f} s; the failed notebook is "
-                    f"{_relative(attempt)}; the previous {_relative(out_dir / (src.stem + '.ipynb'))}, if any, is kept"
+                    f"{repo_relative(attempt)}; the previous {repo_relative(out_dir / (src.stem + '.ipynb'))}, if any, is kept"
                 )
                 raise NotebookError(f"{src.name} failed: {error}") from error
             elapsed = time.perf_counter() - t0
@@ -266,99 +209,16 @@ def run(
             nb = nbformat.read(str(attempt), as_version=4)
             target = out_dir / f"{src.stem}.ipynb"
             pm = nb.metadata.get("papermill", {})
-            pm["input_path"] = _relative(src)
-            pm["output_path"] = _relative(target)
+            pm["input_path"] = repo_relative(src)
+            pm["output_path"] = repo_relative(target)
             relink_markdown(nb, notebooks_dir, out_dir)
             out_dir.mkdir(parents=True, exist_ok=True)
             nbformat.write(nb, str(attempt))
             os.replace(attempt, target)
             done.append(target)
-            _log(f"[{i}/{len(converted)}] {src.stem} done in {elapsed:.1f} s -> {_relative(target)}")
-    _log(f"{len(done)} notebook(s) executed in {time.perf_counter() - t_all:.1f} s")
+            log(f"[{i}/{len(converted)}] {src.stem} done in {elapsed:.1f} s -> {repo_relative(target)}")
+    log(f"{len(done)} notebook(s) executed in {time.perf_counter() - t_all:.1f} s")
     return done
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# nbval
-CHECK_OUTPUT_MARK = "# NBVAL_CHECK_OUTPUT"
-
-
-class StaleExecutedCopy(RuntimeError):
-    """A cell marked for output checking differs from (or is missing in) the committed executed notebook."""
-
-
-def inject_reference_outputs(nb, executed_path: Path, notebook: str) -> int:
-    """Copy, into every code cell of ``nb`` marked with ``# NBVAL_CHECK_OUTPUT``, the outputs of the code cell with
-    the identical source in the committed executed notebook ``executed_path``. Returns how many cells were marked."""
-    import nbformat
-
-    marked = [c for c in nb.cells if c.cell_type == "code" and c.source.lstrip().startswith(CHECK_OUTPUT_MARK)]
-    if not marked:
-        return 0
-    if not executed_path.exists():
-        raise StaleExecutedCopy(f"{notebook}: {len(marked)} cell(s) are marked {CHECK_OUTPUT_MARK} but there is no "
-                                f"executed copy {_relative(executed_path)}: run `make reproduce ONLY={notebook[:2]}`")
-    def unmarked(source: str) -> str:  # the mark itself may be absent from an executed copy made before it was added
-        return "\n".join(line for line in source.strip().splitlines() if line.strip() != CHECK_OUTPUT_MARK).strip()
-
-    executed = {unmarked(c.source): c for c in nbformat.read(str(executed_path), as_version=4).cells
-                if c.cell_type == "code"}
-    for cell in marked:
-        ref = executed.get(unmarked(cell.source))
-        if ref is None:
-            first = cell.source.strip().splitlines()[1:2] or [""]
-            raise StaleExecutedCopy(f"{notebook}: the cell marked {CHECK_OUTPUT_MARK} that begins {first[0]!r} has no "
-                                    f"identical cell in {_relative(executed_path)}: the committed reading is stale; "
-                                    f"run `make reproduce ONLY={notebook[:2]}`")
-        cell.execution_count = ref.execution_count or 1  # nbval treats a cell without a count as never run
-        cell.outputs = [o for o in ref.outputs if o.get("output_type") != "display_data"
-                        or "text/markdown" in o.get("data", {}) or "text/plain" in o.get("data", {})]
-    return len(marked)
-
-
-
-def nbval_prepare(
-    profile: str | None = "smoke",
-    parameters: Mapping[str, Any] | None = None,
-    notebooks_dir: Path = NOTEBOOKS_DIR,
-    out_dir: Path = BUILD_DIR / "nbval",
-    only: Sequence[str] | None = None,
-    executed_dir: Path | None = None,
-) -> list[Path]:
-    """Write `out_dir/NN_name.ipynb` for every notebook, with the given parameter literals set and the reference
-    outputs of its ``# NBVAL_CHECK_OUTPUT`` cells taken from `executed_dir` (default `notebooks/executed/` beside
-    `notebooks_dir`); return the paths.
-
-    Stale .ipynb files in `out_dir` are removed first, so nbval runs exactly the current notebooks.
-    """
-    import nbformat
-
-    given = dict(parameters or {})
-    if profile is not None:
-        check_profile(profile)
-        given["profile"] = profile
-    out_dir = Path(out_dir)
-    sources = discover_notebooks(notebooks_dir, only)
-    prepared = []
-    notebooks = []
-    for src in sources:  # everything checked before anything is written
-        nb = read_source(src)
-        for name, value in given.items():
-            set_parameter_literal(nb, name, value, notebook=src.name)
-        executed = (executed_dir if executed_dir is not None else Path(notebooks_dir) / "executed") / f"{src.stem}.ipynb"
-        inject_reference_outputs(nb, executed, src.name)
-        notebooks.append((src, nb))
-    if out_dir.exists():
-        for stale in out_dir.glob("*.ipynb"):
-            stale.unlink()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    for src, nb in notebooks:
-        target = out_dir / f"{src.stem}.ipynb"
-        nbformat.write(nb, str(target))
-        prepared.append(target)
-    shown = ", ".join(f"{k}={v!r}" for k, v in given.items()) or "defaults"
-    _log(f"nbval-prepare: {len(prepared)} notebook(s) ({shown}) -> {_relative(out_dir)}")
-    return prepared
 
 
 # ---------------------------------------------------------------------------------------------------------------------
