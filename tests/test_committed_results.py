@@ -39,7 +39,7 @@ def test_paper_results_md_says_what_the_committed_records_say():
     assert [s.split("\n", 1)[0].split(" (")[0] for s in rebuilt] == [
         "# paper_results: the paper's numbers beside ours", "<!-- answer: generated from the records; do not edit -->",
         "## Reproducibility summary", "## The learnability map", "### The choice, and how sure the records make it",
-        "## Scale: reference policies", "## Table I at replay 100,000 (a deviation from the paper's 1500)",
+        "## Scale: reference policies", "## Table I at replay 100,000",
         "### The peer with the same memory", "## Is it our code?", "## Is it our world?",
         "## Beyond the paper: setting the clock", "## The memory axis: which replay do the paper's levels need?",
         "## Table I in the chosen world", "## Table I in the first world", "## Verdict rules",
