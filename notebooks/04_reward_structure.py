@@ -48,11 +48,17 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.reading.findings import reward_findings
+from famula_lib.artifact.notebook import folded
+from famula_lib.experiments.paper.sections import (
+    claims_markdown,
+    profile_group,
+    section_answer_table,
+    section_bullets,
+    section_groups,
+)
 from famula_lib.experiments.reading.plots import figure_path, occupancy_figure, section_curves
 from famula_lib.experiments.reading.relative import PRIMARY_READING
 from famula_lib.experiments.reading.tables import section_tables
-from famula_lib.experiments.paper.sections import claims_markdown, profile_group, section_groups
 
 chosen, long_memory = section_groups("V-A")
 groups = (chosen, long_memory)
@@ -62,14 +68,12 @@ for g in groups:
 # %% [markdown]
 # ## What we find
 #
-# Computed from the records by `reward_findings` (`famula_lib/experiments/reading/findings.py`): each setting's score with
-# its 95 % interval, the best learner against the random policy, and C4-C6 beside the paper's differences with their
-# verdicts (absolute reading, in points). Read the chosen world first, then what a long memory changes: whether the
-# settings leave the random policy's level, and whether their order is the paper's.
+# Three bullets computed from the records (`section_bullets`, `famula_lib/experiments/paper/sections.py`), from the
+# same cells as the README's answer table: the best setting against the random policy, how many of C4-C6 hold, and
+# what is left of the best with learning off. Read the paper's memory first, then what a long memory changes.
 
 # %%
-for g in groups:
-    display(Markdown(f"**{g.title}.** {reward_findings(g.records)}"))
+display(Markdown(section_bullets(groups, "V-A")))
 
 # %% [markdown]
 # ## Learning curves
@@ -91,11 +95,11 @@ for g in groups:
 #
 # A run's score is the mean over its last 10 episodes (the paper does not say which episodes; see notebook 07), read
 # on the training episodes (*train*, the paper's reading) and on the greedy evaluation episode played after each one
-# (*greedy*: no exploration, no learning).
+# (*greedy*: no exploration, no learning). Folded: open the rows of the setup you want.
 
 # %%
 for g in groups:
-    display(Markdown(f"**{g.title}**\n\n" + section_tables(g.records, "V-A")["table"]))
+    display(Markdown(folded(f"Table I rows: {g.title}", section_tables(g.records, "V-A")["table"])))
 
 # %% [markdown]
 # ## The paper's claims, relative and absolute
@@ -105,13 +109,15 @@ for g in groups:
 # verdict rules are the same (`famula_lib/experiments/reading/verdicts.py`): *reproduced* when the 95 % bootstrap interval
 # excludes 0 on the paper's side and reaches the paper's effect; *direction only* when it excludes 0 on the paper's
 # side but falls short; *not reproduced* when it excludes 0 on the other side or excludes the paper's effect;
-# *inconclusive* otherwise. Which reading decides:
+# *inconclusive* otherwise. The table is the primary reading (relative, train), the README's own cells; the others
+# (absolute, greedy) are folded below it.
 
 # %%
-display(Markdown(PRIMARY_READING))
-for g in groups:
-    for measure in ("train", "greedy"):
-        display(Markdown(f"**{g.title}, {measure} reading**\n\n" + claims_markdown(g.records, "V-A", measure)))
+display(Markdown(section_answer_table(groups, "V-A")))
+display(Markdown(folded("Every reading: relative and absolute, train and greedy, with the rule of which decides",
+                        PRIMARY_READING + "\n\n" + "\n\n".join(
+                            f"**{g.title}, {m} reading**\n\n" + claims_markdown(g.records, "V-A", m)
+                            for g in groups for m in ("train", "greedy")))))
 
 # %% [markdown]
 # ## Where the fingertip went
@@ -127,56 +133,6 @@ for g in groups:
     fig = occupancy_figure(last_occupancy, f"fingertip occupancy, last 10 episodes, all runs ({g.title})")
     fig.savefig(figure_path(f"reward_occupancy{g.figure_suffix}.png", profile), dpi=120)
     plt.show()
-
-# %% [markdown]
-# ## Exercises: predict, then run
-#
-# Write your prediction down first, then add a cell and check. Exercises 1 and 2 read the records already loaded
-# (seconds); 3 trains. The readings are `famula_lib/experiments/reading/tables.py`'s, the rules
-# [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py)'s.
-#
-# 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C4-C6 move in the
-#    chosen world if it is the mean of *all* its episodes, in points and as a ratio, and whether any verdict
-#    changes: run `display(Markdown(claims_markdown(chosen.records, "V-A", last=100)))` and compare with the
-#    chosen world's train table above.
-# 2. **What more runs would do.** C4 reads *direction only* in points in the chosen world. Predict its verdict if we
-#    had four times as many runs with the same mean, so that the interval is about half as wide. Check by the rule:
-#
-#    ```python
-#    from famula_lib.experiments.reading.claims import judge_claims, verdict
-#    from famula_lib.experiments.reading.tables import Comparison, measure_scores
-#    scores = {n: measure_scores(r, "train") for n, r in chosen.records.items()}
-#    c4 = next(j for j in judge_claims(scores) if j.claim.id == "C4")
-#    d, low, high = c4.comparison.difference, c4.comparison.ci_low, c4.comparison.ci_high
-#    verdict(Comparison(d, d - (d - low) / 2, d + (high - d) / 2, c4.comparison.p_improvement), c4.claim.paper_difference)
-#    ```
-# 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook; it first trains every setting of
-#    04-06 small on both cores, minutes here; the outputs go to `build/executed/teach/`, the committed copy stays) or
-#    this notebook alone with `profile="teach"` (it then trains its own settings, one after the other). Predict the
-#    episode at which the curves of the last part leave the grey band, and whether 2 runs per setting can tell the
-#    three reward settings apart.
-#
-# <details><summary>Worked answers (open after predicting)</summary>
-#
-# 1. **Smaller in points, and the verdicts of C4 and C6 stay.** The first 10 episodes, while the temperature anneals
-#    from 1 to 0.01, score near the random policy's level for every setting; the settings part only as their
-#    policies settle, so averaging in the early episodes pulls every setting towards the random level and the
-#    differences towards 0. Look at C5 too: with 100 episodes in each run's mean its relative interval is narrower,
-#    and whether it still reaches the paper's +39 % decides between *inconclusive* and *not reproduced*.
-# 2. **Still direction only.** The rule asks for an interval that excludes 0 on the paper's side *and* reaches the
-#    paper's difference; more runs narrow the interval around our difference and take its far end further from the
-#    paper's -21 points. More runs cannot turn a small effect into the paper's large one. The relative reading of
-#    the same records (the table above) is the other way to ask: it compares C4's ratio with the paper's ratio, which
-#    does not depend on the world's level.
-# 3. **After the temperature has annealed, and not with 2 runs.** For the first 5 episodes the temperature falls
-#    from 1 to 0.01 and every policy is close to random; the curves leave the grey band for good from episode
-#    7-10 (in our run: both settings with tutoring from episode 7, goal-derived alone from 10), once the
-#    policies act on what the network has learned. Whether the settings differ, 2 runs cannot say: a bootstrap
-#    interval over 2 runs only spans the two values, so it looks narrow and means little, and a verdict drawn from
-#    it is not evidence. Compare the order you see with the chosen world's 25 runs above. (At `quick`, the part
-#    shows the first world instead: 10 annealing episodes at the random band.)
-#
-# </details>
 
 # %% [markdown]
 # ## Train it yourself, or the first world
@@ -195,10 +151,55 @@ print(own.description)
 fig = section_curves(own.records, f"reward structure, {own.title}: training score per episode")
 fig.savefig(figure_path(f"reward_structure_curves{own.figure_suffix}.png", profile), dpi=120)
 plt.show()
-tables = section_tables(own.records, "V-A")
-display(Markdown(tables["table"]))
-display(Markdown(tables["train"]))
-display(Markdown(f"**{own.title}.** {reward_findings(own.records)}"))
+display(Markdown(section_tables(own.records, "V-A")["table"]))
+display(Markdown(section_bullets([own], "V-A")))
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then add a cell and check. Exercises 1 and 2 read the records already loaded
+# (seconds); 3 trains. The readings are `famula_lib/experiments/reading/tables.py`'s, the rules
+# [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py)'s.
+#
+# 1. **Which episodes count.** A run's score is the mean of its last 10 episodes. Predict how C4-C6 move in the
+#    chosen world if it is the mean of *all* its episodes, in points and as a ratio, and whether any verdict
+#    changes: run `display(Markdown(claims_markdown(chosen.records, "V-A", last=100)))` and compare with the
+#    chosen world's train table (folded above, under "Every reading").
+# 2. **What more runs would do.** C4 reads *direction only* in points in the chosen world. Predict its verdict if we
+#    had four times as many runs with the same mean, so that the interval is about half as wide. Check by the rule:
+#
+#    ```python
+#    from famula_lib.experiments.reading.claims import judge_claims, verdict
+#    from famula_lib.experiments.reading.tables import Comparison, measure_scores
+#    scores = {n: measure_scores(r, "train") for n, r in chosen.records.items()}
+#    c4 = next(j for j in judge_claims(scores) if j.claim.id == "C4")
+#    d, low, high = c4.comparison.difference, c4.comparison.ci_low, c4.comparison.ci_high
+#    verdict(Comparison(d, d - (d - low) / 2, d + (high - d) / 2, c4.comparison.p_improvement), c4.claim.paper_difference)
+#    ```
+# 3. **Two runs against twenty-five.** Run this notebook with `profile="teach"` (it trains its own settings, one
+#    after the other, minutes; or `make reproduce PROFILE=teach` for every notebook, on both cores; the outputs go to
+#    `build/executed/teach/`, the committed copy stays). Before you look, predict whether its 2 runs per setting put
+#    the three reward settings in the order the 25 runs above put them, and how far you would trust a verdict drawn
+#    from 2 runs.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **Smaller in points, and the verdicts of C4 and C6 stay.** The first 10 episodes, while the temperature anneals
+#    from 1 to 0.01, score near the random policy's level for every setting; the settings part only as their
+#    policies settle, so averaging in the early episodes pulls every setting towards the random level and the
+#    differences towards 0. Look at C5 too: with 100 episodes in each run's mean its relative interval is narrower,
+#    and whether it still reaches the paper's +39 % decides between *inconclusive* and *not reproduced*.
+# 2. **Still direction only.** The rule asks for an interval that excludes 0 on the paper's side *and* reaches the
+#    paper's difference; more runs narrow the interval around our difference and take its far end further from the
+#    paper's -21 points. More runs cannot turn a small effect into the paper's large one. The relative reading of
+#    the same records (the table above) is the other way to ask: it compares C4's ratio with the paper's ratio, which
+#    does not depend on the world's level.
+# 3. **Any order, and not at all.** Two runs per setting can put the settings in any order: the settings' levels
+#    differ by less than two runs of one setting differ from each other. A bootstrap interval over 2 runs only spans
+#    the two values, so it looks narrow and means little, and a verdict drawn from it is not evidence; that is why
+#    the section's verdicts are read on the 25 runs. Compare the order you see with the chosen world's above.
+#
+# </details>
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -42,12 +42,19 @@ params = check_parameters(globals(), profile=str, seed=int, play_seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
+from famula_lib.artifact.notebook import folded
+from famula_lib.experiments.paper.sections import (
+    claims_markdown,
+    extra_claims_markdown,
+    profile_group,
+    section_answer_table,
+    section_bullets,
+    section_groups,
+)
 from famula_lib.experiments.reading.claims import area_holding
-from famula_lib.experiments.reading.findings import exploration_findings
 from famula_lib.experiments.reading.plots import figure_path, heatmap_figure, section_curves
 from famula_lib.experiments.reading.relative import PRIMARY_READING
 from famula_lib.experiments.reading.tables import section_tables
-from famula_lib.experiments.paper.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
 
 first = 10  # C8's window: the annealing phase, the first 10 training episodes
 chosen, long_memory = section_groups("V-B")
@@ -58,14 +65,12 @@ for g in groups:
 # %% [markdown]
 # ## What we find
 #
-# Computed from the records by `exploration_findings` (`famula_lib/experiments/reading/findings.py`): each scheme's score
-# with its 95 % interval, the best learner against the random policy, C7 beside the paper's difference (absolute
-# reading, in points) and C8, the area the fingertip explores, in the chosen world and with the long memory. Read
-# which scheme ends higher, and by how much against the paper's "clearly outperforms".
+# Three bullets computed from the records (`section_bullets`, `famula_lib/experiments/paper/sections.py`), from the
+# same cells as the README's answer table: the better scheme against the random policy, whether C7 and C8 hold, and
+# what is left with learning off. Read which scheme ends higher, against the paper's "clearly outperforms".
 
 # %%
-for g in groups:
-    display(Markdown(f"**{g.title}.** {exploration_findings(g.records, first=first)}"))
+display(Markdown(section_bullets(groups, "V-B")))
 
 # %% [markdown]
 # ## Learning curves and Table I rows
@@ -79,7 +84,7 @@ for g in groups:
     fig = section_curves(g.records, f"exploration, {g.title}: training score per episode")
     fig.savefig(figure_path(f"exploration_curves{g.figure_suffix}.png", profile), dpi=120)
     plt.show()
-    display(Markdown(f"**{g.title}**\n\n" + section_tables(g.records, "V-B")["table"]))
+    display(Markdown(folded(f"Table I rows: {g.title}", section_tables(g.records, "V-B")["table"])))
 
 # %% [markdown]
 # ## The paper's claims, relative and absolute
@@ -88,14 +93,16 @@ for g in groups:
 # readings of the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 04 states them). C8 has no
 # number in the paper: it is judged on the share of the 8 x 8 cells of the operating area that holds 90 % of a run's
 # visits in the first 10 episodes, epsilon-greedy relative to Boltzmann, and a tenth less area is the smallest effect
-# that counts (`c8_limited_area`).
+# that counts (`c8_limited_area`). The table is the primary reading (relative, train), the README's own cells; the
+# others (absolute, greedy, C8's numbers) are folded below it.
 
 # %%
-display(Markdown(PRIMARY_READING))
-for g in groups:
-    for measure in ("train", "greedy"):
-        display(Markdown(f"**{g.title}, {measure} reading**\n\n" + claims_markdown(g.records, "V-B", measure)))
-display(Markdown("**C8 as the paper states it**\n\n" + extra_claims_markdown(groups, "V-B", first=first)))
+display(Markdown(section_answer_table(groups, "V-B")))
+display(Markdown(folded("Every reading: relative and absolute, train and greedy, C8 as the paper states it",
+                        PRIMARY_READING + "\n\n" + "\n\n".join(
+                            f"**{g.title}, {m} reading**\n\n" + claims_markdown(g.records, "V-B", m)
+                            for g in groups for m in ("train", "greedy"))
+                        + "\n\n**C8 as the paper states it**\n\n" + extra_claims_markdown(groups, "V-B", first=first))))
 
 # %% [markdown]
 # ## Where does each scheme take the fingertip during the first 10 episodes?
@@ -176,44 +183,6 @@ reading = first_reading(agent.world)
 display(Markdown(reading_summary(reading) if reading else "No score reading is recorded in this world yet."))
 
 # %% [markdown]
-# ## Exercises: predict, then run
-#
-# Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
-# trains. The claims' rules are in [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py), the
-# schedules in [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
-#
-# 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its
-#    verdict in the chosen world over the first 3 episodes only, then check:
-#    `from famula_lib.experiments.paper.sections import extra_claims`, then
-#    `extra_claims(chosen.records, "V-B", first=3)[0].verdict`.
-# 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
-#    `from famula_lib.learner.exploration import Exploration`, then
-#    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
-#    at the same episodes (`"boltzmann"`, same numbers).
-# 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook, minutes here; outputs in
-#    `build/executed/teach/`) or this notebook alone with `profile="teach"`. Predict whether the two schemes' curves
-#    in the last part separate within 12 episodes, and C7's verdict there (Boltzmann minus epsilon-greedy; the
-#    paper: +20 points).
-#
-# <details><summary>Worked answers (open after predicting)</summary>
-#
-# 1. **Not reproduced, as over 10 episodes.** At the start both schemes explore almost uniformly (epsilon and T near
-#    1: a random action, or a softmax of nearly equal values), so their fingertips wander alike over the whole area,
-#    and 90 % of the visits need nearly the same share of the cells in both; in the chosen world the two stay alike
-#    through the whole annealing phase (the C8 table above). The window was fixed before the runs because a verdict
-#    can depend on it.
-# 2. **Halfway, then the end value, and the same for T.** Both fall linearly from 1 to 0.01 over the first 10
-#    episodes (after 5: 1 - 0.99 x 5 / 10) and stay at 0.01 after. The schemes differ in what the number does, not in
-#    its schedule: epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
-# 3. **Both leave the band; 2 runs cannot separate them.** Both schemes anneal over the first 5 episodes and then
-#    act on what the network learned, so both curves leave the grey band for good from episode 7-8. A bootstrap interval
-#    over 2 runs only spans the two values: it looks narrow and means little, so C7's verdict there is not evidence
-#    either way; the chosen world's 25 runs above are. (At `quick`, the part shows the first world instead: 10
-#    annealing episodes at the random band.)
-#
-# </details>
-
-# %% [markdown]
 # ## Train it yourself, or the first world
 #
 # At profile `teach` this trains the two exploration schemes and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
@@ -230,10 +199,43 @@ print(own.description)
 fig = section_curves(own.records, f"exploration, {own.title}: training score per episode")
 fig.savefig(figure_path(f"exploration_curves{own.figure_suffix}.png", profile), dpi=120)
 plt.show()
-tables = section_tables(own.records, "V-B")
-display(Markdown(tables["table"]))
-display(Markdown(tables["train"]))
-display(Markdown(f"**{own.title}.** {exploration_findings(own.records, first=first)}"))
+display(Markdown(section_tables(own.records, "V-B")["table"]))
+display(Markdown(section_bullets([own], "V-B")))
+
+# %% [markdown]
+# ## Exercises: predict, then run
+#
+# Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
+# trains. The claims' rules are in [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py), the
+# schedules in [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
+#
+# 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its
+#    verdict in the chosen world over the first 3 episodes only, then check:
+#    `from famula_lib.experiments.paper.sections import extra_claims`, then
+#    `extra_claims(chosen.records, "V-B", first=3)[0].verdict`.
+# 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
+#    `from famula_lib.learner.exploration import Exploration`, then
+#    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
+#    at the same episodes (`"boltzmann"`, same numbers).
+# 3. **Two runs per scheme.** Run this notebook with `profile="teach"` (minutes; or `make reproduce PROFILE=teach`
+#    for every notebook, outputs in `build/executed/teach/`). Before you look, predict C7's verdict there (Boltzmann
+#    minus epsilon-greedy; the paper: +20 points) and whether you would report it.
+#
+# <details><summary>Worked answers (open after predicting)</summary>
+#
+# 1. **Not reproduced, as over 10 episodes.** At the start both schemes explore almost uniformly (epsilon and T near
+#    1: a random action, or a softmax of nearly equal values), so their fingertips wander alike over the whole area,
+#    and 90 % of the visits need nearly the same share of the cells in both; in the chosen world the two stay alike
+#    through the whole annealing phase (the C8 table above). The window was fixed before the runs because a verdict
+#    can depend on it.
+# 2. **Halfway, then the end value, and the same for T.** Both fall linearly from 1 to 0.01 over the first 10
+#    episodes (after 5: 1 - 0.99 x 5 / 10) and stay at 0.01 after. The schemes differ in what the number does, not in
+#    its schedule: epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
+# 3. **Whatever it reads, not evidence.** A bootstrap interval over 2 runs only spans the two values: it looks
+#    narrow and means little, so C7's verdict there is not evidence either way; the chosen world's 25 runs above
+#    are.
+#
+# </details>
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -44,11 +44,18 @@ params = check_parameters(globals(), profile=str, seed=int)
 import matplotlib.pyplot as plt
 from IPython.display import Markdown, display
 
-from famula_lib.experiments.reading.findings import regularization_findings
+from famula_lib.artifact.notebook import folded
+from famula_lib.experiments.paper.sections import (
+    claims_markdown,
+    extra_claims_markdown,
+    profile_group,
+    section_answer_table,
+    section_bullets,
+    section_groups,
+)
 from famula_lib.experiments.reading.plots import entropy_figure, figure_path, section_curves
 from famula_lib.experiments.reading.relative import PRIMARY_READING
 from famula_lib.experiments.reading.tables import run_means, section_tables
-from famula_lib.experiments.paper.sections import claims_markdown, extra_claims_markdown, profile_group, section_groups
 
 last = 10  # C9's window and a run's Table I score: its last 10 episodes
 chosen, long_memory = section_groups("V-C")
@@ -59,14 +66,13 @@ for g in groups:
 # %% [markdown]
 # ## What we find
 #
-# Computed from the records by `regularization_findings` (`famula_lib/experiments/reading/findings.py`): each setting's
-# score with its 95 % interval, C10a, C10b and C11 beside the paper's differences (absolute reading, in points), and
-# C9, L1's Q-value entropy near a hand, in the chosen world and with the long memory. Read which regulariser hurts,
-# and whether "minimally worse" and "drastically" describe what the records show.
+# Three bullets computed from the records (`section_bullets`, `famula_lib/experiments/paper/sections.py`), from the
+# same cells as the README's answer table: the best setting against the random policy, how many of C9-C11 hold, and
+# what is left with learning off. Read which regulariser hurts, and whether "minimally worse" and "drastically"
+# describe what the records show.
 
 # %%
-for g in groups:
-    display(Markdown(f"**{g.title}.** {regularization_findings(g.records, last=last)}"))
+display(Markdown(section_bullets(groups, "V-C", last=last)))
 
 # %% [markdown]
 # ## Learning curves and Table I rows
@@ -80,7 +86,7 @@ for g in groups:
     fig = section_curves(g.records, f"regularisation, {g.title}: training score per episode")
     fig.savefig(figure_path(f"regularization_curves{g.figure_suffix}.png", profile), dpi=120)
     plt.show()
-    display(Markdown(f"**{g.title}**\n\n" + section_tables(g.records, "V-C")["table"]))
+    display(Markdown(folded(f"Table I rows: {g.title}", section_tables(g.records, "V-C")["table"])))
 
 # %% [markdown]
 # ## The paper's claims, relative and absolute
@@ -90,12 +96,15 @@ for g in groups:
 # the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 04 states them). C10b has no number in the
 # paper: in points it is judged against a margin of a tenth of the two settings' pooled score_avg, as a ratio
 # against a tenth of L1's level with a 90 % interval (two one-sided tests; `famula_lib/experiments/reading/relative.py`).
+# The table is the primary reading (relative, train), the README's own cells, with C9 from the next part; the others
+# (absolute, greedy) are folded below it.
 
 # %%
-display(Markdown(PRIMARY_READING))
-for g in groups:
-    for measure in ("train", "greedy"):
-        display(Markdown(f"**{g.title}, {measure} reading**\n\n" + claims_markdown(g.records, "V-C", measure)))
+display(Markdown(section_answer_table(groups, "V-C", last=last)))
+display(Markdown(folded("Every reading: relative and absolute, train and greedy, with the rule of which decides",
+                        PRIMARY_READING + "\n\n" + "\n\n".join(
+                            f"**{g.title}, {m} reading**\n\n" + claims_markdown(g.records, "V-C", m)
+                            for g in groups for m in ("train", "greedy")))))
 
 # %% [markdown]
 # ## Q-value entropy (eq. 11) in opportunistic states and elsewhere: C9 and C9b
@@ -112,7 +121,28 @@ for g in groups:
     fig = entropy_figure(near, far, f"Q-value differentiation ({g.title})")
     fig.savefig(figure_path(f"q_entropy{g.figure_suffix}.png", profile), dpi=120)
     plt.show()
-display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", last=last)))
+display(Markdown(folded("C9 and C9b as the paper states them, with their numbers",
+                        extra_claims_markdown(groups, "V-C", last=last))))
+
+# %% [markdown]
+# ## Train it yourself, or the first world
+#
+# At profile `teach` this trains the four regularisation settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
+# (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
+# the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave the
+# random band within the 12 episodes. At every other profile it shows the world we built first (notebook 01,
+# `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
+# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# records, at `smoke` and `quick` it trains them small.
+
+# %%
+own = profile_group("V-C", profile, seed)
+print(own.description)
+fig = section_curves(own.records, f"regularisation, {own.title}: training score per episode")
+fig.savefig(figure_path(f"regularization_curves{own.figure_suffix}.png", profile), dpi=120)
+plt.show()
+display(Markdown(section_tables(own.records, "V-C")["table"]))
+display(Markdown(section_bullets([own], "V-C", last=last)))
 
 # %% [markdown]
 # ## Exercises: predict, then run
@@ -129,10 +159,9 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 # 2. **A longer window for C9.** Predict C9's verdict in the chosen world over the last 50 episodes instead of 10,
 #    then check: `from famula_lib.experiments.paper.sections import extra_claims`, then
 #    `extra_claims(chosen.records, "V-C", last=50)[0].verdict`.
-# 3. **Train it yourself.** Run `make reproduce PROFILE=teach` (every notebook, minutes here; outputs in
-#    `build/executed/teach/`) or this notebook alone with `profile="teach"`. Predict which of the four settings'
-#    curves in the last part leave the grey band within 12 episodes, and C11's verdict there (dropout minus L1; the
-#    paper: -54 points).
+# 3. **Dropout at 2 runs.** Run this notebook with `profile="teach"` (minutes; or `make reproduce PROFILE=teach`
+#    for every notebook, outputs in `build/executed/teach/`). Before you look, predict whether C11's direction
+#    (dropout minus L1; the paper: -54 points) shows even there, and whether the order of the other three does.
 #
 # <details><summary>Worked answers (open after predicting)</summary>
 #
@@ -145,36 +174,12 @@ display(Markdown("**C9 and C9b**\n\n" + extra_claims_markdown(groups, "V-C", las
 #    (check the evidence too: `extra_claims(chosen.records, "V-C", last=50)[0].evidence`). What the window changes is
 #    the size of the effect and the width of its interval; C9b, our own contrast, is a second row and decides nothing
 #    about C9.
-# 3. **Every setting but dropout.** After the temperature has annealed (5 episodes) L1, L2 and no regularisation
-#    climb out of the grey band together; dropout's network, which drops half of its units in every update, does not
-#    learn in 12 episodes and its policy ends below the random one. So C11's direction shows even at this size,
-#    while the differences among the other three are for 2 runs to hide: a bootstrap interval over 2 runs only spans
-#    the two values. (At `quick`, the part shows the first world instead: 10 annealing episodes at the random
-#    band.)
+# 3. **Dropout's yes, the others' no.** Dropout's network, which drops half of its units in every update, does not
+#    learn in 12 episodes and its policy ends below the random one, so C11's direction shows even at this size. The
+#    differences among the other three are for 2 runs to hide: a bootstrap interval over 2 runs only spans the two
+#    values.
 #
 # </details>
-
-# %% [markdown]
-# ## Train it yourself, or the first world
-#
-# At profile `teach` this trains the four regularisation settings and the random policy here, 2 runs x 12 episodes each, in `drive_100mN`
-# (the learnability map's fastest learner, the world of notebook 03's reference run) with a replay of 100,000 and
-# the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves of L1, L2 and no
-# regularisation leave the random band for good from episode 4-7, dropout's never (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
-# `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
-# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
-# records, at `smoke` and `quick` it trains them small.
-
-# %%
-own = profile_group("V-C", profile, seed)
-print(own.description)
-fig = section_curves(own.records, f"regularisation, {own.title}: training score per episode")
-fig.savefig(figure_path(f"regularization_curves{own.figure_suffix}.png", profile), dpi=120)
-plt.show()
-tables = section_tables(own.records, "V-C")
-display(Markdown(tables["table"]))
-display(Markdown(tables["train"]))
-display(Markdown(f"**{own.title}.** {regularization_findings(own.records, last=last)}"))
 
 # %%
 from famula_lib.artifact.notebook import provenance

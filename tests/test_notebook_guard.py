@@ -108,3 +108,14 @@ def test_provenance_names_profile_commit_and_wall_time(capsys):
     line = provenance("smoke")
     assert line.startswith("profile smoke | code ") and "wall time" in line
     assert code_version() in line and capsys.readouterr().out.strip() == line
+
+
+def test_a_folded_block_opens_by_its_summary_and_keeps_markdown_inside():
+    import pytest
+
+    from famula_lib.artifact.notebook import folded
+
+    text = folded("Every reading", "| a |\n|---|\n| 1 |\n")
+    assert text == "<details><summary>Every reading</summary>\n\n| a |\n|---|\n| 1 |\n\n</details>"
+    with pytest.raises(ValueError, match="summary"):
+        folded(" ", "x")

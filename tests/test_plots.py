@@ -6,7 +6,6 @@ import matplotlib
 matplotlib.use("Agg")
 
 import math
-import re
 from types import SimpleNamespace
 
 import matplotlib.pyplot as plt
@@ -228,54 +227,6 @@ def synthetic_records(levels: dict[str, float], runs: int = 8, episodes: int = 1
 
 def sentences(text: str) -> int:
     return sum(text.count(end) for end in (". ", ".\n")) + text.endswith(".")
-
-
-def test_reward_findings_name_the_numbers_and_the_verdicts():
-    from famula_lib.experiments.reading.findings import reward_findings
-
-    text = reward_findings(synthetic_records({"goal": 30, "goal_tutoring": 53, "goal_tutoring_penalty": 65,
-                                              "random": 3}))
-    assert 2 <= sentences(text) <= 4
-    assert "Goal derived reward 30." in text and "the random policy 3." in text and "8 runs" in text
-    assert re.search(r"ended above the random policy: \+6[12]\.\d points \[95 % CI \+6\d\.\d, \+6\d\.\d\]", text)
-    assert re.search(r"C4 \(Goal derived reward minus Goal derived \+ tutoring \+ penalty \(Boltzmann, L1\)\) "
-                     r"-3[45]\.\d points \[95 % CI -3\d\.\d, -3\d\.\d\] against the paper's -21: reproduced", text)
-    assert "against the paper's +15: reproduced" in text and "against the paper's +6: reproduced" in text
-    assert text.count("(greedy reading: ") == 3  # C4-C6 each judged on both readings
-
-
-def test_reward_findings_say_below_random_and_not_reproduced():
-    from famula_lib.experiments.reading.findings import reward_findings
-
-    text = reward_findings(synthetic_records({"goal": 2, "goal_tutoring": 1, "goal_tutoring_penalty": 1,
-                                              "random": 3}))
-    assert "Goal derived reward, ended below the random policy" in text
-    assert "against the paper's +15: not reproduced" in text
-
-
-def test_exploration_and_regularization_findings_add_c8_and_c9():
-    from famula_lib.experiments.reading.findings import exploration_findings, regularization_findings
-
-    text = exploration_findings(synthetic_records({"goal_tutoring_penalty": 5, "epsilon_greedy": 2, "random": 3}))
-    assert 3 <= sentences(text) <= 4
-    assert "C7 (" in text and "the paper's +20" in text and "C8" in text and "90 % of epsilon-greedy's visits" in text
-    text = regularization_findings(synthetic_records({"goal_tutoring_penalty": 5, "no_regularization": 4,
-                                                      "l2": 4.9, "dropout": 0.5}))
-    assert 2 <= sentences(text) <= 4
-    assert all(f"{c} (" in text for c in ("C10a", "C10b", "C11"))
-    assert "random policy" not in text  # the section's records hold none
-    assert "Near a hand, L1's Q-values had lower entropy" in text and "C9" in text and "is reproduced." in text
-
-
-def test_regularization_findings_without_steps_near_a_hand():
-    from famula_lib.experiments.reading.findings import regularization_findings
-
-    records = synthetic_records({"goal_tutoring_penalty": 1, "no_regularization": 1, "l2": 1, "dropout": 1},
-                                runs=2, episodes=2)
-    for r in records.values():
-        r.entropy_near = np.full_like(r.entropy_near, np.nan)  # a smoke run: the fingertip never came near a hand
-    text = regularization_findings(records, last=2)
-    assert "cannot be judged here" in text and "nan" not in text
 
 
 def test_edge_fraction_and_occupancy_panels(tmp_path):

@@ -101,3 +101,45 @@ def test_the_makefile_trains_the_teach_profile_where_the_registry_says():
     assert records_profile("teach") == "full" and records_profile("quick") == "quick"
     with pytest.raises(ValueError, match="unknown profile"):
         records_profile("teech")
+
+
+def test_one_claims_table_per_section_from_the_answers_own_cells(groups):
+    from famula_lib.experiments.paper.answer import answer_cells
+
+    for section, gs in groups.items():
+        table = sections.section_answer_table(gs, section)
+        rows = [line.split(" | ") for line in table.splitlines()[2:]]
+        assert [r[0].lstrip("| ").split()[0] for r in rows] == list(sections.SECTION_CLAIMS[section])
+        for g, column in zip(gs, (2, 3)):
+            cells = answer_cells(g.records)
+            assert [r[column].rstrip(" |") for r in rows] == [cells[c] for c in sections.SECTION_CLAIMS[section]]
+
+
+def _fake_group(levels: dict[str, float], title: str = "fake", runs: int = 6, episodes: int = 12):
+    from famula_lib.experiments.registry.settings import SETTINGS
+
+    rng = np.random.default_rng(0)
+    records = {}
+    for name, level in levels.items():
+        scores = np.clip(rng.normal(level, 0.3, (runs, episodes)), 0, None)
+        records[name] = SimpleNamespace(setting=SETTINGS[name], scores=scores, greedy_scores=scores * 0.5,
+                                        positions=rng.integers(0, 20, (runs, episodes, 4, 4)),
+                                        entropy_near=rng.normal(1.0, 0.05, (runs, episodes)),
+                                        entropy_far=rng.normal(1.6, 0.05, (runs, episodes)))
+    return sections.Group("fake", title, "", records, "")
+
+
+def test_three_short_bullets_name_the_best_the_claims_that_hold_and_learning_off():
+    paperlike = _fake_group({"goal": 38, "goal_tutoring": 53, "goal_tutoring_penalty": 59, "random": 3}, "like")
+    flat = _fake_group({"goal": 20, "goal_tutoring": 20, "goal_tutoring_penalty": 20}, "flat")
+    text = sections.section_bullets([paperlike, flat], "V-A")
+    lines = text.splitlines()
+    assert len(lines) == 3 and all(line.startswith("- **") for line in lines) and len(text.split()) <= 150
+    assert "like: Goal derived + tutoring + penalty (Boltzmann, L1) 59." in lines[0]
+    assert "(random policy 3." in lines[0] and lines[0].count("random policy") == 1  # flat has no random row
+    assert "like: 3 of 3 (C4 reproduced, C5 reproduced, C6 reproduced)" in lines[1]
+    assert "flat: 0 of 3 (C4 not reproduced" in lines[1]
+    assert "like: 29." in lines[2]  # its greedy scores are half its training scores
+    assert "flat: 0 of 2 (C7 not run, C8 not run)" in sections.section_bullets([flat], "V-B")
+    with pytest.raises(ValueError, match="none of section V-B"):
+        sections.section_bullets([_fake_group({"goal": 20})], "V-B")

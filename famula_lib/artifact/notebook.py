@@ -128,3 +128,12 @@ def provenance(profile: str) -> str:
             f"wall time {time.perf_counter() - _STARTED:.1f} s")
     print(line)
     return line
+
+
+def folded(summary: str, body: str) -> str:
+    """Markdown that shows ``summary`` and keeps ``body`` (markdown: tables, paragraphs) folded until a reader opens
+    it: an HTML ``<details>`` block, which Jupyter and the site (myst-nb) both render, the blank lines letting the
+    markdown inside be parsed as markdown."""
+    if not summary.strip():
+        raise ValueError("a folded block needs a summary line to open it by")
+    return f"<details><summary>{summary}</summary>\n\n{body.strip()}\n\n</details>"

@@ -32,8 +32,9 @@ from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER, TABLE_CLA
 from famula_lib.experiments.reading.tables import markdown_table
 from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
 
-__all__ = ["SECTIONS", "Group", "chosen_group", "claims_markdown", "extra_claims", "extra_claims_markdown",
-           "first_world_group", "long_memory_group", "profile_group", "section_groups", "teach_group"]
+__all__ = ["SECTIONS", "SECTION_CLAIMS", "Group", "chosen_group", "claims_markdown", "extra_claims",
+           "extra_claims_markdown", "first_world_group", "long_memory_group", "profile_group", "section_answer_table",
+           "section_bullets", "section_groups", "teach_group"]
 
 SECTIONS: dict[str, tuple[str, ...]] = {
     "V-A": ("goal", "goal_tutoring", "goal_tutoring_penalty"),
@@ -183,3 +184,58 @@ def extra_claims_markdown(groups: Sequence[Group], section: str, first: int = 10
     """:func:`extra_claims` of every group as one table, a first column naming the group's records."""
     rows = [[g.title, *r.row()] for g in groups for r in extra_claims(g.records, section, first, last)]
     return markdown_table(("records", *EXTRA_CLAIMS_HEADER), rows) if rows else ""
+
+
+SECTION_CLAIMS: dict[str, tuple[str, ...]] = {
+    "V-A": ("C4", "C5", "C6"),
+    "V-B": ("C7", "C8"),
+    "V-C": ("C9", "C10a", "C10b", "C11"),
+}
+"""Each section's claims, as the answer screen names them (:data:`~famula_lib.experiments.paper.answer.CLAIM_NAMES`)."""
+
+
+def section_answer_table(groups: Sequence[Group], section: str, last: int = 10) -> str:
+    """The section's one claims table: its rows of the answer screen, a column per group, each cell the primary
+    reading (relative, train: the effect as a fraction of the baseline's level and its verdict) by the answer's own
+    :func:`~famula_lib.experiments.paper.answer.answer_cells`, so the notebook and the README cannot disagree."""
+    from famula_lib.experiments.paper.answer import CLAIM_NAMES, answer_cells
+
+    _section(section)
+    cells = [answer_cells(g.records, None, last) for g in groups]
+    rows = [[f"{cid} {CLAIM_NAMES[cid][0]}", CLAIM_NAMES[cid][1], *(c[cid] for c in cells)]
+            for cid in SECTION_CLAIMS[section]]
+    return markdown_table(("claim", "paper", *(g.title for g in groups)), rows)
+
+
+def section_bullets(groups: Sequence[Group], section: str, last: int = 10) -> str:
+    """A section notebook's "what we found": three short bullets from the records, the same cells as
+    :func:`section_answer_table`: each group's best learner against the random policy (train reading), how many of
+    the section's claims hold in each, and what is left of the best with learning off (greedy reading)."""
+    import numpy as np
+
+    from famula_lib.experiments.paper.answer import answer_cells
+    from famula_lib.experiments.reading.tables import measure_scores, run_scores
+
+    names = _section(section)
+
+    def level(records, name, measure):
+        return float(np.mean(run_scores(measure_scores(records[name], measure), last)))
+
+    levels, held, frozen = [], [], []
+    for g in groups:
+        learners = [n for n in names if n in g.records]
+        if not learners:
+            raise ValueError(f"group {g.title!r} holds none of section {section}'s settings")
+        best = max(learners, key=lambda n: level(g.records, n, "train"))
+        rnd = f" (random policy {level(g.records, 'random', 'train'):.1f} %)" if "random" in g.records else ""
+        levels.append(f"{g.title}: {g.records[best].setting.label} {level(g.records, best, 'train'):.1f} %{rnd}")
+        cells = answer_cells(g.records, None, last)
+        verdicts = [f"{cid} {cells[cid].rsplit(': ', 1)[-1]}" for cid in SECTION_CLAIMS[section]]
+        n = sum(v.endswith(" reproduced") and not v.endswith("not reproduced") for v in verdicts)
+        held.append(f"{g.title}: {n} of {len(verdicts)} ({', '.join(verdicts)})")
+        frozen.append(f"{g.title}: {level(g.records, best, 'greedy'):.1f} %")
+    return "\n".join([
+        f"- **Best setting** (train reading, last {last} episodes): " + "; ".join(levels) + ".",
+        "- **The paper's claims that hold** (relative reading): " + "; ".join(held) + ".",
+        "- **Learning off** (the same best setting, greedy): " + "; ".join(frozen) + ".",
+    ])
