@@ -282,3 +282,35 @@ def test_the_readme_the_summary_and_notebook_07_read_one_source_of_verdicts(scre
                 if cid in ("C2", "C3"):
                     continue
                 assert cells[column].rsplit(": ", 1)[-1] == told[cid], (cid, cells[column], told[cid])
+
+
+def typed_numbers(folder, number: str = "100,000") -> dict[str, list[int]]:
+    """Module -> the lines where a string literal of its code (not a docstring) types ``number`` (or its digits)."""
+    import ast
+    import io
+    import tokenize
+    from pathlib import Path
+
+    found = {}
+    for path in sorted(Path(folder).glob("*.py")):
+        src = path.read_text()
+        docs = {n for node in ast.walk(ast.parse(src)) if isinstance(node, ast.Expr)
+                and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str)
+                for n in range(node.lineno, node.end_lineno + 1)}
+        lines = [t.start[0] for t in tokenize.generate_tokens(io.StringIO(src).readline)
+                 if t.type == tokenize.STRING and t.start[0] not in docs
+                 and (number in t.string or number.replace(",", "") in t.string)]
+        if lines:
+            found[path.stem] = lines
+    return found
+
+
+def test_report_prose_names_the_long_memory_by_its_constant(tmp_path):
+    from famula_lib.experiments.registry.settings import LONG_REPLAY, VARIANTS
+    from famula_lib.paths import REPO_ROOT
+
+    assert VARIANTS["replay100k"]["replay_capacity"] == LONG_REPLAY
+    assert typed_numbers(REPO_ROOT / "famula_lib" / "experiments" / "paper") == {}
+    (tmp_path / "prose.py").write_text('"""A replay of 100,000 (a docstring may say it)."""\nX = "replay 100,000"\n'
+                                       'Y = f"--replay 100000"\n')
+    assert typed_numbers(tmp_path) == {"prose": [2, 3]}  # the check can fail

@@ -28,7 +28,7 @@ from famula_lib.experiments.reading.relative import (
     relative_compare,
 )
 from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
-from famula_lib.experiments.registry.settings import BEST
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
 from famula_lib.paths import REPO_ROOT
 
 __all__ = [
@@ -66,7 +66,7 @@ CLAIM_NAMES: dict[str, tuple[str, str]] = {  # id -> (the claim in a few words, 
     "C11": ("dropout lowers performance drastically", "5 vs 59: -92 %"),
 }
 ANSWER_HEADER = ("claim", "the paper", "ours: the paper's learner, `drive_50mN`",
-                 "ours: replay 100,000 (a deviation from the paper's 1500)")
+                 f"ours: replay {LONG_REPLAY:,} (a deviation from the paper's 1500)")
 ANSWER_START = "<!-- answer: generated from the records; do not edit -->"
 ANSWER_END = "<!-- /answer -->"
 
@@ -149,13 +149,13 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     best_big = setting_level(scale, BEST, "train", last)
     greedy = setting_level(scale, BEST, "greedy", last)
     if best_big is None:
-        parts.append(f"With a longer memory of what it has seen (the last 100,000 steps instead of the paper's "
+        parts.append(f"With a longer memory of what it has seen (the last {LONG_REPLAY:,} steps instead of the paper's "
                      f"1,500) the runs are still being recorded ({scale_status}).")
     else:
         held = ("" if greedy is None else
                 f", but mostly while it keeps learning: with learning switched off the same networks score "
                 f"{greedy:.1f} %")
-        parts.append(f"With a longer memory of what it has seen (the last 100,000 steps instead of the paper's "
+        parts.append(f"With a longer memory of what it has seen (the last {LONG_REPLAY:,} steps instead of the paper's "
                      f"1,500) it reaches {best_big:.1f} %{held}.")
     n, m = _count(lit_cells)
     n_big, m_big = _count(big_cells)

@@ -23,6 +23,7 @@ from famula_lib.experiments.reading.tables import (
     table_i_rows,
     table_row,
 )
+from famula_lib.experiments.registry.settings import LONG_REPLAY
 from famula_lib.experiments.studies.learnability import (
     SENSITIVITY_LONG,
     chosen_world,
@@ -46,14 +47,14 @@ def sensitivity_markdown(world: str, seed: int = 0, last: int = 10, out: Path | 
     from famula_lib.experiments.reading.claims import CLAIMS_HEADER, claims_rows
 
     records, pending = sensitivity_records(world, seed, out)
-    lines = [f"### Sensitivity in `{world}`: a replay of 100,000 instead of 1500 (8 runs x 100 episodes)", "",
+    lines = [f"### Sensitivity in `{world}`: a replay of {LONG_REPLAY:,} instead of 1500 (8 runs x 100 episodes)", "",
              (f"{len(records)} of {len(records) + len(pending)} settings finished"
               + (f"; pending: {', '.join(pending)} (`python -m famula_lib sweep --world {world} --profile "
                  f"{SENSITIVITY_LONG[0]} --variant {SENSITIVITY_LONG[1]}`)." if pending else ".")), ""]
     if records:
         lines += [markdown_table(TABLE_I_HEADER, table_i_rows(records, last)), ""]
         for measure in MEASURES:
-            lines += [f"Claims, *{measure}* reading, replay 100,000:", "",
+            lines += [f"Claims, *{measure}* reading, replay {LONG_REPLAY:,}:", "",
                       markdown_table(CLAIMS_HEADER, claims_rows(records, last, measure)), ""]
     return lines
 

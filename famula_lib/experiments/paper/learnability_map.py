@@ -13,6 +13,7 @@ import numpy as np
 from famula_lib.experiments.reading.learnability_rule import PAPER_BEST_AVG, train_reading
 from famula_lib.experiments.reading.map_records import map_record
 from famula_lib.experiments.registry.learnability_plan import BEST, GOAL, RANDOM_CEILING, MapTask
+from famula_lib.experiments.registry.settings import LONG_REPLAY
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 from famula_lib.experiments.runs.world_checks import WorldChecks, load_checks
 
@@ -91,7 +92,7 @@ def map_figure(rows: list[dict]):
         series = [("best", "C0", "best setting (all rewards, Boltzmann, L1)"), ("goal", "C1", "goal-derived only")]
         if not stage:
             series += [("best_tf4", "C2", "best, one update every 4 steps"),
-                       ("best_replay100k", "C3", "best, replay 100,000")]
+                       ("best_replay100k", "C3", f"best, replay {LONG_REPLAY:,}")]
         for key, color, label in series:
             for reading, style in (("train", "-o"), ("greedy", ":s")):
                 pts = [(r["force_mn"], r[key + stage]) for r in rows if r.get(key + stage)]
@@ -218,7 +219,7 @@ def _choice_lines(stored: dict) -> list[str]:
     axis = stored.get("next_axis") or {}
     if axis:
         missing = axis.get("worlds_without_records", [])
-        lines += [(f"**The next axis, a named deviation from the paper: a replay of 100,000 transitions** (the "
+        lines += [(f"**The next axis, a named deviation from the paper: a replay of {LONG_REPLAY:,} transitions** (the "
                    f"paper's 1500 is one episode's worth). Stage 1 so far: {_points_text(axis['points']) or 'none'}"
                    + (f"; no records yet at {', '.join(f'`{w}`' for w in missing)}" if missing else "") + ". "
                    + (f"Under the same rule it would choose `{axis['chosen_world']}`, provisionally (stage 1 only)."

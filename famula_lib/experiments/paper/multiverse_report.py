@@ -36,7 +36,7 @@ from famula_lib.experiments.reading.relative import (
 from famula_lib.experiments.reading.statistics import relative_compare, run_means
 from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
 from famula_lib.experiments.registry import multiverse_plan as mp
-from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
 
 __all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "learning_networks_lines",
@@ -276,7 +276,7 @@ def learning_networks_lines(out: Path | None = None, profile: str = mp.PROFILE) 
     reading = load_reading(out, profile)
     twins = ", ".join(f"`{v}`" for v in mp.C2_C3_RUNS)
     if reading is None:
-        return [(f"C2 and C3 on networks that learn (the best setting in `{WORLD}`, replay 100,000, and its twins "
+        return [(f"C2 and C3 on networks that learn (the best setting in `{WORLD}`, replay {LONG_REPLAY:,}, and its twins "
                  f"{twins}): pending (the three sweeps of `python -m famula_lib plan multiverse`, then `python -m "
                  f"famula_lib.experiments.studies.learning_networks`).")]
     rows = [["C2 (change of never-active units from initialisation, ReLU vs ELU)", reading["verdict_c2_evidence"],
@@ -286,7 +286,7 @@ def learning_networks_lines(out: Path | None = None, profile: str = mp.PROFILE) 
              reading["verdict_c2_quarter"]],
             ["C3, train (replay states)", reading["verdict_c3_evidence"], reading["verdict_c3"]],
             ["C3, greedy (rollouts)", reading["verdict_c3_greedy_evidence"], reading["verdict_c3_greedy"]]]
-    return [(f"C2 and C3 on networks that learn: the best setting in `{WORLD}` at replay 100,000 (train "
+    return [(f"C2 and C3 on networks that learn: the best setting in `{WORLD}` at replay {LONG_REPLAY:,} (train "
              f"{reading['train_score_double']:.1f} %) and its twins {twins} (eq. 4: train "
              f"{reading['train_score_dqn']:.1f} %), {reading['runs']} runs each, seed {reading['seed']}, their "
              f"final networks measured as notebook 03 measures (at {reading['code']}); notebook 03's rules:"), "",

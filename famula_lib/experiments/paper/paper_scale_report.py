@@ -20,7 +20,7 @@ from famula_lib.experiments.reading.relative import (
     relative_rows,
 )
 from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
-from famula_lib.experiments.registry.settings import BEST
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
 from famula_lib.experiments.runs.records import RecordError
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
@@ -28,7 +28,7 @@ from famula_lib.experiments.studies import paper_scale as ps
 __all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "long_memory_peer", "memory_markdown", "paper_scale_markdown",
            "peer_markdown", "reward_pair_reading"]
 
-PAPER_SCALE_HEADING = "## Table I at replay 100,000 (a deviation from the paper's 1500)"
+PAPER_SCALE_HEADING = f"## Table I at replay {LONG_REPLAY:,} (a deviation from the paper's 1500)"
 MEMORY_FIGURE = "memory_axis_drive_50mN.png"
 FIGURE_4_SCALE = "figure_4_drive_50mN_replay100k.png"
 SB3_REPLAY = 100_000
@@ -39,8 +39,8 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
     the absolute one (both readings), C8 and C9 as the paper states them, Figure 4 and the score reading."""
     records = ps.paper_scale_records(out)
     status = ps.scale_status(out)
-    lines = [f"{PAPER_SCALE_HEADING} (`{ps.WORLD}`, replay 100,000, 25 runs x 100 episodes, pre-registered)", "",
-             ("The paper's literal learner with one open choice changed, a replay of the last 100,000 transitions "
+    lines = [f"{PAPER_SCALE_HEADING} (`{ps.WORLD}`, replay {LONG_REPLAY:,}, 25 runs x 100 episodes, pre-registered)", "",
+             (f"The paper's literal learner with one open choice changed, a replay of the last {LONG_REPLAY:,} transitions "
               "instead of 1500, at the full protocol (seed 0, both readings). Protocol and rules were committed "
               "before its records (`docs/preregistration.md`); runs 0-7 of each setting are the sensitivity "
               f"study's, adopted after a check that a run's records do not depend on its batch. Status: {status}."),
@@ -57,7 +57,7 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
     lines += [markdown_table(TABLE_I_HEADER, table_i_rows(table, last)), ""]
     lines += ["**Which reading decides.** " + PRIMARY_READING, "", "The rules:", "", RELATIVE_RULES_TEXT, ""]
     for measure in MEASURES:
-        lines += [f"### Claims at replay 100,000, *{measure}* reading", "",
+        lines += [f"### Claims at replay {LONG_REPLAY:,}, *{measure}* reading", "",
                   markdown_table(RELATIVE_HEADER, relative_rows(records, measure, last)), ""]
     extra = []
     if "epsilon_greedy" in records and BEST in records:
@@ -68,7 +68,7 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
         lines += ["### C8 and C9 as the paper states them", "",
                   markdown_table(EXTRA_CLAIMS_HEADER, [r.row() for r in extra]), ""]
     if BEST in records and figure_links:
-        lines += [f"![Figure 4 at replay 100,000](figures/{FIGURE_4_SCALE})", ""]
+        lines += [f"![Figure 4 at replay {LONG_REPLAY:,}](figures/{FIGURE_4_SCALE})", ""]
     lines += _score_reading_lines(out)
     return lines
 
@@ -79,7 +79,7 @@ def _score_reading_lines(out: Path | None) -> list[str]:
     data = load_reading(BEST, ps.PROFILE, ps.WORLD, out, ps.VARIANT)
     if data is None:
         return []
-    return ["### What the score measures at replay 100,000", "", reading_summary(data), ""]
+    return [f"### What the score measures at replay {LONG_REPLAY:,}", "", reading_summary(data), ""]
 
 
 def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True) -> list[str]:
@@ -94,7 +94,7 @@ def memory_markdown(out: Path | None = None, last: int = 10, figure_links: bool 
     lines = ["## The memory axis: which replay do the paper's levels need?", "",
              *([f"**The answer.** {finding}", ""] if finding else []),
              (f"The best setting in `{ps.WORLD}` at replays of 1500 (the paper's \"last 1500 time-steps\") to "
-              f"100,000 transitions, {ps.get_protocol(ps.MEMORY_PROFILE).runs} runs x "
+              f"{LONG_REPLAY:,} transitions, {ps.get_protocol(ps.MEMORY_PROFILE).runs} runs x "
               f"{ps.get_protocol(ps.MEMORY_PROFILE).episodes} episodes on the map's seed {ps.MEMORY_SEED}; a "
               f"run's score is the mean of its last {last} episodes. "
               + ("" if band is None else f"The random policy there: {cell(band)} %.")), "",
@@ -162,7 +162,7 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
     lines = [f"### The peer with the same memory (SB3's DQN, `buffer_size={SB3_REPLAY}`)", ""]
     if found is None:
         return lines + [("Not run yet (`python -m famula_lib.experiments.studies.sb3_baseline --world drive_50mN --replay "
-                        "100000`)."), ""]
+                        f"{LONG_REPLAY}`)."), ""]
     if found["random"] is None:
         return lines + ["The random policy's record is missing.", ""]
     if found["ours"] is None:
@@ -170,7 +170,7 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
                          "epsilon-greedy setting at the same replay is not complete yet."), ""]
     _, sentence = peer_reading(found["peer"], found["ours"], found["random"],
                                f"SB3's DQN ({found['runs']} runs, replay {SB3_REPLAY:,})",
-                               "our epsilon-greedy setting (25 runs, replay 100,000)")
+                               f"our epsilon-greedy setting (25 runs, replay {LONG_REPLAY:,})")
     return lines + [(f"Train reading: SB3 {np.mean(found['peer']):.1f} %, ours {np.mean(found['ours']):.1f} %, random "
                     f"{np.mean(found['random']):.1f} %. {sentence}"), ""]
 

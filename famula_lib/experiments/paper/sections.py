@@ -30,6 +30,7 @@ from pathlib import Path
 
 from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER, TABLE_CLAIMS, c8_limited_area, c9_as_stated
 from famula_lib.experiments.reading.tables import markdown_table
+from famula_lib.experiments.registry.settings import LONG_REPLAY
 from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
 
 __all__ = ["SECTIONS", "SECTION_CLAIMS", "Group", "chosen_group", "claims_markdown", "extra_claims",
@@ -102,7 +103,7 @@ def long_memory_group(section: str, out: Path | None = None) -> Group:
     if not any(n != "random" for n in found.records):
         raise RecordError(f"no long-memory record of {', '.join(_section(section))} in {WORLD} (profiles "
                           f"full and sensitivity_long, variant {VARIANT})")
-    return Group("long_memory", f"{WORLD}, replay 100,000 ({found.source})", found.description, found.records,
+    return Group("long_memory", f"{WORLD}, replay {LONG_REPLAY:,} ({found.source})", found.description, found.records,
                  f"_{WORLD}_{VARIANT}")
 
 
@@ -138,7 +139,7 @@ def teach_group(section: str, seed: int = 0, out: Path | None = None, progress: 
     records = {n: run_setting(variant_setting(n, TEACH.variant, TEACH.world), "teach", out, seed=seed,
                               progress=progress, world=TEACH.world) for n in names}
     return Group("teach", f"{TEACH.world}, teach",
-                 (f"The teach profile: `{TEACH.world}` with a replay of 100,000 and the temperature annealed over 5 "
+                 (f"The teach profile: `{TEACH.world}` with a replay of {LONG_REPLAY:,} and the temperature annealed over 5 "
                   f"episodes, {_runs(records)} per setting (seed {seed}), trained here where not recorded yet; "
                   f"{TEACH.reason}."), records, f"_{TEACH.world}_teach")
 

@@ -17,6 +17,7 @@ from famula_lib.experiments.paper.answer import (
     setting_level,
 )
 from famula_lib.experiments.paper.peer_summary import beside_table_i_summary
+from famula_lib.experiments.registry.settings import LONG_REPLAY
 
 __all__ = [
     "HELD",
@@ -69,7 +70,7 @@ def headline(out: Path | None = None) -> str:
     axis = choice.get("next_axis") or {}
     if axis.get("chosen_world"):
         ap = {p["world"]: p for p in axis["points"]}[axis["chosen_world"]]
-        text += (f" On the next axis, a replay of 100,000 (a deviation from the paper), it would choose "
+        text += (f" On the next axis, a replay of {LONG_REPLAY:,} (a deviation from the paper), it would choose "
                  f"`{axis['chosen_world']}` ({ap['best']:.1f} % against {ap['random']:.1f} %; provisional).")
     return text
 
@@ -144,7 +145,7 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
     from famula_lib.experiments.studies.learnability import sensitivity_records
 
     records, pending = sensitivity_records(world, out=out)
-    study = f"the sensitivity study in `{world}` (a replay of 100,000 instead of the paper's 1500, a named deviation"
+    study = f"the sensitivity study in `{world}` (a replay of {LONG_REPLAY:,} instead of the paper's 1500, a named deviation"
     if not records:
         return f" The claims under {study}) are pending.", ""
     total = len(records) + len(pending)
@@ -157,7 +158,7 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
     judged = " judged so far" if pending else ""
     if held:
         state += f" There, these claims{judged} reproduce, fully or in direction (train reading): {held}."
-    not_held = (f" Under the replay of 100,000, these claims{judged} do not reproduce, or are inconclusive (train "
+    not_held = (f" Under the replay of {LONG_REPLAY:,}, these claims{judged} do not reproduce, or are inconclusive (train "
                 f"reading): {failed}." if failed else "")
     return state, not_held
 
@@ -196,7 +197,7 @@ def table_i_verdicts(chosen: str, out: Path | None = None, last: int = 10) -> tu
     runs = get_protocol("full")
     return (verdict_sentence(f"With the paper's literal learner in `{chosen}` ({runs.runs} runs x {runs.episodes} "
                              "episodes, seed 0)", answer_cells(literal, "pending", last)),
-            verdict_sentence("With a replay of 100,000 (a deviation from the paper's 1500; the same protocol, "
+            verdict_sentence(f"With a replay of {LONG_REPLAY:,} (a deviation from the paper's 1500; the same protocol, "
                              "pre-registered)", answer_cells(scale, "pending", last)),
             literal, scale)
 
@@ -225,7 +226,7 @@ def findings(out: Path | None = None, last: int = 10) -> str:
     return "\n".join([
         (f"- **The paper's learner** (memory of the last 1500 steps): the best configuration ends at "
          f"{level(literal, 'train')} ({against}). {lit_text}"),
-        f"- **A memory of 100,000 steps**: {level(scale, 'train')}. {big_text}",
+        f"- **A memory of {LONG_REPLAY:,} steps**: {level(scale, 'train')}. {big_text}",
         (f"- **Learning off** (greedy play of the same best networks): {level(scale, 'greedy')} with the long "
          f"memory, {level(literal, 'greedy')} with the paper's{reading}."),
     ])
@@ -256,7 +257,7 @@ def reproducibility_summary(out: Path | None = None) -> str:
         table_i_state = ("With the paper's replay of 1500 the rule chose no world, so Table I has been rerun nowhere "
                          "but `plausible`.")
         if axis.get("chosen_world"):
-            table_i_state += (f" On the rule's next axis, a replay of 100,000 (a named deviation), it would choose "
+            table_i_state += (f" On the rule's next axis, a replay of {LONG_REPLAY:,} (a named deviation), it would choose "
                               f"`{axis['chosen_world']}` from stage-1 records; once stage 2 confirms it, Table I "
                               "runs there with that replay.")
     else:

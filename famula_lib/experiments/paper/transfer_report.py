@@ -12,6 +12,7 @@ from famula_lib.experiments.beyond import transfer as tr
 from famula_lib.experiments.beyond.clock_play import load_references, watch
 from famula_lib.experiments.reading.statistics import compare
 from famula_lib.experiments.reading.tables import markdown_table
+from famula_lib.experiments.registry.settings import LONG_REPLAY
 
 __all__ = ["TRANSFER_FIGURE", "TRANSFER_HEADING", "arms_figure", "play_gif", "transfer_answer", "transfer_cell",
            "transfer_markdown"]
@@ -55,7 +56,7 @@ def transfer_cell(level: str = "minute", out: Path | None = None) -> str:
     if "familiarised" not in arms or "scratch" not in arms:
         return "pending"
     verdict, c = tr.transfer_verdict(*(tr.area_under_curve(arms[a]) for a in ("familiarised", "scratch")))
-    return f"area {c.text(3)} (`drive_50mN`, replay 100,000): {verdict}"
+    return f"area {c.text(3)} (`drive_50mN`, replay {LONG_REPLAY:,}): {verdict}"
 
 
 def arms_figure(level: str = "minute", out: Path | None = None):

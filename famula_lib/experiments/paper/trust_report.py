@@ -20,7 +20,7 @@ from famula_lib.experiments.reading.trust_rules import (
     ladder_reading,
 )
 from famula_lib.experiments.registry import trust_plan as tp
-from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
 
 __all__ = ["TRUST_FIGURE", "TRUST_HEADING", "TrustRecords", "ladder_figure", "rival_lines", "trust_answer",
@@ -117,7 +117,7 @@ def ladder_figure(records: TrustRecords, measure: str = "train"):
     ax.axhline(PAPER_LEVEL, color="k", ls="--", label="the paper's best, 59 %")
     ax.set_xticks(range(len(names)), [f"{i}: {n}" for i, n in enumerate(names)], rotation=15)
     ax.set_ylabel(f"{measure} score, % (last 10 episodes)")
-    ax.set_title(f"The ladder in {tp.WORLD}, replay 100,000 ({get_protocol(tp.PROFILE).runs} runs a rung; "
+    ax.set_title(f"The ladder in {tp.WORLD}, replay {LONG_REPLAY:,} ({get_protocol(tp.PROFILE).runs} runs a rung; "
                  f"mean and 95 % interval)")
     ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
@@ -196,7 +196,7 @@ def trust_markdown(out: Path | None = None, last: int = 10, figure_links: bool =
                "replay, (f) learning off with update-sized noise on the weights (pre-registered rule: "
                "`trust_rules.rival_reading`):"), "", *rival_lines(out), ""]
     protocol = get_protocol(tp.PROFILE)
-    lines += [(f"Protocol: `{tp.WORLD}`, replay 100,000, seed {tp.SEED}, {protocol.runs} runs x {protocol.episodes} "
+    lines += [(f"Protocol: `{tp.WORLD}`, replay {LONG_REPLAY:,}, seed {tp.SEED}, {protocol.runs} runs x {protocol.episodes} "
                f"episodes a rung; rungs 4 and 5 are Table I's runs 0-9; SB3 on seeds 500-509. Rules: "
                f"`famula_lib/experiments/reading/trust_rules.py`, committed before the records "
                f"(`docs/preregistration.md`)."), ""]

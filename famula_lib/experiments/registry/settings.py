@@ -22,7 +22,7 @@ from famula_lib.experiments.registry.multiverse_plan import C2_C3_RUNS
 from famula_lib.experiments.registry.trust_plan import rung_variants
 
 __all__ = [
-    "BEST", "PAPER_SETTINGS", "PROFILES", "SCRATCH_PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TEACH", "TUNED",
+    "BEST", "LONG_REPLAY", "PAPER_SETTINGS", "PROFILES", "SCRATCH_PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TEACH", "TUNED",
     "VARIANTS", "Protocol", "Setting", "Teach", "get_protocol", "get_setting", "records_profile", "settings_for",
     "variant_setting",
 ]
@@ -212,16 +212,20 @@ def get_setting(name: str, world: str = "plausible") -> Setting:
 
 
 # --------------------------------------------------------------------------------------------------- sensitivity
+LONG_REPLAY = 100_000
+"""The long memory: a replay of the last 100,000 transitions instead of the paper's 1500 (variant ``replay100k``, a
+named deviation from the paper). The reports name it by this constant, never typed."""
+
 VARIANTS: dict[str, dict] = {
     "faithful": {},  # the paper's reading: replay of the last 1500 transitions
-    "replay100k": {"replay_capacity": 100_000},  # an open choice that a pilot found to change learning most
+    "replay100k": {"replay_capacity": LONG_REPLAY},  # an open choice that a pilot found to change learning most
     "tf4": {"train_frequency": 4},  # one update every 4 steps (the first Table I's learner), for the map
     # the memory axis (issue "answer", item 8): between the paper's 1500 and the 100,000 of Table I at the paper's scale
     "replay5k": {"replay_capacity": 5_000},
     "replay15k": {"replay_capacity": 15_000},
     "replay50k": {"replay_capacity": 50_000},
     # the teach profile's learner (TEACH): the long memory, and Boltzmann's temperature annealed over 5 episodes
-    "teach": {"replay_capacity": 100_000, "anneal_episodes": 5.0},
+    "teach": {"replay_capacity": LONG_REPLAY, "anneal_episodes": 5.0},
     # issue "trust": the ladder's rungs 0-3 (trust_sb3 = our learner configured as SB3's DQN; registry/trust_plan.py)
     **rung_variants(),
     # issue "robust": C2 and C3 on networks that learn (the best setting's twins at replay 100,000)
