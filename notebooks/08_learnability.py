@@ -212,8 +212,8 @@ else:
 #
 # <details><summary>Answers</summary>
 #
-# 1. `drive_75mN`'s random policy (13.7 %) is then above the ceiling, so the rule takes the eligible point closest to
-#    59 % among the slower drives. A choice this close to a ceiling is fragile, which is why the notebook prints the
+# 1. `drive_50mN`. `drive_75mN`'s random policy (13.7 %) is then above the ceiling, so the rule takes the eligible
+#    point closest to 59 % among the slower drives, which on the committed map is 50 mN. A choice this close to a ceiling is fragile, which is why the notebook prints the
 #    random policy's score beside every point.
 # 2. Below it at both points: with one update every 4 steps the annealed policy collapses (the first Table I's
 #    learner did the same in `plausible`). Compare the table's "1 update / 4 steps" column with its "random" column.
