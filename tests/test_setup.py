@@ -87,13 +87,17 @@ def test_make_reproduce_trains_both_worlds_then_runs_the_notebooks():
     # the chosen world (the commands' default): always a sweep, compiled, as its committed records were made
     assert " ".join(train[1].split()).endswith("-m famula_lib sweep --backend local --compile --profile full "
                                                "--workers 2 --sensitivity")
-    assert "famula_lib.artifact.pipeline run --profile full" in train[2] and len(train) == 3
+    # every committed record checked against the code that runs now, before the notebooks read them (reading runs no
+    # learner: a stale record stops make reproduce here)
+    assert train[2].endswith("-m famula_lib provenance --check results")
+    assert "famula_lib.artifact.pipeline run --profile full" in train[3] and len(train) == 4
     swept = [" ".join(line.split()) for line in commands("PROFILE=quick", "BACKEND=dask", "CHUNK_RUNS=5")]
     assert "sweep --backend dask --chunk-runs 5 --world plausible --profile quick" in swept[0]
     assert "sweep --backend dask --chunk-runs 5 --compile --profile quick" in swept[1]
     teach = [" ".join(line.split()) for line in commands("PROFILE=teach")]  # only notebooks 04-06's small records
-    assert len(teach) == 2 and teach[0].endswith("-m famula_lib train --world drive_100mN --profile teach --variant "
+    assert len(teach) == 3 and teach[0].endswith("-m famula_lib train --world drive_100mN --profile teach --variant "
                                                  "teach --batch --workers 2")
-    assert "pipeline run --profile teach" in teach[1]
+    assert teach[1].endswith("provenance --check results") and "pipeline run --profile teach" in teach[2]
     only = commands("ONLY=07")
-    assert len(only) == 1 and only[0].endswith("pipeline run --profile full --only 07")  # no training
+    assert len(only) == 2 and only[0].endswith("provenance --check results")  # no training
+    assert only[1].endswith("pipeline run --profile full --only 07")
