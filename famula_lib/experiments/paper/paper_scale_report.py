@@ -39,7 +39,7 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
     the absolute one (both readings), C8 and C9 as the paper states them, Figure 4 and the score reading."""
     records = ps.paper_scale_records(out)
     status = ps.scale_status(out)
-    lines = [f"{PAPER_SCALE_HEADING} (`{ps.WORLD}`, replay {LONG_REPLAY:,}, 25 runs x 100 episodes, pre-registered)", "",
+    lines = [f"{PAPER_SCALE_HEADING} (`{ps.WORLD}`, 25 runs x 100 episodes, pre-registered)", "",
              (f"The paper's literal learner with one open choice changed, a replay of the last {LONG_REPLAY:,} transitions "
               "instead of 1500, at the full protocol (seed 0, both readings). Protocol and rules were committed "
               "before its records (`docs/preregistration.md`); runs 0-7 of each setting are the sensitivity "
