@@ -165,7 +165,7 @@ sweep: setup
 # their records; what is committed is loaded, not retrained; ONLY=NN skips this step and runs just those notebooks,
 # training what they need themselves). Then every committed record is checked against the code that runs now
 # (provenance --check: the notebooks read records without running the learner, so a stale one stops it here).
-# PROFILE=teach trains only what notebooks 04-06 show at that profile: every setting small in TEACH_WORLD with the
+# PROFILE=teach trains only what notebooks 05-07 show at that profile: every setting small in TEACH_WORLD with the
 # teach variant (famula_lib.experiments.registry.settings.TEACH; a test holds the two equal), and reads the rest.
 TEACH_WORLD := drive_100mN
 TEACH = $(filter teach,$(PROFILE))

@@ -32,15 +32,15 @@
 # ## The setups you will meet
 #
 # The paper gives no physical constant of its world, so we had to choose one; the first choice was a world where
-# nothing learns, and notebook 08's learnability map chose another by a rule fixed in advance. Four setups follow
+# nothing learns, and notebook 04's learnability map chose another by a rule fixed in advance. Four setups follow
 # from that. Each notebook names the one it shows, by these names:
 #
 # | name | world (the fingertip's drive) | learner | memory (replay) | where you meet it |
 # |---|---|---|---|---|
-# | **the first world** | `plausible` (25 mN), fixed before any learning | the paper's, one update every 4 steps | 1500 steps | 01-03; the first Table I in `paper_results.md` |
-# | **the paper's learner** | `drive_50mN`, chosen by notebook 08's rule | the paper's, one update per step | 1500 steps, the paper's | 04-07, Table I |
-# | **the long memory** | `drive_50mN` | the same | 100,000 steps (our one change, pre-registered) | 04-07, Table I at the paper's scale |
-# | **the teaching run** | `drive_100mN` (100 mN), where one run learns in minutes | the same, exploration annealed over 5 episodes | 100,000 steps | 03's run; `PROFILE=teach` in 04-06 |
+# | **the first world** | `plausible` (25 mN), fixed before any learning | the paper's, one update every 4 steps | 1500 steps | 01-04; the first Table I in `paper_results.md` |
+# | **the paper's learner** | `drive_50mN`, chosen by notebook 04's rule | the paper's, one update per step | 1500 steps, the paper's | 05-08, Table I |
+# | **the long memory** | `drive_50mN` | the same | 100,000 steps (our one change, pre-registered) | 05-08, Table I at the paper's scale |
+# | **the teaching run** | `drive_100mN` (100 mN), where one run learns in minutes | the same, exploration annealed over 5 episodes | 100,000 steps | 03's run; `PROFILE=teach` in 05-07 |
 #
 # Each setup has one best number, the mean of its best setting's runs over their last 10 episodes: the answer below
 # gives it for the paper's learner and the long memory.
@@ -60,16 +60,16 @@ display(Markdown(answer_screen()))
 # | C1 | The clock's hands are easier to move at their outer end (static friction, the law of the lever) and keep turning by inertia (II) | [01_scenario](01_scenario.ipynb) |
 # | C2 | ELU instead of ReLU because up to 1/4 of a ReLU network's units became constantly negative (IV) | [03_q_network](03_q_network.ipynb) |
 # | C3 | Double DQN limits the overestimation of action values (IV) | [03_q_network](03_q_network.ipynb) |
-# | C4 | Goal-derived reward alone is insufficient to learn a good policy: 47 / 38 % (V-A, Table I) | [04_reward_structure](04_reward_structure.ipynb) |
-# | C5 | Adding tutoring rewards improves performance significantly and gives the highest maximum score, 69 % (V-A) | [04_reward_structure](04_reward_structure.ipynb) |
-# | C6 | All three reward signals combined give the best average score, 59 % (V-A) | [04_reward_structure](04_reward_structure.ipynb) |
-# | C7 | Boltzmann exploration clearly outperforms epsilon-greedy, 59 vs 39 % (V-B) | [05_exploration](05_exploration.ipynb) |
-# | C8 | Epsilon-greedy explores only a limited area of the operating space (V-B) | [05_exploration](05_exploration.ipynb) |
-# | C9 | L1 regularisation improves the differentiation of Q-values in opportunistic states (V-C) | [06_regularization](06_regularization.ipynb) |
-# | C10 | L1 beats no regularisation, 59 vs 53 %; L2 is minimally worse than L1 (V-C) | [06_regularization](06_regularization.ipynb) |
-# | C11 | Dropout (rho = 0.5) lowers performance drastically, to 5 % (V-C) | [06_regularization](06_regularization.ipynb) |
-# | C12 | Table I and Figure 4 as a whole | [07_table_i_figure_4](07_table_i_figure_4.ipynb) |
-# | - | In which world can the paper's learner learn at all? The learnability map and the rule that chooses the world of Table I | [08_learnability](08_learnability.ipynb) |
+# | - | In which world can the paper's learner learn at all? The learnability map and the rule that chooses the world of Table I | [04_learnability](04_learnability.ipynb) |
+# | C4 | Goal-derived reward alone is insufficient to learn a good policy: 47 / 38 % (V-A, Table I) | [05_reward_structure](05_reward_structure.ipynb) |
+# | C5 | Adding tutoring rewards improves performance significantly and gives the highest maximum score, 69 % (V-A) | [05_reward_structure](05_reward_structure.ipynb) |
+# | C6 | All three reward signals combined give the best average score, 59 % (V-A) | [05_reward_structure](05_reward_structure.ipynb) |
+# | C7 | Boltzmann exploration clearly outperforms epsilon-greedy, 59 vs 39 % (V-B) | [06_exploration](06_exploration.ipynb) |
+# | C8 | Epsilon-greedy explores only a limited area of the operating space (V-B) | [06_exploration](06_exploration.ipynb) |
+# | C9 | L1 regularisation improves the differentiation of Q-values in opportunistic states (V-C) | [07_regularization](07_regularization.ipynb) |
+# | C10 | L1 beats no regularisation, 59 vs 53 %; L2 is minimally worse than L1 (V-C) | [07_regularization](07_regularization.ipynb) |
+# | C11 | Dropout (rho = 0.5) lowers performance drastically, to 5 % (V-C) | [07_regularization](07_regularization.ipynb) |
+# | C12 | Table I and Figure 4 as a whole | [08_table_i_figure_4](08_table_i_figure_4.ipynb) |
 #
 # Links point at the executed notebooks (`notebooks/executed/NN_name.ipynb`); their
 # sources are `notebooks/NN_name.py`, which `make lab` opens as notebooks. `paper_results.md` (at the repository's
@@ -121,7 +121,7 @@ print(headline())
 # |---|---|---|---|
 # | `smoke` | 2 runs x 2 episodes x 100 steps | that every cell runs (the tests and nbval use it); nothing is learned | seconds per notebook |
 # | `quick` | 5 runs x 10 episodes x 1500 steps in the first world | the annealing phase only: scores stay at the random band | about 4 min for the first world's notebooks (measured 2026-12-12) |
-# | `teach` | 2 runs x 12 episodes x 1500 steps of every setting in `drive_100mN`, a replay of 100,000, the temperature annealed over 5 episodes | learning: in notebooks 04-06 the curves leave the random band for good from episode 4-10 and end at 31-56 % by episode 12 (the random policy: 20 %), dropout's below it (measured at b4a1517); notebook 03's reference run the same. Not which setting is better: 2 runs cannot say. Everything else is read from the committed records | 655 s for `make reproduce PROFILE=teach` from a fresh clone of d27e947 (after 154 s of `make setup`): about 5 min of training on both cores, then 342 s of notebooks, 03's reference run included (measured 2026-12-17, nothing else running) |
+# | `teach` | 2 runs x 12 episodes x 1500 steps of every setting in `drive_100mN`, a replay of 100,000, the temperature annealed over 5 episodes | learning: in notebooks 05-07 the curves leave the random band for good from episode 4-10 and end at 31-56 % by episode 12 (the random policy: 20 %), dropout's below it (measured at b4a1517); notebook 03's reference run the same. Not which setting is better: 2 runs cannot say. Everything else is read from the committed records | 655 s for `make reproduce PROFILE=teach` from a fresh clone of d27e947 (after 154 s of `make setup`): about 5 min of training on both cores, then 342 s of notebooks, 03's reference run included (measured 2026-12-17, nothing else running) |
 # | `full` | 25 runs x 100 episodes x 1500 steps, the paper's | the committed records: Table I in every world, at the paper's scale, the claims | about 5 min of notebooks on a clone (every record is committed); about 9 h of training from nothing, plus the paper-scale table |
 #
 # Notebook 03 also trains the reference learner once on the clock, where it visibly learns (world `drive_100mN`, a

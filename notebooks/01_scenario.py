@@ -65,7 +65,7 @@ print(protocol)
 # * a **32 cm x 32 cm** operating area with the clock at its centre, bounded by thin walls backed by deep blocks, which
 #   hold the fingertip at any speed: pymunk finds a contact only at the end of a 25 ms step, so a step that would carry
 #   the fingertip's centre across a wall is split until the wall is met first (`ClockWorld._crossing_split`; only
-#   above 0.68 m/s, which the fingertip reaches only in the map's 100 and 150 mN worlds of notebook 08);
+#   above 0.68 m/s, which the fingertip reaches only in the map's 100 and 150 mN worlds of notebook 04);
 # * a **12 cm** long hand and an **8 cm** short hand, 1.2 cm wide, 20 g and 15 g, each pinned at its inner end (the pin
 #   never moves) and free to turn full circles; the hands pass over each other (one collision group);
 # * each hand sits in a **friction clutch**: a break-away (static) torque of 0.8 x F x L, where F = 25 mN is the

@@ -61,7 +61,7 @@ from famula_lib.world.policies import RandomPolicy, ScriptedPolicy
 from famula_lib.world.rewards import RewardParams
 
 size = model_study_size(profile)
-setting = get_setting(BEST)  # the paper's best configuration, as notebooks 04-07 train it
+setting = get_setting(BEST)  # the paper's best configuration, as notebooks 05-08 train it
 config = setting.config()  # DQNConfig's defaults (the paper's values where it gives them) and the tuned choices
 print(size)
 print(f"gamma = {config.gamma} (the paper gives none; an open choice of DQNConfig)")
@@ -122,7 +122,7 @@ plt.show()
 #
 # The network of Fig. 3 (notebook 03) gives all 6 actions' values of a state at once. Below, the states of the
 # scripted episode above go through two networks with the same initial weights: one untrained, one trained by Double
-# DQN for a few episodes of its own (one run, the paper's best setting as notebooks 04-07 train it: all rewards,
+# DQN for a few episodes of its own (one run, the paper's best setting as notebooks 05-08 train it: all rewards,
 # Boltzmann, L1, one update every 4 steps). The untrained
 # network's values are those of its random initial weights; its input normalisation has seen no batch yet, so it passes
 # the raw distances (metres), and all states look alike to it. The trained network estimates what acting greedily on
@@ -162,7 +162,7 @@ plt.show()
 # %% [markdown]
 # **What the briefly trained network shows**, computed from the run above (`brief_training_reading`,
 # `famula_lib/experiments/studies/model_study.py`). This is the first world (`plausible`), where the paper's learner
-# does not learn even in 100 episodes (notebook 08, and the first world's Table I in `paper_results.md`); here it is
+# does not learn even in 100 episodes (notebook 04, and the first world's Table I in `paper_results.md`); here it is
 # a few episodes of one run.
 
 # %%

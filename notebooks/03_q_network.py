@@ -24,7 +24,7 @@
 # * **C2**: ELU rather than ReLU, because with ReLU *"the activations of up to 1/4 of the network became constantly
 #   negative"*.
 #
-# Its numbers go to `results/<profile>/q_network.json`, which notebook 07 reads to judge both claims. The learner is
+# Its numbers go to `results/<profile>/q_network.json`, which notebook 08 reads to judge both claims. The learner is
 # `famula_lib/learner/agent.py`, the network `famula_lib/learner/network.py`, the measurements `famula_lib/experiments/studies/q_network_study.py`.
 
 # %% tags=["parameters"]
@@ -57,7 +57,7 @@ from famula_lib.artifact.notebook import code_version
 from famula_lib.experiments.reading.plots import figure_path
 
 size = q_network_study_size(profile)
-setting = get_setting(BEST)  # the paper's best configuration, as notebooks 04-07 train it
+setting = get_setting(BEST)  # the paper's best configuration, as notebooks 05-08 train it
 config = setting.config()  # Double DQN, ELU, Boltzmann, L1, replay 1500, batches of 32, one update every 4 steps
 env_kwargs = {"n_rays": setting.n_rays, "rewards": setting.rewards}
 print(size)
@@ -220,7 +220,7 @@ def train_loop(c, make_env, episodes, steps_per_episode=1500, seed=0, verbose=Fa
     return records, agent
 
 # %% [markdown]
-# **Where it learns.** Not every world lets one run learn in minutes. Notebook 08's learnability map trained the
+# **Where it learns.** Not every world lets one run learn in minutes. Notebook 04's learnability map trained the
 # paper's learner along the fingertip's drive: learning is fastest at high drive with a long replay. At 100 mN
 # (`drive_100mN`) with a replay of 100,000 transitions its 4 runs rose from the random policy's ~19 % to ~37 % at
 # episode 10 and ~77 % over episodes 31-40; in `plausible` (25 mN), the world of the agents below, nothing learned in 100
@@ -257,7 +257,7 @@ plt.show()
 # which episode on it stays above the band, and where it ends. At the `quick` and `full` profiles (14 episodes of 1500 steps, about
 # 15 s each on one core here) it shows learning; at the smoke profile the run is a few hundred steps and shows only
 # that the loop runs. The TD loss may grow meanwhile: the targets it regresses on grow as rewards come more often, so
-# a rising loss is not a failing learner. One run is one draw; notebook 08's map shows the spread over runs. This is
+# a rising loss is not a failing learner. One run is one draw; notebook 04's map shows the spread over runs. This is
 # the training score, with exploration (after the annealing T = 0.01 is nearly greedy). To see what the paper's
 # 10-episode annealing does to the same run, predict it, then train it with `teaching_config(anneal_episodes=10.0)`.
 
@@ -269,7 +269,7 @@ print(run_reading(reference_records, band))
 #
 # The network trained above plays one more episode from a start it has not trained on (`reset(seed=1000 + seed)`),
 # greedily (argmax Q, no exploration), twice: once with **learning off** (the frozen network: what the *greedy*
-# reading of notebooks 04-07 measures) and once with **learning on** (every transition stored and an update whenever
+# reading of notebooks 05-08 measures) and once with **learning on** (every transition stored and an update whenever
 # one is due, as in training; a copy of the agent, so the first stays as trained). Each frame gives the time and the
 # score so far. *Predict first:* which of the two keeps a hand moving longer?
 
@@ -297,7 +297,7 @@ display(Markdown("".join(f"![the trained agent, learning {'on' if k else 'off'}]
 #
 # Three agents of `size.runs` runs each, batched in lock-step (`famula_lib/learner/training.py`), all with the same seeds,
 # hence the same initial weights and the same first episode, and all in the paper's best setting as the Table I runs
-# of notebooks 04-07 train it (all rewards, Boltzmann exploration, L1, replay of 1500, batches of 32, one update every
+# of notebooks 05-08 train it (all rewards, Boltzmann exploration, L1, replay of 1500, batches of 32, one update every
 # 4 steps: `famula_lib/experiments/registry/settings.py`) but for one change each:
 #
 # | agent | target | activation |
@@ -307,7 +307,7 @@ display(Markdown("".join(f"![the trained agent, learning {'on' if k else 'off'}]
 # | `relu` | Double DQN, eq. 5 | ReLU, eq. 7 |
 #
 # This is far shorter than the paper's 100 episodes (see the sizes above): enough to see the mechanisms, not the final
-# scores (Table I is notebook 07's). After every episode a probe records which hidden units activated on the states
+# scores (Table I is notebook 08's). After every episode a probe records which hidden units activated on the states
 # in the replay buffer (below).
 
 # %%
@@ -505,7 +505,7 @@ plt.show()
 # %% [markdown]
 # ## The numbers for the report
 #
-# Notebook 07 reports claims C2 and C3 from this file, with the sizes and the code version that made them. The
+# Notebook 08 reports claims C2 and C3 from this file, with the sizes and the code version that made them. The
 # verdicts follow the report's rule for a claimed direction (`famula_lib/experiments/reading/tables.py`): *reproduced* when the 95 %
 # bootstrap interval of the per-run difference excludes 0 on the claimed side, *not reproduced* when it excludes 0 on
 # the other, *inconclusive* otherwise.
@@ -552,7 +552,7 @@ display(Markdown(q_network_findings(summary)))
 #
 # Write your prediction down first, then check. The first takes a second; the other two change one line of the
 # training cell and rerun the notebook from there, under `profile="quick"` (about a minute of training per agent; the
-# last cell then rewrites `results/quick/q_network.json`, not the committed `results/full/` that notebook 07 reads).
+# last cell then rewrites `results/quick/q_network.json`, not the committed `results/full/` that notebook 08 reads).
 #
 # 1. **Counting the weights.** Predict `parameter_count(10, hidden=64)` (64 units per hidden layer instead of 96) and
 #    `parameter_count(20)` (two frames of a 10-ray scan, as Fig. 2 draws it, instead of 5 rays). Check: run both

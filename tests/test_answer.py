@@ -57,7 +57,7 @@ def test_with_answer_inserts_once_then_replaces_in_place():
 def test_readme_and_paper_results_open_with_the_generated_answer(screen):
     for name, within in (("README.md", 80), ("paper_results.md", 12)):
         text = (REPO_ROOT / name).read_text()
-        assert screen in text, f"{name}: run `make reproduce ONLY=07` / `python -m famula_lib.experiments.paper.answer --write`"
+        assert screen in text, f"{name}: run `make reproduce ONLY=08` / `python -m famula_lib.experiments.paper.answer --write`"
         assert text[: text.index(ANSWER_START)].count("\n") < within
 
 
@@ -252,10 +252,10 @@ def _told(text: str, lead: str) -> dict[str, str]:
             for verdict, ids in [part.split(": ", 1)] for cid in ids.split(",")}
 
 
-def _notebook_07_findings() -> str:
+def _notebook_08_findings() -> str:
     import json
 
-    nb = json.loads((REPO_ROOT / "notebooks" / "executed" / "07_table_i_figure_4.ipynb").read_text())
+    nb = json.loads((REPO_ROOT / "notebooks" / "executed" / "08_table_i_figure_4.ipynb").read_text())
     cells = nb["cells"]
     at = next(i for i, c in enumerate(cells) if c["cell_type"] == "markdown"
               and "".join(c["source"]).startswith("## What we found"))
@@ -263,9 +263,9 @@ def _notebook_07_findings() -> str:
     return "".join("".join(o["data"]["text/markdown"]) for o in code["outputs"] if "text/markdown" in o.get("data", {}))
 
 
-def test_the_readme_the_summary_and_notebook_07_read_one_source_of_verdicts(screen):
+def test_the_readme_the_summary_and_notebook_08_read_one_source_of_verdicts(screen):
     """Issues "robust", item 6, and "course", item 4: the reproducibility summary of paper_results.md and notebook
-    07's "what we found" list each claim of both 25-run tables under the verdict that the README's answer screen
+    08's "what we found" list each claim of both 25-run tables under the verdict that the README's answer screen
     gives it (and the README's screen is the one the records give)."""
     readme = (REPO_ROOT / "README.md").read_text()
     assert screen in readme
@@ -273,7 +273,7 @@ def test_the_readme_the_summary_and_notebook_07_read_one_source_of_verdicts(scre
     table = {row.split()[1]: [c.strip() for c in row.split("|")[3:5]] for row in readme_screen.splitlines()
              if row.startswith("| C")}
     summary = (REPO_ROOT / "paper_results.md").read_text().split("## Reproducibility summary", 1)[1].split("\n## ")[0]
-    found = _notebook_07_findings()
+    found = _notebook_08_findings()
     assert found.count("\n- ") + found.startswith("- ") <= 3 and len(found.split()) <= 160  # three short bullets
     for text in (summary, found):
         for column, lead in ((0, "With the paper's literal learner in"), (1, "With a replay of 100,000 (a deviation")):

@@ -2,7 +2,7 @@
 composer (the answer, the reproducibility summary, the learnability map and its rule, the choice told, the paper's
 scale, Table I in the chosen world and in the first, the verdict rules, both claims tables, the claims outside Table
 I, the sensitivity studies, the search, the records' provenance) must be in the file, verbatim and in that order.
-Only the title with its provenance stamp and the reference policies (played afresh by notebook 07) are not
+Only the title with its provenance stamp and the reference policies (played afresh by notebook 08) are not
 rebuilt."""
 
 import json
@@ -53,7 +53,7 @@ def test_paper_results_md_says_what_the_committed_records_say():
         if heading.startswith(NOT_REBUILT):
             continue
         found = committed.find(section, at)
-        assert found >= 0, f"paper_results.md's section {heading!r} is stale or out of place: rerun notebook 07 (full)"
+        assert found >= 0, f"paper_results.md's section {heading!r} is stale or out of place: rerun notebook 08 (full)"
         at = found + len(section)
     assert committed.endswith(rebuilt[-1])
 
@@ -67,5 +67,5 @@ def test_every_figure_paper_results_md_shows_is_committed():
     tracked = set(subprocess.run(["git", "ls-files", "figures"], cwd=REPO_ROOT, capture_output=True, text=True,
                                  check=True).stdout.split())
     missing = [link for link in links if link not in tracked]
-    assert not missing, f"paper_results.md shows figures that git does not hold: {missing} (rerun notebook 07 or 08 "\
+    assert not missing, f"paper_results.md shows figures that git does not hold: {missing} (rerun notebook 08 or 04 "\
                         "with profile full, and commit its figures)"

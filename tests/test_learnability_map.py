@@ -1,4 +1,4 @@
-"""Notebook 08's computations: world checks, the map's table and figure, the paper_results section."""
+"""Notebook 04's computations: world checks, the map's table and figure, the paper_results section."""
 
 from __future__ import annotations
 
@@ -150,7 +150,7 @@ def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path
 
 
 def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
-    """Notebook 08 saves its measurements of every point; paper_results' map (notebook 07) reads them back, so its
+    """Notebook 04 saves its measurements of every point; paper_results' map (notebook 08) reads them back, so its
     scripted column is filled."""
     from famula_lib.experiments.runs.world_checks import WorldChecks, load_checks, save_checks
 

@@ -75,7 +75,7 @@ def test_the_command_line_reports_status_and_refuses_a_bad_setting(capsys):
 
 
 def test_long_memory_records_are_the_paper_scale_where_complete_else_the_sensitivity_study(tmp_path, profiles):
-    """Notebooks 04-06's long memory: Table I at the paper's scale where every named setting is complete, otherwise
+    """Notebooks 05-07's long memory: Table I at the paper's scale where every named setting is complete, otherwise
     the sensitivity study's runs of the same learner (all or nothing, never 4 runs of one setting against 2 of
     another), saying which; the random policy's row beside either."""
     out, ck = tmp_path / "res", tmp_path / "ck"

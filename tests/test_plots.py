@@ -207,7 +207,7 @@ def test_scene_of_any_world_keeps_its_ray_labels_apart():
 
 
 # ---------------------------------------------------------------------------------------------------------------------
-# famula_lib.experiments.reading.findings: the "What we found" prose of notebooks 04-06 (pure functions of the records)
+# famula_lib.experiments.reading.findings: the "What we found" prose of notebooks 05-07 (pure functions of the records)
 
 
 def synthetic_records(levels: dict[str, float], runs: int = 8, episodes: int = 12, seed: int = 0):

@@ -1,4 +1,4 @@
-"""What notebooks 04-06 show of a section (famula_lib/experiments/paper/sections.py): the chosen world's and the long
+"""What notebooks 05-07 show of a section (famula_lib/experiments/paper/sections.py): the chosen world's and the long
 memory's committed records first, each section's claims in both readings and C8 / C9 per group; the first world at
 the notebook's profile, read at full (never trained), trained at smoke and quick."""
 
@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from famula_lib.experiments.paper import sections
+from famula_lib.experiments.reading.statistics import run_scores
 from famula_lib.experiments.runs.records import RecordError
 
 
@@ -143,3 +144,14 @@ def test_three_short_bullets_name_the_best_the_claims_that_hold_and_learning_off
     assert "flat: 0 of 2 (C7 not run, C8 not run)" in sections.section_bullets([flat], "V-B")
     with pytest.raises(ValueError, match="none of section V-B"):
         sections.section_bullets([_fake_group({"goal": 20})], "V-B")
+
+
+def test_exploration_exercise_2s_worked_answer_holds_on_the_committed_records(groups):
+    """Notebook 06's exercise 2 ("one run is not a scheme") and its worked answer: in the long memory, each scheme's
+    runs spread over many times the gap between the two means, and the best run of either beats the other's worst."""
+    _, long = groups["V-B"]
+    boltzmann, epsilon = (run_scores(long.records[n].scores) for n in ("goal_tutoring_penalty", "epsilon_greedy"))
+    gap = abs(boltzmann.mean() - epsilon.mean())
+    assert epsilon.max() > boltzmann.min() and boltzmann.max() > epsilon.min()
+    for runs in (boltzmann, epsilon):
+        assert runs.max() - runs.min() > 3 * gap

@@ -94,10 +94,10 @@ def test_make_reproduce_trains_both_worlds_then_runs_the_notebooks():
     swept = [" ".join(line.split()) for line in commands("PROFILE=quick", "BACKEND=dask", "CHUNK_RUNS=5")]
     assert "sweep --backend dask --chunk-runs 5 --world plausible --profile quick" in swept[0]
     assert "sweep --backend dask --chunk-runs 5 --compile --profile quick" in swept[1]
-    teach = [" ".join(line.split()) for line in commands("PROFILE=teach")]  # only notebooks 04-06's small records
+    teach = [" ".join(line.split()) for line in commands("PROFILE=teach")]  # only notebooks 05-07's small records
     assert len(teach) == 3 and teach[0].endswith("-m famula_lib train --world drive_100mN --profile teach --variant "
                                                  "teach --batch --workers 2")
     assert teach[1].endswith("provenance --check results") and "pipeline run --profile teach" in teach[2]
-    only = commands("ONLY=07")
+    only = commands("ONLY=08")
     assert len(only) == 2 and only[0].endswith("provenance --check results")  # no training
-    assert only[1].endswith("pipeline run --profile full --only 07")
+    assert only[1].endswith("pipeline run --profile full --only 08")

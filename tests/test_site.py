@@ -268,7 +268,7 @@ def chromium() -> str:
 
 
 def test_a_reader_sees_the_answer_figure_4_and_the_animation(site):
-    """Issue "course", item 6: in headless Chromium, the index's answer table, 07's Figure 4 and its trained agent's
+    """Issue "course", item 6: in headless Chromium, the index's answer table, 08's Figure 4 and its trained agent's
     animation, and 03's animation of the agent just trained are on screen when scrolled to (drawn, decoded, nothing
     over them)."""
     from famula_lib.artifact.site_browser import READER_SEES, reader_sees

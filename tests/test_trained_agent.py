@@ -235,7 +235,7 @@ def test_still_tail_reads_how_the_score_ends():
 
 def test_the_committed_agent_parks_at_the_pivot_greedily():
     """Issue "course", item 2: the best run of the chosen world, played greedily with learning off from reset(seed=0)
-    (notebook 05's first episode), stops every hand for the last stretch of the episode with the fingertip at the
+    (notebook 06's first episode), stops every hand for the last stretch of the episode with the fingertip at the
     clock's pivot, and the reading says so from the numbers."""
     from famula_lib.experiments.studies.trained_agent import parked_reading, still_tail
 

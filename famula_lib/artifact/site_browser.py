@@ -18,7 +18,7 @@ waits for each page (and MathJax) to finish, and asks the page itself:
   body with a line ``| ... |`` followed by a delimiter line ``|---|...`` (or ``|—|``, after smart quotes);
 * how many code blocks are clipped (a ``<pre>`` wider than its box: long lines must wrap).
 
-:func:`reader_sees` asks, on the pages of :data:`READER_SEES` (the index, 03 and 07), whether what a reader comes
+:func:`reader_sees` asks, on the pages of :data:`READER_SEES` (the index, 03 and 08), whether what a reader comes
 for -- the answer table, Figure 4, the trained agent's animation -- is on screen when scrolled to: drawn with a
 size, not hidden, decoded, and not covered by another element (``tests/test_site.py`` runs it on the built site).
 
@@ -44,7 +44,7 @@ IMAGES = {  # page -> the least number of images it must show (pages not named: 
     "paper_results.html": 1,
     "notebooks/executed/01_scenario.html": 3,
     "notebooks/executed/03_q_network.html": 1,
-    "notebooks/executed/07_table_i_figure_4.html": 2,
+    "notebooks/executed/08_table_i_figure_4.html": 2,
 }
 
 PROBE = r"""(() => {
@@ -85,7 +85,7 @@ PROBE = r"""(() => {
 READER_SEES = {
     "index.html": [("the answer table", "table", "C4 goal-derived reward alone is insufficient")],
     "notebooks/executed/03_q_network.html": [("the trained agent's animation", "gif", "")],
-    "notebooks/executed/07_table_i_figure_4.html": [("Figure 4", "image after", "Figure 4, the long memory"),
+    "notebooks/executed/08_table_i_figure_4.html": [("Figure 4", "image after", "Figure 4, the long memory"),
                                                     ("the trained agent's animation", "gif", "")],
 }
 

@@ -5,7 +5,7 @@ world/, checks; ``tests/test_import_graph.py`` checks it):
    learnability map's plan, the pre-registered protocols of issues "trust" and "robust" (worlds, settings,
    learnability_plan, trust_plan, multiverse_plan)
 2. ``runs/``: training and recording: resumable runs, their records on disk, provenance, groups and sweeps, trained
-   agents kept, notebook 03's results file, notebook 08's world checks (provenance, records, groups, sweep_tasks,
+   agents kept, notebook 03's results file, notebook 04's world checks (provenance, records, groups, sweep_tasks,
    sweep_merge, sweep_backends, sweep, agents, results_file, world_checks)
 3. ``reading/``: how records are read: a run's score and the comparisons, the claims and their verdicts, the
    learnability rule, Table I's tables, plain-prose findings, figures (knows no run, only records handed to it)

@@ -7,9 +7,9 @@ imports nothing: this file holds only its docstring.
 Modules:
 
 * :mod:`famula_lib.experiments.paper.summary`: the reproducibility summary: the headline, what reproduced, what did not
-* :mod:`famula_lib.experiments.paper.learnability_map`: what notebook 08 shows of the map; its paper_results.md section
+* :mod:`famula_lib.experiments.paper.learnability_map`: what notebook 04 shows of the map; its paper_results.md section
 * :mod:`famula_lib.experiments.paper.chosen_world_report`: Table I in the chosen world, beside the first world's
-* :mod:`famula_lib.experiments.paper.sections`: what notebooks 04-06 show of a section of Table I
+* :mod:`famula_lib.experiments.paper.sections`: what notebooks 05-07 show of a section of Table I
 * :mod:`famula_lib.experiments.paper.paper_scale_report`: the paper's scale, the memory axis, the peer, the choice told
 * :mod:`famula_lib.experiments.paper.answer`: the answer first: one screen for paper_results.md, the README and notebook
   00

@@ -239,7 +239,7 @@ def world_note(out: Path | None = None) -> str:
         return ""  # no decision (or none to read again), or the re-read agrees
     decided, again, now = moved
     picks = f"{pick_phrase(again, now)}, where Table I has not been run" if now else "would refuse"
-    return (f"The world: the rule committed before Table I chose `{decided}` (notebook 08). Read again on records "
+    return (f"The world: the rule committed before Table I chose `{decided}` (notebook 04). Read again on records "
             f"regenerated since ({again['why']}), the same rule {picks}.")
 
 

@@ -1,6 +1,6 @@
-"""What ``paper_results.md`` and notebook 07 show of Table I in the chosen world: its section, with the first world's
+"""What ``paper_results.md`` and notebook 08 show of Table I in the chosen world: its section, with the first world's
 Table I beside it as a second column group, the claims in both readings, the SB3 row and its speed, Figure 4's links,
-the sensitivity study under a replay of 100,000, the Optuna search, and notebook 07's findings in plain sentences.
+the sensitivity study under a replay of 100,000, the Optuna search, and notebook 08's findings in plain sentences.
 The records it reads are :mod:`famula_lib.experiments.studies.learnability` (its choice)'s.
 
 Settings whose records are not finished yet are listed as pending, and a claim that needs one of them reads
@@ -163,7 +163,7 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
             lines += ["The SB3 row is pending (`python -m famula_lib.experiments.studies.sb3_baseline`).", ""]
         else:
             lines += [speed_sentence(world, records.get("epsilon_greedy"), out), ""]
-        if profile == "full" and figure_links:  # notebook 07 draws them (figures/ holds the full profile's only)
+        if profile == "full" and figure_links:  # notebook 08 draws them (figures/ holds the full profile's only)
             lines += figure_4_markdown(records, world)
         for measure in MEASURES:
             lines += [f"### Claims of Section V in `{world}`, *{measure}* reading", "",
@@ -175,7 +175,7 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
 
 
 def figure_4_markdown(records: Mapping[str, object], world: str) -> list[str]:
-    """Links to the chosen world's Figure 4 (notebook 07 saves it under :func:`plots.figure_4_names`)."""
+    """Links to the chosen world's Figure 4 (notebook 08 saves it under :func:`plots.figure_4_names`)."""
     from famula_lib.experiments.reading.plots import figure_4_names
     from famula_lib.experiments.registry.settings import BEST
 
@@ -229,7 +229,7 @@ def _avg(records: Mapping[str, object], measure: str, last: int) -> dict[str, fl
 
 def table_i_findings(first: Mapping[str, object], profile: str = "full", seed: int = 0, last: int = 10,
                      out: Path | None = None) -> str:
-    """Notebook 07's "what we found": in plain sentences, computed from the records, what Table I says in each
+    """Notebook 08's "what we found": in plain sentences, computed from the records, what Table I says in each
     world, and which claims held in the chosen world's train reading."""
     from famula_lib.experiments.reading.claims import judge_claims
 

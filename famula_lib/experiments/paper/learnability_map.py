@@ -1,4 +1,4 @@
-"""What notebook 08 and ``paper_results.md`` show of the learnability map: per world, its reference policies and
+"""What notebook 04 and ``paper_results.md`` show of the learnability map: per world, its reference policies and
 every learner record of the map, as rows, as one figure and as a markdown table; the rule's decision in words; the
 map's findings in plain sentences. Computing lives here (tested); the notebook calls and shows. The worlds' physics
 checks are :mod:`famula_lib.experiments.runs.world_checks`.
@@ -152,7 +152,7 @@ def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) ->
 def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks] | None = None) -> str:
     """The map, the rule and the world it chose, for ``paper_results.md`` (from the committed records and
     ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete. ``checks``
-    (default: notebook 08's saved measurements, where there are any) fill the scripted policy's column."""
+    (default: notebook 04's saved measurements, where there are any) fill the scripted policy's column."""
     import json
 
     from famula_lib.experiments.runs.records import RESULTS_DIR
@@ -160,7 +160,7 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
     root = out if out is not None else RESULTS_DIR
     if checks is None and (saved := load_checks(out)) is not None:
         checks = saved[0]
-    lines = ["## The learnability map (notebook 08)", "",
+    lines = ["## The learnability map (notebook 04)", "",
              ("The paper's literal learner (replay 1500, one update per environment step, Boltzmann, L1, all rewards "
               "for the best setting) along the fingertip's drive, everything else as in `plausible`, on the map's "
               "own seed 100. Learner cells: train reading / greedy reading, each the mean over runs of each run's "
@@ -171,7 +171,7 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
               "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
               "*provisional* until they have run."), "",
              map_table(rows := map_rows(out), checks), "",
-             *([("Scripted: the scripted controller, which reads the true state (tuned at 25 mN), as notebook 08 "
+             *([("Scripted: the scripted controller, which reads the true state (tuned at 25 mN), as notebook 04 "
                  "measures every point (`results/learnability/world_checks.json`)."), ""] if checks else []),
              map_findings(rows), "",
              "![the learnability map](figures/learnability_map.png)", "",

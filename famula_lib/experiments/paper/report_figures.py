@@ -1,4 +1,4 @@
-"""The figures that ``paper_results.md`` shows and notebook 07 does not (issue "course", item 4: 07 is Table I and
+"""The figures that ``paper_results.md`` shows and notebook 08 does not (issue "course", item 4: 08 is Table I and
 Figure 4; the rest of the report lives in ``paper_results.md``, once): "Is it our code?", "Is it our world?",
 "Beyond the paper", the memory axis, the search in the chosen world, and the first world's Figure 4. Each is saved
 where :func:`~famula_lib.experiments.reading.plots.figure_path` puts a figure of the profile, then closed.
@@ -16,7 +16,7 @@ __all__ = ["save_report_figures"]
 
 def save_report_figures(first_records: Mapping[str, object], profile: str, world: str | None, last: int = 10,
                         out: Path | None = None) -> list[Path]:
-    """Save (and close) the report's figures that notebook 07 does not draw; returns their paths.
+    """Save (and close) the report's figures that notebook 08 does not draw; returns their paths.
 
     ``first_records``: the first world's Table I (setting name -> records); ``world``: the chosen world (None before
     the rule's choice: its search figure is left out)."""
@@ -28,7 +28,7 @@ def save_report_figures(first_records: Mapping[str, object], profile: str, world
     from famula_lib.experiments.studies.optuna_search import load_summary, summary_figure
 
     figures = dict(robustness_figures(out, last))
-    dpi = dict.fromkeys(figures, 110)  # as notebook 07 saved them before
+    dpi = dict.fromkeys(figures, 110)  # as notebook 08 saved them before
     figures[MEMORY_FIGURE] = memory_axis.memory_figure(memory_axis.memory_rows(out, last),
                                                        memory_axis.memory_random(out, last))
     summary = load_summary(world, out) if world is not None else None

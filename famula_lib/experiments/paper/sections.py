@@ -1,4 +1,4 @@
-"""What notebooks 04-06 show of a section of Table I (Section V-A reward structure, V-B exploration, V-C
+"""What notebooks 05-07 show of a section of Table I (Section V-A reward structure, V-B exploration, V-C
 regularisation): its settings' records where they differ first, the first world as an aside.
 
 Three groups of records per section, each a :class:`Group`:
@@ -46,7 +46,7 @@ SECTIONS: dict[str, tuple[str, ...]] = {
 rewards with Boltzmann and L1, is the baseline of every section)."""
 
 FIRST_WORLD_RANDOM = {"V-A": True, "V-B": True, "V-C": False}
-"""Whether a section's first-world aside trains the random policy too (06 never did: 04 and 05 show its band)."""
+"""Whether a section's first-world aside trains the random policy too (07 never did: 05 and 06 show its band)."""
 
 FIRST_WORLD = "plausible"
 SMALL_PROFILES_TRAIN = ("smoke", "quick")

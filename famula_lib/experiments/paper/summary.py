@@ -165,7 +165,7 @@ def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str
 
 def verdict_sentence(prefix: str, cells: dict[str, str]) -> str:
     """``prefix`` and the claims of the answer's cells (``"<effect>: <verdict>"``) grouped by verdict: one source
-    for the answer screen, this summary and notebook 07's findings."""
+    for the answer screen, this summary and notebook 08's findings."""
     groups: dict[str, list[str]] = {}
     for cid, cell in cells.items():
         groups.setdefault(cell.rsplit(": ", 1)[-1], []).append(cid)
@@ -190,7 +190,7 @@ def table_i_verdicts(chosen: str, out: Path | None = None, last: int = 10) -> tu
     """``(literal sentence, paper-scale sentence, literal records, paper-scale records)``: each table's claims
     grouped by the verdict of the answer screen's cells (:func:`verdict_sentence` of
     :func:`~famula_lib.experiments.paper.answer.answer_cells`), the one source that the answer screen, this summary
-    and notebook 07's findings read."""
+    and notebook 08's findings read."""
     from famula_lib.experiments.registry.settings import get_protocol
 
     literal, scale = _table_i_records(chosen, out)
@@ -203,7 +203,7 @@ def table_i_verdicts(chosen: str, out: Path | None = None, last: int = 10) -> tu
 
 
 def findings(out: Path | None = None, last: int = 10) -> str:
-    """Notebook 07's "what we found": three short bullets, the levels and the claims' verdicts of the answer screen
+    """Notebook 08's "what we found": three short bullets, the levels and the claims' verdicts of the answer screen
     (the same cells, grouped by :func:`table_i_verdicts`), so the notebook, the README and this summary cannot
     disagree."""
     from famula_lib.experiments.studies.learnability import chosen_world
@@ -297,5 +297,5 @@ def reproducibility_summary(out: Path | None = None) -> str:
         if reading is not None:
             lines += [("**What the score measures.** " + reading_summary(reading) + " This changes what Table I "
                        "reports: the paper's training score is a property of learning inside the episode, and a "
-                       "reader should not take it for the score of a policy (notebook 08)."), ""]
+                       "reader should not take it for the score of a policy (notebook 04)."), ""]
     return "\n".join(lines)

@@ -1,5 +1,5 @@
 """"What we found" in notebooks 01-03: the world's measurements, the model's and the Q-network's, in plain sentences
-with the numbers. Pure functions of what the notebook measured; nothing is run. (Notebooks 04-06 read their
+with the numbers. Pure functions of what the notebook measured; nothing is run. (Notebooks 05-07 read their
 findings as three bullets from the answer's own cells: :func:`famula_lib.experiments.paper.sections.section_bullets`.)
 """
 

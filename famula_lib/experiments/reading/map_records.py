@@ -1,4 +1,4 @@
-"""The learnability map's records, read (notebook 08): each point's stage-1 summary, the rule's input
+"""The learnability map's records, read (notebook 04): each point's stage-1 summary, the rule's input
 (:func:`map_points`: stage 2 where it ran, else stage 1), whether stage 2 is complete, and how sure the records make
 each of the rule's two conditions (:func:`condition_probabilities`, bootstrap over runs). Reads only; the map's plan is
 :mod:`famula_lib.experiments.registry.learnability_plan`'s, its running and the decision

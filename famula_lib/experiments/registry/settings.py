@@ -5,7 +5,7 @@ name and reads its sizes from :data:`PROFILES`.
 
 * ``smoke``: seconds; what the tests and nbval run.
 * ``quick``: minutes; the notebooks' defaults for reading, training the first world small.
-* ``teach``: minutes; the profile that shows learning: notebooks 04-06 train every setting small in the world where
+* ``teach``: minutes; the profile that shows learning: notebooks 05-07 train every setting small in the world where
   the learner learns fast, with the long memory (:data:`TEACH`; ``make reproduce PROFILE=teach``).
 * ``full``: the paper's protocol, "each experiment 25 times", "100 episodes", "1500 time-steps".
 """
@@ -53,7 +53,7 @@ PROFILES: dict[str, Protocol] = {
     # the hyperparameter search (famula_lib/experiments/studies/search.py) and the sensitivity study: smaller, on their own seeds
     "search": Protocol("search", runs=6, episodes=15, steps_per_episode=1500, calibration_episodes=5),
     "sensitivity": Protocol("sensitivity", runs=6, episodes=12, steps_per_episode=1500, calibration_episodes=5),
-    # the learnability map (notebook 08), on its own seed (MAP_SEED): every point first, the longer one where needed
+    # the learnability map (notebook 04), on its own seed (MAP_SEED): every point first, the longer one where needed
     "map": Protocol("map", runs=4, episodes=40, steps_per_episode=1500, calibration_episodes=8),
     "map_long": Protocol("map_long", runs=8, episodes=100, steps_per_episode=1500, calibration_episodes=8),
     # the sensitivity study in the chosen world (issue 8: at least 8 runs x 100 episodes)
@@ -73,7 +73,7 @@ SCRATCH_PROFILES: frozenset[str] = frozenset({"smoke", "quick", "teach"})
 
 @dataclass(frozen=True)
 class Teach:
-    """Where the ``teach`` profile trains the section notebooks' settings (04-06), and with which learner: the
+    """Where the ``teach`` profile trains the section notebooks' settings (05-07), and with which learner: the
     world and the variant of :data:`VARIANTS` (the learner's changes to the paper's)."""
 
     world: str
@@ -82,7 +82,7 @@ class Teach:
 
 
 TEACH = Teach("drive_100mN", "teach",
-              "the learnability map's fastest learner (notebook 08), the world of notebook 03's reference run, with "
+              "the learnability map's fastest learner (notebook 04), the world of notebook 03's reference run, with "
               "the long memory under which the paper's levels appear and the temperature annealed over 5 episodes "
               "instead of 10: the curves leave the random policy's band (about 20 % there) for good from episode 4-10 (dropout's never)")
 """The ``teach`` profile's world and learner (:class:`Teach`)."""

@@ -5,7 +5,7 @@ and the world of the first Table I. The ``drive_*`` family varies one open const
 action; its top speed F tau / m follows from the drag), with everything else as in ``plausible`` -- including the
 clock's clutch torques: the clock is the same toy clock whatever pushes it, so the law of the lever (the impulse
 that starts a hand is ~1/d of where it acts) and the coasting of a pushed hand hold at every point (measured in
-notebook 08). The learnability map (notebook 08) runs the paper's learner along this family and picks one world by
+notebook 04). The learnability map (notebook 04) runs the paper's learner along this family and picks one world by
 the rule of :func:`famula_lib.experiments.reading.learnability_rule.choose_world`, stated before Table I runs there.
 """
 
@@ -70,7 +70,7 @@ WORLDS: dict[str, World] = {
 """Every registered world by name."""
 
 DEFAULT_WORLD = "drive_50mN"
-"""The world a command uses when none is named: the world the learnability rule chose (notebook 08; its final choice
+"""The world a command uses when none is named: the world the learnability rule chose (notebook 04; its final choice
 is ``results/learnability/choice.json``, and ``tests/test_chosen_world.py`` checks that the two agree). The first
 Table I's world is named explicitly: ``--world plausible``."""
 

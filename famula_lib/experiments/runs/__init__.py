@@ -1,5 +1,5 @@
 """The runs room of the experiments: training and recording: resumable runs, their records on disk, provenance, groups
-and sweeps, trained agents kept, notebook 03's results file, notebook 08's world checks.
+and sweeps, trained agents kept, notebook 03's results file, notebook 04's world checks.
 
 It imports only the rooms below it (registry) and learner/, world/, checks. Importing the room imports nothing: this
 file holds only its docstring.
@@ -19,6 +19,6 @@ Modules:
 * :mod:`famula_lib.experiments.runs.sweep`: a sweep run: what is done already, the driver's log and progress, merging
 * :mod:`famula_lib.experiments.runs.agents`: the best and the median run's trained networks, exported and loaded back
 * :mod:`famula_lib.experiments.runs.results_file`: notebook 03's results file, written atomically and read back
-* :mod:`famula_lib.experiments.runs.world_checks`: notebook 08's physics checks and reference policies of a world,
+* :mod:`famula_lib.experiments.runs.world_checks`: notebook 04's physics checks and reference policies of a world,
   measured, written and read back
 """

@@ -1,4 +1,4 @@
-"""Notebook 08's measurements of a world of the learnability map: Section II's properties (the law of the lever,
+"""Notebook 04's measurements of a world of the learnability map: Section II's properties (the law of the lever,
 coasting) and its reference policies' scores (uniformly random, scripted), measured as notebook 01 measures them, and
 written to ``results/learnability/world_checks.json`` and read back, so that ``paper_results.md``'s map shows them.
 """
@@ -49,7 +49,7 @@ def world_checks(world: str, episodes: int = 4, seed: int = 100, steps: int = 15
                        float(rnd.mean()), float(scr.mean()))
 
 
-CHECKS_FILE = "world_checks.json"  # under results/learnability/: notebook 08's measurements at the full profile
+CHECKS_FILE = "world_checks.json"  # under results/learnability/: notebook 04's measurements at the full profile
 
 
 def _checks_path(out: Path | None) -> Path:
@@ -59,8 +59,9 @@ def _checks_path(out: Path | None) -> Path:
 
 
 def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps: int, out: Path | None = None) -> Path:
-    """Write notebook 08's measurements of every point (``results/learnability/world_checks.json``), so that
-    ``paper_results.md``'s map (notebook 07, which runs before 08) shows the scripted policy's score too."""
+    """Write notebook 04's measurements of every point (``results/learnability/world_checks.json``), so that
+    ``paper_results.md``'s map (notebook 08, which runs after 04 and reads them back) shows the scripted policy's
+    score too."""
     import json
     from dataclasses import asdict
 

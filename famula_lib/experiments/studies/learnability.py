@@ -1,4 +1,4 @@
-"""The learnability map (issue 8, notebook 08): the paper's learner along the fingertip-drive family of worlds, and
+"""The learnability map (issue 8, notebook 04): the paper's learner along the fingertip-drive family of worlds, and
 the rule that chooses the world in which Table I is measured -- written down here before Table I runs there.
 
 **The map** (its plan: :mod:`famula_lib.experiments.registry.learnability_plan`). Every point of the family

@@ -59,7 +59,7 @@ MODEL_SIZES: dict[str, ModelStudySize] = {
 Q_NETWORK_SIZES: dict[str, QNetworkStudySize] = {
     "smoke": QNetworkStudySize(runs=2, episodes=2, steps_per_episode=150, eval_steps=50),
     "quick": QNetworkStudySize(runs=4, episodes=5, steps_per_episode=1500, eval_steps=500),
-    # teach spends its minutes on the reference run and notebooks 04-06: the study at smoke's size, the full one read
+    # teach spends its minutes on the reference run and notebooks 05-07: the study at smoke's size, the full one read
     "teach": QNetworkStudySize(runs=2, episodes=2, steps_per_episode=150, eval_steps=50),
     # ~3 x 60 s of training on one CPU core (one update every 4 steps): 10 runs x 20 episodes, the paper's 25 x 100
     # scaled by 2/5 x 1/5

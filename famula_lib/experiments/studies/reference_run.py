@@ -42,7 +42,7 @@ __all__ = [
 ]
 
 TEACHING_WORLD = TEACH.world
-"""The world of the teaching run: the learnability map's fastest learner (notebook 08: at 100 mN with a replay of
+"""The world of the teaching run: the learnability map's fastest learner (notebook 04: at 100 mN with a replay of
 100,000 its 4 runs rose from the random policy's ~19 % to ~37 % at episode 10 and ~77 % over episodes 31-40)."""
 
 TEACHING_CHANGES: dict[str, object] = {"replay_capacity": 100_000, "anneal_episodes": 5.0}

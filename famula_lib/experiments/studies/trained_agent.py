@@ -278,7 +278,7 @@ def still_tail(play: Play) -> dict:
 
 
 def parked_reading(agent: TrainedAgent, play: Play, near_cm: float = 2.0) -> str:
-    """What notebook 05 points out in a greedy episode with learning off (``play``, of ``agent``): where the running
+    """What notebook 06 points out in a greedy episode with learning off (``play``, of ``agent``): where the running
     score peaked, how long no hand moved at the end and, from the same episode played again for the fingertip's
     positions (:func:`play_positions`), whether the fingertip stood still at the clock's pivot meanwhile (within
     ``near_cm``), and what that does to the score. A sentence from the numbers; empty where nothing stands still."""

@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 08 · The learnability map: in which world can the paper's learner learn?
+# # 04 · The learnability map: in which world can the paper's learner learn?
 #
 # **What this notebook finds** (the numbers are computed in "What we found" at the end): the paper gives none of the
 # world's physical constants, and one of them, how fast the fingertip explores (its *drive*), decides whether the
@@ -72,7 +72,7 @@ display(Markdown("| world | drive (mN) | top speed (m/s) | lever: middle / end |
                      f"{c.random:.1f} | {c.scripted:.1f} |" for c in checks.values())))
 print(f"reference policies: {episodes} episode(s) of {steps} steps per world, seeds {seed}..{seed + episodes - 1}")
 assert all(c.lever_holds and c.coasts for c in checks.values())
-if profile == "full":  # for paper_results.md's map (notebook 07 reads them: it runs first)
+if profile == "full":  # for paper_results.md's map (notebook 08, which runs after this one, reads them)
     save_checks(checks, episodes, seed, steps)
 
 # %% [markdown]

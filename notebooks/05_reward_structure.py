@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 04 · Reward structure (Section V-A)
+# # 05 · Reward structure (Section V-A)
 #
 # > *"Tutoring reward (r = 0.15) is given with 10% chance when the robot moves towards one of the clock hands. Goal
 # > derived reward with magnitude r = 1 is given every time-step the robot achieves to move a clock hand. [...]
@@ -26,7 +26,7 @@
 # defined there); all use Boltzmann exploration and L1 regularisation, the paper's best configuration.
 #
 # The comparison is taught where the learner learns: first in the **chosen world** (`drive_50mN`, the world the
-# learnability rule chose in notebook 08) with the paper's literal learner, then there with a **long memory** (a replay
+# learnability rule chose in notebook 04) with the paper's literal learner, then there with a **long memory** (a replay
 # of 100,000 instead of 1500: Table I at the paper's scale where it is complete, else the sensitivity study's runs of
 # the same learner). Both are committed records, read in seconds at every profile
 # (`famula_lib/experiments/paper/sections.py`). The last part, **train it yourself**, depends on the profile: at `teach`
@@ -93,7 +93,7 @@ for g in groups:
 # %% [markdown]
 # ## Table I rows of this section
 #
-# A run's score is the mean over its last 10 episodes (the paper does not say which episodes; see notebook 07), read
+# A run's score is the mean over its last 10 episodes (the paper does not say which episodes; see notebook 08), read
 # on the training episodes (*train*, the paper's reading) and on the greedy evaluation episode played after each one
 # (*greedy*: no exploration, no learning). Folded: open the rows of the setup you want.
 
@@ -142,7 +142,7 @@ for g in groups:
 # the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
 # the random band for good from episode 7-10 (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
-# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# the random policy's level; notebook 04 tells how the chosen world replaced it. At `full` it reads the committed
 # records, at `smoke` and `quick` it trains them small.
 
 # %%

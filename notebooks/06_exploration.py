@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 05 · Exploration strategy (Section V-B)
+# # 06 · Exploration strategy (Section V-B)
 #
 # > *"The exploration factor epsilon is initially set to 1 and linearly decays to 0.01 within the first 10 episodes
 # > of training."* Boltzmann exploration (eq. 10) draws actions from softmax((Q - Q_max) / T), T annealed over the
@@ -22,7 +22,7 @@
 # > One observation from visually inspecting the simulation is that epsilon-greedy explores only a limited area of the
 # > operation space because actions are contradictory and selecting them randomly cancels their effect in average."*
 #
-# The two settings differ only in the exploration scheme; both use all three rewards and L1. As in notebook 04, the
+# The two settings differ only in the exploration scheme; both use all three rewards and L1. As in notebook 05, the
 # comparison is taught where the learner learns: the **chosen world** (`drive_50mN`) with the paper's literal learner,
 # then with a **long memory** (a replay of 100,000), both committed records read in seconds at every profile
 # (`famula_lib/experiments/paper/sections.py`). Then a trained agent of the chosen world **plays** in front of you, and the
@@ -90,7 +90,7 @@ for g in groups:
 # ## The paper's claims, relative and absolute
 #
 # C7 in the relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both
-# readings of the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 04 states them). C8 has no
+# readings of the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 05 states them). C8 has no
 # number in the paper: it is judged on the share of the 8 x 8 cells of the operating area that holds 90 % of a run's
 # visits in the first 10 episodes, epsilon-greedy relative to Boltzmann, and a tenth less area is the smallest effect
 # that counts (`c8_limited_area`). The table is the primary reading (relative, train), the README's own cells; the
@@ -190,7 +190,7 @@ display(Markdown(reading_summary(reading) if reading else "No score reading is r
 # the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave
 # the random band for good from episode 7-8 (measured with `reading.plots.leaves_band` on the teach records trained at b4a1517). At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
-# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# the random policy's level; notebook 04 tells how the chosen world replaced it. At `full` it reads the committed
 # records, at `smoke` and `quick` it trains them small.
 
 # %%
@@ -207,16 +207,17 @@ display(Markdown(section_bullets([own], "V-B")))
 #
 # Write your prediction down first, then add a cell and check; 1 and 2 take seconds on the records loaded above, 3
 # trains. The claims' rules are in [famula_lib/experiments/reading/verdicts.py](../famula_lib/experiments/reading/verdicts.py), the
-# schedules in [famula_lib/learner/exploration.py](../famula_lib/learner/exploration.py).
+# score of a run in [famula_lib/experiments/reading/statistics.py](../famula_lib/experiments/reading/statistics.py).
 #
 # 1. **When to look.** C8 compares the area that holds 90 % of the visits in the first 10 episodes. Predict its
 #    verdict in the chosen world over the first 3 episodes only, then check:
 #    `from famula_lib.experiments.paper.sections import extra_claims`, then
 #    `extra_claims(chosen.records, "V-B", first=3)[0].verdict`.
-# 2. **The two schedules.** Predict epsilon after 5 episodes and after 50:
-#    `from famula_lib.learner.exploration import Exploration`, then
-#    `[Exploration("epsilon_greedy", 1.0, 0.01, 10.0).parameter(e) for e in (5, 50)]`. Then the Boltzmann temperature
-#    at the same episodes (`"boltzmann"`, same numbers).
+# 2. **One run is not a scheme.** Predict, for the long memory, whether the best epsilon-greedy run scores above
+#    the worst Boltzmann run, and how far apart the best and the worst Boltzmann runs lie compared with the gap
+#    between the two schemes' means. Then check:
+#    `from famula_lib.experiments.reading.statistics import run_scores`, then
+#    `{n: (run_scores(r.scores).min(), run_scores(r.scores).max()) for n, r in long_memory.records.items()}`.
 # 3. **Two runs per scheme.** Run this notebook with `profile="teach"` (minutes; or `make reproduce PROFILE=teach`
 #    for every notebook, outputs in `build/executed/teach/`). Before you look, predict C7's verdict there (Boltzmann
 #    minus epsilon-greedy; the paper: +20 points) and whether you would report it.
@@ -228,9 +229,10 @@ display(Markdown(section_bullets([own], "V-B")))
 #    and 90 % of the visits need nearly the same share of the cells in both; in the chosen world the two stay alike
 #    through the whole annealing phase (the C8 table above). The window was fixed before the runs because a verdict
 #    can depend on it.
-# 2. **Halfway, then the end value, and the same for T.** Both fall linearly from 1 to 0.01 over the first 10
-#    episodes (after 5: 1 - 0.99 x 5 / 10) and stay at 0.01 after. The schemes differ in what the number does, not in
-#    its schedule: epsilon is a chance of a uniform action, T a scale against the differences of the Q-values.
+# 2. **Far apart, and the ranges overlap.** Each scheme's 25 runs spread over many times the gap between the two
+#    means, so the best run of either scheme beats the worst run of the other: one run, or the best of a few, says
+#    nothing about which scheme is better. Only the mean over the runs, with its interval, can (the claims table
+#    above); that is also why the paper's "highest maximum score" (C5) is weak evidence.
 # 3. **Whatever it reads, not evidence.** A bootstrap interval over 2 runs only spans the two values: it looks
 #    narrow and means little, so C7's verdict there is not evidence either way; the chosen world's 25 runs above
 #    are.

@@ -11,19 +11,19 @@
 # ---
 
 # %% [markdown]
-# # 07 · Table I and Figure 4
+# # 08 · Table I and Figure 4
 #
 # > *"Table I lists results for different combinations of reward signals, exploration strategies and network
 # > regularizations. [...] score_max denotes the peak performance when selecting the best model among the 25 runs of
 # > the experiment, while score_avg denotes the performance averaged over all of the 25 experiment runs. [...]
 # > sigma_avg denotes the standard deviation over all 25 runs."*
 #
-# Notebooks 04-06 took Table I apart, one question each. Here it is whole: the answer to every claim, Table I in the
+# Notebooks 05-07 took Table I apart, one question each. Here it is whole: the answer to every claim, Table I in the
 # two setups that ran it at the paper's protocol (25 runs x 100 episodes), Figure 4, and a trained agent played.
 # Everything else the records say (the first world's table, the sensitivity study, the search, the peer, the
 # memory axis, "is it our code?", "is it our world?") is in `paper_results.md`, which this notebook writes.
 #
-# **The two setups.** Both run in `drive_50mN`, the world the learnability map ([notebook 08](08_learnability.ipynb))
+# **The two setups.** Both run in `drive_50mN`, the world the learnability map ([notebook 04](04_learnability.ipynb))
 # chose by a rule fixed in advance. *The paper's learner* remembers the last 1500 steps, as the paper says; *the
 # long memory* is the same learner remembering the last 100,000 (the one open choice we changed, pre-registered).
 #
@@ -74,7 +74,7 @@ from famula_lib.experiments.studies import paper_scale
 from famula_lib.experiments.studies.learnability import chosen_world, chosen_world_records
 from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
 
-reads = records_profile(profile)  # teach trains only notebooks 04-06's small records, and reads the committed ones here
+reads = records_profile(profile)  # teach trains only notebooks 05-07's small records, and reads the committed ones here
 protocol = get_protocol(reads)
 start = time.perf_counter()
 records = {name: run_setting(name, reads, seed=seed) for name in SETTINGS}  # the first world's Table I
@@ -209,7 +209,7 @@ display(Markdown(findings(last=last)))
 #    row, then `figure_4(literal, BEST, "mine")["best"]`.
 # 3. **One update every 4 steps.** The first world's Table I was trained with `train_frequency = 4`. *Predict:* in
 #    `drive_50mN`, does the best setting still beat the random policy with one update every 4 steps? *Check:* the
-#    map's `tf4` records (notebook 08, "train frequency" rows), or train it: `python -m famula_lib train --world
+#    map's `tf4` records (notebook 04, "train frequency" rows), or train it: `python -m famula_lib train --world
 #    drive_50mN --profile map --variant tf4 --setting goal_tutoring_penalty` (about 40 min on one core).
 #
 # <details><summary>Worked answers</summary>
@@ -219,7 +219,7 @@ display(Markdown(findings(last=last)))
 #    only for one choice of `last` is not a robust one.
 #
 # 2. Below the random policy: the greedy networks of the paper's learner do not hold the policy that its training
-#    episodes show. With so short a memory the network keeps re-adapting inside each episode (notebook 08, "what the
+#    episodes show. With so short a memory the network keeps re-adapting inside each episode (notebook 04, "what the
 #    score measures").
 #
 # 3. No: at 50 and 75 mN the tf4 learner ends below the random policy (3.0 % and 6.0 %, map records), which is why

@@ -11,7 +11,7 @@
 # ---
 
 # %% [markdown]
-# # 06 · Regularisation (Section V-C)
+# # 07 · Regularisation (Section V-C)
 #
 # > *"We found that applying L1 regularization improved differentiation of Q values in opportunistic states [...]
 # > The regularization strength (lambda = 0.1) was optimized by grid search. L2 regularization was also applied but
@@ -26,7 +26,7 @@
 # peaks. Every training step records that entropy, split by whether the fingertip is within 3 cm of a hand
 # (*opportunistic* states, where pushing pays) or not.
 #
-# As in notebooks 04 and 05, the comparison is taught where the learner learns: the **chosen world** (`drive_50mN`)
+# As in notebooks 05 and 06, the comparison is taught where the learner learns: the **chosen world** (`drive_50mN`)
 # with the paper's literal learner, then with a **long memory** (a replay of 100,000), both committed records read in
 # seconds at every profile (`famula_lib/experiments/paper/sections.py`); the **first world** (`plausible`) is a short aside
 # at the end, the part you can train yourself.
@@ -93,7 +93,7 @@ for g in groups:
 #
 # C10a (L1 beats none), C10b (L2 "minimally worse" than L1) and C11 (dropout lowers performance drastically) in the
 # relative reading (ours A / B - 1 against the paper's ratio) beside the absolute one (points), on both readings of
-# the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 04 states them). C10b has no number in the
+# the score; the rules are `famula_lib/experiments/reading/verdicts.py`'s (notebook 05 states them). C10b has no number in the
 # paper: in points it is judged against a margin of a tenth of the two settings' pooled score_avg, as a ratio
 # against a tenth of L1's level with a 90 % interval (two one-sided tests; `famula_lib/experiments/reading/relative.py`).
 # The table is the primary reading (relative, train), the README's own cells, with C9 from the next part; the others
@@ -132,7 +132,7 @@ display(Markdown(folded("C9 and C9b as the paper states them, with their numbers
 # the temperature annealed over 5 episodes (`famula_lib.experiments.registry.settings.TEACH`): minutes, and the curves leave the
 # random band within the 12 episodes. At every other profile it shows the world we built first (notebook 01,
 # `plausible`, one update every 4 steps), where at the full protocol every setting scores at the floor, at or below
-# the random policy's level; notebook 08 tells how the chosen world replaced it. At `full` it reads the committed
+# the random policy's level; notebook 04 tells how the chosen world replaced it. At `full` it reads the committed
 # records, at `smoke` and `quick` it trains them small.
 
 # %%
