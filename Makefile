@@ -79,12 +79,15 @@ export FAMULA_FINGERPRINT_CACHE := $(CURDIR)/$(BUILD)/fingerprint-cache
 # in the user's home.
 LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
 
-.PHONY: help setup lock lock-without-torch reproduce sweep test lab lab-config bench clean lint site site-browser-check
+.PHONY: help setup lock lock-without-torch reproduce publish-teach sweep test lab lab-config bench clean lint site \
+	site-browser-check
 
 help:
 	@echo "make setup       .venv from $(LOCK) (re-run when the lock changes)"
 	@echo "make reproduce   execute every notebook (PROFILE=$(PROFILE); ONLY=NN for one) into notebooks/executed/"
 	@echo "                 (PROFILE=full) or build/executed/<profile>/ (any other profile)"
+	@echo "make publish-teach  after make reproduce PROFILE=teach: its section notebooks into notebooks/executed/teach/"
+	@echo "                 (committed; the site shows them beside the full ones)"
 	@echo "make sweep       train every setting as tasks (BACKEND=local|dask, WORKERS=$(WORKERS), CHUNK_RUNS=runs per task)"
 	@echo "make test        pytest tests/ and nbval over every notebook with PROFILE=$(TEST_PROFILE), in one session"
 	@echo "make lab         JupyterLab on notebooks/"
@@ -176,6 +179,12 @@ reproduce: setup
 	$(if $(ONLY),,$(if $(TEACH),$(PY) -m famula_lib train --world $(TEACH_WORLD) --profile teach --variant teach --batch --workers $(WORKERS)))
 	$(PY) -m famula_lib provenance --check results
 	$(PY) -m famula_lib.artifact.pipeline run --profile $(PROFILE) $(if $(ONLY),$(foreach n,$(ONLY),--only $(n)))
+
+# The teach profile's section notebooks (those that train at teach, famula_lib/artifact/outputs.py), copied from
+# build/executed/teach/ into the committed notebooks/executed/teach/ with a note on each; refused unless they were
+# executed with PROFILE=teach from committed code.
+publish-teach: setup
+	$(PY) -m famula_lib.artifact.pipeline publish-teach --from $(BUILD)/executed/teach
 
 test: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)

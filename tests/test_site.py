@@ -43,7 +43,10 @@ def test_every_page_image_and_link_resolves(site):
     pages = expected_pages()
     notebooks = list((REPO_ROOT / "notebooks" / "executed").glob("[0-9][0-9]_*.ipynb"))
     docs = [p for p in (REPO_ROOT / "docs").glob("*.md") if not p.name.startswith("_")]
-    assert len(pages) == 3 + len(docs) + (REPO_ROOT / "famula_lib" / "README.md").is_file() + len(notebooks) >= 12
+    taught = list((REPO_ROOT / "notebooks" / "executed" / "teach").glob("[0-9][0-9]_*.ipynb"))
+    assert len(pages) == (3 + len(docs) + (REPO_ROOT / "famula_lib" / "README.md").is_file() + len(notebooks)
+                          + len(taught)) >= 12
+    assert len(taught) == 3 and all(f"notebooks/executed/teach/{nb.stem}.html" in pages for nb in taught)
     assert counts["images"] >= 15 and counts["links"] >= 50
     nb = (site / "notebooks" / "executed" / "03_q_network.html").read_text()
     assert "_static/mathjax/MathJax.js" in nb and 'class="math' in nb  # equations, typeset by the local MathJax
@@ -113,6 +116,8 @@ def tiny_root(tmp_path_factory):
     (root / "figures").mkdir()
     (root / "notebooks" / "executed").mkdir(parents=True)
     (root / "notebooks" / "executed" / "01_tiny.ipynb").write_text(json.dumps(_tiny_notebook(), indent=1))
+    (root / "notebooks" / "executed" / "teach").mkdir()  # its teach page, as make publish-teach writes one
+    (root / "notebooks" / "executed" / "teach" / "01_tiny.ipynb").write_text(json.dumps(_tiny_notebook(), indent=1))
     return root
 
 
@@ -137,12 +142,14 @@ def _text(page) -> str:
 
 
 NB_PAGE = "notebooks/executed/01_tiny.html"
+TEACH_PAGE = "notebooks/executed/teach/01_tiny.html"
 
 
 def test_markdown_outputs_render_as_tables(tiny_root, tiny_site):
     counts = check_site(tiny_site, tiny_root)  # no table left as text, each page at least its source's tables
-    assert expected_tables(tiny_root) == {"index.html": 1, "README.html": 1, "paper_results.html": 2, NB_PAGE: 3}
-    assert counts["tables"] == {"index.html": 1, "README.html": 1, "paper_results.html": 2, NB_PAGE: 3}
+    assert expected_tables(tiny_root) == {"index.html": 1, "README.html": 1, "paper_results.html": 2, NB_PAGE: 3,
+                                          TEACH_PAGE: 3}
+    assert counts["tables"] == {"index.html": 1, "README.html": 1, "paper_results.html": 2, NB_PAGE: 3, TEACH_PAGE: 3}
     page = (tiny_site / NB_PAGE).read_text()
     assert re.search(r"<td[^>]*>(<p>)?direction only", page) and re.search(r"<td[^>]*>(<p>)?17\.9", page)
     assert not raw_markdown_tables(_text(tiny_site / NB_PAGE)) and "|---" not in page and "|\u2014|" not in page
@@ -224,6 +231,9 @@ def test_index_opens_with_the_answer_then_start_here_then_the_notebooks(tiny_sit
     assert "make setup && make lab" in told and "PROFILE=teach" in told
     notebooks, readme = index.index("Notebooks, one per section", start), index.index("The README and the report", start)
     assert notebooks < index.index('href="notebooks/executed/01_tiny.html"', notebooks) < readme  # notebooks first
+    taught = index.index("trained small, to watch learning", notebooks)  # then their teach pages, before the README
+    assert notebooks < taught < index.index('href="notebooks/executed/teach/01_tiny.html"', taught) < readme
+    assert (tiny_site / TEACH_PAGE).is_file()
 
 
 def test_raw_markdown_tables():
@@ -305,7 +315,10 @@ def test_the_browser_check_on_the_tiny_site(tiny_root, tiny_site, tmp_path):
     assert check(tiny_site, tiny_root, CHROMIUM, out=out, images={}) == 0, out.getvalue()
     assert f"ok   {NB_PAGE}: 0 images, 1 equations (1 typeset), 3 tables (at least 3), 0 left as text, 0 of 4" in out.getvalue()
     out = io.StringIO()
-    assert check(_break_tables(tiny_site, tmp_path), tiny_root, CHROMIUM, out=out, images={}) == 1, out.getvalue()
+    # two pages fail: the broken table's, and (the CSS gone) the teach page, whose long code line is clipped too
+    assert check(_break_tables(tiny_site, tmp_path), tiny_root, CHROMIUM, out=out, images={}) == 2, out.getvalue()
+    teach = next(line for line in out.getvalue().splitlines() if TEACH_PAGE in line)
+    assert teach.startswith(f"FAIL {TEACH_PAGE}") and "code blocks clipped" in teach and "left as text (" not in teach
     line = next(line for line in out.getvalue().splitlines() if NB_PAGE in line)
     assert line.startswith(f"FAIL {NB_PAGE}") and "2 <table> elements, its source has 3 markdown tables" in line
     assert "markdown tables left as text (first: '| id | verdict |')" in line and "code blocks clipped" in line

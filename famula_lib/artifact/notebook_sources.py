@@ -24,7 +24,7 @@ from famula_lib.paths import REPO_ROOT
 
 __all__ = ["BUILD_DIR", "CHECK_OUTPUT_MARK", "EXECUTED_DIR", "KERNEL_NAME", "NOTEBOOKS_DIR", "StaleExecutedCopy",
            "convert", "discover_notebooks", "inject_reference_outputs", "log", "nbval_prepare", "read_source",
-           "repo_relative"]
+           "repo_relative", "stale_code_cells"]
 
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
 EXECUTED_DIR = NOTEBOOKS_DIR / "executed"
@@ -169,3 +169,16 @@ def nbval_prepare(
     shown = ", ".join(f"{k}={v!r}" for k, v in given.items()) or "defaults"
     log(f"nbval-prepare: {len(prepared)} notebook(s) ({shown}) -> {repo_relative(out_dir)}")
     return prepared
+
+
+def stale_code_cells(executed: dict, py_path: Path) -> list[int]:
+    """Where an executed notebook (nbformat 4 as JSON) no longer runs its source's code: the indices (among the code
+    cells) at which its code cells, papermill's injected parameters left out, differ from those of the jupytext
+    source ``py_path``, the count differing too; [] for an executed copy of the current source. Markdown is not
+    compared (the executed copy's links are rewritten; a published page may carry a note)."""
+    def code(cells) -> list[str]:
+        return ["".join(c["source"]) if not isinstance(c["source"], str) else c["source"] for c in cells
+                if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+    ran, now = code(executed.get("cells", [])), code(read_source(py_path).cells)
+    differ = [i for i, (a, b) in enumerate(zip(ran, now)) if a.strip() != b.strip()]
+    return differ + ([min(len(ran), len(now))] if len(ran) != len(now) else [])

@@ -22,6 +22,7 @@ their checked cells; both the sources and the nbval copies are :mod:`famula_lib.
     python -m famula_lib.artifact.pipeline run --profile quick [--only 01 --only 03] [-p seed 3]
     python -m famula_lib.artifact.pipeline params [--only 01]
     python -m famula_lib.artifact.pipeline nbval-prepare --profile smoke
+    python -m famula_lib.artifact.pipeline publish-teach    # after a teach run: notebooks/executed/teach/
 """
 
 from __future__ import annotations
@@ -53,8 +54,11 @@ from famula_lib.artifact.notebook_sources import (  # noqa: F401  (re-exported: 
 from famula_lib.artifact.outputs import (  # noqa: F401  (re-exported: where executed copies go)
     COMMITTED_PROFILE,
     NOTEBOOK_PATTERN,
+    TEACH_PAGES_DIR,
+    TeachPageError,
     executed_dir_for,
     notebook_profile,
+    publish_teach,
     relink_markdown,
 )
 from famula_lib.artifact.parameters import (  # noqa: F401  (re-exported: the pipeline's parameter API)
@@ -266,6 +270,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_params.add_argument("--only", action="append", metavar="NN")
     p_params.add_argument("--notebooks-dir", type=Path, default=NOTEBOOKS_DIR)
 
+    p_teach = sub.add_parser("publish-teach", help="copy the teach run's section notebooks into notebooks/executed/teach/")
+    p_teach.add_argument("--from", dest="source", type=Path, default=BUILD_DIR / "executed" / "teach")
+    p_teach.add_argument("--out", type=Path, default=TEACH_PAGES_DIR)
+
     args = parser.parse_args(argv)
     try:
         if args.command == "run":
@@ -287,7 +295,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 declared = declared_parameters(ipynb)
                 shown = ", ".join(f"{d.name}: {d.type_name or 'any'} = {d.default}" for d in declared.values())
                 print(f"{src.stem}: {shown or '(no parameters)'}")
-    except (ParameterError, NotebookError, StaleExecutedCopy) as error:
+        elif args.command == "publish-teach":
+            for path in publish_teach(args.source, args.out):
+                print(f"published {repo_relative(path)}")
+    except (ParameterError, NotebookError, StaleExecutedCopy, TeachPageError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     return 0

@@ -15,8 +15,10 @@ What the build changes on the way (the committed files are never edited):
 * ``text/markdown`` outputs (``display(Markdown(...))``) are parsed as MyST, so their tables become ``<table>``;
 * long code lines wrap (``_static/famula.css``) instead of being clipped;
 * the index opens with the answer read from ``paper_results.md``
-  (:func:`~famula_lib.artifact.site_layout.index_answer`), then "Start here" and the notebooks, before the README,
-  the report and the documentation.
+  (:func:`~famula_lib.artifact.site_layout.index_answer`), then "Start here" and the notebooks, then the section
+  notebooks trained small at the ``teach`` profile (``notebooks/executed/teach/``, published by
+  :func:`famula_lib.artifact.outputs.publish_teach`) where they are committed, before the README, the report and the
+  documentation.
 
 The site's other jobs have modules of their own: which pages it has and how many tables each must show
 (:mod:`~famula_lib.artifact.site_layout`, :mod:`~famula_lib.artifact.site_tables`), the static check
@@ -51,6 +53,7 @@ from famula_lib.artifact.site_layout import (
     index_answer,
     markdown_pages,
     notebooks,
+    teach_pages,
 )
 from famula_lib.artifact.site_pages import as_page, hide_parameter_checks, merge_parameter_cells
 from famula_lib.artifact.site_tables import count_markdown_tables, raw_markdown_tables
@@ -135,6 +138,7 @@ small and watch it learn: `make reproduce PROFILE=teach`. The [README](README.md
 {notebooks}
 ```
 
+{teach}
 ```{{toctree}}
 :maxdepth: 1
 :caption: The README and the report
@@ -144,6 +148,18 @@ paper_results
 ```
 
 {docs}'''
+
+
+_TEACH_TOCTREE = '''The section notebooks above read the committed 25-run records. The same notebooks trained small, 2 runs x 12
+episodes in the world where one run learns within minutes (`make reproduce PROFILE=teach`), show the learner learn:
+
+```{{toctree}}
+:maxdepth: 1
+:caption: The section notebooks trained small, to watch learning (PROFILE=teach)
+
+{pages}
+```
+'''
 
 
 def _mathjax_dir() -> Path:
@@ -180,9 +196,12 @@ def assemble_source(root: Path = REPO_ROOT, src: Path = SOURCE_DIR) -> Path:
         (src / name).parent.mkdir(parents=True, exist_ok=True)
         (src / name).write_text(text)
         linked |= _linked_sources(text, (root / name).parent, root)
-    for nb in pages:  # as pages: one parameter cell naming the profile it was executed with, no parameter checks
+    taught = teach_pages(root)
+    for nb in pages + taught:  # as pages: one parameter cell naming the profile it was executed with, no checks
         page = as_page(json.loads(nb.read_text()))
-        (src / "notebooks" / "executed" / nb.name).write_text(json.dumps(page, indent=1, ensure_ascii=False) + "\n")
+        dest = src / nb.relative_to(root)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        dest.write_text(json.dumps(page, indent=1, ensure_ascii=False) + "\n")
         linked |= _linked_sources(nb.read_text(), nb.parent, root)
     shutil.copytree(root / "figures", src / "figures", ignore=shutil.ignore_patterns("smoke", "quick", "teach", "search"))
     for path in linked:  # source files the pages link to (become downloads)
@@ -196,11 +215,13 @@ def assemble_source(root: Path = REPO_ROOT, src: Path = SOURCE_DIR) -> Path:
     (src / "_static" / "famula.css").write_text(_CSS)
     (src / "conf.py").write_text(_CONF)
     entries = "\n".join(f"notebooks/executed/{nb.stem}" for nb in pages)
+    teach = (_TEACH_TOCTREE.format(pages="\n".join(nb.relative_to(root).with_suffix("").as_posix() for nb in taught))
+             if taught else "")
     answer = index_answer((root / "paper_results.md").read_text())
     docs_pages = documents(root)
     docs = ("```{toctree}\n:maxdepth: 1\n:caption: Documentation\n\n"
             + "".join(name.removesuffix(".md") + "\n" for name in docs_pages) + "```\n") if docs_pages else ""
-    (src / "index.md").write_text(_INDEX.format(notebooks=entries, answer=answer.strip(), docs=docs))
+    (src / "index.md").write_text(_INDEX.format(notebooks=entries, teach=teach, answer=answer.strip(), docs=docs))
     return src
 
 

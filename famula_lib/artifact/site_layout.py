@@ -11,8 +11,8 @@ from pathlib import Path
 from famula_lib.artifact.site_tables import count_markdown_tables, notebook_tables, table_spans
 from famula_lib.paths import REPO_ROOT
 
-__all__ = ["REPO_ROOT", "SiteError", "documents", "expected_pages", "expected_tables", "index_answer",
-           "markdown_pages", "notebooks"]
+__all__ = ["REPO_ROOT", "TEACH_FOLDER", "SiteError", "documents", "expected_pages", "expected_tables", "index_answer",
+           "markdown_pages", "notebooks", "teach_pages"]
 
 
 class SiteError(RuntimeError):
@@ -24,6 +24,19 @@ def notebooks(root: Path) -> list[Path]:
     if not found:
         raise SiteError(f"no executed notebooks in {root / 'notebooks' / 'executed'}: run `make reproduce` first")
     return found
+
+
+TEACH_FOLDER = "teach"
+"""``notebooks/executed/teach/``: the teach profile's section notebooks (:func:`famula_lib.artifact.outputs.publish_teach`)."""
+
+
+def teach_pages(root: Path) -> list[Path]:
+    """The committed teach pages, in reading order (none is an empty list: the site then has no second list)."""
+    return sorted((root / "notebooks" / "executed" / TEACH_FOLDER).glob("[0-9][0-9]_*.ipynb"))
+
+
+def _page(nb: Path, root: Path) -> str:
+    return nb.relative_to(root).with_suffix(".html").as_posix()
 
 
 def documents(root: Path) -> list[str]:
@@ -41,7 +54,7 @@ def markdown_pages(root: Path) -> list[str]:
 def expected_pages(root: Path = REPO_ROOT) -> list[str]:
     """The HTML pages the site must have, relative to its root."""
     return (["index.html"] + [name.removesuffix(".md") + ".html" for name in markdown_pages(root)]
-            + [f"notebooks/executed/{nb.stem}.html" for nb in notebooks(root)])
+            + [_page(nb, root) for nb in notebooks(root) + teach_pages(root)])
 
 
 def expected_tables(root: Path = REPO_ROOT) -> dict[str, int]:
@@ -51,8 +64,8 @@ def expected_tables(root: Path = REPO_ROOT) -> dict[str, int]:
     out = {"index.html": count_markdown_tables(index_answer(report))}
     for name in markdown_pages(root):
         out[name.removesuffix(".md") + ".html"] = count_markdown_tables((root / name).read_text())
-    for nb in notebooks(root):
-        out[f"notebooks/executed/{nb.stem}.html"] = notebook_tables(json.loads(nb.read_text()))
+    for nb in notebooks(root) + teach_pages(root):
+        out[_page(nb, root)] = notebook_tables(json.loads(nb.read_text()))
     return out
 
 

@@ -10,14 +10,14 @@ import io
 import json
 import tokenize
 
-__all__ = ["as_page", "hide_parameter_checks", "merge_parameter_cells"]
+__all__ = ["as_page", "hide_parameter_checks", "merge_parameter_cells", "parameter_assignments"]
 
 
 def _tags(cell: dict) -> list[str]:
     return list(cell.get("metadata", {}).get("tags", []))
 
 
-def _assignments(source: str) -> dict[str, str]:
+def parameter_assignments(source: str) -> dict[str, str]:
     """``name -> source text of its value`` for the top-level ``name = value`` statements of a code cell."""
     try:
         tree = ast.parse(source)
@@ -55,7 +55,7 @@ def merge_parameter_cells(nb: dict) -> dict:
     if default is None or injected is None:
         return nb
     source = "".join(cells[default]["source"])
-    values = _assignments("".join(cells[injected]["source"]))
+    values = parameter_assignments("".join(cells[injected]["source"]))
     lines = source.splitlines()
     tree = ast.parse(source)
     out: list[str] = []
