@@ -17,7 +17,7 @@
 # world's physical constants, and one of them, how fast the fingertip explores (its *drive*), decides whether the
 # paper's learner learns at all. In the world fixed before any learning (`plausible`) nothing learns. Along the drive
 # the learner learns, and a rule written down before Table I ran there chose `drive_50mN`. With a replay of 100,000
-# instead of the paper's 1500 the same learner reaches the paper's levels.
+# instead of the paper's 1500 the same learner comes much closer to the paper's levels (Table I, notebook 08).
 #
 # The map first, then how it was made and the rule, then what the score measures.
 
@@ -226,15 +226,17 @@ else:
 # %% [markdown]
 # ## What we found
 #
-# Computed from the committed records: what the map shows, how sure the records make the choice, and which memory
-# the paper's levels need.
+# Computed from the committed records, in three bullets; the choice and the memory axis in full are folded below
+# them (and are sections of `paper_results.md`).
 
 # %%
+from famula_lib.artifact.notebook import folded
+from famula_lib.experiments.paper.learnability_map import map_bullets
 from famula_lib.experiments.paper.paper_scale_report import choice_markdown, memory_markdown
 
-display(Markdown("**The map.** " + map_findings(rows)))
-display(Markdown("\n".join(choice_markdown()[2:])))
-display(Markdown("\n".join(memory_markdown(figure_links=False)[2:])))
+display(Markdown(map_bullets(rows)))
+display(Markdown(folded("The choice, how sure the records make it, and the memory axis, in full",
+                        "\n".join(choice_markdown()[2:] + memory_markdown(figure_links=False)[2:]))))
 
 # %%
 from famula_lib.artifact.notebook import provenance

@@ -9,12 +9,15 @@ matplotlib.use("Agg")
 import numpy as np
 
 from famula_lib.experiments.paper.learnability_map import (
+    map_bullets,
     learnability_markdown,
     map_figure,
     map_rows,
     map_table,
 )
 from famula_lib.experiments.runs.world_checks import world_checks
+from famula_lib.experiments.studies import memory_axis
+from famula_lib.experiments.studies.learnability import load_choice
 
 
 def _reading(v):
@@ -217,3 +220,18 @@ def test_a_final_choice_is_read_again_not_rewritten(tmp_path, monkeypatch, capsy
     path.write_text(json.dumps({**decision, "final": False}))
     assert learnability.main(["reread", "--why", "walls", "--out", str(tmp_path)]) == 2  # only a final choice
     assert "not final yet" in capsys.readouterr().err
+
+
+def test_what_notebook_04_found_is_three_short_bullets_from_the_records():
+    """Issue "course": the map notebook's "what we found" is at most three bullets and ~150 words, each number read
+    from the committed records (the map's points, the rule's choice, the memory axis)."""
+    rows = map_rows()
+    text = map_bullets(rows)
+    lines = text.splitlines()
+    assert len(lines) == 3 and all(line.startswith("- **") for line in lines)
+    assert len(text.split()) <= 150
+    assert f"at {len(rows)} of {len(rows)} points" in lines[0] or f"of {len(rows)} points" in lines[0]
+    assert f"`{load_choice().get('chosen_world')}`" in lines[1] and "do not settle it" in lines[1]
+    paper = next(r for r in memory_axis.memory_rows() if r["variant"] == "faithful")
+    assert f"ends at {paper['train'][0]:.1f} %" in lines[2]
+

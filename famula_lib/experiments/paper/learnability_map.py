@@ -10,12 +10,22 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.reading.learnability_rule import PAPER_BEST_AVG, train_reading
-from famula_lib.experiments.reading.map_records import map_record
+from famula_lib.experiments.reading.learnability_rule import (
+    PAPER_BEST_AVG,
+    MapPoint,
+    NoLearnableWorld,
+    choose_world,
+    train_reading,
+)
+from famula_lib.experiments.reading.map_records import condition_probabilities, map_record
 from famula_lib.experiments.registry.learnability_plan import BEST, GOAL, RANDOM_CEILING, MapTask
 from famula_lib.experiments.registry.settings import LONG_REPLAY
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
 from famula_lib.experiments.runs.world_checks import WorldChecks, load_checks
+from famula_lib.experiments.studies import memory_axis
+from famula_lib.experiments.studies.learnability import load_choice
+from famula_lib.experiments.studies.paper_scale import WORLD as MEMORY_WORLD
+from famula_lib.learner.config import DQNConfig
 
 __all__ = [
     "MAP_COLUMNS",
@@ -304,3 +314,39 @@ def rewards_sentence(rows: list[dict]) -> str:
                                          + ", ".join(pending) + " (`python -m famula_lib.experiments.studies.learnability "
                                          "goal-long`).")
     return text
+
+
+def map_bullets(rows: list[dict], out: Path | None = None) -> str:
+    """Notebook 04's "what we found": three short bullets computed from the records (where the paper's learner
+    learns and what its training score measures; the world the rule chose and how sure the records make it; what a
+    longer memory changes). The full readings are :func:`map_findings` and ``paper_results.md``'s sections."""
+    read = [(r, r.get("best_long") or r.get("best")) for r in rows if r["random"] is not None]
+    read = [(r, rd) for r, rd in read if rd]
+    learned = [r for r, rd in read if rd["train_ci"][0] > r["random"]]
+    below = [r for r, rd in read if rd["greedy_ci"][1] < r["random"]]
+    replay = DQNConfig().replay_capacity  # the paper's "last 1500 time-steps", the map's learner
+    bullets = [(f"- **Where it learns.** The best setting beats the random policy in the train reading at "
+                f"{len(learned)} of {len(read)} points; played greedily, learning off, it scores below the random "
+                f"policy at {len(below)} of them: with the paper's replay of {replay:,}, the training score is mostly "
+                f"the network adapting within the episode.")]
+    chosen = load_choice(out).get("chosen_world")
+    probs = condition_probabilities(out)
+    if chosen and probs:
+        p = {r["world"]: r["p_best_above_2x"] for r in probs}
+        try:
+            now = choose_world([MapPoint(r["world"], r["random"], r["best"], r["stage"]) for r in probs])
+        except NoLearnableWorld:
+            now = None
+        again = "" if now == chosen else f"; on the records regenerated since, it would pick `{now}` (P = {p[now]:.2f})"
+        bullets.append(f"- **The world.** The rule chose `{chosen}` (P = {p[chosen]:.2f} that its best setting beats "
+                       f"twice the random policy), and Table I ran there{again}: the records do not settle it.")
+    memory = [r for r in memory_axis.memory_rows(out) if r["train"] is not None]
+    paper = next((r for r in memory if r["variant"] == "faithful"), None)
+    if paper and len(memory) > 1:
+        top = max(memory, key=lambda r: r["train"][0])
+        reach = any(r["train"][2] >= PAPER_BEST_AVG for r in memory)
+        bullets.append(f"- **The memory.** In `{MEMORY_WORLD}` the best setting ends at {paper['train'][0]:.1f} % with "
+                       f"the paper's replay of {paper['replay']:,} and at {top['train'][0]:.1f} % with "
+                       f"{top['replay']:,}; " + (f"the paper's {PAPER_BEST_AVG:.0f} % is within reach of a longer memory."
+                                                  if reach else f"no memory reaches the paper's {PAPER_BEST_AVG:.0f} %."))
+    return "\n".join(bullets)
