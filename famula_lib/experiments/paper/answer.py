@@ -12,6 +12,7 @@ below the answer.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -239,8 +240,9 @@ def world_note(out: Path | None = None) -> str:
         return ""  # no decision (or none to read again), or the re-read agrees
     decided, again, now = moved
     picks = f"{pick_phrase(again, now)}, where Table I has not been run" if now else "would refuse"
+    why = re.sub(r"\s*\([0-9a-f]{7,40}\)", "", again["why"])  # the first screen names no commit (paper_results does)
     return (f"The world: the rule committed before Table I chose `{decided}` (notebook 04). Read again on records "
-            f"regenerated since ({again['why']}), the same rule {picks}.")
+            f"regenerated since ({why}), the same rule {picks}.")
 
 
 def with_answer(text: str, screen: str) -> str:
