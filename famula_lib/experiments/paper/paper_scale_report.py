@@ -31,7 +31,7 @@ __all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "long_memory_peer", "memory
 PAPER_SCALE_HEADING = f"## Table I at replay {LONG_REPLAY:,} (a deviation from the paper's 1500)"
 MEMORY_FIGURE = "memory_axis_drive_50mN.png"
 FIGURE_4_SCALE = "figure_4_drive_50mN_replay100k.png"
-SB3_REPLAY = 100_000
+SB3_REPLAY = LONG_REPLAY  # the peer with the same memory as Table I at the long replay
 
 
 def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: bool = True) -> list[str]:

@@ -43,8 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir, write_record
+from famula_lib.learner.config import DQNConfig
 from famula_lib.world.recording import ClockRecorder
 
 __all__ = [
@@ -78,6 +79,7 @@ WORLD = "drive_50mN"
 PROFILE = "full"  # 25 runs x 100 episodes x 1500 steps: "we ran each experiment 25 times", "100 episodes", "1500 time-steps"
 VARIANT = "replay100k"  # the one open choice changed from the paper's literal learner
 SEED = 0  # Table I's seed
+PAPER_REPLAY = DQNConfig().replay_capacity  # the paper's "last 1500 time-steps"
 ADOPT_FROM = "sensitivity_long"  # its 8 runs x 100 episodes (seed 0, replay100k, drive_50mN) are runs 0-7
 CHUNK_RUNS = 9  # runs 8-16 and 17-24: two tasks per setting, one per core
 LEARNING_SETTINGS: tuple[str, ...] = (BEST, "goal", "goal_tutoring", "epsilon_greedy", "no_regularization", "l2",
@@ -255,11 +257,11 @@ def long_memory_records(names: Sequence[str] = LEARNING_SETTINGS, out: Path | No
     runs = get_protocol(used).runs
     episodes = get_protocol(used).episodes
     if source == "paper scale":
-        description = (f"Table I at replay 100,000 (a deviation from the paper's 1500): `{WORLD}`, {runs} runs x {episodes} episodes "
-                       f"(profile `{used}`), every setting complete.")
+        description = (f"Table I at replay {LONG_REPLAY:,} (a deviation from the paper's {PAPER_REPLAY}): `{WORLD}`, "
+                       f"{runs} runs x {episodes} episodes (profile `{used}`), every setting complete.")
     else:
         description = (f"The sensitivity study's records, {runs} runs x {episodes} episodes (profile `{used}`) of "
-                       f"the same learner in `{WORLD}` (replay 100,000): Table I at replay 100,000 is not "
+                       f"the same learner in `{WORLD}` (replay {LONG_REPLAY:,}): Table I at replay {LONG_REPLAY:,} is not "
                        f"complete yet for these settings ({scale_status(out)}), and these are its runs 0-{runs - 1}.")
     if missing:
         description += f" Pending: {', '.join(missing)}."
