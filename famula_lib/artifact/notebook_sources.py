@@ -18,6 +18,9 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
+import jupytext
+import nbformat
+
 from famula_lib.artifact.outputs import NOTEBOOK_PATTERN
 from famula_lib.artifact.parameters import NotebookError, check_profile, set_parameter_literal
 from famula_lib.paths import REPO_ROOT
@@ -53,8 +56,6 @@ def discover_notebooks(notebooks_dir: Path = NOTEBOOKS_DIR, only: Sequence[str] 
 
 def read_source(py_path: Path):
     """The notebook of a jupytext percent source, as an nbformat node (the file is only read)."""
-    import jupytext
-
     nb = jupytext.read(Path(py_path), fmt="py:percent")
     # The text representation / pairing metadata belongs to the source, not to the .ipynb copies made from it.
     nb.metadata.pop("jupytext", None)
@@ -67,8 +68,6 @@ def read_source(py_path: Path):
 
 def convert(py_path: Path, out_path: Path) -> Path:
     """Write the .ipynb of the jupytext source `py_path` to `out_path`."""
-    import nbformat
-
     nb = read_source(py_path)
     out_path = Path(out_path)
     out_path.parent.mkdir(parents=True, exist_ok=True)
@@ -101,8 +100,6 @@ class StaleExecutedCopy(RuntimeError):
 def inject_reference_outputs(nb, executed_path: Path, notebook: str) -> int:
     """Copy, into every code cell of ``nb`` marked with ``# NBVAL_CHECK_OUTPUT``, the outputs of the code cell with
     the identical source in the committed executed notebook ``executed_path``. Returns how many cells were marked."""
-    import nbformat
-
     marked = [c for c in nb.cells if c.cell_type == "code" and c.source.lstrip().startswith(CHECK_OUTPUT_MARK)]
     if not marked:
         return 0
@@ -141,8 +138,6 @@ def nbval_prepare(
 
     Stale .ipynb files in `out_dir` are removed first, so nbval runs exactly the current notebooks.
     """
-    import nbformat
-
     given = dict(parameters or {})
     if profile is not None:
         check_profile(profile)

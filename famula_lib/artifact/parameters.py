@@ -11,6 +11,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from famula_lib.artifact.notebook import type_ok
+from famula_lib.experiments.registry.settings import PROFILES
+
 # Parameter types by the names papermill infers (annotation / type comment) or that we infer from a default literal.
 _TYPES_BY_NAME: dict[str, type] = {
     "str": str,
@@ -63,7 +66,7 @@ def _literal_type_name(source: str) -> str | None:
 
 def declared_parameters(ipynb_path: Path) -> dict[str, Declared]:
     """The parameters that the notebook's `parameters` cell declares (empty if it has none)."""
-    import papermill
+    import papermill  # lazy: papermill (5 s), to inspect a notebook only
 
     inspected = papermill.inspect_notebook(str(ipynb_path))
     declared = {}
@@ -88,8 +91,6 @@ def parse_value(text: str) -> Any:
 
 
 def _accepts(declared: Declared, value: Any) -> bool:
-    from famula_lib.artifact.notebook import type_ok
-
     expected = declared.type
     if expected is None or expected is type(None):  # no type to check against (default None or an expression)
         return True
@@ -114,10 +115,7 @@ def check_given(declared: Mapping[str, Declared], given: Mapping[str, Any], note
 
 def known_profiles() -> tuple[str, ...] | None:
     """The profile names of :data:`famula_lib.experiments.registry.settings.PROFILES` (``None``: none defined, nothing
-    to check against). Imported when called: the registry brings the world's physics, which checking a notebook's
-    literals does not need."""
-    from famula_lib.experiments.registry.settings import PROFILES
-
+    to check against)."""
     return tuple(PROFILES) if PROFILES else None
 
 

@@ -30,10 +30,13 @@ import argparse
 import contextlib
 import os
 import sys
+import tempfile
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
+
+import nbformat
 
 from famula_lib.artifact.notebook_sources import (  # noqa: F401  (re-exported: the notebooks' sources, nbval's half)
     BUILD_DIR,
@@ -77,7 +80,7 @@ from famula_lib.artifact.parameters import (  # noqa: F401  (re-exported: the pi
 
 
 def _local_kernel_manager():
-    from jupyter_client.manager import AsyncKernelManager
+    from jupyter_client.manager import AsyncKernelManager  # lazy: jupyter_client, a notebook-time dependency
 
     class LocalKernelManager(AsyncKernelManager):
         """The kernel talks to papermill over Unix sockets in build/ (``transport = "ipc"``), not unencrypted TCP."""
@@ -88,8 +91,6 @@ def _local_kernel_manager():
             folder = Path(os.environ.get("JUPYTER_RUNTIME_DIR", BUILD_DIR / "jupyter-runtime")).resolve()
             name = f"kernel-{os.getpid()}-{id(self) % 10**6}"
             if len(str(folder / name)) > 90:  # a Unix socket's path must stay short (~107 bytes with its suffix)
-                import tempfile
-
                 folder = Path(tempfile.gettempdir()) / "famula-kernels"
             folder.mkdir(parents=True, exist_ok=True)
             self.ip = str(folder / name)
@@ -148,8 +149,7 @@ def run(
     Every given parameter (and `profile`, if given) must be declared by every selected notebook with a matching type;
     all notebooks are checked before the first one runs. Stops at the first notebook that fails.
     """
-    import nbformat
-    import papermill
+    import papermill  # lazy: papermill (5 s), to execute a notebook only
 
     notebooks_dir = Path(notebooks_dir).resolve()
     explicit_dir = Path(executed_dir).resolve() if executed_dir else None

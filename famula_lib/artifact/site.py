@@ -41,6 +41,8 @@ import sys
 from pathlib import Path
 from urllib.parse import unquote
 
+from sphinx.cmd.build import build_main
+
 from famula_lib.artifact.site_check import SITE_DIR, check_site
 from famula_lib.artifact.site_layout import (
     REPO_ROOT,
@@ -147,7 +149,7 @@ paper_results
 
 
 def _mathjax_dir() -> Path:
-    import jupyter_server_mathjax
+    import jupyter_server_mathjax  # lazy: jupyter_server (4 s), to build the site only
 
     static = Path(jupyter_server_mathjax.__file__).parent / "static"
     if not (static / "MathJax.js").exists():
@@ -206,8 +208,6 @@ def assemble_source(root: Path = REPO_ROOT, src: Path = SOURCE_DIR) -> Path:
 
 def build_site(out: Path = SITE_DIR, root: Path = REPO_ROOT, src: Path | None = None, quiet: bool = True) -> Path:
     """Assemble the source tree and run Sphinx (html builder, no execution, no network) into ``out``."""
-    from sphinx.cmd.build import build_main
-
     src = assemble_source(root, src if src is not None else out.parent / "site-src")
     if out.exists():
         shutil.rmtree(out)

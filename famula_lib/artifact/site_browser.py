@@ -29,6 +29,7 @@ here. Prints one line per page and exits 1 if any page fails (``FAIL`` and the p
 from __future__ import annotations
 
 import argparse
+import base64
 import json
 import os
 import shutil
@@ -176,8 +177,6 @@ class Browser:
 
     def screenshot(self, session: str, path: Path) -> Path:
         """The page's viewport as it is now (scroll it first with :meth:`evaluate`), as a PNG."""
-        import base64
-
         data = self.send("Page.captureScreenshot", {"format": "png"}, session=session)["data"]
         path.write_bytes(base64.b64decode(data))
         return path

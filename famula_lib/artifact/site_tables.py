@@ -6,12 +6,12 @@ from __future__ import annotations
 import itertools
 import re
 
+from markdown_it import MarkdownIt
+
 __all__ = ["count_markdown_tables", "notebook_tables", "raw_markdown_tables", "table_spans"]
 
 
 def _markdown_parser():
-    from markdown_it import MarkdownIt  # myst-parser's parser: a table here is a table on the page
-
     return MarkdownIt("commonmark").enable("table")
 
 

@@ -227,7 +227,7 @@ def train_reference(config: DQNConfig, make_env: Callable[[], object], episodes:
     updates = 0
     bar = None
     if progress:
-        from tqdm.auto import tqdm  # imported here: in a notebook, tqdm.auto's import writes to stderr
+        from tqdm.auto import tqdm  # lazy: tqdm.auto's import writes to stderr in a notebook
 
         bar = tqdm(total=episodes, desc="reference DQN", unit="episode")
     write = bar.write if bar is not None else print  # one line per episode, beside the bar if there is one

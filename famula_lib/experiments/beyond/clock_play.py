@@ -12,11 +12,18 @@ import time
 from pathlib import Path
 
 import numpy as np
+import torch
+from PIL import Image, ImageDraw
 
 from famula_lib.experiments.beyond.transfer import LEVELS, WORLD, arm_folder
 from famula_lib.experiments.registry.worlds import get_world
-from famula_lib.experiments.runs.records import RESULTS_DIR
+from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
 from famula_lib.experiments.runs.training_path import code_version
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
+from famula_lib.world.policies import RandomPolicy
+from famula_lib.world.render import render_scene
+from famula_lib.world.set_the_clock import SetTheClockController, SetTheClockEnv, evaluate_setting
 
 __all__ = ["REFERENCE_EPISODES", "REFERENCE_SEEDS", "load_references", "measure_references", "reference_results",
            "references_path", "watch"]
@@ -33,9 +40,6 @@ def references_path(out: Path | None = None) -> Path:
 def reference_results(level: str, episodes: int = REFERENCE_EPISODES) -> dict:
     """The scripted controller's and the random policy's :class:`~famula_lib.world.set_the_clock.SettingResult` at
     ``level`` in ``drive_50mN``, over the first ``episodes`` of :data:`REFERENCE_SEEDS`."""
-    from famula_lib.world.policies import RandomPolicy
-    from famula_lib.world.set_the_clock import SetTheClockController, evaluate_setting
-
     if not 1 <= episodes <= REFERENCE_EPISODES:
         raise ValueError(f"episodes must lie in 1..{REFERENCE_EPISODES}, got {episodes!r}")
     params, seeds = get_world(WORLD).params, REFERENCE_SEEDS[:episodes]
@@ -47,8 +51,6 @@ def measure_references(out: Path | None = None) -> Path:
     """The scripted controller (the upper reference) and the random policy (the lower one) at both levels in
     ``drive_50mN``: success rate and mean steps over :data:`REFERENCE_EPISODES` episodes, into
     ``results/drive_50mN/transfer/references.json``."""
-    from famula_lib.experiments.runs.records import write_text_atomically
-
     start = time.perf_counter()
     rows = {}
     for level in LEVELS:
@@ -68,14 +70,6 @@ def watch(arm: str, level: str, target_time: tuple[int, int] | str, learning: bo
     greedy (eq. 9), learning off or on (its replay starts empty, its updates from step 100, as in training). Returns
     the frames (PIL images, every ``every``-th step, the target and the time written on each) and what happened
     (``{"set": bool, "steps": int, "errors_deg": ...}``)."""
-    import torch
-    from PIL import Image, ImageDraw
-
-    from famula_lib.learner.agent import DoubleDQN
-    from famula_lib.learner.config import DQNConfig
-    from famula_lib.world.render import render_scene
-    from famula_lib.world.set_the_clock import SetTheClockEnv
-
     path = arm_folder(arm, level, out) / "best_network.pt"
     if not path.exists():
         raise FileNotFoundError(f"{path} is not there: run the arm first (python -m "

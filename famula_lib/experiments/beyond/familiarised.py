@@ -23,9 +23,11 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from famula_lib.experiments.registry.settings import BEST, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir
+from famula_lib.experiments.runs.sweep_tasks import Task, run_task
 from famula_lib.experiments.runs.training_path import code_version, temporary_path
 
 __all__ = ["NETWORKS_FILE", "PROFILE", "RUN_IDS", "SEED", "WORLD", "check_retrained", "export_networks",
@@ -51,8 +53,6 @@ def networks_path(variant: str, out: Path | None = None) -> Path:
 
 
 def _task(variant: str, run_ids: Sequence[int], into: Path):
-    from famula_lib.experiments.runs.sweep_tasks import Task
-
     return Task(BEST, WORLD, PROFILE, SEED, tuple(run_ids), variant, str(into / "results"), str(into / "checkpoints"),
                 True)
 
@@ -60,8 +60,6 @@ def _task(variant: str, run_ids: Sequence[int], into: Path):
 def retrain(variant: str, run_ids: Sequence[int], into: Path) -> dict:
     """Train the runs again as a sweep task of their own (compiled, as Table I), records under ``into/results``,
     the kept final network under ``into/checkpoints``. Resumable; a finished chunk is not trained again."""
-    from famula_lib.experiments.runs.sweep_tasks import run_task
-
     return run_task(_task(variant, run_ids, Path(into)))
 
 
@@ -89,8 +87,6 @@ def check_retrained(variant: str, into: Path, out: Path | None = None) -> dict:
 def export_networks(variant: str, into: Path, out: Path | None = None) -> Path:
     """Write ``networks.pt`` of the retrained runs, refused (:class:`RecordError`) unless :func:`check_retrained`
     finds every chunk retrained and equal to the committed record."""
-    import torch
-
     report = check_retrained(variant, into, out)
     if not report["equal"]:
         raise RecordError(f"the retrained runs are not Table I's: {report}")
@@ -116,8 +112,6 @@ def export_networks(variant: str, into: Path, out: Path | None = None) -> Path:
 
 def load_networks(variant: str = "replay100k", out: Path | None = None) -> dict:
     """The committed ``networks.pt`` (see :func:`export_networks`); a missing file names the commands."""
-    import torch
-
     path = networks_path(variant, out)
     if not path.exists():
         raise FileNotFoundError(f"{path} is not there: retrain and export it (python -m "
@@ -132,7 +126,6 @@ def widen(online: dict, new_inputs: int) -> dict:
     inputs add exact zeros)."""
     if new_inputs < 0:
         raise ValueError(f"new_inputs must be >= 0, got {new_inputs}")
-    import torch
 
     wide = {k: v.clone() for k, v in online.items()}
     w = online["weights.0"]

@@ -52,14 +52,18 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from famula_lib.experiments.beyond import familiarised as fam
 from famula_lib.experiments.reading.statistics import Comparison, compare
 from famula_lib.experiments.registry.settings import BEST, variant_setting
 from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs.provenance import parts_for_world
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_record
 from famula_lib.experiments.runs.training_path import code_version
 from famula_lib.learner.recording import Recorder
+from famula_lib.learner.training import LockstepTrainer
+from famula_lib.world.set_the_clock import SetTheClockEnv
 
 __all__ = [
     "ARMS",
@@ -194,8 +198,6 @@ def _config():
 
 
 def _env_factory(level: str, steps: int):
-    from famula_lib.world.set_the_clock import SetTheClockEnv
-
     params = get_world(WORLD).params
 
     def make():
@@ -208,10 +210,6 @@ def make_trainer(arm: str, level: str, run_ids: Sequence[int], seed: int = SEED,
                  networks: dict | None = None, compile: bool = True):
     """The trainer of one arm: R runs of the task at ``level``, their recorder attached (``trainer.recorder``).
     ``networks``: the familiarised networks' payload (default: the committed ``networks.pt``)."""
-    import torch
-
-    from famula_lib.learner.training import LockstepTrainer
-
     if arm not in ARMS:
         raise ValueError(f"unknown arm {arm!r}; valid: {ARMS}")
     if level not in LEVELS:
@@ -258,7 +256,7 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
     start = time.perf_counter()
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: tqdm.auto's import writes to stderr in a notebook
 
         bar = tqdm(total=blocks, desc=f"{arm} [{level}]", unit="block")
     for _ in trainer.episodes(blocks):
@@ -268,7 +266,6 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
             bar.set_postfix(success=f"{rate:.2f}")
     if bar is not None:
         bar.close()
-    from famula_lib.experiments.runs.provenance import parts_for_world
 
     _keep_best_network(trainer, folder)
     write_record(folder, trainer.recorder.arrays(),
@@ -280,8 +277,6 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
 def _keep_best_network(trainer, folder: Path) -> None:
     """The final online network of the arm's best run (by the area under its success curve), for watching it set
     the clock (``best_network.pt``, about 0.16 MB: weights, biases, running statistics and the run's id)."""
-    import torch
-
     best = int(np.argmax(area_under_curve(trainer.recorder.arrays())))
     online = {k: (v[best].clone() if v.dim() else v.clone()) for k, v in trainer.agent.online.state_dict().items()}
     folder.mkdir(parents=True, exist_ok=True)

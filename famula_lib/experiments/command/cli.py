@@ -33,12 +33,17 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+import torch
+
 from famula_lib.experiments.command.modules import MODULE_COMMANDS, run_module_command
+from famula_lib.experiments.registry.multiverse_plan import multiverse_commands
 from famula_lib.experiments.registry.settings import PROFILES, SETTINGS, get_protocol, settings_for
 from famula_lib.experiments.registry.spec import RunSpec, add_dqn_flags, dqn_changes_from_args, registered_spec
+from famula_lib.experiments.registry.trust_plan import trust_commands
 from famula_lib.experiments.registry.worlds import DEFAULT_WORLD, WORLDS, get_world
+from famula_lib.experiments.runs import sweep, sweep_backends, sweep_tasks
+from famula_lib.experiments.runs.groups import run_group
 from famula_lib.experiments.runs.records import RecordError, run_spec
-from famula_lib.experiments.studies.learnability import sensitivity_plan
 
 __all__ = ["batches", "build_parser", "main", "spec_batches", "train_settings", "train_specs"]
 
@@ -48,10 +53,6 @@ def _one(specs: tuple[RunSpec, ...], out: str | None, position: int, progress: b
     """Train (or load) one spec, or several that share the learner's config as one lock-step batch
     (:func:`~famula_lib.experiments.runs.groups.run_group`: each record exactly as it alone would make it); returns
     their settings' names and the seconds it took."""
-    import torch
-
-    from famula_lib.experiments.runs.groups import run_group
-
     torch.set_num_threads(1)
     start = time.perf_counter()
     out_p = Path(out) if out else None
@@ -200,7 +201,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return 0
         names = args.setting or list(SETTINGS)
         changes = _dqn_changes(args)
-        plan = sensitivity_plan(args.world, args.profile) if args.sensitivity else []  # bad input: before training
+        plan = _sensitivity_plan(args.world, args.profile) if args.sensitivity else []  # bad input: before training
         if args.sensitivity and not plan:
             print(f"--sensitivity: no sensitivity study goes with {args.world} at profile {args.profile} "
                   "(the chosen world's is at full only)", file=sys.stderr)
@@ -221,13 +222,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
 
 
+def _sensitivity_plan(world: str, profile: str) -> list[tuple[str, str]]:
+    """:func:`~famula_lib.experiments.studies.learnability.sensitivity_plan`, imported when a command asks for it."""
+    from famula_lib.experiments.studies.learnability import sensitivity_plan  # lazy: scipy.stats, 1.5 s of --help
+
+    return sensitivity_plan(world, profile)
+
+
 def _plan(study: str) -> list[list[str]]:
     if study == "trust":
-        from famula_lib.experiments.registry.trust_plan import trust_commands
-
         return trust_commands()
-    from famula_lib.experiments.reading.multiverse_rules import map_point_rows, multiverse_points
-    from famula_lib.experiments.registry.multiverse_plan import multiverse_commands
+
+    from famula_lib.experiments.reading.multiverse_rules import (  # lazy: scipy.stats, 1.5 s
+        map_point_rows,
+        multiverse_points,
+    )
 
     return multiverse_commands(multiverse_points(map_point_rows()))
 
@@ -258,8 +267,6 @@ def _add_sweep_parser(sub, parent: argparse.ArgumentParser) -> None:
 
 
 def _sweep(args) -> int:
-    from famula_lib.experiments.runs import sweep, sweep_backends, sweep_tasks
-
     try:
         sweep_backends.check_backend(args.backend, args.workers)
         slurm = {"listen": args.listen, "walltime": args.slurm_walltime, "memory": args.slurm_memory,
@@ -275,7 +282,7 @@ def _sweep(args) -> int:
         if args.sensitivity:
             names = args.setting or list(settings_for(args.world))
             learners = [n for n in names if settings_for(args.world)[n].learner]
-            for profile, variant in sensitivity_plan(args.world, args.profile):
+            for profile, variant in _sensitivity_plan(args.world, args.profile):
                 tasks += sweep_tasks.plan_sweep(profile, learners, args.world, args.seed, args.chunk_runs, args.out,
                                                 args.checkpoint_dir, variant, args.compile)
         result = sweep.run_sweep(tasks, args.backend, args.workers, args.scheduler, args.retries,

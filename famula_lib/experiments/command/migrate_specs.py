@@ -19,6 +19,7 @@ listed as skipped.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 from collections.abc import Sequence
@@ -37,6 +38,7 @@ from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
 from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.provenance import record_folders
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
+from famula_lib.experiments.studies.search import GRID, candidate_setting
 
 __all__ = ["Migration", "MigrationRefused", "NotRegistered", "main", "migrate_specs", "registry_spec"]
 
@@ -61,10 +63,6 @@ class Migration:
 
 def _search_setting(name: str) -> Setting | None:
     """The hyperparameter search's candidate of this name (every point of its grid is a candidate)."""
-    import itertools
-
-    from famula_lib.experiments.studies.search import GRID, candidate_setting
-
     for values in itertools.product(*GRID.values()):
         setting = candidate_setting(dict(zip(GRID, values)))
         if setting.name == name:

@@ -14,85 +14,85 @@ __all__ = ["MODULE_COMMANDS", "run_module_command"]
 
 
 def _provenance(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.runs.provenance import main
+    from famula_lib.experiments.runs.provenance import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _migrate_specs(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.command.migrate_specs import main
+    from famula_lib.experiments.command.migrate_specs import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _learnability(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.learnability import main
+    from famula_lib.experiments.studies.learnability import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _search(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.search import main
+    from famula_lib.experiments.studies.search import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _optuna(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.optuna_search import main
+    from famula_lib.experiments.studies.optuna_search import main  # lazy: a command's module, when it runs
 
     return main(list(argv))
 
 
 def _paper_scale(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.paper_scale import main
+    from famula_lib.experiments.studies.paper_scale import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _reference_run(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.reference_run import main
+    from famula_lib.experiments.studies.reference_run import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _sb3(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.sb3_baseline import main
+    from famula_lib.experiments.studies.sb3_baseline import main  # lazy: a command's module, when it runs
 
     return main(list(argv))
 
 
 def _score_reading(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.score_reading import main
+    from famula_lib.experiments.studies.score_reading import main  # lazy: a command's module, when it runs
 
     return main(list(argv))
 
 
 def _trained_agent(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.studies.trained_agent import main
+    from famula_lib.experiments.studies.trained_agent import main  # lazy: a command's module, when it runs
 
     return main(list(argv))
 
 
 def _answer(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.paper.answer import main
+    from famula_lib.experiments.paper.answer import main  # lazy: a command's module, when it runs
 
     return main(list(argv))
 
 
 def _familiarised(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.beyond.familiarised import main
+    from famula_lib.experiments.beyond.familiarised import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _transfer(argv: Sequence[str]) -> int:
-    from famula_lib.experiments.beyond.transfer import main
+    from famula_lib.experiments.beyond.transfer import main  # lazy: a command's module, when it runs
 
     return main(argv)
 
 
 def _set_the_clock(argv: Sequence[str]) -> int:
-    from famula_lib.world.set_the_clock import main
+    from famula_lib.world.set_the_clock import main  # lazy: a command's module, when it runs
 
     return main(argv)
 

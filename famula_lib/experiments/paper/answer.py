@@ -11,12 +11,16 @@ below the answer.
 
 from __future__ import annotations
 
+import argparse
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
+from famula_lib.experiments.paper.transfer_report import transfer_answer, transfer_cell
+from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
 from famula_lib.experiments.reading.claims import TABLE_CLAIMS, c2_dead_units, c3_overestimation
 from famula_lib.experiments.reading.relative import (
     C10B_CONFIDENCE,
@@ -29,6 +33,8 @@ from famula_lib.experiments.reading.relative import (
 )
 from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
+from famula_lib.experiments.studies import paper_scale
+from famula_lib.experiments.studies.learnability import chosen_world_records, load_choice
 from famula_lib.paths import REPO_ROOT
 
 __all__ = [
@@ -172,11 +178,6 @@ def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool =
     with its probability; then always the multiverse's reading, which names what is pending) and the paper's own
     next step (setting the clock, where recorded). ``multiverse=False`` leaves the multiverse's reading out (the
     summary gives it a paragraph of its own)."""
-    from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
-    from famula_lib.experiments.paper.transfer_report import transfer_answer
-    from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
-    from famula_lib.experiments.studies.learnability import load_choice
-
     parts = []
     trust = trust_answer(trust_records(out, last))
     parts.append(trust if trust else "Whether the gap to the paper is our code's is being recorded (issue \"trust\").")
@@ -232,8 +233,6 @@ def pick_phrase(again: dict, now: dict) -> str:
 def world_note(out: Path | None = None) -> str:
     """Where the learnability rule, read again on records regenerated after its decision, picks another world than
     the one Table I ran in: that, in a sentence with its numbers (``results/learnability/choice.json``); else ""."""
-    from famula_lib.experiments.studies.learnability import load_choice
-
     moved = moved_reread(load_choice(out))
     if moved is None:
         return ""  # no decision (or none to read again), or the re-read agrees
@@ -258,9 +257,6 @@ def with_answer(text: str, screen: str) -> str:
 def answer_screen(out: Path | None = None, last: int = 10) -> str:
     """The answer screen from the committed records: the chosen world's Table I with the paper's learner, Table I at
     the paper's scale (what of it is recorded), the random policy, notebook 03's C2/C3."""
-    from famula_lib.experiments.studies import paper_scale
-    from famula_lib.experiments.studies.learnability import chosen_world_records
-
     literal, _ = chosen_world_records(paper_scale.WORLD, "full", 0, out)
     scale = paper_scale.paper_scale_records(out)
     complete = len(scale)
@@ -269,7 +265,6 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     rnd = literal.get("random")
     random_level = None if rnd is None else float(np.mean(run_scores(rnd.scores, last)))
     q = (out if out is not None else RESULTS_DIR) / "full" / "q_network.json"
-    from famula_lib.experiments.paper.transfer_report import transfer_cell
 
     beyond_row = ["Beyond: familiarisation speeds learning to set the clock (notebook 09)",
                   "proposed (Section VII), not done", "-", transfer_cell("minute", out)]
@@ -288,8 +283,6 @@ def write_answer(path: Path, screen: str) -> bool:
 
 
 def main(argv: list[str] | None = None) -> int:
-    import argparse
-
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.paper.answer",
                                      description="Print the answer screen, or write it into files (README.md).")
     parser.add_argument("--write", nargs="*", type=Path, default=None, metavar="FILE",

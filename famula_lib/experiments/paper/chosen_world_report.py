@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.reading.claims import CLAIMS_HEADER, claims_rows, judge_claims
+from famula_lib.experiments.reading.plots import figure_4_names
 from famula_lib.experiments.reading.tables import (
     MEASURES,
     TABLE_I_HEADER,
@@ -23,13 +25,15 @@ from famula_lib.experiments.reading.tables import (
     table_i_rows,
     table_row,
 )
-from famula_lib.experiments.registry.settings import LONG_REPLAY
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
 from famula_lib.experiments.studies.learnability import (
     SENSITIVITY_LONG,
     chosen_world,
     chosen_world_records,
     sensitivity_records,
 )
+from famula_lib.experiments.studies.optuna_search import by_category, load_summary
+from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
 
 __all__ = [
     "chosen_world_markdown",
@@ -44,8 +48,6 @@ __all__ = [
 
 def sensitivity_markdown(world: str, seed: int = 0, last: int = 10, out: Path | None = None) -> list[str]:
     """The chosen world's sensitivity section: Table I's settings with a replay of 100,000, their own verdicts."""
-    from famula_lib.experiments.reading.claims import CLAIMS_HEADER, claims_rows
-
     records, pending = sensitivity_records(world, seed, out)
     lines = [f"### Sensitivity in `{world}`: a replay of {LONG_REPLAY:,} instead of 1500 (8 runs x 100 episodes)", "",
              (f"{len(records)} of {len(records) + len(pending)} settings finished"
@@ -62,8 +64,6 @@ def sensitivity_markdown(world: str, seed: int = 0, last: int = 10, out: Path | 
 def sb3_row(world: str, last: int = 10, out: Path | None = None) -> list[object] | None:
     """Table I's row for SB3's DQN in ``world`` (train reading from its training episodes, greedy from its evaluation
     episodes after each of the last ``last``), or ``None`` where it has not run."""
-    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
-
     found = load_sb3_records(world, out)
     if found is None:
         return None
@@ -79,8 +79,6 @@ def sb3_row(world: str, last: int = 10, out: Path | None = None) -> list[object]
 def speed_sentence(world: str, ours, out: Path | None = None) -> str:
     """SB3's env steps per second against ours, from the training times in the two records (``ours``: our
     epsilon-greedy setting's SettingRecords in ``world``, or None)."""
-    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
-
     _, meta = load_sb3_records(world, out)
     sb3 = meta["runs"] * meta["episodes"] * meta["steps_per_episode"] / meta["train_seconds"]
     text = (f"Speed, from the records' training times: SB3 {sb3:.0f} env steps/s (its {meta['runs']} runs one at a "
@@ -134,8 +132,6 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
     as a second column group, the claims in both readings and the SB3 row. ``figure_links``: the full profile's
     figures as links relative to the repository's root (as ``paper_results.md`` needs them; a notebook, which draws
     them itself, passes False)."""
-    from famula_lib.experiments.reading.claims import CLAIMS_HEADER, claims_rows
-
     world = chosen_world(out)
     if world is None:
         return ["## Table I in the chosen world", "",
@@ -176,9 +172,6 @@ def chosen_world_markdown(first: Mapping[str, object], profile: str = "full", se
 
 def figure_4_markdown(records: Mapping[str, object], world: str) -> list[str]:
     """Links to the chosen world's Figure 4 (notebook 07 saves it under :func:`plots.figure_4_names`)."""
-    from famula_lib.experiments.reading.plots import figure_4_names
-    from famula_lib.experiments.registry.settings import BEST
-
     names = figure_4_names(world)
     lines = [f"### Figure 4 in `{world}`", ""]
     if BEST in records:
@@ -190,8 +183,6 @@ def search_markdown(world: str, out: Path | None = None, figure_links: bool = Tr
     """The Optuna search's summary in ``world`` (``results/<world>/optuna/summary.json``, written by
     :func:`famula_lib.experiments.studies.optuna_search.run_study`): trials, the best trial, the parameter importances, and
     (``figure_links``) a link to its figure relative to the repository's root."""
-    from famula_lib.experiments.studies.optuna_search import by_category, load_summary
-
     summary = load_summary(world, out)
     lines = [f"### The search in `{world}` (Optuna: TPE sampler, median pruner)", ""]
     command = f"`python -m famula_lib.experiments.studies.optuna_search --world {world}`"
@@ -231,8 +222,6 @@ def table_i_findings(first: Mapping[str, object], profile: str = "full", seed: i
                      out: Path | None = None) -> str:
     """Notebook 07's "what we found": in plain sentences, computed from the records, what Table I says in each
     world, and which claims held in the chosen world's train reading."""
-    from famula_lib.experiments.reading.claims import judge_claims
-
     def world_sentence(records, world, learner):
         train, greedy = _avg(records, "train", last), _avg(records, "greedy", last)
         learners = {n: v for n, v in train.items() if records[n].setting.learner}

@@ -6,15 +6,19 @@ checks are :mod:`famula_lib.experiments.runs.world_checks`.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from famula_lib.experiments.reading.learnability_rule import PAPER_BEST_AVG, train_reading
 from famula_lib.experiments.reading.map_records import map_record
+from famula_lib.experiments.reading.tables import compare, markdown_table, table_row
 from famula_lib.experiments.registry.learnability_plan import BEST, GOAL, RANDOM_CEILING, MapTask
 from famula_lib.experiments.registry.settings import LONG_REPLAY
 from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name, get_world
+from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError
 from famula_lib.experiments.runs.world_checks import WorldChecks, load_checks
 
 __all__ = [
@@ -33,9 +37,6 @@ PAPER_GOAL_AVG = 38.0  # Table I, goal derived reward alone: score_avg
 
 def _reading(task: MapTask, out: Path | None) -> dict | None:
     """Train and greedy readings (mean over runs of the last-10 means) with 95 % bootstrap CIs, or None if absent."""
-    from famula_lib.experiments.reading.tables import table_row
-    from famula_lib.experiments.runs.records import RecordError
-
     try:
         rec = map_record(task, out)
     except RecordError:
@@ -56,8 +57,6 @@ def map_rows(out: Path | None = None) -> list[dict]:
     for f in DRIVE_FORCES_MN:
         w = drive_world_name(f)
         row = {"world": w, "force_mn": f, "top_speed": get_world(w).params.top_speed}
-        from famula_lib.experiments.runs.records import RecordError
-
         try:  # as the rule reads it: the mean over all the map's random episodes; beside it, the last 10
             random_scores = map_record(MapTask(w, "random", "map"), out).scores
             row["random"] = float(random_scores.mean())
@@ -76,8 +75,6 @@ def map_figure(rows: list[dict]):
     """Score at the end of training against the fingertip's drive: the best setting and goal-derived reward alone
     (train and greedy readings, 95 % CIs), one update every 4 steps and replay 100,000 beside them, the random policy,
     and the paper's 38 % and 59 % as labelled lines."""
-    import matplotlib.pyplot as plt
-
     fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), sharey=True)
     x = np.array([r["force_mn"] for r in rows])
     top = 70.0  # the y axis reaches the paper's 59 % and every interval drawn
@@ -130,8 +127,6 @@ def _fmt(reading: dict | None, key: str = "train") -> str:
 def map_table(rows: list[dict], checks: dict[str, WorldChecks] | None = None) -> str:
     """The map as a markdown table: per world, the random policy and each learner record in the train reading (mean
     over runs of each run's last-10-episode mean, 95 % bootstrap CI) and, after a slash, the greedy reading."""
-    from famula_lib.experiments.reading.tables import markdown_table
-
     header = ["drive (mN)", "top speed (m/s)", "random (all 40)", "random (last 10)", "scripted", "best (4 x 40)",
               "goal only (4 x 40)",
               "best, 1 update / 4 steps", "best, replay 100k", "best (8 x 100)", "goal only (8 x 100)"]
@@ -153,10 +148,6 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
     """The map, the rule and the world it chose, for ``paper_results.md`` (from the committed records and
     ``results/learnability/choice.json``); says plainly what is missing where the map is incomplete. ``checks``
     (default: notebook 08's saved measurements, where there are any) fill the scripted policy's column."""
-    import json
-
-    from famula_lib.experiments.runs.records import RESULTS_DIR
-
     root = out if out is not None else RESULTS_DIR
     if checks is None and (saved := load_checks(out)) is not None:
         checks = saved[0]
@@ -194,8 +185,6 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
 
 def _points_text(points: list[dict]) -> str:
     def passes(p: dict) -> str:
-        from famula_lib.experiments.registry.learnability_plan import RANDOM_CEILING
-
         if p["random"] >= RANDOM_CEILING:
             return f"random not below {RANDOM_CEILING:g} %"
         ratio = p["best"] / max(p["random"], 1e-9)
@@ -275,8 +264,6 @@ def rewards_sentence(rows: list[dict]) -> str:
     """What all three rewards add to the goal-derived reward alone at each point where both ran at 8 runs x 100
     episodes (train reading, the best setting minus goal-only with its 95 % bootstrap interval; the paper's Table I:
     59 - 38 = +21 points), and where goal-only is still pending there; ``""`` where stage 2 ran nowhere."""
-    from famula_lib.experiments.reading.tables import compare
-
     both, pending, above, below = [], [], [], []
     for r in rows:
         best, goal = r.get("best_long"), r.get("goal_long")

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from famula_lib.experiments.reading.claims import TABLE_CLAIMS
@@ -38,6 +39,7 @@ from famula_lib.experiments.reading.tables import markdown_table, measure_scores
 from famula_lib.experiments.registry import multiverse_plan as mp
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records
+from famula_lib.experiments.studies.learning_networks import WORLD, load_reading
 
 __all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "learning_networks_lines",
            "multiverse_answer", "multiverse_figure", "multiverse_markdown", "points_with_records"]
@@ -142,8 +144,6 @@ def multiverse_figure(points: list[Point], measure: str = "train"):
     """A specification curve per claim: its relative effect with its interval at every point, the paper's effect as
     a dashed line (C10b: its margin), 0 as a thin line; each point's best-configuration level and random floor under
     its label."""
-    import matplotlib.pyplot as plt
-
     claims = TABLE_CLAIMS
     fig, grid = plt.subplots(2, 4, figsize=(12.0, 6.4), layout="constrained")
     axes, key = list(grid.flat[: len(claims)]), grid.flat[-1]
@@ -271,8 +271,6 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
 def learning_networks_lines(out: Path | None = None, profile: str = mp.PROFILE) -> list[str]:
     """C2 and C3 on networks that learn (the twins of :data:`~famula_lib.experiments.registry.multiverse_plan.
     C2_C3_RUNS`), read by notebook 03's rules from ``learning_networks.json``; pending while it is not there."""
-    from famula_lib.experiments.studies.learning_networks import WORLD, load_reading
-
     reading = load_reading(out, profile)
     twins = ", ".join(f"`{v}`" for v in mp.C2_C3_RUNS)
     if reading is None:

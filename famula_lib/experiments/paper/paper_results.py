@@ -21,6 +21,8 @@ Every section ends with a newline; no section looks into another's text.
 
 from __future__ import annotations
 
+import json
+from collections import defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -60,6 +62,9 @@ from famula_lib.experiments.reading.tables import (
     table_row,
 )
 from famula_lib.experiments.reading.verdicts import VERDICT_RULES_TEXT
+from famula_lib.experiments.registry.settings import SCRATCH_PROFILES
+from famula_lib.experiments.runs.provenance import record_folders
+from famula_lib.experiments.runs.records import RESULTS_DIR
 from famula_lib.paths import REPO_ROOT
 
 __all__ = [
@@ -261,14 +266,6 @@ def search_rows_markdown(search_rows: Sequence[Mapping[str, object]]) -> str:
 def records_provenance(out: Path | None = None) -> str:
     """Which code made each block of records: per results folder group, the git commits, the update path and the
     behaviour-fingerprint digests stored with its records (all of them current: ``provenance --check``)."""
-    import json
-    from collections import defaultdict
-
-    from famula_lib.experiments.reading.tables import markdown_table
-    from famula_lib.experiments.registry.settings import SCRATCH_PROFILES
-    from famula_lib.experiments.runs.provenance import record_folders
-    from famula_lib.experiments.runs.records import RESULTS_DIR
-
     root = out if out is not None else RESULTS_DIR
     groups: dict[tuple, list] = defaultdict(list)
     for folder in record_folders(root):

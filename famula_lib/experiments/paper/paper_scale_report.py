@@ -8,7 +8,17 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.reading import map_records
 from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER
+from famula_lib.experiments.reading.learnability_rule import (
+    MapPoint,
+    NoLearnableWorld,
+    choose_world,
+    first_statement_choice,
+    is_eligible,
+    is_learnable,
+)
+from famula_lib.experiments.reading.map_records import map_record
 from famula_lib.experiments.reading.relative import (
     PAPER_SCORE_AVG,
     PRIMARY_READING,
@@ -17,13 +27,20 @@ from famula_lib.experiments.reading.relative import (
     c8_limited_area,
     c9_as_stated,
     peer_reading,
+    relative_claim_verdict,
     relative_rows,
 )
+from famula_lib.experiments.reading.statistics import relative_compare
 from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
+from famula_lib.experiments.registry.learnability_plan import GOAL, MapTask
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
-from famula_lib.experiments.runs.records import RecordError
+from famula_lib.experiments.registry.spec import registered_spec
+from famula_lib.experiments.runs.records import RecordError, load_records
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
+from famula_lib.experiments.studies.learnability import load_choice
+from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
+from famula_lib.experiments.studies.score_reading import load_reading, reading_summary
 
 __all__ = ["PAPER_SCALE_HEADING", "choice_markdown", "long_memory_peer", "memory_markdown", "paper_scale_markdown",
            "peer_markdown", "reward_pair_reading"]
@@ -74,8 +91,6 @@ def paper_scale_markdown(out: Path | None = None, last: int = 10, figure_links: 
 
 
 def _score_reading_lines(out: Path | None) -> list[str]:
-    from famula_lib.experiments.studies.score_reading import load_reading, reading_summary
-
     data = load_reading(BEST, ps.PROFILE, ps.WORLD, out, ps.VARIANT)
     if data is None:
         return []
@@ -113,10 +128,6 @@ def _memory_reading_lines(out: Path | None) -> list[str]:
     """The score reading (a)-(d) at the memory axis' two read capacities (:data:`~famula_lib.experiments.studies.
     paper_scale.MEMORY_READ_AT`), where it has been played; the command where it has not. The capacity is read from
     the played record's own spec (``meta.json``), and from the spec planned for it where it has not run."""
-    from famula_lib.experiments.registry.spec import registered_spec
-    from famula_lib.experiments.runs.records import RecordError, load_records
-    from famula_lib.experiments.studies.score_reading import load_reading, reading_summary
-
     lines = []
     for variant in ps.MEMORY_READ_AT:
         planned = registered_spec(BEST, ps.MEMORY_PROFILE, ps.WORLD, ps.MEMORY_SEED, variant)
@@ -137,8 +148,6 @@ def long_memory_peer(out: Path | None = None, last: int = 10) -> dict | None:
     random policy, one score per run each (``peer``, ``ours``, ``random``, each ``None`` where its record is missing;
     ``runs``: SB3's); ``None`` where SB3's record is missing. Read by
     :func:`~famula_lib.experiments.reading.relative.peer_reading` where it is shown."""
-    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
-
     found = load_sb3_records(ps.WORLD, out, replay=SB3_REPLAY)
     if found is None:
         return None
@@ -181,11 +190,6 @@ def reward_pair_reading(world: str, beside: str, out: Path | None = None) -> str
     the two settings the map trained long there (goal-derived reward alone and the best setting; map_long, replay
     1500, the map's seed), read as claim C4's relative effect with its 95 % interval and the rule of the relative
     reading. Marked as a reading, not a pre-registered verdict; empty where the records are missing."""
-    from famula_lib.experiments.reading.map_records import map_record
-    from famula_lib.experiments.reading.relative import relative_claim_verdict
-    from famula_lib.experiments.reading.statistics import relative_compare
-    from famula_lib.experiments.registry.learnability_plan import GOAL, MapTask
-
     def pair(w):
         goal, best = (run_scores(map_record(MapTask(w, s, "map_long"), out).scores) for s in (GOAL, BEST))
         return relative_compare(goal, best), goal, best
@@ -208,24 +212,13 @@ def choice_markdown(out: Path | None = None) -> list[str]:
     now), the world the rule chose (its final decision in ``choice.json``, on which Table I ran, with the points it
     read then), what the same rule reads in the records now where they were regenerated after the decision, and what
     the rule as first stated would have picked."""
-    from famula_lib.experiments.reading.learnability_rule import (
-        MapPoint,
-        NoLearnableWorld,
-        choose_world,
-        first_statement_choice,
-        is_eligible,
-        is_learnable,
-    )
-    from famula_lib.experiments.reading.map_records import condition_probabilities
-    from famula_lib.experiments.studies.learnability import load_choice
-
     heading = ["### The choice, and how sure the records make it", ""]
     stored = load_choice(out)
     chosen = stored.get("chosen_world") if stored.get("final") else None
     if chosen is None:
         return heading + [("The learnability rule has not made a final choice yet "
                           "(`results/learnability/choice.json`)."), ""]
-    rows = condition_probabilities(out)
+    rows = map_records.condition_probabilities(out)
     try:
         now = choose_world([MapPoint(r["world"], r["random"], r["best"], r["stage"]) for r in rows])
     except NoLearnableWorld:

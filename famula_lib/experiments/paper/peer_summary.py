@@ -7,8 +7,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from famula_lib.experiments.paper.paper_scale_report import SB3_REPLAY, long_memory_peer
 from famula_lib.experiments.reading.relative import peer_reading
 from famula_lib.experiments.reading.tables import MEASURES, compare, measure_scores, run_scores
+from famula_lib.experiments.registry.settings import get_setting
+from famula_lib.experiments.runs.records import RecordError, load_records
+from famula_lib.experiments.studies import paper_scale as ps
+from famula_lib.experiments.studies.optuna_search import load_summary
+from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
 
 __all__ = ["beside_table_i_summary"]
 
@@ -17,9 +23,6 @@ def _long_memory_peer(world: str, out: Path | None, last: int) -> str:
     """The peer with the same memory as Table I at the paper's scale
     (:func:`~famula_lib.experiments.paper.paper_scale_report.long_memory_peer`), in the summary's words; empty where
     its records are missing or ``world`` is not the paper-scale world."""
-    from famula_lib.experiments.paper.paper_scale_report import SB3_REPLAY, long_memory_peer
-    from famula_lib.experiments.studies import paper_scale as ps
-
     found = long_memory_peer(out, last) if world == ps.WORLD else None
     if found is None or found["ours"] is None:
         return ""
@@ -34,11 +37,6 @@ def beside_table_i_summary(world: str, profile: str = "full", seed: int = 0, las
     """The reproducibility summary's sentences on what runs beside Table I in ``world``, from their records: the
     trusted DQN (SB3) against our closest setting (epsilon-greedy) and the random policy, and the search's best trial
     and most important open choice. Each says *pending* where its record is not there."""
-    from famula_lib.experiments.registry.settings import get_setting
-    from famula_lib.experiments.runs.records import RecordError, load_records
-    from famula_lib.experiments.studies.optuna_search import load_summary
-    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
-
     def ours(name):
         try:
             return load_records(get_setting(name, world), profile, out, seed=seed, world=world)

@@ -11,6 +11,13 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 
+from famula_lib.experiments.paper.paper_results import robustness_figures
+from famula_lib.experiments.paper.paper_scale_report import MEMORY_FIGURE
+from famula_lib.experiments.reading.plots import figure_4, figure_4_names, figure_path
+from famula_lib.experiments.registry.settings import BEST
+from famula_lib.experiments.studies import memory_axis
+from famula_lib.experiments.studies.optuna_search import load_summary, summary_figure
+
 __all__ = ["save_report_figures"]
 
 
@@ -20,13 +27,6 @@ def save_report_figures(first_records: Mapping[str, object], profile: str, world
 
     ``first_records``: the first world's Table I (setting name -> records); ``world``: the chosen world (None before
     the rule's choice: its search figure is left out)."""
-    from famula_lib.experiments.paper.paper_results import robustness_figures
-    from famula_lib.experiments.paper.paper_scale_report import MEMORY_FIGURE
-    from famula_lib.experiments.reading.plots import figure_4, figure_4_names, figure_path
-    from famula_lib.experiments.registry.settings import BEST
-    from famula_lib.experiments.studies import memory_axis
-    from famula_lib.experiments.studies.optuna_search import load_summary, summary_figure
-
     figures = dict(robustness_figures(out, last))
     dpi = dict.fromkeys(figures, 110)  # as notebook 07 saved them before
     figures[MEMORY_FIGURE] = memory_axis.memory_figure(memory_axis.memory_rows(out, last),

@@ -28,10 +28,16 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
+from famula_lib.experiments.paper.answer import CLAIM_NAMES, answer_cells
 from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER, TABLE_CLAIMS, c8_limited_area, c9_as_stated
-from famula_lib.experiments.reading.tables import markdown_table
-from famula_lib.experiments.registry.settings import LONG_REPLAY
+from famula_lib.experiments.reading.relative import RELATIVE_HEADER, relative_rows
+from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
+from famula_lib.experiments.registry.settings import LONG_REPLAY, TEACH, get_protocol, variant_setting
 from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
+from famula_lib.experiments.studies.learnability import chosen_world
+from famula_lib.experiments.studies.paper_scale import VARIANT, WORLD, long_memory_records
 
 __all__ = ["SECTIONS", "SECTION_CLAIMS", "Group", "chosen_group", "claims_markdown", "extra_claims",
            "extra_claims_markdown", "first_world_group", "long_memory_group", "profile_group", "section_answer_table",
@@ -71,9 +77,6 @@ def _section(section: str) -> tuple[str, ...]:
 
 
 def _world(world: str | None, out: Path | None) -> str:
-    from famula_lib.experiments.studies.learnability import chosen_world
-    from famula_lib.experiments.studies.paper_scale import WORLD
-
     return world or chosen_world(out) or WORLD
 
 
@@ -97,8 +100,6 @@ def chosen_group(section: str, world: str | None = None, out: Path | None = None
 def long_memory_group(section: str, out: Path | None = None) -> Group:
     """The section's settings with a replay of 100,000 in ``drive_50mN`` (and the random policy's row): Table I at
     the paper's scale where complete, else the sensitivity study's (the description says which)."""
-    from famula_lib.experiments.studies.paper_scale import VARIANT, WORLD, long_memory_records
-
     found = long_memory_records(_section(section), out)
     if not any(n != "random" for n in found.records):
         raise RecordError(f"no long-memory record of {', '.join(_section(section))} in {WORLD} (profiles "
@@ -112,8 +113,6 @@ def first_world_group(section: str, profile: str, seed: int = 0, out: Path | Non
     """The section's settings in the first world (``plausible``, one update every 4 steps) at ``profile``: at
     ``full`` the committed records are read (never trained; a missing one is a :class:`RecordError`), at ``smoke`` or
     ``quick`` they are trained where they are not recorded yet (:func:`~famula_lib.experiments.runs.records.run_setting`)."""
-    from famula_lib.experiments.registry.settings import get_protocol
-
     get_protocol(profile)  # an unknown profile is an error that lists the valid ones
     names = (*_section(section), "random") if FIRST_WORLD_RANDOM[section] else _section(section)
     if profile == "full":
@@ -133,8 +132,6 @@ def teach_group(section: str, seed: int = 0, out: Path | None = None, progress: 
     settings.TEACH`'s world with its learner (variant ``teach``: a replay of 100,000, the temperature annealed over 5
     episodes): trained here where not recorded yet (``make reproduce PROFILE=teach`` trains all of them first, on
     every core: ``python -m famula_lib train --world drive_50mN --profile teach --variant teach``)."""
-    from famula_lib.experiments.registry.settings import TEACH, variant_setting
-
     names = (*_section(section), "random")
     records = {n: run_setting(variant_setting(n, TEACH.variant, TEACH.world), "teach", out, seed=seed,
                               progress=progress, world=TEACH.world) for n in names}
@@ -162,8 +159,6 @@ def claims_markdown(records: dict, section: str, measure: str = "train", last: i
     """The section's claims in one reading (``"train"`` or ``"greedy"``): the relative reading (the effect as a
     fraction of the baseline's level, against the paper's own fraction) beside the absolute one (points), each with
     its verdict (:func:`famula_lib.experiments.reading.relative.relative_rows`)."""
-    from famula_lib.experiments.reading.relative import RELATIVE_HEADER, relative_rows
-
     _section(section)
     claims = [c for c in TABLE_CLAIMS if c.section == section]
     return markdown_table(RELATIVE_HEADER, relative_rows(records, measure, last, claims))
@@ -199,8 +194,6 @@ def section_answer_table(groups: Sequence[Group], section: str, last: int = 10) 
     """The section's one claims table: its rows of the answer screen, a column per group, each cell the primary
     reading (relative, train: the effect as a fraction of the baseline's level and its verdict) by the answer's own
     :func:`~famula_lib.experiments.paper.answer.answer_cells`, so the notebook and the README cannot disagree."""
-    from famula_lib.experiments.paper.answer import CLAIM_NAMES, answer_cells
-
     _section(section)
     cells = [answer_cells(g.records, None, last) for g in groups]
     rows = [[f"{cid} {CLAIM_NAMES[cid][0]}", CLAIM_NAMES[cid][1], *(c[cid] for c in cells)]
@@ -212,11 +205,6 @@ def section_bullets(groups: Sequence[Group], section: str, last: int = 10) -> st
     """A section notebook's "what we found": three short bullets from the records, the same cells as
     :func:`section_answer_table`: each group's best learner against the random policy (train reading), how many of
     the section's claims hold in each, and what is left of the best with learning off (greedy reading)."""
-    import numpy as np
-
-    from famula_lib.experiments.paper.answer import answer_cells
-    from famula_lib.experiments.reading.tables import measure_scores, run_scores
-
     names = _section(section)
 
     def level(records, name, measure):

@@ -16,8 +16,16 @@ from famula_lib.experiments.paper.answer import (
     pick_phrase,
     setting_level,
 )
+from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
 from famula_lib.experiments.paper.peer_summary import beside_table_i_summary
-from famula_lib.experiments.registry.settings import LONG_REPLAY
+from famula_lib.experiments.reading.claims import judge_claims
+from famula_lib.experiments.reading.learnability_rule import train_reading
+from famula_lib.experiments.reading.tables import measure_scores, run_scores
+from famula_lib.experiments.registry.settings import LONG_REPLAY, SETTINGS, get_protocol, get_setting
+from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir
+from famula_lib.experiments.studies import learnability, paper_scale
+from famula_lib.experiments.studies.learnability import chosen_world, load_choice
+from famula_lib.experiments.studies.score_reading import first_reading, reading_summary
 
 __all__ = [
     "HELD",
@@ -37,11 +45,6 @@ __all__ = [
 def headline(out: Path | None = None) -> str:
     """The artifact's headline in two sentences, computed from the committed records: the first Table I's world
     (``plausible``, profile ``full``) and, where the map is complete, the world its rule chose."""
-    from famula_lib.experiments.reading.learnability_rule import train_reading
-    from famula_lib.experiments.registry.settings import SETTINGS
-    from famula_lib.experiments.runs.records import RecordError, load_records
-    from famula_lib.experiments.studies.learnability import load_choice
-
     try:
         avg = {n: float(train_reading(load_records(n, "full", out).scores).mean()) for n in SETTINGS}
     except RecordError as error:
@@ -95,9 +98,6 @@ def claim_verdicts(records: dict, last: int = 10) -> tuple[str, str]:
     """Table I's claims (train reading) judged once on ``records`` (name -> SettingRecords of one world), split by
     verdict: ``(held, not held)``, each as ``"C6 reproduced (All three ...: +6.7 [+3.1, +10.4], paper +6); ..."``
     (``""`` where none is); ``held`` has the verdicts in :data:`HELD`, ``not held`` those in :data:`NOT_HELD`."""
-    from famula_lib.experiments.reading.claims import judge_claims
-    from famula_lib.experiments.reading.tables import measure_scores
-
     judged = [j for j in judge_claims({n: measure_scores(r, "train") for n, r in records.items()}, last)
               if j.comparison is not None]
 
@@ -121,8 +121,6 @@ def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8
                 "that need a pending setting are judged once it is in."))
     held = failed = open_text = ""
     if records:
-        from famula_lib.experiments.reading.tables import run_scores  # a run's score, as Table I and its claims take it
-
         state += (" Train reading: " + ", ".join(f"{n} {run_scores(r.scores).mean():.1f} %"
                                                  for n, r in records.items()) + ".")
         held, failed = claim_verdicts(records)
@@ -141,10 +139,7 @@ def chosen_table_i_sentences(world: str, records: dict, protocol, total: int = 8
 def sensitivity_sentences(world: str, out: Path | None = None) -> tuple[str, str]:
     """``(what reproduced, what did not)`` under the replay of 100,000 in ``world`` (the sensitivity study's finished
     records, train reading): each judged claim under its verdict; the first says how many settings are in."""
-    from famula_lib.experiments.reading.tables import run_scores
-    from famula_lib.experiments.studies.learnability import sensitivity_records
-
-    records, pending = sensitivity_records(world, out=out)
+    records, pending = learnability.sensitivity_records(world, out=out)
     study = f"the sensitivity study in `{world}` (a replay of {LONG_REPLAY:,} instead of the paper's 1500, a named deviation"
     if not records:
         return f" The claims under {study}) are pending.", ""
@@ -175,10 +170,6 @@ def verdict_sentence(prefix: str, cells: dict[str, str]) -> str:
 def _table_i_records(chosen: str, out: Path | None) -> tuple[dict, dict]:
     """The two 25-run tables of the answer: the paper's literal learner in ``chosen`` and the paper-scale one
     (replay 100,000), each as setting name -> records of what is recorded."""
-    from famula_lib.experiments.registry.settings import get_setting
-    from famula_lib.experiments.runs.records import load_records, setting_dir
-    from famula_lib.experiments.studies import paper_scale
-
     done = [n for n in ("goal_tutoring_penalty", "goal", "goal_tutoring", "epsilon_greedy", "no_regularization",
                         "dropout", "l2", "random")
             if (setting_dir(get_setting(n, chosen), "full", out, chosen) / "meta.json").exists()]
@@ -191,8 +182,6 @@ def table_i_verdicts(chosen: str, out: Path | None = None, last: int = 10) -> tu
     grouped by the verdict of the answer screen's cells (:func:`verdict_sentence` of
     :func:`~famula_lib.experiments.paper.answer.answer_cells`), the one source that the answer screen, this summary
     and notebook 07's findings read."""
-    from famula_lib.experiments.registry.settings import get_protocol
-
     literal, scale = _table_i_records(chosen, out)
     runs = get_protocol("full")
     return (verdict_sentence(f"With the paper's literal learner in `{chosen}` ({runs.runs} runs x {runs.episodes} "
@@ -206,8 +195,6 @@ def findings(out: Path | None = None, last: int = 10) -> str:
     """Notebook 07's "what we found": three short bullets, the levels and the claims' verdicts of the answer screen
     (the same cells, grouped by :func:`table_i_verdicts`), so the notebook, the README and this summary cannot
     disagree."""
-    from famula_lib.experiments.studies.learnability import chosen_world
-
     chosen = chosen_world(out)
     if chosen is None:
         return "- The learnability rule has not chosen a world yet, so Table I has been run only in the first world."
@@ -233,16 +220,12 @@ def findings(out: Path | None = None, last: int = 10) -> str:
 
 
 def _multiverse(out: Path | None) -> str:
-    from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
-
     return multiverse_answer(points_with_records(out))
 
 
 def reproducibility_summary(out: Path | None = None) -> str:
     """The opening of ``paper_results.md``, in the form of ReScience / ML Reproducibility Challenge reports: scope,
     what reproduced and where, what did not, what was easy, what was hard. Its numbers are computed from the records."""
-    from famula_lib.experiments.studies.learnability import load_choice
-
     choice = load_choice(out)
     chosen = choice.get("chosen_world")
     refusal, open_text = "", (" Which claims of Table I hold in a world where the learner does learn is open until a "
@@ -290,8 +273,6 @@ def reproducibility_summary(out: Path | None = None) -> str:
          "shown everywhere). Compute: one update per environment step costs ~3x the first Table I's protocol."), "",
     ]
     if chosen:
-        from famula_lib.experiments.studies.score_reading import first_reading, reading_summary
-
         lines += ["**Beside Table I.** " + beside_table_i_summary(chosen, out=out), ""]
         reading = first_reading(chosen, out=out)
         if reading is not None:

@@ -4,8 +4,10 @@ clock" (:mod:`famula_lib.experiments.beyond.transfer`), for notebook 09, ``paper
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from famula_lib.experiments.beyond import transfer as tr
@@ -62,8 +64,6 @@ def transfer_cell(level: str = "minute", out: Path | None = None) -> str:
 def arms_figure(level: str = "minute", out: Path | None = None):
     """The three arms' success rate per block (mean over runs, one standard deviation shaded), the scripted
     controller's and the random policy's success rates as lines."""
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(7.5, 3.8), layout="constrained")
     for k, (arm, arrays) in enumerate(_arms(level, out).items()):
         rates = tr.success_rates(arrays)
@@ -116,8 +116,6 @@ def play_gif(arm: str, level: str, target_time: str, learning: bool, steps: int 
              out: Path | None = None) -> tuple[bytes | None, str]:
     """Notebook 09's play cell: the arm's best network sets the clock to ``target_time`` (learning off or on), as an
     animated GIF's bytes and a line saying what happened; ``(None, why)`` where the arm has not run yet."""
-    import io
-
     try:
         frames, done = watch(arm, level, target_time, learning, steps, seed, out=out)
     except FileNotFoundError as missing:

@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 from famula_lib.experiments.reading.statistics import mean_ci
@@ -18,10 +19,14 @@ from famula_lib.experiments.reading.trust_rules import (
     EQUIVALENCE_MARGIN,
     equivalence_verdict,
     ladder_reading,
+    rival_reading,
 )
 from famula_lib.experiments.registry import trust_plan as tp
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol, variant_setting
+from famula_lib.experiments.registry.spec import registered_spec
 from famula_lib.experiments.runs.records import RecordError, load_records
+from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
+from famula_lib.experiments.studies.score_reading import load_reading
 
 __all__ = ["TRUST_FIGURE", "TRUST_HEADING", "TrustRecords", "ladder_figure", "rival_lines", "trust_answer",
            "trust_markdown", "trust_records"]
@@ -63,8 +68,6 @@ def _rung_scores(rung: tp.Rung, out: Path | None, last: int) -> dict[str, np.nda
 
 def trust_records(out: Path | None = None, last: int = 10) -> TrustRecords:
     """The rungs' and SB3's scores per run, read from the committed records (rungs 4-5: Table I's runs 0-9)."""
-    from famula_lib.experiments.studies.sb3_baseline import load_sb3_records
-
     rungs = {r.name: _rung_scores(r, out, last) for r in tp.LADDER}
     found = load_sb3_records(tp.WORLD, out, replay=int(tp.SB3_EQUIVALENT["replay_capacity"]))
     sb3 = None
@@ -98,8 +101,6 @@ def _ladder(records: TrustRecords, measure: str):
 
 def ladder_figure(records: TrustRecords, measure: str = "train"):
     """Each recorded rung's mean score with its 95 % interval, SB3's level and band, and the paper's 59 %."""
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(8.0, 3.8))
     names = [r.name for r in tp.LADDER]
     for i, name in enumerate(names):
@@ -127,8 +128,6 @@ def ladder_figure(records: TrustRecords, measure: str = "train"):
 def _memory_text(variant: str, out: Path | None) -> str:
     """The replay capacity (transitions) of the best setting's Table I record under ``variant``, as the prose writes
     it ("100,000", "1500"): read from the record's stored spec, or from the spec planned for it where it is missing."""
-    from famula_lib.experiments.registry.spec import registered_spec
-
     planned = registered_spec(BEST, tp.TABLE_I_PROFILE, tp.WORLD, tp.SEED, variant)
     try:
         replay = load_records(planned, out=out).spec.dqn.replay_capacity
@@ -141,9 +140,6 @@ def rival_lines(out: Path | None = None) -> list[str]:
     """The rival explanation's reading (modes a, d, e, f of the score reading, ``score_reading_rival.json``) at each
     memory of :data:`~famula_lib.experiments.registry.trust_plan.RIVAL_VARIANTS` that has one: the explanation the
     records support, and the modes' means."""
-    from famula_lib.experiments.reading.trust_rules import rival_reading
-    from famula_lib.experiments.studies.score_reading import load_reading
-
     lines = []
     for variant in tp.RIVAL_VARIANTS:
         data = load_reading(BEST, tp.TABLE_I_PROFILE, tp.WORLD, out, variant, rival=True)

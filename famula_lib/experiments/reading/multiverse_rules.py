@@ -23,8 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from famula_lib.experiments.reading.learnability_rule import train_reading
+from famula_lib.experiments.reading.map_records import map_record
 from famula_lib.experiments.reading.statistics import Comparison, relative_compare
 from famula_lib.experiments.reading.verdicts import minimally_worse_verdict
+from famula_lib.experiments.registry.learnability_plan import BEST, MapTask
 from famula_lib.experiments.registry.multiverse_plan import (
     LEVEL_FLOOR,
     MEMORIES,
@@ -32,6 +35,8 @@ from famula_lib.experiments.registry.multiverse_plan import (
     TABLE_POINTS,
     MultiversePoint,
 )
+from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
+from famula_lib.experiments.runs.records import RecordError
 
 __all__ = [
     "C9_SMALLEST_EFFECT", "QUARTER_BAND", "PointReading", "across_verdict", "c6_best_verdict",
@@ -61,12 +66,6 @@ def map_point_rows(out=None) -> list[dict]:
     episodes, seed 100): per world of the map and memory with a record of the best configuration, the best
     configuration's train reading (the mean over runs of each run's last 10 episodes) and the random policy's mean
     score; in the map's order of worlds, the paper's memory first."""
-    from famula_lib.experiments.reading.learnability_rule import train_reading
-    from famula_lib.experiments.reading.map_records import map_record
-    from famula_lib.experiments.registry.learnability_plan import BEST, MapTask
-    from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
-    from famula_lib.experiments.runs.records import RecordError
-
     rows = []
     for variant in MEMORIES:
         for force in DRIVE_FORCES_MN:

@@ -9,6 +9,7 @@ world (the scene, the clock's properties, calibration, rollouts) are :mod:`famul
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -155,8 +156,6 @@ def learning_curve_figure(curves: dict[str, np.ndarray], title: str, paper_avg: 
 
 
 def _wrapped(text: str, width: int) -> str:
-    import textwrap
-
     return "\n".join(textwrap.wrap(text, width)) or text
 
 

@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from scipy import stats
 
-from famula_lib.experiments.reading.claims import TABLE_CLAIMS, Claim, c8_limited_area, c9_as_stated
+from famula_lib.experiments.reading.claims import TABLE_CLAIMS, Claim, c8_limited_area, c9_as_stated, judge_claims
 from famula_lib.experiments.reading.tables import Comparison, compare, measure_scores, relative_compare, run_scores
 from famula_lib.experiments.reading.verdicts import minimally_worse_verdict, verdict
 
@@ -109,8 +109,6 @@ def relative_rows(records_by_setting: Mapping[str, object], measure: str = "trai
                   claims: Sequence[Claim] = TABLE_CLAIMS) -> list[list[object]]:
     """One row per Table I claim (:data:`RELATIVE_HEADER`): both readings and both verdicts. C10b's relative
     interval is its 90 % one; its absolute verdict is the committed margin rule. Missing settings: ``not run``."""
-    from famula_lib.experiments.reading.claims import judge_claims
-
     scores = {n: measure_scores(r, measure) for n, r in records_by_setting.items()}
     absolute = {j.claim.id: j for j in judge_claims(scores, last, claims)}
     rows = []

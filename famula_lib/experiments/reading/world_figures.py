@@ -15,6 +15,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
+from PIL import Image
 
 from famula_lib.world.clock import ClockWorld
 from famula_lib.world.env import ACTION_ANGLES_DEG, ClockTableEnv
@@ -177,8 +178,6 @@ def scores_figure(scores: dict[str, np.ndarray], reference: dict[str, float] | N
 def save_rollout_gif(env: ClockTableEnv, policy: Callable, path: Path, steps: int = 100, seed: int = 0,
                      every: int = 1) -> Path:
     """Run ``policy(env, obs)`` for ``steps`` steps and save the rendered frames as an animated GIF (Pillow)."""
-    from PIL import Image
-
     obs, _ = env.reset(seed=seed)
     frames = [Image.fromarray(render_scene(env.world, env.world.scan(env.n_rays)))]
     for t in range(steps):

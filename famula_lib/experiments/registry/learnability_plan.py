@@ -21,6 +21,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 
+from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
+
 __all__ = [
     "BEST",
     "GOAL",
@@ -60,8 +62,6 @@ class MapTask:
 
 
 def stage1_tasks() -> list[MapTask]:
-    from famula_lib.experiments.registry.worlds import DRIVE_FORCES_MN, drive_world_name
-
     worlds = [drive_world_name(f) for f in DRIVE_FORCES_MN]
     tasks = [MapTask(w, BEST, "map") for w in worlds]
     tasks += [MapTask(w, "random", "map") for w in worlds]

@@ -20,6 +20,8 @@ from dataclasses import asdict, dataclass
 from famula_lib.checks import check_int
 from famula_lib.experiments.registry.multiverse_plan import C2_C3_RUNS
 from famula_lib.experiments.registry.trust_plan import rung_variants
+from famula_lib.experiments.registry.worlds import clock_env_factory, clock_env_kwargs, get_world
+from famula_lib.learner.config import DQNConfig
 
 __all__ = [
     "BEST", "LONG_REPLAY", "PAPER_SETTINGS", "PROFILES", "SCRATCH_PROFILES", "SENSITIVITY_PROFILE", "SETTINGS", "TEACH", "TUNED",
@@ -121,21 +123,15 @@ class Setting:
 
     def config(self, **overrides):
         """The DQNConfig of this setting (``overrides`` first applied, then the setting's own changes win)."""
-        from famula_lib.learner.config import DQNConfig
-
         return DQNConfig().replace(**{**overrides, **dict(self.dqn)})
 
     def env_kwargs(self, world: str, steps_per_episode: int, **extra) -> dict:
         """The clock table's keyword arguments for this setting (its rays and rewards) in the registered ``world``,
         episodes of ``steps_per_episode`` steps (:func:`famula_lib.experiments.registry.worlds.clock_env_kwargs`)."""
-        from famula_lib.experiments.registry.worlds import clock_env_kwargs
-
         return clock_env_kwargs(world, steps_per_episode, n_rays=self.n_rays, rewards=self.rewards, **extra)
 
     def env_factory(self, world: str, steps_per_episode: int, **extra) -> Callable[[], object]:
         """``() -> ClockTableEnv`` of :meth:`env_kwargs`: what a trainer of this setting is given."""
-        from famula_lib.experiments.registry.worlds import clock_env_factory
-
         return clock_env_factory(world, steps_per_episode, n_rays=self.n_rays, rewards=self.rewards, **extra)
 
     def make_env(self, world: str, steps_per_episode: int, **extra):
@@ -196,8 +192,6 @@ paper gives no other train frequency). The learner of the learnability map and o
 def settings_for(world: str = "plausible") -> dict[str, Setting]:
     """The registry of settings used in ``world``: :data:`SETTINGS` in ``plausible`` (the committed first Table I,
     one update every 4 steps), :data:`PAPER_SETTINGS` everywhere else."""
-    from famula_lib.experiments.registry.worlds import get_world
-
     get_world(world)
     return SETTINGS if world == "plausible" else PAPER_SETTINGS
 

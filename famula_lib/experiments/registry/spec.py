@@ -29,7 +29,10 @@ from famula_lib.experiments.registry.settings import (
     get_protocol,
     get_setting,
 )
-from famula_lib.learner.config import DQNConfig
+from famula_lib.experiments.registry.worlds import clock_env_factory
+from famula_lib.learner.config import INPUT_NORMALISATIONS, LOSSES, REGULARISATIONS, TARGETS, DQNConfig
+from famula_lib.learner.exploration import EXPLORATIONS
+from famula_lib.learner.network import ACTIVATIONS
 
 __all__ = [
     "FAITHFUL", "VARIANT_TRANSFORMS", "RunSpec", "Variant", "add_dqn_flags", "dqn_changes_from_args",
@@ -152,8 +155,6 @@ class RunSpec:
         """``() -> ClockTableEnv``: the task of this spec (its world, rewards and rays, episodes of the protocol's
         steps; ``extra``: e.g. ``render_mode``), what the trainer is handed
         (:func:`~famula_lib.experiments.registry.worlds.clock_env_factory`)."""
-        from famula_lib.experiments.registry.worlds import clock_env_factory
-
         return clock_env_factory(self.world, self.protocol.steps_per_episode, n_rays=self.n_rays,
                                  rewards=self.rewards, **extra)
 
@@ -261,10 +262,6 @@ def _flag_text(value: object) -> str:
 
 # --------------------------------------------------------------------------------------------------- the flags
 def _choices() -> dict[str, tuple[str, ...]]:
-    from famula_lib.learner.config import INPUT_NORMALISATIONS, LOSSES, REGULARISATIONS, TARGETS
-    from famula_lib.learner.exploration import EXPLORATIONS
-    from famula_lib.learner.network import ACTIVATIONS
-
     return {"loss": LOSSES, "target": TARGETS, "exploration": EXPLORATIONS, "regularisation": REGULARISATIONS,
             "activation": ACTIVATIONS, "input_normalisation": INPUT_NORMALISATIONS}
 

@@ -15,8 +15,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
+from famula_lib.experiments.registry.settings import get_setting
+from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir
+from famula_lib.experiments.runs.sweep_tasks import chunk_checkpoint_dir
 from famula_lib.experiments.runs.training_path import temporary_path
+from famula_lib.learner.network import StackedQNetwork
 
 __all__ = ["ROLES", "TrainedAgent", "agents_path", "export_agents", "final_checkpoints", "load_committed_agent",
            "pick_runs"]
@@ -38,17 +43,12 @@ def pick_runs(scores: np.ndarray, last: int = 10) -> dict[str, int]:
 
 
 def agents_path(setting: str, profile: str, world: str, out: Path | None = None) -> Path:
-    from famula_lib.experiments.registry.settings import get_setting
-    from famula_lib.experiments.runs.records import setting_dir
-
     return setting_dir(get_setting(setting, world), profile, out, world) / "agents.pt"
 
 
 def final_checkpoints(setting: str, profile: str, world: str, seed: int = 0,
                       checkpoint_dir: Path | None = None) -> list[Path]:
     """The kept final checkpoints (``<chunk>.final.pt``) of a setting's sweep chunks."""
-    from famula_lib.experiments.runs.sweep_tasks import chunk_checkpoint_dir
-
     suffix = f"__seed{seed}" if seed else ""
     return sorted(chunk_checkpoint_dir(profile, world, checkpoint_dir).glob(f"{setting}{suffix}__runs_*.final.pt"))
 
@@ -58,10 +58,6 @@ def export_agents(setting: str, profile: str, world: str, seed: int = 0, last: i
     """Write the best and the median run's trained networks of a finished setting to its ``agents.pt``. The runs are
     picked from the committed records; the networks come from the sweep's kept final checkpoints, whose identity
     (fingerprint, world, protocol, seed) must be the records'. Returns the path written."""
-    import torch
-
-    from famula_lib.experiments.runs.records import RecordError, load_records
-
     records = load_records(setting, profile, out, seed=seed, world=world)
     picks = pick_runs(records.scores, last)
     run_ids = list(range(records.scores.shape[0]))
@@ -116,10 +112,6 @@ class TrainedAgent:
 
     @classmethod
     def load(cls, path: Path, role: str = "best") -> TrainedAgent:
-        import torch
-
-        from famula_lib.learner.network import StackedQNetwork
-
         if role not in ROLES:
             raise ValueError(f"role must be one of {', '.join(ROLES)}, got {role!r}")
         payload = torch.load(Path(path), weights_only=False)
@@ -135,8 +127,6 @@ class TrainedAgent:
 
     def act(self, obs: np.ndarray) -> int:
         """The greedy action for one observation ``(obs_dim,)``."""
-        import torch
-
         with torch.no_grad():
             q = self.network(torch.as_tensor(np.asarray(obs, dtype=np.float32))[None, None, :], mode="running")
         return int(q[0, 0].argmax())

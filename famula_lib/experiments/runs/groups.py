@@ -61,7 +61,7 @@ def run_group(tasks: list[tuple[Setting, str]] | list[RunSpec], profile: str | N
 
         bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # lazy: tqdm.auto's import writes to stderr in a notebook
 
             bar = tqdm(total=protocol.episodes, unit="episode", position=position,
                        desc=f"group of {len(todo)} [{profile}]: {todo[0][0].name} in {todo[0][1]}, ...")

@@ -34,15 +34,26 @@ import hashlib
 import json
 import math
 import os
+import platform
 import sys
 import tempfile
 from collections.abc import Iterable, Sequence
 from functools import cache, lru_cache
 from pathlib import Path
 
+import gymnasium
 import numpy as np
+import pymunk
+import torch
 
+from famula_lib import IMPORTED_AT
+from famula_lib.experiments.registry.worlds import WORLDS, clock_env_factory, get_world
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.paths import PACKAGE_ROOT
+from famula_lib.world.env import ClockTableEnv
+from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["CACHE_ENV", "PARTS_OF_A_RECORD", "behaviour_fingerprint", "check_results", "code_key", "parts_for_world", "parts_match"]
 
@@ -63,8 +74,6 @@ def _part(values: Iterable[float]) -> dict:
 
 # --------------------------------------------------------------------------------------------------- the parts
 def _world_values(params) -> list[float]:
-    from famula_lib.world.env import ClockTableEnv
-
     out: list[float] = []
     p = params
     cases = [
@@ -96,8 +105,6 @@ def _walls_values(params) -> list[float]:
     from 9 starts 0-2 cm off the far wall (the arrival's phase within a physics step decides a crossing), 30 steps
     each; where the fingertip ends. Only in a world whose fingertip can cross a wall within a physics step
     (:attr:`~famula_lib.world.params.ClockParams.can_cross_walls`): the part that sees the walls' containment."""
-    from famula_lib.world.env import ClockTableEnv
-
     p, out = params, []
     near = p.fingertip_radius + p.wall_radius
     env = ClockTableEnv(n_rays=5, max_steps=30, params=p)
@@ -124,11 +131,6 @@ _LEARNER_CASES: tuple[dict, ...] = (
 
 
 def _learner_values() -> list[float]:
-    import torch
-
-    from famula_lib.learner.agent import DoubleDQN
-    from famula_lib.learner.config import DQNConfig
-
     torch.set_num_threads(1)
     out: list[float] = []
     rng = np.random.default_rng(2026)
@@ -150,11 +152,6 @@ def _learner_values() -> list[float]:
 
 
 def _trainer_values() -> list[float]:
-    from famula_lib.experiments.registry.worlds import clock_env_factory
-    from famula_lib.learner.config import DQNConfig
-    from famula_lib.learner.training import LockstepTrainer
-    from famula_lib.world.recording import ClockRecorder
-
     trainer = LockstepTrainer(DQNConfig(learning_starts=50, anneal_episodes=1.0), n_runs=2, seed=3,
                               steps_per_episode=150, eval_greedy=True, env_factory=clock_env_factory(None, 150),
                               recorder=ClockRecorder())
@@ -172,15 +169,11 @@ def _trainer_values() -> list[float]:
 
 @cache
 def _world_part(name: str) -> tuple:
-    from famula_lib.experiments.registry.worlds import get_world
-
     return tuple(_world_values(get_world(name).params))
 
 
 @cache
 def _walls_part(name: str) -> tuple | None:
-    from famula_lib.experiments.registry.worlds import get_world
-
     params = get_world(name).params
     return tuple(_walls_values(params)) if params.can_cross_walls else None
 
@@ -201,12 +194,6 @@ def code_key(name: str, root: Path = PACKAGE_ROOT) -> str:
     """The cache key of part ``name``: a digest of the package's ``*.py`` files under ``root`` (paths and bytes), the
     versions of Python and of the numpy, torch, pymunk and gymnasium this process imported, and the machine (its name,
     architecture and the CPU features torch dispatches on)."""
-    import platform
-
-    import gymnasium
-    import pymunk
-    import torch
-
     h = hashlib.sha256()
     for path in _sources(root):
         h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
@@ -219,8 +206,6 @@ def code_key(name: str, root: Path = PACKAGE_ROOT) -> str:
 def _runs_the_sources_on_disk(root: Path = PACKAGE_ROOT) -> bool:
     """Whether no source file changed since this process imported the package (an edit or a checkout since then
     leaves a process that runs other code than the files say: it must neither read nor write the cache)."""
-    from famula_lib import IMPORTED_AT
-
     return all(path.stat().st_mtime <= IMPORTED_AT for path in _sources(root))
 
 
@@ -275,8 +260,6 @@ def parts_for_world(world: str, depends_on: Sequence[str] = PARTS_OF_A_RECORD) -
 
 def behaviour_fingerprint(worlds: Sequence[str] | None = None) -> dict[str, dict]:
     """Every part: one per registered world (or the ``worlds`` named), ``learner`` and ``trainer``."""
-    from famula_lib.experiments.registry.worlds import WORLDS
-
     out = {}
     for w in worlds if worlds is not None else WORLDS:
         out.update(parts_for_world(w))

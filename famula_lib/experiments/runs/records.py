@@ -23,6 +23,9 @@ import numpy as np
 
 from famula_lib.experiments.registry.settings import Protocol, Setting, get_protocol, get_setting
 from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
+from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs import provenance
+from famula_lib.experiments.runs.provenance import parts_match
 from famula_lib.experiments.runs.training_path import (
     REPO_ROOT,
     RecordError,
@@ -31,6 +34,9 @@ from famula_lib.experiments.runs.training_path import (
     temporary_path,
     train_resumably,
 )
+from famula_lib.learner.streams import env_seed, run_seed
+from famula_lib.world.env import episode_score
+from famula_lib.world.recording import POSITION_BINS, position_cell
 
 __all__ = [
     "CHECKPOINT_DIR", "REPO_ROOT", "RESULTS_DIR", "RecordError", "SettingRecords", "check_behaviour", "check_record_spec",
@@ -45,8 +51,6 @@ CHECKPOINT_DIR = REPO_ROOT / "build" / "checkpoints"
 def record_identity(setting: Setting, protocol: Protocol, seed: int, world: str = "plausible") -> dict:
     """What a record of ``setting`` x ``protocol`` x ``seed`` in ``world`` is made by, as its ``meta.json`` and its
     checkpoints store it: a record or checkpoint is read or resumed only for the same identity."""
-    from famula_lib.experiments.registry.worlds import get_world
-
     return {"setting": setting.name, "fingerprint": setting.fingerprint(), "protocol": asdict(protocol),
             "seed": seed, "world": world, "world_fingerprint": get_world(world).fingerprint()}
 
@@ -54,9 +58,7 @@ def record_identity(setting: Setting, protocol: Protocol, seed: int, world: str 
 def check_behaviour(path: Path, meta: dict) -> None:
     """A record is current while the code's behaviour fingerprint (its world's part, the learner's, the trainer's)
     equals the one stored with it (:mod:`famula_lib.experiments.runs.provenance`)."""
-    from famula_lib.experiments.runs.provenance import parts_for_world, parts_match
-
-    bad = parts_match(meta.get("behaviour", {}), parts_for_world(meta.get("world", "plausible")))
+    bad = parts_match(meta.get("behaviour", {}), provenance.parts_for_world(meta.get("world", "plausible")))
     if bad:
         raise RecordError(
             f"{path} was made by code that computes something else than the code that runs now (behaviour "
@@ -189,10 +191,6 @@ def random_policy_records(setting: Setting, protocol: Protocol, seed: int, run_i
 
     With ``checkpoint``, the arrays so far are saved there (atomically) after every episode and a run restarted with
     the same ``identity`` goes on from the last saved episode: the records are the same as an uninterrupted run's."""
-    from famula_lib.learner.streams import env_seed, run_seed
-    from famula_lib.world.env import episode_score
-    from famula_lib.world.recording import POSITION_BINS, position_cell
-
     env = setting.make_env(world, protocol.steps_per_episode)
     run_ids = list(run_ids)
     R, E, T, B = len(run_ids), protocol.episodes, protocol.steps_per_episode, POSITION_BINS
@@ -271,7 +269,7 @@ def run_spec(spec: RunSpec, out: Path | None = None, progress: bool = True, chec
     start = time.perf_counter()
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: tqdm.auto's import writes to stderr in a notebook
 
         bar = tqdm(total=protocol.episodes, desc=f"{setting.name} [{world}, {profile}]", unit="episode",
                    position=position,

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from famula_lib.experiments.runs.records import write_text_atomically
+from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
 
 __all__ = ["q_network_results_path", "read_results", "write_results"]
 
@@ -21,8 +21,6 @@ __all__ = ["q_network_results_path", "read_results", "write_results"]
 def q_network_results_path(profile: str, root: Path | None = None) -> Path:
     """Where notebook 03 writes its numbers: ``results/<profile>/q_network.json`` (under ``root`` instead of
     :data:`famula_lib.experiments.runs.records.RESULTS_DIR` if given)."""
-    from famula_lib.experiments.runs.records import RESULTS_DIR
-
     if not isinstance(profile, str) or not profile or "/" in profile or profile.startswith("."):
         raise ValueError(f"not a profile name: {profile!r}")
     return (Path(root) if root is not None else RESULTS_DIR) / profile / "q_network.json"

@@ -101,7 +101,7 @@ class _Driver:
             self.left.setdefault(_setting_key(t), set()).add(t.chunk)
         self.bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from tqdm.auto import tqdm  # lazy: tqdm.auto's import writes to stderr in a notebook
 
             self.bar = tqdm(total=len(tasks), initial=len(tasks) - len(pending), unit="task",
                             desc=f"sweep [{tasks[0].profile}]" if tasks else "sweep")
@@ -194,12 +194,12 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
             elif backend == "local":
                 _run_local(pending, workers, retries, driver, task_fn)
             elif backend == "dask":
-                from distributed import Client
+                from distributed import Client  # lazy: dask (1.4 s), for the dask backend only
 
                 with local_cluster(workers) as cluster, Client(cluster) as own:
                     _run_dask(pending, own, retries, driver, task_fn)
             else:
-                from distributed import Client
+                from distributed import Client  # lazy: dask (1.4 s), for the dask backend only
 
                 with slurm_cluster(**(slurm or {})) as cluster, Client(cluster) as own:
                     cluster.scale(jobs=workers)

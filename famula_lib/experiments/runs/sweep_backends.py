@@ -11,12 +11,17 @@ checkpoint. The clusters made here listen on 127.0.0.1 only (their dashboard too
 from __future__ import annotations
 
 import logging
+import multiprocessing
 import os
 import sys
 import uuid
 from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Protocol
+
+import torch
 
 from famula_lib.experiments.runs.sweep_tasks import Task
 from famula_lib.experiments.runs.training_path import REPO_ROOT
@@ -37,7 +42,7 @@ def check_backend(backend: str, workers: int) -> None:
 def dask_client(scheduler: str, timeout: float | None = None):
     """A client of an existing Dask scheduler; an unreachable one is a ValueError after ``timeout`` seconds (default
     ``SCHEDULER_TIMEOUT_S``, read at the call)."""
-    from distributed import Client
+    from distributed import Client  # lazy: dask (1.4 s), for the dask backend only
 
     timeout = SCHEDULER_TIMEOUT_S if timeout is None else timeout
     try:
@@ -49,7 +54,7 @@ def dask_client(scheduler: str, timeout: float | None = None):
 def local_cluster(workers: int):
     """``workers`` single-threaded worker processes on this machine; scheduler, workers and the scheduler's HTTP
     server (its dashboard, on a free port) listen on 127.0.0.1 only."""
-    from distributed import LocalCluster
+    from distributed import LocalCluster  # lazy: dask (1.4 s), for the dask backend only
 
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                         dashboard_address="127.0.0.1:0", silence_logs=logging.ERROR)
@@ -61,7 +66,7 @@ def slurm_cluster(listen: str = "127.0.0.1", walltime: str = "04:00:00", memory:
     same code, ``OMP_NUM_THREADS=1``). The scheduler listens on ``listen``: 127.0.0.1 by default, which compute
     nodes cannot reach -- give an interface address to use it for real (see docs/more_than_one_machine.md); its HTTP
     server (dashboard) stays on 127.0.0.1 whatever ``listen`` is."""
-    from dask_jobqueue import SLURMCluster
+    from dask_jobqueue import SLURMCluster  # lazy: dask (1.4 s), for the dask backend only
 
     return SLURMCluster(cores=1, processes=1, memory=memory, walltime=walltime, queue=queue, account=account,
                         python=sys.executable, job_name="famula-sweep",
@@ -82,7 +87,6 @@ class Driver(Protocol):
 
 def _init_worker() -> None:
     os.environ["OMP_NUM_THREADS"] = "1"
-    import torch
 
     torch.set_num_threads(1)
 
@@ -100,9 +104,6 @@ def _run_local(pending: list[Task], workers: int, retries: int, driver: Driver, 
                     driver.done(task, info)
                     break
         return
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-    from concurrent.futures.process import BrokenProcessPool
 
     tries = {t.label: 0 for t in pending}
     todo, breaks = list(pending), 0
@@ -145,7 +146,7 @@ def _run_local(pending: list[Task], workers: int, retries: int, driver: Driver, 
 
 
 def _run_dask(pending: list[Task], client, retries: int, driver: Driver, fn: Callable) -> None:
-    from distributed import as_completed
+    from distributed import as_completed  # lazy: dask (1.4 s), for the dask backend only
 
     token = uuid.uuid4().hex[:8]
     futures = {client.submit(fn, t, key=f"famula-{t.label}-{token}", retries=retries, pure=False): t

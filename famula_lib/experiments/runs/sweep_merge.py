@@ -11,6 +11,7 @@ import numpy as np
 
 from famula_lib.experiments.registry.settings import Setting, get_protocol
 from famula_lib.experiments.registry.spec import RunSpec, registered_spec, spec_of_setting
+from famula_lib.experiments.runs.provenance import parts_for_world
 from famula_lib.experiments.runs.records import (
     RecordError,
     SettingRecords,
@@ -91,7 +92,6 @@ def merge_setting(setting: Setting | str | RunSpec, profile: str | None = None, 
         merged[n] = np.empty((R, *first.shape[1:]), dtype=first.dtype)
         for meta, d in zip(metas, datas):
             merged[n][meta["run_ids"]] = d[n]
-    from famula_lib.experiments.runs.provenance import parts_for_world
 
     commits = sorted({m.get("git_commit", "unknown") for m in metas})
     extra = {"wall_seconds_this_session": float(sum(m.get("wall_seconds_this_session", 0.0) for m in metas)),

@@ -6,6 +6,7 @@ backends that run tasks are in :mod:`famula_lib.experiments.runs.sweep_backends`
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import socket
@@ -15,8 +16,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import torch
+
+from famula_lib.checks import check_int
 from famula_lib.experiments.registry.settings import Setting, get_protocol, settings_for
 from famula_lib.experiments.registry.spec import RunSpec, registered_spec
+from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.records import (
     CHECKPOINT_DIR,
     RecordError,
@@ -131,9 +136,6 @@ def plan_sweep(profile: str, settings: Sequence[str] | None = None, world: str =
     planned, cut at the finished chunks' edges, so the merge finds every run once; finished chunks trained on
     another update path than ``compile`` asks are refused here, before anything trains (the merge would refuse
     them after)."""
-    from famula_lib.checks import check_int
-    from famula_lib.experiments.registry.worlds import get_world
-
     get_world(world)
     protocol = get_protocol(profile)
     names = list(settings) if settings else list(settings_for(world))
@@ -228,8 +230,6 @@ class EnvironmentMismatch(RuntimeError):
 def check_environment(root: Path | None = None, prefix: Path | None = None) -> str:
     """Refuse to work in an environment other than the lock's: ``make setup`` writes the lock's sha256 into the
     venv's stamp (``<venv>/.stamp``); a worker compares it with the lock of its checkout. Returns the hash."""
-    import hashlib
-
     root = root if root is not None else REPO_ROOT
     stamp = (prefix if prefix is not None else Path(sys.prefix)) / ".stamp"
     lock = hashlib.sha256((root / "environment.lock").read_bytes()).hexdigest()
@@ -244,8 +244,6 @@ def check_environment(root: Path | None = None, prefix: Path | None = None) -> s
 def run_task(task: Task) -> dict:
     """Train one chunk (or find it done) and write its records; returns what happened (``skipped``, ``seconds``,
     ``resumed_from_episode``, ``host``, ``pid``). Runs in a worker: one torch thread, in the lock's environment."""
-    import torch
-
     check_environment()
     torch.set_num_threads(1)
     setting, protocol = task.resolve(), get_protocol(task.profile)

@@ -23,8 +23,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import torch
 
+from famula_lib.experiments.runs import provenance
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.paths import REPO_ROOT
+from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["RECORD_ARRAYS", "REPO_ROOT", "RecordError", "Trained", "check_identity", "code_version", "record_meta",
            "resume_from_checkpoint", "save_checkpoint", "stack_records", "temporary_path", "train_resumably",
@@ -56,10 +60,8 @@ def record_meta(identity: dict, wall_seconds: float, world: str, **extra) -> dic
     """A finished record's meta: its ``identity``, the wall-clock seconds of this session, ``complete``, the
     ``git_commit`` (:func:`code_version`) and ``behaviour`` (the fingerprint parts of ``world``'s records,
     :mod:`famula_lib.experiments.runs.provenance`) of the code that made it, then ``extra``."""
-    from famula_lib.experiments.runs.provenance import parts_for_world
-
     return {**identity, "wall_seconds_this_session": wall_seconds, "complete": True, "git_commit": code_version(),
-            "behaviour": parts_for_world(world), **extra}
+            "behaviour": provenance.parts_for_world(world), **extra}
 
 
 @dataclass
@@ -86,9 +88,6 @@ def train_resumably(config, env_factories: Sequence[Callable[[], object]], run_i
     giving the path (a group's name hashes it). ``progress(trainer, record)`` is called once after resuming (``record``
     ``None``) and after each episode's checkpoint. A checkpoint of anything else is a :class:`RecordError` (``what``
     names what trains in its message)."""
-    from famula_lib.learner.training import LockstepTrainer
-    from famula_lib.world.recording import ClockRecorder
-
     trainer = LockstepTrainer(config, seed=seed, run_ids=list(run_ids), steps_per_episode=steps_per_episode,
                               eval_greedy=True, compile=compile, env_factories=list(env_factories),
                               recorder=ClockRecorder())
@@ -121,8 +120,6 @@ def check_identity(path: Path, found: dict, wanted: dict) -> None:
 def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str = "setting") -> None:
     """Load ``ckpt`` into ``trainer`` if it exists and was written for ``identity``: a checkpoint of anything else is a
     :class:`RecordError` naming it, and a corrupt one too (never silently restarted or overwritten)."""
-    import torch
-
     try:
         state = torch.load(ckpt, weights_only=False)
     except FileNotFoundError:  # none yet, or another process finished the setting and removed it a moment ago
@@ -139,8 +136,6 @@ def resume_from_checkpoint(ckpt: Path, identity: dict | list, trainer, what: str
 def save_checkpoint(ckpt: Path, identity: dict | list, trainer) -> None:
     """Write the trainer's state atomically (a temporary file of this process's own, then a rename: a kill during the
     save leaves the previous checkpoint)."""
-    import torch
-
     ckpt.parent.mkdir(parents=True, exist_ok=True)
     tmp = temporary_path(ckpt)
     torch.save({"identity": identity, "trainer": trainer.state_dict()}, tmp)

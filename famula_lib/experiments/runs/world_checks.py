@@ -5,10 +5,15 @@ written to ``results/learnability/world_checks.json`` and read back, so that ``p
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
+from famula_lib.experiments.runs.training_path import code_version
+from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
+from famula_lib.world.properties import coast_down_steps, impulse_threshold
 
 __all__ = ["WorldChecks", "load_checks", "save_checks", "world_checks"]
 
@@ -37,9 +42,6 @@ class WorldChecks:
 def world_checks(world: str, episodes: int = 4, seed: int = 100, steps: int = 1500) -> WorldChecks:
     """Measure one world: the law of the lever and coasting (notebook 01's measurements), and the random and scripted
     policies' scores over ``episodes`` episodes from seeds ``seed, seed + 1, ...``."""
-    from famula_lib.world.policies import RandomPolicy, ScriptedPolicy, evaluate_policy
-    from famula_lib.world.properties import coast_down_steps, impulse_threshold
-
     params = get_world(world).params
     ratio = impulse_threshold(0.5, 0, params) / impulse_threshold(1.0, 0, params)
     coast = coast_down_steps(3.0, 0, params)
@@ -53,20 +55,12 @@ CHECKS_FILE = "world_checks.json"  # under results/learnability/: notebook 08's 
 
 
 def _checks_path(out: Path | None) -> Path:
-    from famula_lib.experiments.runs.records import RESULTS_DIR
-
     return (out if out is not None else RESULTS_DIR) / "learnability" / CHECKS_FILE
 
 
 def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps: int, out: Path | None = None) -> Path:
     """Write notebook 08's measurements of every point (``results/learnability/world_checks.json``), so that
     ``paper_results.md``'s map (notebook 07, which runs before 08) shows the scripted policy's score too."""
-    import json
-    from dataclasses import asdict
-
-    from famula_lib.experiments.runs.records import write_text_atomically
-    from famula_lib.experiments.runs.training_path import code_version
-
     path = _checks_path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"episodes": episodes, "seed": seed, "steps": steps, "git_commit": code_version(),
@@ -77,8 +71,6 @@ def save_checks(checks: dict[str, WorldChecks], episodes: int, seed: int, steps:
 
 def load_checks(out: Path | None = None) -> tuple[dict[str, WorldChecks], dict] | None:
     """``(checks, how)`` as :func:`save_checks` wrote them (``how``: episodes, seed, steps, git_commit), or None."""
-    import json
-
     path = _checks_path(out)
     if not path.exists():
         return None

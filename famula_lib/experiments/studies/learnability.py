@@ -34,10 +34,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+import torch
 
 from famula_lib.experiments.reading.learnability_rule import (
     MapPoint,
@@ -52,6 +56,7 @@ from famula_lib.experiments.reading.map_records import (
     stage1_summary,
     stage2_complete,
 )
+from famula_lib.experiments.reading.tables import SENSITIVITY_VARIANTS
 from famula_lib.experiments.registry.learnability_plan import (
     STAGE2_KEEP,
     MapTask,
@@ -60,6 +65,10 @@ from famula_lib.experiments.registry.learnability_plan import (
     stage2_goal_tasks,
     stage2_tasks,
 )
+from famula_lib.experiments.registry.settings import SENSITIVITY_PROFILE, settings_for, variant_setting
+from famula_lib.experiments.runs.groups import run_group
+from famula_lib.experiments.runs.records import RecordError, load_records, run_setting
+from famula_lib.experiments.runs.training_path import code_version
 from famula_lib.paths import REPO_ROOT
 
 __all__ = ["CHOICE_FILE", "COMPILE", "SENSITIVITY_LONG", "chosen_world", "chosen_world_records", "decide",
@@ -92,9 +101,6 @@ def chosen_world_records(world: str, profile: str = "full", seed: int = 0, out: 
                          ) -> tuple[dict, list[str]]:
     """``(records, pending)``: the finished records of every setting of ``world``'s registry, and the names of
     those not finished."""
-    from famula_lib.experiments.registry.settings import settings_for
-    from famula_lib.experiments.runs.records import RecordError, load_records
-
     records, pending = {}, []
     for name in settings_for(world):
         try:
@@ -114,9 +120,6 @@ def sensitivity_plan(world: str, profile: str) -> list[tuple[str, str]]:
     (:data:`SENSITIVITY_LONG`), at any other none (``paper_results`` shows the chosen world's study at full only).
     In any other world: each variant that the first world's sensitivity study reports, at the profile that goes
     with ``profile`` (full -> sensitivity, quick -> smoke)."""
-    from famula_lib.experiments.reading.tables import SENSITIVITY_VARIANTS
-    from famula_lib.experiments.registry.settings import SENSITIVITY_PROFILE
-
     if profile not in SENSITIVITY_PROFILE:
         raise ValueError(f"--sensitivity goes with the profiles {', '.join(SENSITIVITY_PROFILE)}, not {profile!r}")
     if world == chosen_world():
@@ -127,9 +130,6 @@ def sensitivity_plan(world: str, profile: str) -> list[tuple[str, str]]:
 def sensitivity_records(world: str, seed: int = 0, out: Path | None = None) -> tuple[dict, list[str]]:
     """``(records, pending)`` of the chosen world's sensitivity study: every learning setting under the replay of
     100,000, profile ``sensitivity_long`` (8 runs x 100 episodes), keyed by the setting's own name."""
-    from famula_lib.experiments.registry.settings import settings_for, variant_setting
-    from famula_lib.experiments.runs.records import RecordError, load_records
-
     profile, variant = SENSITIVITY_LONG
     records, pending = {}, []
     for name, setting in settings_for(world).items():
@@ -144,19 +144,12 @@ def sensitivity_records(world: str, seed: int = 0, out: Path | None = None) -> t
 
 # --------------------------------------------------------------------------------------------------- running
 def _setting(task: MapTask):
-    from famula_lib.experiments.registry.settings import variant_setting
-
     return variant_setting(task.setting, task.variant, task.world)
 
 
 def _run_chain(groups: Sequence[Sequence[MapTask]], out: str | None, position: int, log: str | None) -> float:
     """One process: each group in turn, as one lock-step batch (:func:`famula_lib.experiments.runs.groups.run_group`); a group of
     random-policy tasks runs them one by one."""
-    import torch
-
-    from famula_lib.experiments.runs.groups import run_group
-    from famula_lib.experiments.runs.records import run_setting
-
     torch.set_num_threads(1)
     total = 0.0
     for group in groups:
@@ -180,9 +173,6 @@ def _run_chain(groups: Sequence[Sequence[MapTask]], out: str | None, position: i
 def run_chains(chains: Sequence[Sequence[Sequence[MapTask]]], out: Path | None = None,
                log: Path | None = None) -> list[float]:
     """Run several chains of groups, one process each (one core each); returns each chain's seconds."""
-    import os
-    from concurrent.futures import ProcessPoolExecutor
-
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     chains = [c for c in chains if c]
     if not chains:
@@ -239,7 +229,6 @@ def decide(out: Path | None = None) -> str | None:
         missing = [w for w in summary if w not in {p.world for p in axis_points}]
         next_axis = {"variant": NEXT_AXIS, "chosen_world": axis_chosen, "reason": axis_reason,
                      "points": [p.__dict__ for p in axis_points], "worlds_without_records": missing}
-    from famula_lib.experiments.runs.training_path import code_version
 
     final = stage2_complete(summary, out)
     (root / "learnability" / "choice.json").write_text(json.dumps({
@@ -259,8 +248,6 @@ def reread_choice(why: str, out: Path | None = None) -> dict:
     beside the final decision, which stays as the rule made it (its world, points, commit and date: Table I ran on
     it, as do its bootstrap ``conditions``). ``why`` says what changed since the decision; the re-read's own
     ``conditions`` are computed from the records it reads. Returns the whole file's content."""
-    from famula_lib.experiments.runs.training_path import code_version
-
     path = (out if out is not None else Path("results")) / "learnability" / "choice.json"
     choice = json.loads(path.read_text())  # a missing file is an error here, not an empty choice
     if not choice.get("final"):

@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
 
+from famula_lib.experiments.reading.tables import run_scores, table_row
 from famula_lib.experiments.registry.settings import BEST
 from famula_lib.experiments.registry.spec import registered_spec
 from famula_lib.experiments.runs.records import RecordError, load_records
@@ -27,8 +29,6 @@ def memory_rows(out: Path | None = None, last: int = 10) -> list[dict]:
     ``last`` episodes, 95 % interval) of the best setting, or ``None`` where it has not run. A row's ``replay``
     (transitions) is read from the record's own spec (``meta.json``); where it has not run, from the spec planned
     for it."""
-    from famula_lib.experiments.reading.tables import run_scores, table_row
-
     rows = []
     for variant in MEMORY_VARIANTS:
         planned = registered_spec(BEST, MEMORY_PROFILE, WORLD, MEMORY_SEED, variant)
@@ -50,8 +50,6 @@ def memory_rows(out: Path | None = None, last: int = 10) -> list[dict]:
 def memory_random(out: Path | None = None, last: int = 10) -> tuple[float, float, float] | None:
     """The random policy's band at the map's seed in ``drive_50mN``: (mean, 95 % interval) of its runs' last
     ``last`` episodes."""
-    from famula_lib.experiments.reading.tables import run_scores, table_row
-
     try:
         rec = load_records(registered_spec("random", MEMORY_PROFILE, WORLD, MEMORY_SEED), out=out)
     except RecordError:
@@ -91,8 +89,6 @@ def memory_finding(rows: list[dict]) -> str | None:
 def memory_figure(rows: list[dict], random_band: tuple[float, float, float] | None):
     """The best setting's score against the replay's capacity (log axis), both readings with their intervals, the
     random policy's band and the paper's 59 %."""
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for reading, style, color in (("train", "-o", "C0"), ("greedy", ":s", "C1")):
         pts = [(r["replay"], *r[reading]) for r in rows if r[reading] is not None]

@@ -26,8 +26,14 @@ import json
 import time
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
+import optuna
 
+from famula_lib.experiments.registry.settings import get_setting
+from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs.training_path import code_version
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.paths import REPO_ROOT
 from famula_lib.world.recording import ClockRecorder
 
@@ -64,11 +70,6 @@ def objective(trial, world: str, runs: int, episodes: int, steps: int, setting: 
               compile: bool = False) -> float:
     """Train ``runs`` runs of ``setting`` with the trial's choices for ``episodes`` episodes of ``steps`` steps,
     reporting the mean training score after each episode (the pruner's signal); returns the mean over the last 5."""
-    import optuna
-
-    from famula_lib.experiments.registry.settings import get_setting
-    from famula_lib.learner.training import LockstepTrainer
-
     changes = sample_config(trial)
     s = get_setting(setting, world).with_dqn(**changes)
     trainer = LockstepTrainer(s.config(), n_runs=runs, seed=SEARCH_SEED, steps_per_episode=steps, compile=compile,
@@ -83,8 +84,6 @@ def objective(trial, world: str, runs: int, episodes: int, steps: int, setting: 
 
 
 def _study(world: str, storage: str, n_startup: int, warmup: int):
-    import optuna
-
     return optuna.create_study(
         study_name=f"famula-{world}", storage=storage, load_if_exists=True, direction="maximize",
         sampler=optuna.samplers.TPESampler(seed=SEARCH_SEED, n_startup_trials=n_startup),
@@ -106,8 +105,6 @@ def run_study(world: str = "drive_50mN", trials: int = 24, runs: int = 2, episod
               n_startup: int = 6, warmup: int = 10, out: Path | None = None, compile: bool = False) -> dict:
     """Run (or continue) the study until it holds ``trials`` finished (complete or pruned) trials; write and return
     its summary (``summary.json`` beside the database)."""
-    import optuna
-
     folder = study_dir(world, out)
     folder.mkdir(parents=True, exist_ok=True)
     storage = f"sqlite:///{folder / 'study.db'}"
@@ -129,10 +126,6 @@ def study_summary(study, protocol: dict) -> dict:
     """Trials by state, the best trial, every finished trial's parameters and value, and the parameter
     importances (Optuna's PED-ANOVA evaluator, which needs no scikit-learn, over complete trials; absent with fewer
     than 2)."""
-    import optuna
-
-    from famula_lib.experiments.runs.training_path import code_version
-
     trials = study.get_trials(deepcopy=False)
     states = {s.name.lower(): sum(t.state == s for t in trials) for s in optuna.trial.TrialState}
     complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
@@ -174,8 +167,6 @@ def summary_figure(summary: dict):
     """Two panels: each finished trial's objective, coloured by its train frequency (pruned trials hollow, at the
     last score they reported, which Optuna keeps as their value), with the best so far; and the parameter
     importances."""
-    import matplotlib.pyplot as plt
-
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 3.8), layout="constrained")
     colours = {f: f"C{i}" for i, f in enumerate(SPACE["train_frequency"][1])}
     best, xs, ys, labelled = -np.inf, [], [], set()
@@ -215,7 +206,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=1500)
     parser.add_argument("--compile", action="store_true")
     args = parser.parse_args(argv)
-    from famula_lib.experiments.registry.worlds import get_world
 
     get_world(args.world)
     for name in ("trials", "runs", "episodes", "steps"):

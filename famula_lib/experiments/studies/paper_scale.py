@@ -44,7 +44,12 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.registry.settings import BEST, get_protocol, variant_setting
-from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir, write_record
+from famula_lib.experiments.registry.spec import registered_spec
+from famula_lib.experiments.runs.records import RecordError, load_records, record_identity, setting_dir, write_record
+from famula_lib.experiments.runs.sweep import run_sweep
+from famula_lib.experiments.runs.sweep_tasks import chunk_dir, plan_sweep
+from famula_lib.experiments.runs.training_path import stack_records
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.world.recording import ClockRecorder
 
 __all__ = [
@@ -100,16 +105,12 @@ def paper_scale_setting(name: str, variant: str = VARIANT):
 
 def plan(out: Path | None = None, settings: Sequence[str] = LEARNING_SETTINGS, compile: bool = True) -> list:
     """The sweep's tasks for runs 8-24 (runs already in finished chunks are not planned again), best setting first."""
-    from famula_lib.experiments.runs.sweep_tasks import plan_sweep
-
     return plan_sweep(PROFILE, list(settings), WORLD, SEED, CHUNK_RUNS, out=out, variant=VARIANT, compile=compile)
 
 
 def memory_tasks(out: Path | None = None, compile: bool = True) -> list:
     """The memory axis's tasks: the best setting at each of :data:`MEMORY_VARIANTS`, profile ``map`` (4 x 40), seed
     100. The replays of 1500 and 100,000 are the map's committed records (trained in groups: found done, skipped)."""
-    from famula_lib.experiments.runs.sweep_tasks import plan_sweep
-
     tasks = []
     for variant in MEMORY_VARIANTS:
         tasks += plan_sweep(MEMORY_PROFILE, [BEST], WORLD, MEMORY_SEED, None, out=out, variant=variant,
@@ -125,10 +126,6 @@ def adopt_runs(name: str, out: Path | None = None, source_profile: str = ADOPT_F
     Refused (a :class:`RecordError`) unless both protocols have the same episodes and steps per episode and the
     source holds fewer runs than the target; the source must carry the current behaviour fingerprint. Returns the
     chunk's folder, or ``None`` where the target's record or that chunk already exists (nothing is overwritten)."""
-    from famula_lib.experiments.registry.spec import registered_spec
-    from famula_lib.experiments.runs.records import record_identity
-    from famula_lib.experiments.runs.sweep_tasks import chunk_dir
-
     setting = variant_setting(name, variant, world)
     source_p, target_p = get_protocol(source_profile), get_protocol(target_profile)
     if (source_p.episodes, source_p.steps_per_episode) != (target_p.episodes, target_p.steps_per_episode):
@@ -163,9 +160,6 @@ def check_batch_independence(name: str = BEST, episodes: int = 1, source_profile
     """Retrain the first ``episodes`` of runs 0..R of ``name`` (the source's R runs and one more) in ONE batch, on the
     update path the source used, and compare every record array of runs 0..R-1 with the committed source record
     (trained in chunks of 4): the learner and task are the source record's own spec (``meta.json``). Returns ``{"equal": bool, "max_abs_difference": float, "arrays": [...]}``."""
-    from famula_lib.experiments.runs.training_path import stack_records
-    from famula_lib.learner.training import LockstepTrainer
-
     setting = paper_scale_setting(name)
     source = load_records(setting, source_profile, out, SEED, world=WORLD)
     spec = source.spec
@@ -307,7 +301,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{name}: " + (f"adopted runs 0-7 into {folder}" if folder else "already there"))
     if args.command in ("adopt", "check"):
         return 0
-    from famula_lib.experiments.runs.sweep import run_sweep
 
     tasks = plan(args.out, args.settings) if args.command == "run" else memory_tasks(args.out)
     result = run_sweep(tasks, backend="local", workers=args.workers)

@@ -25,14 +25,21 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 
+import gymnasium as gym
+import matplotlib.pyplot as plt
 import numpy as np
+from PIL import Image, ImageDraw
 
 from famula_lib import ENV_ID
+from famula_lib.experiments.reading.plots import leaves_band
 from famula_lib.experiments.registry.settings import TEACH
 from famula_lib.experiments.registry.spec import add_dqn_flags, dqn_changes_from_args
+from famula_lib.experiments.registry.worlds import WORLDS, clock_env_kwargs, get_world
 from famula_lib.learner.config import DQNConfig
 from famula_lib.learner.reference import train_reference
+from famula_lib.world.policies import RandomPolicy, evaluate_policy
 from famula_lib.world.recording import ClockRecorder
+from famula_lib.world.render import render_scene
 from famula_lib.world.rewards import REWARD_TERMS
 
 __all__ = [
@@ -87,10 +94,6 @@ def world_env_factory(world: str, steps_per_episode: int = 1500, rewards: Sequen
                       n_rays: int = 5) -> Callable[[], object]:
     """``() -> env``: the clock table ``famula/ClockTable-v0`` in the registered ``world``, episodes of
     ``steps_per_episode`` steps (an unknown world lists the valid ones, now rather than when the factory is called)."""
-    import gymnasium as gym
-
-    from famula_lib.experiments.registry.worlds import clock_env_kwargs
-
     kwargs = clock_env_kwargs(world, steps_per_episode, rewards=tuple(rewards), n_rays=int(n_rays))
 
     def make():
@@ -122,9 +125,6 @@ class RandomBand:
 def random_band(world: str, episodes: int = 5, steps_per_episode: int = 1500, seed: int = 0) -> RandomBand:
     """The random policy's scores over ``episodes`` episodes of ``world`` (:func:`famula_lib.world.policies.
     evaluate_policy`, episode i reset with seed ``seed + i``): the floor a learner must rise above."""
-    from famula_lib.experiments.registry.worlds import get_world
-    from famula_lib.world.policies import RandomPolicy, evaluate_policy
-
     scores = evaluate_policy(RandomPolicy, episodes, seed, steps_per_episode, params=get_world(world).params)
     return RandomBand(world, scores)
 
@@ -133,8 +133,6 @@ def training_figure(records: dict[str, np.ndarray], band: RandomBand | None = No
                     anneal_episodes: float | None = None):
     """Two panels: the training score per episode against the random policy's band (mean +- std), and the mean TD
     loss per episode; ``anneal_episodes`` marks where the exploration's annealing ends. Returns the Figure."""
-    import matplotlib.pyplot as plt
-
     episode = records["episode"]
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 3.8))
     if band is not None:
@@ -159,8 +157,6 @@ def run_reading(records: dict[str, np.ndarray], band: RandomBand) -> str:
     """What one run's training curve shows against the random band, in a sentence with its numbers: the episodes
     before it leaves the band for good (:func:`~famula_lib.experiments.reading.plots.leaves_band`: from then on
     above the band's top, mean + std), where it ends, and the TD loss's first and last episode."""
-    from famula_lib.experiments.reading.plots import leaves_band
-
     score, loss, episode = (np.asarray(records[k], dtype=float) for k in ("score", "td_loss", "episode"))
     top = band.mean + band.std
     k = leaves_band(score[None, :], band.scores)
@@ -195,8 +191,6 @@ def _count(minimum: int):
 
 def build_parser() -> argparse.ArgumentParser:
     """The command line: the run (world, episodes, steps, seed, output) and every DQNConfig field."""
-    from famula_lib.experiments.registry.worlds import WORLDS
-
     parser = argparse.ArgumentParser(prog="python -m famula_lib.experiments.studies.reference_run", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     run = parser.add_argument_group("the run")
@@ -233,10 +227,6 @@ def watch(agent, make_env: Callable[[], object], steps: int = 1500, seed: int = 
     it also stores every transition and learns whenever an update is due, as in training (the agent itself then
     changes: pass a copy to keep it). Returns the frames (every ``every``-th step, ``size`` pixels square, the time
     and the running score written on each, PIL images), the episode's score (%) and the updates made."""
-    from PIL import Image, ImageDraw
-
-    from famula_lib.world.render import render_scene
-
     env = make_env()
     world = env.unwrapped
     obs, _ = env.reset(seed=seed)

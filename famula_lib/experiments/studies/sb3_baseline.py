@@ -36,8 +36,15 @@ import json
 import time
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
+import torch
+from torch import nn
 
+from famula_lib import ENV_ID
+from famula_lib.experiments.registry.settings import PAPER_SETTINGS
+from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.runs.provenance import parts_for_world
 from famula_lib.experiments.runs.records import write_record
 from famula_lib.experiments.runs.training_path import code_version, temporary_path
 from famula_lib.paths import REPO_ROOT
@@ -51,11 +58,7 @@ RESULTS_DIR = REPO_ROOT / "results"
 def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100) -> dict:
     """The keyword arguments of ``stable_baselines3.DQN`` that carry the paper's values (from ``config``, default: our
     epsilon-greedy setting's :class:`~famula_lib.learner.config.DQNConfig`)."""
-    from torch import nn
-
     if config is None:
-        from famula_lib.experiments.registry.settings import PAPER_SETTINGS
-
         config = PAPER_SETTINGS["epsilon_greedy"].config()
     return {
         "buffer_size": config.replay_capacity,
@@ -77,11 +80,6 @@ def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100)
 
 def make_env(world: str, steps_per_episode: int = 1500):
     """``gymnasium.make("famula/ClockTable-v0")`` in ``world``, with all the rewards and the Table I rays."""
-    import gymnasium as gym
-
-    from famula_lib import ENV_ID
-    from famula_lib.experiments.registry.settings import PAPER_SETTINGS
-
     return gym.make(ENV_ID, **PAPER_SETTINGS["epsilon_greedy"].env_kwargs(world, steps_per_episode))
 
 
@@ -90,7 +88,7 @@ def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_
     episodes, plays one greedy evaluation episode on ``eval_env``. Its ``scores`` and ``greedy`` lists fill as
     training goes; ``bar`` (a tqdm bar over the episodes, or None) advances with them. SB3's own progress bar needs
     ``rich``, which the lock does not hold, so it stays off."""
-    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.callbacks import BaseCallback  # lazy: stable_baselines3 (1-4 s), to train only
 
     class _ScoreCallback(BaseCallback):
         def __init__(self) -> None:
@@ -133,8 +131,7 @@ def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: 
                   progress: bool = False, replay: int | None = None) -> dict:
     """Train one SB3 DQN run; returns ``scores`` (episodes,), ``greedy`` (greedy_last,), ``seconds`` and ``steps``.
     ``replay``: SB3's ``buffer_size`` (default: the paper's 1500, from our config)."""
-    import torch
-    from stable_baselines3 import DQN
+    from stable_baselines3 import DQN  # lazy: stable_baselines3 (1-4 s), to train only
 
     seed = SB3_SEED + run
     torch.set_num_threads(1)
@@ -146,7 +143,7 @@ def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: 
     model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **options)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from tqdm.auto import tqdm  # lazy: tqdm.auto's import writes to stderr in a notebook
 
         bar = tqdm(total=episodes, desc=f"sb3 run {run} [{world}]", unit="episode")
     callback = ScoreCallback(steps_per_episode, episodes, greedy_last, eval_env, seed, bar)
@@ -173,7 +170,7 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     """Train ``runs`` SB3 runs, each saved as it finishes (``run_NN.npz``; a finished run is not rerun), then write the
     setting's ``meta.json`` and ``records.npz`` (scores (runs, episodes); greedy (runs, greedy_last)). ``only``: train
     just that run's file (for several processes beside each other) and write no record (returns ``None``)."""
-    import stable_baselines3
+    import stable_baselines3  # lazy: stable_baselines3 (1-4 s), to train only
 
     folder = _folder(world, out, replay)
     folder.mkdir(parents=True, exist_ok=True)
@@ -203,7 +200,6 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     scores = np.stack([d["scores"] for d in loaded])
     greedy = np.stack([d["greedy"] for d in loaded])
     seconds = float(sum(float(d["seconds"]) for d in loaded))
-    from famula_lib.experiments.runs.provenance import parts_for_world
 
     # provenance by behaviour: the record depends on our world (its env), not on our learner or trainer
     write_record(folder, {"scores": scores, "greedy": greedy},
@@ -239,7 +235,6 @@ def main(argv: list[str] | None = None) -> int:
                         help="train just this run's file (0-based, below --runs) and write no record: for several "
                              "processes beside each other; the run that follows them all writes the record")
     args = parser.parse_args(argv)
-    from famula_lib.experiments.registry.worlds import get_world
 
     get_world(args.world)  # an unknown world lists the valid ones
     for name in ("runs", "episodes", "steps", "replay"):

@@ -36,12 +36,19 @@ from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
+import torch
 
-from famula_lib.experiments.runs.records import write_text_atomically
+from famula_lib.experiments.reading.tables import compare
+from famula_lib.experiments.registry.settings import get_protocol, variant_setting
+from famula_lib.experiments.runs.agents import final_checkpoints
+from famula_lib.experiments.runs.records import RecordError, load_records, setting_dir, write_text_atomically
 from famula_lib.experiments.runs.training_path import code_version
+from famula_lib.learner.training import LockstepTrainer
 from famula_lib.world.recording import ClockRecorder
 
 __all__ = ["MODES", "first_reading", "load_reading", "play_modes", "reading_figure", "reading_path", "reading_summary",
@@ -62,10 +69,6 @@ RIVAL = ("a", "d", "e", "f")
 def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool, spec=None):
     """The trainer of a kept checkpoint, its state loaded; its learner and task are ``spec``'s (the record's own
     :class:`~famula_lib.experiments.registry.spec.RunSpec`) where given, else the setting's in ``world``."""
-    import torch
-
-    from famula_lib.learner.training import LockstepTrainer
-
     state = torch.load(checkpoint, weights_only=False)
     t = state["trainer"]
     config = spec.dqn if spec is not None else setting.config()
@@ -80,8 +83,6 @@ def _trainer_from(checkpoint: Path, setting, world: str, protocol, compile: bool
 def _set_mode(trainer, policy: str, learning: bool | str) -> None:
     """``policy``: "greedy" or "explore"; ``learning``: True, False, "withheld" (mode e) or "jolted" (mode f, whose
     noise :func:`_jolt` adds)."""
-    import torch
-
     agent = trainer.agent
     if policy == "greedy":
         def act(obs, progress):  # eq. 9; the entropy record still reads the Q-values acted on
@@ -104,8 +105,6 @@ def _set_mode(trainer, policy: str, learning: bool | str) -> None:
 def _measure_updates(trainer) -> list:
     """Wrap the agent's ``learn`` so that each update's change of every parameter tensor is summed, squared, per
     run; returns the list the sums go into (``[sums (R,) per tensor, updates]``)."""
-    import torch
-
     agent = trainer.agent
     params = list(agent.online.parameters())
     sums = [[torch.zeros(agent.n_runs, dtype=torch.float64) for _ in params], 0]
@@ -128,8 +127,6 @@ def _jolt(trainer, rms: list, seed: int) -> None:
     """Mode (f): after every step (in place of the update) add N(0, rms^2) to every parameter tensor of every run,
     each run's noise from a generator of its own, seeded by (``seed``, its run id): a run's noise does not depend
     on the batch it is played in."""
-    import torch
-
     agent = trainer.agent
     params = list(agent.online.parameters())
     gens = [torch.Generator().manual_seed(int(np.random.SeedSequence([int(seed), int(r)]).generate_state(1)[0]))
@@ -151,8 +148,6 @@ def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, 
     noise has the size of (a)'s updates; ``"update_rms"`` then holds them (runs, tensors). ``spec``: the record's
     stored :class:`~famula_lib.experiments.registry.spec.RunSpec`, whose learner and task the networks are played
     with (default: the registered setting's)."""
-    from famula_lib.experiments.registry.settings import get_protocol, variant_setting
-
     if "f" in modes and (("a" not in modes) or modes.index("a") > modes.index("f")):
         raise ValueError("mode f needs mode a before it (its noise has the size of a's updates)")
     s, protocol = variant_setting(setting, variant, world), get_protocol(profile)
@@ -180,9 +175,6 @@ def play_modes(checkpoints: list[Path], setting: str, world: str, profile: str, 
 def reading_path(setting: str, profile: str, world: str, out: Path | None = None, variant: str = "faithful",
                  rival: bool = False) -> Path:
     """``score_reading.json`` beside the setting's records (``score_reading_rival.json`` for modes a, d, e, f)."""
-    from famula_lib.experiments.registry.settings import variant_setting
-    from famula_lib.experiments.runs.records import setting_dir
-
     name = "score_reading_rival.json" if rival else "score_reading.json"
     return setting_dir(variant_setting(setting, variant, world), profile, out, world) / name
 
@@ -193,14 +185,6 @@ def run_score_reading(setting: str, profile: str, world: str, seed: int = 0, che
     """Play every run of a finished setting whose final networks are kept (the sweep's final checkpoints) in the
     four modes (``rival``: modes a, d, e, f), and write ``score_reading.json`` (``score_reading_rival.json``) beside
     its records (with the records' identity, the runs played and the code's commit)."""
-    import time
-
-    import torch
-
-    from famula_lib.experiments.registry.settings import variant_setting
-    from famula_lib.experiments.runs.agents import final_checkpoints
-    from famula_lib.experiments.runs.records import RecordError, load_records
-
     resolved = variant_setting(setting, variant, world)
     records = load_records(resolved, profile, out, seed=seed, world=world)
     ckpts = final_checkpoints(resolved.name, profile, world, seed, checkpoint_dir)
@@ -241,8 +225,6 @@ def first_reading(world: str, settings: tuple[str, ...] = ("goal_tutoring_penalt
 def reading_summary(data: dict) -> str:
     """What the four modes say, in sentences with their numbers (means over runs, 95 % bootstrap intervals of the
     paired per-run differences)."""
-    from famula_lib.experiments.reading.tables import compare
-
     s = {m: np.asarray(v, dtype=float) for m, v in data["scores"].items()}
     mean = {m: float(v.mean()) for m, v in s.items()}
 
@@ -269,8 +251,6 @@ def reading_summary(data: dict) -> str:
 
 def reading_figure(data: dict):
     """The four modes' scores, one bar per mode (mean over runs) with the runs as dots."""
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(7.5, 3.6), layout="constrained")
     for k, (m, values) in enumerate(data["scores"].items()):
         v = np.asarray(values, dtype=float)

@@ -17,9 +17,11 @@ import itertools
 import json
 import sys
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
+import torch
 
 from famula_lib.experiments.registry.settings import BEST, Setting, get_setting
 from famula_lib.experiments.runs.records import RESULTS_DIR, load_records, run_setting
@@ -53,8 +55,6 @@ def candidate_setting(point: dict) -> Setting:
 
 def run_search(n: int, workers: int = 1, out: Path | None = None, progress: bool = True) -> list[dict]:
     """Run (or load) ``n`` candidates; returns them sorted by objective, best first."""
-    from concurrent.futures import ProcessPoolExecutor
-
     points = candidates(n)
     settings = [candidate_setting(p) for p in points]
     if workers > 1:
@@ -68,8 +68,6 @@ def run_search(n: int, workers: int = 1, out: Path | None = None, progress: bool
 
 
 def _run_one(setting: Setting, out: Path | None, progress: bool, position: int) -> None:
-    import torch
-
     torch.set_num_threads(1)
     run_setting(setting, PROFILE, out=out, seed=SEARCH_SEED, progress=progress, position=position % 2)
 

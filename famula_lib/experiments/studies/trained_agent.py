@@ -18,9 +18,18 @@ import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import numpy as np
+from PIL import Image, ImageDraw
 
+from famula_lib.checks import check_int
+from famula_lib.experiments.reading.plots import figure_path, occupancy_figure, trace_histogram
+from famula_lib.experiments.registry.settings import get_setting
 from famula_lib.experiments.runs.agents import ROLES, TrainedAgent, agents_path, export_agents
+from famula_lib.learner.agent import DoubleDQN
+from famula_lib.learner.config import DQNConfig
+from famula_lib.world.policies import RandomPolicy
+from famula_lib.world.render import render_scene
 
 __all__ = ["PLAY_POLICIES", "Play", "greedy_episode", "learner_from", "parked_reading", "play_episode", "play_figure",
            "play_positions", "running_score_figure", "save_agent_gif", "show_agents", "still_tail"]
@@ -29,8 +38,6 @@ __all__ = ["PLAY_POLICIES", "Play", "greedy_episode", "learner_from", "parked_re
 def play_positions(policy, world: str, setting: str, steps: int = 1500, seed: int = 0) -> tuple[np.ndarray, float]:
     """Play ``policy(env, obs) -> action`` for one episode in ``world`` (the setting's rays and rewards). Returns the
     fingertip's positions (steps, 2) as fractions of the operating area and the episode's score (%)."""
-    from famula_lib.experiments.registry.settings import get_setting
-
     env = get_setting(setting, world).make_env(world, steps)
     obs, info = env.reset(seed=seed)
     out, moving = np.empty((steps, 2)), 0
@@ -48,11 +55,6 @@ def greedy_episode(agent: TrainedAgent, steps: int = 1500, seed: int = 0, every:
     """Play ``agent`` greedily for ``steps`` steps in its world from ``reset(seed=seed)``. Returns the frames (every
     ``every``-th step, ``size`` x ``size`` pixels, the time and the running score written on each) and the episode's
     score (% of steps with a hand moving, as in training)."""
-    from PIL import Image, ImageDraw
-
-    from famula_lib.experiments.registry.settings import get_setting
-    from famula_lib.world.render import render_scene
-
     env = get_setting(agent.setting, agent.world).make_env(agent.world, steps)
     obs, _ = env.reset(seed=seed)
     moving, frames = 0, []
@@ -89,9 +91,6 @@ def learner_from(agent: TrainedAgent, seed: int = 0):
     moments at zero: ``agents.pt`` keeps the network, not the replay and optimiser state of the end of training (the
     sweep's kept checkpoints, :mod:`famula_lib.experiments.studies.score_reading`, do), so learning restarts after the
     config's ``learning_starts`` steps."""
-    from famula_lib.learner.agent import DoubleDQN
-    from famula_lib.learner.config import DQNConfig
-
     if agent.config is None:
         raise ValueError("this TrainedAgent carries no config: load it with TrainedAgent.load")
     config = DQNConfig(**{**agent.config, "adam_betas": tuple(agent.config["adam_betas"])})
@@ -138,10 +137,6 @@ def play_episode(agent: TrainedAgent, policy: str = "greedy", learning: bool = F
     an update whenever one is due; :func:`learner_from` says from which state). Keeps the score so far after every
     step and ``frames`` frames, evenly spaced from the first step to the last (``pixels_per_metre``: 1200 draws the
     32 cm area at 384 pixels)."""
-    from famula_lib.checks import check_int
-    from famula_lib.experiments.registry.settings import get_setting
-    from famula_lib.world.render import render_scene
-
     if policy not in PLAY_POLICIES:
         raise ValueError(f"policy must be one of {', '.join(PLAY_POLICIES)}, got {policy!r}")
     check_int(steps, "steps", 1)
@@ -175,8 +170,6 @@ def play_episode(agent: TrainedAgent, policy: str = "greedy", learning: bool = F
 def play_figure(play: Play, columns: int = 4, panel_inches: float = 3.6, dpi: int = 100, title: str | None = None):
     """The frames of ``play`` as a grid (``columns`` wide, each panel ``panel_inches`` at ``dpi``: 360 pixels by
     default), each titled with its time and the score so far."""
-    import matplotlib.pyplot as plt
-
     rows = -(-len(play.frames) // columns)
     fig, axes = plt.subplots(rows, columns, figsize=(columns * panel_inches, rows * (panel_inches + 0.3) + 0.4),
                              dpi=dpi, squeeze=False, layout="constrained")
@@ -192,8 +185,6 @@ def play_figure(play: Play, columns: int = 4, panel_inches: float = 3.6, dpi: in
 
 def running_score_figure(plays: list[Play], title: str | None = None):
     """The score so far against time, one line per play, a dot where each frame was drawn."""
-    import matplotlib.pyplot as plt
-
     fig, ax = plt.subplots(figsize=(8, 3.4), layout="constrained")
     for k, play in enumerate(plays):
         seconds = np.arange(1, play.running.size + 1) * play.step_duration
@@ -213,9 +204,6 @@ def show_agents(world: str, profile: str, settings: tuple[str, ...], steps: int 
     best and of the median run's greedy episode (saved under the figures of profile ``figures``, default
     ``profile``), and a figure of where each went beside the random policy from the same start. Returns
     ``(markdown, gif paths, figure)``; ``(markdown, [], None)`` where no setting has exported agents yet."""
-    from famula_lib.experiments.reading.plots import figure_path, occupancy_figure, trace_histogram
-    from famula_lib.world.policies import RandomPolicy
-
     found = next((s for s in settings if agents_path(s, profile, world, out).exists()), None)
     if found is None:
         missing = (f"No trained agents are exported in `{world}` (profile `{profile}`) yet: after its sweep, "
@@ -252,7 +240,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "export":
         print(export_agents(args.setting, args.profile, args.world, args.seed, checkpoint_dir=args.checkpoint_dir))
         return 0
-    from famula_lib.experiments.reading.plots import figure_path
 
     for role in ROLES:
         agent = TrainedAgent.load(agents_path(args.setting, args.profile, args.world), role)
@@ -282,8 +269,6 @@ def parked_reading(agent: TrainedAgent, play: Play, near_cm: float = 2.0) -> str
     score peaked, how long no hand moved at the end and, from the same episode played again for the fingertip's
     positions (:func:`play_positions`), whether the fingertip stood still at the clock's pivot meanwhile (within
     ``near_cm``), and what that does to the score. A sentence from the numbers; empty where nothing stands still."""
-    from famula_lib.experiments.registry.settings import get_setting
-
     tail = still_tail(play)
     steps = len(play.running)
     if tail["still_s"] < 0.1 * tail["episode_s"]:
