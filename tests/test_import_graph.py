@@ -11,6 +11,7 @@ imports one of our modules is a way up, and :func:`upward` counts it, and all it
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -401,6 +402,66 @@ def test_the_module_level_check_can_fail(tmp_path):
     (world / "ok.py").write_text("def f():\n    import shutil\n    return shutil\n")
     assert function_imports(tmp_path, allowed={(f"{PKG}.world.ok", "shutil"): "why"}) == {
         f"{PKG}.world.env": [".render", "numpy"]}
+
+
+# Every lazy import says why (issue "house, third pass", imports at module level): an import inside a function, of
+# any module (ours, a third party's or the standard library's: no list of heavy modules to keep up to date), carries
+# on one of its lines the marker ``# lazy: <reason>``. A reason is a heavy dependency (scipy.stats, papermill, dask,
+# stable_baselines3, ...) that a module which must import cheaply (the command line's dispatch, the notebook runner)
+# needs on one path only, or an import with a side effect (tqdm.auto writes to stderr in a notebook). Every other
+# import is at module level, and a marker on a module-level import is stale.
+
+LAZY_MARK = re.compile(r"#\s*lazy:(.*)$")
+MAX_LAZY_IMPORTS = 40
+"""Lazy imports are few: past this many, hoist some or move the heavy path into a module of its own."""
+
+
+def lazy_imports(root: Path = ROOT, package: str = PKG) -> tuple[dict[str, str], dict[str, list[str]]]:
+    """``(lazy, bad)``: ``"path:line" -> reason`` of every marked import inside a function of ``package``, and the
+    problems, ``"unmarked"`` (an import inside a function without the marker), ``"no reason"`` (a marker with an
+    empty reason) and ``"at module level"`` (a marker on an import outside any function), each a list of
+    ``"path:line"``."""
+    lazy: dict[str, str] = {}
+    bad: dict[str, list[str]] = {"unmarked": [], "no reason": [], "at module level": []}
+    for path in sorted((root / package).rglob("*.py")):
+        text = path.read_text()
+        lines, tree = text.splitlines(), ast.parse(text)
+        inside = {id(n) for fn in ast.walk(tree) if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda))
+                  for n in ast.walk(fn)}
+        for node in ast.walk(tree):
+            if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
+            where = f"{path.relative_to(root)}:{node.lineno}"
+            marks = [m.group(1).strip() for m in map(LAZY_MARK.search, lines[node.lineno - 1:node.end_lineno]) if m]
+            if id(node) not in inside:
+                if marks:
+                    bad["at module level"].append(where)
+            elif not marks:
+                bad["unmarked"].append(where)
+            elif not marks[0]:
+                bad["no reason"].append(where)
+            else:
+                lazy[where] = marks[0]
+    return lazy, {k: v for k, v in bad.items() if v}
+
+
+def test_every_import_inside_a_function_says_why_it_is_lazy():
+    lazy, bad = lazy_imports()
+    assert bad == {}, "an import inside a function needs '# lazy: <reason>' on its line, or belongs at module level"
+    assert 0 < len(lazy) <= MAX_LAZY_IMPORTS, sorted(lazy.items())
+
+
+def test_the_lazy_check_can_fail(tmp_path):
+    (tmp_path / PKG / "world").mkdir(parents=True)
+    (tmp_path / PKG / "world" / "env.py").write_text(
+        "import math  # lazy: stale\n\n\ndef render():\n    from .render import draw\n    import json\n"
+        "    import torch  # lazy:   \n    from famula_lib.learner import (  # lazy: the learner is heavy\n"
+        "        agent,\n    )\n    return draw\n")
+    (tmp_path / PKG / "ok.py").write_text("def f():\n    import shutil  #lazy: why not\n    return shutil\n")
+    lazy, bad = lazy_imports(tmp_path)
+    assert bad == {"unmarked": [f"{PKG}/world/env.py:5", f"{PKG}/world/env.py:6"],
+                   "no reason": [f"{PKG}/world/env.py:7"], "at module level": [f"{PKG}/world/env.py:1"]}
+    assert lazy == {f"{PKG}/ok.py:2": "why not", f"{PKG}/world/env.py:8": "the learner is heavy"}
 
 
 # One REPO_ROOT (issue "house, third pass", item 4): famula_lib/paths.py finds the repository from its own file;
