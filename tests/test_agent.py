@@ -6,6 +6,7 @@ import copy
 import numpy as np
 import pytest
 import torch
+from _fakes import Chain
 
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
@@ -14,42 +15,6 @@ from famula_lib.learner.losses import double_dqn_target, dqn_target, regularisat
 from famula_lib.learner.network import StackedQNetwork
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
-
-
-class Chain:
-    """A chain of ``n`` cells; action 0 steps right, 1 steps left, 2-5 stay. Stepping onto the last cell pays 1 and
-    restarts the walk on a random cell (a continuing task). Observation: one-hot of the previous and the current cell
-    (two frames, as eq. 8). With any gamma < 1 the optimal policy steps right in every cell."""
-
-    action_space = type("Discrete", (), {"n": 6})()
-
-    def __init__(self, n: int = 5):
-        self.n = n
-        self.rng = np.random.default_rng(0)
-        self.prev = self.pos = 0
-
-    def _obs(self):
-        o = np.zeros(2 * self.n, dtype=np.float32)
-        o[self.prev] = 1.0
-        o[self.n + self.pos] = 1.0
-        return o
-
-    def reset(self, seed=None):
-        self.rng = np.random.default_rng(seed)
-        self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
-        return self._obs(), {}
-
-    def step(self, action):
-        self.prev = self.pos
-        if action == 0:
-            self.pos = min(self.pos + 1, self.n - 1)
-        elif action == 1:
-            self.pos = max(self.pos - 1, 0)
-        reward = 0.0
-        if self.pos == self.n - 1:
-            reward = 1.0
-            self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
-        return self._obs(), reward, False, False, {"moving": reward > 0}
 
 
 def _run(agent, envs, steps, steps_per_episode=200, learn="learn"):

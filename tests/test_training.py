@@ -6,6 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import torch
+from _fakes import Chain
 
 from famula_lib.experiments.registry.worlds import clock_env_factory
 from famula_lib.learner.config import DQNConfig
@@ -15,33 +16,6 @@ from famula_lib.learner.training import LockstepTrainer
 from famula_lib.world.recording import POSITION_BINS, ClockRecorder
 
 torch.set_num_threads(1)  # the project's default (one thread per process); 2-core CI
-
-
-class Chain:
-    """5 cells; action 0 steps right, 1 left, 2-5 stay; reaching the right end pays 1 (``info["paid"]``) and
-    restarts on a random cell. Optimal: step right everywhere (80 % of steps... 1 in 4 steps pays)."""
-
-    action_space = type("Discrete", (), {"n": 6})()
-    n = 5
-
-    def reset(self, seed=None):
-        self.rng = np.random.default_rng(seed)
-        self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
-        return self._obs(), {}
-
-    def _obs(self):
-        o = np.zeros(2 * self.n, dtype=np.float32)
-        o[self.prev] = 1.0
-        o[self.n + self.pos] = 1.0
-        return o
-
-    def step(self, action):
-        self.prev = self.pos
-        self.pos = min(self.pos + 1, self.n - 1) if action == 0 else max(self.pos - 1, 0) if action == 1 else self.pos
-        paid = self.pos == self.n - 1
-        if paid:
-            self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
-        return self._obs(), float(paid), False, False, {"paid": paid}
 
 
 class Paid(Recorder):
