@@ -22,7 +22,7 @@
 # recorded episodes of the clock table: the return of a scripted episode, the Q-values that an untrained and a briefly
 # trained network give its states, the action distributions of the two policies, and the four reward terms of
 # Section V-A firing along one rollout. The code lives in `famula_lib/experiments/studies/model_study.py` (tested
-# in `tests/test_analysis.py`), the learner in `famula_lib/learner/agent.py`.
+# in `tests/test_model_study.py`), the learner in `famula_lib/learner/agent.py`.
 
 # %% tags=["parameters"]
 profile = "quick"  # smoke | quick | teach | full: episode length and how long the network is trained (famula_lib/experiments/studies/model_study.py)
