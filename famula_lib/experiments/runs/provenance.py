@@ -46,7 +46,7 @@ import numpy as np
 import pymunk
 import torch
 
-from famula_lib import IMPORTED_AT
+import famula_lib
 from famula_lib.experiments.registry.worlds import WORLDS, clock_env_factory, get_world
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
@@ -206,7 +206,7 @@ def code_key(name: str, root: Path = PACKAGE_ROOT) -> str:
 def _runs_the_sources_on_disk(root: Path = PACKAGE_ROOT) -> bool:
     """Whether no source file changed since this process imported the package (an edit or a checkout since then
     leaves a process that runs other code than the files say: it must neither read nor write the cache)."""
-    return all(path.stat().st_mtime <= IMPORTED_AT for path in _sources(root))
+    return all(path.stat().st_mtime <= famula_lib.IMPORTED_AT for path in _sources(root))
 
 
 def _kept(name: str, compute) -> tuple:
