@@ -9,8 +9,8 @@ matplotlib.use("Agg")
 import numpy as np
 
 from famula_lib.experiments.paper.learnability_map import (
-    map_bullets,
     learnability_markdown,
+    map_bullets,
     map_figure,
     map_rows,
     map_table,
