@@ -41,7 +41,7 @@ from famula_lib.experiments.registry.settings import get_protocol
 from famula_lib.experiments.reading.learnability_rule import NoLearnableWorld, choose_world
 from famula_lib.experiments.reading.map_records import map_points
 from famula_lib.experiments.paper.learnability_map import (
-    _choice_lines,
+    choice_lines,
     map_figure,
     map_findings,
     map_rows,
@@ -162,7 +162,7 @@ if stored is not None:
         print(f"  -> the rule picks, on these records: {choose_world(points)}")
     except NoLearnableWorld as error:
         print(f"  -> the rule refuses: {error}")
-    display(Markdown("\n".join(_choice_lines(stored))))
+    display(Markdown("\n".join(choice_lines(stored))))
 
 # %% [markdown]
 # ## The next axis: the replay size

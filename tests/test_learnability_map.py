@@ -9,6 +9,7 @@ matplotlib.use("Agg")
 import numpy as np
 
 from famula_lib.experiments.paper.learnability_map import (
+    choice_lines,
     learnability_markdown,
     map_bullets,
     map_figure,
@@ -114,7 +115,6 @@ def test_the_provenance_section_names_each_block_of_committed_records():
 
 
 def test_a_refusal_and_the_next_axis_are_said_plainly():
-    from famula_lib.experiments.paper.learnability_map import _choice_lines
 
     pts = [{"world": "a", "random": 5.0, "best": 8.0, "stage": 2}]
     stored = {"chosen_world": None, "reason": "no eligible point gets the best setting above 2x", "final": False,
@@ -122,14 +122,14 @@ def test_a_refusal_and_the_next_axis_are_said_plainly():
               "next_axis": {"variant": "replay100k", "chosen_world": "a", "reason": "closest",
                             "points": [{"world": "a", "random": 5.0, "best": 30.0, "stage": 1}],
                             "worlds_without_records": ["b"]}}
-    text = "\n".join(_choice_lines(stored))
+    text = "\n".join(choice_lines(stored))
     assert "**The rule chose no world**" in text and "provisional: stage 2 is still to run at `b`" in text
     assert "named deviation from the paper" in text and "would choose `a`, provisionally" in text
     assert "no records yet at `b`" in text
     assert "best 8.0 % (stage 2; 1.6x random, not above 2x)" in text  # each point says how it fares under the rule
     assert "best 30.0 % (stage 1; 6.0x random)" in text
     stored = {**stored, "chosen_world": "a", "final": True, "next_axis": None}
-    assert "**Chosen world: `a`** (commit abc, now; final)" in "\n".join(_choice_lines(stored))
+    assert "**Chosen world: `a`** (commit abc, now; final)" in "\n".join(choice_lines(stored))
 
 
 def test_records_provenance_leaves_out_the_git_ignored_scratch_profiles(tmp_path):
@@ -168,23 +168,22 @@ def test_world_checks_are_saved_for_paper_results_and_read_back(tmp_path):
 
 
 def test_a_reread_after_the_decision_is_said_beside_it():
-    from famula_lib.experiments.paper.learnability_map import _choice_lines
 
     pts = [{"world": "a", "random": 5.0, "best": 12.0, "stage": 2}, {"world": "b", "random": 10.0, "best": 18.0,
                                                                        "stage": 2}]
     stored = {"chosen_world": "a", "reason": "closest", "final": True, "stage2_pending": [], "git_commit": "abc",
               "decided": "then", "points": pts, "next_axis": None}
-    assert "Read again" not in "\n".join(_choice_lines(stored))  # no re-read: the decision alone
+    assert "Read again" not in "\n".join(choice_lines(stored))  # no re-read: the decision alone
     again = {"why": "the walls held b", "chosen_world": "a", "reason": "closest", "git_commit": "def", "date": "now",
              "points": pts}
-    text = "\n".join(_choice_lines({**stored, "reread": again}))
+    text = "\n".join(choice_lines({**stored, "reread": again}))
     assert "**Chosen world: `a`** (commit abc, then; final)" in text  # the decision as it was made
     assert "**Read again** (commit def, now): the walls held b." in text and "picks `a` again: the choice stands" in text
     moved = {**again, "chosen_world": "b", "points": [pts[0], {**pts[1], "best": 40.0}]}
-    text = "\n".join(_choice_lines({**stored, "reread": moved}))
+    text = "\n".join(choice_lines({**stored, "reread": moved}))
     assert "best 40.0 % (stage 2; 4.0x random)" in text and "would now pick `b`" in text
     assert "Table I stays in `a`, where it ran on the decision above; Table I has not been run in `b`." in text
-    text = "\n".join(_choice_lines({**stored, "reread": {**again, "chosen_world": None, "reason": "none learns"}}))
+    text = "\n".join(choice_lines({**stored, "reread": {**again, "chosen_world": None, "reason": "none learns"}}))
     assert "would now refuse (none learns)" in text and "Table I stays in `a`" in text
 
 

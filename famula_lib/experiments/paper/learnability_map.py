@@ -34,7 +34,9 @@ from famula_lib.learner.config import DQNConfig
 __all__ = [
     "MAP_COLUMNS",
     "PAPER_GOAL_AVG",
+    "choice_lines",
     "learnability_markdown",
+    "map_bullets",
     "map_figure",
     "map_findings",
     "map_rows",
@@ -189,7 +191,7 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
     except FileNotFoundError:
         lines += ["The map is not complete in the committed records; no world is chosen yet.", ""]
         return "\n".join(lines)
-    lines += _choice_lines(stored)
+    lines += choice_lines(stored)
     return "\n".join(lines)
 
 
@@ -204,7 +206,7 @@ def _points_text(points: list[dict]) -> str:
                      f"{passes(p)})" for p in points)
 
 
-def _choice_lines(stored: dict) -> list[str]:
+def choice_lines(stored: dict) -> list[str]:
     """The rule's decision as recorded in ``choice.json``, in words."""
     pending = stored.get("stage2_pending", [])
     state = "final" if stored.get("final") else (
