@@ -495,10 +495,7 @@ def test_the_one_place_check_can_fail(tmp_path):
 # Private names stay private (issue "house, third pass", item 4): a name with a leading underscore is imported by no
 # other module of the package, but for those named here, left to the rooms being rebuilt beside this change.
 
-PRIVATE_LEFT: dict[str, tuple[str, ...]] = {
-    f"{PKG}.experiments.runs.sweep": ("_check_chunk", "_now", "_path", "_run_dask", "_run_local"),  # runs/: RunSpec
-    f"{PKG}.experiments.runs.sweep_merge": ("_check_chunk",),
-}
+PRIVATE_LEFT: dict[str, tuple[str, ...]] = {}
 """Module -> the private names of other modules it still imports (to be made public where those rooms are rebuilt)."""
 
 

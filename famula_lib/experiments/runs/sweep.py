@@ -49,15 +49,15 @@ from famula_lib.experiments.runs.records import (
     setting_dir,
 )
 from famula_lib.experiments.runs.sweep_backends import (
-    _run_dask,
-    _run_local,
     check_backend,
     dask_client,
     local_cluster,
+    run_dask,
+    run_local,
     slurm_cluster,
 )
 from famula_lib.experiments.runs.sweep_merge import merge_setting
-from famula_lib.experiments.runs.sweep_tasks import Task, _check_chunk, _now, _path, run_task
+from famula_lib.experiments.runs.sweep_tasks import Task, check_chunk, optional_path, run_task, utc_stamp
 
 __all__ = ["DEFAULT_RETRIES", "SWEEP_LOG", "SweepResult", "check_writable", "run_sweep"]
 
@@ -108,7 +108,7 @@ class _Driver:
 
     def write(self, line: str) -> None:
         with open(self.log, "a") as f:
-            f.write(f"{_now()} {line}\n")
+            f.write(f"{utc_stamp()} {line}\n")
 
     def done(self, task: Task, info: dict) -> None:
         self.result.done[task.label] = info
@@ -132,7 +132,7 @@ class _Driver:
     def merge(self, task: Task) -> None:
         label = f"{task.world}/{task.profile}/{task.resolve().name}"
         try:
-            merge_setting(task.spec, out=_path(task.out))
+            merge_setting(task.spec, out=optional_path(task.out))
         except RecordError as error:
             self.result.failed[label] = f"merge: {error}"
             self.write(f"FAILED merge {label}: {error}")
@@ -165,17 +165,17 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
         raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
     tasks = list(dict.fromkeys(tasks))  # a task named twice (e.g. the faithful variant of --sensitivity) runs once
     log = Path(log) if log is not None else SWEEP_LOG
-    roots = {_path(t.out) or RESULTS_DIR for t in tasks} | {_path(t.checkpoint_dir) or CHECKPOINT_DIR for t in tasks}
+    roots = {optional_path(t.out) or RESULTS_DIR for t in tasks} | {optional_path(t.checkpoint_dir) or CHECKPOINT_DIR for t in tasks}
     check_writable(*sorted(roots), log.parent)
     result = SweepResult()
     pending, to_merge = [], {}
     for t in tasks:  # what is done already: finished settings, finished chunks (checked against what is asked)
         setting = t.resolve()
-        if (setting_dir(setting, t.profile, _path(t.out), t.world) / "meta.json").exists():
-            load_records(t.spec, out=_path(t.out), check_code=True)  # a stale record is reported, never built on
+        if (setting_dir(setting, t.profile, optional_path(t.out), t.world) / "meta.json").exists():
+            load_records(t.spec, out=optional_path(t.out), check_code=True)  # a stale record is reported, never built on
             continue
         if (t.folder() / "meta.json").exists():
-            _check_chunk(t.folder(), record_identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)
+            check_chunk(t.folder(), record_identity(setting, get_protocol(t.profile), t.seed, t.world), t.run_ids)
             to_merge.setdefault(_setting_key(t), t)
         else:
             pending.append(t)
@@ -190,20 +190,20 @@ def run_sweep(tasks: Sequence[Task], backend: str = "local", workers: int = 1, s
                 driver.merge(t)
         if pending:
             if client is not None:  # an existing cluster (--scheduler, or a client handed in)
-                _run_dask(pending, client, retries, driver, task_fn)
+                run_dask(pending, client, retries, driver, task_fn)
             elif backend == "local":
-                _run_local(pending, workers, retries, driver, task_fn)
+                run_local(pending, workers, retries, driver, task_fn)
             elif backend == "dask":
                 from distributed import Client  # lazy: dask (1.4 s), for the dask backend only
 
                 with local_cluster(workers) as cluster, Client(cluster) as own:
-                    _run_dask(pending, own, retries, driver, task_fn)
+                    run_dask(pending, own, retries, driver, task_fn)
             else:
                 from distributed import Client  # lazy: dask (1.4 s), for the dask backend only
 
                 with slurm_cluster(**(slurm or {})) as cluster, Client(cluster) as own:
                     cluster.scale(jobs=workers)
-                    _run_dask(pending, own, retries, driver, task_fn)
+                    run_dask(pending, own, retries, driver, task_fn)
     finally:
         driver.close()
         if scheduler is not None and client is not None:

@@ -26,7 +26,8 @@ import torch
 from famula_lib.experiments.runs.sweep_tasks import Task
 from famula_lib.experiments.runs.training_path import REPO_ROOT
 
-__all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "check_backend", "dask_client", "local_cluster", "slurm_cluster"]
+__all__ = ["BACKENDS", "SCHEDULER_TIMEOUT_S", "check_backend", "dask_client", "local_cluster", "run_dask", "run_local",
+           "slurm_cluster"]
 
 BACKENDS = ("local", "dask", "slurm")
 SCHEDULER_TIMEOUT_S = 5.0
@@ -91,7 +92,9 @@ def _init_worker() -> None:
     torch.set_num_threads(1)
 
 
-def _run_local(pending: list[Task], workers: int, retries: int, driver: Driver, fn: Callable) -> None:
+def run_local(pending: list[Task], workers: int, retries: int, driver: Driver, fn: Callable) -> None:
+    """Run ``fn`` on each pending task in ``workers`` local processes (in this one where 1), each retried up to
+    ``retries`` times, ``driver`` told of every start, end and failure."""
     if workers == 1:  # in this process, one task after another
         for task in pending:
             for attempt in range(retries + 1):
@@ -145,7 +148,9 @@ def _run_local(pending: list[Task], workers: int, retries: int, driver: Driver, 
                 return
 
 
-def _run_dask(pending: list[Task], client, retries: int, driver: Driver, fn: Callable) -> None:
+def run_dask(pending: list[Task], client, retries: int, driver: Driver, fn: Callable) -> None:
+    """Run ``fn`` on each pending task on the dask ``client``'s workers, each retried up to ``retries`` times,
+    ``driver`` told of every start, end and failure."""
     from distributed import as_completed  # lazy: dask (1.4 s), for the dask backend only
 
     token = uuid.uuid4().hex[:8]

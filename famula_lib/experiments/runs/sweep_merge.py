@@ -21,7 +21,7 @@ from famula_lib.experiments.runs.records import (
     setting_dir,
     write_record,
 )
-from famula_lib.experiments.runs.sweep_tasks import _check_chunk, chunk_name
+from famula_lib.experiments.runs.sweep_tasks import check_chunk, chunk_name
 from famula_lib.experiments.runs.training_path import RECORD_ARRAYS, code_version
 
 __all__ = ["merge_setting"]
@@ -59,7 +59,7 @@ def merge_setting(setting: Setting | str | RunSpec, profile: str | None = None, 
     owner: dict[int, Path] = {}
     metas, datas = [], []
     for cf in chunk_folders:
-        meta = _check_chunk(cf, identity, None)
+        meta = check_chunk(cf, identity, None)
         check_record_spec(cf / "meta.json", meta, spec)
         ids = meta.get("run_ids")
         if not isinstance(ids, list) or not ids or cf.name != chunk_name(ids):

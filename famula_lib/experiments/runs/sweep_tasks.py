@@ -34,8 +34,8 @@ from famula_lib.experiments.runs.records import (
 )
 from famula_lib.experiments.runs.training_path import REPO_ROOT, check_identity, record_meta, train_resumably
 
-__all__ = ["EnvironmentMismatch", "Task", "check_environment", "chunk_checkpoint_dir", "chunk_dir", "chunk_name",
-           "plan_sweep", "run_task"]
+__all__ = ["EnvironmentMismatch", "Task", "check_chunk", "check_environment", "chunk_checkpoint_dir", "chunk_dir",
+           "chunk_name", "optional_path", "plan_sweep", "run_task", "utc_stamp"]
 
 
 # --------------------------------------------------------------------------------------------------- tasks
@@ -91,11 +91,11 @@ class Task:
         return f"{self.world}/{self.profile}/{self.resolve().name}{seed}/{self.chunk}"
 
     def folder(self) -> Path:
-        return chunk_dir(self.resolve(), self.profile, _path(self.out), self.world, self.run_ids)
+        return chunk_dir(self.resolve(), self.profile, optional_path(self.out), self.world, self.run_ids)
 
     def checkpoint(self) -> Path:
         seed = f"__seed{self.seed}" if self.seed else ""
-        folder = chunk_checkpoint_dir(self.profile, self.world, _path(self.checkpoint_dir))
+        folder = chunk_checkpoint_dir(self.profile, self.world, optional_path(self.checkpoint_dir))
         return folder / f"{self.resolve().name}{seed}__{self.chunk}.pt"
 
     def final_checkpoint(self) -> Path:
@@ -112,7 +112,8 @@ def chunk_checkpoint_dir(profile: str, world: str = "plausible", checkpoint_dir:
     return folder / "chunks"
 
 
-def _path(p: str | Path | None) -> Path | None:
+def optional_path(p: str | Path | None) -> Path | None:
+    """``p`` as a Path (a task carries its folders as strings, to travel to a dask worker), or None."""
     return None if p is None else Path(p)
 
 
@@ -251,11 +252,11 @@ def run_task(task: Task) -> dict:
     folder = task.folder()
     info = {"task": task.label, "host": socket.gethostname(), "pid": os.getpid()}
     if (folder / "meta.json").exists():
-        _check_chunk(folder, identity, task.run_ids, check_code=False)
+        check_chunk(folder, identity, task.run_ids, check_code=False)
         return {**info, "skipped": True, "seconds": 0.0, "resumed_from_episode": None}
     folder.mkdir(parents=True, exist_ok=True)
     with open(folder / "attempts.log", "a") as log:
-        log.write(f"{_now()} start host={info['host']} pid={info['pid']}\n")
+        log.write(f"{utc_stamp()} start host={info['host']} pid={info['pid']}\n")
     start = time.perf_counter()
     if setting.learner:
         arrays, extra, resumed = _train_chunk(task, setting, protocol, identity)
@@ -272,12 +273,16 @@ def run_task(task: Task) -> dict:
     return {**info, "skipped": False, "seconds": wall, "resumed_from_episode": resumed}
 
 
-def _now() -> str:
+def utc_stamp() -> str:
+    """Now, in UTC, as the sweep's logs write it (``2026-12-22T12:00:00Z``)."""
     return time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
 
 
 # --------------------------------------------------------------------------------------------------- a finished chunk
-def _check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, check_code: bool = True) -> dict:
+def check_chunk(folder: Path, identity: dict, run_ids: Sequence[int] | None, check_code: bool = True) -> dict:
+    """The meta of the finished chunk in ``folder``, checked: its identity is ``identity``, it holds the runs
+    ``run_ids`` (any where None) and, with ``check_code``, its behaviour fingerprint matches the code that runs now;
+    a chunk that is not so raises (what differs, named)."""
     meta_path = folder / "meta.json"
     try:
         meta = json.loads(meta_path.read_text())
