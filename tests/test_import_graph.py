@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import ast
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -542,3 +544,19 @@ def test_the_length_check_can_fail(tmp_path):
     (tmp_path / PKG / "long.py").write_text("x = 1\n" * (MAX_MODULE_LINES + 1))
     (tmp_path / PKG / "short.py").write_text("x = 1\n" * MAX_MODULE_LINES)
     assert long_modules(tmp_path) == {f"{PKG}.long": MAX_MODULE_LINES + 1}
+
+
+NOTEBOOK_QUIET = ("famula_lib.experiments.paper.summary", "famula_lib.experiments.paper.answer",
+                  "famula_lib.experiments.paper.paper_results", "famula_lib.experiments.paper.sections",
+                  "famula_lib.experiments.paper.learnability_map", "famula_lib.experiments.registry.settings")
+"""Modules the notebooks import in their checked cells (``# NBVAL_CHECK_OUTPUT``) or before them."""
+
+
+def test_the_reports_import_no_progress_bar_that_warns_in_a_notebook():
+    """``tqdm.auto`` (optuna imports it) writes a warning with the virtual environment's path to stderr in a kernel
+    without ipywidgets; in a checked cell nbval then compares that path, which differs on every clone. The report
+    modules must not import it (optuna stays lazy in ``studies/optuna_search``)."""
+    code = ("import sys\n" + "".join(f"import {m}\n" for m in NOTEBOOK_QUIET)
+            + "print(sorted(m for m in ('tqdm.auto', 'tqdm.autonotebook', 'optuna') if m in sys.modules))")
+    found = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert found.stdout.strip() == "[]", found.stdout + found.stderr

@@ -28,7 +28,6 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
-import optuna
 
 from famula_lib.experiments.registry.settings import get_setting
 from famula_lib.experiments.registry.worlds import get_world
@@ -52,6 +51,14 @@ SPACE = {  # name -> (kind, arguments); what sample_config draws
     "loss": ("categorical", ("huber", "mse")),
 }
 
+
+
+def _optuna():
+    """The optuna module, imported on first use: importing it imports ``tqdm.auto``, which writes a warning to stderr in
+    a notebook kernel without ipywidgets; the reports that read a search's summary never need optuna itself."""
+    import optuna  # lazy: optuna imports tqdm.auto, which warns on stderr in every notebook that reads a summary
+
+    return optuna
 
 def sample_config(trial) -> dict:
     """Draw the learner's open choices of :data:`SPACE` from an Optuna trial."""
@@ -79,15 +86,15 @@ def objective(trial, world: str, runs: int, episodes: int, steps: int, setting: 
         scores.append(float(np.mean(trainer.run_episode().scores)))
         trial.report(scores[-1], e)
         if trial.should_prune():
-            raise optuna.TrialPruned()
+            raise _optuna().TrialPruned()
     return float(np.mean(scores[-5:]))
 
 
 def _study(world: str, storage: str, n_startup: int, warmup: int):
-    return optuna.create_study(
+    return _optuna().create_study(
         study_name=f"famula-{world}", storage=storage, load_if_exists=True, direction="maximize",
-        sampler=optuna.samplers.TPESampler(seed=SEARCH_SEED, n_startup_trials=n_startup),
-        pruner=optuna.pruners.MedianPruner(n_startup_trials=n_startup, n_warmup_steps=warmup))
+        sampler=_optuna().samplers.TPESampler(seed=SEARCH_SEED, n_startup_trials=n_startup),
+        pruner=_optuna().pruners.MedianPruner(n_startup_trials=n_startup, n_warmup_steps=warmup))
 
 
 def study_dir(world: str, out: Path | None = None) -> Path:
@@ -109,9 +116,9 @@ def run_study(world: str = "drive_50mN", trials: int = 24, runs: int = 2, episod
     folder.mkdir(parents=True, exist_ok=True)
     storage = f"sqlite:///{folder / 'study.db'}"
     study = _study(world, storage, n_startup, warmup)
-    done = {optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED}
-    for t in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
-        study.tell(t.number, state=optuna.trial.TrialState.FAIL)  # a trial killed with the search: not resumable
+    done = {_optuna().trial.TrialState.COMPLETE, _optuna().trial.TrialState.PRUNED}
+    for t in study.get_trials(deepcopy=False, states=(_optuna().trial.TrialState.RUNNING,)):
+        study.tell(t.number, state=_optuna().trial.TrialState.FAIL)  # a trial killed with the search: not resumable
     start = time.perf_counter()
     while sum(t.state in done for t in study.get_trials(deepcopy=False)) < trials:
         study.optimize(lambda tr: objective(tr, world, runs, episodes, steps, compile=compile), n_trials=1)
@@ -127,12 +134,12 @@ def study_summary(study, protocol: dict) -> dict:
     importances (Optuna's PED-ANOVA evaluator, which needs no scikit-learn, over complete trials; absent with fewer
     than 2)."""
     trials = study.get_trials(deepcopy=False)
-    states = {s.name.lower(): sum(t.state == s for t in trials) for s in optuna.trial.TrialState}
-    complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+    states = {s.name.lower(): sum(t.state == s for t in trials) for s in _optuna().trial.TrialState}
+    complete = [t for t in trials if t.state == _optuna().trial.TrialState.COMPLETE]
     importances = None
     if len(complete) >= 2:
-        importances = {k: float(v) for k, v in optuna.importance.get_param_importances(
-            study, evaluator=optuna.importance.PedAnovaImportanceEvaluator()).items()}
+        importances = {k: float(v) for k, v in _optuna().importance.get_param_importances(
+            study, evaluator=_optuna().importance.PedAnovaImportanceEvaluator()).items()}
     best = study.best_trial if complete else None
     return {
         **protocol, "git_commit": code_version(), "states": states,
