@@ -1,6 +1,9 @@
-"""Fakes that several test files share (imported by ``tests/conftest.py`` and the tests): the one toy environment."""
+"""Fakes that several test files share (imported by ``tests/conftest.py`` and the tests): the one toy environment, and
+a comparison with a given interval (the verdict rules' input)."""
 
 import numpy as np
+
+from famula_lib.experiments.reading.tables import Comparison
 
 
 class Chain:
@@ -37,3 +40,12 @@ class Chain:
         if paid:
             self.prev = self.pos = int(self.rng.integers(0, self.n - 1))
         return self._obs(), float(paid), False, False, {"paid": paid}
+
+
+def C(low, high):
+    """A comparison with the interval [low, high] (difference its midpoint)."""
+    return Comparison((low + high) / 2, low, high, 0.5)
+
+
+NAN = Comparison(float("nan"), float("nan"), float("nan"), float("nan"))
+"""A comparison that could not be made (too few runs)."""
