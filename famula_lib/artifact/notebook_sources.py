@@ -21,7 +21,7 @@ from typing import Any
 import jupytext
 import nbformat
 
-from famula_lib.artifact.outputs import NOTEBOOK_PATTERN
+from famula_lib.artifact.outputs import NOTEBOOK_PATTERN, cell_text
 from famula_lib.artifact.parameters import NotebookError, check_profile, set_parameter_literal
 from famula_lib.paths import REPO_ROOT
 
@@ -172,7 +172,7 @@ def stale_code_cells(executed: dict, py_path: Path) -> list[int]:
     source ``py_path``, the count differing too; [] for an executed copy of the current source. Markdown is not
     compared (the executed copy's links are rewritten; a published page may carry a note)."""
     def code(cells) -> list[str]:
-        return ["".join(c["source"]) if not isinstance(c["source"], str) else c["source"] for c in cells
+        return [cell_text(c) for c in cells
                 if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
     ran, now = code(executed.get("cells", [])), code(read_source(py_path).cells)
     differ = [i for i, (a, b) in enumerate(zip(ran, now)) if a.strip() != b.strip()]

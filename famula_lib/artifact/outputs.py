@@ -38,8 +38,19 @@ BUILD_DIR = REPO_ROOT / "build"
 COMMITTED_PROFILE = "full"  # the profile whose executed notebooks are committed under notebooks/executed/
 NOTEBOOK_PATTERN = re.compile(r"^(\d{2})_[A-Za-z0-9_]+\.py$")
 
-__all__ = ["COMMITTED_PROFILE", "TEACH_PAGES_DIR", "TRAINS_AT_TEACH", "TeachPageError", "executed_dir_for",
-           "notebook_profile", "page_stamp", "publish_teach", "relink_markdown", "teach_notebooks"]
+__all__ = [
+    "COMMITTED_PROFILE",
+    "TEACH_PAGES_DIR",
+    "TRAINS_AT_TEACH",
+    "TeachPageError",
+    "cell_text",
+    "executed_dir_for",
+    "notebook_profile",
+    "page_stamp",
+    "publish_teach",
+    "relink_markdown",
+    "teach_notebooks",
+]
 
 
 def notebook_profile(ipynb_path: Path, given: Mapping[str, Any]) -> str | None:
@@ -125,7 +136,8 @@ def teach_notebooks(notebooks_dir: Path = NOTEBOOKS_DIR) -> list[str]:
     return [p.stem for p in sorted(notebooks_dir.glob("[0-9][0-9]_*.py")) if TRAINS_AT_TEACH in p.read_text()]
 
 
-def _text(cell: dict) -> str:
+def cell_text(cell: dict) -> str:
+    """A cell's source as one string (nbformat stores it as a string or as a list of lines)."""
     source = cell.get("source", "")
     return source if isinstance(source, str) else "".join(source)
 
@@ -145,7 +157,7 @@ def page_stamp(nb: dict) -> dict[str, str] | None:
 def _injected_profile(nb: dict) -> str | None:
     for cell in nb.get("cells", []):
         if cell.get("cell_type") == "code" and "injected-parameters" in cell.get("metadata", {}).get("tags", []):
-            value = parameter_assignments(_text(cell)).get("profile")
+            value = parameter_assignments(cell_text(cell)).get("profile")
             return value.strip("\"'") if value else None
     return None
 
@@ -193,7 +205,7 @@ def publish_teach(source_dir: Path = BUILD_DIR / "executed" / TEACH_PROFILE, out
     for stem, (nb, stamp) in pages.items():
         for cell in nb["cells"]:
             if cell.get("cell_type") == "markdown":
-                cell["source"] = _to_full_pages(_text(cell), set(stems))
+                cell["source"] = _to_full_pages(cell_text(cell), set(stems))
         nb["cells"].insert(0, _banner(stem, stamp))
         target = out / f"{stem}.ipynb"
         target.write_text(json.dumps(nb, indent=1, ensure_ascii=False) + "\n")
