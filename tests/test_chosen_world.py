@@ -154,6 +154,7 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
 
     from famula_lib.experiments.paper.peer_summary import beside_table_i_summary
     from famula_lib.experiments.runs.records import write_record
+    from famula_lib.experiments.studies.sb3_baseline import sb3_spec
 
     out, _ = results
     text = beside_table_i_summary("drive_50mN", "smoke", out=out)
@@ -163,7 +164,8 @@ def test_the_summary_says_what_runs_beside_table_i(results, tmp_path):
     run_setting("epsilon_greedy", "smoke", out=out, checkpoint_dir=out / "ck", progress=False, world="drive_50mN")
     scores = np.tile(np.r_[0.0, 0.0, np.full(10, 36.4)], (5, 1))  # every run: 36.4 % over its last 10 episodes
     write_record(out / "drive_50mN" / "sb3_dqn", {"scores": scores, "greedy": np.full((5, 10), 4.0)},
-                 {"sb3": "9.9", "runs": 5, "episodes": 12})
+                 {"sb3": "9.9", "runs": 5, "episodes": 12,
+                  "spec": sb3_spec("drive_50mN", 5, 12).to_json()})  # a reader finds SB3's record by its spec
     (out / "drive_50mN" / "optuna").mkdir(parents=True)
     (out / "drive_50mN" / "optuna" / "summary.json").write_text(json.dumps(
         {"states": {"complete": 3, "pruned": 2, "fail": 1}, "runs": 2, "episodes": 30,

@@ -4,12 +4,22 @@ scores, and a finished run is kept, not rerun."""
 
 from __future__ import annotations
 
+import json
+import shutil
+
 import numpy as np
 import pytest
 from torch import nn
 
 from famula_lib.experiments.registry.settings import PAPER_SETTINGS
-from famula_lib.experiments.studies.sb3_baseline import load_sb3_records, run_sb3, sb3_options, train_sb3_run
+from famula_lib.experiments.registry.spec import RunSpec
+from famula_lib.experiments.studies.sb3_baseline import (
+    load_sb3_records,
+    run_sb3,
+    sb3_options,
+    sb3_spec,
+    train_sb3_run,
+)
 
 
 def test_the_paper_values_reach_sb3():
@@ -56,6 +66,32 @@ def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
 
     assert set(meta["behaviour"]) == {"world:drive_50mN"} and meta["depends_on"] == []
     assert check_results(tmp_path) == {}  # current: it depends on the world alone, and the world is unchanged
+
+
+def test_the_record_stores_its_spec_and_is_found_by_it_not_by_its_folder_s_name(tmp_path):
+    folder = run_sb3("drive_50mN", runs=1, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path,
+                     progress=False, replay=5000)
+    meta = json.loads((folder / "meta.json").read_text())
+    spec = RunSpec.from_json(meta["spec"])
+    assert spec == sb3_spec("drive_50mN", 1, 1, 120, 5000)
+    assert (spec.learner, spec.setting, spec.variant, spec.seed) == ("sb3_dqn", "epsilon_greedy", "replay5k", 500)
+    assert (spec.protocol.runs, spec.protocol.episodes, spec.protocol.steps_per_episode) == (1, 1, 120)
+    assert sb3_options(spec.dqn)["buffer_size"] == 5000 == spec.dqn.replay_capacity
+    assert sb3_spec("drive_50mN", 1, replay=1234).variant == "replay_capacity=1234"  # no registered variant of it
+    assert load_sb3_records("drive_50mN", tmp_path) is None  # none at the paper's 1500
+    folder.rename(folder.parent / "renamed")  # the reader finds it by its spec
+    arrays, found = load_sb3_records("drive_50mN", tmp_path, replay=5000)
+    assert found["spec"] == meta["spec"] and arrays["scores"].shape == (1, 1)
+    shutil.copytree(folder.parent / "renamed", folder.parent / "copy")
+    with pytest.raises(ValueError, match="2 SB3 records of replay 5000"):
+        load_sb3_records("drive_50mN", tmp_path, replay=5000)
+
+
+def test_the_committed_records_are_found_by_their_specs_memory():
+    for replay, runs in ((None, 5), (100_000, 10)):
+        arrays, meta = load_sb3_records("drive_50mN", replay=replay)
+        spec = RunSpec.from_json(meta["spec"])
+        assert spec.dqn.replay_capacity == (replay or 1500) and spec.protocol.runs == runs == arrays["scores"].shape[0]
 
 
 def test_the_command_line_runs_as_documented_with_its_progress_bar(tmp_path):

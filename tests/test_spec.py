@@ -6,16 +6,15 @@ refusing a record that disagrees with the registry; the command line's learner f
 import json
 import os
 import pickle
-import shutil
 import subprocess
 import sys
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from famula_lib.experiments.command.migrate_specs import MigrationRefused, migrate_specs, registry_spec
+from famula_lib.experiments.command.migrate_specs import MigrationRefused, migrate_specs, other_spec, registry_spec
 from famula_lib.experiments.registry.settings import (
     PROFILES,
     VARIANTS,
@@ -31,6 +30,7 @@ from famula_lib.experiments.registry.spec import (
     spec_of_setting,
     variant_spec,
 )
+from famula_lib.experiments.registry.tasks import SET_THE_CLOCK_REWARDS
 from famula_lib.experiments.registry.worlds import WORLDS
 from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, SettingRecords, load_records, run_setting
 from famula_lib.learner.config import DQNConfig
@@ -151,15 +151,42 @@ def test_readers_read_the_learner_config_from_the_record(monkeypatch):
 
 
 def test_the_committed_records_store_the_registrys_spec():
-    """Every committed record of a setting stores its spec, and it is the registry's (the migration has nothing to
-    add or refuse); SB3's and the transfer study's records are the ones skipped."""
+    """Every committed record stores its spec (the migration has nothing to add, refuse or skip): a record of a
+    setting the registry's, SB3's and the transfer study's arms the one their identity gives."""
     result = migrate_specs(RESULTS_DIR, write=False)
-    assert result.added == [] and not result.refused and len(result.current) >= 95
-    assert {p.name for p in result.skipped} <= {"sb3_dqn", "sb3_dqn_replay100000", "familiarised", "frozen",
-                                                "scratch", "scratch__seed900"}
+    assert result.added == [] and not result.refused and not result.skipped and len(result.current) >= 101
+    others = 0
+    for folder in result.current:
+        meta = json.loads((folder / "meta.json").read_text())
+        other = other_spec(meta)
+        if other is not None:
+            others += 1
+            assert RunSpec.from_json(meta["spec"]) == other
+    assert others == 6  # SB3 at 1500 and at 100,000; the transfer study's three arms and its pilot
     for folder in result.current[:5]:
         meta = json.loads((folder / "meta.json").read_text())
         assert RunSpec.from_json(meta["spec"]) == registry_spec(meta)
+
+
+def test_a_spec_names_its_task_and_its_learner_and_writes_them_only_where_not_the_paper_s():
+    spec = registered_spec("goal", "full", "drive_50mN")
+    assert (spec.task, spec.learner) == ("keep_moving", "famula")
+    assert "task" not in spec.to_json() and "learner" not in spec.to_json()  # a record of before reads the same
+    clock = replace(spec, task="set_clock_min", rewards=SET_THE_CLOCK_REWARDS)
+    peer = replace(spec, learner="sb3_dqn")
+    for other in (clock, peer):
+        assert RunSpec.from_json(other.to_json()) == other and other.run_key() != spec.run_key()
+    assert clock.to_json()["task"] == "set_clock_min" and peer.to_json()["learner"] == "sb3_dqn"
+    assert type(clock.env_factory()()).__name__ == "SetTheClockEnv"
+    assert type(spec.env_factory()()).__name__ == "ClockTableEnv"
+    with pytest.raises(ValueError, match="unknown task 'tidy'; valid tasks are"):
+        replace(spec, task="tidy")
+    with pytest.raises(ValueError, match="has the rewards .* fixed by the task"):
+        replace(spec, task="set_clock_both")  # the paper's rewards are not the task's
+    with pytest.raises(ValueError, match="unknown learner 'ppo'"):
+        replace(spec, learner="ppo")
+    with pytest.raises(ValueError, match="needs a dqn config"):
+        replace(registered_spec("random", "full", "drive_50mN"), learner="sb3_dqn")
 
 
 # --------------------------------------------------------------------------------------------------- migration
@@ -181,24 +208,47 @@ def _copy_records(root: Path, names: list[str]) -> list[Path]:
 RECORDS = ["full/goal", "drive_50mN/full/goal_tutoring_penalty__replay100k", "drive_50mN/map/random",
            "drive_50mN/trust/epsilon_greedy__trust_sb3",
            "search/search_gamma=0.95_learning_rate=0.001_loss=huber_tau=500_temperature_start=0.3_train_frequency=4"]
+OTHER_RECORDS = ["drive_50mN/sb3_dqn_replay100000", "drive_50mN/transfer/minute/frozen", "drive_50mN/sb3_dqn"]
 
 
 def test_the_migration_adds_the_registrys_spec_once_and_touches_nothing_else(tmp_path):
-    copies = _copy_records(tmp_path, RECORDS)
+    copies = _copy_records(tmp_path, [*RECORDS, *OTHER_RECORDS])
     before = {f: json.loads((f / "meta.json").read_text()) for f in copies}
-    shutil.copytree(RESULTS_DIR / "drive_50mN" / "sb3_dqn", tmp_path / "drive_50mN" / "sb3_dqn")
+    (tmp_path / "drive_50mN" / "notes").mkdir()
+    (tmp_path / "drive_50mN" / "notes" / "meta.json").write_text(json.dumps({"what": "no record"}))
+    (tmp_path / "drive_50mN" / "notes" / "records.npz").write_bytes(b"")
     result = migrate_specs(tmp_path)
-    assert sorted(result.added) == sorted(copies) and [p.name for p in result.skipped] == ["sb3_dqn"]
+    assert sorted(result.added) == sorted(copies) and [p.name for p in result.skipped] == ["notes"]
     for folder in copies:
         meta = json.loads((folder / "meta.json").read_text())
         assert {k: v for k, v in meta.items() if k != "spec"} == before[folder]  # the behaviour fingerprint too
         spec = RunSpec.from_json(meta["spec"])
-        assert spec.fingerprint() == meta["fingerprint"] and spec.name == meta["setting"]
+        if "setting" in meta:
+            assert spec.fingerprint() == meta["fingerprint"] and spec.name == meta["setting"]
         assert meta["spec"] == json.loads((RESULTS_DIR / folder.relative_to(tmp_path) / "meta.json").read_text())["spec"]
     texts = {f: (f / "meta.json").read_text() for f in copies}
     again = migrate_specs(tmp_path)
     assert again.added == [] and sorted(again.current) == sorted(copies)
     assert texts == {f: (f / "meta.json").read_text() for f in copies}
+
+
+def test_the_migration_refuses_an_sb3_or_transfer_record_whose_identity_or_spec_is_not_its_study_s(tmp_path):
+    sb3, arm = _copy_records(tmp_path, OTHER_RECORDS[:2])
+    meta = json.loads((sb3 / "meta.json").read_text())
+    (sb3 / "meta.json").write_text(json.dumps({**meta, "seed": 7}))
+    with pytest.raises(MigrationRefused, match="SB3's runs have seed 500"):
+        migrate_specs(tmp_path, write=False)
+    (sb3 / "meta.json").write_text(json.dumps({k: v for k, v in meta.items() if k != "runs"}))
+    with pytest.raises(MigrationRefused, match="identity is incomplete"):
+        migrate_specs(tmp_path, write=False)
+    (sb3 / "meta.json").write_text(json.dumps(meta))
+    migrate_specs(tmp_path)
+    stored = json.loads((arm / "meta.json").read_text())
+    assert RunSpec.from_json(stored["spec"]).task == "set_clock_min"
+    stored["spec"]["protocol"]["episodes"] += 1  # another number of blocks than the arm ran
+    (arm / "meta.json").write_text(json.dumps(stored))
+    with pytest.raises(MigrationRefused, match=r"another spec than its identity's \(differing in \['protocol'\]\)"):
+        migrate_specs(tmp_path, write=False)
 
 
 def test_the_migration_refuses_a_record_that_disagrees_with_the_registry_and_writes_nothing(tmp_path):

@@ -4,6 +4,8 @@ pre-registered rule on synthetic areas."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -100,7 +102,8 @@ def test_the_rule_that_fixes_the_number_of_blocks():
 
 
 def test_the_familiarised_arm_starts_as_the_familiarised_network_and_the_arms_record(tmp_path):
-    from famula_lib.experiments.beyond.transfer import load_arm, make_trainer, run_arm
+    from famula_lib.experiments.beyond.transfer import load_arm, make_trainer, run_arm, transfer_spec
+    from famula_lib.experiments.registry.spec import RunSpec
 
     source = StackedQNetwork(2, 10, generators=[torch.Generator().manual_seed(s) for s in (8, 9)])
     with torch.no_grad():
@@ -119,6 +122,10 @@ def test_the_familiarised_arm_starts_as_the_familiarised_network_and_the_arms_re
                      steps=60)
     arrays = load_arm("frozen", "minute", tmp_path)
     assert folder.name == "frozen" and arrays["trials"].shape == (2, 2) and (arrays["trials"] >= 1).all()
+    spec = RunSpec.from_json(json.loads((folder / "meta.json").read_text())["spec"])  # the record's whole spec
+    assert spec == transfer_spec("minute", (8, 9), 2, steps=60) and spec.task == "set_clock_min"
+    assert (spec.protocol.runs, spec.protocol.episodes, spec.protocol.steps_per_episode) == (2, 2, 60)
+    assert spec.dqn == trainer.config and spec.dqn.replay_capacity == 100_000  # the familiarised networks' learner
     from famula_lib.experiments.beyond.clock_play import watch
 
     frames, done = watch("frozen", "minute", "3:15", steps=30, every=10, out=tmp_path)  # its best run's network

@@ -49,6 +49,7 @@ import json
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -56,14 +57,14 @@ import torch
 
 from famula_lib.experiments.beyond import familiarised as fam
 from famula_lib.experiments.reading.statistics import Comparison, compare
-from famula_lib.experiments.registry.settings import BEST, variant_setting
-from famula_lib.experiments.registry.worlds import get_world
+from famula_lib.experiments.registry.settings import BEST, Protocol, variant_setting
+from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
+from famula_lib.experiments.registry.tasks import SET_THE_CLOCK_REWARDS, task_of_level
 from famula_lib.experiments.runs.provenance import parts_for_world
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_record
 from famula_lib.experiments.runs.training_path import code_version
 from famula_lib.learner.recording import Recorder
 from famula_lib.learner.training import LockstepTrainer
-from famula_lib.world.set_the_clock import SetTheClockEnv
 
 __all__ = [
     "ARMS",
@@ -73,6 +74,7 @@ __all__ = [
     "PILOT_SEED",
     "SEED",
     "SMALLEST_EFFECT",
+    "TRANSFER_PROTOCOL",
     "WORLD",
     "TrialRecorder",
     "area_under_curve",
@@ -83,6 +85,8 @@ __all__ = [
     "pilot",
     "run_arm",
     "success_rates",
+    "transfer_spec",
+    "transfer_spec_of_record",
     "transfer_verdict",
 ]
 
@@ -192,30 +196,44 @@ def transfer_verdict(familiarised_auc: np.ndarray, scratch_auc: np.ndarray,
 
 
 # --------------------------------------------------------------------------------------------------- the arms
-def _config():
-    """Table I's best configuration at replay 100,000: the familiarised networks' own learner."""
-    return variant_setting(BEST, "replay100k", WORLD).config()
+TRANSFER_PROTOCOL = "transfer"
+"""The protocol name of the arms' specs: runs x blocks (the experiment's "episodes") x :data:`BLOCK_STEPS` steps."""
 
 
-def _env_factory(level: str, steps: int):
-    params = get_world(WORLD).params
+def transfer_spec(level: str, run_ids: Sequence[int], blocks: int, seed: int = SEED,
+                  steps: int = BLOCK_STEPS) -> RunSpec:
+    """The run spec of an arm (the same for the three: they differ in where the weights start and whether they
+    learn, ``meta.json``'s ``arm``): Table I's best configuration at replay 100,000 -- the familiarised networks'
+    own learner -- on the task of ``level`` (:func:`~famula_lib.experiments.registry.tasks.task_of_level`) in
+    :data:`WORLD`, ``len(run_ids)`` runs x ``blocks`` blocks of ``steps`` steps, ``seed``. (The protocol's
+    ``calibration_episodes`` is its floor of 1: the arms calibrate nothing.)"""
+    protocol = Protocol(TRANSFER_PROTOCOL, runs=len(run_ids), episodes=int(blocks), steps_per_episode=int(steps),
+                        calibration_episodes=1)
+    spec = spec_of_setting(variant_setting(BEST, "replay100k", WORLD), WORLD, protocol, seed, "replay100k")
+    return replace(spec, task=task_of_level(level), rewards=SET_THE_CLOCK_REWARDS)
 
-    def make():
-        return SetTheClockEnv(level=level, max_steps=steps, params=params)
 
-    return make
+def transfer_spec_of_record(meta: dict) -> RunSpec:
+    """The spec of an arm's record written before specs were stored, from its identity (level, run ids, blocks,
+    block steps, seed); a record of another world than :data:`WORLD` is a ValueError."""
+    if meta.get("world") != WORLD:
+        raise ValueError(f"a transfer record of world {meta.get('world')!r}; the experiment runs in {WORLD!r}")
+    return transfer_spec(meta["level"], meta["run_ids"], meta["blocks"], meta["seed"], meta["block_steps"])
 
 
 def make_trainer(arm: str, level: str, run_ids: Sequence[int], seed: int = SEED, steps: int = BLOCK_STEPS,
-                 networks: dict | None = None, compile: bool = True):
-    """The trainer of one arm: R runs of the task at ``level``, their recorder attached (``trainer.recorder``).
-    ``networks``: the familiarised networks' payload (default: the committed ``networks.pt``)."""
+                 networks: dict | None = None, compile: bool = True, blocks: int = BLOCKS):
+    """The trainer of one arm: R runs of the task at ``level``, their recorder attached (``trainer.recorder``), built
+    from the arm's spec (:func:`transfer_spec`: ``spec.dqn`` and ``spec.env_factory()``; ``blocks``: its protocol's,
+    which the trainer does not need). ``networks``: the familiarised networks' payload (default: the committed
+    ``networks.pt``)."""
     if arm not in ARMS:
         raise ValueError(f"unknown arm {arm!r}; valid: {ARMS}")
     if level not in LEVELS:
         raise ValueError(f"unknown level {level!r}; valid: {LEVELS}")
-    trainer = LockstepTrainer(_config(), seed=seed, run_ids=list(run_ids), steps_per_episode=steps,
-                              env_factory=_env_factory(level, steps), compile=compile, autoreset=True,
+    spec = transfer_spec(level, run_ids, blocks, seed, steps)
+    trainer = LockstepTrainer(spec.dqn, seed=seed, run_ids=list(run_ids), steps_per_episode=steps,
+                              env_factory=spec.env_factory(), compile=compile, autoreset=True,
                               recorder=TrialRecorder(len(run_ids)), learning=arm != "frozen")
     if arm in ("familiarised", "frozen"):
         payload = networks if networks is not None else fam.load_networks()
@@ -252,7 +270,7 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
         if {k: meta.get(k) for k in identity} == identity:
             return folder
         raise RuntimeError(f"{folder} holds another protocol's record: move it away")
-    trainer = make_trainer(arm, level, run_ids, seed, steps, networks, compile)
+    trainer = make_trainer(arm, level, run_ids, seed, steps, networks, compile, blocks)
     start = time.perf_counter()
     bar = None
     if progress:
@@ -270,7 +288,8 @@ def run_arm(arm: str, level: str, blocks: int, run_ids: Sequence[int] = fam.RUN_
     _keep_best_network(trainer, folder)
     write_record(folder, trainer.recorder.arrays(),
                  {**identity, "complete": True, "git_commit": code_version(), "train_seconds":
-                  time.perf_counter() - start, "behaviour": parts_for_world(WORLD)})
+                  time.perf_counter() - start, "behaviour": parts_for_world(WORLD),
+                  "spec": transfer_spec(level, run_ids, blocks, seed, steps).to_json()})
     return folder
 
 

@@ -9,8 +9,10 @@ fingerprint, the protocol's sizes, the world's fingerprint) and adds it as ``spe
 record disagrees with the registry (the record is named, with what differs), and it touches nothing but ``spec``:
 the behaviour fingerprint and every other key stay as they are, so ``provenance --check`` judges the records as
 before. It is idempotent: a record that stores the registry's spec already is left alone, one that stores another is
-refused. Records of another kind (Stable-Baselines3's runs, the transfer study's arms: no setting identity) are
-listed as skipped.
+refused. Records of another learner or study have no setting identity; their spec is built from the identity they
+do store (:func:`other_spec`): Stable-Baselines3's runs (``sb3_spec_of_record``: learner ``sb3_dqn``, the
+epsilon-greedy setting's config at the record's ``buffer_size``) and the transfer study's arms
+(``transfer_spec_of_record``: the task of setting the clock at the arm's level). A folder of neither kind is skipped.
 
     python -m famula_lib migrate-specs             # results/: add the spec where it is missing
     python -m famula_lib migrate-specs --check     # write nothing; exit 1 while a record lacks its spec
@@ -26,6 +28,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+from famula_lib.experiments.beyond.transfer import transfer_spec_of_record
 from famula_lib.experiments.registry.settings import (
     VARIANTS,
     Protocol,
@@ -38,9 +41,10 @@ from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
 from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.provenance import record_folders
 from famula_lib.experiments.runs.records import RESULTS_DIR, write_text_atomically
+from famula_lib.experiments.studies.sb3_baseline import sb3_spec_of_record
 from famula_lib.experiments.studies.search import GRID, candidate_setting
 
-__all__ = ["Migration", "MigrationRefused", "NotRegistered", "main", "migrate_specs", "registry_spec"]
+__all__ = ["Migration", "MigrationRefused", "NotRegistered", "main", "migrate_specs", "other_spec", "registry_spec"]
 
 
 class MigrationRefused(RuntimeError):
@@ -157,6 +161,32 @@ def _is_setting_record(meta: dict) -> bool:
     return "setting" in meta and "fingerprint" in meta
 
 
+def other_spec(meta: dict) -> RunSpec | None:
+    """The spec of a record of another learner or study, from the identity its ``meta.json`` stores: an SB3 record
+    (it names ``sb3``'s version), a transfer arm (it names its ``arm``); ``None`` for a folder of neither kind. An
+    identity that is incomplete or not the study's is a ValueError."""
+    try:
+        if "sb3" in meta:
+            return sb3_spec_of_record(meta)
+        if "arm" in meta:
+            return transfer_spec_of_record(meta)
+    except KeyError as error:
+        raise ValueError(f"its identity is incomplete (no {error})") from None
+    return None
+
+
+def _judge_other(meta: dict, spec: RunSpec) -> str | None:
+    """Why the stored spec of another learner's or study's record is refused (``None``: it is its identity's)."""
+    try:
+        stored = RunSpec.from_json(meta["spec"])
+    except ValueError as error:
+        return f"its stored spec is malformed: {error}"
+    if stored.run_key() != spec.run_key():
+        differ = sorted(k for k, v in spec.run_key().items() if stored.run_key().get(k) != v)
+        return f"it stores another spec than its identity's (differing in {differ})"
+    return None
+
+
 def migrate_specs(root: Path = RESULTS_DIR, write: bool = True) -> Migration:
     """Add the registry's spec to every record under ``root`` that lacks one (:func:`registry_spec`). With any
     record refused (its identity disagrees with the registry, or it stores another spec), nothing is written and
@@ -171,7 +201,21 @@ def migrate_specs(root: Path = RESULTS_DIR, write: bool = True) -> Migration:
             result.refused[folder] = f"unreadable meta.json: {error}"
             continue
         if not _is_setting_record(meta):
-            result.skipped[folder] = "not a record of a setting (no setting identity: another learner or study)"
+            try:
+                spec = other_spec(meta)
+            except ValueError as error:
+                result.refused[folder] = str(error)
+                continue
+            if spec is None:
+                result.skipped[folder] = "not a record of a setting, of SB3 or of the transfer study"
+            elif "spec" in meta:
+                why = _judge_other(meta, spec)
+                if why:
+                    result.refused[folder] = why
+                else:
+                    result.current.append(folder)
+            else:
+                planned.append((folder, {**meta, "spec": spec.to_json()}))
             continue
         if "spec" in meta:
             why = _judge_stored(meta)

@@ -34,7 +34,7 @@ from famula_lib.experiments.reading.statistics import relative_compare
 from famula_lib.experiments.reading.tables import MEASURES, TABLE_I_HEADER, markdown_table, run_scores, table_i_rows
 from famula_lib.experiments.registry.learnability_plan import GOAL, MapTask
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
-from famula_lib.experiments.registry.spec import registered_spec
+from famula_lib.experiments.registry.spec import RunSpec, registered_spec
 from famula_lib.experiments.runs.records import RecordError, load_records
 from famula_lib.experiments.studies import memory_axis
 from famula_lib.experiments.studies import paper_scale as ps
@@ -146,13 +146,15 @@ def _memory_reading_lines(out: Path | None) -> list[str]:
 def long_memory_peer(out: Path | None = None, last: int = 10) -> dict | None:
     """SB3's DQN with the same memory as Table I at the paper's scale beside our epsilon-greedy setting there and the
     random policy, one score per run each (``peer``, ``ours``, ``random``, each ``None`` where its record is missing;
-    ``runs``: SB3's); ``None`` where SB3's record is missing. Read by
+    ``runs`` and ``replay``: SB3's, from its record's spec); ``None`` where SB3's record is missing. Read by
     :func:`~famula_lib.experiments.reading.relative.peer_reading` where it is shown."""
     found = load_sb3_records(ps.WORLD, out, replay=SB3_REPLAY)
     if found is None:
         return None
     arrays, meta = found
-    peer = {"peer": run_scores(arrays["scores"], last), "runs": meta["runs"], "ours": None, "random": None}
+    spec = RunSpec.from_json(meta["spec"])  # the record's own runs and memory, not the registry's
+    peer = {"peer": run_scores(arrays["scores"], last), "runs": spec.protocol.runs,
+            "replay": spec.dqn.replay_capacity, "ours": None, "random": None}
     records = ps.paper_scale_records(out)
     try:
         peer["random"] = run_scores(ps.random_records(out).scores, last)
@@ -178,7 +180,7 @@ def peer_markdown(out: Path | None = None, last: int = 10) -> list[str]:
         return lines + [(f"SB3 ({found['runs']} runs): {np.mean(found['peer']):.1f} % (train reading); our "
                          "epsilon-greedy setting at the same replay is not complete yet."), ""]
     _, sentence = peer_reading(found["peer"], found["ours"], found["random"],
-                               f"SB3's DQN ({found['runs']} runs, replay {SB3_REPLAY:,})",
+                               f"SB3's DQN ({found['runs']} runs, replay {found['replay']:,})",
                                f"our epsilon-greedy setting (25 runs, replay {LONG_REPLAY:,})")
     return lines + [(f"Train reading: SB3 {np.mean(found['peer']):.1f} %, ours {np.mean(found['ours']):.1f} %, random "
                     f"{np.mean(found['random']):.1f} %. {sentence}"), ""]

@@ -29,18 +29,24 @@ from famula_lib.experiments.registry.settings import (
     get_protocol,
     get_setting,
 )
-from famula_lib.experiments.registry.worlds import clock_env_factory
+from famula_lib.experiments.registry.tasks import KEEP_MOVING, check_task, task_env_factory
 from famula_lib.learner.config import INPUT_NORMALISATIONS, LOSSES, REGULARISATIONS, TARGETS, DQNConfig
 from famula_lib.learner.exploration import EXPLORATIONS
 from famula_lib.learner.network import ACTIVATIONS
 
 __all__ = [
-    "FAITHFUL", "VARIANT_TRANSFORMS", "RunSpec", "Variant", "add_dqn_flags", "dqn_changes_from_args",
-    "registered_spec", "spec_of_setting", "variant_spec",
+    "FAITHFUL", "FAMULA", "LEARNERS", "VARIANT_TRANSFORMS", "RunSpec", "Variant", "add_dqn_flags",
+    "dqn_changes_from_args", "registered_spec", "spec_of_setting", "variant_spec",
 ]
 
 FAITHFUL = "faithful"
 """The variant that changes nothing: the registered setting itself."""
+
+FAMULA = "famula"
+"""Our learner: the Double DQN of Sections III-IV (:mod:`famula_lib.learner`)."""
+
+LEARNERS = (FAMULA, "sb3_dqn")
+"""Who can learn from a spec's ``dqn``: ours, or Stable-Baselines3's DQN (the peer of issue "trust")."""
 
 
 def _field_types() -> dict[str, type]:
@@ -80,6 +86,14 @@ class RunSpec:
         protocol: runs (independent seeds) x episodes x steps per episode (a step: one action, ``ClockParams.
             step_duration`` = 0.1 s of the world).
         seed: the record's seed (each run's streams derive from (seed, run)).
+        task: what the run learns (:data:`~famula_lib.experiments.registry.tasks.TASKS`; ``"keep_moving"``: the
+            paper's task), whose environment :meth:`env_factory` makes.
+        learner: who learns from ``dqn`` (:data:`LEARNERS`): ``"famula"``, our Double DQN (Sections III-IV), or
+            ``"sb3_dqn"``, Stable-Baselines3's DQN given the values of ``dqn`` it has options for
+            (:func:`~famula_lib.experiments.studies.sb3_baseline.sb3_options`).
+
+    ``task`` and ``learner`` are written to JSON only where they are not the default, so a record written before they
+    existed reads as the same spec.
     """
 
     setting: str
@@ -91,6 +105,8 @@ class RunSpec:
     n_rays: int = 5
     changes: tuple[tuple[str, object], ...] = ()
     dqn: DQNConfig | None = field(default_factory=DQNConfig)
+    task: str = KEEP_MOVING
+    learner: str = FAMULA
 
     def __post_init__(self) -> None:
         check_int(self.seed, "RunSpec.seed", 0)
@@ -102,6 +118,11 @@ class RunSpec:
             raise TypeError(f"RunSpec.protocol must be a Protocol, got {self.protocol!r}")
         object.__setattr__(self, "rewards", tuple(self.rewards))
         object.__setattr__(self, "changes", tuple((str(k), v) for k, v in self.changes))
+        check_task(self.task, self.rewards)
+        if self.learner not in LEARNERS:
+            raise ValueError(f"unknown learner {self.learner!r}; valid learners are {list(LEARNERS)}")
+        if self.learner != FAMULA and self.dqn is None:
+            raise ValueError(f"learner {self.learner!r} needs a dqn config (the random policy is famula's)")
         if self.dqn is not None:
             DQNConfig().replace(**dict(self.changes))  # unknown fields are refused by name
             differ = sorted(k for k, v in self.changes if getattr(self.dqn, k) != v)
@@ -143,7 +164,7 @@ class RunSpec:
         merged = {**dict(self.changes), **changes}
         dqn = None if self.dqn is None else self.dqn.replace(**changes)
         return RunSpec(self.setting, self.world, self.protocol, self.seed, variant, self.rewards, self.n_rays,
-                       tuple(sorted(merged.items())), dqn)
+                       tuple(sorted(merged.items())), dqn, self.task, self.learner)
 
     def run_key(self) -> dict:
         """What makes two specs the same run, however their name is split into setting and variant: the
@@ -152,11 +173,11 @@ class RunSpec:
         return {k: v for k, v in self.to_json().items() if k not in ("setting", "variant")}
 
     def env_factory(self, **extra):
-        """``() -> ClockTableEnv``: the task of this spec (its world, rewards and rays, episodes of the protocol's
-        steps; ``extra``: e.g. ``render_mode``), what the trainer is handed
-        (:func:`~famula_lib.experiments.registry.worlds.clock_env_factory`)."""
-        return clock_env_factory(self.world, self.protocol.steps_per_episode, n_rays=self.n_rays,
-                                 rewards=self.rewards, **extra)
+        """``() -> env``: the task of this spec (its world, rewards and rays, episodes of the protocol's steps;
+        ``extra``: e.g. ``render_mode``), what the trainer is handed
+        (:func:`~famula_lib.experiments.registry.tasks.task_env_factory`; the paper's task: a ``ClockTableEnv``)."""
+        return task_env_factory(self.task, self.world, self.protocol.steps_per_episode, n_rays=self.n_rays,
+                                rewards=self.rewards, **extra)
 
     def to_json(self) -> dict:
         """The spec as JSON-ready data (tuples as lists); ``name`` is written too, for a reader of the file."""
@@ -164,7 +185,9 @@ class RunSpec:
                 "rewards": list(self.rewards), "n_rays": self.n_rays,
                 "changes": [[k, _json_value(v)] for k, v in self.changes],
                 "dqn": None if self.dqn is None else {k: _json_value(v) for k, v in asdict(self.dqn).items()},
-                "protocol": asdict(self.protocol), "seed": self.seed}
+                "protocol": asdict(self.protocol), "seed": self.seed,
+                **({"task": self.task} if self.task != KEEP_MOVING else {}),
+                **({"learner": self.learner} if self.learner != FAMULA else {})}
 
     @classmethod
     def from_json(cls, data: dict) -> RunSpec:
@@ -177,7 +200,8 @@ class RunSpec:
             spec = cls(setting=data["setting"], world=data["world"], protocol=Protocol(**data["protocol"]),
                        seed=data["seed"], variant=data["variant"], rewards=tuple(data["rewards"]),
                        n_rays=data["n_rays"], changes=tuple((k, _python_value(k, v)) for k, v in data["changes"]),
-                       dqn=None if dqn is None else DQNConfig(**{k: _python_value(k, v) for k, v in dqn.items()}))
+                       dqn=None if dqn is None else DQNConfig(**{k: _python_value(k, v) for k, v in dqn.items()}),
+                       task=data.get("task", KEEP_MOVING), learner=data.get("learner", FAMULA))
         except (KeyError, TypeError) as error:
             raise ValueError(f"malformed run spec ({error!r}): {json.dumps(data)[:300]}") from None
         if "name" in data and data["name"] != spec.name:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import gymnasium as gym
@@ -42,24 +43,56 @@ import torch
 from torch import nn
 
 from famula_lib import ENV_ID
-from famula_lib.experiments.registry.settings import PAPER_SETTINGS
+from famula_lib.experiments.registry.settings import PAPER_SETTINGS, VARIANTS, Protocol, get_setting
+from famula_lib.experiments.registry.spec import RunSpec, spec_of_setting
 from famula_lib.experiments.registry.worlds import get_world
 from famula_lib.experiments.runs.provenance import parts_for_world
 from famula_lib.experiments.runs.records import write_record
 from famula_lib.experiments.runs.training_path import code_version, temporary_path
 from famula_lib.paths import REPO_ROOT
 
-__all__ = ["SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3", "sb3_options", "train_sb3_run"]
+__all__ = ["SB3_LEARNER", "SB3_PROTOCOL", "SB3_SEED", "ScoreCallback", "load_sb3_records", "make_env", "run_sb3",
+           "sb3_options", "sb3_spec", "sb3_spec_of_record", "train_sb3_run"]
 
 SB3_SEED = 500
+SB3_LEARNER = "sb3_dqn"
+"""The learner of an SB3 record's spec (:data:`~famula_lib.experiments.registry.spec.LEARNERS`)."""
+SB3_PROTOCOL = "sb3"
+"""The protocol name of an SB3 record's spec: runs x episodes x steps as run (no calibration: its floor of 1)."""
+SB3_SETTING = "epsilon_greedy"
+"""The setting whose DQNConfig SB3 is given (:func:`sb3_options`): the closest of Table I's to what SB3 can express."""
 RESULTS_DIR = REPO_ROOT / "results"
+
+
+def sb3_spec(world: str, runs: int, episodes: int = 100, steps_per_episode: int = 1500,
+             replay: int | None = None) -> RunSpec:
+    """The run spec of an SB3 record: :data:`SB3_SETTING`'s config (with ``replay_capacity=replay`` where given:
+    the registered variant of that memory, ``replay100k`` for 100,000, else a variant of its own named
+    ``replay_capacity=<N>``), learner ``"sb3_dqn"``, ``runs`` x ``episodes`` x ``steps_per_episode``, seed
+    :data:`SB3_SEED`. What the SB3 record stores (``meta.json``'s ``spec``), what a reader finds it by, and what
+    :func:`train_sb3_run` gives SB3 (:func:`sb3_options` of ``spec.dqn``)."""
+    protocol = Protocol(SB3_PROTOCOL, runs=int(runs), episodes=int(episodes), steps_per_episode=int(steps_per_episode),
+                        calibration_episodes=1)
+    spec = replace(spec_of_setting(get_setting(SB3_SETTING, world), world, protocol, SB3_SEED), learner=SB3_LEARNER)
+    if replay is None or int(replay) == spec.dqn.replay_capacity:
+        return spec
+    named = [v for v, changes in VARIANTS.items() if changes == {"replay_capacity": int(replay)}]
+    return spec.with_changes(named[0] if named else f"replay_capacity={int(replay)}", replay_capacity=int(replay))
+
+
+def sb3_spec_of_record(meta: dict) -> RunSpec:
+    """The spec of an SB3 record written before specs were stored, from its identity (world, runs, episodes, steps
+    per episode, ``buffer_size`` where not the paper's); a seed other than :data:`SB3_SEED` is a ValueError."""
+    if meta.get("seed") != SB3_SEED:
+        raise ValueError(f"an SB3 record of seed {meta.get('seed')!r}; SB3's runs have seed {SB3_SEED}")
+    return sb3_spec(meta["world"], meta["runs"], meta["episodes"], meta["steps_per_episode"], meta.get("buffer_size"))
 
 
 def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100) -> dict:
     """The keyword arguments of ``stable_baselines3.DQN`` that carry the paper's values (from ``config``, default: our
     epsilon-greedy setting's :class:`~famula_lib.learner.config.DQNConfig`)."""
     if config is None:
-        config = PAPER_SETTINGS["epsilon_greedy"].config()
+        config = PAPER_SETTINGS[SB3_SETTING].config()
     return {
         "buffer_size": config.replay_capacity,
         "batch_size": config.batch_size,
@@ -80,7 +113,7 @@ def sb3_options(config=None, steps_per_episode: int = 1500, episodes: int = 100)
 
 def make_env(world: str, steps_per_episode: int = 1500):
     """``gymnasium.make("famula/ClockTable-v0")`` in ``world``, with all the rewards and the Table I rays."""
-    return gym.make(ENV_ID, **PAPER_SETTINGS["epsilon_greedy"].env_kwargs(world, steps_per_episode))
+    return gym.make(ENV_ID, **PAPER_SETTINGS[SB3_SETTING].env_kwargs(world, steps_per_episode))
 
 
 def ScoreCallback(steps_per_episode: int, episodes: int, greedy_last: int, eval_env, seed: int, bar=None):
@@ -137,9 +170,8 @@ def train_sb3_run(world: str, run: int, episodes: int = 100, steps_per_episode: 
     torch.set_num_threads(1)
     env, eval_env = make_env(world, steps_per_episode), make_env(world, steps_per_episode)
     env.reset(seed=seed)
-    options = sb3_options(steps_per_episode=steps_per_episode, episodes=episodes)
-    if replay is not None:
-        options["buffer_size"] = int(replay)
+    config = sb3_spec(world, 1, episodes, steps_per_episode, replay).dqn  # the record's spec's config (one run's)
+    options = sb3_options(config, steps_per_episode=steps_per_episode, episodes=episodes)
     model = DQN("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **options)
     bar = None
     if progress:
@@ -204,18 +236,31 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     # provenance by behaviour: the record depends on our world (its env), not on our learner or trainer
     write_record(folder, {"scores": scores, "greedy": greedy},
                  {**identity, "complete": True, "git_commit": code_version(), "train_seconds": seconds,
-                  "depends_on": [], "behaviour": parts_for_world(world, depends_on=())})
+                  "depends_on": [], "behaviour": parts_for_world(world, depends_on=()),
+                  "spec": sb3_spec(world, runs, episodes, steps_per_episode, replay).to_json()})
     return folder
 
 
 def load_sb3_records(world: str = "drive_50mN", out: Path | None = None, replay: int | None = None
                      ) -> tuple[dict, dict] | None:
-    """``(arrays, meta)`` of a finished SB3 record in ``world`` (with ``buffer_size=replay``; default 1500), or
-    ``None`` where there is none."""
-    folder = _folder(world, out, replay)
-    if not (folder / "meta.json").exists():
+    """``(arrays, meta)`` of the finished SB3 record in ``world`` whose stored spec has ``replay_capacity=replay``
+    (default: :data:`SB3_SETTING`'s, the paper's 1500), found by its spec, not by its folder's name; ``None`` where
+    there is none. Two such records are an error that names them."""
+    wanted = sb3_spec(world, 1, replay=replay).dqn.replay_capacity
+    root = (out if out is not None else RESULTS_DIR) / world
+    found = []
+    for path in sorted(root.glob("*/meta.json")) if root.is_dir() else []:
+        meta = json.loads(path.read_text())
+        if "spec" not in meta or meta["spec"].get("learner") != SB3_LEARNER:
+            continue
+        spec = RunSpec.from_json(meta["spec"])
+        if spec.world == world and spec.dqn.replay_capacity == wanted:
+            found.append((path.parent, meta))
+    if len(found) > 1:
+        raise ValueError(f"{len(found)} SB3 records of replay {wanted} in {root}: {[str(f) for f, _ in found]}")
+    if not found:
         return None
-    meta = json.loads((folder / "meta.json").read_text())
+    folder, meta = found[0]
     with np.load(folder / "records.npz") as d:
         return {k: d[k] for k in d.files}, meta
 
