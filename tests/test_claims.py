@@ -3,7 +3,7 @@ records, C8 and C9 by hand, C2 and C3 from notebook 03's numbers, and the claims
 
 import numpy as np
 import pytest
-from _fakes import C
+from _fakes import C, FakeRecords, fake_records
 
 from famula_lib.experiments.paper import paper_results as pr
 from famula_lib.experiments.reading import claims as cl
@@ -15,29 +15,9 @@ from famula_lib.experiments.reading.tables import (
 )
 
 
-class _FakeRecords:
-    def __init__(self, setting=None, scores=None, greedy=None, positions=None, near=None, far=None, world=None):
-        self.setting, self.scores = setting, scores
-        self.greedy_scores = scores if greedy is None else greedy
-        self.positions, self.entropy_near, self.entropy_far = positions, near, far
-        self.meta = {} if world is None else {"world": world}
-        if setting is not None:  # the run spec a record stores (meta.json), as readers read it back
-            from famula_lib.experiments.registry.spec import spec_of_setting
-
-            self.spec = spec_of_setting(setting, world or "plausible", "smoke", 0)
-
-
-def _records(rng, means, greedy_offset=0.0, world="plausible"):
-    from famula_lib.experiments.registry.settings import get_setting
-
-    return {n: _FakeRecords(get_setting(n), rng.normal(m, 1, (8, 12)), rng.normal(m + greedy_offset, 1, (8, 12)),
-                            world=world) for n, m in means.items()}
-
-
 def test_claims_rows_name_world_and_reading_and_pin_the_verdicts():
-    rng = np.random.default_rng(2)
-    recs = _records(rng, {"goal": 20.0, "goal_tutoring": 36.0, "goal_tutoring_penalty": 31.0, "l2": 31.0},
-                    world="drive_50mN")
+    recs = fake_records({"goal": 20.0, "goal_tutoring": 36.0, "goal_tutoring_penalty": 31.0, "l2": 31.0},
+                        np.random.default_rng(2), world="drive_50mN")  # the seed the found values below come from
     train = {r[0]: r for r in cl.claims_rows(recs, measure="train")}
     assert cl.CLAIMS_HEADER[2:4] == ("world", "reading")
     assert train["C5"][2:5] == ["drive_50mN", "train", "+15"]
@@ -54,14 +34,13 @@ def test_claims_rows_name_world_and_reading_and_pin_the_verdicts():
     assert "Goal derived reward" in tables["table"]
     line = next(x for x in tables["greedy"].splitlines() if x.startswith("| C5 |"))
     assert line.endswith("| reproduced |") and "| drive_50mN | greedy |" in line
-    mixed = {**recs, "goal": _FakeRecords(recs["goal"].setting, recs["goal"].scores, world="plausible")}
+    mixed = {**recs, "goal": FakeRecords(recs["goal"].setting, recs["goal"].scores, world="plausible")}
     with pytest.raises(ValueError, match="different worlds"):
         cl.claims_rows(mixed)
-    assert records_world([_FakeRecords()]) == "plausible"
+    assert records_world([FakeRecords()]) == "plausible"
 
 
-def test_c10b_on_records_fails_when_l2_beats_l1():
-    rng = np.random.default_rng(3)
+def test_c10b_on_records_fails_when_l2_beats_l1(rng):
     scores = {"goal_tutoring_penalty": rng.normal(1.8, 0.8, (25, 100)), "l2": rng.normal(3.4, 0.8, (25, 100))}
     j = {x.claim.id: x for x in cl.judge_claims(scores)}
     assert j["C10b"].verdict == "not reproduced" and j["C10b"].comparison.ci_low > 0
@@ -99,8 +78,7 @@ def _q_summary(relu_after, relu_init, elu_after, elu_init, q_dqn, q_double, per_
     return s
 
 
-def test_c2_judges_the_change_from_initialisation():
-    rng = np.random.default_rng(6)
+def test_c2_judges_the_change_from_initialisation(rng):
     low, mid, high = (rng.normal(m, 0.01, 10) for m in (0.03, 0.15, 0.25))
     q = rng.normal(1, 0.1, 10)
     r = cl.c2_dead_units(_q_summary(high, mid, low, low, q, q))
@@ -114,8 +92,7 @@ def test_c2_judges_the_change_from_initialisation():
     assert old.verdict == "reproduced" and "mean over runs" in old.evidence
 
 
-def test_c3_evidence_is_the_overestimation_itself():
-    rng = np.random.default_rng(7)
+def test_c3_evidence_is_the_overestimation_itself(rng):
     q = {"high": rng.normal(2.05, 0.3, 10), "low": rng.normal(0.66, 0.3, 10)}
     lo = np.full(10, 0.1)
     r = cl.c3_overestimation(_q_summary(lo, lo, lo, lo, q["high"], q["low"]))
@@ -136,12 +113,11 @@ def _histograms(rng, weights, runs=8):
 def _entropies(rng, near, far, runs=10, episodes=12):
     n, f = rng.normal(near, 0.02, (runs, episodes)), rng.normal(far, 0.02, (runs, episodes))
     n[:, ::3] = np.nan  # episodes that never came near a hand
-    return _FakeRecords(near=n, far=f)
+    return FakeRecords(entropy_near=n, entropy_far=f)
 
 
-def test_outside_table_claims_and_paper_results():
-    rng = np.random.default_rng(8)
-    recs = _records(rng, {"goal_tutoring_penalty": 3.0, "epsilon_greedy": 2.0, "no_regularization": 3.5})
+def test_outside_table_claims_and_paper_results(rng, make_records):
+    recs = make_records({"goal_tutoring_penalty": 3.0, "epsilon_greedy": 2.0, "no_regularization": 3.5})
     for r in recs.values():
         r.positions = _histograms(rng, np.ones(16))
         e = _entropies(rng, 1.6, 1.6)

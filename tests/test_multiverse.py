@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from _fakes import C, FakeRecords, runs
 
 from famula_lib.experiments.reading.multiverse_rules import (
     PointReading,
@@ -23,7 +24,6 @@ from famula_lib.experiments.reading.multiverse_rules import (
     quarter_verdict,
     spread_verdict,
 )
-from famula_lib.experiments.reading.statistics import Comparison
 from famula_lib.experiments.registry.multiverse_plan import (
     LEVEL_FLOOR,
     SEED,
@@ -31,15 +31,6 @@ from famula_lib.experiments.registry.multiverse_plan import (
     training_order,
 )
 from famula_lib.experiments.registry.settings import get_protocol
-
-
-def runs(mean: float, sd: float = 1.0, n: int = 10, seed: int = 0) -> np.ndarray:
-    z = np.random.default_rng(seed).standard_normal(n)
-    return mean + sd * (z - z.mean()) / z.std(ddof=1)
-
-
-def C(d, lo, hi):
-    return Comparison(d, lo, hi, 0.5)
 
 
 # --------------------------------------------------------------------------------------------------- points
@@ -175,14 +166,14 @@ def test_the_command_line_prints_the_multiverse_in_its_order(capsys):
 
 # --------------------------------------------------------------------------------------------------- the section
 def _point(world, variant, levels, table=False, episodes=12):
-    from types import SimpleNamespace
-
+    """A point of the multiverse: per setting 10 runs (``runs``: mean exactly its level, sd 1), each run the same
+    score in every one of ``episodes`` episodes, greedy a third of it, entropy near a hand 1.7 nats."""
     from famula_lib.experiments.paper.multiverse_report import Point
 
     records = {}
     for k, (name, level) in enumerate(levels.items()):
         s = np.repeat(runs(level, 1.0, 10, seed=k)[:, None], episodes, axis=1)
-        records[name] = SimpleNamespace(scores=s, greedy_scores=s / 3, entropy_near=np.full(s.shape, 1.7))
+        records[name] = FakeRecords(scores=s, greedy_scores=s / 3, entropy_near=np.full(s.shape, 1.7))
     return Point(MultiversePoint(world, variant), table, records)
 
 

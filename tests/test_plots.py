@@ -6,7 +6,6 @@ import matplotlib
 matplotlib.use("Agg")
 
 import math
-from types import SimpleNamespace
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -37,8 +36,7 @@ def low_curves(rng):
             "Goal derived + tutoring + penalty": np.clip(rng.normal(2.0, 0.6, (5, 12)), 0, None)}
 
 
-def test_learning_curves_at_a_low_score_are_readable_and_labelled(tmp_path):
-    rng = np.random.default_rng(0)
+def test_learning_curves_at_a_low_score_are_readable_and_labelled(tmp_path, rng):
     random_scores = rng.normal(3.3, 1.3, 50)
     fig = plots.learning_curve_figure(low_curves(rng), "low scores",
                                       {"Goal derived reward": 38.0, "Goal derived + tutoring + penalty": 59.0},
@@ -60,8 +58,7 @@ def test_learning_curves_at_a_low_score_are_readable_and_labelled(tmp_path):
     assert (tmp_path / "curves.png").stat().st_size > 0
 
 
-def test_learning_curves_near_the_paper_draw_its_labelled_lines_in_range():
-    rng = np.random.default_rng(1)
+def test_learning_curves_near_the_paper_draw_its_labelled_lines_in_range(rng):
     fig = plots.learning_curve_figure({"training episodes": rng.normal(50, 4, (4, 10))}, "high",
                                       {"training episodes": 59.0}, paper_scale=False)
     (ax,) = fig.axes
@@ -84,38 +81,32 @@ def test_fitted_ylim():
     assert plots.fitted_ylim([float("nan")]) == (0.0, 1.0)
 
 
-def fake_records(rng):
-    def rec(name, label, paper, level):
-        setting = SimpleNamespace(name=name, label=label, paper=paper)
-        return SimpleNamespace(setting=setting, scores=np.clip(rng.normal(level, 1, (3, 8)), 0, None),
-                               greedy_scores=np.clip(rng.normal(level / 2, 1, (3, 8)), 0, None))
-
-    return {"goal": rec("goal", "Goal derived reward", (47, 38, 4.0), 1.0),
-            "goal_tutoring_penalty": rec("goal_tutoring_penalty", "Goal derived + tutoring + penalty",
-                                         (65, 59, 3.16), 2.0),
-            "random": rec("random", "Uniformly random policy", None, 3.0)}
+@pytest.fixture
+def records(make_records):
+    """Two learners and the random policy at low levels (1, 2 and 3 % of steps): 3 runs x 8 episodes each, greedy
+    evaluations drawn at half the level, both clipped at 0."""
+    return make_records({"goal": 1.0, "goal_tutoring_penalty": 2.0, "random": 3.0}, runs=3, episodes=8, clip=True,
+                        greedy_level=lambda level: level / 2)
 
 
-def test_section_curves_draw_the_random_setting_as_a_band():
-    fig = plots.section_curves(fake_records(np.random.default_rng(2)), "section")
+def test_section_curves_draw_the_random_setting_as_a_band(records):
+    fig = plots.section_curves(records, "section")
     ax = fig.axes[0]
     labels = legend_labels(ax)
-    assert [label for label in labels if "runs)" in label] == ["Goal derived reward (3 runs)",
-                                                               "Goal derived + tutoring + penalty (3 runs)"]
+    assert [label for label in labels if "runs)" in label] == [
+        "Goal derived reward (3 runs)", "Goal derived + tutoring + penalty (Boltzmann, L1) (3 runs)"]
     assert any(label.startswith("random policy:") and "(24 episodes)" in label for label in labels)
     assert ax.get_ylim()[1] < 20
 
 
-def test_section_curves_take_given_random_scores():
-    records = fake_records(np.random.default_rng(3))
+def test_section_curves_take_given_random_scores(records):
     fig = plots.section_curves(records, "section", random_scores=np.full(7, 2.5))
     labels = legend_labels(fig.axes[0])
     assert "random policy: 2.5 ± 0.0 (7 episodes)" in labels
-    assert "Uniformly random policy (3 runs)" in labels  # given scores: the random record stays a curve
+    assert "Random policy (no learning) (3 runs)" in labels  # given scores: the random record stays a curve
 
 
-def test_figure_4_draws_the_best_setting_and_every_setting_of_a_world():
-    records = fake_records(np.random.default_rng(4))
+def test_figure_4_draws_the_best_setting_and_every_setting_of_a_world(records):
     figures = plots.figure_4(records, "goal_tutoring_penalty", "drive_50mN, full")
     assert sorted(figures) == ["all", "best"]
     best = legend_labels(figures["best"].axes[0])
@@ -132,8 +123,7 @@ def test_figure_4_draws_the_best_setting_and_every_setting_of_a_world():
     assert plots.figure_4_names("drive_50mN")["best"] == "fig4_best_setting_drive_50mN.png"
 
 
-def test_figure_4_of_every_setting_is_one_panel_per_setting_with_the_papers_level():
-    records = fake_records(np.random.default_rng(5))
+def test_figure_4_of_every_setting_is_one_panel_per_setting_with_the_papers_level(records):
     fig = plots.figure_4(records, "goal_tutoring_penalty", "drive_50mN, full")["all"]
     shown = [ax for ax in fig.axes if ax.get_visible()]
     learners = [r for n, r in records.items() if n != "random"]
@@ -149,8 +139,7 @@ def test_figure_4_of_every_setting_is_one_panel_per_setting_with_the_papers_leve
     assert "random policy" in fig._suptitle.get_text()
 
 
-def test_heatmaps_share_one_scale_and_one_labelled_colour_bar(tmp_path):
-    rng = np.random.default_rng(4)
+def test_heatmaps_share_one_scale_and_one_labelled_colour_bar(tmp_path, rng):
     long = "Goal derived + tutoring + penalty (Boltzmann exploration, L1 regularisation)"
     maps = {long: rng.random((8, 8)), "epsilon-greedy exploration": rng.random((8, 8)) ** 4 * 10}
     fig = plots.heatmap_figure(maps, "fingertip positions")
@@ -204,29 +193,6 @@ def test_scene_of_any_world_keeps_its_ray_labels_apart():
     renderer = fig.canvas.get_renderer()
     boxes = [Text.get_window_extent(t, renderer) for t in fig.axes[0].texts]
     assert not any(a.overlaps(b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# famula_lib.experiments.reading.findings: the "What we found" prose of notebooks 05-07 (pure functions of the records)
-
-
-def synthetic_records(levels: dict[str, float], runs: int = 8, episodes: int = 12, seed: int = 0):
-    from famula_lib.experiments.registry.settings import SETTINGS
-
-    rng = np.random.default_rng(seed)
-    out = {}
-    for name, level in levels.items():
-        scores = np.clip(rng.normal(level, 0.3, (runs, episodes)), 0, None)
-        out[name] = SimpleNamespace(
-            setting=SETTINGS[name], scores=scores, greedy_scores=scores * 0.5, meta={},
-            positions=rng.integers(0, 20, (runs, episodes, 4, 4)),
-            entropy_near=rng.normal(1.0 if name == "goal_tutoring_penalty" else 1.5, 0.05, (runs, episodes)),
-            entropy_far=rng.normal(1.6, 0.05, (runs, episodes)))
-    return out
-
-
-def sentences(text: str) -> int:
-    return sum(text.count(end) for end in (". ", ".\n")) + text.endswith(".")
 
 
 def test_edge_fraction_and_occupancy_panels(tmp_path):

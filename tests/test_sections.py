@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from _fakes import fake_records
 
 from famula_lib.experiments.paper import sections
 from famula_lib.experiments.reading.statistics import run_scores
@@ -117,16 +118,10 @@ def test_one_claims_table_per_section_from_the_answers_own_cells(groups):
 
 
 def _fake_group(levels: dict[str, float], title: str = "fake", runs: int = 6, episodes: int = 12):
-    from famula_lib.experiments.registry.settings import SETTINGS
-
-    rng = np.random.default_rng(0)
-    records = {}
-    for name, level in levels.items():
-        scores = np.clip(rng.normal(level, 0.3, (runs, episodes)), 0, None)
-        records[name] = SimpleNamespace(setting=SETTINGS[name], scores=scores, greedy_scores=scores * 0.5,
-                                        positions=rng.integers(0, 20, (runs, episodes, 4, 4)),
-                                        entropy_near=rng.normal(1.0, 0.05, (runs, episodes)),
-                                        entropy_far=rng.normal(1.6, 0.05, (runs, episodes)))
+    """A section's group of fake records: each setting's scores around its level (sd 0.3, clipped at 0), greedy
+    scores half the training scores, with visits and entropies; each group drawn afresh from seed 0."""
+    records = fake_records(levels, np.random.default_rng(0), runs=runs, episodes=episodes, sd=0.3, clip=True,
+                           greedy_share=0.5, visits=True)
     return sections.Group("fake", title, "", records, "")
 
 

@@ -30,6 +30,7 @@ from famula_lib.artifact.site import (
     merge_parameter_cells,
     raw_markdown_tables,
 )
+from famula_lib.artifact.site_pages import injected_cell
 
 
 @pytest.fixture(scope="module")
@@ -194,6 +195,20 @@ def test_merge_parameter_cells():
     assert lines[0].startswith('profile = "smoke"') and lines[2].startswith('world = "drive_50mN"  # the world')
     del nb["cells"][2]
     assert merge_parameter_cells(nb) == nb
+
+
+def test_injected_cell_is_the_first_code_cell_papermill_tagged():
+    nb = _tiny_notebook()
+    cell = injected_cell(nb)
+    assert cell is nb["cells"][2] and cell["source"].startswith("# Parameters")  # the notebook's own cell, no copy
+    tagged = {"cell_type": "markdown", "metadata": {"tags": ["injected-parameters"]}, "source": "# Parameters"}
+    nb["cells"].insert(1, tagged)  # a markdown cell is not papermill's, whatever its tags
+    nb["cells"].append(_code('# Parameters\nprofile = "smoke"\n', tags=["injected-parameters"]))  # a second one
+    assert injected_cell(nb) is cell
+    nb["cells"] = [c for c in nb["cells"] if c is not cell and c["cell_type"] == "markdown"]
+    assert injected_cell(nb) is None and injected_cell({}) is None  # papermill gave no parameters
+    nb["cells"].append(_code('# Parameters\nprofile = "full"\n', tags=["parameters", "injected-parameters"]))
+    assert injected_cell(nb) is nb["cells"][-1]  # one tag of several
 
 
 def test_long_code_lines_wrap(tiny_site):

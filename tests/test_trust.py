@@ -9,6 +9,7 @@ import itertools
 import numpy as np
 import pytest
 import torch
+from _fakes import runs
 
 from famula_lib.experiments.reading.trust_rules import (
     EQUIVALENCE_MARGIN,
@@ -21,15 +22,6 @@ from famula_lib.experiments.registry.settings import PAPER_SETTINGS, get_protoco
 from famula_lib.experiments.registry.trust_plan import LADDER, PROFILE, SB3_EQUIVALENT, SETTING, WORLD
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.replay import ReplayBatch
-
-RNG = np.random.default_rng(12345)
-
-
-def runs(mean: float, sd: float = 1.0, n: int = 10, seed: int = 0) -> np.ndarray:
-    """n synthetic run scores with exactly this mean and sample standard deviation."""
-    z = np.random.default_rng(seed).standard_normal(n)
-    z = (z - z.mean()) / z.std(ddof=1)
-    return mean + sd * z
 
 
 # --------------------------------------------------------------------------------------------------- the update

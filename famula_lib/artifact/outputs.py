@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from famula_lib.artifact.parameters import ParameterError, declared_parameters
-from famula_lib.artifact.site_pages import parameter_assignments
+from famula_lib.artifact.site_pages import injected_cell, parameter_assignments
 from famula_lib.paths import REPO_ROOT
 
 NOTEBOOKS_DIR = REPO_ROOT / "notebooks"
@@ -155,11 +155,10 @@ def page_stamp(nb: dict) -> dict[str, str] | None:
 
 
 def _injected_profile(nb: dict) -> str | None:
-    for cell in nb.get("cells", []):
-        if cell.get("cell_type") == "code" and "injected-parameters" in cell.get("metadata", {}).get("tags", []):
-            value = parameter_assignments(cell_text(cell)).get("profile")
-            return value.strip("\"'") if value else None
-    return None
+    """The profile papermill executed ``nb`` with (its injected-parameters cell's ``profile``); None where none."""
+    cell = injected_cell(nb)
+    value = parameter_assignments(cell_text(cell)).get("profile") if cell is not None else None
+    return value.strip("\"'") if value else None
 
 
 def _to_full_pages(text: str, published: set[str]) -> str:

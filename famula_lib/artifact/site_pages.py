@@ -10,11 +10,20 @@ import io
 import json
 import tokenize
 
-__all__ = ["as_page", "hide_parameter_checks", "merge_parameter_cells", "parameter_assignments"]
+__all__ = ["as_page", "hide_parameter_checks", "injected_cell", "merge_parameter_cells", "parameter_assignments"]
+
+INJECTED_TAG = "injected-parameters"  # the tag of the cell papermill adds with the parameters it was given
 
 
 def _tags(cell: dict) -> list[str]:
     return list(cell.get("metadata", {}).get("tags", []))
+
+
+def injected_cell(nb: dict) -> dict | None:
+    """The first code cell of the notebook ``nb`` (nbformat 4 as JSON) that papermill tagged ``injected-parameters``
+    (``# Parameters`` / ``profile = "full"``: the parameters it executed the notebook with), the notebook's own
+    cell dict (not a copy); None in a notebook papermill gave no parameters."""
+    return next((c for c in nb.get("cells", []) if c.get("cell_type") == "code" and INJECTED_TAG in _tags(c)), None)
 
 
 def parameter_assignments(source: str) -> dict[str, str]:
@@ -50,12 +59,11 @@ def merge_parameter_cells(nb: dict) -> dict:
     nb = json.loads(json.dumps(nb))
     cells = nb.get("cells", [])
     default = next((i for i, c in enumerate(cells) if c.get("cell_type") == "code" and "parameters" in _tags(c)), None)
-    injected = next((i for i, c in enumerate(cells)
-                     if c.get("cell_type") == "code" and "injected-parameters" in _tags(c)), None)
+    injected = injected_cell(nb)
     if default is None or injected is None:
         return nb
     source = "".join(cells[default]["source"])
-    values = parameter_assignments("".join(cells[injected]["source"]))
+    values = parameter_assignments("".join(injected["source"]))
     lines = source.splitlines()
     tree = ast.parse(source)
     out: list[str] = []
@@ -77,14 +85,14 @@ def merge_parameter_cells(nb: dict) -> dict:
     out += lines[at:]
     out += [f"{name} = {value}  # {_executed_with(name)} (set by papermill)"
             for name, value in values.items() if name not in done]
-    merged = {"cell_type": "code", "execution_count": cells[injected].get("execution_count"),
+    merged = {"cell_type": "code", "execution_count": injected.get("execution_count"),
               "metadata": {"tags": ["parameters"]},
-              "outputs": cells[default].get("outputs", []) + cells[injected].get("outputs", []),
+              "outputs": cells[default].get("outputs", []) + injected.get("outputs", []),
               "source": "\n".join(out)}
     if "id" in cells[default]:
         merged["id"] = cells[default]["id"]
     cells[default] = merged
-    del cells[injected]
+    del cells[next(i for i, c in enumerate(cells) if c is injected)]
     return nb
 
 
