@@ -174,6 +174,8 @@ def _point(world, variant, levels, table=False, episodes=12):
     for k, (name, level) in enumerate(levels.items()):
         s = np.repeat(runs(level, 1.0, 10, seed=k)[:, None], episodes, axis=1)
         records[name] = FakeRecords(scores=s, greedy_scores=s / 3, entropy_near=np.full(s.shape, 1.7))
+        records[name].meta.update(protocol={"steps_per_episode": 1500}, train_seconds=1800.0 + 360.0 * k,
+                                  chunks=[{"host": "vm"}])  # what the cost table reads
     return Point(MultiversePoint(world, variant), table, records)
 
 
@@ -208,5 +210,18 @@ def test_the_section_reads_each_claim_at_every_point_and_across_them():
     text = "\n".join(lines)
     assert "| claim | 50mN/100k | 75mN/100k | 100mN/1500 | 50mN/1500 (beside) | across the multiverse |" in text
     assert "(highest: goal_tutoring_penalty," in text
+    assert "| 100mN/1500 | 1 of 8 | 0.5 | 0.2 | vm |" in text  # the cost table: the random policy alone
     fig = multiverse_figure([a, b, c])
     assert len(fig.axes) == 8
+
+
+def test_the_cost_of_each_point_is_read_from_its_records_meta():
+    from famula_lib.experiments.paper.multiverse_report import cost_rows
+
+    full = _point("drive_75mN", "replay100k", LEVELS)  # 8 settings, 1800 + 360 k s each, 10 x 12 x 1500 steps
+    part = _point("drive_100mN", "faithful", {"random": 15.0, "goal": 20.0})
+    part.records["goal"].meta["chunks"] = [{"host": "vm"}, {"host": "gpu-box"}]
+    rows = cost_rows([full, part])
+    hours = sum(1800.0 + 360.0 * k for k in range(8)) / 3600
+    assert rows[0] == ["75mN/100k", "8 of 8", f"{hours:.1f}", f"{8 * 10 * 12 * 1500 / 1e6:.1f}", "vm"]
+    assert rows[1] == ["100mN/1500", "2 of 8", f"{(1800 + 2160) / 3600:.1f}", "0.4", "gpu-box, vm"]

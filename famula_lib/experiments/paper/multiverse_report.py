@@ -41,7 +41,7 @@ from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_prot
 from famula_lib.experiments.runs.records import RecordError, load_records
 from famula_lib.experiments.studies.learning_networks import WORLD, load_reading
 
-__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "learning_networks_lines",
+__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "cost_rows", "learning_networks_lines",
            "multiverse_answer", "multiverse_figure", "multiverse_markdown", "points_with_records"]
 
 MULTIVERSE_HEADING = "## Is it our world?"
@@ -235,6 +235,22 @@ def _new_claim_rows(points: list[Point]) -> list[list[str]]:
     return rows
 
 
+def cost_rows(points: list[Point]) -> list[list[str]]:
+    """What each point cost, from its records' own ``meta.json``: the settings recorded of the plan's
+    (:data:`~famula_lib.experiments.registry.multiverse_plan.SETTINGS`), their training time summed (``train_seconds``:
+    every attempt, the greedy evaluation episodes included), the env steps trained (runs x episodes x steps per
+    episode, summed) and the hosts whose chunks ran them (one torch thread each)."""
+    rows = []
+    for pt in points:
+        recs = list(pt.records.values())
+        seconds = sum(float(r.meta.get("train_seconds", 0.0)) for r in recs)
+        steps = sum(int(np.prod(r.scores.shape[:2])) * int(r.meta["protocol"]["steps_per_episode"]) for r in recs)
+        hosts = sorted({str(c.get("host", "?")) for r in recs for c in r.meta.get("chunks", [])})
+        rows.append([_column(pt), f"{len(recs)} of {len(mp.SETTINGS)}", f"{seconds / 3600:.1f}",
+                     f"{steps / 1e6:.1f}", ", ".join(hosts) or "-"])
+    return rows
+
+
 def multiverse_markdown(out: Path | None = None, figure_links: bool = True, points: list[Point] | None = None
                         ) -> list[str]:
     """The section: the answer, the figure, the claims at every point with their verdict across, the secondary
@@ -261,6 +277,10 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
               markdown_table(["point", "highest score_max", "spread (CV) of the best configuration"],
                              _new_claim_rows(points)), ""]
     lines += [*learning_networks_lines(out), ""]
+    lines += [("What each point cost (from the records' own meta.json: training time summed over its settings, "
+               "every attempt and the greedy episodes included; hours of one core each):"), "",
+              markdown_table(["point", "settings recorded", "training time (h)", "env steps trained (M)", "hosts"],
+                             cost_rows(points)), ""]
     protocol = get_protocol(mp.PROFILE)
     lines += [(f"Points: the rule of `famula_lib/experiments/reading/multiverse_rules.py` on the map's stage-1 "
                f"records; new points {protocol.runs} runs x {protocol.episodes} episodes, seed {mp.SEED} "
