@@ -23,6 +23,7 @@ import nbformat
 
 from famula_lib.artifact.outputs import NOTEBOOK_PATTERN, cell_text
 from famula_lib.artifact.parameters import NotebookError, check_profile, set_parameter_literal
+from famula_lib.artifact.site_pages import is_injected
 from famula_lib.paths import REPO_ROOT
 
 __all__ = ["BUILD_DIR", "CHECK_OUTPUT_MARK", "EXECUTED_DIR", "KERNEL_NAME", "NOTEBOOKS_DIR", "StaleExecutedCopy",
@@ -172,8 +173,7 @@ def stale_code_cells(executed: dict, py_path: Path) -> list[int]:
     source ``py_path``, the count differing too; [] for an executed copy of the current source. Markdown is not
     compared (the executed copy's links are rewritten; a published page may carry a note)."""
     def code(cells) -> list[str]:
-        return [cell_text(c) for c in cells
-                if c["cell_type"] == "code" and "injected-parameters" not in c.get("metadata", {}).get("tags", [])]
+        return [cell_text(c) for c in cells if c["cell_type"] == "code" and not is_injected(c)]
     ran, now = code(executed.get("cells", [])), code(read_source(py_path).cells)
     differ = [i for i, (a, b) in enumerate(zip(ran, now)) if a.strip() != b.strip()]
     return differ + ([min(len(ran), len(now))] if len(ran) != len(now) else [])

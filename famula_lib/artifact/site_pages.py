@@ -10,7 +10,8 @@ import io
 import json
 import tokenize
 
-__all__ = ["as_page", "hide_parameter_checks", "injected_cell", "merge_parameter_cells", "parameter_assignments"]
+__all__ = ["as_page", "hide_parameter_checks", "injected_cell", "is_injected", "merge_parameter_cells",
+           "parameter_assignments"]
 
 INJECTED_TAG = "injected-parameters"  # the tag of the cell papermill adds with the parameters it was given
 
@@ -19,11 +20,16 @@ def _tags(cell: dict) -> list[str]:
     return list(cell.get("metadata", {}).get("tags", []))
 
 
+def is_injected(cell: dict) -> bool:
+    """Whether ``cell`` (nbformat 4 as JSON) is a code cell papermill tagged ``injected-parameters``."""
+    return cell.get("cell_type") == "code" and INJECTED_TAG in _tags(cell)
+
+
 def injected_cell(nb: dict) -> dict | None:
     """The first code cell of the notebook ``nb`` (nbformat 4 as JSON) that papermill tagged ``injected-parameters``
     (``# Parameters`` / ``profile = "full"``: the parameters it executed the notebook with), the notebook's own
     cell dict (not a copy); None in a notebook papermill gave no parameters."""
-    return next((c for c in nb.get("cells", []) if c.get("cell_type") == "code" and INJECTED_TAG in _tags(c)), None)
+    return next((c for c in nb.get("cells", []) if is_injected(c)), None)
 
 
 def parameter_assignments(source: str) -> dict[str, str]:
