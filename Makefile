@@ -79,7 +79,7 @@ export FAMULA_FINGERPRINT_CACHE := $(CURDIR)/$(BUILD)/fingerprint-cache
 # in the user's home.
 LAB_CONFIG := $(CURDIR)/$(BUILD)/jupyter-config
 
-.PHONY: help setup lock lock-without-torch reproduce publish-teach sweep test lab lab-config bench clean lint site \
+.PHONY: help setup lock lock-without-torch reproduce publish-teach sweep studies test lab lab-config bench clean lint site \
 	site-browser-check
 
 help:
@@ -89,6 +89,8 @@ help:
 	@echo "make publish-teach  after make reproduce PROFILE=teach: its section notebooks into notebooks/executed/teach/"
 	@echo "                 (committed; the site shows them beside the full ones)"
 	@echo "make sweep       train every setting as tasks (BACKEND=local|dask, WORKERS=$(WORKERS), CHUNK_RUNS=runs per task)"
+	@echo "make studies     the pre-registered runs of issues 'trust' and 'robust' (python -m famula_lib plan STUDY --run):"
+	@echo "                 one command at a time: committed records are skipped, an interrupted run resumes; from nothing ~25 h of one core"
 	@echo "make test        pytest tests/ and nbval over every notebook with PROFILE=$(TEST_PROFILE), in one session"
 	@echo "make lab         JupyterLab on notebooks/"
 	@echo "make site        the executed notebooks, README and paper_results as an offline website in build/site/"
@@ -172,6 +174,13 @@ sweep: setup
 # teach variant (famula_lib.experiments.registry.settings.TEACH; a test holds the two equal), and reads the rest.
 TEACH_WORLD := drive_100mN
 TEACH = $(filter teach,$(PROFILE))
+# The studies beside Table I, each its pre-registered plan in order (registry/trust_plan.py, registry/multiverse_plan.py;
+# `python -m famula_lib plan STUDY` prints it): every sweep keeps what is recorded and resumes from its checkpoint.
+# make reproduce then reads their records (notebook 08's sections "Is it our code?" and "Is it our world?").
+studies: setup
+	$(PY) -m famula_lib plan trust --run
+	$(PY) -m famula_lib plan multiverse --run
+
 reproduce: setup
 	@mkdir -p $(IPYTHONDIR) $(JUPYTER_RUNTIME_DIR)
 	$(if $(ONLY)$(TEACH),,$(PY) -m famula_lib $(if $(BACKEND),$(SWEEP),train) --world plausible --profile $(PROFILE) --workers $(WORKERS) --sensitivity)

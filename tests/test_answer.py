@@ -314,3 +314,35 @@ def test_report_prose_names_the_long_memory_by_its_constant(tmp_path):
     (tmp_path / "prose.py").write_text('"""A replay of 100,000 (a docstring may say it)."""\nX = "replay 100,000"\n'
                                        'Y = f"--replay 100000"\n')
     assert typed_numbers(tmp_path) == {"prose": [2, 3]}  # the check can fail
+
+
+def test_the_answer_screen_and_the_summary_give_the_same_verdicts_across_the_multiverse(screen):
+    """Issue "robust", items 5 and 6: the answer screen's second paragraph opens "Is it our world?" with the re-read
+    of the world's choice and its probability, then the verdicts across the multiverse, the same as the summary's."""
+    from famula_lib.experiments.paper.answer import reread_sentence
+
+    body = screen.split(ANSWER_START)[1].split(ANSWER_END)[0].strip()
+    second = body.split("\n\n")[1]
+    assert second.startswith("**Is it our world?**") and reread_sentence() in second and "P(best > 2 x random)" in second
+    summary = (REPO_ROOT / "paper_results.md").read_text().split("## Reproducibility summary", 1)[1].split("\n## ")[0]
+    told = _told(second, "Across the")
+    assert told and told == _told(summary, "Across the")
+
+
+def test_c2_and_c3_at_the_long_memory_read_the_networks_that_learn(tmp_path):
+    """The answer table's C2/C3 cells at replay 100,000 read ``learning_networks.json`` (pending while it is not
+    there); the paper's learner's cells stay notebook 03's first world."""
+    import json
+
+    from famula_lib.experiments.paper.answer import answer_rows
+    from famula_lib.experiments.studies.learning_networks import reading_path
+
+    rows = answer_rows({}, {}, "pending", tmp_path / "no_q_network.json", out=tmp_path)
+    assert [r[2] for r in rows[:2]] == ["not run", "not run"] and all(r[3].startswith("pending") for r in rows[:2])
+    path = reading_path(tmp_path)
+    path.parent.mkdir(parents=True)
+    path.write_text(json.dumps({"world": "drive_50mN", "runs": 10, "verdict_c2": "reproduced",
+                                "verdict_c2_quarter": "fewer than stated", "verdict_c3": "not reproduced"}))
+    rows = answer_rows({}, {}, "pending", tmp_path / "no_q_network.json", out=tmp_path)
+    assert rows[0][3] == "`drive_50mN`, 10 runs: reproduced (up to 1/4: fewer than stated)"
+    assert rows[1][3] == "`drive_50mN`, 10 runs: not reproduced"

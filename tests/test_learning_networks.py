@@ -92,3 +92,16 @@ def test_a_missing_sweep_names_the_command_that_makes_it(tmp_path):
     ln.reading_path(tmp_path, PROFILE).write_text("{not json")
     with pytest.raises(Exception, match="not valid JSON"):
         ln.load_reading(tmp_path, PROFILE)
+
+
+def test_if_missing_keeps_a_reading_that_is_there_and_reads_where_there_is_none(tmp_path, capsys):
+    """``--if-missing`` (the multiverse plan's last step): a clone has the committed reading and not the networks, so
+    the step keeps it; with no reading it measures, and here, with no networks either, it names the sweep."""
+    argv = ["--checkpoint-dir", str(tmp_path / "ckpt"), "--out", str(tmp_path), "--profile", PROFILE, "--if-missing"]
+    with pytest.raises(FileNotFoundError, match="famula_lib sweep --profile smoke"):
+        ln.main(argv)
+    path = ln.reading_path(tmp_path, PROFILE)
+    path.parent.mkdir(parents=True)
+    path.write_text('{"kept": true}')
+    assert ln.main(argv) == 0 and "kept (--if-missing)" in capsys.readouterr().out
+    assert path.read_text() == '{"kept": true}'

@@ -159,9 +159,25 @@ def test_the_command_line_prints_the_multiverse_in_its_order(capsys):
     assert main(["plan", "multiverse"]) == 0
     lines = capsys.readouterr().out.splitlines()
     points = multiverse_points(map_point_rows())
-    assert lines == [" ".join(c) for c in multiverse_commands(points)]
-    assert len(lines) == len(training_order(points)) + 3  # and the C2 / C3 twins beside their reference
-    assert all("--profile multiverse" in line and "--seed 200" in line for line in lines)
+    *sweeps, reading = lines
+    assert sweeps == [" ".join(c) for c in multiverse_commands(points)]
+    assert len(sweeps) == len(training_order(points)) + 3  # and the C2 / C3 twins beside their reference
+    assert all("--profile multiverse" in line and "--seed 200" in line for line in sweeps)
+    assert reading == "python -m famula_lib.experiments.studies.learning_networks --if-missing"  # the twins' reading
+
+
+def test_plan_run_runs_the_commands_in_order_and_stops_at_the_first_that_fails(monkeypatch, capsys, tmp_path):
+    from famula_lib.experiments.command import cli
+
+    log = tmp_path / "log"
+    step = "import sys; open(sys.argv[1], 'a').write(sys.argv[2]); sys.exit(int(sys.argv[3]))"
+    plan = [["python", "-c", step, str(log), name, status] for name, status in (("a", "0"), ("b", "3"), ("c", "0"))]
+    monkeypatch.setattr(cli, "_plan", lambda study: plan)
+    assert cli.main(["plan", "multiverse", "--run"]) == 3
+    assert log.read_text() == "ab"  # c never ran
+    out, err = capsys.readouterr()
+    assert "[1/3] python -c" in out and "[2/3] failed with exit status 3" in err
+    assert cli.main(["plan", "trust", "--run"]) == 3 and log.read_text() == "abab"  # run again: from the start
 
 
 # --------------------------------------------------------------------------------------------------- the section

@@ -49,8 +49,11 @@ def test_runs_are_saved_and_not_rerun(tmp_path, capsys):
     assert arrays["scores"].shape == (2, 1) and arrays["greedy"].shape == (2, 1) and meta["complete"]
     assert capsys.readouterr().out.count("sb3 run") == 2
     stamp = (folder / "run_00.npz").stat().st_mtime_ns
+    written = (folder / "meta.json").read_text()
+    (folder / "meta.json").write_text(written.replace(f'"git_commit": "{meta["git_commit"]}"', '"git_commit": "abc1234"'))
     run_sb3("drive_50mN", runs=2, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path, progress=False)
     assert (folder / "run_00.npz").stat().st_mtime_ns == stamp and "sb3 run" not in capsys.readouterr().out
+    assert load_sb3_records("drive_50mN", tmp_path)[1]["git_commit"] == "abc1234"  # a finished record is kept as is
     # one run's file alone (processes beside each other), then the record brought to more runs (issue "trust":
     # SB3 at 10 runs): the finished runs are kept and only the new one trains
     assert run_sb3("drive_50mN", runs=4, episodes=1, steps_per_episode=120, greedy_last=1, out=tmp_path,

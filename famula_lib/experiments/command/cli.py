@@ -6,6 +6,7 @@
     python -m famula_lib train --profile teach --variant teach --batch --workers 2   # what PROFILE=teach trains
     python -m famula_lib sweep --profile full --chunk-runs 5 --backend dask --workers 4   # tasks of 5 runs each
     python -m famula_lib plan trust                                # the pre-registered runs of a study, in order
+    python -m famula_lib plan multiverse --run                     # ... and run them (each skips what is done)
     python -m famula_lib train --setting goal --profile smoke --tau 50   # a learner flag: its own record, goal__tau=50
     python -m famula_lib provenance --check                        # a module's own command (command/modules.py)
     python -m famula_lib migrate-specs                             # every record's meta.json given its RunSpec
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -45,7 +47,7 @@ from famula_lib.experiments.runs import sweep, sweep_backends, sweep_tasks
 from famula_lib.experiments.runs.groups import run_group
 from famula_lib.experiments.runs.records import RecordError, run_spec
 
-__all__ = ["batches", "build_parser", "main", "spec_batches", "train_settings", "train_specs"]
+__all__ = ["batches", "build_parser", "main", "run_plan", "spec_batches", "train_settings", "train_specs"]
 
 
 def _one(specs: tuple[RunSpec, ...], out: str | None, position: int, progress: bool,
@@ -164,6 +166,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("study", choices=("trust", "multiverse"),
                    help="trust: issue 'Is it our code?' (registry/trust_plan.py); multiverse: issue 'Is it our "
                         "world?' (registry/multiverse_plan.py; its points picked by the rule from the map's records)")
+    p.add_argument("--run", action="store_true",
+                   help="run the commands in order, each in a process of its own (each resumes or skips what is "
+                        "already recorded); stop at the first that fails, with its exit status")
     for name, (_, text) in MODULE_COMMANDS.items():  # run by run_module_command before this parser reads them
         sub.add_parser(name, help=text, add_help=False)
     return parser
@@ -187,6 +192,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "sweep":
         return _sweep(args)
     if args.command == "plan":
+        if args.run:
+            return run_plan(_plan(args.study))
         for command in _plan(args.study):
             print(" ".join(command))
         return 0
@@ -238,7 +245,23 @@ def _plan(study: str) -> list[list[str]]:
         multiverse_points,
     )
 
-    return multiverse_commands(multiverse_points(map_point_rows()))
+    return [*multiverse_commands(multiverse_points(map_point_rows())),
+            # then the C2/C3 reading of the twins' kept networks (a clone has the reading, not the networks)
+            ["python", "-m", "famula_lib.experiments.studies.learning_networks", "--if-missing"]]
+
+
+def run_plan(commands: Sequence[Sequence[str]]) -> int:
+    """Run a study's planned commands in order (``python`` read as this interpreter), each in its own process and
+    announced as ``[k/n] command``; the first that fails stops the plan, and its exit status is returned."""
+    for k, command in enumerate(commands, 1):
+        print(f"[{k}/{len(commands)}] {' '.join(command)}", flush=True)
+        argv = [sys.executable, *command[1:]] if command[0] == "python" else list(command)
+        status = subprocess.run(argv, check=False).returncode
+        if status:
+            print(f"plan: [{k}/{len(commands)}] failed with exit status {status}; the rest did not run (run the "
+                  f"plan again: what finished is kept)", file=sys.stderr)
+            return status
+    return 0
 
 
 def _add_sweep_parser(sub, parent: argparse.ArgumentParser) -> None:

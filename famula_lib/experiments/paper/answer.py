@@ -34,7 +34,7 @@ from famula_lib.experiments.reading.relative import (
 )
 from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY
-from famula_lib.experiments.studies import paper_scale
+from famula_lib.experiments.studies import learning_networks, paper_scale
 from famula_lib.experiments.studies.learnability import chosen_world_records, load_choice
 from famula_lib.paths import REPO_ROOT
 
@@ -51,9 +51,11 @@ __all__ = [
     "main",
     "moved_reread",
     "pick_phrase",
+    "reread_sentence",
     "setting_level",
     "with_answer",
     "world_note",
+    "world_paragraph",
     "write_answer",
 ]
 
@@ -106,24 +108,35 @@ def answer_cells(records: Mapping[str, object], pending: str | None = None, last
     return cells
 
 
-def _q_network_cells(path: Path) -> dict[str, str]:
-    """C2 and C3 (train reading) from notebook 03's summary, which was measured in the first world only."""
-    if not path.exists():
-        return {"C2": "not run", "C3": "not run"}
-    summary = json.loads(path.read_text())
-    c2, c3 = c2_dead_units(summary), c3_overestimation(summary, "train")
-    return {"C2": f"first world: {c2.verdict}", "C3": f"first world: {c3.verdict}"}
+def _q_network_cells(path: Path, out: Path | None = None) -> dict[str, tuple[str, str]]:
+    """C2 and C3 (train reading), per column: notebook 03's summary (the first world, where nothing learned) for the
+    paper's learner; the networks that learn (``learning_networks.json``: the best setting in ``drive_50mN`` at replay
+    100,000 and its twins, issue "robust", item 4) for the long memory, pending while that is not there."""
+    first = {"C2": "not run", "C3": "not run"}
+    if path.exists():
+        summary = json.loads(path.read_text())
+        first = {"C2": f"first world: {c2_dead_units(summary).verdict}",
+                 "C3": f"first world: {c3_overestimation(summary, 'train').verdict}"}
+    learning = learning_networks.load_reading(out)
+    if learning is None:
+        long = {c: "pending (networks that learn: `python -m famula_lib plan multiverse`)" for c in ("C2", "C3")}
+    else:
+        where = f"`{learning['world']}`, {learning['runs']} runs"
+        long = {"C2": f"{where}: {learning['verdict_c2']} (up to 1/4: {learning['verdict_c2_quarter']})",
+                "C3": f"{where}: {learning['verdict_c3']}"}
+    return {c: (first[c], long[c]) for c in ("C2", "C3")}
 
 
 def answer_rows(literal: Mapping[str, object], scale: Mapping[str, object], scale_pending: str,
-                q_network: Path | None = None, last: int = 10) -> list[list[str]]:
-    """The answer table's rows (:data:`ANSWER_HEADER`), C2-C11 in order."""
-    q = _q_network_cells(q_network if q_network is not None else RESULTS_DIR / "full" / "q_network.json")
+                q_network: Path | None = None, last: int = 10, out: Path | None = None) -> list[list[str]]:
+    """The answer table's rows (:data:`ANSWER_HEADER`), C2-C11 in order; ``out``: the results folder of the
+    networks that learn (C2 and C3 at the long memory)."""
+    q = _q_network_cells(q_network if q_network is not None else RESULTS_DIR / "full" / "q_network.json", out)
     lit, big = answer_cells(literal, None, last), answer_cells(scale, scale_pending, last)
     rows = []
     for cid, (text, paper) in CLAIM_NAMES.items():
         if cid in q:
-            rows.append([f"{cid} {text}", paper, q[cid], "not measured"])
+            rows.append([f"{cid} {text}", paper, *q[cid]])
         else:
             rows.append([f"{cid} {text}", paper, lit[cid], big[cid]])
     return rows
@@ -173,6 +186,27 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     return " ".join(parts[:3])
 
 
+def reread_sentence(out: Path | None = None) -> str:
+    """Where the learnability rule, read again on records regenerated after its decision, picks another world: the
+    sentence that says so, with the probability that the pick passes its second condition; else ""."""
+    choice = load_choice(out)
+    again = choice.get("reread") or {}
+    if not (choice.get("final") and again.get("chosen_world") and again["chosen_world"] != choice.get("chosen_world")):
+        return ""
+    p = {q["world"]: q for q in again.get("conditions", {}).get("points", [])}.get(again["chosen_world"], {})
+    return (f"The world `{choice['chosen_world']}` was chosen by a rule fixed before Table I; on the map's records "
+            f"regenerated since, the same rule picks `{again['chosen_world']}`"
+            + (f" (P(best > 2 x random) = {p['p_best_above_2x']:.2f})" if "p_best_above_2x" in p else "")
+            + ", so every verdict is read again across the worlds where the paper's learner learns.")
+
+
+def world_paragraph(out: Path | None = None) -> str:
+    """The answer screen's second paragraph (issue "robust", item 5): the re-read of the world's choice with its
+    probability, then the verdicts across the multiverse (which name what is still pending)."""
+    return " ".join(["**Is it our world?**", *filter(None, [reread_sentence(out)]),
+                     multiverse_answer(points_with_records(out))])
+
+
 def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool = True) -> str:
     """Whose answer it is (the reproducibility summary's paragraph, below the answer screen): our code's (issue "trust": the equivalence
     verdict and the ladder, where recorded), our world's (where the rule, read again, picks another world: that,
@@ -182,14 +216,9 @@ def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool =
     parts = []
     trust = trust_answer(trust_records(out, last))
     parts.append(trust if trust else "Whether the gap to the paper is our code's is being recorded (issue \"trust\").")
-    choice = load_choice(out)
-    again = choice.get("reread") or {}
-    if choice.get("final") and again.get("chosen_world") and again["chosen_world"] != choice.get("chosen_world"):
-        p = {q["world"]: q for q in again.get("conditions", {}).get("points", [])}.get(again["chosen_world"], {})
-        parts.append(f"The world `{choice['chosen_world']}` was chosen by a rule fixed before Table I; on the map's "
-                     f"records regenerated since, the same rule picks `{again['chosen_world']}`"
-                     + (f" (P(best > 2 x random) = {p['p_best_above_2x']:.2f})" if "p_best_above_2x" in p else "")
-                     + ", so every verdict above is read again across the worlds where the paper's learner learns.")
+    reread = reread_sentence(out)
+    if reread:
+        parts.append(reread)
     if multiverse:
         parts.append(multiverse_answer(points_with_records(out)))
     beyond = transfer_answer("minute", out)
@@ -201,18 +230,22 @@ def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool =
 def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
                     scale_status: str, scale_pending: str = "pending", q_network: Path | None = None,
                     last: int = 10, world: str = "", beyond: str = "",
-                    extra_rows: Sequence[Sequence[str]] = ()) -> str:
+                    extra_rows: Sequence[Sequence[str]] = (), world_answer: str = "", out: Path | None = None) -> str:
     """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place);
-    ``world``: what the choice of the world says beside it (:func:`world_note`), after the table's note."""
-    table = markdown_table(ANSWER_HEADER, [*answer_rows(literal, scale, scale_pending, q_network, last),
+    ``world``: what the choice of the world says beside it (:func:`world_note`), after the table's note;
+    ``world_answer``: the paragraph between the sentences and the table (:func:`world_paragraph`); ``out``: the
+    results folder of the networks that learn."""
+    table = markdown_table(ANSWER_HEADER, [*answer_rows(literal, scale, scale_pending, q_network, last, out),
                                            *map(list, extra_rows)])
     note = ("Cells: the effect as a fraction of the baseline setting's level (A / B - 1) with its 95 % bootstrap "
             "interval, train reading, then the verdict by the rules committed before the paper-scale records "
-            "(`docs/preregistration.md`). C2 and C3 were measured in the first world only (notebook 03). "
+            "(`docs/preregistration.md`). C2 and C3: with the paper's learner, notebook 03's first world, where nothing "
+            "learned; at replay 100,000, the networks that learn (the best setting and its ReLU and eq. 4 twins). "
             "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules."
             + (" " + world if world else ""))
     return "\n".join([ANSWER_START, "", answer_sentences(literal, scale, random_level, scale_status, last), "",
-                      table, "", note, "", *([beyond, ""] if beyond else []), ANSWER_END])
+                      *([world_answer, ""] if world_answer else []), table, "", note, "",
+                      *([beyond, ""] if beyond else []), ANSWER_END])
 
 
 def moved_reread(choice: dict) -> tuple[str, dict, dict | None] | None:
@@ -271,7 +304,7 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     beyond_row = ["Beyond: familiarisation speeds learning to set the clock (notebook 09)",
                   "proposed (Section VII), not done", "-", transfer_cell("minute", out)]
     return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out),
-                           extra_rows=[beyond_row])
+                           extra_rows=[beyond_row], world_answer=world_paragraph(out), out=out)
 
 
 def write_answer(path: Path, screen: str) -> bool:

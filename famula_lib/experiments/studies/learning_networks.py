@@ -155,7 +155,13 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="where the three sweeps kept their final checkpoints (default: build/checkpoints)")
     parser.add_argument("--out", type=Path, default=None, help="the results folder (default: results/)")
     parser.add_argument("--profile", default=mp.PROFILE, help=f"the sweeps' profile (default: {mp.PROFILE})")
+    parser.add_argument("--if-missing", action="store_true",
+                        help="keep a reading that is already there (a clone has the committed reading, not the "
+                             "networks it was read from)")
     args = parser.parse_args(argv)
+    if args.if_missing and reading_path(args.out, args.profile).exists():
+        print(f"{reading_path(args.out, args.profile)}: kept (--if-missing)")
+        return 0
     path = write_reading(learning_networks_summary(args.checkpoint_dir, args.out, args.profile), args.out)
     print(path)
     return 0

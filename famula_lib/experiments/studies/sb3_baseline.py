@@ -234,11 +234,27 @@ def run_sb3(world: str = "drive_50mN", runs: int = 5, episodes: int = 100, steps
     seconds = float(sum(float(d["seconds"]) for d in loaded))
 
     # provenance by behaviour: the record depends on our world (its env), not on our learner or trainer
+    behaviour = parts_for_world(world, depends_on=())
+    if _same_record(folder, identity, behaviour, scores, greedy):
+        return folder  # run again on a finished record: it stays as it was written (its commit, its spec)
     write_record(folder, {"scores": scores, "greedy": greedy},
                  {**identity, "complete": True, "git_commit": code_version(), "train_seconds": seconds,
-                  "depends_on": [], "behaviour": parts_for_world(world, depends_on=()),
+                  "depends_on": [], "behaviour": behaviour,
                   "spec": sb3_spec(world, runs, episodes, steps_per_episode, replay).to_json()})
     return folder
+
+
+def _same_record(folder: Path, identity: dict, behaviour: dict, scores: np.ndarray, greedy: np.ndarray) -> bool:
+    """Whether ``folder`` already holds the complete record of this identity, with the current world's behaviour
+    fingerprint and these very scores (so writing it again would change only its commit)."""
+    meta_path, arrays = folder / "meta.json", folder / "records.npz"
+    if not (meta_path.exists() and arrays.exists()):
+        return False
+    meta, behaviour = json.loads(meta_path.read_text()), json.loads(json.dumps(behaviour))  # as stored: lists
+    if not meta.get("complete") or meta.get("behaviour") != behaviour or any(meta.get(k) != v for k, v in identity.items()):
+        return False
+    with np.load(arrays) as d:
+        return np.array_equal(d["scores"], scores) and np.array_equal(d["greedy"], greedy)
 
 
 def load_sb3_records(world: str = "drive_50mN", out: Path | None = None, replay: int | None = None
