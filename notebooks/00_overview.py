@@ -39,7 +39,7 @@
 # |---|---|---|---|---|
 # | **the first world** | `plausible` (25 mN), fixed before any learning | the paper's, one update every 4 steps | 1500 steps | 01-04; the first Table I in `paper_results.md` |
 # | **the paper's learner** | `drive_50mN`, chosen by notebook 04's rule | the paper's, one update per step | 1500 steps, the paper's | 05-08, Table I |
-# | **the long memory** | `drive_50mN` | the same | 100,000 steps (our one change, pre-registered) | 05-08, Table I at the paper's scale |
+# | **the long memory** | `drive_50mN` | the same | 100,000 steps (our one change, pre-registered) | 05-08, Table I at 25 runs with a replay of 100,000 (a deviation from the paper's 1500) |
 # | **the teaching run** | `drive_100mN` (100 mN), where one run learns in minutes | the same, exploration annealed over 5 episodes | 100,000 steps | 03's run; `PROFILE=teach` in 05-07 |
 #
 # Each setup has one best number, the mean of its best setting's runs over their last 10 episodes: the answer below
@@ -122,7 +122,7 @@ print(headline())
 # | `smoke` | 2 runs x 2 episodes x 100 steps | that every cell runs (the tests and nbval use it); nothing is learned | seconds per notebook |
 # | `quick` | 5 runs x 10 episodes x 1500 steps in the first world | the annealing phase only: scores stay at the random band | about 4 min for the first world's notebooks (measured 2026-12-12) |
 # | `teach` | 2 runs x 12 episodes x 1500 steps of every setting in `drive_100mN`, a replay of 100,000, the temperature annealed over 5 episodes | learning: in notebooks 05-07 the curves leave the random band for good from episode 4-10 and end at 31-56 % by episode 12 (the random policy: 20 %), dropout's below it (measured at b4a1517); notebook 03's reference run the same. Not which setting is better: 2 runs cannot say. Everything else is read from the committed records | 655 s for `make reproduce PROFILE=teach` from a fresh clone of d27e947 (after 154 s of `make setup`): about 5 min of training on both cores, then 342 s of notebooks, 03's reference run included (measured 2026-12-17, nothing else running) |
-# | `full` | 25 runs x 100 episodes x 1500 steps, the paper's | the committed records: Table I in every world, at the paper's scale, the claims | about 29 min of notebooks on a fresh clone, 22 of them notebook 03's retraining (measured 2026-12-22, 2 cores shared with two training runs; `docs/reproducing.md`); about 9 h of training from nothing, plus the paper-scale table |
+# | `full` | 25 runs x 100 episodes x 1500 steps, the paper's | the committed records: Table I in every world and at replay 100,000, the claims | about 29 min of notebooks on a fresh clone, 22 of them notebook 03's retraining (measured 2026-12-22, 2 cores shared with two training runs; `docs/reproducing.md`); about 9 h of training from nothing, plus the paper-scale table |
 #
 # Notebook 03 also trains the reference learner once on the clock, where it visibly learns (world `drive_100mN`, a
 # replay of 100,000: 14 episodes at `quick` and `full`, about 4.3 minutes of one core measured on 2026-12-17; 10 at

@@ -122,7 +122,7 @@ plt.show()
 # seed, 100, disjoint from Table I's seed 0.
 #
 # **Successive halving** (the compute budget): stage 1, 4 runs x 40 episodes everywhere; stage 2, 8 runs x 100
-# episodes for the best setting at every eligible point whose stage-1 curve still rises (episodes 31-40 above
+# episodes for the paper's best configuration at every eligible point whose stage-1 curve still rises (episodes 31-40 above
 # episodes 11-20 by more than one point). All five eligible points rose, and 5 x 8 runs x 100 episodes did not fit
 # the first session's compute; so, decided after stage 1 and before any stage-2 or Table-I record, stage 2 ran first
 # at the top 2 of them by their stage-1 number (eta = 3, `registry/learnability_plan.STAGE2_KEEP`), then at the others; **until
@@ -133,7 +133,7 @@ plt.show()
 # what all three rewards add to the goal-derived one in each world (the paper: 59 - 38 = +21 points).
 #
 # **The rule** (`famula_lib.experiments.studies.learnability.choose_world`, unit-tested on synthetic maps; committed before
-# the map ran): a point's number is the best setting's average in the train reading (the mean over runs of each
+# the map ran): a point's number is the paper's best configuration's average in the train reading (the mean over runs of each
 # run's mean score over its last 10 episodes), from stage 2 where it ran, else stage 1. A point takes part if its
 # random policy scores below 20 % (so the paper's goal-only 38 % is not trivial) **and** its best setting scores above
 # twice its random policy (so the learner learns there); among those, the chosen world is the one closest to the
@@ -202,7 +202,7 @@ else:
 # 1. **The ceiling.** The rule admits only worlds whose random policy scores below 20 %. *Predict* which world the
 #    next axis (replay 100,000) would choose with a ceiling of 13 %, then check in a new cell:
 #    `choose_world(map_points(variant="replay100k"), ceiling=13.0)`.
-# 2. **The update rate.** The map shows the best setting with one update every 4 steps (variant `tf4`) at 50 and
+# 2. **The update rate.** The map shows the paper's best configuration with one update every 4 steps (variant `tf4`) at 50 and
 #    75 mN beside the paper's one update per step. *Predict* whether the slower learner scores above or below the
 #    random policy there, then read the table's "1 update / 4 steps" column (or train it yourself on a short profile:
 #    `python -m famula_lib train --world drive_75mN --setting goal_tutoring_penalty --variant tf4 --profile smoke`).

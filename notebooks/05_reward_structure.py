@@ -27,7 +27,7 @@
 #
 # The comparison is taught where the learner learns: first in the **chosen world** (`drive_50mN`, the world the
 # learnability rule chose in notebook 04) with the paper's literal learner, then there with a **long memory** (a replay
-# of 100,000 instead of 1500: Table I at the paper's scale where it is complete, else the sensitivity study's runs of
+# of 100,000 instead of 1500 (a deviation): Table I at 25 runs where it is complete, else the sensitivity study's runs of
 # the same learner). Both are committed records, read in seconds at every profile
 # (`famula_lib/experiments/paper/sections.py`). The last part, **train it yourself**, depends on the profile: at `teach`
 # it trains every setting small (2 runs x 12 episodes) with the long memory in `drive_100mN`, the map's fastest
@@ -69,7 +69,7 @@ for g in groups:
 # ## What we find
 #
 # Three bullets computed from the records (`section_bullets`, `famula_lib/experiments/paper/sections.py`), from the
-# same cells as the README's answer table: the best setting against the random policy, how many of C4-C6 hold, and
+# same cells as the README's answer table: the paper's best configuration against the random policy, how many of C4-C6 hold, and
 # what is left of the best with learning off. Read the paper's memory first, then what a long memory changes.
 
 # %%

@@ -67,7 +67,7 @@ for g in groups:
 # ## What we find
 #
 # Three bullets computed from the records (`section_bullets`, `famula_lib/experiments/paper/sections.py`), from the
-# same cells as the README's answer table: the best setting against the random policy, how many of C9-C11 hold, and
+# same cells as the README's answer table: the paper's best configuration against the random policy, how many of C9-C11 hold, and
 # what is left with learning off. Read which regulariser hurts, and whether "minimally worse" and "drastically"
 # describe what the records show.
 

@@ -111,7 +111,7 @@ display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(scale, last))))
 # > combination with Boltzmann exploration strategy and L1 regularization of the network. The shaded area corresponds
 # > one standard deviation from the average across 25 evaluation runs."*
 #
-# First the paper's own panel, the best setting in both readings against the paper's 59 % and the random policy's
+# First the paper's own panel, the paper's best configuration in both readings against the paper's 59 % and the random policy's
 # band; then every setting in a panel of its own, each with the paper's level for that setting.
 
 # %%
@@ -188,6 +188,23 @@ saved = save_report_figures(records, profile, world, last)
 print(f"wrote {target.relative_to(REPO_ROOT)} ({len(text.splitlines())} lines) and {len(saved)} of its figures")
 
 # %% [markdown]
+# ## Is it our world?
+#
+# The world `drive_50mN` was one choice of a constant the paper does not give, and the memory of 100,000 steps a
+# named deviation. The multiverse reads every claim again at every point of the learnability map where the paper's
+# learner learns (a rule committed before its records: `docs/preregistration.md`), 10 runs x 100 episodes at each new
+# point. Each panel is one claim: its effect with a 95 % interval at every point, the paper's effect dashed. The
+# verdict across the points comes first; then the same, read at each memory apart.
+
+# %%
+from famula_lib.experiments.paper.multiverse_report import by_memory, multiverse_answer, multiverse_figure, points_with_records
+
+points = points_with_records()
+display(Markdown(f"{multiverse_answer(points)}\n\n{by_memory(points)}"))
+multiverse_figure(points)
+plt.show()
+
+# %% [markdown]
 # ## What we found
 #
 # The verdicts are the answer screen's own (the same cells, grouped), so this list, the README and the report's
@@ -204,11 +221,11 @@ display(Markdown(findings(last=last)))
 # 1. **Which episodes count?** The paper does not say which episodes a run's score covers; we take the last 10.
 #    *Predict:* with `last = 1`, does the long memory's best setting move up or down, and by more or less than its
 #    sigma? *Check:* `display(Markdown(markdown_table(TABLE_I_HEADER, table_i_rows(scale, 1))))`.
-# 2. **Train or greedy?** *Predict:* for the paper's learner (memory of 1500), is the best setting's greedy reading
+# 2. **Train or greedy?** *Predict:* for the paper's learner (memory of 1500), is the paper's best configuration's greedy reading
 #    above or below the random policy's score? *Check:* the "greedy avg" column of its Table I against the random
 #    row, then `figure_4(literal, BEST, "mine")["best"]`.
 # 3. **One update every 4 steps.** The first world's Table I was trained with `train_frequency = 4`. *Predict:* in
-#    `drive_50mN`, does the best setting still beat the random policy with one update every 4 steps? *Check:* the
+#    `drive_50mN`, does the paper's best configuration still beat the random policy with one update every 4 steps? *Check:* the
 #    map's `tf4` records (notebook 04, "train frequency" rows), or train it: `python -m famula_lib train --world
 #    drive_50mN --profile map --variant tf4 --setting goal_tutoring_penalty` (about 40 min on one core).
 #

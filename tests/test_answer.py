@@ -96,8 +96,9 @@ def test_the_choice_is_told_with_each_conditions_probability():
     assert text.count("`drive_50mN`") >= 3 and "P(best > 2x random)" in text
     assert "The rule chose `drive_50mN` (commit 1398121, 2026-12-12 13:28:43), and Table I ran there" in text
     assert "`drive_50mN` was the only one whose best setting scored above twice its random policy." in text
-    assert "`drive_50mN`, `drive_100mN` pass both conditions, and the same rule picks `drive_100mN`; Table I " \
-           "stays in `drive_50mN`, where it ran, and has not been run in `drive_100mN`." in text
+    assert ("`drive_50mN`, `drive_100mN` pass both conditions, and the same rule picks `drive_100mN`; Table I "
+            "stays in `drive_50mN`, where it ran, and has not been run in `drive_100mN` at 25 runs (its settings ran "
+            "there at 10 runs in the multiverse: \"Is it our world?\")." in text)
     assert "0.56 at drive_100mN (in the records of the decision: " in text and "0.04 at drive_100mN)" in text
     assert "nothing found since is a reason to choose again" not in text  # something was: the walls
     assert "C4's relative effect" in text and "not a pre-registered verdict" in text
@@ -317,16 +318,38 @@ def test_report_prose_names_the_long_memory_by_its_constant(tmp_path):
 
 
 def test_the_answer_screen_and_the_summary_give_the_same_verdicts_across_the_multiverse(screen):
-    """Issue "robust", items 5 and 6: the answer screen's second paragraph opens "Is it our world?" with the re-read
-    of the world's choice and its probability, then the verdicts across the multiverse, the same as the summary's."""
-    from famula_lib.experiments.paper.answer import reread_sentence
+    """Issue "robust", items 5 and 6: the answer's first paragraph names the re-read of the world's choice and its
+    probability; its second opens "Is it our world?" with the verdicts across the multiverse, the same as the
+    summary's, and the same read at each memory apart."""
+    from famula_lib.experiments.paper.answer import reread_clause
 
     body = screen.split(ANSWER_START)[1].split(ANSWER_END)[0].strip()
-    second = body.split("\n\n")[1]
-    assert second.startswith("**Is it our world?**") and reread_sentence() in second and "P(best > 2 x random)" in second
+    first, second = body.split("\n\n")[:2]
+    assert reread_clause() in first and "picks `drive_100mN`: P(best > 2 x random) = 0.56" in first
+    assert second.startswith("**Is it our world?**") and "Read at each memory apart" in second
     summary = (REPO_ROOT / "paper_results.md").read_text().split("## Reproducibility summary", 1)[1].split("\n## ")[0]
     told = _told(second, "Across the")
     assert told and told == _told(summary, "Across the")
+
+
+def test_the_re_read_clause_is_told_only_for_a_final_choice_that_moved(tmp_path):
+    import json
+
+    from famula_lib.experiments.paper.answer import reread_clause
+
+    assert reread_clause(tmp_path) == ""  # no choice at all
+    (tmp_path / "learnability").mkdir()
+    path = tmp_path / "learnability" / "choice.json"
+    decision = {"chosen_world": "a", "final": True, "points": []}
+    path.write_text(json.dumps(decision))
+    assert reread_clause(tmp_path) == " (`a`)"
+    moved = {"why": "walls", "chosen_world": "b", "points": [],
+             "conditions": {"points": [{"world": "b", "p_best_above_2x": 0.5612}]}}
+    path.write_text(json.dumps({**decision, "reread": moved}))
+    assert reread_clause(tmp_path) == (" (`a`; read again on records regenerated since, the rule that chose it picks "
+                                       "`b`: P(best > 2 x random) = 0.56)")
+    path.write_text(json.dumps({**decision, "final": False, "reread": moved}))
+    assert reread_clause(tmp_path) == ""  # a provisional choice is not told as the world we chose
 
 
 def test_c2_and_c3_at_the_long_memory_read_the_networks_that_learn(tmp_path):

@@ -183,13 +183,18 @@ def test_plan_run_runs_the_commands_in_order_and_stops_at_the_first_that_fails(m
 # --------------------------------------------------------------------------------------------------- the section
 def _point(world, variant, levels, table=False, episodes=12):
     """A point of the multiverse: per setting 10 runs (``runs``: mean exactly its level, sd 1), each run the same
-    score in every one of ``episodes`` episodes, greedy a third of it, entropy near a hand 1.7 nats."""
+    score in every one of ``episodes`` episodes, greedy a third of it, entropy near a hand 1.7 nats (the best
+    configuration's 1.5: C9 holds), 1.75 elsewhere, and visits spread over a 4 x 4 grid (the same for every
+    setting: C8 does not hold)."""
     from famula_lib.experiments.paper.multiverse_report import Point
 
+    rng = np.random.default_rng(7)
     records = {}
     for k, (name, level) in enumerate(levels.items()):
         s = np.repeat(runs(level, 1.0, 10, seed=k)[:, None], episodes, axis=1)
-        records[name] = FakeRecords(scores=s, greedy_scores=s / 3, entropy_near=np.full(s.shape, 1.7))
+        near = (1.5 if name == "goal_tutoring_penalty" else 1.7) + rng.normal(0, 0.01, s.shape)
+        records[name] = FakeRecords(scores=s, greedy_scores=s / 3, entropy_near=near, entropy_far=np.full(s.shape, 1.75),
+                                    positions=rng.poisson(20.0, (10, episodes, 4, 4)))
         records[name].meta.update(protocol={"steps_per_episode": 1500}, train_seconds=1800.0 + 360.0 * k,
                                   chunks=[{"host": "vm"}])  # what the cost table reads
     return Point(MultiversePoint(world, variant), table, records)
@@ -203,6 +208,7 @@ def test_the_section_reads_each_claim_at_every_point_and_across_them():
     from famula_lib.experiments.paper.multiverse_report import (
         MULTIVERSE_HEADING,
         across_rows,
+        by_memory,
         multiverse_answer,
         multiverse_figure,
         multiverse_markdown,
@@ -216,19 +222,24 @@ def test_the_section_reads_each_claim_at_every_point_and_across_them():
     rows = {r[0]: r for r in across_rows([a, b, c])}
     assert rows["C4"][-1] == "depends on the world" and rows["C4"][3] == "-"
     assert rows["C11"][-1].startswith(("direction only everywhere", "reproduced"))
+    assert rows["C9"][-1] == "reproduced everywhere" and rows["C9"][1].endswith("nats: reproduced")
+    assert rows["C8"][-1] == "not reproduced anywhere" and rows["C8"][3] == "-"
+    assert [r[0] for r in across_rows([a, b, c], "greedy")] == ["C4", "C5", "C6", "C7", "C10a", "C10b", "C11"]
     assert across_rows([a, c, d])[0][-1] == across_rows([a, c])[0][-1]  # a point beside changes no verdict
     answer = multiverse_answer([a, b, c, d])
     assert answer.startswith("Across the 3 points of the multiverse where the paper's learner learns (2 with the "
                              "best configuration recorded)")
     assert "depends on the world: C4" in answer and answer.endswith("Still pending (world/replay): 100mN/1500.")
     lines = multiverse_markdown(points=[a, b, c, d], figure_links=False)
-    assert lines[0].startswith(MULTIVERSE_HEADING) and lines[2] == answer
+    assert lines[0].startswith(MULTIVERSE_HEADING) and lines[2] == answer and lines[4] == by_memory([a, b, c, d])
+    assert "at replay 100,000 (50mN/100k, 75mN/100k): depends on the world: C4" in lines[4]
+    assert "at replay 1500 (100mN/1500): not run: C4" in lines[4]  # the pending point, alone at its memory
     text = "\n".join(lines)
     assert "| claim | 50mN/100k | 75mN/100k | 100mN/1500 | 50mN/1500 (beside) | across the multiverse |" in text
     assert "(highest: goal_tutoring_penalty," in text
     assert "| 100mN/1500 | 1 of 8 | 0.5 | 0.2 | vm |" in text  # the cost table: the random policy alone
     fig = multiverse_figure([a, b, c])
-    assert len(fig.axes) == 8
+    assert len(fig.axes) == 10 and [ax.get_title() for ax in fig.axes[-3:-1]] == ["C8", "C9"]
 
 
 def test_the_cost_of_each_point_is_read_from_its_records_meta():
@@ -241,3 +252,20 @@ def test_the_cost_of_each_point_is_read_from_its_records_meta():
     hours = sum(1800.0 + 360.0 * k for k in range(8)) / 3600
     assert rows[0] == ["75mN/100k", "8 of 8", f"{hours:.1f}", f"{8 * 10 * 12 * 1500 / 1e6:.1f}", "vm"]
     assert rows[1] == ["100mN/1500", "2 of 8", f"{(1800 + 2160) / 3600:.1f}", "0.4", "gpu-box, vm"]
+
+
+def test_a_world_the_multiverse_ran_says_so_where_table_i_has_not_run(tmp_path):
+    """Where the re-read's world has complete multiverse records, the prose that says Table I has not been run there
+    adds that its settings ran there at 10 runs; a world without them (or an incomplete record) adds nothing."""
+    import json
+
+    from famula_lib.experiments.paper.multiverse_report import multiverse_note
+
+    assert multiverse_note("drive_100mN", tmp_path) == ""
+    record = tmp_path / "drive_100mN" / "multiverse" / "goal"
+    record.mkdir(parents=True)
+    (record / "meta.json").write_text(json.dumps({"complete": False}))
+    assert multiverse_note("drive_100mN", tmp_path) == ""
+    (record / "meta.json").write_text(json.dumps({"complete": True}))
+    assert multiverse_note("drive_100mN", tmp_path) == (
+        " at 25 runs (its settings ran there at 10 runs in the multiverse: \"Is it our world?\")")

@@ -103,7 +103,7 @@ MODULE_COMMANDS: dict[str, tuple[Callable[[Sequence[str]], int], str]] = {
     "learnability": (_learnability, "the learnability map: run, read, decide (studies/learnability)"),
     "search": (_search, "the randomized grid search (studies/search)"),
     "optuna": (_optuna, "Optuna over the learner's open choices (studies/optuna_search)"),
-    "paper-scale": (_paper_scale, "Table I at the paper's scale and the memory axis (studies/paper_scale)"),
+    "paper-scale": (_paper_scale, "Table I at 25 runs, replay 100,000, and the memory axis (studies/paper_scale)"),
     "reference-run": (_reference_run, "the readable learner on the clock table (studies/reference_run)"),
     "sb3": (_sb3, "Stable-Baselines3's DQN on the same env (studies/sb3_baseline)"),
     "score-reading": (_score_reading, "the trained networks played in the four modes (studies/score_reading)"),

@@ -19,7 +19,12 @@ from pathlib import Path
 
 import numpy as np
 
-from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
+from famula_lib.experiments.paper.multiverse_report import (
+    by_memory,
+    multiverse_answer,
+    multiverse_note,
+    points_with_records,
+)
 from famula_lib.experiments.paper.transfer_report import transfer_answer, transfer_cell
 from famula_lib.experiments.paper.trust_report import trust_answer, trust_records
 from famula_lib.experiments.reading.claims import TABLE_CLAIMS, c2_dead_units, c3_overestimation
@@ -51,7 +56,7 @@ __all__ = [
     "main",
     "moved_reread",
     "pick_phrase",
-    "reread_sentence",
+    "reread_clause",
     "setting_level",
     "with_answer",
     "world_note",
@@ -154,16 +159,18 @@ def _count(cells: Mapping[str, str]) -> tuple[int, int]:
 
 
 def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
-                     scale_status: str, last: int = 10) -> str:
+                     scale_status: str, last: int = 10, world_clause: str = "") -> str:
     """The screen's three plain sentences (issue "course", item 5), every number from the records: what the paper's
     learner scores against the paper and the random policy; what a longer memory changes (and what is left of it
-    with learning off); how many of the claims judged hold."""
+    with learning off); how many of the claims judged hold. ``world_clause``: what the world's choice says, in
+    brackets after "the simulated world we chose" (:func:`reread_clause`; issue "robust", item 5)."""
     lit_cells, big_cells = answer_cells(literal, None, last), answer_cells(scale, "pending", last)
     rnd = "" if random_level is None else f" and {random_level:.1f} % for a fingertip that moves at random"
     parts = []
     best = setting_level(literal, BEST, "train", last)
     if best is not None:
-        parts.append(f"Trained as the paper describes it, in the simulated world we chose, the learner keeps a clock "
+        parts.append(f"Trained as the paper describes it, in the simulated world we chose{world_clause}, the learner "
+                     f"keeps a clock "
                      f"hand moving {best:.1f} % of the time by the end of its training, against 59 % in the "
                      f"paper{rnd}.")
     best_big = setting_level(scale, BEST, "train", last)
@@ -186,39 +193,46 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     return " ".join(parts[:3])
 
 
-def reread_sentence(out: Path | None = None) -> str:
-    """Where the learnability rule, read again on records regenerated after its decision, picks another world: the
-    sentence that says so, with the probability that the pick passes its second condition; else ""."""
-    choice = load_choice(out)
-    again = choice.get("reread") or {}
-    if not (choice.get("final") and again.get("chosen_world") and again["chosen_world"] != choice.get("chosen_world")):
-        return ""
+def _reread(out: Path | None) -> tuple[str, str, str] | None:
+    """``(decided world, re-read's pick, "P(best > 2 x random) = p" or "")`` where the rule, read again, picks
+    another world (:func:`moved_reread`); else None."""
+    moved = moved_reread(load_choice(out))
+    if moved is None or not moved[1].get("chosen_world"):
+        return None
+    decided, again, _ = moved
     p = {q["world"]: q for q in again.get("conditions", {}).get("points", [])}.get(again["chosen_world"], {})
-    return (f"The world `{choice['chosen_world']}` was chosen by a rule fixed before Table I; on the map's records "
-            f"regenerated since, the same rule picks `{again['chosen_world']}`"
-            + (f" (P(best > 2 x random) = {p['p_best_above_2x']:.2f})" if "p_best_above_2x" in p else "")
-            + ", so every verdict is read again across the worlds where the paper's learner learns.")
+    prob = p.get("p_best_above_2x")
+    return decided, again["chosen_world"], "" if prob is None else f"P(best > 2 x random) = {prob:.2f}"
+
+
+def reread_clause(out: Path | None = None) -> str:
+    """The same, as the answer's first sentence carries it: " (`decided`; read again on records regenerated since,
+    the rule that chose it picks `pick`: P(...) = p)", or " (`decided`)" where the re-read agrees or there is none."""
+    choice = load_choice(out)
+    moved = _reread(out)
+    if moved is None:
+        return f" (`{choice['chosen_world']}`)" if choice.get("final") and choice.get("chosen_world") else ""
+    decided, pick, prob = moved
+    return (f" (`{decided}`; read again on records regenerated since, the rule that chose it picks `{pick}`"
+            + (f": {prob}" if prob else "") + ")")
 
 
 def world_paragraph(out: Path | None = None) -> str:
-    """The answer screen's second paragraph (issue "robust", item 5): the re-read of the world's choice with its
-    probability, then the verdicts across the multiverse (which name what is still pending)."""
-    return " ".join(["**Is it our world?**", *filter(None, [reread_sentence(out)]),
-                     multiverse_answer(points_with_records(out))])
+    """The answer screen's second paragraph (issue "robust", items 5-6): the verdicts across the multiverse (which
+    name what is still pending), then the same read at each memory apart (not pre-registered; decides nothing)."""
+    points = points_with_records(out)
+    return f"**Is it our world?** {multiverse_answer(points)} {by_memory(points)}"
 
 
 def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool = True) -> str:
     """Whose answer it is (the reproducibility summary's paragraph, below the answer screen): our code's (issue "trust": the equivalence
-    verdict and the ladder, where recorded), our world's (where the rule, read again, picks another world: that,
-    with its probability; then always the multiverse's reading, which names what is pending) and the paper's own
+    verdict and the ladder, where recorded), our world's (the multiverse's reading, which names what is pending; the
+    re-read of the world's choice is the answer screen's first sentence, :func:`reread_clause`) and the paper's own
     next step (setting the clock, where recorded). ``multiverse=False`` leaves the multiverse's reading out (the
     summary gives it a paragraph of its own)."""
     parts = []
     trust = trust_answer(trust_records(out, last))
     parts.append(trust if trust else "Whether the gap to the paper is our code's is being recorded (issue \"trust\").")
-    reread = reread_sentence(out)
-    if reread:
-        parts.append(reread)
     if multiverse:
         parts.append(multiverse_answer(points_with_records(out)))
     beyond = transfer_answer("minute", out)
@@ -230,20 +244,23 @@ def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool =
 def answer_markdown(literal: Mapping[str, object], scale: Mapping[str, object], random_level: float | None,
                     scale_status: str, scale_pending: str = "pending", q_network: Path | None = None,
                     last: int = 10, world: str = "", beyond: str = "",
-                    extra_rows: Sequence[Sequence[str]] = (), world_answer: str = "", out: Path | None = None) -> str:
+                    extra_rows: Sequence[Sequence[str]] = (), world_answer: str = "", out: Path | None = None,
+                    world_clause: str = "") -> str:
     """The whole screen, between :data:`ANSWER_START` and :data:`ANSWER_END` (so it can be replaced in place);
     ``world``: what the choice of the world says beside it (:func:`world_note`), after the table's note;
     ``world_answer``: the paragraph between the sentences and the table (:func:`world_paragraph`); ``out``: the
-    results folder of the networks that learn."""
+    results folder of the networks that learn; ``world_clause``: the first sentence's (:func:`reread_clause`)."""
     table = markdown_table(ANSWER_HEADER, [*answer_rows(literal, scale, scale_pending, q_network, last, out),
                                            *map(list, extra_rows)])
     note = ("Cells: the effect as a fraction of the baseline setting's level (A / B - 1) with its 95 % bootstrap "
-            "interval, train reading, then the verdict by the rules committed before the paper-scale records "
-            "(`docs/preregistration.md`). C2 and C3: with the paper's learner, notebook 03's first world, where nothing "
-            "learned; at replay 100,000, the networks that learn (the best setting and its ReLU and eq. 4 twins). "
+            f"interval, train reading, then the verdict by the rules committed before the replay-{LONG_REPLAY:,} "
+            "records (`docs/preregistration.md`). C2 and C3: with the paper's learner, notebook 03's first world, where "
+            f"nothing learned; at replay {LONG_REPLAY:,}, the networks that learn (the paper's best configuration and "
+            "its ReLU and eq. 4 twins). "
             "The paper's learner: 25 runs x 100 episodes, seed 0; its records existed before these rules."
             + (" " + world if world else ""))
-    return "\n".join([ANSWER_START, "", answer_sentences(literal, scale, random_level, scale_status, last), "",
+    sentences = answer_sentences(literal, scale, random_level, scale_status, last, world_clause)
+    return "\n".join([ANSWER_START, "", sentences, "",
                       *([world_answer, ""] if world_answer else []), table, "", note, "",
                       *([beyond, ""] if beyond else []), ANSWER_END])
 
@@ -271,7 +288,8 @@ def world_note(out: Path | None = None) -> str:
     if moved is None:
         return ""  # no decision (or none to read again), or the re-read agrees
     decided, again, now = moved
-    picks = f"{pick_phrase(again, now)}, where Table I has not been run" if now else "would refuse"
+    picks = (f"{pick_phrase(again, now)}, where Table I has not been run{multiverse_note(again['chosen_world'], out)}"
+             if now else "would refuse")
     why = re.sub(r"\s*\([0-9a-f]{7,40}\)", "", again["why"])  # the first screen names no commit (paper_results does)
     return (f"The world: the rule committed before Table I chose `{decided}` (notebook 04). Read again on records "
             f"regenerated since ({why}), the same rule {picks}.")
@@ -304,7 +322,8 @@ def answer_screen(out: Path | None = None, last: int = 10) -> str:
     beyond_row = ["Beyond: familiarisation speeds learning to set the clock (notebook 09)",
                   "proposed (Section VII), not done", "-", transfer_cell("minute", out)]
     return answer_markdown(literal, scale, random_level, status, pending, q, last, world_note(out),
-                           extra_rows=[beyond_row], world_answer=world_paragraph(out), out=out)
+                           extra_rows=[beyond_row], world_answer=world_paragraph(out), out=out,
+                           world_clause=reread_clause(out))
 
 
 def write_answer(path: Path, screen: str) -> bool:

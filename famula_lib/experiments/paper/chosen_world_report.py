@@ -191,7 +191,7 @@ def search_markdown(world: str, out: Path | None = None, figure_links: bool = Tr
     states = ", ".join(f"{n} {k}" for k, n in summary["states"].items() if n)
     seconds = [t["seconds"] for t in summary["trials"] if t.get("seconds") is not None]
     cost = f", {sum(seconds) / 60:.0f} min of wall time in trials" if seconds else ""
-    lines += [(f"{command}, summarised at {summary['git_commit']}: the best setting, {summary['runs']} runs x "
+    lines += [(f"{command}, summarised at {summary['git_commit']}: the paper's best configuration, {summary['runs']} runs x "
                f"{summary['episodes']} episodes x {summary['steps']} steps per trial on seed {summary['seed']} "
                f"(disjoint from Table I's and the map's), objective the mean training score of the last 5 episodes; "
                f"trials: {states}{cost}. Its choice is not used by Table I here, whose runs began before the "

@@ -12,6 +12,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from famula_lib.experiments.paper.multiverse_report import multiverse_note
 from famula_lib.experiments.reading.learnability_rule import (
     PAPER_BEST_AVG,
     MapPoint,
@@ -165,11 +166,11 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
         checks = saved[0]
     lines = ["## The learnability map (notebook 04)", "",
              ("The paper's literal learner (replay 1500, one update per environment step, Boltzmann, L1, all rewards "
-              "for the best setting) along the fingertip's drive, everything else as in `plausible`, on the map's "
+              "for the paper's best configuration) along the fingertip's drive, everything else as in `plausible`, on the map's "
               "own seed 100. Learner cells: train reading / greedy reading, each the mean over runs of each run's "
               "mean score over its last 10 episodes, with 95 % bootstrap intervals. The random policy: the mean over "
               "all 40 episodes of its 4 runs, as the rule reads it, and beside it the mean of its last 10. Stage 1: 4 runs x 40 episodes at "
-              "every point; stage 2: 8 runs x 100 episodes for the best setting at the eligible points (random "
+              "every point; stage 2: 8 runs x 100 episodes for the paper's best configuration at the eligible points (random "
               "below 20 %) whose stage-1 curve still rose -- first at the top 2 of them by their stage-1 number "
               "(successive halving, eta = 3: the compute of one session), the others after, and the choice is "
               "*provisional* until they have run."), "",
@@ -180,7 +181,7 @@ def learnability_markdown(out: Path | None = None, checks: dict[str, WorldChecks
              "![the learnability map](figures/learnability_map.png)", "",
              "### The rule, stated before Table I runs in the chosen world", "",
              ("`famula_lib.experiments.studies.learnability.choose_world` (committed with the map's plan before the map ran, "
-              "unit-tested on synthetic maps): a point's number is the best setting's train-reading average, from "
+              "unit-tested on synthetic maps): a point's number is the paper's best configuration's train-reading average, from "
               "stage 2 where it ran, else stage 1; among the points whose random policy scores below 20 % **and** whose "
               "best setting scores above twice their random policy, the chosen world is the one closest to the "
               "paper's 59 % (a point nearer 59 % that fails either condition is passed over). It calibrates one "
@@ -238,7 +239,7 @@ def _reread_lines(stored: dict) -> list[str]:
     verdict = (f"The same rule picks `{now}` again: the choice stands." if now == decided else
                (f"The same rule would now pick `{now}`" if now else f"The same rule would now refuse ({again['reason']})")
                + f". Table I stays in `{decided}`, where it ran on the decision above; Table I has not been run "
-               + (f"in `{now}`." if now else "elsewhere."))
+               + (f"in `{now}`{multiverse_note(now)}." if now else "elsewhere."))
     return [(f"**Read again** (commit {again['git_commit']}, {again['date']}): {again['why']}. On the records as "
              f"they are now: {_points_text(again['points'])}. {verdict}"), ""]
 
@@ -258,10 +259,10 @@ def map_findings(rows: list[dict]) -> str:
             below.append(f"{r['force_mn']:g} mN (greedy {rd['greedy']:.1f} %)")
     out = []
     if learned:
-        out.append("In the train reading the best setting beats the random policy (its 95 % interval above the random "
+        out.append("In the train reading the paper's best configuration beats the random policy (its 95 % interval above the random "
                    "policy's mean) at " + ", ".join(learned) + ".")
     else:
-        out.append("In the train reading the best setting beats the random policy nowhere on the map.")
+        out.append("In the train reading the paper's best configuration beats the random policy nowhere on the map.")
     if below:
         out.append("The same networks played greedily (no exploration, no learning, after each training episode) "
                    "score *below* the random policy at " + ", ".join(below) + ": with a replay of only the last "
@@ -334,7 +335,7 @@ def map_bullets(rows: list[dict], out: Path | None = None) -> str:
     if paper and len(memory) > 1:
         top = max(memory, key=lambda r: r["train"][0])
         reach = any(r["train"][2] >= PAPER_BEST_AVG for r in memory)
-        bullets.append(f"- **The memory.** In `{MEMORY_WORLD}` the best setting ends at {paper['train'][0]:.1f} % with "
+        bullets.append(f"- **The memory.** In `{MEMORY_WORLD}` the paper's best configuration ends at {paper['train'][0]:.1f} % with "
                        f"the paper's replay of {paper['replay']:,} and at {top['train'][0]:.1f} % with "
                        f"{top['replay']:,}; " + (f"the paper's {PAPER_BEST_AVG:.0f} % is within reach of a longer memory."
                                                   if reach else f"no memory reaches the paper's {PAPER_BEST_AVG:.0f} %."))

@@ -6,15 +6,15 @@ all from the records and the rules committed before them (:mod:`famula_lib.exper
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
-from famula_lib.experiments.reading.claims import TABLE_CLAIMS
+from famula_lib.experiments.reading.claims import C8_SMALLEST_EFFECT, TABLE_CLAIMS, c8_limited_area, c9_as_stated
 from famula_lib.experiments.reading.multiverse_rules import (
-    QUARTER_BAND,
     PointReading,
     across_verdict,
     c6_best_verdict,
@@ -38,11 +38,12 @@ from famula_lib.experiments.reading.statistics import relative_compare, run_mean
 from famula_lib.experiments.reading.tables import markdown_table, measure_scores, run_scores
 from famula_lib.experiments.registry import multiverse_plan as mp
 from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol, variant_setting
-from famula_lib.experiments.runs.records import RecordError, load_records
-from famula_lib.experiments.studies.learning_networks import WORLD, load_reading
+from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, load_records
+from famula_lib.experiments.studies.learning_networks import learning_networks_lines
 
-__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "Point", "across_rows", "cost_rows", "learning_networks_lines",
-           "multiverse_answer", "multiverse_figure", "multiverse_markdown", "points_with_records"]
+__all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "SEEN_CLAIMS", "Point", "across_rows", "by_memory", "cost_rows",
+           "learning_networks_lines", "multiverse_answer", "multiverse_figure", "multiverse_markdown", "multiverse_note",
+           "points_with_records", "seen_reading"]
 
 MULTIVERSE_HEADING = "## Is it our world?"
 MULTIVERSE_FIGURE = "multiverse_claims.png"
@@ -66,6 +67,18 @@ class Point:
     def scores(self, name: str, measure: str = "train", last: int = 10) -> np.ndarray | None:
         rec = self.records.get(name)
         return None if rec is None else run_scores(measure_scores(rec, measure), last)
+
+
+def multiverse_note(world: str, out: Path | None = None) -> str:
+    """Where the multiverse ran Table I's settings in ``world`` (a complete record under ``results/<world>/multiverse``):
+    " at 25 runs (its settings ran there at 10 runs in the multiverse: "Is it our world?")", to follow a sentence that
+    says Table I has not been run there; else ""."""
+    root = (out if out is not None else RESULTS_DIR) / world / mp.PROFILE
+    done = [m for m in root.glob("*/meta.json") if json.loads(m.read_text()).get("complete")] if root.is_dir() else []
+    if not done:
+        return ""
+    return (f" at {get_protocol('full').runs} runs (its settings ran there at {get_protocol(mp.PROFILE).runs} runs in "
+            f"the multiverse: \"Is it our world?\")")
 
 
 def _load(point: mp.MultiversePoint, table: bool, out: Path | None) -> dict:
@@ -106,17 +119,61 @@ def _reading(pt: Point, claim, measure: str = "train") -> PointReading:
     return PointReading(pt.label, relative_claim_verdict(rel, paper_relative_effect(claim)), rel)
 
 
+SEEN_CLAIMS = {"C8": ("epsilon_greedy", BEST), "C9": (BEST, "no_regularization")}
+"""The claims the paper saw but gave no number for (their sides); read at every point by their 25-run primary rules
+(:func:`~famula_lib.experiments.reading.claims.c8_limited_area`, :func:`~famula_lib.experiments.reading.claims.
+c9_as_stated`), train reading only (they read visits and Q-values, not scores). Added to the table across on
+2026-12-25, after most of the multiverse's records: the pre-registered rule reads "per claim", the first report read
+only the claims with a paper's number."""
+
+
+def seen_reading(pt: Point, cid: str) -> PointReading:
+    """C8 (epsilon-greedy's area relative to Boltzmann's) or C9 (L1's entropy near a hand minus no
+    regularisation's, nats) at one point, by the claim's own 25-run rule."""
+    a, b = (pt.records.get(n) for n in SEEN_CLAIMS[cid])
+    if a is None or b is None:
+        return PointReading(pt.label, "not run", None)
+    with np.errstate(invalid="ignore"):
+        result = c8_limited_area(a, b) if cid == "C8" else c9_as_stated(a, b)[0]
+    return PointReading(pt.label, result.verdict, result.comparisons["relative" if cid == "C8" else "near"])
+
+
 def across_rows(points: list[Point], measure: str = "train") -> list[list[str]]:
-    """One row per Table I claim: its reading at every point and its verdict across the multiverse, which reads
-    only the points where the paper's learner learns (those that pass the point rule; the others are drawn
-    beside)."""
+    """One row per claim of Table I (and, on the train reading, C8 and C9: :data:`SEEN_CLAIMS`): its reading at every
+    point and its verdict across the multiverse, which reads only the points where the paper's learner learns
+    (those that pass the point rule; the others are drawn beside)."""
     rows = []
     for claim in TABLE_CLAIMS:
         readings = [_reading(pt, claim, measure) for pt in points]
         cells = ["-" if r.comparison is None else f"{r.comparison.percent()}: {r.verdict}" for r in readings]
         inside = [r for r, pt in zip(readings, points) if pt.learnable]
         rows.append([claim.id, *cells, across_verdict(inside, paper_relative_effect(claim))])
+    for cid in SEEN_CLAIMS if measure == "train" else ():
+        readings = [seen_reading(pt, cid) for pt in points]
+        text = (lambda c: c.percent()) if cid == "C8" else (lambda c: f"{c.text(2)} nats")
+        cells = ["-" if r.comparison is None else f"{text(r.comparison)}: {r.verdict}" for r in readings]
+        inside = [r for r, pt in zip(readings, points) if pt.learnable]
+        rows.append([cid, *cells, across_verdict(inside, None)])
     return rows
+
+
+def _told(rows: list[list[str]]) -> str:
+    groups: dict[str, list[str]] = {}
+    for row in rows:
+        groups.setdefault(row[-1].split(":")[0], []).append(row[0])
+    return "; ".join(f"{verdict}: {', '.join(ids)}" for verdict, ids in groups.items())
+
+
+def by_memory(points: list[Point]) -> str:
+    """The verdicts across, read separately at each memory (a reading added after the records, not pre-registered;
+    it decides nothing): which claims the memory, rather than the world, decides."""
+    parts = []
+    for variant, name in (("faithful", "replay 1500"), ("replay100k", f"replay {LONG_REPLAY:,}")):
+        inside = [p for p in points if p.point.variant == variant and p.learnable]
+        if inside:
+            parts.append(f"at {name} ({', '.join(p.label for p in inside)}): {_told(across_rows(inside))}")
+    return ("Read at each memory apart (a reading added after the records, not pre-registered; it decides nothing), "
+            "the same rule gives " + "; and ".join(parts) + ".")
 
 
 def _column(pt: Point) -> str:
@@ -127,25 +184,20 @@ def multiverse_answer(points: list[Point]) -> str:
     """One sentence: which claims hold where, by the verdict across the multiverse."""
     inside = [p for p in points if p.learnable]
     recorded = [p for p in inside if BEST in p.records]
-    rows = across_rows(points)
-    groups: dict[str, list[str]] = {}
-    for row in rows:
-        groups.setdefault(row[-1].split(":")[0], []).append(row[0])
-    told = "; ".join(f"{verdict}: {', '.join(ids)}" for verdict, ids in groups.items())
     pending = [p.label for p in inside if len(p.records) < len(mp.SETTINGS)]
     text = (f"Across the {len(inside)} points of the multiverse where the paper's learner learns ({len(recorded)} "
-            f"with the best configuration recorded), the claims of Table I read: {told}.")
+            f"with the best configuration recorded), the claims of Table I read: {_told(across_rows(points))}.")
     if pending:
         text += f" Still pending (world/replay): {', '.join(pending)}."
     return text
 
 
 def multiverse_figure(points: list[Point], measure: str = "train"):
-    """A specification curve per claim: its relative effect with its interval at every point, the paper's effect as
-    a dashed line (C10b: its margin), 0 as a thin line; each point's best-configuration level and random floor under
-    its label."""
-    claims = TABLE_CLAIMS
-    fig, grid = plt.subplots(2, 4, figsize=(12.0, 6.4), layout="constrained")
+    """A specification curve per claim: its effect with its interval at every point (C4-C11 relative, A / B - 1; C9 in
+    nats), the paper's effect as a dashed line (C10b: its margin; C8: the smallest effect that counts), 0 as a thin
+    line; each point's best-configuration level and random floor under its label."""
+    claims = [*TABLE_CLAIMS, *SEEN_CLAIMS]
+    fig, grid = plt.subplots(2, 5, figsize=(14.0, 6.4), layout="constrained")
     axes, key = list(grid.flat[: len(claims)]), grid.flat[-1]
     labels = []
     for pt in points:
@@ -154,32 +206,34 @@ def multiverse_figure(points: list[Point], measure: str = "train"):
         floor = "-" if rnd is None else f"{rnd.mean():.0f}"
         labels.append(f"{pt.label}\n{level} / {floor} %")
     for ax, claim in zip(axes, claims):
+        seen = isinstance(claim, str)
         for i, pt in enumerate(points):
-            r = _reading(pt, claim, measure)
+            r = seen_reading(pt, claim) if seen else _reading(pt, claim, measure)
             if r.comparison is None:
                 continue
             c = r.comparison
             ax.errorbar([i], [c.difference], yerr=[[c.difference - c.ci_low], [c.ci_high - c.difference]], fmt="o",
                         color="0.6" if not pt.learnable else "C0" if pt.table else "C2", capsize=3)
-        paper = paper_relative_effect(claim)
-        if paper is None:
+        paper = C8_SMALLEST_EFFECT if claim == "C8" else None if seen else paper_relative_effect(claim)
+        if not seen and paper is None:
             ax.axhspan(-C10B_MARGIN, C10B_MARGIN, color="k", alpha=0.08)
-        else:
+        elif paper is not None:
             ax.axhline(paper, color="k", ls="--", lw=1)
         ax.axhline(0, color="k", lw=0.5)
-        ax.set_title(claim.id, fontsize=9)
+        ax.set_title(claim if seen else claim.id, fontsize=9)
         ax.set_xticks(range(len(points)), labels, fontsize=6, rotation=90)
         ax.set_xlim(-0.5, len(points) - 0.5)
         ax.tick_params(axis="y", labelsize=7)
-    for ax in (axes[0], axes[4]):
+    for ax in (axes[0], axes[5]):
         ax.set_ylabel("effect, A / B - 1")
+    axes[-1].set_ylabel("entropy, L1 - none (nats)", fontsize=8)
     key.axis("off")
     key.text(0, 0.5, "blue: the table points (25 runs, seed 0)\ngreen: the rule's points (10 runs, seed 200)\n"
-             "grey: beside (fails the point rule; not in the verdict)\n"
-             "dashed: the paper's effect; grey: C10b's margin\nunder each point: world/replay,\nbest level / random "
-             "floor (%)", fontsize=8, va="center")
-    fig.suptitle("Each claim at every point of the multiverse (world, memory; best level / random floor); "
-                 "dashed: the paper's effect", fontsize=9)
+             "grey: beside (fails the point rule;\nnot in the verdict)\n"
+             "dashed: the paper's effect (C8: the\nsmallest effect that counts);\ngrey band: C10b's margin\n"
+             "under each point: world/replay,\nbest level / random floor (%)", fontsize=8, va="center")
+    fig.suptitle(f"Each claim at every point of the multiverse ({measure} reading; world, memory; best level / random "
+                 "floor); dashed: the paper's effect", fontsize=9)
     return fig
 
 
@@ -256,7 +310,8 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
     """The section: the answer, the figure, the claims at every point with their verdict across, the secondary
     readings, the claims not judged before, what is pending."""
     points = points if points is not None else points_with_records(out)
-    lines = [f"{MULTIVERSE_HEADING} (issue \"robust\", pre-registered)", "", multiverse_answer(points), ""]
+    lines = [f"{MULTIVERSE_HEADING} (issue \"robust\", pre-registered)", "", multiverse_answer(points), "",
+             by_memory(points), ""]
     if figure_links:
         lines += [f"![each claim across the multiverse](figures/{MULTIVERSE_FIGURE})", ""]
     header = ["claim", *(_column(p) for p in points), "across the multiverse"]
@@ -264,7 +319,12 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
                "reading; the table points are Table I's (25 runs, seed 0), the others 10 runs, seed 200; a point "
                "marked beside fails the point rule (the paper's learner does not learn there) and is left out of "
                "the verdict across:"), "",
-              markdown_table(header, across_rows(points)), ""]
+              markdown_table(header, across_rows(points)), "",
+              ("C8 and C9 (the claims the paper saw without a number) are read at every point by their 25-run rules "
+               "(C8: epsilon-greedy's area relative to Boltzmann's; C9: the entropy near a hand, L1 minus none); "
+               "they joined this table after most of the records, by the pre-registered rule across. The same "
+               "claims on the greedy reading (secondary: it decides nothing):"), "",
+              markdown_table(header, across_rows(points, "greedy")), ""]
     lines += [("Secondary readings (named as such; they decide nothing): the effect above the random floor, (A - r) "
                "/ (B - r) - 1; C10b with its sign; C6 as best among the reward settings; C9 with a smallest effect "
                "that counts (differentiation ln 6 - H at least 25 % above no regularisation's):"), "",
@@ -286,26 +346,3 @@ def multiverse_markdown(out: Path | None = None, figure_links: bool = True, poin
                f"records; new points {protocol.runs} runs x {protocol.episodes} episodes, seed {mp.SEED} "
                f"(`python -m famula_lib plan multiverse` lists the runs)."), ""]
     return lines
-
-
-def learning_networks_lines(out: Path | None = None, profile: str = mp.PROFILE) -> list[str]:
-    """C2 and C3 on networks that learn (the twins of :data:`~famula_lib.experiments.registry.multiverse_plan.
-    C2_C3_RUNS`), read by notebook 03's rules from ``learning_networks.json``; pending while it is not there."""
-    reading = load_reading(out, profile)
-    twins = ", ".join(f"`{v}`" for v in mp.C2_C3_RUNS)
-    if reading is None:
-        return [(f"C2 and C3 on networks that learn (the best setting in `{WORLD}`, replay {LONG_REPLAY:,}, and its twins "
-                 f"{twins}): pending (the three sweeps of `python -m famula_lib plan multiverse`, then `python -m "
-                 f"famula_lib.experiments.studies.learning_networks`).")]
-    rows = [["C2 (change of never-active units from initialisation, ReLU vs ELU)", reading["verdict_c2_evidence"],
-             reading["verdict_c2"]],
-            ["C2's \"up to 1/4\" (the largest ReLU run's never-active fraction)",
-             f"{reading['dead_fraction_relu_max']:.3f} (band {QUARTER_BAND[0]:.3f}-{QUARTER_BAND[1]:.3f})",
-             reading["verdict_c2_quarter"]],
-            ["C3, train (replay states)", reading["verdict_c3_evidence"], reading["verdict_c3"]],
-            ["C3, greedy (rollouts)", reading["verdict_c3_greedy_evidence"], reading["verdict_c3_greedy"]]]
-    return [(f"C2 and C3 on networks that learn: the best setting in `{WORLD}` at replay {LONG_REPLAY:,} (train "
-             f"{reading['train_score_double']:.1f} %) and its twins {twins} (eq. 4: train "
-             f"{reading['train_score_dqn']:.1f} %), {reading['runs']} runs each, seed {reading['seed']}, their "
-             f"final networks measured as notebook 03 measures (at {reading['code']}); notebook 03's rules:"), "",
-            markdown_table(["claim", "measured", "verdict"], rows)]

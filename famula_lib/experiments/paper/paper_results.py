@@ -257,7 +257,7 @@ def search_rows_markdown(search_rows: Sequence[Mapping[str, object]]) -> str:
     """The first world's randomized grid search (``results/search/summary.json``'s rows)."""
     keys, rows = search_table_rows(search_rows)
     return _text(["## Hyperparameter search", "",
-                  ("Randomized grid search (`python -m famula_lib.experiments.studies.search`) on the best setting, "
+                  ("Randomized grid search (`python -m famula_lib.experiments.studies.search`) on the paper's best configuration, "
                    "profile `search`, seeds disjoint from the evaluation runs; ranked by the training score of the "
                    "last 5 episodes."), "",
                   markdown_table(keys, rows), ""])

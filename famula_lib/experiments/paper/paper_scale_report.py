@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from famula_lib.experiments.paper.multiverse_report import multiverse_note
 from famula_lib.experiments.reading import map_records
 from famula_lib.experiments.reading.claims import EXTRA_CLAIMS_HEADER
 from famula_lib.experiments.reading.learnability_rule import (
@@ -253,7 +254,8 @@ def choice_markdown(out: Path | None = None) -> list[str]:
                   + passing(now_passing, " alone passes both conditions", " pass both conditions",
                             "none passes both conditions") + ", "
                   + (f"and the same rule picks `{now}`; Table I stays in `{chosen}`, where it ran, and has not been "
-                     f"run in `{now}`." if now else f"and the same rule would refuse; Table I stays in `{chosen}`."))
+                     f"run in `{now}`{multiverse_note(now, out)}." if now else
+                     f"and the same rule would refuse; Table I stays in `{chosen}`."))
         extra = reward_pair_reading(now, chosen, out) if now else ""
         reread += f" {extra}" if extra else ""
         before = {p["world"]: p["p_best_above_2x"] for p in (stored.get("conditions") or {}).get("points", [])}

@@ -16,7 +16,12 @@ from famula_lib.experiments.paper.answer import (
     pick_phrase,
     setting_level,
 )
-from famula_lib.experiments.paper.multiverse_report import multiverse_answer, points_with_records
+from famula_lib.experiments.paper.multiverse_report import (
+    by_memory,
+    multiverse_answer,
+    multiverse_note,
+    points_with_records,
+)
 from famula_lib.experiments.paper.peer_summary import beside_table_i_summary
 from famula_lib.experiments.reading.claims import judge_claims
 from famula_lib.experiments.reading.learnability_rule import train_reading
@@ -61,7 +66,7 @@ def headline(out: Path | None = None) -> str:
     w = choice["chosen_world"]
     if w:
         text += (f" Along the fingertip's drive, the paper's learner learns; the rule stated before Table I chose "
-                 f"`{w}`, where the best setting reaches {points[w]['best']:.1f} % against the random policy's "
+                 f"`{w}`, where the paper's best configuration reaches {points[w]['best']:.1f} % against the random policy's "
                  f"{points[w]['random']:.1f} % (map seed 100).")
         return text + reread_sentence(choice)
     eligible = [p for p in points.values() if p["random"] < 20]
@@ -86,7 +91,8 @@ def reread_sentence(choice: dict) -> str:
         return ""
     decided, again, now = moved
     return (f" Read again on records regenerated since ({again['git_commit']}: {again['why']}), the same "
-            + (f"rule {pick_phrase(again, now)}; Table I has not been run there." if now else
+            + (f"rule {pick_phrase(again, now)}; Table I has not been run there"
+               f"{multiverse_note(again['chosen_world'])}." if now else
                f"rule would refuse; Table I stays in `{decided}`, where it ran."))
 
 
@@ -220,7 +226,8 @@ def findings(out: Path | None = None, last: int = 10) -> str:
 
 
 def _multiverse(out: Path | None) -> str:
-    return multiverse_answer(points_with_records(out))
+    points = points_with_records(out)
+    return f"{multiverse_answer(points)} {by_memory(points)}"
 
 
 def reproducibility_summary(out: Path | None = None) -> str:
@@ -250,10 +257,10 @@ def reproducibility_summary(out: Path | None = None) -> str:
                    "factor of two: " + choice.get("reason", "") + ".")
     lines = [
         "## Reproducibility summary", "",
+        "**The answer across the multiverse.** " + _multiverse(out), "",
         ("**Scope.** The claims of Section V (Table I and Figure 4: reward structure, exploration, regularisation) "
          "and the two of Section IV (ELU against ReLU, Double DQN against DQN), on a simulator rebuilt from Section "
          "II, with every constant the paper leaves open chosen and named."), "",
-        "**The answer across the multiverse.** " + _multiverse(out), "",
         "**Whose answer it is.** " + beyond_sentences(out, multiverse=False), "",
         "**The headline.** " + headline(out), "",
         ("**What reproduced, and where.** In `plausible`, the claims measured outside Table I (C2: ReLU units die "

@@ -37,9 +37,10 @@ import numpy as np
 import torch
 
 from famula_lib.experiments.reading.claims import q_network_verdicts
-from famula_lib.experiments.reading.multiverse_rules import quarter_verdict
+from famula_lib.experiments.reading.multiverse_rules import QUARTER_BAND, quarter_verdict
+from famula_lib.experiments.reading.tables import markdown_table
 from famula_lib.experiments.registry import multiverse_plan as mp
-from famula_lib.experiments.registry.settings import BEST, get_protocol
+from famula_lib.experiments.registry.settings import BEST, LONG_REPLAY, get_protocol
 from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, load_records
 from famula_lib.experiments.runs.sweep_tasks import Task
 from famula_lib.experiments.runs.training_path import code_version, temporary_path
@@ -47,7 +48,8 @@ from famula_lib.experiments.studies.q_network_study import dead_fractions_by_lay
 from famula_lib.learner.agent import DoubleDQN
 from famula_lib.learner.config import DQNConfig
 
-__all__ = ["READING_FILE", "TWINS", "WORLD", "learning_networks_summary", "load_reading", "reading_path",
+__all__ = ["READING_FILE", "TWINS", "WORLD", "learning_networks_lines", "learning_networks_summary", "load_reading",
+           "reading_path",
            "restore_agents", "write_reading"]
 
 WORLD = mp.TABLE_POINTS[1].world  # drive_50mN, the table point at replay 100,000
@@ -146,6 +148,29 @@ def load_reading(out: Path | None = None, profile: str = mp.PROFILE) -> dict | N
         return json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise RecordError(f"{path} is not valid JSON ({exc}); delete it and measure again") from exc
+
+
+def learning_networks_lines(out: Path | None = None, profile: str = mp.PROFILE) -> list[str]:
+    """C2 and C3 on networks that learn (the twins of :data:`~famula_lib.experiments.registry.multiverse_plan.
+    C2_C3_RUNS`), read by notebook 03's rules from ``learning_networks.json``; pending while it is not there."""
+    reading = load_reading(out, profile)
+    twins = ", ".join(f"`{v}`" for v in mp.C2_C3_RUNS)
+    if reading is None:
+        return [(f"C2 and C3 on networks that learn (the paper's best configuration in `{WORLD}`, replay {LONG_REPLAY:,}, and its twins "
+                 f"{twins}): pending (the three sweeps of `python -m famula_lib plan multiverse`, then `python -m "
+                 f"famula_lib.experiments.studies.learning_networks`).")]
+    rows = [["C2 (change of never-active units from initialisation, ReLU vs ELU)", reading["verdict_c2_evidence"],
+             reading["verdict_c2"]],
+            ["C2's \"up to 1/4\" (the largest ReLU run's never-active fraction)",
+             f"{reading['dead_fraction_relu_max']:.3f} (band {QUARTER_BAND[0]:.3f}-{QUARTER_BAND[1]:.3f})",
+             reading["verdict_c2_quarter"]],
+            ["C3, train (replay states)", reading["verdict_c3_evidence"], reading["verdict_c3"]],
+            ["C3, greedy (rollouts)", reading["verdict_c3_greedy_evidence"], reading["verdict_c3_greedy"]]]
+    return [(f"C2 and C3 on networks that learn: the paper's best configuration in `{WORLD}` at replay {LONG_REPLAY:,} (train "
+             f"{reading['train_score_double']:.1f} %) and its twins {twins} (eq. 4: train "
+             f"{reading['train_score_dqn']:.1f} %), {reading['runs']} runs each, seed {reading['seed']}, their "
+             f"final networks measured as notebook 03 measures (at {reading['code']}); notebook 03's rules:"), "",
+            markdown_table(["claim", "measured", "verdict"], rows)]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

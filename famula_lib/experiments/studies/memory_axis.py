@@ -70,7 +70,7 @@ def memory_finding(rows: list[dict]) -> str | None:
     above = [r for r in others if r["train"][1] > paper["train"][2]]
     top = max(done, key=lambda r: r["train"][0])
     reach = [r for r in done if r["train"][2] >= PAPER_BEST]
-    text = (f"With the paper's replay of {paper['replay']:,} the best setting ends at {paper['train'][0]:.1f} % "
+    text = (f"With the paper's replay of {paper['replay']:,} the paper's best configuration ends at {paper['train'][0]:.1f} % "
             f"(train reading); the highest is {top['train'][0]:.1f} % at {top['replay']:,}. ")
     text += (("Clearly above the paper's memory (95 % intervals apart): "
               + ", ".join(f"{r['replay']:,}" for r in above) + ". ") if above else

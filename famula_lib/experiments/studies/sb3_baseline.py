@@ -291,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=None)
     parser.add_argument("--replay", type=int, default=None,
                         help="SB3's buffer_size (default: the paper's 1500); e.g. 100000 for the peer with the same "
-                             "memory as Table I at the paper's scale")
+                             "memory as Table I with a replay of 100,000")
     parser.add_argument("--only", type=int, default=None,
                         help="train just this run's file (0-based, below --runs) and write no record: for several "
                              "processes beside each other; the run that follows them all writes the record")

@@ -270,7 +270,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--setting", default="goal_tutoring_penalty")
     parser.add_argument("--checkpoint-dir", type=Path, default=None)
     parser.add_argument("--compile", action="store_true")
-    parser.add_argument("--variant", default="faithful", help="e.g. replay100k (Table I at the paper's scale)")
+    parser.add_argument("--variant", default="faithful",
+                        help="e.g. replay100k (Table I with a replay of 100,000, a deviation from the paper's 1500)")
     parser.add_argument("--seed", type=int, default=0, help="the records' seed (the map's and the memory axis': 100)")
     parser.add_argument("--rival", action="store_true",
                         help="modes a, d, e, f (issue 'trust': the rival explanation) into score_reading_rival.json")
