@@ -328,8 +328,14 @@ def test_the_answer_screen_and_the_summary_give_the_same_verdicts_across_the_mul
     assert reread_clause() in first and "picks `drive_100mN`: P(best > 2 x random) = 0.56" in first
     assert second.startswith("**Is it our world?**") and "Read at each memory apart" in second
     summary = (REPO_ROOT / "paper_results.md").read_text().split("## Reproducibility summary", 1)[1].split("\n## ")[0]
-    told = _told(second, "Across the")
-    assert told and told == _told(summary, "Across the")
+    import re
+
+    def across(text: str) -> str:
+        found = re.search(r"Across the \d+ points of the multiverse [^:]*?, the claims of Table I read: ([^.]*)\.", text)
+        assert found, text[:200]
+        return found.group(1)
+
+    assert "C4" in across(second) and across(second) == across(summary)
 
 
 def test_the_re_read_clause_is_told_only_for_a_final_choice_that_moved(tmp_path):
