@@ -536,6 +536,17 @@ for key in ("c2", "c3", "c3_greedy"):
 # (C2) and the overestimation (C3) were measured on networks that had learned little about the clock: they show what
 # ReLU and eq. 4's max do to a network under these updates, not what they do to one that has learned the task. The
 # teaching run above shows where this learner does learn (`drive_100mN`, replay 100,000).
+#
+# **The same measurements on networks that learn** (issue "robust", item 4): the paper's best configuration in
+# `drive_50mN` with a replay of 100,000, and its twins that differ in one choice each (ReLU; eq. 4), 10 runs each on
+# seeds of their own, their final networks read by the same functions and judged by the same rules. Committed in
+# `results/drive_50mN/multiverse/learning_networks.json` (`python -m famula_lib plan multiverse` makes it); read here,
+# not retrained:
+
+# %%
+from famula_lib.experiments.studies.learning_networks import learning_networks_lines
+
+display(Markdown("\n".join(learning_networks_lines())))
 
 # %% [markdown]
 # ## What we found
