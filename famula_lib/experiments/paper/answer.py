@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from famula_lib.experiments.paper.multiverse_report import (
-    by_memory,
     multiverse_answer,
     multiverse_note,
+    multiverse_paragraph,
     points_with_records,
 )
 from famula_lib.experiments.paper.transfer_report import transfer_answer, transfer_cell
@@ -170,9 +170,8 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     best = setting_level(literal, BEST, "train", last)
     if best is not None:
         parts.append(f"Trained as the paper describes it, in the simulated world we chose{world_clause}, the learner "
-                     f"keeps a clock "
-                     f"hand moving {best:.1f} % of the time by the end of its training, against 59 % in the "
-                     f"paper{rnd}.")
+                     f"keeps a clock hand moving {best:.1f} % of the time by the end of its training, against 59 % in "
+                     f"the paper{rnd}.")
     best_big = setting_level(scale, BEST, "train", last)
     greedy = setting_level(scale, BEST, "greedy", last)
     if best_big is None:
@@ -193,10 +192,10 @@ def answer_sentences(literal: Mapping[str, object], scale: Mapping[str, object],
     return " ".join(parts[:3])
 
 
-def _reread(out: Path | None) -> tuple[str, str, str] | None:
+def _reread(choice: dict) -> tuple[str, str, str] | None:
     """``(decided world, re-read's pick, "P(best > 2 x random) = p" or "")`` where the rule, read again, picks
-    another world (:func:`moved_reread`); else None."""
-    moved = moved_reread(load_choice(out))
+    another world (:func:`moved_reread` of ``choice.json``'s contents); else None."""
+    moved = moved_reread(choice)
     if moved is None or not moved[1].get("chosen_world"):
         return None
     decided, again, _ = moved
@@ -209,7 +208,7 @@ def reread_clause(out: Path | None = None) -> str:
     """The same, as the answer's first sentence carries it: " (`decided`; read again on records regenerated since,
     the rule that chose it picks `pick`: P(...) = p)", or " (`decided`)" where the re-read agrees or there is none."""
     choice = load_choice(out)
-    moved = _reread(out)
+    moved = _reread(choice)
     if moved is None:
         return f" (`{choice['chosen_world']}`)" if choice.get("final") and choice.get("chosen_world") else ""
     decided, pick, prob = moved
@@ -220,8 +219,7 @@ def reread_clause(out: Path | None = None) -> str:
 def world_paragraph(out: Path | None = None) -> str:
     """The answer screen's second paragraph (issue "robust", items 5-6): the verdicts across the multiverse (which
     name what is still pending), then the same read at each memory apart (not pre-registered; decides nothing)."""
-    points = points_with_records(out)
-    return f"**Is it our world?** {multiverse_answer(points)} {by_memory(points)}"
+    return f"**Is it our world?** {multiverse_paragraph(points_with_records(out))}"
 
 
 def beyond_sentences(out: Path | None = None, last: int = 10, multiverse: bool = True) -> str:

@@ -42,7 +42,7 @@ from famula_lib.experiments.runs.records import RESULTS_DIR, RecordError, load_r
 from famula_lib.experiments.studies.learning_networks import learning_networks_lines
 
 __all__ = ["MULTIVERSE_FIGURE", "MULTIVERSE_HEADING", "SEEN_CLAIMS", "Point", "across_rows", "by_memory", "cost_rows",
-           "learning_networks_lines", "multiverse_answer", "multiverse_figure", "multiverse_markdown", "multiverse_note",
+           "learning_networks_lines", "multiverse_answer", "multiverse_figure", "multiverse_markdown", "multiverse_note", "multiverse_paragraph",
            "points_with_records", "seen_reading"]
 
 MULTIVERSE_HEADING = "## Is it our world?"
@@ -190,6 +190,12 @@ def multiverse_answer(points: list[Point]) -> str:
     if pending:
         text += f" Still pending (world/replay): {', '.join(pending)}."
     return text
+
+
+def multiverse_paragraph(points: list[Point]) -> str:
+    """The verdicts across the multiverse (:func:`multiverse_answer`), then the same read at each memory apart
+    (:func:`by_memory`): the paragraph the answer screen and the reproducibility summary share."""
+    return f"{multiverse_answer(points)} {by_memory(points)}"
 
 
 def multiverse_figure(points: list[Point], measure: str = "train"):

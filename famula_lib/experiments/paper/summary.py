@@ -16,12 +16,7 @@ from famula_lib.experiments.paper.answer import (
     pick_phrase,
     setting_level,
 )
-from famula_lib.experiments.paper.multiverse_report import (
-    by_memory,
-    multiverse_answer,
-    multiverse_note,
-    points_with_records,
-)
+from famula_lib.experiments.paper.multiverse_report import multiverse_note, multiverse_paragraph, points_with_records
 from famula_lib.experiments.paper.peer_summary import beside_table_i_summary
 from famula_lib.experiments.reading.claims import judge_claims
 from famula_lib.experiments.reading.learnability_rule import train_reading
@@ -226,8 +221,7 @@ def findings(out: Path | None = None, last: int = 10) -> str:
 
 
 def _multiverse(out: Path | None) -> str:
-    points = points_with_records(out)
-    return f"{multiverse_answer(points)} {by_memory(points)}"
+    return multiverse_paragraph(points_with_records(out))
 
 
 def reproducibility_summary(out: Path | None = None) -> str:
